@@ -1,0 +1,112 @@
+"""The protocol contexts: the only way a protocol reaches the radio, the backhaul and its plant.
+
+An :class:`APContext` acts for AP n in every lane; a :class:`ParentContext` for the parent-network
+controller. Arrays have the leading lane axis R.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from netsim.engine.message import BITS, Kind, Message
+
+
+class _Base:
+    def __init__(self, net):
+        self.net = net
+        self.R, self.N, self.L, self.K = net.world.R, net.world.N, net.world.L, net.world.K
+        self.p_max_w = net.p_max_w
+        self.params = net.protocol_params
+        self.inbox: list[Message] = []
+        self.all_lanes = np.ones(self.R, bool)
+
+    @property
+    def frame(self) -> int:
+        return self.net.clock.frame
+
+    @property
+    def frames(self) -> int:
+        return self.net.scenario.frames
+
+    def take(self, kind: Kind) -> list[Message]:
+        """Remove and return the received messages of one kind."""
+        got = [m for m in self.inbox if m.kind == kind]
+        self.inbox = [m for m in self.inbox if m.kind != kind]
+        return got
+
+
+class APContext(_Base):
+    """What the protocol at AP n sees and can do."""
+
+    def __init__(self, net, n: int):
+        super().__init__(net)
+        self.n = n
+        self.name = f"ap{n}"
+        self.power_w = np.full(self.R, self.p_max_w)
+        self.subbands = np.ones((self.R, self.L), bool)
+        self.state: dict = {}  # the protocol's own per-AP memory
+
+    # ---- decisions ----------------------------------------------------------------------------
+    def allocate(self, power_w: np.ndarray, subbands: np.ndarray) -> None:
+        """This frame's total transmit power (R,) W and sub-bands (R, L) bool, for UL and DL.
+
+        A lane with zero power or no sub-band does not transmit this frame.
+        """
+        self.power_w = np.asarray(power_w, float)
+        self.subbands = np.asarray(subbands, bool)
+
+    # ---- the plant, as the AP knows it --------------------------------------------------------
+    def estimated_cost(self, mode: str) -> np.ndarray:
+        """(R,) χ̂ of the AP's plant: ``true`` (idealised), ``predicted`` or ``received``; +inf until the
+        first state is delivered (for the two estimates)."""
+        return self.net.aps[self.n].estimated_cost(mode)
+
+    # ---- sensing ------------------------------------------------------------------------------
+    def sense_rssi(self) -> np.ndarray:
+        """(R, L) W interference plus noise on each sub-band at this AP in the last UL slot; L sensing
+        operations. Call it after the UL slot (in ``after_ul``)."""
+        self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
+        return self.net.medium.rssi(self.n)
+
+    def sense_links(self) -> np.ndarray:
+        """(R, N, L) linear gain of every UL link into this AP per sub-band (own link included, it is
+        known from the data); L (N - 1) CHANNEL_SENSE operations."""
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        return self.net.medium.link_gains(self.n)
+
+    def sense_references(self, wideband: bool = False) -> np.ndarray:
+        """(R, L) W received from the active reference signals (plus noise unless ``wideband``);
+        L sensing operations."""
+        self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
+        return self.net.medium.reference_power(self.n, wideband)
+
+    # ---- sending ------------------------------------------------------------------------------
+    def send_reference(self, subbands: np.ndarray, power_w: np.ndarray) -> None:
+        msg = Message(Kind.REF_SIGNAL, f"sensor{self.n}", "*", self.n, self.all_lanes.copy(),
+                      bits=BITS[Kind.REF_SIGNAL], subbands=np.asarray(subbands, bool), power_w=np.asarray(power_w))
+        self.net.medium.send_reference(msg)
+
+    def reference_heard(self, m: int):
+        """An event that fires when subnetwork m's reference signal of this frame is on the air."""
+        return self.net.medium.reference_event(m)
+
+    def report(self, kind: Kind, payload, lanes: np.ndarray | None = None) -> None:
+        """Send one signalling message to the parent controller over the backhaul."""
+        lanes = self.all_lanes.copy() if lanes is None else lanes
+        self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
+
+    def draws(self, key: str) -> np.ndarray:
+        """Pre-drawn protocol randomness of this AP (see Protocol.setup)."""
+        return self.net.protocol_draws[key]
+
+
+class ParentContext(_Base):
+    """What the protocol at the parent-network controller sees and can do."""
+
+    name = "parent"
+
+    def send(self, kind: Kind, n: int, payload, lanes: np.ndarray | None = None) -> None:
+        lanes = self.all_lanes.copy() if lanes is None else lanes
+        self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
+
+    def wait_frame(self):
+        return self.net.clock.next.frame_start

@@ -1,0 +1,148 @@
+"""The shared medium of one protocol network.
+
+It collects the radio transmissions of a slot and resolves them in one vectorised call (SINR per
+block, BLER, per-block success draws from the shared world), delivers each message with a per-lane
+mask, answers the sensing operations of the slot, and carries the backhaul signalling between the
+APs and the parent controller (reliable, delivered ``delay`` frames after it was sent).
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from netsim import radio
+from netsim.engine.message import Kind, Message
+
+
+class Medium:
+    def __init__(self, net):
+        self.net = net
+        w = net.world
+        R, N, L, K = w.R, w.N, w.L, w.K
+        self.R, self.N, self.L, self.K = R, N, L, K
+        self.params = net.radio_params
+        self.noise_w = self.params.noise_per_block_w
+        self.channel_uses = self.params.channel_uses
+        self.success = radio.SUCCESS.get(net.scenario.radio.success)
+        self.perfect = net.protocol.perfect_channel
+        self._new_slot()
+        self.ul_ipn: np.ndarray | None = None  # (R, N, L, K) interference plus noise of the last UL slot
+        self._backhaul: dict[int, list[Message]] = defaultdict(list)
+        self.delay = net.scenario.protocol.signalling_delay_frames
+        self._refs: dict[int, Message] = {}
+        self._ref_events: dict[int, object] = {}
+
+    # ---- radio slots -------------------------------------------------------------------------
+    def _new_slot(self) -> None:
+        self.power_w = np.zeros((self.R, self.N))
+        self.subbands = np.zeros((self.R, self.N, self.L), bool)
+        self.msgs: list[Message | None] = [None] * self.N
+
+    def transmit(self, msg: Message) -> None:
+        """Queue a UL_DATA or DL_CONTROL message for the running slot (one per subnetwork)."""
+        n = msg.subnet
+        self.power_w[:, n] = np.where(msg.lanes, msg.power_w, 0.0)
+        self.subbands[:, n] = msg.subbands & msg.lanes[:, None]
+        self.msgs[n] = msg
+        self.net.trace.sent(msg)
+
+    def _p_block(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, N, L, K) W per block of each transmitter, and (R, N) number of sub-bands used."""
+        n_used = self.subbands.sum(axis=2)
+        per_block = np.divide(self.power_w, n_used * self.K, out=np.zeros_like(self.power_w), where=n_used > 0)
+        p_block = per_block[:, :, None, None] * self.subbands[..., None]
+        return np.broadcast_to(p_block, (self.R, self.N, self.L, self.K)), n_used
+
+    def resolve(self, gain: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+        """Resolve the running slot on ``gain`` (R, N, N, L, K) with draws ``u`` (R, N, L, K).
+
+        Delivers every queued message; returns the (R, N, L, K) interference plus noise per block.
+        """
+        p_block, n_used = self._p_block()
+        ipn = radio.interference_plus_noise(gain, p_block, self.noise_w)
+        own = np.einsum("rnnlk->rnlk", gain)
+        signal = p_block * own
+        active = n_used > 0
+        if self.perfect:
+            ok = active
+            sinr = signal / ipn
+        else:
+            sinr = signal / ipn
+            bits = packet_bits / (self.params.code_rate * np.maximum(n_used, 1) * self.K)
+            eps = radio.bler(sinr, bits[:, :, None, None])
+            used = np.broadcast_to(self.subbands[..., None], sinr.shape)
+            ok = self.success(eps, used, u) & active
+        record = self.net.trace.recording
+        for n, msg in enumerate(self.msgs):
+            if msg is None:
+                continue
+            msg.delivered = msg.lanes & ok[:, n]
+            if record:
+                with np.errstate(divide="ignore"):
+                    s = np.where(self.subbands[:, n, :, None], sinr[:, n], np.inf).min(axis=(1, 2))
+                    msg.sinr_db = 10 * np.log10(s)
+            self.net.trace.received(msg)
+            self.net.deliver(msg)
+        self._new_slot()
+        return ipn
+
+    # ---- sensing -----------------------------------------------------------------------------
+    def rssi(self, n: int) -> np.ndarray:
+        """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
+        return self.ul_ipn[:, n].sum(axis=2)
+
+    def link_gains(self, n: int) -> np.ndarray:
+        """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""
+        return self.net.world.gain_ul[:, n].mean(axis=3)
+
+    # ---- reference signals (Seq Greedy) -----------------------------------------------------
+    def send_reference(self, msg: Message) -> None:
+        """A reference signal from subnetwork msg.subnet's UL device, active until the frame ends."""
+        msg.delivered = msg.lanes.copy()
+        self._refs[msg.subnet] = msg
+        self.net.trace.sent(msg)
+        self.reference_event(msg.subnet).succeed(msg)
+
+    def reference_event(self, n: int):
+        ev = self._ref_events.get(n)
+        if ev is None:
+            ev = self._ref_events[n] = self.net.env.event()
+        return ev
+
+    def reference_power(self, n: int, wideband: bool = False) -> np.ndarray:
+        """(R, L) W received at AP n from the active reference signals of other subnetworks.
+
+        Per sub-band (default): power on that sub-band's blocks. ``wideband``: the authors' variant,
+        every sub-band's gains from the subnetworks active on it summed, no noise.
+        """
+        gain = self.net.world.gain_ul[:, n]  # (R, N_tx, L, K)
+        out = np.zeros((self.R, self.L))
+        for m, msg in self._refs.items():
+            if m == n:
+                continue
+            on = msg.subbands & msg.lanes[:, None]  # (R, L)
+            if wideband:
+                out += on * gain[:, m].sum(axis=(1, 2))[:, None]
+            else:
+                n_on = np.maximum(on.sum(axis=1), 1)
+                out += on * (msg.power_w / (n_on * self.K))[:, None] * gain[:, m].sum(axis=2)
+        if not wideband:
+            out += self.noise_w * self.K
+        return out
+
+    def end_frame(self) -> None:
+        self._refs.clear()
+        self._ref_events.clear()
+
+    # ---- backhaul signalling ------------------------------------------------------------------
+    def post(self, msg: Message) -> None:
+        """Send a signalling message over the backhaul; reliable, delivered after ``delay`` frames."""
+        self.net.trace.sent(msg)
+        self._backhaul[self.net.clock.frame + self.delay].append(msg)
+
+    def deliver_backhaul(self, frame: int) -> None:
+        for msg in self._backhaul.pop(frame, []):
+            msg.delivered = msg.lanes.copy()
+            self.net.trace.received(msg)
+            self.net.deliver(msg)

@@ -1,0 +1,55 @@
+"""Messages exchanged between nodes, and their kinds."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+
+class Kind(str, Enum):
+    UL_DATA = "UL_DATA"  # sensor -> own AP, radio (UL slot)
+    DL_CONTROL = "DL_CONTROL"  # AP -> own actuator, radio (DL slot)
+    GRANT = "GRANT"  # AP -> own sensor, intra-subnetwork scheduling grant (not inter-subnetwork signalling)
+    RSSI_SENSE = "RSSI_SENSE"  # a sensing operation: interference plus noise on one sub-band
+    CHANNEL_SENSE = "CHANNEL_SENSE"  # a sensing operation: one interfering link on one sub-band
+    REF_SIGNAL = "REF_SIGNAL"  # reference signal on a chosen sub-band (Seq Greedy)
+    CHANNEL_REPORT = "CHANNEL_REPORT"  # one measured link gain on one sub-band, AP -> parent
+    ALLOCATION = "ALLOCATION"  # parent -> AP: sub-band and power
+    PARAMS = "PARAMS"  # tuned policy parameters, sent once to each AP
+
+
+SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)
+SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)
+DATA = (Kind.UL_DATA, Kind.DL_CONTROL)
+
+# Payload sizes in bits of the control-plane messages (data sizes come from the scenario).
+BITS = {
+    Kind.GRANT: 16,  # sub-band bitmap + power index
+    Kind.REF_SIGNAL: 0,  # a known sequence, no payload
+    Kind.CHANNEL_REPORT: 32,  # link id + quantised gain
+    Kind.ALLOCATION: 16,  # sub-band bitmap + power index
+    Kind.PARAMS: 32 * 4,  # k0, k1, z1, z2 as float32
+}
+
+@dataclass(slots=True)
+class Message:
+    """One message, for the R lanes at once.
+
+    lanes: (R,) bool, where the message exists. delivered: (R,) bool, set by the medium.
+    subbands: (R, L) bool, power_w: (R,) total transmit power in W (radio messages only).
+    """
+
+    kind: Kind
+    src: str
+    dst: str
+    subnet: int
+    lanes: np.ndarray
+    payload: Any = None
+    bits: int = 0
+    subbands: np.ndarray | None = None
+    power_w: np.ndarray | None = None
+    delivered: np.ndarray | None = None
+    sinr_db: np.ndarray | None = None
+    msg_id: int = -1  # assigned by the trace, in send order within a network

@@ -1,0 +1,76 @@
+"""One protocol's network: its nodes, medium, trace and plants, over the shared world."""
+from __future__ import annotations
+
+import numpy as np
+
+from netsim import control
+from netsim.engine.medium import Medium
+from netsim.engine.message import Message
+from netsim.rng import lane_streams
+from netsim.engine.nodes import AccessPoint, Actuator, ParentController, Sensor
+from netsim.trace import Trace
+
+
+class Network:
+    """Protocol ``protocol`` (an instance) run on ``world`` inside the SimPy ``env``.
+
+    x: (R, N, 4) true plant states; force: (R, N) N the force the actuators hold; cost_sum: (R, N)
+    running sum of the instantaneous cost; failed: (R, N) bool, ever failed.
+    """
+
+    def __init__(self, env, clock, world, scenario, protocol, radio_params, trace_lanes=(), trace_kinds=None):
+        self.env, self.clock, self.world, self.scenario = env, clock, world, scenario
+        self.protocol = protocol
+        self.protocol_params = protocol.params
+        self.radio_params = radio_params
+        R, N = world.R, world.N
+        self.all_lanes = np.ones(R, bool)
+        self.p_max_w = 10 ** (scenario.radio.p_max_dbm / 10) / 1000
+        cp = world.control_params
+        self.q_diag = np.asarray(cp.q_diag, float)
+        self.r_weight = cp.r
+        self.dl_from_ul_active = scenario.radio.dl_interference == "ul_active"
+        self.track_prediction = getattr(protocol, "needs_prediction", False)
+        self.trace = Trace(protocol.name, R, N, world.episodes, trace_lanes, trace_kinds)
+        self.trace.now = lambda: int(env.now)
+        self.x = world.plants.x0.copy()
+        self.force = np.zeros((R, N))
+        self.true_cost = control.instantaneous_cost(self.x, self.force, cp)
+        self.cost_sum = np.zeros((R, N))
+        self.failed = control.failed(self.x, cp)
+        self.tx_frames = np.zeros((R, N), np.int64)
+        rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.name)
+        self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
+        self.medium = Medium(self)
+        self.aps = [AccessPoint(self, n) for n in range(N)]
+        self.sensors = [Sensor(self, n) for n in range(N)]
+        self.actuators = [Actuator(self, n) for n in range(N)]
+        self.parent = ParentController(self)
+        for node in (*self.aps, *self.sensors, *self.actuators):
+            env.process(node.run())
+        if protocol.centralised:
+            env.process(self.parent.run())
+
+    def deliver(self, msg: Message) -> None:
+        """Hand a resolved message to its destination node."""
+        dst = msg.dst
+        if dst == "parent":
+            self.parent.ctx.inbox.append(msg)
+        elif dst.startswith("ap"):
+            ap = self.aps[msg.subnet]
+            if msg.kind.value == "UL_DATA":
+                ap.ul_msg = msg
+            else:
+                ap.ctx.inbox.append(msg)
+        elif dst.startswith("act"):
+            self.actuators[msg.subnet].dl_msg = msg
+        else:
+            raise ValueError(f"no node {dst!r}")
+
+    def integrate(self) -> None:
+        """End of frame: plants move 1 ms under the held forces; costs accumulate."""
+        cp = self.world.control_params
+        self.x = control.step(self.x, self.force, self.world.plants.half_length, cp)
+        self.true_cost = control.instantaneous_cost(self.x, self.force, cp)
+        self.cost_sum += self.true_cost
+        self.failed |= control.failed(self.x, cp)

@@ -1,0 +1,92 @@
+"""One batch: R episodes in lockstep, every protocol's network in one SimPy environment over one
+shared world process (common random numbers: the world is computed once per frame)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import simpy
+
+from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US, Clock
+from netsim.engine.message import Kind
+from netsim.engine.network import Network
+from netsim.world.world import World, radio_params
+
+
+@dataclass
+class NetworkResult:
+    """Per-lane, per-subnetwork outcome of one protocol (arrays (R, N) unless noted)."""
+
+    protocol: str
+    episodes: list[int]
+    plant_type: np.ndarray
+    cost: np.ndarray
+    failed: np.ndarray
+    tx_frames: np.ndarray
+    count: dict  # Kind -> (R, N) int64
+    bits: dict
+    fail: dict
+    rows: object  # pyarrow Table of trace rows (possibly empty)
+
+
+class Simulation:
+    def __init__(self, scenario, episodes: Sequence[int], protocols: Sequence[str] | None = None,
+                 trace: bool = False, observers: Sequence = ()):
+        from protocols import PROTOCOLS
+
+        self.scenario = scenario
+        self.env = simpy.Environment()
+        self.clock = Clock(self.env)
+        self.world = World(scenario, episodes)
+        rp = radio_params(scenario)
+        names = list(protocols or scenario.protocols)
+        lanes = scenario.trace.lanes if trace else ()
+        self.networks = [
+            Network(self.env, self.clock, self.world, scenario, PROTOCOLS.get(name)(scenario), rp,
+                    lanes, scenario.trace.kinds)
+            for name in names
+        ]
+        self.observers = list(observers)
+        self.env.process(self._world_process())
+
+    def _world_process(self):
+        env, clock, world, nets = self.env, self.clock, self.world, self.networks
+        for _ in range(self.scenario.frames):
+            world.advance()
+            ph = clock.begin_frame()
+            for net in nets:
+                net.medium.deliver_backhaul(ph.frame)
+            ph.frame_start.succeed()
+            yield env.timeout(UL_START_US)
+            ph.ul_start.succeed()
+            yield env.timeout(UL_END_US - UL_START_US)
+            for net in nets:
+                net.medium.ul_ipn = net.medium.resolve(world.gain_ul, world.u_ul, net.radio_params.ul_bits)
+            ph.ul_end.succeed()
+            yield env.timeout(DL_START_US - UL_END_US)
+            ph.dl_start.succeed()
+            yield env.timeout(DL_END_US - DL_START_US)
+            for net in nets:
+                net.medium.resolve(world.gain_dl, world.u_dl, net.radio_params.dl_bits)
+            ph.dl_end.succeed()
+            yield env.timeout(FRAME_US - DL_END_US)
+            for net in nets:
+                net.integrate()
+                net.medium.end_frame()
+            for obs in self.observers:
+                obs(self)
+
+    def run(self) -> list[NetworkResult]:
+        self.env.run(until=self.scenario.frames * FRAME_US + 1)
+        T = self.scenario.frames
+        out = []
+        for net in self.networks:
+            t = net.trace
+            out.append(NetworkResult(
+                protocol=net.protocol.name, episodes=self.world.episodes,
+                plant_type=self.world.plants.plant_type + 1, cost=net.cost_sum / T, failed=net.failed.copy(),
+                tx_frames=net.tx_frames.copy(), count={k: t.count[k] for k in Kind},
+                bits={k: t.bits[k] for k in Kind}, fail={k: t.fail[k] for k in Kind}, rows=t.row_table(),
+            ))
+        return out

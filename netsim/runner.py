@@ -1,0 +1,243 @@
+"""Runs a scenario: episodes split into batches of R lanes, spread over local worker processes or a
+Dask cluster, each finished batch committed to the run directory as it completes (atomic rename), so
+an interrupted run resumes where it stopped and gives the same results as an uninterrupted one."""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from netsim import config
+from netsim.engine.message import Kind
+from netsim.errors import UserError
+
+PLANTS_SCHEMA = pa.schema([
+    ("protocol", pa.string()), ("episode", pa.int64()), ("subnet", pa.int32()), ("plant_type", pa.int8()),
+    ("cost", pa.float64()), ("ul_attempts", pa.int64()), ("ul_failures", pa.int64()),
+    ("dl_attempts", pa.int64()), ("dl_failures", pa.int64()), ("failed", pa.bool_()), ("tx_frames", pa.int64()),
+])
+COSTS_SCHEMA = pa.schema([
+    ("protocol", pa.string()), ("episode", pa.int64()), ("kind", pa.string()), ("count", pa.int64()),
+    ("bits", pa.int64()),
+])
+PARTS = "parts"
+
+
+def plan_batches(episodes: int, batch: int, first: int = 0) -> list[list[int]]:
+    """Episode indices first..first+episodes-1 in consecutive batches of at most ``batch``."""
+    ids = list(range(first, first + episodes))
+    return [ids[i:i + batch] for i in range(0, len(ids), batch)]
+
+
+def results_to_tables(results) -> tuple[pa.Table, pa.Table, pa.Table]:
+    """NetworkResults of one batch -> (plants, costs, trace rows) Arrow tables."""
+    plants, costs, rows = [], [], []
+    for res in results:
+        R, N = res.cost.shape
+        ep = np.repeat(np.asarray(res.episodes, np.int64), N)
+        cols = {
+            "protocol": [res.protocol] * (R * N), "episode": ep,
+            "subnet": np.tile(np.arange(N, dtype=np.int32), R), "plant_type": res.plant_type.astype(np.int8).ravel(),
+            "cost": res.cost.ravel(), "ul_attempts": res.count[Kind.UL_DATA].ravel(),
+            "ul_failures": res.fail[Kind.UL_DATA].ravel(), "dl_attempts": res.count[Kind.DL_CONTROL].ravel(),
+            "dl_failures": res.fail[Kind.DL_CONTROL].ravel(), "failed": res.failed.ravel(),
+            "tx_frames": res.tx_frames.ravel(),
+        }
+        plants.append(pa.table(cols, schema=PLANTS_SCHEMA))
+        kinds = list(Kind)
+        costs.append(pa.table({
+            "protocol": [res.protocol] * (R * len(kinds)),
+            "episode": np.repeat(np.asarray(res.episodes, np.int64), len(kinds)),
+            "kind": [k.value for k in kinds] * R,
+            "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
+            "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
+        }, schema=COSTS_SCHEMA))
+        rows.append(res.rows)
+    return pa.concat_tables(plants), pa.concat_tables(costs), pa.concat_tables(rows)
+
+
+def run_batch(scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None,
+              trace: bool = False) -> tuple[list[int], bytes, bytes, bytes]:
+    """Simulate one batch in this process. Returns the episodes and the three tables as Arrow IPC bytes
+    (cheap to send between processes and machines)."""
+    from netsim.engine.simulation import Simulation
+
+    sc = config.build(scenario_data)
+    sim = Simulation(sc, episodes, protocols, trace=trace)
+    return (episodes, *(_to_ipc(t) for t in results_to_tables(sim.run())))
+
+
+def _to_ipc(table: pa.Table) -> bytes:
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as w:
+        w.write_table(table)
+    return sink.getvalue().to_pybytes()
+
+
+def _from_ipc(data: bytes) -> pa.Table:
+    return pa.ipc.open_stream(data).read_all()
+
+
+@dataclass
+class RunInfo:
+    out: Path
+    scenario: object
+    seconds: float
+    episodes_run: int
+    episodes_resumed: int
+
+
+def _part_dir(out: Path, episodes: list[int]) -> Path:
+    return out / PARTS / f"episodes-{episodes[0]:07d}-{episodes[-1]:07d}"
+
+
+def _commit(out: Path, episodes: list[int], tables: Sequence[bytes]) -> None:
+    final = _part_dir(out, episodes)
+    tmp = final.with_name(final.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for name, data in zip(("plants", "costs", "trace"), tables):
+        table = _from_ipc(data)
+        if name == "trace" and table.num_rows == 0:
+            continue
+        pq.write_table(table, tmp / f"{name}.parquet")
+    os.replace(tmp, final)
+
+
+def _prepare_dir(out: Path, sc) -> None:
+    """Create ``out`` or check that it holds part of the same run."""
+    text = sc.to_yaml()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / PARTS).mkdir(exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create the run directory ({exc.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise UserError(f"--out {out}: the run directory is not writable")
+    existing = out / "scenario.yaml"
+    if existing.exists():
+        if existing.read_text() != text:
+            raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
+    else:
+        _atomic_write(existing, text)
+    for stale in (out / PARTS).glob("*.tmp*"):
+        shutil.rmtree(stale, ignore_errors=True)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _executor(kind: str, workers: int) -> Callable:
+    """A function mapping (fn, list of arg tuples) -> iterator of results as they complete."""
+    if kind.startswith("dask://") or kind.startswith("tcp://"):
+        address = "tcp://" + kind.split("://", 1)[1]
+
+        def dask_map(fn, arglist) -> Iterator:
+            try:
+                from distributed import Client, as_completed as dask_completed
+            except ImportError:
+                raise UserError("--executor dask://: install the [dask] extra (pip install 'netsim[dask]')") from None
+            try:
+                client = Client(address, timeout="10s")
+            except OSError as exc:
+                raise UserError(f"--executor {kind}: cannot reach the Dask scheduler ({exc})") from None
+            try:
+                futures = [client.submit(fn, *args, pure=False) for args in arglist]
+                for fut in dask_completed(futures):
+                    yield fut.result()
+            finally:
+                client.close()
+
+        return dask_map
+    if kind != "local":
+        raise UserError(f"--executor {kind}: use 'local' or dask://HOST:PORT")
+    if workers <= 1:
+        return lambda fn, arglist: (fn(*args) for args in arglist)
+
+    def pool_map(fn, arglist) -> Iterator:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(fn, *args) for args in arglist]
+            try:
+                for fut in as_completed(futures):
+                    yield fut.result()
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+
+    return pool_map
+
+
+def run(sc, out: str | Path, workers: int | None = None, executor: str = "local", trace: bool = False,
+        progress: bool = True) -> RunInfo:
+    """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    _prepare_dir(out, sc)
+    t0 = time.perf_counter()
+    batches = plan_batches(sc.episodes, sc.batch)
+    todo = [b for b in batches if not _part_dir(out, b).is_dir()]
+    resumed = sum(len(b) for b in batches) - sum(len(b) for b in todo)
+    workers = workers or os.cpu_count() or 1
+    data = sc.model_dump(mode="json")
+    mapper = _executor(executor, min(workers, max(len(todo), 1)))
+    bar = tqdm(total=sc.episodes, initial=resumed, unit="ep", desc=sc.name, disable=not progress,
+               dynamic_ncols=True, smoothing=0.1)
+    try:
+        for episodes, *tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+            _commit(out, episodes, tables)
+            bar.update(len(episodes))
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    _finalise(out, sc, batches, seconds, resumed)
+    return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
+
+
+def _finalise(out: Path, sc, batches, seconds: float, resumed: int) -> None:
+    """Merge the committed batches into plants.parquet, costs.parquet (and trace.parquet)."""
+    for name in ("plants", "costs", "trace"):
+        parts = [_part_dir(out, b) / f"{name}.parquet" for b in batches]
+        parts = [p for p in parts if p.exists()]
+        if not parts:
+            continue
+        table = pa.concat_tables([pq.read_table(p) for p in parts])
+        keys = {"plants": ["protocol", "episode", "subnet"], "costs": ["protocol", "episode", "kind"],
+                "trace": ["protocol", "lane", "tick", "msg_id"]}[name]
+        table = table.sort_by([(k, "ascending") for k in keys])
+        tmp = out / f".{name}.parquet.tmp"
+        pq.write_table(table, tmp)
+        os.replace(tmp, out / f"{name}.parquet")
+    info = {
+        "scenario": sc.name, "seed": sc.seed, "episodes": sc.episodes, "frames": sc.frames,
+        "n_subnets": sc.deployment.n_subnets, "protocols": list(sc.protocols), "batch": sc.batch,
+        "seconds_last_invocation": round(seconds, 3), "episodes_resumed": resumed,
+        "versions": _versions(), "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
+    }
+    _atomic_write(out / "run.json", json.dumps(info, indent=2))
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out

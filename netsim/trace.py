@@ -1,0 +1,117 @@
+"""Message trace: counters of every message kind and sensing operation (always on), and full
+per-event rows for selected lanes (only when asked).
+
+The counters are filled by the engine from what was actually sent and sensed; protocols never
+report their own costs. Row schema (DESIGN.md §4):
+``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok``
+where ``lane`` is the episode index of the lane.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyarrow as pa
+
+from netsim.engine.clock import FRAME_US
+from netsim.engine.message import Kind, Message
+
+ROW_SCHEMA = pa.schema(
+    [
+        ("protocol", pa.string()),
+        ("tick", pa.int64()),
+        ("frame", pa.int32()),
+        ("lane", pa.int32()),
+        ("event", pa.string()),
+        ("kind", pa.string()),
+        ("msg_id", pa.int64()),
+        ("src", pa.string()),
+        ("dst", pa.string()),
+        ("subnet", pa.int32()),
+        ("subbands", pa.string()),
+        ("bits", pa.int32()),
+        ("power_dbm", pa.float64()),
+        ("sinr_db", pa.float64()),
+        ("ok", pa.bool_()),
+    ]
+)
+
+
+class Trace:
+    """Per-network trace.
+
+    count[kind], bits[kind], fail[kind]: (R, N) int64 arrays indexed by lane and the subnetwork
+    that sent the message (or performed the sensing operation).
+    """
+
+    def __init__(self, protocol: str, n_lanes: int, n_subnets: int, episodes: Sequence[int],
+                 row_lanes: Sequence[int] = (), row_kinds: Sequence[str] | None = None):
+        self.protocol = protocol
+        shape = (n_lanes, n_subnets)
+        self.count = {k: np.zeros(shape, np.int64) for k in Kind}
+        self.bits = {k: np.zeros(shape, np.int64) for k in Kind}
+        self.fail = {k: np.zeros(shape, np.int64) for k in Kind}
+        self._next_id = 0
+        episode_to_lane = {int(e): i for i, e in enumerate(episodes)}
+        self._row_lanes = [(episode_to_lane[e], e) for e in row_lanes if e in episode_to_lane]
+        self._row_kinds = None if row_kinds is None else {Kind(k) for k in row_kinds}
+        self.rows: list[tuple] = []
+        self.now = lambda: 0  # the engine sets this to its integer-microsecond clock
+
+    @property
+    def recording(self) -> bool:
+        return bool(self._row_lanes)
+
+    def _wants(self, kind: Kind) -> bool:
+        return bool(self._row_lanes) and (self._row_kinds is None or kind in self._row_kinds)
+
+    def sent(self, msg: Message) -> None:
+        """A message leaves its source (counted in every lane where it exists)."""
+        msg.msg_id = self._next_id
+        self._next_id += 1
+        self.count[msg.kind][:, msg.subnet] += msg.lanes
+        self.bits[msg.kind][:, msg.subnet] += msg.lanes * msg.bits
+        if self._wants(msg.kind):
+            self._rows(msg, "tx", None)
+
+    def received(self, msg: Message) -> None:
+        """The medium has decided delivery (msg.delivered); failures are counted per lane."""
+        self.fail[msg.kind][:, msg.subnet] += msg.lanes & ~msg.delivered
+        if self._wants(msg.kind):
+            self._rows(msg, "rx", True)
+            self._rows(msg, "drop", False)
+
+    def sensed(self, kind: Kind, subnet: int, n_ops: int, lanes: np.ndarray | None = None) -> None:
+        """``n_ops`` sensing operations by ``subnet`` in every lane (or the lanes given)."""
+        add = n_ops if lanes is None else lanes * n_ops
+        self.count[kind][:, subnet] += add
+        if self._wants(kind):
+            for lane, episode in self._row_lanes:
+                if lanes is None or lanes[lane]:
+                    tick = self.now()
+                    self.rows.append((self.protocol, tick, tick // FRAME_US, episode, "sense", kind.value,
+                                      -1, f"ap{subnet}", "", subnet, "", 0, None, None, None))
+
+    def _rows(self, msg: Message, event: str, ok: bool | None) -> None:
+        for lane, episode in self._row_lanes:
+            if not msg.lanes[lane]:
+                continue
+            if ok is not None and bool(msg.delivered[lane]) != ok:
+                continue
+            sub = "" if msg.subbands is None else "".join("1" if b else "0" for b in msg.subbands[lane])
+            power = None
+            if msg.power_w is not None and msg.power_w[lane] > 0:
+                power = float(10 * np.log10(msg.power_w[lane]) + 30)
+            sinr = None if msg.sinr_db is None or event == "tx" else float(msg.sinr_db[lane])
+            tick = self.now()
+            self.rows.append((self.protocol, tick, tick // FRAME_US, episode, event, msg.kind.value, msg.msg_id,
+                              msg.src, msg.dst, msg.subnet, sub, msg.bits, power, sinr,
+                              None if ok is None else ok))
+
+    def row_table(self) -> pa.Table:
+        cols = list(zip(*self.rows)) if self.rows else [[] for _ in ROW_SCHEMA]
+        return pa.table({f.name: pa.array(c, f.type) for f, c in zip(ROW_SCHEMA, cols)}, schema=ROW_SCHEMA)
+
+    def totals(self) -> dict[Kind, tuple[np.ndarray, np.ndarray]]:
+        """Per kind, (count, bits) summed over subnetworks: (R,) each."""
+        return {k: (self.count[k].sum(axis=1), self.bits[k].sum(axis=1)) for k in Kind}
