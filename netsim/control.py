@@ -1,0 +1,288 @@
+"""Control layer: nonlinear cart-pole plants, their linearisation, LQR gains and costs.
+
+Paper: Preliminaries / Control System (eqs. system_dynamics, inst_lqrcost, finiteLQR),
+In-Factory Subnetwork Control System Model / The Communication-Control Model (eq. loop),
+Simulation Settings / Control plants and Table "Simulation parameters"; DESIGN.md §6 "Control".
+
+State order is ``(x, x_dot, theta, theta_dot)`` (metres, m/s, rad, rad/s); force in newtons.
+Every array carries a leading replication axis ``R`` ("lanes"): states are (R, N, 4), per-subnet
+quantities (R, N). Pure numpy / scipy / python-control: no simpy here.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Control-plant parameters with the paper's / DESIGN §6 defaults.
+
+    Attributes
+    ----------
+    m_cart, m_pole : kg (0.5, 0.1).
+    gravity : m/s^2 (9.8).
+    half_lengths : pole half-length l in metres of (Plant 1, Plant 2) = (0.05, 0.1).
+    sample_periods : sensor period in frames of (Plant 1, Plant 2) = (1, 3).
+    q_diag : diagonal of the LQR state weight Q = diag(1, 10, 10, 100).
+    r : LQR input weight R (0.1).
+    frame_s : integration / frame step tau in seconds (1 ms).
+    init_range : initial state ~ U(-init_range, init_range)^4 (0.2).
+    sensor_noise : sensor reading = true state + U(-sensor_noise, sensor_noise) per component.
+    max_force : |F| clip in newtons (1000).
+    max_x : |x| clip in metres (100).
+    fail_angle_deg, fail_x_m : failure thresholds |theta| > 20 deg or |x| > 3 m (a metric only).
+    plant1_probability : probability that a subnetwork's plant is Plant 1 (0.5).
+    """
+
+    m_cart: float = 0.5
+    m_pole: float = 0.1
+    gravity: float = 9.8
+    half_lengths: tuple[float, float] = (0.05, 0.1)
+    sample_periods: tuple[int, int] = (1, 3)
+    q_diag: tuple[float, float, float, float] = (1.0, 10.0, 10.0, 100.0)
+    r: float = 0.1
+    frame_s: float = 1e-3
+    init_range: float = 0.2
+    sensor_noise: float = 0.05
+    max_force: float = 1000.0
+    max_x: float = 100.0
+    fail_angle_deg: float = 20.0
+    fail_x_m: float = 3.0
+    plant1_probability: float = 0.5
+
+    @property
+    def total_mass(self) -> float:
+        return self.m_cart + self.m_pole
+
+    @property
+    def Q(self) -> np.ndarray:
+        """(4, 4) LQR state weight."""
+        return np.diag(np.asarray(self.q_diag, dtype=float))
+
+
+# --------------------------------------------------------------------------------------------
+# Nonlinear dynamics
+# --------------------------------------------------------------------------------------------
+def dynamics(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
+             params: ControlParams = ControlParams()) -> np.ndarray:
+    """Continuous-time derivative of the nonlinear cart-pole (DESIGN §6), no guards.
+
+    x : (..., 4) state; force : (...) newtons; half_length : broadcastable to (...) metres.
+    Returns (..., 4) = (x_dot, x_ddot, theta_dot, theta_ddot):
+    temp = (F + m_p l theta_dot^2 sin theta) / (m_c + m_p);
+    theta_ddot = (g sin theta - cos theta temp) / (l (4/3 - m_p cos^2 theta / (m_c + m_p)));
+    x_ddot = temp - m_p l theta_ddot cos theta / (m_c + m_p).
+    """
+    x = np.asarray(x, dtype=float)
+    l = np.asarray(half_length, dtype=float)
+    mt = params.total_mass
+    mp = params.m_pole
+    xd, th, thd = x[..., 1], x[..., 2], x[..., 3]
+    s, c = np.sin(th), np.cos(th)
+    temp = (force + mp * l * thd * thd * s) / mt
+    thdd = (params.gravity * s - c * temp) / (l * (4.0 / 3.0 - mp * c * c / mt))
+    xdd = temp - mp * l * thdd * c / mt
+    return np.stack([xd, xdd, thd, thdd], axis=-1)
+
+
+def step(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
+         params: ControlParams = ControlParams()) -> np.ndarray:
+    """One frame (tau = frame_s) of the nonlinear cart-pole by explicit Euler, with guards.
+
+    x : (R, N, 4) true state; force : (R, N) applied force in N; half_length : (R, N) metres (or
+    broadcastable). Returns the new (R, N, 4) state (a new array).
+
+    Exact order: (1) the force is clipped to |F| <= max_force; (2) the derivative is evaluated at
+    the current state with that force; (3) all four components are advanced together,
+    x' = x + tau * dynamics(x, F) (i.e. position with the old velocity, angle with the old
+    angular rate, as in the classic cart-pole code); (4) the position is clipped to
+    |x| <= max_x (velocity untouched); (5) the angle is reset to 0 where |theta| > 2 pi.
+    """
+    f = np.clip(np.asarray(force, dtype=float), -params.max_force, params.max_force)
+    x = np.asarray(x, dtype=float)
+    xn = x + params.frame_s * dynamics(x, f, half_length, params)
+    np.clip(xn[..., 0], -params.max_x, params.max_x, out=xn[..., 0])
+    th = xn[..., 2]
+    th[np.abs(th) > 2.0 * math.pi] = 0.0
+    return xn
+
+
+# --------------------------------------------------------------------------------------------
+# Linearisation and LQR
+# --------------------------------------------------------------------------------------------
+def linear_coefficients(half_length: np.ndarray | float, params: ControlParams = ControlParams()):
+    """Nonzero entries of the linearisation about the upright equilibrium, vectorised over l.
+
+    Returns (a12, a32, b1, b3) with the shape of ``half_length``: A[1,2] = a12, A[3,2] = a32,
+    B[1] = b1, B[3] = b3 (A[0,1] = A[2,3] = 1 implicit). Obtained by differentiating
+    :func:`dynamics` at x = 0, F = 0 (sin theta ~ theta, cos theta ~ 1, theta_dot^2 ~ 0):
+    den = l (4/3 - m_p / M), a32 = g / den, b3 = -1 / (M den), a12 = -m_p l a32 / M,
+    b1 = 1/M - m_p l b3 / M with M = m_c + m_p.
+    """
+    l = np.asarray(half_length, dtype=float)
+    mt = params.total_mass
+    mp = params.m_pole
+    den = l * (4.0 / 3.0 - mp / mt)
+    a32 = params.gravity / den
+    b3 = -1.0 / (mt * den)
+    a12 = -mp * l * a32 / mt
+    b1 = 1.0 / mt - mp * l * b3 / mt
+    return a12, a32, b1, b3
+
+
+def linearise(half_length: float, params: ControlParams = ControlParams()) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous linearised model (A (4, 4), B (4, 1)) of the cart-pole with half-length l.
+
+    Paper's table: Plant 1 (l = 0.05) A[1,2] = -1.4, A[3,2] = 168, B = [0, 1.90, 0, -28.57];
+    Plant 2 (l = 0.1) A[3,2] = 84, B[3] = -14.29.
+    """
+    a12, a32, b1, b3 = (float(v) for v in linear_coefficients(float(half_length), params))
+    A = np.array([[0.0, 1.0, 0.0, 0.0],
+                  [0.0, 0.0, a12, 0.0],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [0.0, 0.0, a32, 0.0]])
+    B = np.array([[0.0], [b1], [0.0], [b3]])
+    return A, B
+
+
+@functools.lru_cache(maxsize=64)
+def _lqr_gain_cached(half_length: float, params: ControlParams) -> np.ndarray:
+    A, B = linearise(half_length, params)
+    K, _, _ = ct.lqr(A, B, params.Q, np.array([[params.r]]))
+    k = np.asarray(K, dtype=float).reshape(4)
+    k.flags.writeable = False
+    return k
+
+
+def lqr_gain(half_length: float, params: ControlParams = ControlParams()) -> np.ndarray:
+    """(4,) continuous-time LQR gain K (python-control ``lqr``) for u = -K x. Cached, read-only.
+
+    K = [-3.1623, -12.5765, -96.0126, -32.5741] for l = 0.05 m and
+    [-3.1623, -12.6073, -97.2166, -33.5452] for l = 0.1 m.
+    """
+    return _lqr_gain_cached(float(half_length), params)
+
+
+def gain_table(params: ControlParams = ControlParams()) -> np.ndarray:
+    """(2, 4) LQR gains of (Plant 1, Plant 2), indexable by plant type."""
+    return np.stack([lqr_gain(l, params) for l in params.half_lengths])
+
+
+# --------------------------------------------------------------------------------------------
+# Plants of a batch
+# --------------------------------------------------------------------------------------------
+@dataclass
+class PlantSet:
+    """The plants of R lanes x N subnetworks for one episode.
+
+    plant_type : (R, N) int, 0 = Plant 1, 1 = Plant 2.
+    half_length : (R, N) float, pole half-length in metres.
+    period : (R, N) int, sensor period in frames.
+    offset : (R, N) int, first sampling frame, uniform in [0, period).
+    gain : (R, N, 4) float, LQR gain per subnetwork (u = -K x).
+    x0 : (R, N, 4) float, initial true state ~ U(-init_range, init_range)^4.
+    """
+
+    plant_type: np.ndarray
+    half_length: np.ndarray
+    period: np.ndarray
+    offset: np.ndarray
+    gain: np.ndarray
+    x0: np.ndarray
+
+    def due(self, frame: int) -> np.ndarray:
+        """(R, N) bool: the sensor samples in frame ``frame`` (0-based), i.e. frame >= offset
+        and (frame - offset) % period == 0."""
+        d = frame - self.offset
+        return (d >= 0) & (d % self.period == 0)
+
+
+def draw_plants(params: ControlParams, n_subnets: int, rngs: Sequence[np.random.Generator]) -> PlantSet:
+    """Draw the plants of R = len(rngs) lanes; lane r uses only ``rngs[r]``.
+
+    Per lane, in this order: N uniforms for the type (Plant 1 iff u < plant1_probability),
+    N uniforms for the offset (floor(u * period)), then an (N, 4) block of uniforms for x0.
+    A lane's arrays are therefore the same whatever the batch it is drawn in.
+    """
+    R = len(rngs)
+    N = int(n_subnets)
+    u_type = np.empty((R, N))
+    u_off = np.empty((R, N))
+    x0 = np.empty((R, N, 4))
+    a = params.init_range
+    for r, rng in enumerate(rngs):  # once per episode, not a hot path
+        u_type[r] = rng.random(N)
+        u_off[r] = rng.random(N)
+        x0[r] = rng.uniform(-a, a, size=(N, 4))
+    plant_type = np.where(u_type < params.plant1_probability, 0, 1).astype(np.int64)
+    half_length = np.asarray(params.half_lengths, dtype=float)[plant_type]
+    period = np.asarray(params.sample_periods, dtype=np.int64)[plant_type]
+    offset = np.minimum(np.floor(u_off * period).astype(np.int64), period - 1)
+    gain = gain_table(params)[plant_type]
+    return PlantSet(plant_type=plant_type, half_length=half_length, period=period,
+                    offset=offset, gain=gain, x0=x0)
+
+
+# --------------------------------------------------------------------------------------------
+# Controller, estimator, costs
+# --------------------------------------------------------------------------------------------
+def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:
+    """F = K (x_ref - x_hat) = -K x_hat with x_ref = 0, clipped to |F| <= max_force.
+
+    x_hat : (R, N, 4) state estimate; gain : (R, N, 4) (or (4,)). Returns (R, N) newtons.
+    """
+    f = -np.einsum("...i,...i->...", np.asarray(x_hat, dtype=float), np.asarray(gain, dtype=float))
+    return np.clip(f, -params.max_force, params.max_force)
+
+
+def predict(x_hat: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
+            params: ControlParams = ControlParams()) -> np.ndarray:
+    """One frame of the linearised model by Euler: x + tau (A x + B F).
+
+    x_hat : (R, N, 4); force : (R, N) newtons (used as given, no clipping); half_length : (R, N)
+    metres (or broadcastable). Returns (R, N, 4). Used by an AP to propagate its last received
+    state with the controls sent since.
+    """
+    x = np.asarray(x_hat, dtype=float)
+    f = np.asarray(force, dtype=float)
+    a12, a32, b1, b3 = linear_coefficients(half_length, params)
+    tau = params.frame_s
+    out = np.empty(np.broadcast_shapes(x.shape, f.shape + (4,)))
+    out[..., 0] = x[..., 0] + tau * x[..., 1]
+    out[..., 1] = x[..., 1] + tau * (a12 * x[..., 2] + b1 * f)
+    out[..., 2] = x[..., 2] + tau * x[..., 3]
+    out[..., 3] = x[..., 3] + tau * (a32 * x[..., 2] + b3 * f)
+    return out
+
+
+def instantaneous_cost(x: np.ndarray, force: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:
+    """chi = x^T Q x + R F^2 (Paper eq. inst_lqrcost). x : (R, N, 4), force : (R, N) -> (R, N)."""
+    x = np.asarray(x, dtype=float)
+    q = np.asarray(params.q_diag, dtype=float)
+    f = np.asarray(force, dtype=float)
+    return np.einsum("...i,i->...", x * x, q) + params.r * f * f
+
+
+def failed(x: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:
+    """(R, N) bool: |theta| > fail_angle_deg or |x| > fail_x_m (a metric; the episode goes on)."""
+    x = np.asarray(x)
+    return (np.abs(x[..., 2]) > math.radians(params.fail_angle_deg)) | (np.abs(x[..., 0]) > params.fail_x_m)
+
+
+def sensor_reading(x: np.ndarray, noise_u: np.ndarray) -> np.ndarray:
+    """Sensor output = true state + noise. x, noise_u : (R, N, 4); noise_u ~ U(-sensor_noise,
+    sensor_noise) supplied by the caller (from the episode's sensor-noise stream)."""
+    return np.asarray(x, dtype=float) + noise_u
+
+
+def draw_sensor_noise(rngs: Sequence[np.random.Generator], n_subnets: int,
+                      params: ControlParams = ControlParams()) -> np.ndarray:
+    """(R, N, 4) draws U(-sensor_noise, sensor_noise); lane r uses only ``rngs[r]``."""
+    a = params.sensor_noise
+    return np.stack([rng.uniform(-a, a, size=(int(n_subnets), 4)) for rng in rngs])

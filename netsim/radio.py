@@ -1,0 +1,276 @@
+"""Radio layer: noise, SINR, finite-blocklength BLER and packet-success draws.
+
+Paper: Preliminaries / Communication Model (eqs. errormodel, errorindicatorblock,
+errorindicatorsubbands), In-Factory Subnetwork Control System Model / The SINR Model (eq. SINR),
+Simulation Settings (Table "Simulation parameters"); DESIGN.md §6 "Radio" and §6b "Success".
+
+Conventions
+-----------
+* Every array carries a leading replication axis ``R`` ("lanes").
+* Gains are rx-major: ``gain[r, i, j, l, k]`` is the linear power gain from transmitter ``j`` to
+  receiver ``i`` on sub-band ``l``, channel block ``k``; the own link is ``i == j``.
+* Powers are in watts (linear), SINR is linear (not dB).
+
+Pure numpy / scipy: no simpy here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+from netsim.registry import Registry
+
+_LOG2E = 1.0 / math.log(2.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters and unit helpers
+# --------------------------------------------------------------------------------------------
+def dbm_to_w(dbm: np.ndarray | float) -> np.ndarray | float:
+    """Power in dBm -> watts: ``10 ** ((dBm - 30) / 10)``. Scalars in, float out."""
+    out = 10.0 ** ((np.asarray(dbm, dtype=float) - 30.0) / 10.0)
+    return float(out) if out.ndim == 0 else out
+
+
+def w_to_dbm(w: np.ndarray | float) -> np.ndarray | float:
+    """Power in watts -> dBm: ``10 log10(W) + 30`` (``-inf`` for 0 W). Scalars in, float out."""
+    with np.errstate(divide="ignore"):
+        out = 10.0 * np.log10(np.asarray(w, dtype=float)) + 30.0
+    return float(out) if out.ndim == 0 else out
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    """Radio parameters, defaults from the paper's Table "Simulation parameters".
+
+    Attributes
+    ----------
+    n_subbands : L, number of sub-bands (3).
+    blocks_per_subband : K, channel blocks per sub-band (3).
+    subcarriers_per_block : subcarriers in one channel block (12).
+    scs_hz : subcarrier spacing in Hz (480 kHz).
+    noise_figure_db : receiver noise figure in dB (10).
+    noise_psd_dbm_hz : thermal noise PSD in dBm/Hz (-174).
+    p_max_dbm : maximum transmit power per device in dBm (0), before the split over blocks.
+    code_rate : R_c (1/2).
+    slot_s : UL / DL air time tau in seconds (0.1 ms each).
+    ul_bits : UL (sensor) packet size D in bits (64 bytes = 512 bits).
+    dl_bits : DL (control) packet size D in bits (32 bytes = 256 bits).
+    """
+
+    n_subbands: int = 3
+    blocks_per_subband: int = 3
+    subcarriers_per_block: int = 12
+    scs_hz: float = 480e3
+    noise_figure_db: float = 10.0
+    noise_psd_dbm_hz: float = -174.0
+    p_max_dbm: float = 0.0
+    code_rate: float = 0.5
+    slot_s: float = 1e-4
+    ul_bits: int = 512
+    dl_bits: int = 256
+
+    @property
+    def block_bandwidth_hz(self) -> float:
+        """B_block = subcarriers_per_block * scs (5.76 MHz)."""
+        return self.subcarriers_per_block * self.scs_hz
+
+    @property
+    def noise_per_block_dbm(self) -> float:
+        """Thermal noise per channel block in dBm: -174 + 10 log10(B_block) + NF = -96.4 dBm."""
+        return self.noise_psd_dbm_hz + 10.0 * math.log10(self.block_bandwidth_hz) + self.noise_figure_db
+
+    @property
+    def noise_per_block_w(self) -> float:
+        """Thermal noise per channel block in watts (about 2.29e-13 W)."""
+        return float(dbm_to_w(self.noise_per_block_dbm))
+
+    @property
+    def p_max_w(self) -> float:
+        """Maximum transmit power in watts (1 mW)."""
+        return float(dbm_to_w(self.p_max_dbm))
+
+    @property
+    def channel_uses(self) -> float:
+        """Pi = 2 B_block tau channel uses per block and slot (1152)."""
+        return 2.0 * self.block_bandwidth_hz * self.slot_s
+
+    def bits_per_block(self, packet_bits: float, n_used_subbands: np.ndarray | int) -> np.ndarray | float:
+        """b = D / (R_c * L_bar * K): coded bits carried by each used block.
+
+        ``n_used_subbands`` (L_bar) may be an int or an array (e.g. (R, N)); the result has its
+        shape. L_bar = 0 gives ``inf`` (no transmission; BLER 1).
+        """
+        lbar = np.asarray(n_used_subbands, dtype=float)
+        with np.errstate(divide="ignore"):
+            b = packet_bits / (self.code_rate * lbar * self.blocks_per_subband)
+        return float(b) if b.ndim == 0 else b
+
+
+def bits_per_block(packet_bits: float, n_used_subbands: np.ndarray | int,
+                   params: RadioParams = RadioParams()) -> np.ndarray | float:
+    """Module-level alias of :meth:`RadioParams.bits_per_block`."""
+    return params.bits_per_block(packet_bits, n_used_subbands)
+
+
+def split_power(p_total_w: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """Split each transmitter's total power evenly over its used blocks: p_block = p / (L_bar K).
+
+    p_total_w : (R, N) watts; used : (R, N, L, K) bool. Returns (R, N, L, K) watts, 0 on unused
+    blocks and for transmitters with no used block.
+    """
+    used = np.asarray(used, dtype=bool)
+    n_used = used.sum(axis=(-2, -1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(n_used > 0, np.asarray(p_total_w, dtype=float) / np.maximum(n_used, 1), 0.0)
+    return per[..., None, None] * used
+
+
+# --------------------------------------------------------------------------------------------
+# SINR
+# --------------------------------------------------------------------------------------------
+_OFFDIAG_CACHE: dict[tuple[int, np.dtype], np.ndarray] = {}
+
+
+def _offdiag(n: int, dtype: np.dtype) -> np.ndarray:
+    key = (n, np.dtype(dtype))
+    m = _OFFDIAG_CACHE.get(key)
+    if m is None:
+        m = 1.0 - np.eye(n, dtype=dtype)
+        m.flags.writeable = False
+        _OFFDIAG_CACHE[key] = m
+    return m
+
+
+def interference_plus_noise(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> np.ndarray:
+    """Interference plus noise at each receiver, own link excluded (what an AP senses as RSSI).
+
+    Parameters
+    ----------
+    gain : (R, N, N, L, K) linear power gain, rx-major (``gain[r, i, j]`` from tx j to rx i).
+    p_block : (R, N, L, K) watts transmitted by transmitter j on each block (0 if silent/unused).
+    noise_w : noise power per block in watts (scalar or broadcastable to (R, N, L, K)).
+
+    Returns
+    -------
+    (R, N, L, K) watts: ``sum_{j != i} p_block[j] gain[i, j] + noise``. The sum runs over the
+    other transmitters only (an einsum with a zeroed diagonal), never total minus own, so it does
+    not cancel in float32.
+    """
+    gain = np.asarray(gain)
+    p_block = np.asarray(p_block)
+    dt = np.result_type(gain.dtype, p_block.dtype, np.float32)
+    n = gain.shape[1]
+    interf = np.einsum("rijlk,ij,rjlk->rilk", gain, _offdiag(n, dt), p_block, optimize=False)
+    interf += noise_w
+    return interf
+
+
+def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> np.ndarray:
+    """SINR of each receiver's own link per block (Paper eq. SINR).
+
+    gain : (R, N, N, L, K) linear, rx-major; p_block : (R, N, L, K) watts; noise_w : watts per
+    block. Returns (R, N, L, K) linear SINR ``p_block[i] g[i, i] / (sum_{j!=i} p_block[j] g[i, j]
+    + noise)``; 0 where receiver i's own transmitter is silent on the block.
+    """
+    gain = np.asarray(gain)
+    ipn = interference_plus_noise(gain, p_block, noise_w)
+    own = np.diagonal(gain, axis1=1, axis2=2)  # (R, L, K, N)
+    own = np.moveaxis(own, -1, 1)  # (R, N, L, K)
+    return (own * p_block) / ipn
+
+
+# --------------------------------------------------------------------------------------------
+# Finite-blocklength BLER
+# --------------------------------------------------------------------------------------------
+def bler(sinr_lin: np.ndarray, bits_per_block: np.ndarray | float, channel_uses: float = 1152.0) -> np.ndarray:
+    """Finite-blocklength block error probability (Paper eq. errormodel; DESIGN §6 Radio).
+
+    eps = Q((Pi C - b + 0.5 log2 Pi) / sqrt(Pi V)), C = 0.5 log2(1 + gamma),
+    V = gamma (gamma + 2) / (2 (gamma + 1)^2) (log2 e)^2.
+
+    Parameters
+    ----------
+    sinr_lin : linear SINR gamma >= 0, any shape (typically (R, N, L, K)).
+    bits_per_block : b, broadcastable to ``sinr_lin`` (e.g. (R, N, 1, 1) or a scalar); ``inf``
+        means nothing can be delivered (eps = 1).
+    channel_uses : Pi (1152 for the paper's numerology).
+
+    Returns
+    -------
+    eps in [0, 1], float64 array with the broadcast shape (a float for scalar inputs).
+    eps = 1 where gamma <= 0 (or NaN).
+    Numerically safe: C via log1p, V via -expm1(-2 log1p(gamma)) / 2 (no overflow at large gamma,
+    no cancellation at small gamma), Q(z) = ndtr(-z).
+    """
+    g = np.asarray(sinr_lin, dtype=np.float64)
+    b = np.asarray(bits_per_block, dtype=np.float64)
+    if g.ndim == 0 and b.ndim == 0:  # scalars: in-place numpy ops need arrays
+        return float(bler(g.reshape(1), b.reshape(1), channel_uses)[0])
+    n = float(channel_uses)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        l1p = np.log1p(np.maximum(g, 0.0))  # ln(1 + gamma)
+        # sqrt(Pi V) with V = (1 - (1 + gamma)^-2) / 2 (log2 e)^2
+        den = np.expm1(-2.0 * l1p)
+        den *= -0.5 * _LOG2E * _LOG2E * n
+        np.sqrt(den, out=den)
+        # Pi C - b + 0.5 log2 Pi with C = 0.5 log2(1 + gamma)
+        z = l1p * (0.5 * _LOG2E * n)
+        z = z - b
+        z += 0.5 * math.log2(n)
+        z /= den
+        np.copyto(z, -np.inf, where=~(g > 0.0))  # gamma <= 0 or NaN: eps = 1
+        np.negative(z, out=z)
+        return ndtr(z, out=z)  # Q(z) = Phi(-z)
+
+
+# --------------------------------------------------------------------------------------------
+# Packet success draws
+# --------------------------------------------------------------------------------------------
+SUCCESS = Registry("packet success model")
+
+
+@SUCCESS.register("per_block")
+def success_per_block(eps: np.ndarray, used: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Paper's model (eqs. errorindicatorblock, errorindicatorsubbands).
+
+    eps, used (bool), u (U(0,1) draws): (R, N, L, K). Each used block is received iff
+    ``u < 1 - eps``; the packet is received iff every used block is. A packet with no used block
+    is not a transmission and returns False. Returns (R, N) bool. P(ok) = prod_k (1 - eps_k).
+    """
+    used = np.asarray(used, dtype=bool)
+    block_ok = np.asarray(u) < (1.0 - np.asarray(eps))
+    return np.all(block_ok | ~used, axis=(-2, -1)) & np.any(used, axis=(-2, -1))
+
+
+@SUCCESS.register("per_packet")
+def success_per_packet(eps: np.ndarray, used: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Authors'-code model (DESIGN §6b "Success"): one uniform per packet, ``u[..., 0, 0]``.
+
+    eps, used (bool), u: (R, N, L, K). The packet is received iff ``u0 > eps_k`` for every used
+    block, i.e. P(ok) = 1 - max_k eps_k. No used block -> False. Returns (R, N) bool.
+    """
+    used = np.asarray(used, dtype=bool)
+    eps_max = np.max(np.where(used, eps, 0.0), axis=(-2, -1))
+    u0 = np.asarray(u)[..., 0, 0]
+    return (u0 > eps_max) & np.any(used, axis=(-2, -1))
+
+
+def success_probability(eps: np.ndarray, used: np.ndarray, model: str = "per_block") -> np.ndarray:
+    """Exact packet success probability of a success model, (R, N) from (R, N, L, K) inputs.
+
+    ``per_block``: prod over used blocks of (1 - eps); ``per_packet``: 1 - max over used blocks of
+    eps. 0 where no block is used.
+    """
+    used = np.asarray(used, dtype=bool)
+    any_used = np.any(used, axis=(-2, -1))
+    if model == "per_block":
+        p = np.prod(np.where(used, 1.0 - np.asarray(eps), 1.0), axis=(-2, -1))
+    elif model == "per_packet":
+        p = 1.0 - np.max(np.where(used, eps, 0.0), axis=(-2, -1))
+    else:
+        raise KeyError(f"unknown packet success model {model!r}")
+    return np.where(any_used, p, 0.0)

@@ -1,0 +1,226 @@
+"""Closed-form tests of netsim.radio (noise, SINR, finite-blocklength BLER, success draws)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from netsim import radio
+from netsim.radio import SUCCESS, RadioParams, bler, dbm_to_w, interference_plus_noise, sinr, w_to_dbm
+
+
+# ------------------------------------------------------------------------------------------ params
+def test_noise_per_block_is_minus_96_4_dbm():
+    p = RadioParams()
+    assert p.noise_per_block_dbm == pytest.approx(-96.4, abs=0.05)
+    assert w_to_dbm(p.noise_per_block_w) == pytest.approx(-96.4, abs=0.05)
+    # independent: kTB F with -174 dBm/Hz, 12 x 480 kHz, NF 10 dB
+    expected_w = 1e-3 * 10 ** (-17.4) * 12 * 480e3 * 10.0
+    assert p.noise_per_block_w == pytest.approx(expected_w, rel=1e-12)
+
+
+def test_unit_helpers():
+    assert dbm_to_w(0.0) == pytest.approx(1e-3)
+    assert dbm_to_w(30.0) == pytest.approx(1.0)
+    assert w_to_dbm(1e-3) == pytest.approx(0.0)
+    np.testing.assert_allclose(w_to_dbm(dbm_to_w(np.array([-25.0, -96.4, 0.0]))), [-25.0, -96.4, 0.0])
+    assert RadioParams().p_max_w == pytest.approx(1e-3)
+
+
+def test_channel_uses_and_bits_per_block():
+    p = RadioParams()
+    assert p.channel_uses == pytest.approx(1152.0)
+    assert p.bits_per_block(512, 1) == pytest.approx(512 / (0.5 * 1 * 3))
+    assert p.bits_per_block(512, 3) == pytest.approx(512 / (0.5 * 3 * 3))
+    assert p.bits_per_block(256, 2) == pytest.approx(256 / (0.5 * 2 * 3))
+    np.testing.assert_allclose(radio.bits_per_block(512, np.array([[1, 2, 3]])),
+                               [[512 / 1.5, 512 / 3.0, 512 / 4.5]])
+    assert p.bits_per_block(p.ul_bits, 1) == pytest.approx(341.3333333)
+    assert p.bits_per_block(p.dl_bits, 1) == pytest.approx(170.6666667)
+
+
+# ------------------------------------------------------------------------------------------ BLER
+def _bler_reference(gamma: float, b: float, n: float = 1152.0) -> float:
+    """The paper's eq. (errormodel), written independently with math.erfc."""
+    c = 0.5 * math.log2(1.0 + gamma)
+    v = gamma * (gamma + 2.0) / (2.0 * (gamma + 1.0) ** 2) * math.log2(math.e) ** 2
+    z = (n * c - b + 0.5 * math.log2(n)) / math.sqrt(n * v)
+    return 0.5 * math.erfc(z / math.sqrt(2.0))
+
+
+@pytest.mark.parametrize("sinr_db", [-3.0, 0.0, 3.0])
+@pytest.mark.parametrize("lbar", [1, 3])
+def test_bler_matches_formula(sinr_db, lbar):
+    p = RadioParams()
+    b = p.bits_per_block(p.ul_bits, lbar)
+    g = 10 ** (sinr_db / 10)
+    ref = _bler_reference(g, b)
+    got = float(bler(np.array([g]), b, p.channel_uses)[0])
+    assert got == pytest.approx(ref, rel=1e-9, abs=1e-300)
+
+
+def test_bler_known_magnitudes():
+    # sanity of scale: UL, one sub-band: -3 dB is a coin flip, 0 dB is ~1e-15
+    b = RadioParams().bits_per_block(512, 1)
+    eps = bler(10 ** (np.array([-3.0, 0.0]) / 10), b)
+    assert 0.3 < eps[0] < 0.7
+    assert 1e-17 < eps[1] < 1e-13
+
+
+def test_bler_monotone_in_sinr_and_in_subbands():
+    p = RadioParams()
+    g = 10 ** (np.linspace(-15, 15, 301) / 10)
+    for lbar in (1, 2, 3):
+        eps = bler(g, p.bits_per_block(p.ul_bits, lbar))
+        assert np.all(np.diff(eps) <= 0)
+        mid = eps[(eps > 1e-300) & (eps < 1 - 1e-12)]  # away from float saturation
+        assert mid.size > 50 and np.all(np.diff(mid) < 0)
+        assert eps[0] > 0.99 and eps[-1] < 1e-100
+    # decreasing in L_bar at a fixed per-block SINR (fewer bits per block)
+    for sinr_db in (-6.0, -3.0, 0.0):
+        gg = np.array([10 ** (sinr_db / 10)])
+        e = [float(bler(gg, p.bits_per_block(p.ul_bits, lb))[0]) for lb in (1, 2, 3)]
+        assert e[0] > e[1] > e[2]
+
+
+def test_bler_edge_cases_numerically_safe():
+    b = RadioParams().bits_per_block(512, 1)
+    g = np.array([0.0, 1e-300, 1e-12, 1e6, 1e30, 1e300, np.inf])
+    with np.errstate(all="raise"):
+        eps = bler(g, b)
+    assert eps[0] == 1.0 and eps[1] == pytest.approx(1.0) and eps[2] == pytest.approx(1.0)
+    assert np.all(eps[3:] == 0.0)
+    assert np.all(np.isfinite(eps)) and np.all((eps >= 0) & (eps <= 1))
+    assert isinstance(bler(1.0, b), float) and bler(1.0, b) == pytest.approx(_bler_reference(1.0, b))
+    # infinite bits per block (no used sub-band) -> never delivered
+    assert bler(np.array([10.0]), np.inf)[0] == pytest.approx(1.0)
+    # float32 input works and broadcasting of b per subnetwork
+    eps32 = bler(np.full((2, 3, 3, 3), 2.0, dtype=np.float32), np.array([341.3, 113.8])[:, None, None, None])
+    assert eps32.shape == (2, 3, 3, 3) and eps32[0, 0, 0, 0] > eps32[1, 0, 0, 0]
+
+
+# ------------------------------------------------------------------------------------------ SINR
+def _brute_sinr(gain, p_block, noise):
+    R, N, _, L, K = gain.shape
+    out = np.zeros((R, N, L, K))
+    ipn = np.zeros((R, N, L, K))
+    for r in range(R):
+        for i in range(N):
+            for l in range(L):
+                for k in range(K):
+                    interf = 0.0
+                    for j in range(N):
+                        if j != i:
+                            interf += p_block[r, j, l, k] * gain[r, i, j, l, k]
+                    ipn[r, i, l, k] = interf + noise
+                    out[r, i, l, k] = p_block[r, i, l, k] * gain[r, i, i, l, k] / (interf + noise)
+    return out, ipn
+
+
+def test_sinr_against_brute_force():
+    rng = np.random.default_rng(1)
+    R, N, L, K = 3, 5, 3, 2
+    gain = rng.exponential(size=(R, N, N, L, K)) * 10 ** rng.uniform(-11, -6, size=(R, N, N, 1, 1))
+    used = rng.random((R, N, L, K)) < 0.6
+    p_block = used * rng.uniform(1e-5, 1e-3, size=(R, N, 1, 1))
+    noise = RadioParams().noise_per_block_w
+    ref, ref_ipn = _brute_sinr(gain, p_block, noise)
+    np.testing.assert_allclose(sinr(gain, p_block, noise), ref, rtol=1e-12)
+    np.testing.assert_allclose(interference_plus_noise(gain, p_block, noise), ref_ipn, rtol=1e-12)
+    assert np.all(sinr(gain, p_block, noise)[~used] == 0.0)
+
+
+def test_interference_excludes_own_link_and_is_float32_safe():
+    rng = np.random.default_rng(2)
+    R, N, L, K = 2, 4, 3, 3
+    gain = rng.exponential(size=(R, N, N, L, K)) * 1e-10
+    p_block = np.full((R, N, L, K), 1e-3 / 3)
+    noise = 1e-13
+    base = interference_plus_noise(gain, p_block, noise)
+    g2 = gain.copy()
+    idx = np.arange(N)
+    g2[:, idx, idx] *= 1e6  # own links much stronger: interference must not change
+    np.testing.assert_allclose(interference_plus_noise(g2, p_block, noise), base, rtol=1e-12)
+    # float32 with own signal 1e9 x the interference: total-minus-own would cancel to ~0
+    g32 = g2.astype(np.float32)
+    p32 = p_block.astype(np.float32)
+    ipn32 = interference_plus_noise(g32, p32, np.float32(noise))
+    np.testing.assert_allclose(ipn32, base, rtol=1e-5)
+    s32 = sinr(g32, p32, np.float32(noise))
+    assert np.all(np.isfinite(s32))
+    np.testing.assert_allclose(s32, sinr(g2, p_block, noise), rtol=1e-5)
+
+
+def test_split_power():
+    used = np.zeros((1, 3, 3, 3), bool)
+    used[0, 0, 0] = True          # one sub-band
+    used[0, 1] = True             # all sub-bands
+    p = radio.split_power(np.array([[1e-3, 1e-3, 1e-3]]), used)
+    np.testing.assert_allclose(p[0, 0, 0], 1e-3 / 3)
+    np.testing.assert_allclose(p[0, 1], 1e-3 / 9)
+    assert np.all(p[0, 2] == 0) and np.all(p[0, 0, 1:] == 0)
+
+
+# ------------------------------------------------------------------------------------------ success
+def _success_case(n_draws: int, seed: int):
+    rng = np.random.default_rng(seed)
+    eps = np.full((n_draws, 2, 3, 3), 0.9)  # unused blocks are very bad: must be ignored
+    used = np.zeros_like(eps, dtype=bool)
+    eps[:, 0, 0, :] = [0.1, 0.2, 0.05]      # subnet 0: one sub-band, three blocks
+    used[:, 0, 0, :] = True
+    eps[:, 1, 0, :] = [0.01, 0.02, 0.03]    # subnet 1: two sub-bands
+    eps[:, 1, 2, :] = [0.3, 0.01, 0.02]
+    used[:, 1, 0, :] = True
+    used[:, 1, 2, :] = True
+    u = rng.random(eps.shape)
+    return eps, used, u
+
+
+def _check_freq(freq, prob, n):
+    sigma = math.sqrt(prob * (1 - prob) / n)
+    assert abs(freq - prob) < 5 * sigma, (freq, prob, sigma)
+
+
+def test_per_block_success_frequency():
+    n = 200_000
+    eps, used, u = _success_case(n, 3)
+    ok = SUCCESS.get("per_block")(eps, used, u)
+    assert ok.shape == (n, 2) and ok.dtype == bool
+    p0 = 0.9 * 0.8 * 0.95
+    p1 = 0.99 * 0.98 * 0.97 * 0.7 * 0.99 * 0.98
+    _check_freq(ok[:, 0].mean(), p0, n)
+    _check_freq(ok[:, 1].mean(), p1, n)
+    np.testing.assert_allclose(radio.success_probability(eps[:1], used[:1], "per_block")[0], [p0, p1])
+    # it is not the per-packet probability (the test can tell them apart)
+    assert abs(ok[:, 0].mean() - 0.8) > 0.05
+
+
+def test_per_packet_success_frequency():
+    n = 200_000
+    eps, used, u = _success_case(n, 4)
+    ok = SUCCESS.get("per_packet")(eps, used, u)
+    assert ok.shape == (n, 2)
+    _check_freq(ok[:, 0].mean(), 1 - 0.2, n)
+    _check_freq(ok[:, 1].mean(), 1 - 0.3, n)
+    np.testing.assert_allclose(radio.success_probability(eps[:1], used[:1], "per_packet")[0], [0.8, 0.7])
+    # only u[..., 0, 0] matters
+    u2 = u.copy()
+    u2[..., 1:, :] = 0.0
+    u2[..., 0, 1:] = 0.0
+    np.testing.assert_array_equal(SUCCESS.get("per_packet")(eps, used, u2), ok)
+
+
+@pytest.mark.parametrize("name", ["per_block", "per_packet"])
+def test_no_used_block_is_no_success(name):
+    eps = np.zeros((4, 3, 3, 3))
+    used = np.zeros_like(eps, dtype=bool)
+    u = np.full(eps.shape, 0.5)
+    assert not SUCCESS.get(name)(eps, used, u).any()
+    used[:, 1, 2, 0] = True
+    ok = SUCCESS.get(name)(eps, used, u)
+    assert ok[:, 1].all() and not ok[:, 0].any() and not ok[:, 2].any()
+
+
+def test_registry_names():
+    assert set(SUCCESS.names()) >= {"per_block", "per_packet"}
