@@ -46,10 +46,8 @@ class Network:
         self.sensors = [Sensor(self, n) for n in range(N)]
         self.actuators = [Actuator(self, n) for n in range(N)]
         self.parent = ParentController(self)
-        for node in (*self.aps, *self.sensors, *self.actuators):
+        for node in (self.parent, *self.aps, *self.sensors, *self.actuators):
             env.process(node.run())
-        if protocol.centralised:
-            env.process(self.parent.run())
 
     def deliver(self, msg: Message) -> None:
         """Hand a resolved message to its destination node."""

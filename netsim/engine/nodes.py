@@ -161,5 +161,6 @@ class ParentController:
 
     def run(self):
         body = self.net.protocol.parent(self.ctx)
-        if body is not None:
-            yield from body
+        if body is None:
+            return
+        yield from body
