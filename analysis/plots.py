@@ -1,0 +1,326 @@
+"""The paper's figures as PNG files (matplotlib, Agg canvas, no pyplot global state).
+
+Every function takes plain numpy data and an output ``path`` (parent directories are
+created), writes one PNG and returns the ``Path``.  Figures are built on
+``matplotlib.figure.Figure`` directly, so importing this module never changes the
+process-wide matplotlib backend and is safe in worker processes.
+
+CCDF plots draw ``P(X >= x)`` (see :func:`analysis.stats.ccdf` with ``inclusive=True``) as a
+step function on a log y axis, so the tail ends at 1/n instead of vanishing at 0; the 99% and
+99.9% levels (P = 1e-2 and 1e-3) are drawn as dashed horizontal lines.  On a log x axis the
+values <= 0 (e.g. a BLER of exactly 0) cannot be drawn; they still count in n, so the curve
+starts at the share of positive values.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
+
+from . import stats
+
+__all__ = [
+    "protocol_color",
+    "plot_cost_ccdf",
+    "plot_bler_ccdf",
+    "plot_percentiles_by_density",
+    "plot_policy",
+    "plot_plant_trace",
+    "plot_pareto",
+]
+
+# Fixed colours for the paper's protocols, so that every figure agrees; other names cycle.
+_KNOWN = {
+    "ideal": "black", "fp": "tab:red", "random": "tab:orange", "seq greedy": "tab:brown",
+    "seqgreedy": "tab:brown", "seq_greedy": "tab:brown", "sisa": "tab:blue",
+    "sisa+pc": "tab:cyan", "sisa_pc": "tab:cyan", "sisa-pc": "tab:cyan", "cadic": "tab:green",
+    "cadic (proposed)": "tab:green", "cadic-p": "tab:green", "cadic (modified)": "tab:purple",
+    "cadic-m": "tab:purple", "cadic_modified": "tab:purple", "cadic_m": "tab:purple",
+}
+_CYCLE = ["tab:olive", "tab:pink", "tab:gray", "gold", "navy", "teal", "maroon"]
+_LEVELS = ((1e-2, "99%"), (1e-3, "99.9%"))
+
+
+def protocol_color(name: str, index: int = 0) -> str:
+    """Colour of a protocol: fixed for the paper's protocols, else from a cycle by ``index``."""
+    return _KNOWN.get(str(name).strip().lower(), _CYCLE[index % len(_CYCLE)])
+
+
+def _new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return fig, axes
+
+
+def _save(fig: Figure, path) -> Path:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, format="png", dpi=150)
+    return p
+
+
+def _ccdf_curve(ax, values, label, color, logx, linestyle="-"):
+    """Draw P(X >= x); returns n (number of non-NaN values)."""
+    x, p = stats.ccdf(values, inclusive=True)
+    n = x.size
+    if logx:
+        keep = x > 0
+        x, p = x[keep], p[keep]
+    if x.size:
+        ax.plot(x, p, drawstyle="steps-pre", color=color, linestyle=linestyle, label=label,
+                linewidth=1.6)
+    else:  # nothing drawable (e.g. all-zero BLER of Ideal): keep the legend entry
+        ax.plot([], [], color=color, linestyle=linestyle, label=f"{label} (all 0)")
+    return n
+
+
+def _auto_logx(series: Mapping[str, np.ndarray]) -> bool:
+    pos = np.concatenate([np.asarray(v, float)[np.asarray(v, float) > 0] for v in series.values()]
+                         or [np.zeros(0)])
+    if pos.size == 0:
+        return False
+    return pos.max() / pos.min() > 50
+
+
+def _finish_ccdf_axes(ax, n_max, xlabel, show_levels=True):
+    ax.set_yscale("log")
+    floor = 0.5 / max(n_max, 1)
+    ax.set_ylim(min(floor, 5e-4), 1.5)
+    if show_levels:
+        for level, name in _LEVELS:
+            ax.axhline(level, color="0.35", linestyle="--", linewidth=0.9)
+            ax.annotate(name, xy=(0.995, level), xycoords=("axes fraction", "data"),
+                        xytext=(0, 2), textcoords="offset points", fontsize=8, color="0.3",
+                        ha="right", va="bottom")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("CCDF  P(X ≥ x)")
+    ax.grid(True, which="both", alpha=0.25)
+
+
+def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = None, *,
+                   logx: bool | None = None,
+                   xlabel: str = "Finite-horizon control cost") -> Path:
+    """CCDF of the finite-horizon control cost, one curve per protocol (``{name: costs}``).
+    ``logx`` defaults to a log x axis when the positive values span more than a factor 50."""
+    fig, axes = _new_figure()
+    ax = axes[0, 0]
+    logx = _auto_logx(series) if logx is None else logx
+    n_max = 0
+    for i, (name, vals) in enumerate(series.items()):
+        n_max = max(n_max, _ccdf_curve(ax, vals, name, protocol_color(name, i), logx))
+    if logx:
+        ax.set_xscale("log")
+    _finish_ccdf_axes(ax, n_max, xlabel)
+    ax.legend(fontsize=8, loc="lower left")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, np.ndarray],
+                   path, title: str | None = None, *, logx: bool = True) -> Path:
+    """CCDF of the per-plant BLER, UL and DL side by side (shared y), one curve per protocol.
+    Plants with BLER 0 are counted in n but not drawn on the log x axis."""
+    fig, axes = _new_figure(1, 2, size=(11, 4.5), sharey=True)
+    names = list(dict.fromkeys(list(series_ul) + list(series_dl)))
+    for ax, series, link in ((axes[0, 0], series_ul, "UL"), (axes[0, 1], series_dl, "DL")):
+        n_max = 0
+        for i, name in enumerate(names):
+            if name in series:
+                n_max = max(n_max, _ccdf_curve(ax, series[name], name,
+                                               protocol_color(name, i), logx))
+        if logx:
+            ax.set_xscale("log")
+        _finish_ccdf_axes(ax, n_max, f"{link} BLER (packet error rate per plant)")
+        ax.set_title(f"{link}")
+    axes[0, 1].set_ylabel("")
+    axes[0, 0].legend(fontsize=8, loc="lower left")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _density_points(table) -> dict[str, dict[int, Mapping]]:
+    """``{protocol: {N: row}}`` from {N: rows} or a flat row list with ``n_subnets``."""
+    out: dict[str, dict[int, Mapping]] = {}
+    if isinstance(table, Mapping):
+        items = [(int(n), r) for n, rows in table.items() for r in rows]
+    else:
+        items = [(int(r["n_subnets"]), r) for r in table]
+    for n, r in items:
+        out.setdefault(str(r["protocol"]), {})[n] = r
+    return out
+
+
+def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
+    """99% and 99.9% finite-horizon cost vs the number of subnetworks N, per protocol.
+
+    ``table``: ``{N: control_table rows}`` or a flat list of rows each carrying
+    ``n_subnets``; rows need ``protocol``, ``p99``, ``p99.9`` and, when present,
+    ``p99_lo/hi``, ``p99.9_lo/hi`` are drawn as error bars.  Two panels, log y.
+    """
+    pts = _density_points(table)
+    fig, axes = _new_figure(1, 2, size=(11, 4.5), sharey=True)
+    all_n = sorted({n for d in pts.values() for n in d})
+    for ax, key, name in ((axes[0, 0], "p99", "99%"), (axes[0, 1], "p99.9", "99.9%")):
+        for i, (proto, d) in enumerate(pts.items()):
+            ns = sorted(d)
+            y = np.array([float(d[n][key]) for n in ns])
+            yerr = None
+            if all(f"{key}_lo" in d[n] and f"{key}_hi" in d[n] for n in ns):
+                lo = np.array([float(d[n][f"{key}_lo"]) for n in ns])
+                hi = np.array([float(d[n][f"{key}_hi"]) for n in ns])
+                yerr = np.clip(np.vstack([y - lo, hi - y]), 0, None)
+            ax.errorbar(ns, y, yerr=yerr, marker="o", capsize=3, label=proto,
+                        color=protocol_color(proto, i), linewidth=1.5)
+        ax.set_yscale("log")
+        ax.set_xticks(all_n)
+        ax.set_xlabel("Number of subnetworks N")
+        ax.set_title(f"{name} finite-horizon control cost")
+        ax.grid(True, which="both", alpha=0.25)
+    lo, hi = axes[0, 0].get_ylim()
+    if lo > 0 and hi / lo < 30:
+        # narrow range (the usual 15..60): plain numbers 20, 30, 40 rather than 2x10^1
+        plain = FuncFormatter(lambda v, _: f"{v:g}")
+        axes[0, 0].yaxis.set_major_formatter(plain)
+        axes[0, 0].yaxis.set_minor_formatter(plain)
+    axes[0, 0].set_ylabel("Finite-horizon control cost")
+    axes[0, 0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: float, path,
+                chi_max: float | None = None, *, off_threshold_dbm: float | None = None,
+                title: str | None = None) -> Path:
+    """The CADIC policy: transmit power p = P_max / (1 + exp(-k0 (chi - k1))) in dBm, and the
+    number of sub-bands 1 + #{z_i <= chi}, against the instantaneous cost chi.
+    ``off_threshold_dbm`` (e.g. -25 for CADIC (Modified)) draws the no-transmission level."""
+    z = sorted(float(t) for t in thresholds)
+    if chi_max is None:
+        chi_max = max(300.0, 1.5 * (z[-1] if z else 0.0), 3.0 * float(k1))
+    chi = np.linspace(0.0, chi_max, 2001)
+    # 10 log10(1 + e^{-a}) computed stably
+    p_dbm = p_max_dbm - 10.0 / math.log(10.0) * np.logaddexp(0.0, -k0 * (chi - k1))
+    n_sb = 1 + np.searchsorted(np.asarray(z), chi, side="right")
+    fig, axes = _new_figure(1, 2, size=(11, 4.2))
+    ax = axes[0, 0]
+    ax.plot(chi, p_dbm, color="tab:blue", linewidth=2)
+    ax.axhline(p_max_dbm, color="0.4", linestyle=":", linewidth=1)
+    if off_threshold_dbm is not None:
+        ax.axhline(off_threshold_dbm, color="tab:red", linestyle="--", linewidth=1,
+                   label=f"no transmission below {off_threshold_dbm:g} dBm")
+        ax.legend(fontsize=8, loc="lower right")
+    ax.set_xlabel("Instantaneous control cost χ")
+    ax.set_ylabel("Transmit power (dBm)")
+    ax.set_title(f"Power: k0 = {k0:g}, k1 = {k1:g}")
+    ax.grid(True, alpha=0.3)
+    ax = axes[0, 1]
+    ax.plot(chi, n_sb, drawstyle="steps-post", color="tab:blue", linewidth=2)
+    ax.set_yticks(range(1, len(z) + 2))
+    ax.set_ylim(0.8, len(z) + 1.2)
+    ax.set_xticks(sorted({0.0, *z}))
+    ax.set_xlabel("Instantaneous control cost χ")
+    ax.set_ylabel("Number of sub-bands")
+    ax.set_title("Sub-bands: " + ", ".join(f"z{i + 1} = {v:g}" for i, v in enumerate(z)))
+    ax.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
+                     title: str | None = None, *, window: int = 20) -> Path:
+    """One plant over time in four stacked panels: instantaneous cost, transmit power (dBm),
+    number of sub-bands, UL outcome.
+
+    ``ul_ok`` per frame: 1/True delivered, 0/False lost, NaN or negative for no UL attempt in
+    that frame.  The last panel also shows the UL packet error rate over the attempts in a
+    sliding ``window`` of frames.  Non-finite powers (not transmitting) leave gaps.
+    """
+    t = np.asarray(frames, dtype=float)
+    cost = np.asarray(cost, dtype=float)
+    pw = np.asarray(power_dbm, dtype=float)
+    sb = np.asarray(n_subbands, dtype=float)
+    ok = np.asarray(ul_ok, dtype=float)
+    attempted = np.isfinite(ok) & (ok >= 0)
+    fig, axes = _new_figure(4, 1, size=(8, 8), sharex=True)
+    ax = axes[0, 0]
+    ax.plot(t, cost, color="tab:blue", linewidth=1.2)
+    if np.all(cost[np.isfinite(cost)] > 0) and np.isfinite(cost).any():
+        ax.set_yscale("log")
+    ax.set_ylabel("Inst. cost χ")
+    ax = axes[1, 0]
+    ax.plot(t, np.where(np.isfinite(pw), pw, np.nan), drawstyle="steps-post",
+            color="tab:orange", linewidth=1.2)
+    ax.set_ylabel("Power (dBm)")
+    ax = axes[2, 0]
+    ax.plot(t, np.where(np.isfinite(sb), sb, np.nan), drawstyle="steps-post",
+            color="tab:green", linewidth=1.2)
+    top = int(np.nanmax(sb)) if np.isfinite(sb).any() else 1
+    ax.set_yticks(range(0, max(top, 1) + 1))
+    ax.set_ylabel("Sub-bands")
+    ax = axes[3, 0]
+    good = attempted & (ok > 0)
+    bad = attempted & (ok <= 0)
+    ax.plot(t[good], np.ones(good.sum()), "o", color="tab:green", markersize=3,
+            label="UL delivered")
+    ax.plot(t[bad], np.zeros(bad.sum()), "x", color="tab:red", markersize=4, label="UL lost")
+    if window > 1 and attempted.any():
+        kernel = np.ones(int(window))
+        fails = np.convolve(bad.astype(float), kernel)[: t.size]
+        tries = np.convolve(attempted.astype(float), kernel)[: t.size]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per = np.where(tries > 0, fails / tries, np.nan)
+        ax.plot(t, per, color="0.3", linewidth=1, label=f"UL PER ({int(window)} frames)")
+    ax.set_ylim(-0.1, 1.1)
+    ax.set_yticks([0, 0.5, 1])
+    ax.set_ylabel("UL outcome")
+    ax.set_xlabel("Frame (ms)")
+    ax.legend(fontsize=7, loc="center right")
+    for a in axes[:, 0]:
+        a.grid(True, alpha=0.3)
+    if title:
+        axes[0, 0].set_title(title)
+    return _save(fig, path)
+
+
+def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
+                title: str | None = None, *, log: bool | None = None) -> Path:
+    """Tuning trials in the (mean cost, max cost) plane: all trials, the Pareto front (as a
+    staircase) and the chosen trial (star).  ``log`` defaults to log axes when a coordinate
+    spans more than a factor 50."""
+    xm = np.asarray(obj_mean, dtype=float)
+    xM = np.asarray(obj_max, dtype=float)
+    pm = np.asarray(pareto_mask, dtype=bool)
+    fig, axes = _new_figure()
+    ax = axes[0, 0]
+    ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
+    order = np.argsort(xm[pm])
+    ax.plot(xm[pm][order], xM[pm][order], drawstyle="steps-post", color="tab:blue",
+            marker="o", markersize=5, linewidth=1.2, label="Pareto front")
+    if chosen_index is not None:
+        ax.plot([xm[chosen_index]], [xM[chosen_index]], marker="*", markersize=16,
+                color="tab:red", linestyle="none", label=f"chosen (trial {chosen_index})")
+    if log is None:
+        fin = np.isfinite(xm) & np.isfinite(xM) & (xm > 0) & (xM > 0)
+        log = bool(fin.any()) and (xm[fin].max() / xm[fin].min() > 50 or
+                                   xM[fin].max() / xM[fin].min() > 50)
+    if log:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel("Mean finite-horizon cost over plants")
+    ax.set_ylabel("Max finite-horizon cost over plants")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)

@@ -1,0 +1,452 @@
+"""Tables from netsim run directories: control performance, execution overhead, rendering.
+
+A *column table* here is a ``dict[str, numpy.ndarray]`` of equal-length columns (what
+:func:`load_run` gives for ``plants.parquet`` and ``costs.parquet``); string columns are numpy
+``str`` arrays.  A *row list* is a ``list[dict]``, one dict per table row, which
+:func:`render` prints as aligned text, CSV or Markdown.  No pandas: pyarrow + numpy only.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from . import stats
+
+__all__ = [
+    "SENSING_KINDS",
+    "SIGNALLING_KINDS",
+    "DEFAULT_FRAMES",
+    "load_run",
+    "read_columns",
+    "protocols_in",
+    "select",
+    "series",
+    "bler_series",
+    "paired_matrix",
+    "control_table",
+    "overhead_table",
+    "sensitivity_table",
+    "format_value",
+    "render",
+    "CONTROL_COLUMNS",
+    "CONTROL_CI_COLUMNS",
+    "OVERHEAD_COLUMNS",
+]
+
+SENSING_KINDS = ("RSSI_SENSE", "CHANNEL_SENSE")
+# Inter-subnetwork signalling.  UL_DATA / DL_CONTROL are the control loop's own traffic and
+# GRANT the intra-subnetwork AP->sensor grant: none of them is coordination overhead.
+SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS")
+DEFAULT_FRAMES = 1000  # T of the design (1000 frames of 1 ms), used when no run.json is at hand
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading and selecting
+# ---------------------------------------------------------------------------------------------
+
+def read_columns(path) -> dict[str, np.ndarray]:
+    """Read a Parquet file into ``{column: numpy array}`` (strings as numpy ``str`` arrays)."""
+    table = pq.read_table(path)
+    out: dict[str, np.ndarray] = {}
+    for name in table.column_names:
+        arr = table.column(name).to_numpy()  # joins row-group chunks; copies if needed
+        if arr.dtype == object:
+            arr = np.asarray(arr, dtype=str)
+        out[name] = arr
+    return out
+
+
+def load_run(directory) -> dict:
+    """Load a run directory.
+
+    Returns ``{"dir": Path, "run": dict from run.json (or {}), "plants": columns or None,
+    "costs": columns or None}``.  ``trace.parquet`` is not loaded (it can be large); its path
+    is given as ``"trace_path"`` when present.
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise FileNotFoundError(f"no run directory {d}")
+    run_json = d / "run.json"
+    out: dict = {"dir": d, "run": json.loads(run_json.read_text()) if run_json.exists() else {}}
+    for name in ("plants", "costs"):
+        f = d / f"{name}.parquet"
+        out[name] = read_columns(f) if f.exists() else None
+    trace = d / "trace.parquet"
+    out["trace_path"] = trace if trace.exists() else None
+    return out
+
+
+def _nrows(table: Mapping[str, np.ndarray]) -> int:
+    return len(next(iter(table.values()))) if table else 0
+
+
+def protocols_in(table: Mapping[str, np.ndarray], order: Sequence[str] | None = None) -> list[str]:
+    """Protocols present in ``table`` in order of first appearance, or, with ``order``
+    (e.g. run.json's list), those of ``order`` that are present followed by any others."""
+    present = list(dict.fromkeys(np.asarray(table["protocol"]).tolist()))
+    if order is None:
+        return present
+    have = set(present)
+    first = [p for p in order if p in have]
+    return first + [p for p in present if p not in set(first)]
+
+
+def select(table: Mapping[str, np.ndarray], **equal) -> dict[str, np.ndarray]:
+    """Rows where every ``column == value`` (a value may also be a list: membership)."""
+    mask = np.ones(_nrows(table), dtype=bool)
+    for col, val in equal.items():
+        c = np.asarray(table[col])
+        mask &= np.isin(c, val) if isinstance(val, (list, tuple, set, np.ndarray)) else (c == val)
+    return {k: np.asarray(v)[mask] for k, v in table.items()}
+
+
+def series(table: Mapping[str, np.ndarray], column: str = "cost",
+           protocols: Sequence[str] | None = None, **equal) -> dict[str, np.ndarray]:
+    """``{protocol: values of column}``, e.g. the finite-horizon costs for a CCDF plot.
+    Extra keyword filters (``plant_type=1``) are applied first."""
+    t = select(table, **equal) if equal else table
+    return {p: np.asarray(t[column])[np.asarray(t["protocol"]) == p]
+            for p in protocols_in(t, protocols)}
+
+
+def bler_series(plants: Mapping[str, np.ndarray], link: str = "ul",
+                protocols: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """``{protocol: per-plant packet error rate}`` for ``link`` in {"ul", "dl"}; plants that
+    made no attempt are dropped (the pooled rates are in :func:`control_table`)."""
+    if link not in ("ul", "dl"):
+        raise ValueError("link must be 'ul' or 'dl'")
+    out = {}
+    for p in protocols_in(plants, protocols):
+        m = np.asarray(plants["protocol"]) == p
+        r = stats.packet_error_rate(plants[f"{link}_failures"][m], plants[f"{link}_attempts"][m],
+                                    pooled=False)
+        out[p] = r[~np.isnan(r)]
+    return out
+
+
+def paired_matrix(plants: Mapping[str, np.ndarray], protocols: Sequence[str],
+                  column: str = "cost") -> tuple[np.ndarray, list[np.ndarray]]:
+    """Align ``column`` of several protocols on common (episode, subnet) pairs.
+
+    Returns ``(episodes, [matrix per protocol])`` with each matrix of shape (E, N): episodes
+    present for every protocol with all of their subnets, rows sorted by episode, columns by
+    subnet; ready for :func:`analysis.stats.paired_difference_ci`.
+    """
+    proto = np.asarray(plants["protocol"])
+    ep_all = np.asarray(plants["episode"])
+    sub_all = np.asarray(plants["subnet"])
+    subnets = np.unique(sub_all)
+    common = None
+    for p in protocols:
+        m = proto == p
+        if not m.any():
+            raise ValueError(f"protocol {p!r} not in plants")
+        eps, counts = np.unique(ep_all[m], return_counts=True)
+        eps = eps[counts == subnets.size]
+        common = eps if common is None else np.intersect1d(common, eps)
+    mats = []
+    for p in protocols:
+        m = proto == p
+        e, s, v = ep_all[m], sub_all[m], np.asarray(plants[column], dtype=float)[m]
+        keep = np.isin(e, common)
+        mat = np.full((common.size, subnets.size), np.nan)
+        mat[np.searchsorted(common, e[keep]), np.searchsorted(subnets, s[keep])] = v[keep]
+        mats.append(mat)
+    return common, mats
+
+
+# ---------------------------------------------------------------------------------------------
+# Control table
+# ---------------------------------------------------------------------------------------------
+
+CONTROL_COLUMNS = [
+    ("protocol", "Protocol"), ("episodes", "Episodes"), ("mean", "Mean cost"),
+    ("median", "Median"), ("p99", "99%"), ("p99.9", "99.9%"), ("failed_frac", "Failed"),
+    ("ul_per", "UL PER"), ("dl_per", "DL PER"), ("tx_frac", "Tx frac"),
+]
+CONTROL_CI_COLUMNS = [
+    ("mean_lo", "Mean lo"), ("mean_hi", "Mean hi"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"),
+    ("p99.9_lo", "99.9% lo"), ("p99.9_hi", "99.9% hi"),
+]
+
+
+def _run_parts(obj):
+    """Accept either a column table or a :func:`load_run` dict."""
+    if isinstance(obj, Mapping) and "run" in obj and ("plants" in obj or "costs" in obj):
+        return obj, obj.get("run", {})
+    return None, {}
+
+
+def control_table(plants, frames: int | None = None, *, protocols: Sequence[str] | None = None,
+                  ci: bool = False, confidence: float = 0.95,
+                  n_resamples: int = stats.DEFAULT_RESAMPLES, seed=0,
+                  reference: str | None = None, **equal) -> list[dict]:
+    """One row per protocol from ``plants`` (columns, or a :func:`load_run` dict).
+
+    Row keys: ``protocol, episodes, plants, mean, median, p99, p99.9`` (finite-horizon cost
+    over all plants of the protocol), ``failed_frac`` (share of plants that ever left the
+    failure box), ``ul_per, dl_per`` (pooled packet error rate per attempt: total failures /
+    total attempts), ``tx_frac`` (mean over plants of tx_frames / frames).
+    ``frames`` defaults to run.json's ``frames`` when a load_run dict is passed, else to 1000.
+    ``ci=True`` adds ``mean_lo/hi, p99_lo/hi, p99.9_lo/hi``: percentile-bootstrap intervals
+    resampling whole episodes (the subnetworks of one episode share a world realisation);
+    when a filter leaves episodes with unequal plant counts (e.g. ``plant_type=1``) plants
+    are resampled i.i.d. instead.  ``ci_unit`` says which ("episode" or "plant").
+    ``reference`` (a protocol name) adds ``tx_rel`` = tx_frac / tx_frac of the reference (the
+    paper: CADIC (Modified) transmits 60% of the time compared to SISA).
+    Extra keyword filters (e.g. ``plant_type=2``) select plants first.
+    """
+    run, meta = _run_parts(plants)
+    if run is not None:
+        plants = run["plants"]
+        protocols = protocols if protocols is not None else meta.get("protocols")
+    if frames is None:
+        frames = int(meta.get("frames", DEFAULT_FRAMES))
+    if equal:
+        plants = select(plants, **equal)
+    proto = np.asarray(plants["protocol"])
+    rows = []
+    for p in protocols_in(plants, protocols):
+        m = proto == p
+        cost = np.asarray(plants["cost"], dtype=float)[m]
+        row = {
+            "protocol": p,
+            "episodes": int(np.unique(plants["episode"][m]).size),
+            "plants": int(m.sum()),
+            "mean": float(np.mean(cost)),
+            "median": float(np.median(cost)),
+            "p99": float(np.percentile(cost, 99)),
+            "p99.9": float(np.percentile(cost, 99.9)),
+            "failed_frac": float(np.mean(np.asarray(plants["failed"][m], dtype=bool))),
+            "ul_per": stats.packet_error_rate(plants["ul_failures"][m], plants["ul_attempts"][m]),
+            "dl_per": stats.packet_error_rate(plants["dl_failures"][m], plants["dl_attempts"][m]),
+            "tx_frac": float(np.mean(np.asarray(plants["tx_frames"][m], dtype=float) / frames)),
+        }
+        if ci:
+            ep = np.asarray(plants["episode"])[m]
+            _, counts = np.unique(ep, return_counts=True)
+            clustered = counts.size >= 2 and np.all(counts == counts[0])
+            groups = ep if clustered else None
+            kw = dict(confidence=confidence, n_resamples=n_resamples, seed=seed, groups=groups)
+            if cost.size >= 2:
+                _, lo, hi = stats.percentile_ci(cost, [99.0, 99.9], **kw)
+                _, mlo, mhi = stats.bootstrap_ci(cost, np.mean, **kw)
+            else:
+                lo = hi = [math.nan, math.nan]
+                mlo = mhi = math.nan
+            row.update({"mean_lo": float(mlo), "mean_hi": float(mhi),
+                        "p99_lo": float(lo[0]), "p99_hi": float(hi[0]),
+                        "p99.9_lo": float(lo[1]), "p99.9_hi": float(hi[1]),
+                        "ci_unit": "episode" if clustered else "plant"})
+        rows.append(row)
+    if reference is not None:
+        ref = [r for r in rows if r["protocol"] == reference]
+        if not ref:
+            raise ValueError(f"reference protocol {reference!r} not in plants")
+        for r in rows:
+            r["tx_rel"] = r["tx_frac"] / ref[0]["tx_frac"] if ref[0]["tx_frac"] > 0 else math.nan
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Overhead table
+# ---------------------------------------------------------------------------------------------
+
+OVERHEAD_COLUMNS = [
+    ("protocol", "Protocol"), ("episodes", "Episodes"),
+    ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
+    ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
+    ("sensing_per_episode", "Sensing/episode"),
+    ("signalling_per_episode", "Signalling/episode"),
+    ("signalling_bits_per_episode", "Signalling bits/episode"),
+]
+
+
+def overhead_table(costs, n_subnets: int | None = None, frames: int | None = None,
+                   period_frames: int | Mapping[str, int] | None = None, *,
+                   protocols: Sequence[str] | None = None, episodes: int | None = None,
+                   by_kind: bool = False) -> list[dict]:
+    """Execution overhead per protocol from ``costs`` (columns, or a :func:`load_run` dict,
+    whose run.json then supplies ``n_subnets``, ``frames``, ``protocols``).
+
+    Row keys: ``episodes``; ``sensing_per_subnet_frame`` (RSSI_SENSE + CHANNEL_SENSE counts
+    per subnetwork per frame), ``signalling_per_subnet_frame`` (REF_SIGNAL + CHANNEL_REPORT +
+    ALLOCATION + PARAMS), ``sensing_per_episode`` / ``signalling_per_episode`` (all subnets,
+    mean over episodes), ``sensing_bits_per_episode`` / ``signalling_bits_per_episode``,
+    ``signalling_bits_per_subnet_frame``.
+    ``period_frames`` (one int, or ``{protocol: frames}``) adds ``sensing_per_subnet_period``,
+    ``signalling_per_period`` (all subnets) and ``sensing_per_period`` (all subnets): the
+    units of the paper's complexity section (e.g. SISA: L(N-1) sensings per subnetwork and
+    L N^2 + N messages per 10-frame period; CADIC: L sensings per subnetwork per frame).
+    ``by_kind=True`` adds ``<KIND>_per_episode`` for every sensing and signalling kind.
+
+    Episodes per protocol are the distinct episodes it has in ``costs`` (every transmitting
+    protocol has UL_DATA rows), unless ``episodes`` is given.  A protocol listed in
+    ``protocols`` (or run.json) but absent from ``costs`` gets zero overhead over ``episodes``
+    (or run.json's ``episodes``) episodes, NaN if neither is known.  Rows follow
+    ``protocols``, then any other protocol found in ``costs``.
+    """
+    run, meta = _run_parts(costs)
+    if run is not None:
+        costs = run["costs"]
+        protocols = protocols if protocols is not None else meta.get("protocols")
+    n_subnets = n_subnets if n_subnets is not None else meta.get("n_subnets")
+    frames = frames if frames is not None else meta.get("frames", DEFAULT_FRAMES)
+    if n_subnets is None:
+        raise ValueError("n_subnets is required (or pass a load_run dict with run.json)")
+    proto = np.asarray(costs["protocol"])
+    kind = np.asarray(costs["kind"])
+    count = np.asarray(costs["count"], dtype=np.int64)
+    bits = np.asarray(costs["bits"], dtype=np.int64)
+    names = protocols_in(costs)
+    if protocols is not None:
+        names = list(dict.fromkeys(list(protocols) + names))
+    rows = []
+    for p in names:
+        m = proto == p
+        e = episodes if episodes is not None else int(np.unique(costs["episode"][m]).size)
+        if e == 0 and meta.get("episodes"):
+            e = int(meta["episodes"])
+        sens = m & np.isin(kind, SENSING_KINDS)
+        sig = m & np.isin(kind, SIGNALLING_KINDS)
+        tot = {"sens": int(count[sens].sum()), "sig": int(count[sig].sum()),
+               "sens_bits": int(bits[sens].sum()), "sig_bits": int(bits[sig].sum())}
+        per_ep = {k: (v / e if e else math.nan) for k, v in tot.items()}
+        per_sf = {k: v / (n_subnets * frames) for k, v in per_ep.items()}
+        row = {
+            "protocol": p, "episodes": int(e),
+            "sensing_per_subnet_frame": per_sf["sens"],
+            "signalling_per_subnet_frame": per_sf["sig"],
+            "sensing_per_episode": per_ep["sens"],
+            "signalling_per_episode": per_ep["sig"],
+            "sensing_bits_per_episode": per_ep["sens_bits"],
+            "signalling_bits_per_episode": per_ep["sig_bits"],
+            "signalling_bits_per_subnet_frame": per_sf["sig_bits"],
+        }
+        if period_frames is not None:
+            pf = period_frames.get(p) if isinstance(period_frames, Mapping) else period_frames
+            if pf is None:
+                pf = math.nan
+            row["period_frames"] = pf
+            row["sensing_per_subnet_period"] = per_sf["sens"] * pf
+            row["sensing_per_period"] = per_sf["sens"] * pf * n_subnets
+            row["signalling_per_period"] = per_sf["sig"] * pf * n_subnets
+        if by_kind:
+            for k in SENSING_KINDS + SIGNALLING_KINDS:
+                row[f"{k}_per_episode"] = (int(count[m & (kind == k)].sum()) / e
+                                           if e else math.nan)
+        rows.append(row)
+    return rows
+
+
+def sensitivity_table(values: Mapping[tuple[int, int], float],
+                      params: Mapping[int, Sequence[float]] | None = None) -> list[dict]:
+    """The paper's train-N x test-N table: ``values[(train_n, test_n)]`` (e.g. the 99.9%
+    cost) -> rows ``{"train N": n, "<test_n>": value, ...}``; ``params[train_n]`` (k0, k1,
+    z1, ...) adds a ``params`` column."""
+    trains = sorted({k[0] for k in values})
+    tests = sorted({k[1] for k in values})
+    rows = []
+    for tr in trains:
+        row: dict = {"train N": tr}
+        if params is not None:
+            row["params"] = ", ".join(f"{v:g}" for v in params.get(tr, ()))
+        for te in tests:
+            row[f"test N={te}"] = values.get((tr, te), math.nan)
+        rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Rendering
+# ---------------------------------------------------------------------------------------------
+
+def format_value(v, digits: int = 4) -> str:
+    """Human formatting: ints as ints; floats rounded to ``digits`` significant digits, in
+    fixed notation between 1e-3 and 1e6 (``17.64``, ``0.03512``, ``135000``) and scientific
+    outside (``1.234e-05``); NaN as ``nan``, booleans as yes/no, None as empty."""
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        x = float(v)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        if x == 0:
+            return "0"
+        r = float(f"{x:.{digits}g}")
+        a = abs(r)
+        if 1e-3 <= a < 1e6:
+            decimals = max(0, digits - 1 - int(math.floor(math.log10(a))))
+            return f"{r:.{decimals}f}"
+        return f"{x:.{digits - 1}e}"
+    return str(v)
+
+
+def _norm_columns(rows: Sequence[Mapping], columns) -> list[tuple[str, str]]:
+    if columns is None:
+        keys: list[str] = []
+        for r in rows:
+            keys.extend(k for k in r if k not in keys)
+        return [(k, k) for k in keys]
+    out = []
+    for c in columns:
+        out.append((c, c) if isinstance(c, str) else (c[0], c[1]))
+    return out
+
+
+def _is_numeric(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = "table",
+           digits: int = 4) -> str:
+    """Render a row list.
+
+    ``columns``: keys, or ``(key, header)`` pairs, in order (default: every key, first-seen
+    order); ``CONTROL_COLUMNS`` and ``OVERHEAD_COLUMNS`` are ready-made.  ``fmt``: "table"
+    (aligned plain text, numbers right-aligned), "csv" or "markdown" (GitHub pipe table).
+    Missing cells are empty.  Numbers use :func:`format_value` with ``digits`` significant
+    digits in all three formats.
+    """
+    cols = _norm_columns(rows, columns)
+    headers = [h for _, h in cols]
+    cells = [[format_value(r.get(k), digits) for k, _ in cols] for r in rows]
+    numeric = [all(_is_numeric(r.get(k)) for r in rows if r.get(k) is not None) and
+               any(r.get(k) is not None for r in rows) for k, _ in cols]
+    if fmt == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(headers)
+        w.writerows(cells)
+        return buf.getvalue()
+    if fmt == "markdown":
+        def esc(s: str) -> str:
+            return s.replace("|", "\\|")
+        lines = ["| " + " | ".join(esc(h) for h in headers) + " |",
+                 "|" + "|".join("---:" if num else ":---" for num in numeric) + "|"]
+        lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in cells]
+        return "\n".join(lines) + "\n"
+    if fmt == "table":
+        widths = [max([len(h)] + [len(row[i]) for row in cells]) for i, h in enumerate(headers)]
+
+        def line(vals):
+            return "  ".join(v.rjust(wd) if num else v.ljust(wd)
+                             for v, wd, num in zip(vals, widths, numeric)).rstrip()
+        out = [line(headers), "  ".join("-" * wd for wd in widths)]
+        out += [line(row) for row in cells]
+        return "\n".join(out) + "\n"
+    raise ValueError(f"unknown format {fmt!r}; use 'table', 'csv' or 'markdown'")
