@@ -50,7 +50,7 @@ def cmd_validate(args) -> int:
 
 def cmd_run(args) -> int:
     from netsim import runner
-    from netsim.report import print_report
+    from netsim.report import print_report, write_summaries
 
     sc = _scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
@@ -58,6 +58,7 @@ def cmd_run(args) -> int:
                       progress=not args.quiet)
     print(f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, "
           f"{info.seconds:.1f} s -> {out}")
+    write_summaries(out)
     print_report(out, "table")
     return 0
 
