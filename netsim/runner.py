@@ -33,10 +33,15 @@ COSTS_SCHEMA = pa.schema([
 PARTS = "parts"
 
 
-def plan_batches(episodes: int, batch: int, first: int = 0) -> list[list[int]]:
-    """Episode indices first..first+episodes-1 in consecutive batches of at most ``batch``."""
-    ids = list(range(first, first + episodes))
-    return [ids[i:i + batch] for i in range(0, len(ids), batch)]
+def plan_batches(episodes: Sequence[int], batch: int) -> list[list[int]]:
+    """Sorted episode indices in batches of at most ``batch`` consecutive episodes."""
+    out: list[list[int]] = []
+    for e in sorted(episodes):
+        if out and len(out[-1]) < batch and out[-1][-1] == e - 1:
+            out[-1].append(e)
+        else:
+            out.append([e])
+    return out
 
 
 def results_to_tables(results) -> tuple[pa.Table, pa.Table, pa.Table]:
@@ -114,9 +119,17 @@ def _commit(out: Path, episodes: list[int], tables: Sequence[bytes]) -> None:
     os.replace(tmp, final)
 
 
+def _identity(sc) -> dict:
+    """What makes two runs the same run: everything but how the work is split."""
+    data = sc.model_dump(mode="json")
+    data.pop("batch", None)
+    return data
+
+
 def _prepare_dir(out: Path, sc) -> None:
     """Create ``out`` or check that it holds part of the same run."""
-    text = sc.to_yaml()
+    import yaml
+
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / PARTS).mkdir(exist_ok=True)
@@ -126,12 +139,23 @@ def _prepare_dir(out: Path, sc) -> None:
         raise UserError(f"--out {out}: the run directory is not writable")
     existing = out / "scenario.yaml"
     if existing.exists():
-        if existing.read_text() != text:
+        old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
+        if _identity(old) != _identity(sc):
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
-    else:
-        _atomic_write(existing, text)
+    _atomic_write(existing, sc.to_yaml())
     for stale in (out / PARTS).glob("*.tmp*"):
         shutil.rmtree(stale, ignore_errors=True)
+
+
+def _committed(out: Path) -> list[tuple[int, int]]:
+    """Episode ranges (first, last) of the batches already committed to ``out``."""
+    done = []
+    for p in (out / PARTS).glob("episodes-*"):
+        if ".tmp" in p.name:
+            continue
+        _, a, b = p.name.split("-")
+        done.append((int(a), int(b)))
+    return sorted(done)
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -189,9 +213,10 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
     out = Path(out)
     _prepare_dir(out, sc)
     t0 = time.perf_counter()
-    batches = plan_batches(sc.episodes, sc.batch)
-    todo = [b for b in batches if not _part_dir(out, b).is_dir()]
-    resumed = sum(len(b) for b in batches) - sum(len(b) for b in todo)
+    done = {e for a, b in _committed(out) for e in range(a, b + 1)}
+    remaining = [e for e in range(sc.episodes) if e not in done]
+    todo = plan_batches(remaining, sc.batch)
+    resumed = sc.episodes - len(remaining)
     workers = workers or os.cpu_count() or 1
     data = sc.model_dump(mode="json")
     mapper = _executor(executor, min(workers, max(len(todo), 1)))
@@ -204,14 +229,15 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
     finally:
         bar.close()
     seconds = time.perf_counter() - t0
-    _finalise(out, sc, batches, seconds, resumed)
+    _finalise(out, sc, seconds, resumed)
     return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
 
 
-def _finalise(out: Path, sc, batches, seconds: float, resumed: int) -> None:
+def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
     """Merge the committed batches into plants.parquet, costs.parquet (and trace.parquet)."""
+    ranges = [r for r in _committed(out) if r[0] < sc.episodes]
     for name in ("plants", "costs", "trace"):
-        parts = [_part_dir(out, b) / f"{name}.parquet" for b in batches]
+        parts = [out / PARTS / f"episodes-{a:07d}-{b:07d}" / f"{name}.parquet" for a, b in ranges]
         parts = [p for p in parts if p.exists()]
         if not parts:
             continue

@@ -1,0 +1,82 @@
+"""Paper scale: identical results for any batch size, worker count or Dask cluster; resume after SIGKILL."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from netsim.cli import main
+
+SCENARIO = """\
+name: scale
+episodes: 14
+frames: 30
+batch: 4
+protocols: [fp, random, cadic]
+deployment: {n_subnets: 5}
+"""
+
+
+def _rows(out: Path) -> list[tuple]:
+    t = pq.read_table(out / "plants.parquet")
+    return sorted(tuple(r.values()) for r in t.to_pylist())
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("scale") / "scale.yaml"
+    p.write_text(SCENARIO)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(scenario, tmp_path_factory) -> list[tuple]:
+    out = tmp_path_factory.mktemp("ref") / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    return _rows(out)
+
+
+@pytest.mark.parametrize("flags", [["--batch", "1", "--workers", "1"], ["--batch", "7", "--workers", "1"],
+                                   ["--batch", "4", "--workers", "2"]])
+def test_identical_plants_for_any_split(scenario, reference, tmp_path, flags):
+    out = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert _rows(out) == reference
+
+
+def test_dask_cluster_gives_the_local_numbers(scenario, reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        address = cl.scheduler_address.replace("tcp://", "dask://")
+        out = tmp_path / "run"
+        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+    assert _rows(out) == reference
+
+
+def test_sigkill_then_resume_gives_the_uninterrupted_result(scenario, reference, tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "netsim.cli", "run", str(scenario), "--out", str(out), "--batch", "1",
+           "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parts = out / "parts"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        done = [p for p in parts.glob("episodes-*") if ".tmp" not in p.name] if parts.exists() else []
+        if len(done) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "plants.parquet").exists(), "the run finished before it could be killed"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    import json
+
+    info = json.loads((out / "run.json").read_text())
+    assert info["episodes_resumed"] >= 3
+    assert _rows(out) == reference
