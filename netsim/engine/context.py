@@ -67,10 +67,13 @@ class APContext(_Base):
         self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
         return self.net.medium.rssi(self.n)
 
-    def sense_links(self) -> np.ndarray:
+    def sense_links(self, db_mean: bool = False) -> np.ndarray:
         """(R, N, L) linear gain of every UL link into this AP per sub-band (own link included, it is
-        known from the data); L (N - 1) CHANNEL_SENSE operations."""
+        known from the data); L (N - 1) CHANNEL_SENSE operations. Averaged over each sub-band's blocks
+        linearly, or in dB (geometric mean) with ``db_mean`` (the authors' SISA variant)."""
         self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        if db_mean:
+            return np.exp(np.log(self.net.world.gain_ul[:, self.n]).mean(axis=3))
         return self.net.medium.link_gains(self.n)
 
     def sense_references(self, wideband: bool = False) -> np.ndarray:

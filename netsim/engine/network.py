@@ -18,8 +18,10 @@ class Network:
     running sum of the instantaneous cost; failed: (R, N) bool, ever failed.
     """
 
-    def __init__(self, env, clock, world, scenario, protocol, radio_params, trace_lanes=(), trace_kinds=None):
+    def __init__(self, env, clock, world, scenario, protocol, radio_params, trace_lanes=(), trace_kinds=None,
+                 label: str | None = None):
         self.env, self.clock, self.world, self.scenario = env, clock, world, scenario
+        self.label = label or protocol.name
         self.protocol = protocol
         self.protocol_params = protocol.params
         self.radio_params = radio_params
@@ -31,7 +33,7 @@ class Network:
         self.r_weight = cp.r
         self.dl_from_ul_active = scenario.radio.dl_interference == "ul_active"
         self.track_prediction = getattr(protocol, "needs_prediction", False)
-        self.trace = Trace(protocol.name, R, N, world.episodes, trace_lanes, trace_kinds)
+        self.trace = Trace(self.label, R, N, world.episodes, trace_lanes, trace_kinds)
         self.trace.now = lambda: int(env.now)
         self.x = world.plants.x0.copy()
         self.force = np.zeros((R, N))

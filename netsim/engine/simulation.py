@@ -31,8 +31,12 @@ class NetworkResult:
 
 
 class Simulation:
+    """``protocols``: names to run (default: the scenario's). ``variants``: extra networks as
+    (label, protocol name, scenario) triples, e.g. CADIC with other parameters, sharing this world
+    (the variant scenarios may differ from ``scenario`` only in protocol settings)."""
+
     def __init__(self, scenario, episodes: Sequence[int], protocols: Sequence[str] | None = None,
-                 trace: bool = False, observers: Sequence = ()):
+                 trace: bool = False, observers: Sequence = (), variants: Sequence[tuple] = ()):
         from protocols import PROTOCOLS
 
         self.scenario = scenario
@@ -40,13 +44,13 @@ class Simulation:
         self.clock = Clock(self.env)
         self.world = World(scenario, episodes)
         rp = radio_params(scenario)
-        names = list(protocols or scenario.protocols)
+        names = [] if variants and protocols is None else list(protocols or scenario.protocols)
+        specs = [(name, name, scenario) for name in names] + list(variants)
         lanes = scenario.trace.lanes if trace else ()
-        self.networks = [
-            Network(self.env, self.clock, self.world, scenario, PROTOCOLS.get(name)(scenario), rp,
-                    lanes, scenario.trace.kinds)
-            for name in names
-        ]
+        self.networks = []
+        for label, name, sc in specs:
+            self.networks.append(Network(self.env, self.clock, self.world, sc, PROTOCOLS.get(name)(sc), rp,
+                                         lanes, scenario.trace.kinds, label=label))
         self.observers = list(observers)
         self.env.process(self._world_process())
 
@@ -84,7 +88,7 @@ class Simulation:
         for net in self.networks:
             t = net.trace
             out.append(NetworkResult(
-                protocol=net.protocol.name, episodes=self.world.episodes,
+                protocol=net.label, episodes=self.world.episodes,
                 plant_type=self.world.plants.plant_type + 1, cost=net.cost_sum / T, failed=net.failed.copy(),
                 tx_frames=net.tx_frames.copy(), count={k: t.count[k] for k in Kind},
                 bits={k: t.bits[k] for k in Kind}, fail={k: t.fail[k] for k in Kind}, rows=t.row_table(),
