@@ -44,7 +44,10 @@ class Simulation:
         self.clock = Clock(self.env)
         self.world = World(scenario, episodes)
         rp = radio_params(scenario)
-        names = [] if variants and protocols is None else list(protocols or scenario.protocols)
+        if protocols is None:
+            names = [] if variants else list(scenario.protocols)
+        else:
+            names = list(protocols)
         specs = [(name, name, scenario) for name in names] + list(variants)
         lanes = scenario.trace.lanes if trace else ()
         self.networks = []

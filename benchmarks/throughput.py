@@ -1,0 +1,78 @@
+"""Throughput benchmark (not part of the test run): `make bench` or `python benchmarks/throughput.py`.
+
+For N = 10, 15, 20 it prints, on one core: the world's cost per episode-frame (mobility, channel,
+fading, draws, shared by all protocols), each protocol's extra cost per episode-frame, the full
+8-protocol episode time, the floor (drawing the fading normals of one episode) and their ratio. Then
+it runs the N = 15 paper scenario on all cores through the runner and projects the paper's
+9000-episode evaluation.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from netsim import config, runner
+from netsim.config import ALL_PROTOCOLS
+from netsim.engine.simulation import Simulation
+
+
+def fading_floor_s(n: int, L: int = 3, K: int = 3, frames: int = 1000, reps: int = 3) -> float:
+    """Seconds to draw one episode's fading normals: 2 directions x N^2 L K complex per frame."""
+    g = np.random.default_rng(0)
+    buf = np.empty(2 * 2 * n * n * L * K)
+    best = np.inf
+    for _ in range(reps):
+        t = time.perf_counter()
+        for _ in range(frames):
+            g.standard_normal(out=buf)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def timed(sc, lanes: int, protocols) -> float:
+    sim = Simulation(sc, list(range(lanes)), protocols=protocols)
+    t = time.perf_counter()
+    sim.run()
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--lanes", type=int, default=64, help="lanes per batch (R)")
+    ap.add_argument("--frames", type=int, default=200, help="frames simulated per measurement")
+    ap.add_argument("--densities", default="10,15,20")
+    ap.add_argument("--run-episodes", type=int, default=128, help="episodes of the all-core runner measurement")
+    args = ap.parse_args()
+    R, T = args.lanes, args.frames
+    print(f"one core, R = {R} lanes, {T} frames per measurement; figures per episode-frame (us)\n")
+    for n in (int(x) for x in args.densities.split(",")):
+        sc = config.build({"frames": T, "deployment": {"n_subnets": n}, "episodes": R, "batch": R})
+        world = timed(sc, R, [])
+        per = {}
+        for name in ALL_PROTOCOLS:
+            per[name] = timed(sc, R, [name]) - world
+        full = timed(sc, R, list(ALL_PROTOCOLS))
+        us = 1e6 / (R * T)
+        floor = fading_floor_s(n) * T / 1000
+        episode_s = full / R * 1000 / T
+        print(f"N = {n}: world {world * us:.1f}" + "".join(f", {k} {v * us:.1f}" for k, v in per.items()))
+        print(f"  full 8-protocol episode: {episode_s:.3f} s  ({full * us:.1f} us per episode-frame); "
+              f"fading floor {floor / R * 1000 / T:.3f} s per episode; ratio {full / floor:.2f}x")
+        print(f"  one core: {1 / episode_s:.2f} episodes/s of the 8-protocol scenario\n")
+    workers = os.cpu_count() or 1
+    sc = config.load("scenarios/paper-n15.yaml", {"episodes": args.run_episodes})
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        runner.run(sc, d, workers=workers, progress=False)
+        dt = time.perf_counter() - t
+    rate = args.run_episodes / dt
+    print(f"runner, paper-n15 (8 protocols, 1000 frames), {workers} workers: {rate:.2f} episodes/s; "
+          f"projected 9000 episodes: {9000 / rate / 60:.1f} min")
+
+
+if __name__ == "__main__":
+    main()
