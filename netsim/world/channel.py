@@ -1,0 +1,532 @@
+"""InF-SL channel: path loss, LOS state, correlated shadowing and time-correlated fading.
+
+Paper: Simulation Settings / Channel model and radio parameters; DESIGN §6 (paper text) and §6b
+(the authors'-code variants). Pure numpy/scipy.
+
+Conventions: a leading replication axis R ("lanes"); lane r draws only from its own generator.
+Gains are rx-major: ``gain[r, i, j, l, k]`` is the linear power gain from transmitter j to receiver
+i on sub-band l, channel block k. UL: transmitter = sensor j, receiver = AP i. DL: transmitter =
+AP j, receiver = actuator i. The own link is the diagonal i == j. Distances are 2-D, in metres.
+
+Model variants are chosen by name from three registries:
+- ``LOS``: "stochastic" (paper) or "median" (authors).
+- ``SHADOWING``: "correlated" (paper, sigma by LOS state) or "shared" (authors, one sigma).
+- ``FADING``: "rayleigh_ar1" (paper) or "db_ar1" (authors).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import j0
+
+from netsim.registry import Registry
+
+__all__ = [
+    "SPEED_OF_LIGHT_MPS",
+    "ChannelParams",
+    "pathloss_los_db",
+    "pathloss_nlos_db",
+    "los_probability",
+    "ar1_coefficient",
+    "LOS",
+    "StochasticLos",
+    "MedianLos",
+    "SHADOWING",
+    "CorrelatedShadowing",
+    "SharedShadowing",
+    "exponential_field_cholesky",
+    "FADING",
+    "RayleighAR1",
+    "DbAR1",
+    "Channel",
+]
+
+SPEED_OF_LIGHT_MPS = 299_792_458.0
+_LN10_OVER_10 = math.log(10.0) / 10.0
+
+
+@dataclass(frozen=True)
+class ChannelParams:
+    """Channel parameters (paper's Table "Simulation parameters"; DESIGN §6, §6b).
+
+    fc_ghz: carrier (GHz). clutter_density (r) and clutter_size_m (d_clutter, m): InF-SL LOS
+    probability. min_distance_m: distances are clamped to at least this in the path loss (m).
+    sigma_los_db, sigma_nlos_db: shadowing std by LOS state (dB, paper); sigma_shared_db: the
+    authors' single shadowing std (dB). decorrelation_m: shadowing decorrelation distance (m).
+    speed_mps: device speed for the Doppler f_D = v f / c (Hz). frame_s: fading update period (s).
+    n_subbands (L), blocks_per_subband (K). factory_size_m: side of the shadowing field (m);
+    grid_step_m: its grid step (m). pl_floor_los_1m: authors' floor, path loss >= PL_LOS(1 m)
+    (a no-op while min_distance_m >= 1). dtype: float dtype of the fading state and of the gains
+    ("float32" is exact enough and about 2x faster; "float64" is available).
+    """
+
+    fc_ghz: float = 10.0
+    clutter_density: float = 0.35
+    clutter_size_m: float = 10.0
+    min_distance_m: float = 1.0
+    sigma_los_db: float = 4.0
+    sigma_nlos_db: float = 5.7
+    sigma_shared_db: float = 3.38
+    decorrelation_m: float = 10.0
+    speed_mps: float = 3.0
+    frame_s: float = 1e-3
+    n_subbands: int = 3
+    blocks_per_subband: int = 3
+    factory_size_m: float = 30.0
+    grid_step_m: float = 1.0
+    pl_floor_los_1m: bool = False
+    dtype: str = "float32"
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.clutter_density < 1.0:
+            raise ValueError("clutter_density must be in (0, 1)")
+        if self.min_distance_m <= 0 or self.decorrelation_m <= 0 or self.grid_step_m <= 0:
+            raise ValueError("min_distance_m, decorrelation_m and grid_step_m must be > 0")
+        if self.dtype not in ("float32", "float64"):
+            raise ValueError("dtype must be 'float32' or 'float64'")
+
+    @property
+    def doppler_hz(self) -> float:
+        """Maximum Doppler shift f_D = v f / c (Hz): 100 Hz at 3 m/s, 10 GHz."""
+        return self.speed_mps * self.fc_ghz * 1e9 / SPEED_OF_LIGHT_MPS
+
+    @property
+    def rho(self) -> float:
+        """Frame-to-frame AR(1) fading coefficient J0(2 pi f_D T) (about 0.904)."""
+        return ar1_coefficient(self.doppler_hz, self.frame_s)
+
+    @property
+    def subband_shape(self) -> tuple[int, int]:
+        return (self.n_subbands, self.blocks_per_subband)
+
+
+# --------------------------------------------------------------------------- closed forms
+
+
+def pathloss_los_db(d, fc_ghz: float, min_distance_m: float = 1.0):
+    """InF-SL LOS path loss (dB): 31.84 + 21.50 log10 d + 19.00 log10 f_GHz, d (m) >= min."""
+    d = np.maximum(d, min_distance_m)
+    return 31.84 + 21.50 * np.log10(d) + 19.00 * np.log10(fc_ghz)
+
+
+def pathloss_nlos_db(d, fc_ghz: float, min_distance_m: float = 1.0):
+    """InF-SL NLOS path loss (dB): max(PL_LOS, 33.00 + 25.50 log10 d + 20.00 log10 f_GHz)."""
+    dc = np.maximum(d, min_distance_m)
+    nlos = 33.00 + 25.50 * np.log10(dc) + 20.00 * np.log10(fc_ghz)
+    return np.maximum(pathloss_los_db(dc, fc_ghz), nlos)
+
+
+def _clutter_k(clutter_density: float, clutter_size_m: float) -> float:
+    """k = -d_clutter / ln(1 - r) (m)."""
+    return -clutter_size_m / math.log1p(-clutter_density)
+
+
+def los_probability(d, r: float, d_clutter: float):
+    """InF-SL LOS probability exp(-d / k), k = -d_clutter / ln(1 - r); d in m."""
+    return np.exp(-np.asarray(d) / _clutter_k(r, d_clutter))
+
+
+def ar1_coefficient(doppler_hz: float, frame_s: float) -> float:
+    """Jakes lag-T autocorrelation J0(2 pi f_D T) used as the AR(1) coefficient."""
+    return float(j0(2.0 * np.pi * doppler_hz * frame_s))
+
+
+def link_distance(rx: np.ndarray, tx: np.ndarray) -> np.ndarray:
+    """2-D distances (R, Nrx, Ntx) m between rx (R, Nrx, 2) and tx (R, Ntx, 2) positions (m)."""
+    dx = rx[:, :, None, 0] - tx[:, None, :, 0]
+    dy = rx[:, :, None, 1] - tx[:, None, :, 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
+
+
+# --------------------------------------------------------------------------- LOS state
+
+LOS = Registry("los model")
+
+
+class _LosModel:
+    """Interface: ``Model(params, shape (R, N, N), rngs)`` ("los" streams);
+    ``model(d_ul, d_dl) -> (los_ul, los_dl)``: bool (R, N, N), True for LOS, for distances (m)."""
+
+    def __init__(self, params: ChannelParams, shape, rngs: Sequence[np.random.Generator]):
+        self.params = params
+        self.shape = tuple(shape)
+        self.k = _clutter_k(params.clutter_density, params.clutter_size_m)
+
+
+@LOS.register("stochastic")
+class StochasticLos(_LosModel):
+    """Paper: one u ~ U(0, 1) per link per episode, separately for UL and DL links (per lane a
+    (2, N, N) block: UL then DL); a link is LOS while u < P_LOS(d(t)).
+
+    Implemented through the equivalent per-link threshold distance: LOS iff d < -k ln u (m).
+    """
+
+    def __init__(self, params, shape, rngs):
+        super().__init__(params, shape, rngs)
+        u = np.empty((len(rngs), 2, *self.shape[1:]))
+        for r, g in enumerate(rngs):
+            g.random(out=u[r])
+        self.u = u
+        with np.errstate(divide="ignore"):
+            self.threshold_m = -self.k * np.log(u)  # (R, 2, N, N), inf where u == 0
+
+    def __call__(self, d_ul: np.ndarray, d_dl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return d_ul < self.threshold_m[:, 0], d_dl < self.threshold_m[:, 1]
+
+
+@LOS.register("median")
+class MedianLos(_LosModel):
+    """Authors' code: deterministic, NLOS exactly when P_LOS(d) <= 0.5 (beyond k ln 2, i.e.
+    31.06 m for r = 0.2, d_clutter = 10 m). No draws."""
+
+    def __call__(self, d_ul: np.ndarray, d_dl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, dc = self.params.clutter_density, self.params.clutter_size_m
+        return los_probability(d_ul, r, dc) > 0.5, los_probability(d_dl, r, dc) > 0.5
+
+
+# --------------------------------------------------------------------------- shadowing
+
+SHADOWING = Registry("shadowing model")
+
+
+def grid_points(factory_size_m: float, grid_step_m: float) -> int:
+    """Number of grid points per axis covering [0, factory_size_m] with step grid_step_m."""
+    return int(math.ceil(factory_size_m / grid_step_m - 1e-9)) + 1
+
+
+@functools.lru_cache(maxsize=8)
+def exponential_field_cholesky(n: int, step_m: float, decorrelation_m: float) -> np.ndarray:
+    """Lower Cholesky factor (n^2, n^2) of the covariance exp(-|p - q| / decorrelation_m) of an
+    n x n grid with spacing step_m (m); points flattened x-major (index ix * n + iy). Cached."""
+    ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    xy = step_m * np.stack([ix.ravel(), iy.ravel()], axis=-1).astype(np.float64)
+    dist = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    chol = np.linalg.cholesky(np.exp(-dist / decorrelation_m))
+    chol.flags.writeable = False
+    return chol
+
+
+class _FieldShadowing:
+    """Spatially correlated shadowing from one unit-variance Gaussian field per episode.
+
+    Interface: ``Model(params, n_lanes, rngs)`` ("shadowing" streams). Per lane it draws n^2
+    standard normals z and sets the field on the grid to L z (L the Cholesky factor of the grid
+    covariance exp(-delta / decorrelation_m)), so the field is exact at grid points and bilinear
+    in between (positions are clipped to the grid, which covers the factory).
+    ``field``: (R, n^2) grid values, x-major. The same field serves UL and DL links.
+
+    Link shadowing (dB): S_AB = sigma (f(A) + f(B)) (1 - e^{-d/dc}) / (sqrt 2 sqrt(1 + e^{-d/dc})),
+    whose std is sigma (1 - e^{-d/dc}); d is the link's (unclamped) 2-D distance.
+    """
+
+    def __init__(self, params: ChannelParams, n_lanes: int, rngs: Sequence[np.random.Generator]):
+        if len(rngs) != n_lanes:
+            raise ValueError(f"{len(rngs)} generators for {n_lanes} lanes")
+        self.params = params
+        self.n = grid_points(params.factory_size_m, params.grid_step_m)
+        chol = exponential_field_cholesky(self.n, params.grid_step_m, params.decorrelation_m)
+        self.field = np.empty((n_lanes, self.n * self.n))
+        z = np.empty(self.n * self.n)
+        for r, g in enumerate(rngs):
+            g.standard_normal(out=z)
+            # One matrix-vector product per lane (not one batched product) so that a lane's
+            # field does not depend on the batch size through BLAS blocking.
+            np.matmul(chol, z, out=self.field[r])
+
+    def field_at(self, xy: np.ndarray) -> np.ndarray:
+        """Field values (R, M) at positions xy (R, M, 2) m, bilinear between grid points."""
+        n, step = self.n, self.params.grid_step_m
+        q = np.clip(xy / step, 0.0, n - 1.0)
+        i0 = np.minimum(q.astype(np.intp), n - 2)
+        t = q - i0
+        idx = i0[..., 0] * n + i0[..., 1]
+        f = self.field
+        f00 = np.take_along_axis(f, idx, axis=1)
+        f01 = np.take_along_axis(f, idx + 1, axis=1)
+        f10 = np.take_along_axis(f, idx + n, axis=1)
+        f11 = np.take_along_axis(f, idx + n + 1, axis=1)
+        tx, ty = t[..., 0], t[..., 1]
+        return (1.0 - tx) * ((1.0 - ty) * f00 + ty * f01) + tx * ((1.0 - ty) * f10 + ty * f11)
+
+    def sigma_db(self, los: np.ndarray):
+        """Shadowing std (dB) per link, broadcastable to los (R, Nrx, Ntx)."""
+        raise NotImplementedError
+
+    def link_db(
+        self, f_rx: np.ndarray, f_tx: np.ndarray, d: np.ndarray, los: np.ndarray
+    ) -> np.ndarray:
+        """Link shadowing (R, Nrx, Ntx) dB from endpoint field values f_rx (R, Nrx), f_tx
+        (R, Ntx), distances d (R, Nrx, Ntx) m and LOS states los (R, Nrx, Ntx) bool."""
+        e = np.exp(d * (-1.0 / self.params.decorrelation_m))
+        weight = 1.0 - e
+        e += 1.0
+        e *= 2.0
+        weight /= np.sqrt(e, out=e)  # (1 - e) / (sqrt 2 sqrt(1 + e))
+        weight *= f_rx[:, :, None] + f_tx[:, None, :]
+        weight *= self.sigma_db(los)
+        return weight
+
+
+@SHADOWING.register("correlated")
+class CorrelatedShadowing(_FieldShadowing):
+    """Paper: sigma = sigma_los_db (4 dB) on LOS links, sigma_nlos_db (5.7 dB) on NLOS links."""
+
+    def sigma_db(self, los):
+        return np.where(los, self.params.sigma_los_db, self.params.sigma_nlos_db)
+
+
+@SHADOWING.register("shared")
+class SharedShadowing(_FieldShadowing):
+    """Authors' code: sigma = sigma_shared_db (3.38 dB) on every link, whatever its LOS state."""
+
+    def sigma_db(self, los):
+        return self.params.sigma_shared_db
+
+
+# --------------------------------------------------------------------------- fast fading
+
+FADING = Registry("fading model")
+
+
+class _Fading:
+    """Time-correlated small-scale fading per (link, sub-band, block), AR(1) across frames.
+
+    Interface: ``Model(params, shape (R, Nrx, Ntx, L, K), rngs)`` (one direction's streams, e.g.
+    "fading_ul"); ``step(out=None) -> factor (R, Nrx, Ntx, L, K)`` linear power factor, advancing
+    one frame (the first call returns the initial draw). ``out`` (same shape, ``params.dtype``,
+    C-contiguous) receives the result if given.
+
+    Speed: each frame lane r draws 2 M uniforms (M = Nrx Ntx L K) from ``rngs[r]`` into
+    preallocated buffers and they are turned into the Gaussian quantities by the polar
+    (Box-Muller) transform, vectorised over all lanes in ``params.dtype``. This is exactly the
+    distribution of standard_normal draws, at about 40% of the cost of
+    ``Generator.standard_normal`` (float64; its float32 path is slower still). The state is
+    kept as real and imaginary parts, ``self._h`` (2, R, M), so every pass is contiguous.
+    """
+
+    def __init__(self, params: ChannelParams, shape, rngs: Sequence[np.random.Generator]):
+        self.params = params
+        self.shape = tuple(int(s) for s in shape)
+        if len(rngs) != self.shape[0]:
+            raise ValueError(f"{len(rngs)} generators for {self.shape[0]} lanes")
+        self.dtype = np.dtype(params.dtype)
+        n_lanes, m = self.shape[0], math.prod(self.shape[1:])
+        self.rho = params.rho
+        self.innovation = math.sqrt(1.0 - self.rho**2)
+        self._u = np.empty((2, n_lanes, m), self.dtype)
+        self._lane_draws = [(g.random, self._u[0, r], self._u[1, r]) for r, g in enumerate(rngs)]
+        self._h = np.empty((2, n_lanes, m), self.dtype)
+        self._tmp = np.empty((n_lanes, m), self.dtype)
+        self._fresh = True
+        self._init_state()
+
+    @property
+    def h(self) -> np.ndarray:
+        """Current complex fading state (R, Nrx, Ntx, L, K) (a complex128 copy)."""
+        h = self._h[0].astype(np.complex128)
+        h.imag = self._h[1]
+        return h.reshape(self.shape)
+
+    def _exp_and_angle(self) -> tuple[np.ndarray, np.ndarray]:
+        """Draw 2 M uniforms per lane and transform them in place.
+
+        Returns (a, theta), each (R, M): a = ln(1 - u1) = -E with E ~ Exp(1) (finite, since
+        1 - u1 is in (0, 1]) and theta = 2 pi u2 ~ U[0, 2 pi)."""
+        dtype = self.dtype
+        for draw, u1, u2 in self._lane_draws:
+            draw(out=u1, dtype=dtype)
+            draw(out=u2, dtype=dtype)
+        a, theta = self._u
+        np.subtract(dtype.type(1.0), a, out=a)
+        np.log(a, out=a)
+        np.multiply(theta, dtype.type(2.0 * np.pi), out=theta)
+        return a, theta
+
+    def _init_state(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _advance(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _factor(self, out: np.ndarray) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def step(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Advance one frame; returns the linear power factor (R, Nrx, Ntx, L, K)."""
+        if self._fresh:
+            self._fresh = False
+        else:
+            self._advance()
+        if out is None:
+            out = np.empty(self.shape, self.dtype)
+        elif out.shape != self.shape or out.dtype != self.dtype or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous {self.dtype} array of shape {self.shape}")
+        self._factor(out.reshape(self._tmp.shape))
+        return out
+
+
+@FADING.register("rayleigh_ar1")
+class RayleighAR1(_Fading):
+    """Paper: h ~ CN(0, 1), h' = rho h + sqrt(1 - rho^2) w, w ~ CN(0, 1); factor = |h|^2.
+
+    w = sqrt(E) e^{j theta} with E ~ Exp(1), theta ~ U[0, 2 pi) (polar form of CN(0, 1))."""
+
+    def _innovation(self, scale: float, out: np.ndarray) -> None:
+        """out (2, R, M) <- scale * w (real, imaginary parts)."""
+        a, theta = self._exp_and_angle()
+        np.multiply(a, self.dtype.type(-scale * scale), out=a)
+        np.sqrt(a, out=a)  # scale |w|
+        np.cos(theta, out=out[0])
+        np.sin(theta, out=out[1])
+        out[0] *= a
+        out[1] *= a
+
+    def _init_state(self) -> None:
+        self._w = np.empty_like(self._h)
+        self._innovation(1.0, self._h)
+
+    def _advance(self) -> None:
+        self._innovation(self.innovation, self._w)
+        self._h *= self.dtype.type(self.rho)
+        self._h += self._w
+
+    def _factor(self, out: np.ndarray) -> None:
+        re, im = self._h
+        np.multiply(re, re, out=out)
+        np.multiply(im, im, out=self._tmp)
+        out += self._tmp
+
+
+@FADING.register("db_ar1")
+class DbAR1(_Fading):
+    """Authors' code (DESIGN §6b): with x, y ~ N(0, 1) fresh each frame and
+    v = 0.5 (x^2 + j y^2): h0 = sqrt(v0) (principal complex square root), then
+    h <- rho h + sqrt(1 - rho^2) v; extra loss 2 |h| dB, factor = 10^(-2 |h| / 10).
+    Stationary extra loss about 6.4 dB, std about 1.5 dB, no deep fades.
+
+    v is drawn in polar form: x^2 + y^2 = 2 E with E ~ Exp(1) and x^2 = 2 E cos^2 theta, so
+    v = E (1 + cos 2 theta) / 2 + j E (1 - cos 2 theta) / 2 with 2 theta ~ U[0, 2 pi) mod 2 pi
+    (exactly the distribution of the x, y form, with one cosine and no sine)."""
+
+    def _v(self, scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """(scale Re v, scale Im v), each (R, M), views of scratch buffers."""
+        t = self.dtype.type
+        a, theta = self._exp_and_angle()  # a = -E
+        np.cos(theta, out=theta)
+        theta += t(1.0)
+        theta *= a  # -E (1 + cos)
+        theta *= t(-0.5 * scale)  # scale Re v
+        a *= t(-scale)  # scale E
+        a -= theta  # scale Im v
+        return theta, a
+
+    def _init_state(self) -> None:
+        v_re, v_im = self._v(1.0)
+        h0 = np.sqrt(v_re.astype(np.complex128) + 1j * v_im)
+        self._h[0] = h0.real
+        self._h[1] = h0.imag
+
+    def _advance(self) -> None:
+        v_re, v_im = self._v(self.innovation)
+        self._h *= self.dtype.type(self.rho)
+        self._h[0] += v_re
+        self._h[1] += v_im
+
+    def _factor(self, out: np.ndarray) -> None:
+        re, im = self._h
+        np.multiply(re, re, out=out)
+        np.multiply(im, im, out=self._tmp)
+        out += self._tmp
+        np.sqrt(out, out=out)  # |h|
+        out *= self.dtype.type(-2.0 * _LN10_OVER_10)
+        np.exp(out, out=out)
+
+    @property
+    def extra_loss_db(self) -> np.ndarray:
+        """Current extra loss 2 |h| (R, Nrx, Ntx, L, K) dB."""
+        return 2.0 * np.abs(self.h)
+
+
+# --------------------------------------------------------------------------- composed channel
+
+
+class Channel:
+    """UL and DL channel of N subnetworks in R lanes, composed from named model variants.
+
+    ``rngs``: dict with keys "shadowing", "los", "fading_ul", "fading_dl", each a list of R
+    generators (``netsim.rng.lane_streams``). ``los``, ``shadowing``, ``fading``: names in
+    ``LOS``, ``SHADOWING``, ``FADING``.
+
+    ``step(ap, sensor, actuator)`` with this frame's positions (R, N, 2) m returns
+    ``(gain_ul, gain_dl)``, each (R, N, N, L, K) linear power gain (``params.dtype``, new arrays
+    each frame), rx-major: 10^(-(PL + S) / 10) x fading factor, PL by each link's LOS state.
+    After a step, diagnostics (R, N, N): ``loss_ul_db``, ``loss_dl_db`` (PL + S, dB),
+    ``d_ul``, ``d_dl`` (m), ``los_ul``, ``los_dl`` (bool).
+    """
+
+    def __init__(
+        self,
+        params: ChannelParams,
+        n_subnets: int,
+        rngs: Mapping[str, Sequence[np.random.Generator]],
+        los: str = "stochastic",
+        shadowing: str = "correlated",
+        fading: str = "rayleigh_ar1",
+    ):
+        self.params = params
+        self.n_subnets = n = int(n_subnets)
+        self.n_lanes = n_lanes = len(rngs["fading_ul"])
+        for key in ("shadowing", "los", "fading_dl"):
+            if len(rngs[key]) != n_lanes:
+                raise ValueError(f"rngs[{key!r}] has {len(rngs[key])} generators, not {n_lanes}")
+        self.dtype = np.dtype(params.dtype)
+        self.link_shape = (n_lanes, n, n)
+        self.gain_shape = (n_lanes, n, n, *params.subband_shape)
+        self.los_model = LOS.get(los)(params, self.link_shape, rngs["los"])
+        self.shadowing_model = SHADOWING.get(shadowing)(params, n_lanes, rngs["shadowing"])
+        fading_cls = FADING.get(fading)
+        self.fading_ul = fading_cls(params, self.gain_shape, rngs["fading_ul"])
+        self.fading_dl = fading_cls(params, self.gain_shape, rngs["fading_dl"])
+        self._pl_floor = float(pathloss_los_db(1.0, params.fc_ghz, 1.0))
+
+    def pathloss_db(self, d: np.ndarray, los: np.ndarray) -> np.ndarray:
+        """Path loss (R, Nrx, Ntx) dB: PL_LOS on LOS links, PL_NLOS elsewhere (one log10)."""
+        p = self.params
+        lg = np.log10(np.maximum(d, p.min_distance_m))
+        pl_los = (31.84 + 19.00 * math.log10(p.fc_ghz)) + 21.50 * lg
+        pl_nlos = (33.00 + 20.00 * math.log10(p.fc_ghz)) + 25.50 * lg
+        np.maximum(pl_nlos, pl_los, out=pl_nlos)
+        pl = np.where(los, pl_los, pl_nlos)
+        if p.pl_floor_los_1m:
+            np.maximum(pl, self._pl_floor, out=pl)
+        return pl
+
+    def _large_scale(self, d, los, f_rx, f_tx) -> tuple[np.ndarray, np.ndarray]:
+        """(loss dB float64, linear gain in self.dtype), each (R, Nrx, Ntx)."""
+        loss = self.pathloss_db(d, los) + self.shadowing_model.link_db(f_rx, f_tx, d, los)
+        return loss, np.exp(loss * -_LN10_OVER_10).astype(self.dtype)
+
+    def step(
+        self, ap: np.ndarray, sensor: np.ndarray, actuator: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """This frame's (gain_ul, gain_dl), each (R, N, N, L, K) linear, from positions (m)."""
+        n = self.n_subnets
+        self.d_ul = link_distance(ap, sensor)  # rx AP i, tx sensor j
+        self.d_dl = link_distance(actuator, ap)  # rx actuator i, tx AP j
+        self.los_ul, self.los_dl = self.los_model(self.d_ul, self.d_dl)
+        f = self.shadowing_model.field_at(np.concatenate([ap, sensor, actuator], axis=1))
+        f_ap, f_sensor, f_actuator = f[:, :n], f[:, n : 2 * n], f[:, 2 * n :]
+        self.loss_ul_db, g_ul = self._large_scale(self.d_ul, self.los_ul, f_ap, f_sensor)
+        self.loss_dl_db, g_dl = self._large_scale(self.d_dl, self.los_dl, f_actuator, f_ap)
+        gain_ul = self.fading_ul.step(out=np.empty(self.gain_shape, self.dtype))
+        gain_ul *= g_ul[..., None, None]
+        gain_dl = self.fading_dl.step(out=np.empty(self.gain_shape, self.dtype))
+        gain_dl *= g_dl[..., None, None]
+        return gain_ul, gain_dl
