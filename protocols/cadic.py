@@ -1,0 +1,137 @@
+"""CADIC, control-aware decentralised interference coordination, and CADIC (Modified).
+
+Paper: "Dynamic Interference Coordination" (eqs. logistic, gL, rank, subband_dec) and "CADIC
+execution"; DESIGN.md §5. Every frame, AP n of every lane independently:
+
+1. estimates its plant's instantaneous cost χ̂ (``scenario.protocol.cadic.chi``: true, predicted or
+   received; +inf until the first state is delivered);
+2. takes the total power p = g_p(χ̂) = P_max / (1 + exp(-k0 (χ̂ - k1)));
+3. takes the number of sub-bands L̄ = g_L̄(χ̂) = 1 + #{thresholds z_i <= χ̂};
+4. takes the L̄ sub-bands with the lowest running mean (since the episode started) of the interference
+   plus noise it sensed in the UL slots (ties to the lower index). At frame 0 there is no measurement
+   yet: it takes its random initial sub-band r0 (pre-drawn per lane) and, when L̄ > 1, the next ones
+   cyclically, r0 + 1, r0 + 2, ... (mod L).
+
+After each UL slot the AP senses the RSSI of all L sub-bands (L sensing operations, whether or not its
+own sensor transmitted) and updates the running mean.
+
+The tuned parameters (k0, k1, thresholds) reach the APs by one PARAMS message each, posted by the
+parent (the tuning server) when its process starts and delivered at the start of frame 0 (with the
+default one-frame backhaul delay). Until an AP holds its parameters it uses P_max on all sub-bands
+(the policy's χ̂ = +inf limit). After that CADIC sends no signalling at all.
+
+CADIC (Modified): as CADIC, but a lane whose power p is below ``min_power_dbm`` allocates power 0 and
+so does not transmit in that frame.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from netsim.engine.message import Kind
+from protocols.base import PROTOCOLS, Protocol
+
+
+# ---- the policy functions (pure, vectorised) -----------------------------------------------------
+def power_policy(chi: np.ndarray, p_max_w: float, k0: float, k1: float) -> np.ndarray:
+    """g_p: (R,) W = P_max / (1 + exp(-k0 (χ - k1))), safe at χ = ±inf and for k0 = 0.
+
+    A NaN χ (a diverged plant) is treated as +inf.
+    """
+    chi = np.asarray(chi, float)
+    chi = np.where(np.isnan(chi), np.inf, chi)
+    if k0 == 0:
+        return np.full(chi.shape, 0.5 * p_max_w)
+    with np.errstate(over="ignore"):
+        return p_max_w / (1.0 + np.exp(-k0 * (chi - k1)))
+
+
+def n_subbands_policy(chi: np.ndarray, thresholds) -> np.ndarray:
+    """g_L̄: (R,) int = 1 + number of thresholds z_i <= χ (NaN counts as +inf)."""
+    thr = np.asarray(thresholds, float)
+    return 1 + np.searchsorted(thr, np.asarray(chi, float), side="right")
+
+
+def rank_positions(mean_ipn: np.ndarray) -> np.ndarray:
+    """(R, L) int: each sub-band's position when sorted by increasing mean interference (stable)."""
+    order = np.argsort(mean_ipn, axis=1, kind="stable")
+    return np.argsort(order, axis=1, kind="stable")
+
+
+def initial_positions(first: np.ndarray, L: int) -> np.ndarray:
+    """(R, L) int: frame-0 order, the random sub-band ``first`` (R,) then the next ones cyclically."""
+    return (np.arange(L)[None, :] - np.asarray(first)[:, None]) % L
+
+
+def subband_policy(positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
+    """(R, L) bool: the n_bands (R,) sub-bands with the lowest rank positions."""
+    return positions < np.asarray(n_bands)[:, None]
+
+
+# ---- the protocols ------------------------------------------------------------------------------
+@PROTOCOLS.register("cadic")
+class Cadic(Protocol):
+    name = "cadic"
+
+    def __init__(self, scenario):
+        super().__init__(scenario)
+        cfg = scenario.protocol.cadic
+        self.chi_mode = cfg.chi
+        self.needs_prediction = cfg.chi == "predicted"
+        self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
+        self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000
+
+    # parent side: the tuning server signals the parameters once
+    def parent(self, pctx):
+        for n in range(pctx.N):
+            pctx.send(Kind.PARAMS, n, dict(self.params))
+        return
+        yield  # a generator body that ends at once
+
+    def setup(self, rngs, R, N, L, frames):
+        return {"initial_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
+
+    def _gate(self, power_w: np.ndarray) -> np.ndarray:
+        return power_w
+
+    def decide(self, ctx):
+        st = ctx.state
+        if ctx.inbox:
+            got = ctx.take(Kind.PARAMS)
+            if got:
+                st["params"] = got[-1].payload
+        prm = st.get("params")
+        if prm is None:  # no parameters yet: the χ̂ = +inf allocation
+            ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
+            return
+        chi = ctx.estimated_cost(self.chi_mode)
+        power = power_policy(chi, ctx.p_max_w, prm["k0"], prm["k1"])
+        n_bands = n_subbands_policy(chi, prm["thresholds"])
+        ipn_sum = st.get("ipn_sum")
+        if ipn_sum is None:  # frame 0: nothing sensed yet
+            pos = initial_positions(ctx.draws("initial_subband")[:, ctx.n], ctx.L)
+        else:  # the running mean orders as the running sum: every lane senses every frame
+            pos = rank_positions(ipn_sum)
+        ctx.allocate(self._gate(power), subband_policy(pos, n_bands))
+
+    def after_ul(self, ctx):
+        ipn = ctx.sense_rssi()  # (R, L) W
+        st = ctx.state
+        s = st.get("ipn_sum")
+        st["ipn_sum"] = ipn.copy() if s is None else s + ipn
+        st["n_sensed"] = st.get("n_sensed", 0) + 1
+
+    @staticmethod
+    def running_mean(ctx) -> np.ndarray | None:
+        """(R, L) W the AP's running mean of the sensed interference plus noise (None before any)."""
+        s = ctx.state.get("ipn_sum")
+        return None if s is None else s / ctx.state["n_sensed"]
+
+
+@PROTOCOLS.register("cadic_m")
+class CadicModified(Cadic):
+    """CADIC, but no transmission in a lane whose power would be below min_power_dbm."""
+
+    name = "cadic_m"
+
+    def _gate(self, power_w: np.ndarray) -> np.ndarray:
+        return np.where(power_w < self.min_power_w, 0.0, power_w)

@@ -1,0 +1,54 @@
+"""Sequential Greedy distributed sub-band selection (Paper: Benchmarks, after Bagheri 2024; DESIGN §5).
+
+Every ``period_frames`` frames (from frame 0), within that frame's decision phase, the subnetworks
+decide one after another in the fixed order 0, 1, ..., N-1. Subnetwork i > 0 waits until the
+reference signal of subnetwork i-1 is on the air, then senses the power the reference signals already
+on the air put on each sub-band (L sensing operations; plus noise per sub-band by default, or the
+authors' wideband sum without noise, ``interference: wideband``, DESIGN §6b), takes the
+least-interfered sub-band (ties to the lowest index, so the first L subnetworks take distinct
+sub-bands) and sends its own reference signal on it, at P_max. The reference signals stay on the air
+until the frame's decision phase is over (the engine clears them at the frame end).
+
+Allocation: P_max on the one chosen sub-band, held until the next period.
+
+Costs per period (counted by the engine): N REF_SIGNAL messages and N L RSSI_SENSE operations, i.e.
+L per subnetwork, but the round-robin makes subnetwork i wait for the i subnetworks before it: the
+total sensing (and the decision latency) grows linearly with N.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from protocols.base import PROTOCOLS, Protocol, one_hot
+
+
+@PROTOCOLS.register("seq_greedy")
+class SeqGreedy(Protocol):
+    name = "seq_greedy"
+
+    def __init__(self, scenario):
+        super().__init__(scenario)
+        cfg = scenario.protocol.seq_greedy
+        self.period = int(cfg.period_frames)
+        self.wideband = cfg.interference == "wideband"
+        self.params = {"period_frames": self.period, "interference": cfg.interference}
+
+    def decide(self, ctx):
+        if ctx.frame % self.period:
+            return None  # keep the allocation between periods
+        if ctx.n == 0:
+            self._choose(ctx)
+            return None
+        return self._after_predecessor(ctx)
+
+    def _after_predecessor(self, ctx):
+        yield ctx.reference_heard(ctx.n - 1)
+        self._choose(ctx)
+
+    def _choose(self, ctx) -> None:
+        heard = ctx.sense_references(wideband=self.wideband)  # (R, L) W
+        pick = np.argmin(heard, axis=1)  # first minimum: ties to the lowest index
+        bands = one_hot(pick, ctx.L)
+        power = np.full(ctx.R, ctx.p_max_w)
+        ctx.send_reference(bands, power)
+        ctx.allocate(power, bands)
