@@ -219,3 +219,22 @@ def test_sense_links_db_mean_is_geometric():
     _run(["sisa"], 4, frames=2, observers=[obs])
     assert got["lin"].shape == got["db"].shape == (2, 4, 3)
     assert (got["db"] <= got["lin"] * (1 + 1e-12)).all() and (got["db"] < got["lin"]).any()
+
+
+def test_pc_noise_is_per_block_noise_times_k():
+    """Total powers split over K blocks see K times the per-block noise (-96.4 dBm per block)."""
+    from netsim.radio import RadioParams
+    from protocols.sisa import SisaPC
+
+    sc = config.build({"protocols": ["sisa_pc"], "deployment": {"n_subnets": 8}})
+    proto = SisaPC(sc)
+    rng = np.random.default_rng(2)
+    R, N, L, K, p_max = 8, 8, 3, 3, 1e-3
+    G = _gains(rng, R, N, L, spread_db=20.0) * 10 ** (-3.5)  # weak links: noise matters
+    start = rng.integers(0, L, size=(R, N))
+    sub, power = proto.allocate(G, start, p_max, K)
+    assert np.array_equal(sub, sisa(G, start, 10, "victim"))
+    noise = RadioParams().noise_per_block_w
+    assert noise == pytest.approx(10 ** ((-96.4 - 30) / 10), rel=1e-2)
+    assert np.allclose(power, subband_powers(G, sub, K * noise, p_max), rtol=1e-9)
+    assert not np.allclose(power, subband_powers(G, sub, noise, p_max), rtol=1e-3)
