@@ -230,11 +230,12 @@ def test_pc_noise_is_per_block_noise_times_k():
     proto = SisaPC(sc)
     rng = np.random.default_rng(2)
     R, N, L, K, p_max = 8, 8, 3, 3, 1e-3
-    G = _gains(rng, R, N, L, spread_db=20.0) * 10 ** (-3.5)  # weak links: noise matters
+    G = _gains(rng, R, N, L) * 10 ** (-2.0)  # own SNR 11..21 dB: noise and interference both matter
     start = rng.integers(0, L, size=(R, N))
     sub, power = proto.allocate(G, start, p_max, K)
     assert np.array_equal(sub, sisa(G, start, 10, "victim"))
     noise = RadioParams().noise_per_block_w
     assert noise == pytest.approx(10 ** ((-96.4 - 30) / 10), rel=1e-2)
     assert np.allclose(power, subband_powers(G, sub, K * noise, p_max), rtol=1e-9)
+    assert (power < p_max).any()
     assert not np.allclose(power, subband_powers(G, sub, noise, p_max), rtol=1e-3)
