@@ -139,10 +139,11 @@ class Sisa(Protocol):
     def after_ul(self, ctx):
         if ctx.frame % self.period:
             return
-        g = ctx.sense_links(db_mean=self.db_mean)  # (R, N_tx, L)
+        g = ctx.sense_links(db_mean=self.db_mean)  # (R, N_tx, L), a fresh array: the payloads may view it
+        lanes = ctx.all_lanes  # reports exist in every lane (the engine only reads the mask)
         for m in range(ctx.N):
             for l in range(ctx.L):
-                ctx.report(Kind.CHANNEL_REPORT, (m, l, g[:, m, l].copy()))
+                ctx.report(Kind.CHANNEL_REPORT, (m, l, g[:, m, l]), lanes)
 
     # ---- parent side --------------------------------------------------------------------------
     def allocate(self, G: np.ndarray, start: np.ndarray, p_max_w: float, K: int):
@@ -162,9 +163,9 @@ class Sisa(Protocol):
             if not reports:
                 continue
             G = np.full((R, N, N, L), np.nan)
-            for msg in reports:
+            for msg in reports:  # the APs report in every lane
                 m, l, gain = msg.payload
-                G[:, msg.subnet, m, l] = np.where(msg.lanes, gain, np.nan)
+                G[:, msg.subnet, m, l] = gain
             if np.isnan(G).any():
                 raise RuntimeError("SISA: incomplete channel reports at the parent")
             starts = self._draws["sisa_start"]  # (R, periods, N)
