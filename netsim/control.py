@@ -237,8 +237,9 @@ def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = C
 
     x_hat : (R, N, 4) state estimate; gain : (R, N, 4) (or (4,)). Returns (R, N) newtons.
     """
-    f = -np.einsum("...i,...i->...", np.asarray(x_hat, dtype=float), np.asarray(gain, dtype=float))
-    return np.clip(f, -params.max_force, params.max_force)
+    f = (np.asarray(x_hat, dtype=float) * np.asarray(gain, dtype=float)).sum(axis=-1)
+    np.negative(f, out=f)
+    return np.clip(f, -params.max_force, params.max_force, out=f)
 
 
 def predict(x_hat: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
@@ -266,7 +267,7 @@ def instantaneous_cost(x: np.ndarray, force: np.ndarray, params: ControlParams =
     x = np.asarray(x, dtype=float)
     q = np.asarray(params.q_diag, dtype=float)
     f = np.asarray(force, dtype=float)
-    return np.einsum("...i,i->...", x * x, q) + params.r * f * f
+    return (x * x) @ q + params.r * f * f
 
 
 def failed(x: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:

@@ -45,12 +45,17 @@ class Trace:
     """
 
     def __init__(self, protocol: str, n_lanes: int, n_subnets: int, episodes: Sequence[int],
-                 row_lanes: Sequence[int] = (), row_kinds: Sequence[str] | None = None):
+                 row_lanes: Sequence[int] = (), row_kinds: Sequence[str] | None = None,
+                 all_lanes: np.ndarray | None = None):
         self.protocol = protocol
-        shape = (n_lanes, n_subnets)
-        self.count = {k: np.zeros(shape, np.int64) for k in Kind}
-        self.bits = {k: np.zeros(shape, np.int64) for k in Kind}
-        self.fail = {k: np.zeros(shape, np.int64) for k in Kind}
+        shape = (n_subnets, n_lanes)  # subnet-major inside, so each update touches one row
+        self._count = {k: np.zeros(shape, np.int64) for k in Kind}
+        self._bits = {k: np.zeros(shape, np.int64) for k in Kind}
+        self._fail = {k: np.zeros(shape, np.int64) for k in Kind}
+        # messages that exist in every lane (the network's shared all-lanes mask) counted as ints
+        self._all = all_lanes
+        self._count_all = {k: [0] * n_subnets for k in Kind}
+        self._bits_all = {k: [0] * n_subnets for k in Kind}
         self._next_id = 0
         episode_to_lane = {int(e): i for i, e in enumerate(episodes)}
         self._row_lanes = [(episode_to_lane[e], e) for e in row_lanes if e in episode_to_lane]
@@ -69,23 +74,32 @@ class Trace:
         """A message leaves its source (counted in every lane where it exists)."""
         msg.msg_id = self._next_id
         self._next_id += 1
-        self.count[msg.kind][:, msg.subnet] += msg.lanes
-        self.bits[msg.kind][:, msg.subnet] += msg.lanes * msg.bits
-        if self._wants(msg.kind):
+        kind, n = msg.kind, msg.subnet
+        if msg.lanes is self._all:
+            self._count_all[kind][n] += 1
+            self._bits_all[kind][n] += msg.bits
+        else:
+            self._count[kind][n] += msg.lanes
+            if msg.bits:
+                np.add(self._bits[kind][n], msg.bits, out=self._bits[kind][n], where=msg.lanes)
+        if self._row_lanes and self._wants(kind):
             self._rows(msg, "tx", None)
 
     def received(self, msg: Message) -> None:
         """The medium has decided delivery (msg.delivered); failures are counted per lane."""
-        self.fail[msg.kind][:, msg.subnet] += msg.lanes & ~msg.delivered
-        if self._wants(msg.kind):
+        if msg.delivered is not msg.lanes:
+            self._fail[msg.kind][msg.subnet] += msg.lanes > msg.delivered
+        if self._row_lanes and self._wants(msg.kind):
             self._rows(msg, "rx", True)
             self._rows(msg, "drop", False)
 
     def sensed(self, kind: Kind, subnet: int, n_ops: int, lanes: np.ndarray | None = None) -> None:
         """``n_ops`` sensing operations by ``subnet`` in every lane (or the lanes given)."""
-        add = n_ops if lanes is None else lanes * n_ops
-        self.count[kind][:, subnet] += add
-        if self._wants(kind):
+        if lanes is None:
+            self._count_all[kind][subnet] += n_ops
+        else:
+            self._count[kind][subnet] += lanes * n_ops
+        if self._row_lanes and self._wants(kind):
             for lane, episode in self._row_lanes:
                 if lanes is None or lanes[lane]:
                     tick = self.now()
@@ -112,6 +126,17 @@ class Trace:
         cols = list(zip(*self.rows)) if self.rows else [[] for _ in ROW_SCHEMA]
         return pa.table({f.name: pa.array(c, f.type) for f, c in zip(ROW_SCHEMA, cols)}, schema=ROW_SCHEMA)
 
-    def totals(self) -> dict[Kind, tuple[np.ndarray, np.ndarray]]:
-        """Per kind, (count, bits) summed over subnetworks: (R,) each."""
-        return {k: (self.count[k].sum(axis=1), self.bits[k].sum(axis=1)) for k in Kind}
+    @property
+    def count(self) -> dict[Kind, np.ndarray]:
+        """Per kind, (R, N) number of messages sent (or sensing operations made) per lane and subnet."""
+        return {k: (self._count[k] + np.asarray(self._count_all[k])[:, None]).T for k in Kind}
+
+    @property
+    def bits(self) -> dict[Kind, np.ndarray]:
+        """Per kind, (R, N) bits sent."""
+        return {k: (self._bits[k] + np.asarray(self._bits_all[k])[:, None]).T for k in Kind}
+
+    @property
+    def fail(self) -> dict[Kind, np.ndarray]:
+        """Per kind, (R, N) messages not delivered."""
+        return {k: self._fail[k].T.copy() for k in Kind}

@@ -17,7 +17,7 @@ class _Base:
         self.p_max_w = net.p_max_w
         self.params = net.protocol_params
         self.inbox: list[Message] = []
-        self.all_lanes = np.ones(self.R, bool)
+        self.all_lanes = net.all_lanes  # read-only
 
     @property
     def frame(self) -> int:
@@ -41,8 +41,7 @@ class APContext(_Base):
         super().__init__(net)
         self.n = n
         self.name = f"ap{n}"
-        self.power_w = np.full(self.R, self.p_max_w)
-        self.subbands = np.ones((self.R, self.L), bool)
+        self.allocate(np.full(self.R, self.p_max_w), np.ones((self.R, self.L), bool))
         self.state: dict = {}  # the protocol's own per-AP memory
 
     # ---- decisions ----------------------------------------------------------------------------
@@ -53,6 +52,7 @@ class APContext(_Base):
         """
         self.power_w = np.asarray(power_w, float)
         self.subbands = np.asarray(subbands, bool)
+        self.active = (self.power_w > 0) & self.subbands.any(axis=1)
 
     # ---- the plant, as the AP knows it --------------------------------------------------------
     def estimated_cost(self, mode: str) -> np.ndarray:
@@ -84,7 +84,7 @@ class APContext(_Base):
 
     # ---- sending ------------------------------------------------------------------------------
     def send_reference(self, subbands: np.ndarray, power_w: np.ndarray) -> None:
-        msg = Message(Kind.REF_SIGNAL, f"sensor{self.n}", "*", self.n, self.all_lanes.copy(),
+        msg = Message(Kind.REF_SIGNAL, f"sensor{self.n}", "*", self.n, self.all_lanes,
                       bits=BITS[Kind.REF_SIGNAL], subbands=np.asarray(subbands, bool), power_w=np.asarray(power_w))
         self.net.medium.send_reference(msg)
 
@@ -94,7 +94,7 @@ class APContext(_Base):
 
     def report(self, kind: Kind, payload, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message to the parent controller over the backhaul."""
-        lanes = self.all_lanes.copy() if lanes is None else lanes
+        lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
 
     def draws(self, key: str) -> np.ndarray:
@@ -108,7 +108,7 @@ class ParentContext(_Base):
     name = "parent"
 
     def send(self, kind: Kind, n: int, payload, lanes: np.ndarray | None = None) -> None:
-        lanes = self.all_lanes.copy() if lanes is None else lanes
+        lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
 
     def wait_frame(self):

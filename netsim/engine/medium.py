@@ -42,38 +42,37 @@ class Medium:
     def transmit(self, msg: Message) -> None:
         """Queue a UL_DATA or DL_CONTROL message for the running slot (one per subnetwork)."""
         n = msg.subnet
-        self.power_w[:, n] = np.where(msg.lanes, msg.power_w, 0.0)
-        self.subbands[:, n] = msg.subbands & msg.lanes[:, None]
+        np.copyto(self.power_w[:, n], msg.power_w, where=msg.lanes)
+        np.copyto(self.subbands[:, n], msg.subbands, where=msg.lanes[:, None])
         self.msgs[n] = msg
         self.net.trace.sent(msg)
 
-    def _p_block(self) -> tuple[np.ndarray, np.ndarray]:
-        """(R, N, L, K) W per block of each transmitter, and (R, N) number of sub-bands used."""
-        n_used = self.subbands.sum(axis=2)
-        per_block = np.divide(self.power_w, n_used * self.K, out=np.zeros_like(self.power_w), where=n_used > 0)
-        p_block = per_block[:, :, None, None] * self.subbands[..., None]
-        return np.broadcast_to(p_block, (self.R, self.N, self.L, self.K)), n_used
-
-    def resolve(self, gain: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
-        """Resolve the running slot on ``gain`` (R, N, N, L, K) with draws ``u`` (R, N, L, K).
+    def resolve(self, gain: np.ndarray, own: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+        """Resolve the running slot on ``gain`` (R, N, N, L, K), own-link gains ``own`` (R, N, L, K)
+        and success draws ``u`` (R, N, L, K).
 
         Delivers every queued message; returns the (R, N, L, K) interference plus noise per block.
         """
-        p_block, n_used = self._p_block()
+        n_used = self.subbands.sum(axis=2)  # (R, N)
+        per_block = self.power_w / np.maximum(n_used * self.K, 1)
+        used = np.broadcast_to(self.subbands[..., None], (self.R, self.N, self.L, self.K))
+        p_block = per_block[:, :, None, None] * used
         ipn = radio.interference_plus_noise(gain, p_block, self.noise_w)
-        own = np.einsum("rnnlk->rnlk", gain)
-        signal = p_block * own
         active = n_used > 0
+        record = self.net.trace.recording
         if self.perfect:
             ok = active
-            sinr = signal / ipn
         else:
-            sinr = signal / ipn
+            # BLER only where a block is in use (most protocols use one sub-band of L)
+            idx = np.flatnonzero(used)
             bits = packet_bits / (self.params.code_rate * np.maximum(n_used, 1) * self.K)
-            eps = radio.bler(sinr, bits[:, :, None, None])
-            used = np.broadcast_to(self.subbands[..., None], sinr.shape)
+            sinr_used = p_block.ravel()[idx] * own.ravel()[idx] / ipn.ravel()[idx]
+            eps = np.zeros(used.shape)
+            eps.ravel()[idx] = radio.bler(sinr_used, np.broadcast_to(bits[:, :, None, None], used.shape).ravel()[idx],
+                                          self.channel_uses)
             ok = self.success(eps, used, u) & active
-        record = self.net.trace.recording
+        if record:
+            sinr = p_block * own / ipn
         for n, msg in enumerate(self.msgs):
             if msg is None:
                 continue
@@ -99,7 +98,7 @@ class Medium:
     # ---- reference signals (Seq Greedy) -----------------------------------------------------
     def send_reference(self, msg: Message) -> None:
         """A reference signal from subnetwork msg.subnet's UL device, active until the frame ends."""
-        msg.delivered = msg.lanes.copy()
+        msg.delivered = msg.lanes
         self._refs[msg.subnet] = msg
         self.net.trace.sent(msg)
         self.reference_event(msg.subnet).succeed(msg)
@@ -139,10 +138,16 @@ class Medium:
     def post(self, msg: Message) -> None:
         """Send a signalling message over the backhaul; reliable, delivered after ``delay`` frames."""
         self.net.trace.sent(msg)
-        self._backhaul[self.net.clock.frame + self.delay].append(msg)
+        if self.delay == 0:
+            self._deliver(msg)
+        else:
+            self._backhaul[self.net.clock.frame + self.delay].append(msg)
 
     def deliver_backhaul(self, frame: int) -> None:
         for msg in self._backhaul.pop(frame, []):
-            msg.delivered = msg.lanes.copy()
-            self.net.trace.received(msg)
-            self.net.deliver(msg)
+            self._deliver(msg)
+
+    def _deliver(self, msg: Message) -> None:
+        msg.delivered = msg.lanes  # reliable
+        self.net.trace.received(msg)
+        self.net.deliver(msg)

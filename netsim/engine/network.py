@@ -27,13 +27,14 @@ class Network:
         self.radio_params = radio_params
         R, N = world.R, world.N
         self.all_lanes = np.ones(R, bool)
+        self.all_lanes.flags.writeable = False  # shared by every all-lane message
         self.p_max_w = 10 ** (scenario.radio.p_max_dbm / 10) / 1000
         cp = world.control_params
         self.q_diag = np.asarray(cp.q_diag, float)
         self.r_weight = cp.r
         self.dl_from_ul_active = scenario.radio.dl_interference == "ul_active"
         self.track_prediction = getattr(protocol, "needs_prediction", False)
-        self.trace = Trace(self.label, R, N, world.episodes, trace_lanes, trace_kinds)
+        self.trace = Trace(self.label, R, N, world.episodes, trace_lanes, trace_kinds, self.all_lanes)
         self.trace.now = lambda: int(env.now)
         self.x = world.plants.x0.copy()
         self.force = np.zeros((R, N))

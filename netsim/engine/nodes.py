@@ -53,7 +53,7 @@ class AccessPoint:
             out = proto.decide(ctx)
             if out is not None:
                 yield from out
-            net.sensors[self.n].grant(ctx.power_w, ctx.subbands, self.ack)
+            net.sensors[self.n].grant(ctx.power_w, ctx.subbands, self.ack, ctx.active)
             yield clock.cur.ul_end
             proto.after_ul(ctx)
             self._on_uplink()
@@ -96,18 +96,17 @@ class Sensor:
 
     def __init__(self, net, n: int):
         self.net, self.n = net, n
-        p = net.world.plants
-        self.period, self.offset = p.period[:, n], p.offset[:, n]
         R = net.world.R
         self.buffer = np.zeros((R, 4))
         self.pending = np.zeros(R, bool)
         self._grant = None
         self.retransmit = net.scenario.radio.retransmission
 
-    def grant(self, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray) -> None:
-        """The AP's intra-subnetwork scheduling grant for this frame (with the ack of the last UL)."""
+    def grant(self, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray, active: np.ndarray) -> None:
+        """The AP's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
+        ``active``: (R,) lanes where the grant allows a transmission."""
         msg = Message(Kind.GRANT, f"ap{self.n}", f"sensor{self.n}", self.n, self.net.all_lanes,
-                      (power_w, subbands, ack), BITS[Kind.GRANT])
+                      (power_w, subbands, ack, active), BITS[Kind.GRANT])
         self.net.trace.sent(msg)
         self._grant = msg.payload
 
@@ -115,18 +114,17 @@ class Sensor:
         net, clock, n = self.net, self.net.clock, self.n
         while True:
             yield clock.next.ul_start
-            f = clock.frame
-            power_w, subbands, ack = self._grant
+            power_w, subbands, ack, active = self._grant
             if self.retransmit:
                 self.pending &= ~ack
             else:
                 self.pending[:] = False
-            due = (f - self.offset) % self.period == 0
+            due = net.world.due[:, n]
             if due.any():
                 reading = control.sensor_reading(net.x[:, n], net.world.noise_u[:, n])
-                self.buffer = np.where(due[:, None], reading, self.buffer)
+                np.copyto(self.buffer, reading, where=due[:, None])
                 self.pending |= due
-            lanes = self.pending & (power_w > 0) & subbands.any(axis=1)
+            lanes = self.pending & active
             if lanes.any():
                 msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes, self.buffer.copy(),
                               net.radio_params.ul_bits, subbands, power_w)

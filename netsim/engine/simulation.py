@@ -9,7 +9,6 @@ import numpy as np
 import simpy
 
 from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US, Clock
-from netsim.engine.message import Kind
 from netsim.engine.network import Network
 from netsim.world.world import World, radio_params
 
@@ -69,13 +68,13 @@ class Simulation:
             ph.ul_start.succeed()
             yield env.timeout(UL_END_US - UL_START_US)
             for net in nets:
-                net.medium.ul_ipn = net.medium.resolve(world.gain_ul, world.u_ul, net.radio_params.ul_bits)
+                net.medium.ul_ipn = net.medium.resolve(world.gain_ul, world.own_ul, world.u_ul, net.radio_params.ul_bits)
             ph.ul_end.succeed()
             yield env.timeout(DL_START_US - UL_END_US)
             ph.dl_start.succeed()
             yield env.timeout(DL_END_US - DL_START_US)
             for net in nets:
-                net.medium.resolve(world.gain_dl, world.u_dl, net.radio_params.dl_bits)
+                net.medium.resolve(world.gain_dl, world.own_dl, world.u_dl, net.radio_params.dl_bits)
             ph.dl_end.succeed()
             yield env.timeout(FRAME_US - DL_END_US)
             for net in nets:
@@ -90,10 +89,10 @@ class Simulation:
         out = []
         for net in self.networks:
             t = net.trace
+            count, bits, fail = t.count, t.bits, t.fail
             out.append(NetworkResult(
                 protocol=net.label, episodes=self.world.episodes,
                 plant_type=self.world.plants.plant_type + 1, cost=net.cost_sum / T, failed=net.failed.copy(),
-                tx_frames=net.tx_frames.copy(), count={k: t.count[k] for k in Kind},
-                bits={k: t.bits[k] for k in Kind}, fail={k: t.fail[k] for k in Kind}, rows=t.row_table(),
+                tx_frames=net.tx_frames.copy(), count=count, bits=bits, fail=fail, rows=t.row_table(),
             ))
         return out
