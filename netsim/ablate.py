@@ -1,0 +1,578 @@
+"""``netsim ablate A.yaml B.yaml``: which modelling choice moves the results between two profiles.
+
+The two scenarios (typically ``paper-n15.yaml`` and ``authors-n15.yaml``) are compared leaf by leaf on
+their resolved settings (``Scenario.model_dump``), ignoring what only says how or how much to run
+(``name, seed, episodes, batch, trace, protocols``). The differing keys are grouped into named model
+components (:data:`COMPONENTS`: ``los``, ``shadowing``, ``fading``, ...; any other differing key is a
+component of its own). Starting from A, each component is switched to B's values on its own, then all
+of them at once (which is B's model), and A itself is the baseline. Every variant runs the same
+protocols on the same episodes (A's seed, episode indices 0..E-1: common random numbers wherever the
+variant leaves the world unchanged) with :func:`netsim.runner.run` into ``OUT/<variant>/``, so an
+interrupted ablation resumes where it stopped.
+
+Two tables come out (printed, and written to ``OUT/ablation.csv``, ``OUT/ablation_ranking.csv`` and
+``OUT/ablation.md``):
+
+* variant x protocol: median, 99% and 99.9% finite-horizon cost with cluster-bootstrap confidence
+  intervals (whole episodes resampled), mean cost, UL and DL packet error rate;
+* per variant, CADIC (and CADIC (Modified), when run) against SISA at the 99% and 99.9% cost: the
+  paired bootstrap interval of the difference on the common episodes
+  (:func:`analysis.stats.paired_difference_ci`), the resulting order, whether it is significant, and
+  whether it changed relative to the baseline A.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from netsim import config
+from netsim.errors import UserError
+
+__all__ = [
+    "IGNORED",
+    "COMPONENTS",
+    "Component",
+    "Variant",
+    "flatten",
+    "diff",
+    "components",
+    "variants",
+    "run",
+    "cost_rows",
+    "ranking_rows",
+    "add_parser",
+]
+
+DEFAULT_EPISODES = 200
+# Top-level keys that say how (or how much) to run, not what is modelled.
+IGNORED = ("name", "seed", "episodes", "batch", "trace", "protocols")
+
+# Named model components: a differing key belongs to the first component listing it.
+COMPONENTS: dict[str, tuple[str, ...]] = {
+    "los": ("channel.los", "channel.clutter_density", "channel.clutter_size_m", "channel.pl_floor_los_1m"),
+    "shadowing": ("channel.shadowing", "channel.sigma_shared_db", "channel.sigma_los_db",
+                  "channel.sigma_nlos_db", "channel.decorrelation_m", "channel.grid_step_m"),
+    "fading": ("channel.fading",),
+    "mobility": ("deployment.mobility",),
+    "success": ("radio.success",),
+    "retransmission": ("radio.retransmission",),
+    "dl_interference": ("radio.dl_interference",),
+    "chi": ("protocol.cadic.chi",),
+    "sisa_ratio": ("protocol.sisa.ratio",),
+    "sisa_pc_frames": ("protocol.sisa.power_control_frames",),
+    "seq_greedy_interference": ("protocol.seq_greedy.interference",),
+}
+
+BASELINE = "baseline"
+ALL = "all"
+# CADIC variants compared with SISA in the ranking table (those that were run).
+RANKED_PAIRS = (("cadic", "sisa"), ("cadic_m", "sisa"))
+CSV_DIGITS = 10  # significant digits of the numbers in the written CSV files
+RANK_QUANTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Comparing two scenarios
+# ---------------------------------------------------------------------------------------------
+
+def flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
+    """Nested mapping -> ``{dotted.key: leaf}``; lists and tuples are leaves (compared whole)."""
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _resolved(sc) -> dict[str, Any]:
+    return flatten(sc.model_dump(mode="json"))
+
+
+def _ignored(key: str) -> bool:
+    return key.split(".", 1)[0] in IGNORED
+
+
+def diff(a, b) -> dict[str, tuple[Any, Any]]:
+    """``{dotted key: (value in A, value in B)}`` for every modelled leaf where the scenarios differ."""
+    fa, fb = _resolved(a), _resolved(b)
+    keys = [k for k in fa if not _ignored(k)] + [k for k in fb if k not in fa and not _ignored(k)]
+    return {k: (fa.get(k), fb.get(k)) for k in keys if fa.get(k) != fb.get(k)}
+
+
+@dataclass(frozen=True)
+class Component:
+    """A named model component and the differing keys it switches: ``changes[key] = (A, B)``."""
+
+    name: str
+    changes: dict[str, tuple[Any, Any]]
+
+    def describe(self, side: int = 1) -> str:
+        """``key=value, ...`` with the values of A (side 0) or B (side 1)."""
+        return ", ".join(f"{k}={_fmt_value(v[side])}" for k, v in self.changes.items())
+
+
+def _fmt_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
+    return str(v)
+
+
+def components(a, b) -> list[Component]:
+    """The differing keys of A and B grouped into named components, in :data:`COMPONENTS` order, then
+    any other differing key as a component named by the key itself."""
+    d = diff(a, b)
+    out: list[Component] = []
+    taken: set[str] = set()
+    for name, keys in COMPONENTS.items():
+        changes = {k: d[k] for k in keys if k in d}
+        if changes:
+            out.append(Component(name, changes))
+            taken.update(changes)
+    for k in d:
+        if k not in taken:
+            out.append(Component(k, {k: d[k]}))
+    return out
+
+
+@dataclass
+class Variant:
+    """One row group of the ablation: A with ``switched`` components set to B's values."""
+
+    name: str  # also the run directory name under OUT
+    switched: list[Component] = field(default_factory=list)
+    scenario: Any = None
+
+    @property
+    def description(self) -> str:
+        if not self.switched:
+            return "A as given"
+        if self.name == ALL:
+            return "every component switched (= B's model)"
+        return "; ".join(c.describe(1) for c in self.switched)
+
+
+def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    node = data
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+
+
+def variants(a, b, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | None = None,
+             comps: Sequence[Component] | None = None) -> list[Variant]:
+    """Baseline A, each component switched to B on its own, and all switched at once (omitted when
+    there is only one component: it would repeat the single switch). Every variant scenario has A's
+    seed, ``episodes`` episodes and the protocols (default A's)."""
+    from protocols import PROTOCOLS
+
+    comps = components(a, b) if comps is None else list(comps)
+    protos = list(protocols) if protocols else list(a.protocols)
+    for p in protos:
+        if p not in PROTOCOLS:
+            raise UserError(f"--protocols: unknown protocol {p!r} (known: {', '.join(PROTOCOLS.names())})")
+    if len(set(protos)) != len(protos):
+        raise UserError("--protocols: a protocol is listed twice")
+    base = a.model_dump(mode="json")
+    plan = [(BASELINE, [])] + [(c.name, [c]) for c in comps]
+    if len(comps) > 1:
+        plan.append((ALL, comps))
+    out = []
+    for name, switched in plan:
+        data = yaml.safe_load(yaml.safe_dump(base))  # deep copy of plain data
+        for c in switched:
+            for key, (_, vb) in c.changes.items():
+                _set_dotted(data, key, vb)
+        data["name"] = f"{a.name}-ablate-{name}"
+        data["episodes"] = int(episodes)
+        data["protocols"] = protos
+        label = "A" if name == BASELINE else f"variant {name}"
+        try:
+            sc = config.Scenario.model_validate(data)
+        except Exception as exc:  # pydantic ValidationError: the combination is not a valid scenario
+            first = getattr(exc, "errors", lambda: [{"loc": (), "msg": str(exc)}])()[0]
+            where = ".".join(str(p) for p in first.get("loc", ())) or "(top level)"
+            raise UserError(f"{label}: switching to B's values gives an invalid scenario "
+                            f"({where}: {first.get('msg')})") from None
+        out.append(Variant(name, list(switched), sc))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class AblationResult:
+    out: Path
+    a: Any
+    b: Any
+    components: list[Component]
+    variants: list[Variant]
+    protocols: list[str]
+    cost_rows: list[dict]
+    ranking_rows: list[dict]
+
+
+def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | None = None,
+        workers: int | None = None, executor: str = "local", progress: bool = True,
+        confidence: float = 0.95, n_resamples: int = 2000, log=None) -> AblationResult:
+    """Run (or resume) every variant of A vs B into ``out/<variant>/`` and build both tables.
+
+    ``a``, ``b``: validated scenarios. ``log``: where the per-variant progress lines go (default
+    stderr; None output when ``progress`` is False)."""
+    from netsim import runner
+
+    comps = components(a, b)
+    if not comps:
+        raise UserError("the two scenarios model the same thing (they differ at most in "
+                        f"{', '.join(IGNORED)}); nothing to ablate")
+    vs = variants(a, b, episodes, protocols, comps)
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
+    _write_manifest(out, a, b, comps, vs)
+    say = (log or sys.stderr).write if progress else (lambda s: None)
+    for i, v in enumerate(vs, 1):
+        say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
+        info = runner.run(v.scenario, out / v.name, workers=workers, executor=executor, trace=False,
+                          progress=progress)
+        say(f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, "
+            f"{info.seconds:.1f} s\n")
+    protos = list(vs[0].scenario.protocols)
+    crows = cost_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
+    rrows = ranking_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
+    result = AblationResult(out, a, b, comps, vs, protos, crows, rrows)
+    write_tables(result, confidence)
+    return result
+
+
+def _write_manifest(out: Path, a, b, comps: Sequence[Component], vs: Sequence[Variant]) -> None:
+    doc = {
+        "a": a.name, "b": b.name, "seed": a.seed,
+        "components": {c.name: {k: {"a": va, "b": vb} for k, (va, vb) in c.changes.items()} for c in comps},
+        "variants": [v.name for v in vs],
+    }
+    (out / "ablation.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables
+# ---------------------------------------------------------------------------------------------
+
+def _load(directory: Path) -> dict:
+    from analysis import tables
+
+    if not (directory / "plants.parquet").exists():
+        raise UserError(f"{directory}: no plants.parquet (the variant's run did not finish)")
+    return tables.load_run(directory)
+
+
+def cost_rows(out: Path, vs: Sequence[Variant], protocols: Sequence[str], confidence: float = 0.95,
+              n_resamples: int = 2000) -> list[dict]:
+    """One row per variant x protocol: ``variant, switched, protocol, episodes, mean, median,
+    median_lo/hi, p99, p99_lo/hi, p99.9, p99.9_lo/hi, ul_per, dl_per, failed_frac``."""
+    from analysis import stats, tables
+
+    rows = []
+    for v in vs:
+        run = _load(Path(out) / v.name)
+        ctrl = {r["protocol"]: r for r in tables.control_table(
+            run, protocols=list(protocols), ci=True, confidence=confidence, n_resamples=n_resamples)}
+        plants = run["plants"]
+        for p in protocols:
+            if p not in ctrl:
+                continue
+            r = ctrl[p]
+            m = np.asarray(plants["protocol"]) == p
+            cost = np.asarray(plants["cost"], float)[m]
+            ep = np.asarray(plants["episode"])[m]
+            mlo = mhi = math.nan
+            if np.unique(ep).size >= 2 and not np.isnan(cost).any():
+                _, mlo, mhi = stats.percentile_ci(cost, 50.0, confidence=confidence,
+                                                  n_resamples=n_resamples, seed=0, groups=ep)
+            rows.append({
+                "variant": v.name, "switched": v.description, "protocol": p, "episodes": r["episodes"],
+                "mean": r["mean"], "median": r["median"], "median_lo": float(mlo), "median_hi": float(mhi),
+                "p99": r["p99"], "p99_lo": r["p99_lo"], "p99_hi": r["p99_hi"],
+                "p99.9": r["p99.9"], "p99.9_lo": r["p99.9_lo"], "p99.9_hi": r["p99.9_hi"],
+                "ul_per": r["ul_per"], "dl_per": r["dl_per"], "failed_frac": r["failed_frac"],
+            })
+    return rows
+
+
+def _order(a: str, b: str, d: float) -> str:
+    if math.isnan(d):
+        return "n/a"
+    if d == 0:
+        return f"{a} = {b}"
+    return f"{a} < {b}" if d < 0 else f"{b} < {a}"
+
+
+def _significant(lo: float, hi: float) -> bool:
+    return bool(lo > 0 or hi < 0)
+
+
+def _change(base: dict | None, row: dict, key: str) -> str:
+    """How the order at one quantile compares with the baseline's: ``no`` (same order, same
+    significance), ``no (now significant)`` / ``no (no longer significant)``, ``reversed`` (the order
+    flips and both orders are significant) or ``changed (n.s.)`` (it flips, or a tie breaks, with at
+    least one of the two not significant)."""
+    if base is None or math.isnan(row[f"diff_{key}"]) or math.isnan(base[f"diff_{key}"]):
+        return "n/a"
+    sig, bsig = row[f"sig_{key}"], base[f"sig_{key}"]
+    if row[f"order_{key}"] == base[f"order_{key}"]:
+        if sig == bsig:
+            return "no"
+        return "no (now significant)" if sig else "no (no longer significant)"
+    if sig and bsig:
+        return "reversed"
+    return "changed (n.s.)"
+
+
+def ranking_rows(out: Path, vs: Sequence[Variant], protocols: Sequence[str], confidence: float = 0.95,
+                 n_resamples: int = 2000) -> list[dict]:
+    """Per variant and ranked pair (CADIC vs SISA, CADIC (Modified) vs SISA, those that were run): the
+    99% and 99.9% costs of both, the paired bootstrap interval of their difference on the common
+    episodes (whole episodes resampled, the same world for both protocols), the order, whether it is
+    significant (interval excludes 0) and whether it changed relative to the baseline."""
+    from analysis import stats, tables
+
+    pairs = [(x, y) for x, y in RANKED_PAIRS if x in protocols and y in protocols]
+    rows: list[dict] = []
+    base: dict[tuple[str, str], dict] = {}
+    for v in vs:
+        if not pairs:
+            break
+        plants = _load(Path(out) / v.name)["plants"]
+        for x, y in pairs:
+            eps, (mx, my) = tables.paired_matrix(plants, [x, y])
+            row: dict = {"variant": v.name, "pair": f"{x} vs {y}", "episodes": int(eps.size)}
+            for q, key, _ in RANK_QUANTILES:
+                if eps.size >= 2 and np.isfinite(mx).all() and np.isfinite(my).all():
+                    d, lo, hi = stats.paired_difference_ci(mx, my, stat=q, confidence=confidence,
+                                                           n_resamples=n_resamples, seed=0)
+                    vx, vy = float(np.percentile(mx, q)), float(np.percentile(my, q))
+                else:
+                    d = lo = hi = vx = vy = math.nan
+                sig = _significant(lo, hi) if not math.isnan(lo) else False
+                row.update({f"{x}_{key}": vx, f"{y}_{key}": vy, f"diff_{key}": d, f"diff_{key}_lo": lo,
+                            f"diff_{key}_hi": hi, f"order_{key}": _order(x, y, d), f"sig_{key}": sig})
+            if v.name == BASELINE:
+                base[(x, y)] = row
+            for _, key, _ in RANK_QUANTILES:
+                row[f"change_{key}"] = ("(baseline)" if v.name == BASELINE
+                                        else _change(base.get((x, y)), row, key))
+            row["_x"], row["_y"] = x, y
+            rows.append(row)
+    return rows
+
+
+def _ci(lo: float, hi: float) -> str:
+    from analysis.tables import format_value
+
+    if math.isnan(lo) and math.isnan(hi):
+        return ""
+    return f"[{format_value(lo)}, {format_value(hi)}]"
+
+
+def _cost_columns(fmt: str, confidence: float) -> list[tuple[str, str]]:
+    if fmt == "csv":
+        keys = ["variant", "switched", "protocol", "episodes", "mean", "median", "median_lo", "median_hi",
+                "p99", "p99_lo", "p99_hi", "p99.9", "p99.9_lo", "p99.9_hi", "ul_per", "dl_per", "failed_frac"]
+        return [(k, k) for k in keys]
+    pct = f"{100 * confidence:g}%"
+    return [("variant", "Variant"), ("protocol", "Protocol"), ("episodes", "Episodes"),
+            ("median", "Median"), ("median_ci", f"Median {pct} CI"), ("p99", "99%"),
+            ("p99_ci", f"99% {pct} CI"), ("p99.9", "99.9%"), ("p99.9_ci", f"99.9% {pct} CI"),
+            ("ul_per", "UL PER"), ("dl_per", "DL PER")]
+
+
+def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
+    from analysis.tables import render
+
+    cols = _cost_columns(fmt, confidence)
+    if fmt != "csv":
+        rows = [dict(r, median_ci=_ci(r["median_lo"], r["median_hi"]), p99_ci=_ci(r["p99_lo"], r["p99_hi"]),
+                     **{"p99.9_ci": _ci(r["p99.9_lo"], r["p99.9_hi"])}) for r in rows]
+    return render(rows, cols, fmt, digits)
+
+
+def render_ranking(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
+    from analysis.tables import render
+
+    if not rows:
+        return ""
+    pct = f"{100 * confidence:g}%"
+    if fmt == "csv":
+        flat = []
+        for r in rows:
+            x, y = r["_x"], r["_y"]
+            f = {"variant": r["variant"], "pair": r["pair"], "episodes": r["episodes"]}
+            for _, key, _ in RANK_QUANTILES:
+                f.update({f"a_{key}": r[f"{x}_{key}"], f"b_{key}": r[f"{y}_{key}"],
+                          f"diff_{key}": r[f"diff_{key}"], f"diff_{key}_lo": r[f"diff_{key}_lo"],
+                          f"diff_{key}_hi": r[f"diff_{key}_hi"], f"order_{key}": r[f"order_{key}"],
+                          f"significant_{key}": r[f"sig_{key}"], f"change_{key}": r[f"change_{key}"]})
+            flat.append(f)
+        return render(flat, None, "csv", digits)
+    disp = []
+    cols: list = [("variant", "Variant"), ("pair", "Pair")]
+    for _, key, label in RANK_QUANTILES:
+        cols += [(f"diff_{key}", f"Δ{label}"), (f"ci_{key}", f"Δ{label} {pct} CI"),
+                 (f"rank_{key}", f"Order at {label}"), (f"change_{key}", "Changed vs A")]
+    for r in rows:
+        d = {"variant": r["variant"], "pair": r["pair"]}
+        for _, key, _ in RANK_QUANTILES:
+            d[f"diff_{key}"] = r[f"diff_{key}"]
+            d[f"ci_{key}"] = _ci(r[f"diff_{key}_lo"], r[f"diff_{key}_hi"])
+            d[f"rank_{key}"] = r[f"order_{key}"] + ("" if r[f"sig_{key}"] else " (n.s.)")
+            d[f"change_{key}"] = r[f"change_{key}"]
+        disp.append(d)
+    return render(disp, cols, fmt, digits)
+
+
+def _markdown(result: AblationResult, confidence: float) -> str:
+    a, b = result.a, result.b
+    lines = [f"# Ablation: {a.name} → {b.name}", "",
+             f"{result.variants[0].scenario.episodes} paired episodes (seed {a.seed}, episodes 0.."
+             f"{result.variants[0].scenario.episodes - 1}) x {a.frames} frames per variant; "
+             f"protocols: {', '.join(result.protocols)}.", "",
+             "## Components (A → B)", ""]
+    for c in result.components:
+        lines.append(f"- **{c.name}**: " + ", ".join(
+            f"`{k}` {_fmt_value(va)} → {_fmt_value(vb)}" for k, (va, vb) in c.changes.items()))
+    lines += ["", "Variants: `baseline` is A; `<component>` is A with that component switched to B's values; "
+              "`all` switches every component (B's model on A's run settings).", "",
+              "## Finite-horizon control cost and packet error rate", "",
+              f"Intervals: {100 * confidence:g}% percentile bootstrap, whole episodes resampled.", "",
+              render_costs(result.cost_rows, "markdown", confidence)]
+    if result.ranking_rows:
+        lines += ["## CADIC against SISA", "",
+                  f"Δ = cost of the first protocol minus the second's on the common episodes; interval: "
+                  f"{100 * confidence:g}% paired bootstrap (episodes resampled for both at once). "
+                  "`(n.s.)`: the interval contains 0. *Changed vs A*: `reversed` when the order flips "
+                  "with both orders significant.", "",
+                  render_ranking(result.ranking_rows, "markdown", confidence)]
+    else:
+        lines += ["(No CADIC/SISA pair among the protocols: no ranking table.)", ""]
+    return "\n".join(lines)
+
+
+def write_tables(result: AblationResult, confidence: float = 0.95) -> None:
+    out = result.out
+    (out / "ablation.csv").write_text(render_costs(result.cost_rows, "csv", confidence, CSV_DIGITS))
+    if result.ranking_rows:
+        (out / "ablation_ranking.csv").write_text(render_ranking(result.ranking_rows, "csv", confidence, CSV_DIGITS))
+    (out / "ablation.md").write_text(_markdown(result, confidence))
+
+
+def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> None:
+    if fmt == "table":
+        print("\nComponents switched from A to B")
+        for c in result.components:
+            print(f"  {c.name}: " + ", ".join(f"{k} {_fmt_value(va)} -> {_fmt_value(vb)}"
+                                             for k, (va, vb) in c.changes.items()))
+        print("\nFinite-horizon control cost and packet error rates, per variant")
+        print(render_costs(result.cost_rows, fmt, confidence))
+        if result.ranking_rows:
+            print("CADIC against SISA (paired, common episodes)")
+            print(render_ranking(result.ranking_rows, fmt, confidence))
+    else:
+        print(render_costs(result.cost_rows, fmt, confidence))
+        if result.ranking_rows:
+            print()
+            print(render_ranking(result.ranking_rows, fmt, confidence))
+    print(f"-> {result.out}/ablation.csv, ablation.md")
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return v
+
+
+def _confidence(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be in (0, 1)")
+    return v
+
+
+def _overrides(args) -> dict:
+    out: dict = {}
+    for path in args.set_file or []:
+        for k, v in config.load_mapping(path).items():
+            out[str(k)] = v
+    for item in args.set or []:
+        if "=" not in item:
+            raise UserError(f"--set {item}: expected dotted.key=value")
+        key, value = item.split("=", 1)
+        out[key.strip()] = config.parse_value(value)
+    return out
+
+
+def cmd_ablate(args) -> int:
+    overrides = _overrides(args)
+    a = config.load(args.scenario_a, overrides)
+    b = config.load(args.scenario_b, overrides)
+    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()] if args.protocols else None
+    out = Path(args.out or f"runs/ablate-{a.name}-vs-{b.name}")
+    result = run(a, b, out, episodes=args.episodes, protocols=protocols, workers=args.workers,
+                 executor=args.executor, progress=not args.quiet, confidence=args.confidence,
+                 n_resamples=args.resamples)
+    print_tables(result, args.format, args.confidence)
+    return 0
+
+
+def add_parser(sub, scenario_args=None) -> None:
+    """Register ``netsim ablate`` (two positional scenarios, so not ``scenario_args``)."""
+    sp = sub.add_parser("ablate", help="switch the model components of A to B's one at a time and compare",
+                        description="Compare two scenarios leaf by leaf, group the differing settings into "
+                                    "model components, and run A with each component switched to B's values "
+                                    "(one at a time, then all at once) on paired episodes.")
+    sp.add_argument("scenario_a", metavar="SCENARIO_A", help="baseline scenario YAML (e.g. scenarios/paper-n15.yaml)")
+    sp.add_argument("scenario_b", metavar="SCENARIO_B", help="target scenario YAML (e.g. scenarios/authors-n15.yaml)")
+    sp.add_argument("--episodes", type=_positive_int, default=DEFAULT_EPISODES,
+                    help=f"paired episodes per variant (default {DEFAULT_EPISODES})")
+    sp.add_argument("--out", help="directory of the variant runs and tables (default runs/ablate-A-vs-B); "
+                                  "re-running resumes")
+    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
+    sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
+    sp.add_argument("--protocols", help="comma-separated protocol names (default: A's)")
+    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)")
+    sp.add_argument("--set-file", action="append", metavar="YAML",
+                    help="a flat mapping of dotted keys to values, applied to both scenarios")
+    sp.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
+    sp.add_argument("--confidence", type=_confidence, default=0.95,
+                    help="confidence level of the bootstrap intervals (default 0.95)")
+    sp.add_argument("--resamples", type=_positive_int, default=2000, help="bootstrap resamples (default 2000)")
+    sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
+    sp.set_defaults(fn=cmd_ablate)
