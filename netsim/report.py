@@ -27,6 +27,47 @@ def period_frames(scenario: dict) -> dict[str, int]:
     return {"sisa": sisa, "sisa_pc": sisa, "seq_greedy": seq}
 
 
+def paper_formula(protocol: str, n: int, n_subbands: int) -> tuple[float, float]:
+    """The paper's execution-complexity figures per allocation period (Execution Complexity
+    Analysis): (sensing operations per subnetwork, signalling messages in all)."""
+    L = n_subbands
+    return {
+        "cadic": (L, 0), "cadic_m": (L, 0),
+        "sisa": (L * (n - 1), L * n * n + n), "sisa_pc": (L * (n - 1), L * n * n + n),
+        "seq_greedy": (L, n),
+    }.get(protocol, (0, 0))
+
+
+OVERHEAD_COLUMNS = [
+    ("protocol", "Protocol"), ("period", "Period"),
+    ("sensing_per_subnet_period", "Sensing/subnet/period"), ("paper_sensing", "Paper: L, L(N-1)"),
+    ("signalling_per_period", "Signalling/period"), ("paper_signalling", "Paper: 0, LN²+N, N"),
+    ("sensing_per_subnet_frame", "Sensing/subnet/frame"), ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
+    ("signalling_bits_per_episode", "Signalling bits/episode"),
+]
+
+
+def overhead_rows(run: dict, scenario: dict) -> list[dict]:
+    """Overhead counted from the trace, per protocol, beside the paper's formulas.
+
+    Per-period figures exclude one-off messages (CADIC's PARAMS): they are reported per frame and
+    per episode."""
+    protocols = run["run"].get("protocols")
+    n = run["run"]["n_subnets"]
+    L = scenario.get("radio", {}).get("n_subbands", 3)
+    periods = {name: period_frames(scenario).get(name, 1) for name in protocols or []}
+    rows = tables.overhead_table(run, period_frames=periods, protocols=protocols, by_kind=True)
+    frames = run["run"]["frames"]
+    for r in rows:
+        name = r["protocol"]
+        r["period"] = periods.get(name, 1)
+        params = r.get("PARAMS_per_episode", 0) or 0
+        per_period = r["signalling_per_episode"] - params
+        r["signalling_per_period"] = per_period * r["period"] / frames
+        r["paper_sensing"], r["paper_signalling"] = paper_formula(name, n, L)
+    return rows
+
+
 def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
     """The control-cost table and the overhead table of a run, rendered in ``fmt``."""
     import yaml
@@ -35,10 +76,8 @@ def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
     scenario = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
     protocols = run["run"].get("protocols")
     control = tables.control_table(run, protocols=protocols)
-    periods = {name: period_frames(scenario).get(name, 1) for name in protocols or []}
-    overhead = tables.overhead_table(run, period_frames=periods, protocols=protocols)
     return (tables.render(control, tables.CONTROL_COLUMNS, fmt),
-            tables.render(overhead, tables.OVERHEAD_COLUMNS, fmt))
+            tables.render(overhead_rows(run, scenario), OVERHEAD_COLUMNS, fmt))
 
 
 def write_summaries(directory: Path) -> None:
