@@ -31,15 +31,16 @@ PROFILES = {
 }
 
 
-def per_lane_us(fn, frames: int, lanes: int, repeats: int = 3) -> float:
-    """Best of ``repeats`` runs of ``frames`` calls of fn, in microseconds per lane per call."""
+def per_lane_us(fn, frames: int, lanes: int, repeats: int = 7) -> float:
+    """Best of ``repeats`` runs of ``frames`` calls of fn, in microseconds of this process's CPU
+    time per lane per call (CPU time, so that other jobs on the machine disturb it less)."""
     fn()
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(frames):
             fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best / frames / lanes * 1e6
 
 
@@ -59,7 +60,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lanes", type=int, default=128)
     ap.add_argument("--subnets", type=int, default=15)
-    ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--frames", type=int, default=100)
     args = ap.parse_args()
     R, N, F = args.lanes, args.subnets, args.frames
     cp = ChannelParams()

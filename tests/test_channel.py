@@ -16,7 +16,7 @@ from netsim.world.channel import (
     DbAR1,
     RayleighAR1,
     ar1_coefficient,
-    exponential_field_cholesky,
+    circulant_embedding,
     grid_points,
     link_distance,
     los_probability,
@@ -125,20 +125,25 @@ def test_stochastic_los_fraction_matches_probability():
 # --------------------------------------------------------------------------- shadowing
 
 
-def test_field_cholesky_reproduces_covariance():
-    chol = exponential_field_cholesky(5, 2.0, 10.0)
-    cov = chol @ chol.T
-    # points (ix, iy) flattened x-major: index 0 = (0, 0), 1 = (0, 1), 5 = (1, 0), 24 = (4, 4)
-    assert cov[0, 0] == pytest.approx(1.0)
-    assert cov[0, 1] == pytest.approx(math.exp(-0.2))
-    assert cov[0, 5] == pytest.approx(math.exp(-0.2))
-    assert cov[0, 24] == pytest.approx(math.exp(-math.hypot(8.0, 8.0) / 10.0))
-    assert exponential_field_cholesky(5, 2.0, 10.0) is chol  # cached
+def test_circulant_embedding_is_exact():
+    n, step, dc = 31, 1.0, 10.0
+    m, amplitude = circulant_embedding(n, step, dc)
+    assert m >= 2 * (n - 1) and np.all(amplitude >= 0)
+    # covariance of the field (Re - Im of FFT2(amplitude xi)) between torus points 0 and (a, b) is
+    # Re IFFT2(m^2 amplitude^2)[a, b]; it must equal exp(-step |(a, b)| / dc) at every grid lag
+    cov = np.fft.ifft2((m * amplitude) ** 2).real[:n, :n]
+    a, b = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    np.testing.assert_allclose(cov, np.exp(-step * np.hypot(a, b) / dc), atol=1e-12)
+    assert circulant_embedding(n, step, dc)[1] is amplitude  # cached
+    m2, amp2 = circulant_embedding(6, 2.0, 10.0)
+    cov2 = np.fft.ifft2((m2 * amp2) ** 2).real[:6, :6]
+    a, b = np.meshgrid(np.arange(6), np.arange(6), indexing="ij")
+    np.testing.assert_allclose(cov2, np.exp(-2.0 * np.hypot(a, b) / 10.0), atol=1e-12)
 
 
 @pytest.fixture(scope="module")
 def many_fields():
-    R = 300
+    R = 3000  # fields are strongly correlated within the 30 m factory: many needed for 10%
     p = ChannelParams()
     model = SHADOWING.get("correlated")(p, R, lane_streams(11, range(R), "shadowing"))
     n = grid_points(p.factory_size_m, p.grid_step_m)
@@ -149,6 +154,8 @@ def test_field_variance_and_correlation(many_fields):
     _, _, f = many_fields
     assert f.shape[1:] == (31, 31)
     assert f.var() == pytest.approx(1.0, rel=0.1)
+    for ix, iy in ((0, 0), (15, 15), (30, 7), (30, 30)):  # stationary: unit variance everywhere
+        assert f[:, ix, iy].var() == pytest.approx(1.0, rel=0.1)
     assert abs(f.mean()) < 0.1
     for lag, expected in ((10, math.exp(-1.0)), (5, math.exp(-0.5))):
         cx = np.mean(f[:, :-lag, :] * f[:, lag:, :])

@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 from scipy.special import j0
 
 from netsim.registry import Registry
@@ -38,7 +39,9 @@ __all__ = [
     "SHADOWING",
     "CorrelatedShadowing",
     "SharedShadowing",
-    "exponential_field_cholesky",
+    "circulant_embedding",
+    "grid_points",
+    "link_distance",
     "FADING",
     "RayleighAR1",
     "DbAR1",
@@ -202,25 +205,43 @@ def grid_points(factory_size_m: float, grid_step_m: float) -> int:
 
 
 @functools.lru_cache(maxsize=8)
-def exponential_field_cholesky(n: int, step_m: float, decorrelation_m: float) -> np.ndarray:
-    """Lower Cholesky factor (n^2, n^2) of the covariance exp(-|p - q| / decorrelation_m) of an
-    n x n grid with spacing step_m (m); points flattened x-major (index ix * n + iy). Cached."""
-    ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    xy = step_m * np.stack([ix.ravel(), iy.ravel()], axis=-1).astype(np.float64)
-    dist = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-    chol = np.linalg.cholesky(np.exp(-dist / decorrelation_m))
-    chol.flags.writeable = False
-    return chol
+def circulant_embedding(n: int, step_m: float, decorrelation_m: float) -> tuple[int, np.ndarray]:
+    """Circulant embedding of the covariance exp(-|p - q| / decorrelation_m) of an n x n grid
+    with spacing step_m (m) into an m x m torus, m >= 2 (n - 1) the smallest FFT size whose
+    embedding is non-negative definite (m = 63 for the 31 x 31 grid of the paper). Cached.
+
+    Returns (m, amplitude (m, m)) with amplitude = sqrt(eigenvalues) / m: for real xi iid
+    N(0, 1) on the torus and Y = FFT2(amplitude xi), (Re Y - Im Y)[:n, :n] (a Hartley transform)
+    is a Gaussian field with exactly that covariance: E[Y Y^H] is the embedded covariance and
+    E[Y Y^T] is real, so it drops out of the covariance of Re((1 + j) Y)."""
+    m = scipy.fft.next_fast_len(2 * (n - 1))
+    while True:
+        k = np.arange(m)
+        lag = step_m * np.minimum(k, m - k).astype(np.float64)
+        base = np.exp(-np.hypot(lag[:, None], lag[None, :]) / decorrelation_m)
+        eig = scipy.fft.fft2(base).real  # base is real and even: real eigenvalues
+        if eig.min() >= -1e-12 * eig.max():
+            break
+        if m > 16 * n:
+            raise ValueError("no non-negative circulant embedding found")
+        m = scipy.fft.next_fast_len(m + 1)
+    amplitude = np.sqrt(np.clip(eig, 0.0, None)) / m
+    amplitude.flags.writeable = False
+    return m, amplitude
 
 
 class _FieldShadowing:
     """Spatially correlated shadowing from one unit-variance Gaussian field per episode.
 
-    Interface: ``Model(params, n_lanes, rngs)`` ("shadowing" streams). Per lane it draws n^2
-    standard normals z and sets the field on the grid to L z (L the Cholesky factor of the grid
-    covariance exp(-delta / decorrelation_m)), so the field is exact at grid points and bilinear
-    in between (positions are clipped to the grid, which covers the factory).
-    ``field``: (R, n^2) grid values, x-major. The same field serves UL and DL links.
+    Interface: ``Model(params, n_lanes, rngs)`` ("shadowing" streams). Per lane it draws
+    m^2 standard normals (m = 63 by default) and makes the field on an n x n grid (step grid_step_m, covering the
+    factory) by circulant embedding (exact: covariance exp(-delta / decorrelation_m) at every
+    pair of grid points); between grid points the field is bilinear, and positions are clipped
+    to the grid. ``field``: (R, n^2) grid values, x-major (index ix * n + iy). The same field
+    serves UL and DL links. Circulant embedding is used rather than a Cholesky factor of the
+    n^2 x n^2 grid covariance because it is several times faster per lane and needs no BLAS (whose
+    threads, under load, made the Cholesky product 40x slower); the FFT is per lane, so a
+    lane's field does not depend on the batch size.
 
     Link shadowing (dB): S_AB = sigma (f(A) + f(B)) (1 - e^{-d/dc}) / (sqrt 2 sqrt(1 + e^{-d/dc})),
     whose std is sigma (1 - e^{-d/dc}); d is the link's (unclamped) 2-D distance.
@@ -230,15 +251,14 @@ class _FieldShadowing:
         if len(rngs) != n_lanes:
             raise ValueError(f"{len(rngs)} generators for {n_lanes} lanes")
         self.params = params
-        self.n = grid_points(params.factory_size_m, params.grid_step_m)
-        chol = exponential_field_cholesky(self.n, params.grid_step_m, params.decorrelation_m)
-        self.field = np.empty((n_lanes, self.n * self.n))
-        z = np.empty(self.n * self.n)
+        self.n = n = grid_points(params.factory_size_m, params.grid_step_m)
+        m, amplitude = circulant_embedding(n, params.grid_step_m, params.decorrelation_m)
+        self.field = np.empty((n_lanes, n * n))
+        xi = np.empty((m, m))
         for r, g in enumerate(rngs):
-            g.standard_normal(out=z)
-            # One matrix-vector product per lane (not one batched product) so that a lane's
-            # field does not depend on the batch size through BLAS blocking.
-            np.matmul(chol, z, out=self.field[r])
+            g.standard_normal(out=xi)
+            y = scipy.fft.fft2(amplitude * xi)[:n, :n]
+            self.field[r] = (y.real - y.imag).ravel()
 
     def field_at(self, xy: np.ndarray) -> np.ndarray:
         """Field values (R, M) at positions xy (R, M, 2) m, bilinear between grid points."""
