@@ -267,7 +267,7 @@ def instantaneous_cost(x: np.ndarray, force: np.ndarray, params: ControlParams =
     x = np.asarray(x, dtype=float)
     q = np.asarray(params.q_diag, dtype=float)
     f = np.asarray(force, dtype=float)
-    return (x * x) @ q + params.r * f * f
+    return (x * x * q).sum(axis=-1) + params.r * f * f  # not @: BLAS sums depend on threads
 
 
 def failed(x: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:

@@ -169,6 +169,30 @@ def interference_plus_noise(gain: np.ndarray, p_block: np.ndarray, noise_w: floa
     return interf
 
 
+def interference_layout(gain: np.ndarray) -> np.ndarray:
+    """(R, N, N, L, K) rx-major gains -> (R, L, K, N_rx, N_tx) with a zero diagonal: the layout of
+    :func:`interference_plus_noise_fast`. Build it once per frame and reuse it for every network."""
+    out = np.ascontiguousarray(np.asarray(gain).transpose(0, 3, 4, 1, 2))
+    n = out.shape[-1]
+    out[..., np.arange(n), np.arange(n)] = 0.0
+    return out
+
+
+def interference_plus_noise_fast(gain_t: np.ndarray, p_block: np.ndarray, noise_w: float) -> np.ndarray:
+    """As :func:`interference_plus_noise`, from ``gain_t = interference_layout(gain)``.
+
+    One matrix-vector product per (lane, block) over the other transmitters (the diagonal is zero,
+    so it is still a sum over the others, never total minus own). Returns (R, N, L, K) W.
+    einsum's own loops, not BLAS: BLAS results depend on its thread count, and a run must give
+    the same numbers in any process or on any machine.
+    """
+    p_t = np.ascontiguousarray(np.asarray(p_block).transpose(0, 2, 3, 1))  # (R, L, K, N)
+    interf = np.einsum("rlkij,rlkj->rlki", gain_t, p_t, optimize=False)  # (R, L, K, N)
+    out = np.ascontiguousarray(interf.transpose(0, 3, 1, 2))
+    out += noise_w
+    return out
+
+
 def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> np.ndarray:
     """SINR of each receiver's own link per block (Paper eq. SINR).
 

@@ -224,3 +224,19 @@ def test_no_used_block_is_no_success(name):
 
 def test_registry_names():
     assert set(SUCCESS.names()) >= {"per_block", "per_packet"}
+
+
+def test_fast_interference_layout_matches_the_reference():
+    from netsim import radio as rd
+
+    rng = np.random.default_rng(5)
+    gain = rng.random((3, 6, 6, 3, 3)) * 1e-9
+    p = rng.random((3, 6, 3, 3)) * (rng.random((3, 6, 3, 1)) < 0.5) * 1e-3
+    ref = rd.interference_plus_noise(gain, p, 2e-13)
+    fast = rd.interference_plus_noise_fast(rd.interference_layout(gain), p, 2e-13)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12)
+    # a lone transmitter: interference is exactly the noise everywhere (nothing cancels)
+    lone = np.zeros_like(p)
+    lone[:, 0] = 1e-3
+    out = rd.interference_plus_noise_fast(rd.interference_layout(gain), lone, 2e-13)
+    assert (out[:, 0] == 2e-13).all()

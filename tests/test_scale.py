@@ -16,9 +16,9 @@ from netsim.cli import main
 SCENARIO = """\
 name: scale
 episodes: 14
-frames: 30
+frames: 25
 batch: 4
-protocols: [fp, random, cadic]
+protocols: [ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m]
 deployment: {n_subnets: 5}
 """
 

@@ -47,9 +47,9 @@ class Medium:
         self.msgs[n] = msg
         self.net.trace.sent(msg)
 
-    def resolve(self, gain: np.ndarray, own: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
-        """Resolve the running slot on ``gain`` (R, N, N, L, K), own-link gains ``own`` (R, N, L, K)
-        and success draws ``u`` (R, N, L, K).
+    def resolve(self, gain_t: np.ndarray, own: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+        """Resolve the running slot on the gains ``gain_t`` (R, L, K, N_rx, N_tx, zero diagonal, see
+        radio.interference_layout), own-link gains ``own`` (R, N, L, K) and draws ``u`` (R, N, L, K).
 
         Delivers every queued message; returns the (R, N, L, K) interference plus noise per block.
         """
@@ -57,7 +57,7 @@ class Medium:
         per_block = self.power_w / np.maximum(n_used * self.K, 1)
         used = np.broadcast_to(self.subbands[..., None], (self.R, self.N, self.L, self.K))
         p_block = per_block[:, :, None, None] * used
-        ipn = radio.interference_plus_noise(gain, p_block, self.noise_w)
+        ipn = radio.interference_plus_noise_fast(gain_t, p_block, self.noise_w)
         active = n_used > 0
         record = self.net.trace.recording
         if self.perfect:

@@ -33,7 +33,7 @@ class AccessPoint:
             return self.net.true_cost[:, self.n]
         x = self.x_pred if mode == "predicted" else self.x_recv
         q = self.net.q_diag
-        chi = (x * x) @ q + self.net.r_weight * self.u_sent**2
+        chi = (x * x * q).sum(axis=1) + self.net.r_weight * self.u_sent**2
         return np.where(self.known, chi, np.inf)
 
     def _predict(self) -> None:

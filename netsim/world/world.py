@@ -64,7 +64,8 @@ class World:
     ap, sensor, actuator: (R, N, 2) m. gain_ul[r, i, j]: sensor j -> AP i, gain_dl[r, i, j]: AP j ->
     actuator i, both (R, N, N, L, K) linear. noise_u: (R, N, 4) sensor noise of this frame's samples.
     u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws. plants: PlantSet (types, x0, ...).
-    own_ul, own_dl: (R, N, L, K) own-link gains. due: (R, N) bool, sensors that sample this frame.
+    own_ul, own_dl: (R, N, L, K) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
+    copies in the layout of radio.interference_plus_noise_fast. due: (R, N) bool, sensors that sample this frame.
     """
 
     def __init__(self, sc, episodes: Sequence[int]):
@@ -105,6 +106,8 @@ class World:
         self.gain_ul, self.gain_dl = self.channel.step(self.ap, self.sensor, self.actuator)
         self.own_ul = _own(self.gain_ul)
         self.own_dl = _own(self.gain_dl)
+        self.gain_ul_t = radio.interference_layout(self.gain_ul)
+        self.gain_dl_t = radio.interference_layout(self.gain_dl)
         p = self.plants
         self.due = (self.frame - p.offset) % p.period == 0
         s = self.control_params.sensor_noise
