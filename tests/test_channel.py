@@ -308,8 +308,9 @@ def test_channel_step_shapes_and_consistency(kw):
     for loss in (ch.loss_ul_db, ch.loss_dl_db):
         assert loss.shape == (3, 6, 6) and np.all(np.isfinite(loss))
     # geometry: UL rx AP i / tx sensor j; DL rx actuator i / tx AP j
-    np.testing.assert_allclose(ch.d_ul[:, 1, 2], np.linalg.norm(ap[:, 1] - dep.sensor(ap)[:, 2], axis=-1))
-    np.testing.assert_allclose(ch.d_dl[:, 1, 2], np.linalg.norm(dep.actuator(ap)[:, 1] - ap[:, 2], axis=-1))
+    sensor, actuator = dep.sensor(ap), dep.actuator(ap)
+    np.testing.assert_allclose(ch.d_ul[:, 1, 2], np.linalg.norm(ap[:, 1] - sensor[:, 2], axis=-1))
+    np.testing.assert_allclose(ch.d_dl[:, 1, 2], np.linalg.norm(actuator[:, 1] - ap[:, 2], axis=-1))
     # gain = 10^(-(PL + S)/10) x fading factor
     if ch.fading_ul.__class__ is RayleighAR1:
         factor = np.abs(ch.fading_ul.h) ** 2
@@ -331,9 +332,8 @@ def test_channel_pathloss_by_los_state():
     ch.step(ap, dep.sensor(ap), dep.actuator(ap))
     pl = ch.pathloss_db(ch.d_ul, ch.los_ul)
     p = ch.params
-    np.testing.assert_allclose(
-        pl, np.where(ch.los_ul, pathloss_los_db(ch.d_ul, p.fc_ghz), pathloss_nlos_db(ch.d_ul, p.fc_ghz))
-    )
+    los_pl, nlos_pl = pathloss_los_db(ch.d_ul, p.fc_ghz), pathloss_nlos_db(ch.d_ul, p.fc_ghz)
+    np.testing.assert_allclose(pl, np.where(ch.los_ul, los_pl, nlos_pl))
     floor = Channel(ChannelParams(min_distance_m=0.1, pl_floor_los_1m=True), 8,
                     channel_rngs(4, [0, 1]))
     assert floor.pathloss_db(np.array([[[0.2]]]), np.array([[[True]]])) == pytest.approx(50.84)

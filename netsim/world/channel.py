@@ -233,15 +233,15 @@ def circulant_embedding(n: int, step_m: float, decorrelation_m: float) -> tuple[
 class _FieldShadowing:
     """Spatially correlated shadowing from one unit-variance Gaussian field per episode.
 
-    Interface: ``Model(params, n_lanes, rngs)`` ("shadowing" streams). Per lane it draws
-    m^2 standard normals (m = 63 by default) and makes the field on an n x n grid (step grid_step_m, covering the
-    factory) by circulant embedding (exact: covariance exp(-delta / decorrelation_m) at every
-    pair of grid points); between grid points the field is bilinear, and positions are clipped
-    to the grid. ``field``: (R, n^2) grid values, x-major (index ix * n + iy). The same field
-    serves UL and DL links. Circulant embedding is used rather than a Cholesky factor of the
-    n^2 x n^2 grid covariance because it is several times faster per lane and needs no BLAS (whose
-    threads, under load, made the Cholesky product 40x slower); the FFT is per lane, so a
-    lane's field does not depend on the batch size.
+    Interface: ``Model(params, n_lanes, rngs)`` ("shadowing" streams). Per lane it draws m^2
+    standard normals (m = 63 by default) and makes the field on an n x n grid (step grid_step_m,
+    covering the factory) by circulant embedding, which is exact: the covariance is
+    exp(-delta / decorrelation_m) at every pair of grid points. Between grid points the field is
+    bilinear, and positions are clipped to the grid. ``field``: (R, n^2) grid values, x-major
+    (index ix * n + iy). The same field serves UL and DL links. Circulant embedding is used
+    rather than a Cholesky factor of the n^2 x n^2 grid covariance because it is several times
+    faster per lane and needs no BLAS (whose threads, under load, made the Cholesky product 40x
+    slower); the FFT is per lane, so a lane's field does not depend on the batch size.
 
     Link shadowing (dB): S_AB = sigma (f(A) + f(B)) (1 - e^{-d/dc}) / (sqrt 2 sqrt(1 + e^{-d/dc})),
     whose std is sigma (1 - e^{-d/dc}); d is the link's (unclamped) 2-D distance.
@@ -327,7 +327,9 @@ class _Fading:
     preallocated buffers and they are turned into the Gaussian quantities by the polar
     (Box-Muller) transform, vectorised over all lanes in ``params.dtype``. This is exactly the
     distribution of standard_normal draws, at about 40% of the cost of
-    ``Generator.standard_normal`` (float64; its float32 path is slower still). The state is
+    ``Generator.standard_normal`` (float64; its float32 path is slower still). float32
+    uniforms have 24-bit resolution, which caps an innovation's E = -ln(1 - u) at 24 ln 2 = 16.6
+    (a probability of 6e-8); the AR(1) sum smooths this out. The state is
     kept as real and imaginary parts, ``self._h`` (2, R, M), so every pass is contiguous.
     """
 
