@@ -331,8 +331,9 @@ def _significant(lo: float, hi: float) -> bool:
 def _change(base: dict | None, row: dict, key: str) -> str:
     """How the order at one quantile compares with the baseline's: ``no`` (same order, same
     significance), ``no (now significant)`` / ``no (no longer significant)``, ``reversed`` (the order
-    flips and both orders are significant) or ``changed (n.s.)`` (it flips, or a tie breaks, with at
-    least one of the two not significant)."""
+    flips and both orders are significant), ``changed (now significant)`` (it differs from a baseline
+    order that was not significant, and is) or ``changed (n.s.)`` (it differs and is not
+    significant)."""
     if base is None or math.isnan(row[f"diff_{key}"]) or math.isnan(base[f"diff_{key}"]):
         return "n/a"
     sig, bsig = row[f"sig_{key}"], base[f"sig_{key}"]
@@ -342,7 +343,7 @@ def _change(base: dict | None, row: dict, key: str) -> str:
         return "no (now significant)" if sig else "no (no longer significant)"
     if sig and bsig:
         return "reversed"
-    return "changed (n.s.)"
+    return "changed (now significant)" if sig else "changed (n.s.)"
 
 
 def ranking_rows(out: Path, vs: Sequence[Variant], protocols: Sequence[str], confidence: float = 0.95,

@@ -104,7 +104,7 @@ def test_ablate_end_to_end_and_resume(pair, tmp_path, capsys):
     assert [r["variant"] for r in rank] == VARIANTS and {r["pair"] for r in rank} == {"cadic vs sisa"}
     assert rank[0]["change_p99"] == "(baseline)"
     assert all(r["change_p99"] in ("no", "no (now significant)", "no (no longer significant)", "reversed",
-                                   "changed (n.s.)") for r in rank[1:])
+                                   "changed (now significant)", "changed (n.s.)") for r in rank[1:])
     md = (out / "ablation.md").read_text()
     assert "`radio.retransmission` false → true" in md and "| all | cadic |" in md
     # re-running resumes every variant (nothing left to simulate) and gives the same table
