@@ -133,3 +133,18 @@ def test_bad_input_is_one_line_exit_2(pair, tmp_path, capsys):
         main(["ablate", str(a)])
     assert exc.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_change_labels():
+    def row(d, sig):
+        return {"diff_p99": d, "sig_p99": sig, "order_p99": ablate._order("cadic", "sisa", d)}
+
+    base_sig, base_ns = row(-2.0, True), row(-2.0, False)
+    assert ablate._change(base_sig, row(-1.0, True), "p99") == "no"
+    assert ablate._change(base_sig, row(-1.0, False), "p99") == "no (no longer significant)"
+    assert ablate._change(base_ns, row(-1.0, True), "p99") == "no (now significant)"
+    assert ablate._change(base_sig, row(3.0, True), "p99") == "reversed"
+    assert ablate._change(base_ns, row(3.0, True), "p99") == "changed (now significant)"
+    assert ablate._change(base_sig, row(3.0, False), "p99") == "changed (n.s.)"
+    assert ablate._change(base_sig, row(0.0, False), "p99") == "changed (n.s.)"  # a tie
+    assert ablate._change(None, row(1.0, True), "p99") == "n/a"
