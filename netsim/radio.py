@@ -172,7 +172,7 @@ def interference_plus_noise(gain: np.ndarray, p_block: np.ndarray, noise_w: floa
 def interference_layout(gain: np.ndarray) -> np.ndarray:
     """(R, N, N, L, K) rx-major gains -> (R, L, K, N_rx, N_tx) with a zero diagonal: the layout of
     :func:`interference_plus_noise_fast`. Build it once per frame and reuse it for every network."""
-    out = np.ascontiguousarray(np.asarray(gain).transpose(0, 3, 4, 1, 2))
+    out = np.asarray(gain).transpose(0, 3, 4, 1, 2).copy()  # a copy even when already contiguous
     n = out.shape[-1]
     out[..., np.arange(n), np.arange(n)] = 0.0
     return out

@@ -27,7 +27,7 @@ class Medium:
         self.success = radio.SUCCESS.get(net.scenario.radio.success)
         self.perfect = net.protocol.perfect_channel
         self._new_slot()
-        self.ul_ipn: np.ndarray | None = None  # (R, N, L, K) interference plus noise of the last UL slot
+        self.ul_ipn_t: np.ndarray | None = None  # (R, L, K, N) interference plus noise, last UL slot
         self._backhaul: dict[int, list[Message]] = defaultdict(list)
         self.delay = net.scenario.protocol.signalling_delay_frames
         self._refs: dict[int, Message] = {}
@@ -47,49 +47,58 @@ class Medium:
         self.msgs[n] = msg
         self.net.trace.sent(msg)
 
-    def resolve(self, gain_t: np.ndarray, own: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
-        """Resolve the running slot on the gains ``gain_t`` (R, L, K, N_rx, N_tx, zero diagonal, see
-        radio.interference_layout), own-link gains ``own`` (R, N, L, K) and draws ``u`` (R, N, L, K).
+    def resolve(self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+        """Resolve the running slot and deliver every queued message.
 
-        Delivers every queued message; returns the (R, N, L, K) interference plus noise per block.
+        gain_t: (R, L, K, N_rx, N_tx) gains with a zero diagonal (radio.interference_layout);
+        own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws. Works in the
+        block-major layout (R, L, K, N) and returns the interference plus noise per block in it.
         """
-        n_used = self.subbands.sum(axis=2)  # (R, N)
-        per_block = self.power_w / np.maximum(n_used * self.K, 1)
-        used = np.broadcast_to(self.subbands[..., None], (self.R, self.N, self.L, self.K))
-        p_block = per_block[:, :, None, None] * used
-        ipn = radio.interference_plus_noise_fast(gain_t, p_block, self.noise_w)
+        R, L, K, N = self.R, self.L, self.K, self.N
+        sub = self.subbands  # (R, N, L)
+        n_used = sub.sum(axis=2)
+        per_block = self.power_w / np.maximum(n_used * K, 1)
+        p_sub = (per_block[:, :, None] * sub).transpose(0, 2, 1)  # (R, L, N) W per block
+        ipn = np.einsum("rlkij,rlj->rlki", gain_t, p_sub, optimize=False)  # not BLAS: see radio
+        ipn += self.noise_w
         active = n_used > 0
         record = self.net.trace.recording
+        used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
         if self.perfect:
             ok = active
         else:
             # BLER only where a block is in use (most protocols use one sub-band of L)
-            idx = np.flatnonzero(used)
-            bits = packet_bits / (self.params.code_rate * np.maximum(n_used, 1) * self.K)
-            sinr_used = p_block.ravel()[idx] * own.ravel()[idx] / ipn.ravel()[idx]
-            eps = np.zeros(used.shape)
-            eps.ravel()[idx] = radio.bler(sinr_used, np.broadcast_to(bits[:, :, None, None], used.shape).ravel()[idx],
-                                          self.channel_uses)
-            ok = self.success(eps, used, u) & active
+            idx = np.flatnonzero(used_t)
+            sinr_used = (own_t * p_sub[:, :, None, :]).ravel()[idx] / ipn.ravel()[idx]
+            bits = packet_bits / (self.params.code_rate * np.maximum(n_used, 1) * K)  # (R, N)
+            bits_used = np.broadcast_to(bits[:, None, None, :], (R, L, K, N)).ravel()[idx]
+            eps = np.zeros((R, L, K, N))
+            eps.ravel()[idx] = radio.bler(sinr_used, bits_used, self.channel_uses)
+            ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
         if record:
-            sinr = p_block * own / ipn
+            with np.errstate(divide="ignore"):
+                sinr = np.where(used_t, own_t * p_sub[:, :, None, :] / ipn, np.inf).min(axis=(1, 2))  # (R, N)
+                sinr_db = 10 * np.log10(sinr)
         for n, msg in enumerate(self.msgs):
             if msg is None:
                 continue
             msg.delivered = msg.lanes & ok[:, n]
             if record:
-                with np.errstate(divide="ignore"):
-                    s = np.where(self.subbands[:, n, :, None], sinr[:, n], np.inf).min(axis=(1, 2))
-                    msg.sinr_db = 10 * np.log10(s)
+                msg.sinr_db = sinr_db[:, n]
             self.net.trace.received(msg)
             self.net.deliver(msg)
         self._new_slot()
         return ipn
 
     # ---- sensing -----------------------------------------------------------------------------
+    @property
+    def ul_ipn(self) -> np.ndarray:
+        """(R, N, L, K) W interference plus noise of the last UL slot (a view)."""
+        return self.ul_ipn_t.transpose(0, 3, 1, 2)
+
     def rssi(self, n: int) -> np.ndarray:
         """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
-        return self.ul_ipn[:, n].sum(axis=2)
+        return self.ul_ipn_t[:, :, :, n].sum(axis=2)
 
     def link_gains(self, n: int) -> np.ndarray:
         """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""

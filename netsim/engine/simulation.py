@@ -68,13 +68,13 @@ class Simulation:
             ph.ul_start.succeed()
             yield env.timeout(UL_END_US - UL_START_US)
             for net in nets:
-                net.medium.ul_ipn = net.medium.resolve(world.gain_ul_t, world.own_ul, world.u_ul, net.radio_params.ul_bits)
+                net.medium.ul_ipn_t = net.medium.resolve(world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits)
             ph.ul_end.succeed()
             yield env.timeout(DL_START_US - UL_END_US)
             ph.dl_start.succeed()
             yield env.timeout(DL_END_US - DL_START_US)
             for net in nets:
-                net.medium.resolve(world.gain_dl_t, world.own_dl, world.u_dl, net.radio_params.dl_bits)
+                net.medium.resolve(world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits)
             ph.dl_end.succeed()
             yield env.timeout(FRAME_US - DL_END_US)
             for net in nets:

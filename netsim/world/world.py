@@ -53,19 +53,14 @@ def control_params(sc) -> control.ControlParams:
     )
 
 
-def _own(gain: np.ndarray) -> np.ndarray:
-    """(R, N, L, K) own-link gains: the diagonal of (R, N, N, L, K)."""
-    return np.ascontiguousarray(np.diagonal(gain, axis1=1, axis2=2).transpose(0, 3, 1, 2))
-
-
 class World:
     """State of R lanes for the current frame.
 
     ap, sensor, actuator: (R, N, 2) m. gain_ul[r, i, j]: sensor j -> AP i, gain_dl[r, i, j]: AP j ->
     actuator i, both (R, N, N, L, K) linear. noise_u: (R, N, 4) sensor noise of this frame's samples.
     u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws. plants: PlantSet (types, x0, ...).
-    own_ul, own_dl: (R, N, L, K) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
-    copies in the layout of radio.interference_plus_noise_fast. due: (R, N) bool, sensors that sample this frame.
+    own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
+    copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium). due: (R, N) bool, sensors that sample this frame.
     """
 
     def __init__(self, sc, episodes: Sequence[int]):
@@ -104,8 +99,8 @@ class World:
         self.sensor = ap + self._dep.sensor_offset
         self.actuator = ap + self._dep.actuator_offset
         self.gain_ul, self.gain_dl = self.channel.step(self.ap, self.sensor, self.actuator)
-        self.own_ul = _own(self.gain_ul)
-        self.own_dl = _own(self.gain_dl)
+        self.own_ul_t = np.diagonal(self.gain_ul, axis1=1, axis2=2).copy()
+        self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
         self.gain_ul_t = radio.interference_layout(self.gain_ul)
         self.gain_dl_t = radio.interference_layout(self.gain_dl)
         p = self.plants
