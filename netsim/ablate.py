@@ -68,6 +68,7 @@ COMPONENTS: dict[str, tuple[str, ...]] = {
     "chi": ("protocol.cadic.chi",),
     "sisa_ratio": ("protocol.sisa.ratio",),
     "sisa_pc_frames": ("protocol.sisa.power_control_frames",),
+    "sisa_pc_noise": ("protocol.sisa.pc_noise",),
     "seq_greedy_interference": ("protocol.seq_greedy.interference",),
 }
 

@@ -101,6 +101,7 @@ class SisaConfig(_Strict):
     ratio: Literal["victim", "transmitter"] = "victim"
     power_control_frames: Literal["period", "first"] = "period"
     pc_solver: Literal["batched", "slsqp"] = "batched"
+    pc_noise: Literal["split", "unsplit"] = "split"  # unsplit: the authors' sigma^2 without the power split
 
 
 class SeqGreedyConfig(_Strict):

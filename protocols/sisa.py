@@ -26,7 +26,8 @@ its K blocks (p / K per block) and each block has noise sigma^2 (the scenario's 
 with the reported sub-band gain g the per-block SINR is
 (p_n / K) g[n, n] / (sum_m (p_m / K) g[n, m] + sigma^2) = p_n g[n, n] / (sum_m p_m g[n, m] + K sigma^2):
 the total powers see noise K sigma^2 (the rate per block is the same on all K blocks, so the rate
-over the sub-band is K log2(1 + SINR), a constant factor in the log objective). With
+over the sub-band is K log2(1 + SINR), a constant factor in the log objective). ``pc_noise:
+unsplit`` is the authors' variant (DESIGN §6b): SINR_n = p_n g_nn / (sum_m p_m g_mn + sigma^2). With
 ``power_control_frames: first`` (authors' variant) the optimised powers hold only in the first frame
 an allocation is applied, P_max in the other frames of the period.
 """
@@ -105,6 +106,8 @@ class Sisa(Protocol):
         self.db_mean = cfg.ratio == "transmitter"  # the authors' variant averages the gains in dB
         self.pc_first_only = cfg.power_control_frames == "first"
         self.pc_solver = cfg.pc_solver
+        # noise seen by the total powers: K sigma^2 (power split over K blocks), or the authors' sigma^2
+        self.pc_noise_blocks = scenario.radio.blocks_per_subband if cfg.pc_noise == "split" else 1
         self.delay = scenario.protocol.signalling_delay_frames
         r = scenario.radio
         self.noise_block_w = RadioParams(subcarriers_per_block=r.subcarriers_per_block, scs_hz=r.scs_hz,
@@ -150,7 +153,7 @@ class Sisa(Protocol):
         """Sub-bands (R, N) and powers (R, N) W from the reported gains G (R, N_rx, N_tx, L)."""
         subband = sisa(G, start, self.sweeps, self.ratio)
         if self.power_control:
-            power = subband_powers(G, subband, K * self.noise_block_w, p_max_w, self.pc_solver)
+            power = subband_powers(G, subband, self.pc_noise_blocks * self.noise_block_w, p_max_w, self.pc_solver)
         else:
             power = np.full(subband.shape, p_max_w)
         return subband, power

@@ -23,5 +23,5 @@ radio:
   dl_interference: ul_active      # every UL-active subnetwork also transmits in the DL slot
 protocol:
   cadic: {k0: 0.49, k1: 16, thresholds: [100, 186], chi: "true", min_power_dbm: -25}
-  sisa: {period_frames: 10, sweeps: 10, ratio: transmitter, power_control_frames: first}
+  sisa: {period_frames: 10, sweeps: 10, ratio: transmitter, power_control_frames: first, pc_noise: unsplit}
   seq_greedy: {period_frames: 10, interference: wideband}

@@ -54,7 +54,8 @@ def test_components_group_the_differing_keys():
     paper, authors = config.load("scenarios/paper-n15.yaml"), config.load("scenarios/authors-n15.yaml")
     comps = {c.name: c for c in ablate.components(paper, authors)}
     assert list(comps) == ["los", "shadowing", "fading", "mobility", "success", "retransmission",
-                           "dl_interference", "chi", "sisa_ratio", "sisa_pc_frames", "seq_greedy_interference"]
+                           "dl_interference", "chi", "sisa_ratio", "sisa_pc_frames", "sisa_pc_noise",
+                           "seq_greedy_interference"]
     assert set(comps["los"].changes) == {"channel.los", "channel.clutter_density", "channel.pl_floor_los_1m"}
     assert comps["chi"].changes == {"protocol.cadic.chi": ("predicted", "true")}
     # run settings are ignored; an unlisted modelled key is a component of its own
