@@ -30,7 +30,14 @@ COSTS_SCHEMA = pa.schema([
     ("protocol", pa.string()), ("episode", pa.int64()), ("kind", pa.string()), ("count", pa.int64()),
     ("bits", pa.int64()),
 ])
+USAGE_SCHEMA = pa.schema([
+    ("protocol", pa.string()), ("episode", pa.int64()), ("subband", pa.int32()), ("ul_tx", pa.int64()),
+])
 PARTS = "parts"
+TABLES = ("plants", "costs", "usage", "trace", "plant_trace")  # the last two only with --trace
+SORT_KEYS = {"plants": ["protocol", "episode", "subnet"], "costs": ["protocol", "episode", "kind"],
+             "usage": ["protocol", "episode", "subband"], "trace": ["protocol", "lane", "tick", "msg_id"],
+             "plant_trace": ["protocol", "lane", "frame", "subnet"]}
 
 
 def plan_batches(episodes: Sequence[int], batch: int) -> list[list[int]]:
@@ -44,9 +51,9 @@ def plan_batches(episodes: Sequence[int], batch: int) -> list[list[int]]:
     return out
 
 
-def results_to_tables(results) -> tuple[pa.Table, pa.Table, pa.Table]:
-    """NetworkResults of one batch -> (plants, costs, trace rows) Arrow tables."""
-    plants, costs, rows = [], [], []
+def results_to_tables(results) -> dict[str, pa.Table]:
+    """NetworkResults of one batch -> Arrow tables, by the names of TABLES."""
+    plants, costs, rows, usage, plant_rows = [], [], [], [], []
     for res in results:
         R, N = res.cost.shape
         ep = np.repeat(np.asarray(res.episodes, np.int64), N)
@@ -67,19 +74,26 @@ def results_to_tables(results) -> tuple[pa.Table, pa.Table, pa.Table]:
             "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
             "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
         }, schema=COSTS_SCHEMA))
+        L = res.subband_tx.shape[1]
+        usage.append(pa.table({
+            "protocol": [res.protocol] * (R * L), "episode": np.repeat(np.asarray(res.episodes, np.int64), L),
+            "subband": np.tile(np.arange(L, dtype=np.int32), R), "ul_tx": res.subband_tx.ravel(),
+        }, schema=USAGE_SCHEMA))
         rows.append(res.rows)
-    return pa.concat_tables(plants), pa.concat_tables(costs), pa.concat_tables(rows)
+        plant_rows.append(res.plant_rows)
+    tables = (plants, costs, usage, rows, plant_rows)
+    return {name: pa.concat_tables(t) for name, t in zip(TABLES, tables)}
 
 
 def run_batch(scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None,
-              trace: bool = False) -> tuple[list[int], bytes, bytes, bytes]:
-    """Simulate one batch in this process. Returns the episodes and the three tables as Arrow IPC bytes
+              trace: bool = False) -> tuple[list[int], dict[str, bytes]]:
+    """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
     (cheap to send between processes and machines)."""
     from netsim.engine.simulation import Simulation
 
     sc = config.build(scenario_data)
     sim = Simulation(sc, episodes, protocols, trace=trace)
-    return (episodes, *(_to_ipc(t) for t in results_to_tables(sim.run())))
+    return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
 
 
 def _to_ipc(table: pa.Table) -> bytes:
@@ -106,14 +120,14 @@ def _part_dir(out: Path, episodes: list[int]) -> Path:
     return out / PARTS / f"episodes-{episodes[0]:07d}-{episodes[-1]:07d}"
 
 
-def _commit(out: Path, episodes: list[int], tables: Sequence[bytes]) -> None:
+def _commit(out: Path, episodes: list[int], tables: dict[str, bytes]) -> None:
     final = _part_dir(out, episodes)
     tmp = final.with_name(final.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for name, data in zip(("plants", "costs", "trace"), tables):
+    for name, data in tables.items():
         table = _from_ipc(data)
-        if name == "trace" and table.num_rows == 0:
+        if name in ("trace", "plant_trace") and table.num_rows == 0:
             continue
         pq.write_table(table, tmp / f"{name}.parquet")
     os.replace(tmp, final)
@@ -223,7 +237,7 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
     bar = tqdm(total=sc.episodes, initial=resumed, unit="ep", desc=sc.name, disable=not progress,
                dynamic_ncols=True, smoothing=0.1)
     try:
-        for episodes, *tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+        for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
             _commit(out, episodes, tables)
             bar.update(len(episodes))
     finally:
@@ -236,15 +250,13 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
 def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
     """Merge the committed batches into plants.parquet, costs.parquet (and trace.parquet)."""
     ranges = [r for r in _committed(out) if r[0] < sc.episodes]
-    for name in ("plants", "costs", "trace"):
+    for name in TABLES:
         parts = [out / PARTS / f"episodes-{a:07d}-{b:07d}" / f"{name}.parquet" for a, b in ranges]
         parts = [p for p in parts if p.exists()]
         if not parts:
             continue
         table = pa.concat_tables([pq.read_table(p) for p in parts])
-        keys = {"plants": ["protocol", "episode", "subnet"], "costs": ["protocol", "episode", "kind"],
-                "trace": ["protocol", "lane", "tick", "msg_id"]}[name]
-        table = table.sort_by([(k, "ascending") for k in keys])
+        table = table.sort_by([(k, "ascending") for k in SORT_KEYS[name]])
         tmp = out / f".{name}.parquet.tmp"
         pq.write_table(table, tmp)
         os.replace(tmp, out / f"{name}.parquet")

@@ -37,6 +37,18 @@ ROW_SCHEMA = pa.schema(
 )
 
 
+PLANT_SCHEMA = pa.schema([
+    ("protocol", pa.string()), ("lane", pa.int32()), ("frame", pa.int32()), ("subnet", pa.int32()),
+    ("cost", pa.float64()), ("force", pa.float64()), ("x", pa.float64()), ("theta", pa.float64()),
+])
+
+
+def plant_table(rows: list[tuple]) -> pa.Table:
+    """Per-frame plant rows (protocol, lane = episode, frame, subnet, cost, force, x, theta)."""
+    cols = list(zip(*rows)) if rows else [[] for _ in PLANT_SCHEMA]
+    return pa.table({f.name: pa.array(c, f.type) for f, c in zip(PLANT_SCHEMA, cols)}, schema=PLANT_SCHEMA)
+
+
 class Trace:
     """Per-network trace.
 
@@ -66,6 +78,11 @@ class Trace:
     @property
     def recording(self) -> bool:
         return bool(self._row_lanes)
+
+    @property
+    def row_lanes(self) -> list[tuple[int, int]]:
+        """(lane index, episode) of the lanes whose rows are recorded."""
+        return self._row_lanes
 
     def _wants(self, kind: Kind) -> bool:
         return bool(self._row_lanes) and (self._row_kinds is None or kind in self._row_kinds)

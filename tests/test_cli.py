@@ -48,6 +48,17 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
                                         "ul_failures", "dl_attempts", "dl_failures", "failed", "tx_frames"}
     costs = pq.read_table(out / "costs.parquet")
     assert set(costs.column_names) == {"protocol", "episode", "kind", "count", "bits"}
+    # FP sends every UL on all three sub-bands: usage counts three per attempt
+    usage = pq.read_table(out / "usage.parquet").to_pylist()
+    fp_attempts = sum(r["ul_attempts"] for r in plants.to_pylist() if r["protocol"] == "fp")
+    assert sum(r["ul_tx"] for r in usage if r["protocol"] == "fp") == 3 * fp_attempts
+    # per-frame plant rows of the traced lane 0: their mean cost is the finite-horizon cost
+    ptrace = pq.read_table(out / "plant_trace.parquet").to_pylist()
+    assert len(ptrace) == 3 * 40 * 4
+    for row in plants.to_pylist():
+        if row["episode"] == 0:
+            costs_0 = [r["cost"] for r in ptrace if r["protocol"] == row["protocol"] and r["subnet"] == row["subnet"]]
+            assert abs(sum(costs_0) / 40 - row["cost"]) < 1e-9 * max(1.0, row["cost"])
     assert main(["trace", str(out), "--lane", "0", "--subnet", "1", "--kind", "UL_DATA", "--frames", "0:3",
                  "--format", "csv"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()

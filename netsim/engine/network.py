@@ -42,6 +42,8 @@ class Network:
         self.cost_sum = np.zeros((R, N))
         self.failed = control.failed(self.x, cp)
         self.tx_frames = np.zeros((R, N), np.int64)
+        self.subband_tx = np.zeros((R, world.L), np.int64)  # UL transmissions per sub-band
+        self.plant_rows: list[tuple] = []  # per-frame plant state of the traced lanes
         rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.name)
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
         self.medium = Medium(self)
@@ -75,3 +77,10 @@ class Network:
         self.true_cost = control.instantaneous_cost(self.x, self.force, cp)
         self.cost_sum += self.true_cost
         self.failed |= control.failed(self.x, cp)
+        if self.trace.recording:
+            frame = self.clock.frame
+            for lane, episode in self.trace.row_lanes:
+                for n in range(self.world.N):
+                    x = self.x[lane, n]
+                    self.plant_rows.append((self.label, episode, frame, n, float(self.true_cost[lane, n]),
+                                            float(self.force[lane, n]), float(x[0]), float(x[2])))

@@ -129,6 +129,7 @@ class Sensor:
                 msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes, self.buffer.copy(),
                               net.radio_params.ul_bits, subbands, power_w)
                 net.tx_frames[:, n] += lanes
+                net.subband_tx += subbands & lanes[:, None]
                 net.medium.transmit(msg)
 
 

@@ -10,6 +10,7 @@ import simpy
 
 from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US, Clock
 from netsim.engine.network import Network
+from netsim.trace import plant_table
 from netsim.world.world import World, radio_params
 
 
@@ -27,6 +28,8 @@ class NetworkResult:
     bits: dict
     fail: dict
     rows: object  # pyarrow Table of trace rows (possibly empty)
+    subband_tx: np.ndarray  # (R, L) UL transmissions per sub-band
+    plant_rows: object  # pyarrow Table of per-frame plant rows of the traced lanes (possibly empty)
 
 
 class Simulation:
@@ -94,5 +97,6 @@ class Simulation:
                 protocol=net.label, episodes=self.world.episodes,
                 plant_type=self.world.plants.plant_type + 1, cost=net.cost_sum / T, failed=net.failed.copy(),
                 tx_frames=net.tx_frames.copy(), count=count, bits=bits, fail=fail, rows=t.row_table(),
+                subband_tx=net.subband_tx.copy(), plant_rows=plant_table(net.plant_rows),
             ))
         return out
