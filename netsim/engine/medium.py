@@ -58,7 +58,8 @@ class Medium:
         sub = self.subbands  # (R, N, L)
         n_used = sub.sum(axis=2)
         per_block = self.power_w / np.maximum(n_used * K, 1)
-        p_sub = (per_block[:, :, None] * sub).transpose(0, 2, 1)  # (R, L, N) W per block
+        # (R, L, N) W per block, in the gains' precision (a mixed-precision einsum would cast the gains)
+        p_sub = (per_block[:, :, None] * sub).transpose(0, 2, 1).astype(gain_t.dtype)
         ipn = np.einsum("rlkij,rlj->rlki", gain_t, p_sub, optimize=False)  # not BLAS: see radio
         ipn += self.noise_w
         active = n_used > 0
