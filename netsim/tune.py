@@ -263,11 +263,18 @@ def evaluate_chunk(scenario_data: dict, protocol: str, episodes: list[int], para
     raise ValueError(f"unknown engine {engine!r}")
 
 
+def _timed_chunk(*args) -> tuple[tuple, float]:
+    """evaluate_chunk and the CPU seconds it took in its process."""
+    t = time.process_time()
+    out = evaluate_chunk(*args)
+    return out, time.process_time() - t
+
+
 def episode_chunks(n_episodes: int, n_trials: int, workers: int) -> list[list[int]]:
     """Episodes 0..E-1 in contiguous chunks: one per worker, more if a task would exceed
     MAX_LANES_PER_TASK lanes."""
-    parts = max(workers, math.ceil(n_trials * n_episodes / MAX_LANES_PER_TASK))
-    parts = max(1, min(parts, n_episodes))
+    per_task = max(1, MAX_LANES_PER_TASK // max(1, n_trials))
+    parts = max(1, min(max(workers, math.ceil(n_episodes / per_task)), n_episodes))
     return [list(map(int, c)) for c in np.array_split(np.arange(n_episodes), parts)]
 
 
@@ -295,6 +302,7 @@ class Evaluator:
         self.protocol, self.episodes, self.engine = protocol, int(episodes), engine
         self.workers = max(1, min(int(workers), self.episodes))
         self.N = sc.deployment.n_subnets
+        self.cpu_seconds = 0.0  # summed over the worker tasks
         self._pool = None
 
     def _get_pool(self):
@@ -313,13 +321,14 @@ class Evaluator:
         args = [(self.data, self.protocol, chunk, params, self.engine) for chunk in chunks]
         pool = self._get_pool()
         if pool is None:
-            outs = (evaluate_chunk(*a) for a in args)
+            outs = (_timed_chunk(*a) for a in args)
         else:
-            futures = [pool.submit(evaluate_chunk, *a) for a in args]
+            futures = [pool.submit(_timed_chunk, *a) for a in args]
             outs = (f.result() for f in futures)
-        for eps, c, f in outs:
+        for (eps, c, f), cpu in outs:
             cost[:, eps] = c
             failed[:, eps] = f
+            self.cpu_seconds += cpu
         return cost, failed
 
     def close(self, abort: bool = False) -> None:
@@ -529,13 +538,19 @@ def write_outputs(out: Path, study, sc, n_thresholds: int, objective: str, proto
     try:
         from analysis.plots import plot_pareto
 
-        xm, xM = f[:, 0], f[:, 1]
+        # indexed by trial number (NaN for unfinished ones), so the legend names the trial
+        numbers = np.array([r["number"] for r in rows])
+        xm, xM = np.full((2, numbers.max() + 1), np.nan)
+        xm[numbers], xM[numbers] = f[:, 0], f[:, 1]
+        pm = np.zeros(numbers.max() + 1, bool)
+        pm[numbers] = mask
         if objective == "log":  # plot costs: 10**mean log10 is the geometric mean
             xm, xM = 10.0 ** xm, 10.0 ** xM
         tmp = out / f".pareto.tmp{os.getpid()}.png"
-        title = (f"{meta['study']}: {len(rows)} trials, chosen trial {chosen['number']}"
-                 + (" (x: geometric mean)" if objective == "log" else ""))
-        plot_pareto(xm, xM, mask, ci, tmp, title=title, log=True if objective == "log" else None)
+        title = (f"{meta['study']}: {len(rows)} trials, objective {objective}"
+                 + (" (x: geometric mean cost)" if objective == "log" else ""))
+        plot_pareto(xm, xM, pm, int(chosen["number"]), tmp, title=title,
+                    log=True if objective == "log" else None)
         os.replace(tmp, out / "pareto.png")
     except Exception as exc:  # a plot must not lose the tables
         log(f"warning: pareto.png not written ({_one_line(exc)})")
@@ -587,6 +602,8 @@ EPILOG = """\
       diverged plant then dominates the raw mean, most trials look equally bad and TPE gets
       little signal; log10 keeps ranking them by how many plants diverge and by the typical
       cost (the mean becomes the geometric mean; the max ranks trials as the raw max does).
+  In doubt, look at max_cost in trials.csv: if many trials reach 1e6 and the Pareto set is one
+  or two points, tune again with --objective log (another --study or --out).
 
 outputs in --out DIR (default runs/tune-NAME): trials.csv, pareto.csv, pareto.png, best.yaml
 (for `netsim run SCENARIO --set-file DIR/best.yaml`), tune.json, scenario.yaml, and the study
@@ -623,7 +640,8 @@ def add_parser(sub, scenario_args) -> None:
                     help="statistics of the cost (raw, the paper's) or of log10(cost); see below")
     sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
     sp.add_argument("--trial-batch", type=_positive_int, default=16, metavar="B",
-                    help="trials asked and evaluated together over one world (default 16)")
+                    help="trials asked and evaluated together over one world (default 16; the random "
+                         "start-up trials max(B, 64) at a time)")
     sp.add_argument("--engine", choices=("lanes", "variants"), default="lanes",
                     help="lanes: the batch's trials as lanes of one network (fast, default); "
                          "variants: one network per trial (reference)")
@@ -757,6 +775,7 @@ def cmd_tune(args) -> int:
         meta.update({"trials_evaluated_now": evaluated, "trials_resumed": resumed, "stale_trials_failed": stale,
                      "seconds_last_invocation": round(seconds, 3), "seconds_evaluating": round(t_eval, 3),
                      "trial_episodes_per_second": None if math.isnan(speed) else round(speed, 3),
+                     "worker_cpu_seconds": round(evaluator.cpu_seconds, 3),
                      "interrupted": interrupted, "versions": _versions()})
         log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
         chosen = write_outputs(out, study, sc, L1, objective, protocol, meta, log)
@@ -778,7 +797,9 @@ def cmd_tune(args) -> int:
     if evaluated:
         print(f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s = {evaluated * E / t_eval:.2f} "
               f"trial-episodes/s ({sc.frames} frames, N = {sc.deployment.n_subnets}, {evaluator.workers} "
-              f"workers, trial batch {args.trial_batch}, engine {args.engine})")
+              f"workers, trial batch {args.trial_batch}, engine {args.engine}); worker CPU "
+              f"{evaluator.cpu_seconds:.1f} s = {evaluated * E / max(evaluator.cpu_seconds, 1e-9):.2f} "
+              f"trial-episodes per CPU second")
     else:
         print("speed: no trial run in this invocation (the study already holds --trials finished trials)")
     return 0
