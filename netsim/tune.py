@@ -795,7 +795,8 @@ def cmd_tune(args) -> int:
               f"thresholds = [{thr}]; mean cost {chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g}"
               f" -> {out / 'best.yaml'}")
     if evaluated:
-        print(f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s = {evaluated * E / t_eval:.2f} "
+        print(f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s ({seconds:.1f} s with sampling and "
+              f"storage) = {evaluated * E / t_eval:.2f} "
               f"trial-episodes/s ({sc.frames} frames, N = {sc.deployment.n_subnets}, {evaluator.workers} "
               f"workers, trial batch {args.trial_batch}, engine {args.engine}); worker CPU "
               f"{evaluator.cpu_seconds:.1f} s = {evaluated * E / max(evaluator.cpu_seconds, 1e-9):.2f} "
