@@ -87,6 +87,11 @@ class CadicConfig(_Strict):
     chi: Literal["true", "predicted", "received"] = "predicted"
     min_power_dbm: float = -25.0
 
+    @field_validator("chi", mode="before")
+    @classmethod
+    def _yaml_true(cls, v):
+        return "true" if v is True else v  # `chi: true` (unquoted) reads as a YAML boolean
+
     @field_validator("thresholds")
     @classmethod
     def _increasing(cls, v: tuple[float, ...]) -> tuple[float, ...]:
