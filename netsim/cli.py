@@ -131,11 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
     sp.set_defaults(fn=cmd_trace)
 
+    import importlib
+
     for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce"):
         try:
-            module = __import__(extra, fromlist=["add_parser"])
+            module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:
-            if exc.name != extra:
+            if exc.name != extra:  # a missing dependency, not a missing verb
                 raise
             continue
         module.add_parser(sub, scenario_args)
