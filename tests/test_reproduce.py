@@ -1,0 +1,293 @@
+"""netsim reproduce: the whole pipeline on tiny sizes (hidden ``--sizes tiny``), resuming, the sizes,
+and the helpers of analysis.paper against hand-computed values."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis import paper
+from netsim import reproduce
+from netsim.cli import main
+
+ITEM_FILES = {
+    "item1-interarrival": ["interarrival.png", "interarrival.csv", "interarrival.md"],
+    "item2-n15": ["cost_ccdf_authors.png", "cost_ccdf_paper.png", "bler_ccdf_authors.png",
+                  "bler_ccdf_paper.png", "n15_control.csv", "n15_control.md", "n15_paired.csv",
+                  "n15_paired.md"],
+    "item3-cadic": ["cadic_policy.png", "cadic_trace.png", "cadic_trace_frames.csv", "cadic_trace_frames.md",
+                    "cadic_trace_summary.csv", "cadic_trace_summary.md"],
+    "item4-density": ["density_authors.png", "density_paper.png", "density.csv", "density.md",
+                      "density_paired.csv", "density_paired.md"],
+    "item5-sensitivity": ["sensitivity.png", "sensitivity.csv", "sensitivity.md", "sensitivity_long.csv",
+                          "sensitivity_long.md", "sensitivity_paper.csv", "sensitivity_paper.md",
+                          "params-train-n10.yaml", "params-train-n15.yaml", "params-train-n20.yaml"],
+    "item6-execution-cost": ["execution_cost.png", "execution_cost.csv", "execution_cost.md"],
+    "item7-usage": ["usage.png", "subband_usage.csv", "subband_usage.md", "tx_relative.csv", "tx_relative.md"],
+    "ablation": ["ablation.csv", "ablation.md", "ablation_ranking.csv"],
+    "tune/paper-n15": ["best.yaml", "trials.csv", "pareto.csv", "pareto.png"],
+}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """One tiny end-to-end reproduction shared by the tests below (the slow part of this file)."""
+    out = tmp_path_factory.mktemp("repro") / "out"
+    t0 = time.perf_counter()
+    rc = main(["reproduce", "--sizes", "tiny", "--out", str(out), "--workers", "2"])
+    assert rc == 0
+    return out, time.perf_counter() - t0
+
+
+def test_end_to_end_writes_every_file(tiny):
+    out, _ = tiny
+    for d, names in ITEM_FILES.items():
+        for name in names:
+            f = out / d / name
+            assert f.is_file(), f
+            assert f.stat().st_size > 0, f
+            if name.endswith(".png"):
+                assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            if name.endswith(".csv"):
+                rows = list(csv.reader(f.open()))
+                assert len(rows) >= 2, f  # header and at least one row
+            if name.endswith(".md"):
+                assert "|" in f.read_text() or f.name == "ablation.md"
+    for step in reproduce.Reproduction(out, reproduce.TINY).build_steps():
+        info = json.loads((out / step.key / reproduce.STEP_FILE).read_text())
+        assert info["step"] == step.key and info["seconds"] >= 0
+    report = (out / "report.md").read_text()
+    for i in range(1, 8):
+        assert f"## Item {i}:" in report
+    assert "## Ablation" in report and "### Package versions" in report and "numpy" in report
+    assert "### Steps and wall time" in report and "### Scenarios, seeds and episodes" in report
+    # figures embedded with paths relative to report.md, and they exist
+    import re
+
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    assert len(links) >= 13
+    for link in links:
+        assert (out / link).is_file(), link
+    # the re-tuned CADIC is a protocol label of item 2
+    control = list(csv.DictReader((out / "item2-n15" / "n15_control.csv").open()))
+    labels = {(r["Profile"], r["Protocol"]) for r in control}
+    assert ("paper", "cadic (re-tuned)") in labels and ("authors", "cadic_m") in labels
+    assert len({r["Protocol"] for r in control if r["Profile"] == "authors"}) == 8
+    # every execution-cost count equals the paper's formula
+    cost = list(csv.DictReader((out / "item6-execution-cost" / "execution_cost.csv").open()))
+    assert cost and all(r["Counts = paper"] == "yes" for r in cost)
+    assert {int(r["N"]) for r in cost} == {10, 15, 20}
+
+
+def test_rerun_resumes_quickly(tiny, capsys):
+    out, first = tiny
+    markers = {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)}
+    capsys.readouterr()
+    t0 = time.perf_counter()
+    assert main(["reproduce", "--sizes", "tiny", "--out", str(out), "--workers", "2"]) == 0
+    seconds = time.perf_counter() - t0
+    text = capsys.readouterr().out
+    n_steps = len(reproduce.Reproduction(out, reproduce.TINY).build_steps())
+    assert text.count("skipped") == n_steps
+    assert "netsim run" not in text  # no command was run again
+    assert {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)} == markers
+    assert seconds < max(10.0, first / 3)
+    assert (out / "report.md").is_file()
+
+
+def test_other_sizes_in_the_same_dir_are_refused(tiny, capsys):
+    out, _ = tiny
+    assert main(["reproduce", "--quick", "--out", str(out)]) == 2
+    assert "holds a --tiny reproduction" in capsys.readouterr().err
+
+
+def test_interrupted_step_resumes(tmp_path, monkeypatch):
+    """A failing step leaves no marker; the next invocation runs it again, the finished ones not."""
+    out = tmp_path / "r"
+    calls = []
+    repro = reproduce.Reproduction(out, reproduce.TINY, say=lambda s: None)
+
+    def boom():
+        calls.append("boom")
+        raise KeyboardInterrupt
+
+    def ok():
+        calls.append("ok")
+
+    steps = [reproduce.Step("a", "A", ok), reproduce.Step("b", "B", boom)]
+    monkeypatch.setattr(repro, "build_steps", lambda: steps)
+    with pytest.raises(KeyboardInterrupt):
+        repro.execute()
+    assert (out / "a" / reproduce.STEP_FILE).exists() and not (out / "b" / reproduce.STEP_FILE).exists()
+    assert json.loads((out / "b" / reproduce.PARTIAL_FILE).read_text())["invocations"] == 1
+    steps[1] = reproduce.Step("b", "B", ok)
+    statuses = repro.execute()
+    assert calls == ["ok", "boom", "ok"]
+    assert [s["status"] for s in statuses] == ["done before", "run now"]
+    assert statuses[1]["invocations"] == 2
+
+
+def test_quick_and_full_differ_only_in_sizes():
+    q, f = reproduce.QUICK, reproduce.FULL
+    assert (f.n15_episodes, f.tune_trials, f.tune_startup, f.tune_candidates, f.tune_episodes) == \
+        (9000, 400, 100, 24, 20)
+    assert f.density_episodes >= 2000 and f.sensitivity_episodes >= 2000
+    assert f.ablation_episodes == 500 and f.frames is None and f.ablation_frames is None
+    assert (q.n15_episodes, q.density_episodes, q.tune_trials, q.tune_episodes, q.tune_startup) == (48, 24, 12, 4, 6)
+    assert (q.ablation_episodes, q.ablation_frames) == (16, 300)
+    keys = [s.key for s in reproduce.Reproduction(Path("x"), q).build_steps()]
+    assert keys == [s.key for s in reproduce.Reproduction(Path("x"), f).build_steps()]
+    assert dataclasses.is_dataclass(q) and set(reproduce.SIZES) == {"quick", "full", "tiny"}
+
+
+def test_help_hides_the_test_sizes(capsys):
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    text = capsys.readouterr().out
+    assert "--quick" in text and "--full" in text and "tiny" not in text
+
+
+def test_batches_cover_the_workers():
+    r = reproduce.Reproduction(Path("x"), reproduce.QUICK, workers=2)
+    assert r.batch(48) == 24 and r.batch(9000) == reproduce.MAX_BATCH
+    assert r.batch(4) == reproduce.MIN_BATCH  # one batch: no worker pool for a few episodes
+
+
+# ---------------------------------------------------------------------------------------------
+# analysis.paper helpers against hand-computed values
+# ---------------------------------------------------------------------------------------------
+
+def _usage(rows):
+    proto, ep, sb, tx = zip(*rows)
+    return {"protocol": np.array(proto), "episode": np.array(ep), "subband": np.array(sb), "ul_tx": np.array(tx)}
+
+
+def test_subband_shares_and_spread():
+    usage = _usage([("a", 0, 0, 1), ("a", 0, 1, 2), ("a", 0, 2, 3), ("a", 1, 0, 3), ("a", 1, 1, 2), ("a", 1, 2, 1),
+                    ("b", 0, 0, 2), ("b", 0, 1, 0), ("b", 0, 2, 0), ("b", 1, 0, 0), ("b", 1, 1, 1), ("b", 1, 2, 1)])
+    shares, mat = paper.subband_shares(usage, "a")
+    np.testing.assert_allclose(shares, [1 / 3, 1 / 3, 1 / 3])
+    np.testing.assert_array_equal(mat, [[1, 2, 3], [3, 2, 1]])
+    shares, mat = paper.subband_shares(usage, "b")
+    np.testing.assert_allclose(shares, [0.5, 0.25, 0.25])
+    est, lo, hi = paper.share_spread_ci(mat, n_resamples=4000)
+    # resamples: both rows (prob 1/2) -> 0.25; row 0 twice (1/4) -> 1.0; row 1 twice (1/4) -> 0.5
+    assert est == pytest.approx(0.25)
+    assert lo == pytest.approx(0.25) and hi == pytest.approx(1.0)
+    est, lo, hi = paper.share_spread_ci(paper.subband_shares(usage, "a")[1], n_resamples=500)
+    assert est == pytest.approx(0.0) and lo == pytest.approx(0.0)
+    # (1,2,3)x2 -> shares 1/6, 1/3, 1/2: spread 1/3
+    assert hi == pytest.approx(1 / 3)
+
+
+def test_percentile_rows_hand_computed():
+    v = np.arange(1.0, 11.0)  # 1..10
+    r = paper.percentile_rows(v, np.repeat([0, 1, 2, 3, 4], 2), (50.0, 99.0), n_resamples=200)
+    assert r["p50"] == pytest.approx(5.5)  # linear: h = 9 * 0.5 = 4.5 -> between 5 and 6
+    assert r["p99"] == pytest.approx(9.91)  # h = 8.91 -> 9 + 0.91
+    assert r["p50_lo"] <= r["p50"] <= r["p50_hi"] and r["p99_lo"] <= r["p99"] <= r["p99_hi"]
+    r = paper.percentile_rows(np.full(6, 3.0), [0, 0, 1, 1, 2, 2], (99.0,), n_resamples=50)
+    assert r["p99"] == r["p99_lo"] == r["p99_hi"] == 3.0
+    r = paper.percentile_rows([2.0], [0], (99.0,))
+    assert r["p99"] == 2.0 and np.isnan(r["p99_lo"])
+
+
+def _plants(costs: dict) -> dict:
+    """costs: {protocol: (E, N) array}."""
+    cols = {k: [] for k in ("protocol", "episode", "subnet", "cost")}
+    for p, m in costs.items():
+        m = np.asarray(m, float)
+        for e in range(m.shape[0]):
+            for n in range(m.shape[1]):
+                cols["protocol"].append(p)
+                cols["episode"].append(e)
+                cols["subnet"].append(n)
+                cols["cost"].append(m[e, n])
+    return {k: np.asarray(v) for k, v in cols.items()}
+
+
+def test_paired_rows_hand_computed():
+    rng = np.random.default_rng(1)
+    b = rng.uniform(10, 20, size=(30, 4))
+    plants = _plants({"x": b - 1.0, "y": b, "z": b})
+    rows = paper.paired_rows(plants, [("x", "y"), ("y", "z"), ("x", "missing")], n_resamples=300)
+    assert len(rows) == 2
+    r = rows[0]
+    assert r["episodes"] == 30
+    # a constant shift moves every percentile by the shift, in every resample
+    for key in ("p99", "p99.9"):
+        assert r[f"diff_{key}"] == pytest.approx(-1.0)
+        assert r[f"diff_{key}_lo"] == pytest.approx(-1.0) and r[f"diff_{key}_hi"] == pytest.approx(-1.0)
+        assert r[f"verdict_{key}"] == "x lower"
+        assert r[f"b_{key}"] == pytest.approx(np.percentile(b, float(key[1:])))
+    assert rows[1]["diff_p99"] == 0.0 and rows[1]["verdict_p99"] == "n.s."
+
+
+def test_merge_plants_relabels_and_keeps_only_named():
+    a = _plants({"cadic": np.ones((2, 2)), "sisa": np.zeros((2, 2))})
+    b = _plants({"cadic": np.full((2, 2), 5.0), "cadic_m": np.full((2, 2), 6.0)})
+    m = paper.merge_plants([(a, None), (b, {"cadic": "cadic (re-tuned)"})])
+    assert sorted(set(m["protocol"].tolist())) == ["cadic", "cadic (re-tuned)", "sisa"]
+    assert m["cost"][m["protocol"] == "cadic (re-tuned)"].tolist() == [5.0] * 4
+    assert m["cost"].size == 12
+
+
+def _trace(rows):
+    keys = ("protocol", "lane", "subnet", "kind", "event", "frame", "power_dbm", "subbands", "ok")
+    return {k: np.array([r[i] for r in rows], dtype=object if k in ("ok",) else None)
+            for i, k in enumerate(keys)}
+
+
+def test_plant_frames_and_pick():
+    c = "cadic"
+    trace = _trace([
+        (c, 0, 0, "UL_DATA", "tx", 0, -10.0, "011", None), (c, 0, 0, "UL_DATA", "rx", 0, -10.0, "011", True),
+        (c, 0, 0, "UL_DATA", "tx", 1, -3.0, "100", None), (c, 0, 0, "UL_DATA", "drop", 1, -3.0, "100", False),
+        (c, 0, 0, "DL_CONTROL", "tx", 2, 0.0, "100", None),
+        (c, 0, 1, "UL_DATA", "tx", 0, 0.0, "001", None), (c, 0, 1, "UL_DATA", "rx", 0, 0.0, "001", True),
+        (c, 0, 1, "UL_DATA", "tx", 2, 0.0, "010", None), (c, 0, 1, "UL_DATA", "rx", 2, 0.0, "010", True),
+        ("sisa", 0, 0, "UL_DATA", "tx", 2, 5.0, "111", None),
+    ])
+    ptrace = {"protocol": np.array([c] * 6), "lane": np.zeros(6, int), "subnet": np.array([0, 0, 0, 1, 1, 1]),
+              "frame": np.array([0, 1, 2, 0, 1, 2]), "cost": np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])}
+    s = paper.plant_frames(trace, ptrace, 0, 3)
+    np.testing.assert_array_equal(s["frame"], [0, 1, 2])
+    np.testing.assert_allclose(s["cost"], [1, 2, 3])
+    np.testing.assert_allclose(s["power_dbm"], [-10, -3, np.nan])
+    np.testing.assert_allclose(s["n_subbands"], [2, 1, np.nan])
+    np.testing.assert_allclose(s["ul_ok"], [1, 0, np.nan])
+    s1 = paper.plant_frames(trace, ptrace, 1, 3)
+    np.testing.assert_allclose(s1["ul_ok"], [1, np.nan, 1])
+    # subnet 0 used 1 and 2 sub-bands, subnet 1 only 1
+    assert paper.pick_trace_subnet(trace, ptrace, 2, 3) == 0
+
+
+def test_interarrival_limit():
+    rows = [{"plant": 1, "interarrival_ms": k, "p99": v, "failed_frac": f}
+            for k, v, f in ((1, 30.0, 0), (2, 55.0, 0), (3, 1e5, 0.2), (4, 50.0, 0))]
+    assert paper.interarrival_limit(rows, 1) == 2  # 55 <= 2 * 30; 3 ms breaks the run
+    assert paper.interarrival_limit(rows, 1, factor=1.5) == 1
+    rows.append({"plant": 2, "interarrival_ms": 1, "p99": 1.0, "failed_frac": 0.5})
+    assert paper.interarrival_limit(rows, 2) == 0
+
+
+def test_params_min_mean_and_read_params(tmp_path):
+    f = tmp_path / "trials.csv"
+    f.write_text("number,k0,k1,z1,z2,objective_mean,objective_max,mean_cost,max_cost\n"
+                 "0,0.5,10,50,150,9,30,9,30\n1,0.25,20,60,160,7,40,7,40\n2,0.9,5,70,170,7,20,7,20\n")
+    number, p = paper.params_min_mean(f)
+    assert number == 1 and p == {"k0": 0.25, "k1": 20.0, "thresholds": [60.0, 160.0]}
+    y = tmp_path / "best.yaml"
+    y.write_text("# comment\nprotocol.cadic.k0: 0.49\nprotocol.cadic.k1: 16\nprotocol.cadic.thresholds: [100, 186]\n")
+    assert paper.read_params(y) == {"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]}
+
+
+def test_display_names():
+    assert paper.display("cadic") == "CADIC (Proposed)"
+    assert paper.display("cadic (re-tuned)") == "CADIC (Proposed, re-tuned)"
+    assert paper.display("sisa_pc") == "SISA+PC" and paper.display("other") == "other"
