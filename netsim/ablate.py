@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int
 from netsim import config
 from netsim.errors import UserError
 
@@ -506,26 +507,6 @@ def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> 
 # ---------------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------------
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
-    return v
-
-
-def _confidence(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be in (0, 1)")
-    return v
-
 
 def _overrides(args) -> dict:
     out: dict = {}

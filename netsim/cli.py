@@ -6,17 +6,8 @@ import sys
 from pathlib import Path
 
 from netsim import config
+from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
-    return v
 
 
 def _overrides(args) -> dict:

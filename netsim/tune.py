@@ -77,6 +77,7 @@ from pathlib import Path
 
 import numpy as np
 
+from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
 from netsim import config
 from netsim.errors import UserError
 
@@ -565,26 +566,6 @@ def write_outputs(out: Path, study, sc, n_thresholds: int, objective: str, proto
 
 
 # ---- the command ----------------------------------------------------------------------------------
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
-    return v
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
-    return v
-
-
 DESCRIPTION = """\
 Tune CADIC's k0, k1 and sub-band thresholds z1 < z2 < ... with Optuna's multi-objective TPE
 (paper: "CADIC parameter tuning"; defaults: its 400 trials, 100 start-up trials, 24 candidates,
