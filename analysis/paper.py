@@ -319,6 +319,14 @@ def params_min_mean(trials_csv) -> tuple[int, dict]:
                                  "thresholds": [float(best[z]) for z in zs]}
 
 
+def _groups(values: Mapping) -> list[list]:
+    """Keys grouped by equal value."""
+    out: dict = {}
+    for k, v in values.items():
+        out.setdefault(v, []).append(k)
+    return list(out.values())
+
+
 def _fmt_params(p: Mapping) -> str:
     return ", ".join(f"{v:.3g}" for v in [p["k0"], p["k1"], *p["thresholds"]])
 
@@ -706,10 +714,16 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
     ax.set_title("CADIC 99.9% finite-horizon cost, authors profile")
     fig.colorbar(im, ax=ax, label="99.9% cost")
     item.add(_save(fig, out / "sensitivity.png"))
+    keyed = {tr: tuple([p["k0"], p["k1"], *p["thresholds"]]) for tr, p in params.items()}
+    same = [sorted(g) for g in _groups(keyed) if len(g) > 1]
     rule = ""
+    if same:
+        rule = ("The tunings at " + "; ".join(" and ".join(f"N = {n}" for n in g) for g in same)
+                + " chose the same parameters (with few trials the choice is often a start-up trial, and the "
+                "start-up trials come from the same sampler seed at every N). ")
     if chosen:
-        rule = ("Parameters per training density: " + "; ".join(f"N = {tr}: {c}" for tr, c in sorted(chosen.items()))
-                + ". ")
+        rule += ("Parameters per training density: "
+                 + "; ".join(f"N = {tr}: {c}" for tr, c in sorted(chosen.items())) + ". ")
     item.markdown = "\n".join([
         "## Item 5: sensitivity of the tuned parameters to the density (train N × execution N)", "",
         "CADIC tuned with `netsim tune` on the authors profile at N = 10, 15 and 20, each parameter set "

@@ -434,15 +434,23 @@ def _versions() -> dict:
 
 def _scenario_rows(out: Path) -> list[dict]:
     """One row per run and tuning directory under ``out``: what was simulated."""
+    import yaml
+
     rows = []
     for run_json in sorted(out.rglob("run.json")):
         d = run_json.parent
-        if d.parent.name == "ablation" or (out / "ablation") in d.parents:
+        if (out / "ablation") in d.parents:
             continue
         info = json.loads(run_json.read_text())
+        sc = yaml.safe_load((d / "scenario.yaml").read_text()) or {}
+        ctrl, cadic = sc.get("control", {}), sc.get("protocol", {}).get("cadic", {})
+        settings = (f"periods {ctrl.get('sample_periods_frames')}, P(plant 1) {ctrl.get('plant1_probability')}")
+        if any(p.startswith("cadic") for p in info["protocols"]):
+            settings += (f"; CADIC k0 {cadic.get('k0'):.3g}, k1 {cadic.get('k1'):.3g}, z "
+                         + ", ".join(f"{z:.3g}" for z in cadic.get("thresholds", [])))
         rows.append({"directory": d.relative_to(out).as_posix(), "kind": "run", "scenario": info["scenario"],
                      "seed": info["seed"], "episodes": info["episodes"], "frames": info["frames"],
-                     "N": info["n_subnets"], "protocols": ", ".join(info["protocols"]),
+                     "N": info["n_subnets"], "protocols": ", ".join(info["protocols"]), "settings": settings,
                      "seconds": info.get("seconds_last_invocation")})
     for tune_json in sorted(out.rglob("tune.json")):
         info = json.loads(tune_json.read_text())
@@ -518,7 +526,8 @@ def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wal
     lines += [tables.render(_scenario_rows(out), [("directory", "Directory"), ("kind", "Kind"),
                                                    ("scenario", "Scenario"), ("seed", "Seed"),
                                                    ("episodes", "Episodes"), ("frames", "Frames"), ("N", "N"),
-                                                   ("protocols", "Protocols"), ("seconds", "Seconds (last)")],
+                                                   ("protocols", "Protocols"), ("settings", "Settings"),
+                                                   ("seconds", "Seconds (last)")],
                             "markdown")]
     lines += ["### Package versions", "",
               tables.render([{"package": k, "version": v} for k, v in _versions().items()], None, "markdown")]
@@ -582,23 +591,32 @@ transmissions relative to SISA, and the ablation between the two profiles; then 
 Every step writes into its own subdirectory of DIR; re-running the command skips finished steps and
 resumes an interrupted one."""
 
-EPILOG = """\
-sizes:
-  --quick  48 episodes at N = 15, 24 per density and sensitivity cell, 8 per inter-arrival point,
-           tuning 12 trials x 4 episodes (6 start-up), 500 frames per episode, ablation 16 episodes
-           x 300 frames: a few minutes on 2 cores (default)
-  --full   the paper's: 9000 episodes at N = 15, 2000 per density and sensitivity cell, 200 per
-           inter-arrival point, tuning 400 trials x 20 episodes (100 start-up, 24 candidates),
-           1000 frames, ablation 500 episodes
+def describe(s: Sizes) -> str:
+    """One line of what ``s`` runs (the --help text)."""
+    frames = f"{s.frames} frames per episode" if s.frames else "1000 frames per episode"
+    abl = f"{s.ablation_episodes} episodes" + (f" x {s.ablation_frames} frames" if s.ablation_frames else "")
+    return (f"{s.n15_episodes} episodes at N = 15, {s.density_episodes} per density cell, "
+            f"{s.sensitivity_episodes} per sensitivity cell, {s.interarrival_episodes} per inter-arrival point, "
+            f"tuning {s.tune_trials} trials x {s.tune_episodes} episodes ({s.tune_startup} start-up, "
+            f"{s.tune_candidates} candidates), {frames}, ablation {abl}, {s.resamples} bootstrap resamples")
 
-example:
-  netsim reproduce --quick --out runs/reproduce-quick
-  netsim reproduce --full --out runs/reproduce-full --workers 2"""
+
+def _epilog() -> str:
+    import textwrap
+
+    def block(flag: str, s: Sizes, extra: str) -> str:
+        return textwrap.fill(describe(s) + extra, width=100, initial_indent=f"  {flag:<8} ",
+                             subsequent_indent=" " * 11, break_on_hyphens=False)
+
+    return ("sizes:\n" + block("--quick", QUICK, ": a few minutes on 2 cores (the default)") + "\n"
+            + block("--full", FULL, ": the paper's") + "\n\nexample:\n"
+            "  netsim reproduce --quick --out runs/reproduce-quick\n"
+            "  netsim reproduce --full --out runs/reproduce-full --workers 2")
 
 
 def add_parser(sub, scenario_args=None) -> None:
     sp = sub.add_parser("reproduce", help="run and render every result of the paper's Main Results section",
-                        description=DESCRIPTION, epilog=EPILOG,
+                        description=DESCRIPTION, epilog=_epilog(),
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--quick", dest="sizes", action="store_const", const="quick",

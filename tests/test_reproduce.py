@@ -291,3 +291,39 @@ def test_display_names():
     assert paper.display("cadic") == "CADIC (Proposed)"
     assert paper.display("cadic (re-tuned)") == "CADIC (Proposed, re-tuned)"
     assert paper.display("sisa_pc") == "SISA+PC" and paper.display("other") == "other"
+
+
+def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
+    """The --full steps' netsim commands (recorded, not run) parse and carry the paper's sizes."""
+    from netsim.cli import build_parser
+
+    repro = reproduce.Reproduction(tmp_path / "full", reproduce.FULL, scenarios=reproduce._default_scenarios())
+    seen = []
+    monkeypatch.setattr(repro, "netsim", lambda step, argv, out: seen.append(argv))
+    monkeypatch.setattr(paper, "item1_interarrival", lambda *a, **k: None)
+    for step in repro.build_steps():
+        if step.key.startswith(("runs/", "tune/", "ablation", "item1")):
+            step.fn()
+    parser = build_parser()
+    by_verb = {}
+    for argv in seen:
+        args = parser.parse_args(argv)
+        by_verb.setdefault(argv[0], []).append(args)
+    runs = {Path(a.out).relative_to(tmp_path / "full").as_posix(): a for a in by_verb["run"]}
+    assert runs["runs/authors-n15"].episodes == 9000 and runs["runs/paper-n15"].episodes == 9000
+    assert all(runs[f"runs/{p}-n{n}"].episodes >= 2000 for p in ("authors", "paper") for n in (10, 20))
+    assert runs["runs/paper-n15-retuned"].protocols == "cadic,cadic_m"
+    assert runs["runs/paper-n15-retuned"].set_file[0].endswith("tune/paper-n15/best.yaml")
+    trace = runs["runs/trace-cadic"]
+    assert trace.trace and trace.episodes == 1 and "frames=200" in trace.set and "authors-n15" in trace.scenario
+    assert all(a.set is None or not any(s.startswith("frames=") for s in a.set)
+               for k, a in runs.items() if k != "runs/trace-cadic")  # full: the paper's 1000 frames
+    item1 = [a for k, a in runs.items() if k.startswith("item1")]
+    assert len(item1) == 20 and all(a.protocols == "ideal" for a in item1)
+    assert {s for a in item1 for s in a.set if "plant1" in s} == {"control.plant1_probability=1",
+                                                                   "control.plant1_probability=0"}
+    assert len(by_verb["tune"]) == 4
+    for t in by_verb["tune"]:
+        assert (t.trials, t.startup, t.candidates, t.episodes) == (400, 100, 24, 20)
+    (ab,) = by_verb["ablate"]
+    assert ab.episodes == 500 and "authors-n15" in ab.scenario_a and "paper-n15" in ab.scenario_b
