@@ -42,10 +42,10 @@ def timed(sc, lanes: int, protocols) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--lanes", type=int, default=64, help="lanes per batch (R)")
+    ap.add_argument("--lanes", type=int, default=128, help="lanes per batch (R)")
     ap.add_argument("--frames", type=int, default=200, help="frames simulated per measurement")
     ap.add_argument("--densities", default="10,15,20")
-    ap.add_argument("--run-episodes", type=int, default=128, help="episodes of the all-core runner measurement")
+    ap.add_argument("--run-episodes", type=int, default=256, help="episodes of the all-core runner measurement")
     args = ap.parse_args()
     R, T = args.lanes, args.frames
     print(f"one core, R = {R} lanes, {T} frames per measurement; figures per episode-frame (us)\n")
@@ -57,11 +57,11 @@ def main() -> None:
             per[name] = timed(sc, R, [name]) - world
         full = timed(sc, R, list(ALL_PROTOCOLS))
         us = 1e6 / (R * T)
-        floor = fading_floor_s(n) * T / 1000
+        floor_s = fading_floor_s(n)  # one episode's fading normals (1000 frames)
         episode_s = full / R * 1000 / T
         print(f"N = {n}: world {world * us:.1f}" + "".join(f", {k} {v * us:.1f}" for k, v in per.items()))
         print(f"  full 8-protocol episode: {episode_s:.3f} s  ({full * us:.1f} us per episode-frame); "
-              f"fading floor {floor / R * 1000 / T:.3f} s per episode; ratio {full / floor:.2f}x")
+              f"fading floor {floor_s:.3f} s per episode; ratio {episode_s / floor_s:.2f}x")
         print(f"  one core: {1 / episode_s:.2f} episodes/s of the 8-protocol scenario\n")
     workers = os.cpu_count() or 1
     sc = config.load("scenarios/paper-n15.yaml", {"episodes": args.run_episodes})
