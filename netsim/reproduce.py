@@ -83,7 +83,7 @@ FULL = Sizes("full", n15_episodes=9000, density_episodes=2000, sensitivity_episo
              interarrival_episodes=200, frames=None, tune_trials=400, tune_startup=100,
              tune_candidates=24, tune_episodes=20, ablation_episodes=500, ablation_frames=None)
 QUICK = Sizes("quick", n15_episodes=48, density_episodes=24, sensitivity_episodes=24,
-              interarrival_episodes=8, frames=500, tune_trials=12, tune_startup=6,
+              interarrival_episodes=8, frames=400, tune_trials=12, tune_startup=6,
               tune_candidates=24, tune_episodes=4, ablation_episodes=16, ablation_frames=300,
               resamples=500)
 # Test-only (hidden --sizes tiny): the whole pipeline on a few short episodes.
@@ -122,11 +122,17 @@ class Reproduction:
     def n_workers(self) -> int:
         return self.workers or os.cpu_count() or 1
 
-    def batch(self, episodes: int) -> int:
+    def batch(self, episodes: int, scenario: str | None = None) -> int:
         """Lanes per batch: one batch per worker, but at least MIN_BATCH lanes (a worker pool costs
-        more than it saves on a few short episodes) and at most MAX_BATCH."""
+        more than it saves on a few short episodes) and at most the scenario's own ``batch``
+        (MAX_BATCH without a scenario)."""
+        cap = MAX_BATCH
+        if scenario is not None:
+            from netsim import config
+
+            cap = int(config.load_mapping(scenario).get("batch", MAX_BATCH))
         per_worker = math.ceil(episodes / self.n_workers())
-        return max(1, min(MAX_BATCH, max(MIN_BATCH, per_worker)))
+        return max(1, min(cap, max(MIN_BATCH, per_worker)))
 
     def frames_set(self, frames: int | None) -> list[str]:
         return [] if frames is None else ["--set", f"frames={frames}"]
@@ -168,7 +174,7 @@ class Reproduction:
     def run(self, step: str, scenario: str, out: Path, episodes: int, *extra: str,
             frames: int | None = None) -> None:
         argv = ["run", scenario, "--out", str(out), "--episodes", str(episodes),
-                "--batch", str(self.batch(episodes)), "--quiet", *self.frames_set(frames), *extra,
+                "--batch", str(self.batch(episodes, scenario)), "--quiet", *self.frames_set(frames), *extra,
                 *self.common()]
         self.netsim(step, argv, out)
 
@@ -334,7 +340,7 @@ class Reproduction:
         out = self.out / "ablation"
         argv = ["ablate", self.scenario("authors", 15), self.scenario("paper", 15), "--episodes",
                 str(s.ablation_episodes), "--out", str(out), "--quiet", "--resamples", str(s.resamples),
-                "--set", f"batch={self.batch(s.ablation_episodes)}", *self.frames_set(s.ablation_frames),
+                "--set", f"batch={self.batch(s.ablation_episodes, self.scenario('authors', 15))}", *self.frames_set(s.ablation_frames),
                 *self.common()]
         self.netsim("ablation", argv, out)
 
