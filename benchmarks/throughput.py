@@ -42,10 +42,10 @@ def timed(sc, lanes: int, protocols) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--lanes", type=int, default=128, help="lanes per batch (R)")
+    ap.add_argument("--lanes", type=int, default=256, help="lanes per batch (R)")
     ap.add_argument("--frames", type=int, default=200, help="frames simulated per measurement")
     ap.add_argument("--densities", default="10,15,20")
-    ap.add_argument("--run-episodes", type=int, default=256, help="episodes of the all-core runner measurement")
+    ap.add_argument("--run-episodes", type=int, default=512, help="episodes of the all-core runner measurement")
     args = ap.parse_args()
     R, T = args.lanes, args.frames
     print(f"one core, R = {R} lanes, {T} frames per measurement; figures per episode-frame (us)\n")

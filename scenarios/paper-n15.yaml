@@ -5,7 +5,7 @@ name: paper-n15
 seed: 2024
 episodes: 9000
 frames: 1000
-batch: 128
+batch: 256
 protocols: [ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m]
 deployment:
   n_subnets: 15
