@@ -528,8 +528,6 @@ def item3_cadic(trace_run, out, params: Mapping = PAPER_PARAMS, p_max_dbm: float
                 min_power_dbm: float = -25.0, rel: str = "") -> Item:
     """The policy curves (the paper's k0, k1, z) and the trace of one plant of a ``--trace`` run
     of protocol cadic (one episode)."""
-    import pyarrow.parquet as pq
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     item = Item(out)
@@ -583,7 +581,7 @@ def item3_cadic(trace_run, out, params: Mapping = PAPER_PARAMS, p_max_dbm: float
              "line is CADIC (Modified)'s no-transmission level."),
         _fig(f"{rel}cadic_trace.png", f"One plant over the first {frames} ms (authors profile, CADIC, "
              f"episode 0, subnetwork {subnet}): instantaneous cost, UL transmit power, sub-bands, UL outcome."),
-        f"The plant shown is the one of episode 0 that used the most distinct numbers of sub-bands (then "
+        "The plant shown is the one of episode 0 that used the most distinct numbers of sub-bands (then "
         "the widest spread of UL power, 10th to 90th percentile). Per-frame data: `cadic_trace_frames.csv`.",
         "", md,
         "The paper: low power and high BLER while the plant is stable, more power and momentarily more "

@@ -22,7 +22,6 @@ Two tables come out (printed, and written to ``OUT/ablation.csv``, ``OUT/ablatio
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -205,7 +204,8 @@ def variants(a, b, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | 
         try:
             sc = config.Scenario.model_validate(data)
         except Exception as exc:  # pydantic ValidationError: the combination is not a valid scenario
-            first = getattr(exc, "errors", lambda: [{"loc": (), "msg": str(exc)}])()[0]
+            message = str(exc)
+            first = getattr(exc, "errors", lambda: [{"loc": (), "msg": message}])()[0]
             where = ".".join(str(p) for p in first.get("loc", ())) or "(top level)"
             raise UserError(f"{label}: switching to B's values gives an invalid scenario "
                             f"({where}: {first.get('msg')})") from None
@@ -509,16 +509,7 @@ def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> 
 # ---------------------------------------------------------------------------------------------
 
 def _overrides(args) -> dict:
-    out: dict = {}
-    for path in args.set_file or []:
-        for k, v in config.load_mapping(path).items():
-            out[str(k)] = v
-    for item in args.set or []:
-        if "=" not in item:
-            raise UserError(f"--set {item}: expected dotted.key=value")
-        key, value = item.split("=", 1)
-        out[key.strip()] = config.parse_value(value)
-    return out
+    return config.command_line_overrides(args.set, args.set_file)
 
 
 def cmd_ablate(args) -> int:

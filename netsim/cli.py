@@ -11,16 +11,7 @@ from netsim.errors import UserError
 
 
 def _overrides(args) -> dict:
-    out: dict = {}
-    for path in getattr(args, "set_file", None) or []:
-        data = config.load_mapping(path)
-        for k, v in data.items():
-            out[str(k)] = v
-    for item in getattr(args, "set", None) or []:
-        if "=" not in item:
-            raise UserError(f"--set {item}: expected dotted.key=value")
-        key, value = item.split("=", 1)
-        out[key.strip()] = config.parse_value(value)
+    out = config.command_line_overrides(getattr(args, "set", None), getattr(args, "set_file", None))
     for flag, key in (("episodes", "episodes"), ("seed", "seed"), ("batch", "batch")):
         if getattr(args, flag, None) is not None:
             out[key] = getattr(args, flag)

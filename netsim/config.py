@@ -207,6 +207,20 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
     return out
 
 
+def command_line_overrides(set_items=None, set_files=None) -> dict:
+    """Dotted-key overrides from ``--set-file`` mappings, then ``--set key=value`` items."""
+    out: dict = {}
+    for path in set_files or []:
+        for k, v in load_mapping(path).items():
+            out[str(k)] = v
+    for item in set_items or []:
+        if "=" not in item:
+            raise UserError(f"--set {item}: expected dotted.key=value")
+        key, value = item.split("=", 1)
+        out[key.strip()] = parse_value(value)
+    return out
+
+
 def load_mapping(path: str | Path) -> dict:
     p = Path(path)
     if not p.is_file():

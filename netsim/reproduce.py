@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 
 STEP_FILE = "reproduce-step.json"
@@ -511,7 +512,7 @@ def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wal
         lines += [f.read_text() if f.exists() else f"## {d}\n\n(not built)\n", ""]
     lines += ["## Ablation", ""]
     if (out / "ablation" / "ablation.md").exists():
-        lines += [f"`netsim ablate` of the authors' profile (A) against the paper profile (B) at N = 15; "
+        lines += ["`netsim ablate` of the authors' profile (A) against the paper profile (B) at N = 15; "
                   "files in `ablation/` (ablation.csv, ablation_ranking.csv, ablation.md).", "",
                   paper.ablation_section(out / "ablation")]
     else:
@@ -577,16 +578,6 @@ def _atomic_write(path: Path, text: str) -> None:
 # ---------------------------------------------------------------------------------------------
 # The command
 # ---------------------------------------------------------------------------------------------
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
-    return v
-
 
 DESCRIPTION = """\
 Run and render every result of the paper's Main Results section from scratch: the plants' response

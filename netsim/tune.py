@@ -631,16 +631,7 @@ def add_parser(sub, scenario_args) -> None:
 
 
 def _overrides(args) -> dict:
-    out: dict = {}
-    for path in getattr(args, "set_file", None) or []:
-        for k, v in config.load_mapping(path).items():
-            out[str(k)] = v
-    for item in getattr(args, "set", None) or []:
-        if "=" not in item:
-            raise UserError(f"--set {item}: expected dotted.key=value")
-        key, value = item.split("=", 1)
-        out[key.strip()] = config.parse_value(value)
-    return out
+    return config.command_line_overrides(getattr(args, "set", None), getattr(args, "set_file", None))
 
 
 def cmd_tune(args) -> int:

@@ -18,7 +18,6 @@ from netsim.world.channel import (
     ar1_coefficient,
     circulant_embedding,
     grid_points,
-    link_distance,
     los_probability,
     pathloss_los_db,
     pathloss_nlos_db,

@@ -1,7 +1,6 @@
 """Paper scale: identical results for any batch size, worker count or Dask cluster; resume after SIGKILL."""
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys

@@ -12,7 +12,7 @@ from collections import defaultdict
 import numpy as np
 
 from netsim import radio
-from netsim.engine.message import Kind, Message
+from netsim.engine.message import Message
 
 
 class Medium:
