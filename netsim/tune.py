@@ -128,57 +128,17 @@ def overrides_of(params: dict) -> dict:
 
 
 # ---- CADIC with one parameter set per lane ----------------------------------------------------
-def lane_power_policy(chi: np.ndarray, p_max_w: float, k0: np.ndarray, k1: np.ndarray) -> np.ndarray:
-    """protocols.cadic.power_policy with per-lane k0, k1 (R,): P_max / (1 + exp(-k0 (χ - k1))),
-    NaN χ as +inf, and P_max / 2 where k0 = 0 (also at χ = inf)."""
-    chi = np.asarray(chi, float)
-    chi = np.where(np.isnan(chi), np.inf, chi)
-    with np.errstate(over="ignore", invalid="ignore"):
-        p = p_max_w / (1.0 + np.exp(-k0 * (chi - k1)))
-    return np.where(k0 == 0, 0.5 * p_max_w, p)
+def _lane_protocol(name: str, scenario, k0: np.ndarray, k1: np.ndarray, thresholds: np.ndarray):
+    """The registered CADIC (or CADIC-M) whose PARAMS carry k0, k1 (R,) and thresholds (R, L-1) per
+    lane: its policy functions take per-lane parameters, so everything else (the PARAMS message,
+    sensing, ranking, the random initial sub-band, CADIC-M's gate, the protocol name that keys its
+    random streams) is the protocol's own."""
+    from protocols import PROTOCOLS
 
-
-def lane_n_subbands_policy(chi: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
-    """protocols.cadic.n_subbands_policy with per-lane thresholds (R, L-1): 1 + #{z_i <= χ}, NaN as +inf."""
-    chi = np.asarray(chi, float)
-    chi = np.where(np.isnan(chi), np.inf, chi)
-    return 1 + (thresholds <= chi[:, None]).sum(axis=1)
-
-
-class _LaneParamsMixin:
-    """The registered CADIC (or CADIC-M) with k0, k1 (R,) and thresholds (R, L-1) given per lane.
-
-    Its own ``decide`` runs unchanged; only the two pure policy functions it calls
-    (protocols.cadic.power_policy and n_subbands_policy) are swapped, for the duration of the call,
-    for their per-lane versions above. Everything else (the PARAMS message, sensing, ranking, the
-    random initial sub-band, CADIC-M's gate, the protocol name that keys its random streams) is
-    the protocol's."""
-
-    def __init__(self, scenario, k0: np.ndarray, k1: np.ndarray, thresholds: np.ndarray):
-        super().__init__(scenario)
-        self.params = {"k0": np.asarray(k0, float), "k1": np.asarray(k1, float),
+    protocol = PROTOCOLS.get(name)(scenario)
+    protocol.params = {"k0": np.asarray(k0, float), "k1": np.asarray(k1, float),
                        "thresholds": np.asarray(thresholds, float)}
-
-    def decide(self, ctx):
-        import protocols.cadic as mod
-
-        saved = mod.power_policy, mod.n_subbands_policy
-        mod.power_policy, mod.n_subbands_policy = lane_power_policy, lane_n_subbands_policy
-        try:
-            out = super().decide(ctx)
-        finally:
-            mod.power_policy, mod.n_subbands_policy = saved
-        if out is not None:
-            raise RuntimeError("CADIC's decide now waits on events; the lane engine cannot swap its "
-                               "policies (use --engine variants)")
-        return None
-
-
-def _lane_protocol_class(name: str):
-    from protocols.cadic import Cadic, CadicModified
-
-    base = {"cadic": Cadic, "cadic_m": CadicModified}[name]
-    return type(f"Lane{base.__name__}", (_LaneParamsMixin, base), {})
+    return protocol
 
 
 class _TiledWorld:
@@ -219,23 +179,12 @@ class _TiledWorld:
 
 def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol):
     """A Simulation whose only network is ``protocol`` over the tiled world of ``episodes``."""
-    import simpy
-
-    from netsim.engine.clock import Clock
-    from netsim.engine.network import Network
     from netsim.engine.simulation import Simulation
-    from netsim.world.world import World, radio_params
+    from netsim.world.world import World
 
-    sim = Simulation.__new__(Simulation)  # the engine's frame loop and results, our world
-    sim.scenario = scenario
-    sim.env = simpy.Environment()
-    sim.clock = Clock(sim.env)
-    sim.world = _TiledWorld(World(scenario, episodes), copies)
-    sim.networks = [Network(sim.env, sim.clock, sim.world, scenario, protocol, radio_params(scenario),
-                            (), scenario.trace.kinds, label=protocol.name)]
-    sim.observers = []
-    sim.env.process(sim._world_process())
-    return sim
+    world = _TiledWorld(World(scenario, episodes), copies)
+    return Simulation(scenario, world.episodes, protocols=[], variants=[(protocol.name, protocol, scenario)],
+                      world=world)
 
 
 def _with_params(data: dict, params: dict):
@@ -254,7 +203,7 @@ def evaluate_chunk(scenario_data: dict, protocol: str, episodes: list[int], para
         k0 = np.repeat([p["k0"] for p in params], e)
         k1 = np.repeat([p["k1"] for p in params], e)
         thr = np.repeat(np.array([p["thresholds"] for p in params], float).reshape(B, -1), e, axis=0)
-        proto = _lane_protocol_class(protocol)(sc, k0, k1, thr)
+        proto = _lane_protocol(protocol, sc, k0, k1, thr)
         res = _lanes_simulation(sc, episodes, B, proto).run()[0]
         return episodes, res.cost.reshape(B, e, N), res.failed.reshape(B, e, N)
     if engine == "variants":

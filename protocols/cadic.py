@@ -32,23 +32,29 @@ from protocols.base import PROTOCOLS, Protocol
 
 
 # ---- the policy functions (pure, vectorised) -----------------------------------------------------
-def power_policy(chi: np.ndarray, p_max_w: float, k0: float, k1: float) -> np.ndarray:
-    """g_p: (R,) W = P_max / (1 + exp(-k0 (χ - k1))), safe at χ = ±inf and for k0 = 0.
+def power_policy(chi: np.ndarray, p_max_w: float, k0, k1) -> np.ndarray:
+    """g_p: (R,) W = P_max / (1 + exp(-k0 (χ - k1))), safe at χ = ±inf and for k0 = 0 (P_max / 2).
 
-    A NaN χ (a diverged plant) is treated as +inf.
+    k0, k1: scalars, or (R,) arrays of per-lane parameters. A NaN χ (a diverged plant) is +inf.
     """
     chi = np.asarray(chi, float)
     chi = np.where(np.isnan(chi), np.inf, chi)
-    if k0 == 0:
-        return np.full(chi.shape, 0.5 * p_max_w)
-    with np.errstate(over="ignore"):
-        return p_max_w / (1.0 + np.exp(-k0 * (chi - k1)))
+    k0 = np.asarray(k0, float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        p = p_max_w / (1.0 + np.exp(-k0 * (chi - k1)))
+    return np.where(k0 == 0, 0.5 * p_max_w, p)
 
 
 def n_subbands_policy(chi: np.ndarray, thresholds) -> np.ndarray:
-    """g_L̄: (R,) int = 1 + number of thresholds z_i <= χ (NaN counts as +inf)."""
+    """g_L̄: (R,) int = 1 + number of thresholds z_i <= χ (NaN counts as +inf).
+
+    thresholds: (L-1,) increasing, or (R, L-1) per lane."""
+    chi = np.asarray(chi, float)
+    chi = np.where(np.isnan(chi), np.inf, chi)
     thr = np.asarray(thresholds, float)
-    return 1 + np.searchsorted(thr, np.asarray(chi, float), side="right")
+    if thr.ndim == 1:
+        return 1 + np.searchsorted(thr, chi, side="right")
+    return 1 + (thr <= chi[:, None]).sum(axis=1)
 
 
 def rank_positions(mean_ipn: np.ndarray) -> np.ndarray:

@@ -205,8 +205,8 @@ def test_lane_policies_equal_cadic_per_lane():
     k0[::7] = 0.0
     k1 = rng.uniform(0, 100, R)
     thr = np.sort(rng.uniform(0, 300, (R, 2)), axis=1)
-    p = tune.lane_power_policy(chi, 1e-3, k0, k1)
-    nb = tune.lane_n_subbands_policy(chi, thr)
+    p = power_policy(chi, 1e-3, k0, k1)  # per-lane parameters
+    nb = n_subbands_policy(chi, thr)
     for r in range(R):
         assert p[r] == power_policy(chi[r:r + 1], 1e-3, float(k0[r]), float(k1[r]))[0]
         assert nb[r] == n_subbands_policy(chi[r:r + 1], thr[r])[0]

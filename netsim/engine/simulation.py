@@ -34,17 +34,18 @@ class NetworkResult:
 
 class Simulation:
     """``protocols``: names to run (default: the scenario's). ``variants``: extra networks as
-    (label, protocol name, scenario) triples, e.g. CADIC with other parameters, sharing this world
-    (the variant scenarios may differ from ``scenario`` only in protocol settings)."""
+    (label, protocol name or instance, scenario) triples, e.g. CADIC with other parameters, sharing
+    this world (the variant scenarios may differ from ``scenario`` only in protocol settings).
+    ``world``: a ready world for ``episodes`` (default: built from the scenario)."""
 
     def __init__(self, scenario, episodes: Sequence[int], protocols: Sequence[str] | None = None,
-                 trace: bool = False, observers: Sequence = (), variants: Sequence[tuple] = ()):
+                 trace: bool = False, observers: Sequence = (), variants: Sequence[tuple] = (), world=None):
         from protocols import PROTOCOLS
 
         self.scenario = scenario
         self.env = simpy.Environment()
         self.clock = Clock(self.env)
-        self.world = World(scenario, episodes)
+        self.world = World(scenario, episodes) if world is None else world
         rp = radio_params(scenario)
         if protocols is None:
             names = [] if variants else list(scenario.protocols)
@@ -53,9 +54,11 @@ class Simulation:
         specs = [(name, name, scenario) for name in names] + list(variants)
         lanes = scenario.trace.lanes if trace else ()
         self.networks = []
-        for label, name, sc in specs:
-            self.networks.append(Network(self.env, self.clock, self.world, sc, PROTOCOLS.get(name)(sc), rp,
-                                         lanes, scenario.trace.kinds, label=label))
+        for label, protocol, sc in specs:
+            if isinstance(protocol, str):
+                protocol = PROTOCOLS.get(protocol)(sc)
+            self.networks.append(Network(self.env, self.clock, self.world, sc, protocol, rp, lanes,
+                                         scenario.trace.kinds, label=label))
         self.observers = list(observers)
         self.env.process(self._world_process())
 
