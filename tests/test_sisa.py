@@ -239,3 +239,21 @@ def test_pc_noise_is_per_block_noise_times_k():
     assert np.allclose(power, subband_powers(G, sub, K * noise, p_max), rtol=1e-9)
     assert (power < p_max).any()
     assert not np.allclose(power, subband_powers(G, sub, noise, p_max), rtol=1e-3)
+
+
+def test_pc_noise_unsplit_changes_the_optimised_powers():
+    """protocol.sisa.pc_noise: unsplit (the authors' sigma^2 for the total powers) is wired through."""
+    from netsim import config as _config
+    from netsim.engine.simulation import Simulation as _Simulation
+
+    def ul_powers(pc_noise):
+        sc = _config.build({"episodes": 2, "frames": 12, "protocols": ["sisa_pc"], "deployment": {"n_subnets": 8},
+                            "protocol": {"sisa": {"pc_noise": pc_noise}}, "trace": {"lanes": [0, 1]}})
+        rows = _Simulation(sc, [0, 1], trace=True).run()[0].rows.to_pylist()
+        return [(r["lane"], r["frame"], r["subnet"], r["power_dbm"]) for r in rows
+                if r["kind"] == "UL_DATA" and r["event"] == "tx" and r["frame"] >= 2]
+
+    split, unsplit = ul_powers("split"), ul_powers("unsplit")
+    assert [k[:3] for k in split] == [k[:3] for k in unsplit]  # same transmissions
+    assert any(abs(a[3] - b[3]) > 1e-6 for a, b in zip(split, unsplit))
+    assert all(p <= 1e-9 for *_, p in unsplit)  # still within (0, P_max]
