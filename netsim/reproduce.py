@@ -417,15 +417,9 @@ ITEM_DIRS = ("item1-interarrival", "item2-n15", "item3-cadic", "item4-density", 
 
 
 def _versions() -> dict:
-    import importlib.metadata as md
+    from netsim.runner import versions
 
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for pkg in ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib",
-                "pydantic", "pyyaml"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            pass
+    out = {**versions(), "platform": platform.platform()}
     try:
         repo = Path(__file__).resolve().parents[1]
         commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True,

@@ -264,16 +264,21 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         "scenario": sc.name, "seed": sc.seed, "episodes": sc.episodes, "frames": sc.frames,
         "n_subnets": sc.deployment.n_subnets, "protocols": list(sc.protocols), "batch": sc.batch,
         "seconds_last_invocation": round(seconds, 3), "episodes_resumed": resumed,
-        "versions": _versions(), "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
+        "versions": versions(), "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
     _atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 
-def _versions() -> dict:
+VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic",
+             "pyyaml")
+
+
+def versions() -> dict:
+    """Python and package versions, recorded with every result (run.json, tune.json, report.md)."""
     import importlib.metadata as md
 
     out = {"python": platform.python_version()}
-    for pkg in ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow"):
+    for pkg in VERSIONED:
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:

@@ -78,7 +78,7 @@ from pathlib import Path
 import numpy as np
 
 from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
-from netsim import config
+from netsim import config, runner
 from netsim.errors import UserError
 
 PROTOCOL_CHOICES = ("cadic", "cadic_m")
@@ -697,7 +697,7 @@ def cmd_tune(args) -> int:
                      "seconds_last_invocation": round(seconds, 3), "seconds_evaluating": round(t_eval, 3),
                      "trial_episodes_per_second": None if math.isnan(speed) else round(speed, 3),
                      "worker_cpu_seconds": round(evaluator.cpu_seconds, 3),
-                     "interrupted": interrupted, "versions": _versions()})
+                     "interrupted": interrupted, "versions": runner.versions()})
         log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
         chosen = write_outputs(out, study, sc, L1, objective, protocol, meta, log)
 
@@ -725,16 +725,3 @@ def cmd_tune(args) -> int:
     else:
         print("speed: no trial run in this invocation (the study already holds --trials finished trials)")
     return 0
-
-
-def _versions() -> dict:
-    import importlib.metadata as md
-    import platform
-
-    out = {"python": platform.python_version()}
-    for pkg in ("netsim", "optuna", "numpy", "simpy"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            pass
-    return out
