@@ -83,11 +83,11 @@ class Sizes:
 FULL = Sizes("full", n15_episodes=9000, density_episodes=2000, sensitivity_episodes=2000,
              interarrival_episodes=200, frames=None, tune_trials=400, tune_startup=100,
              tune_candidates=24, tune_episodes=20, ablation_episodes=500, ablation_frames=None)
-QUICK = Sizes("quick", n15_episodes=48, density_episodes=24, sensitivity_episodes=24,
-              interarrival_episodes=8, frames=400, tune_trials=12, tune_startup=6,
-              tune_candidates=24, tune_episodes=4, ablation_episodes=16, ablation_frames=300,
+QUICK = Sizes("quick", n15_episodes=32, density_episodes=16, sensitivity_episodes=12,
+              interarrival_episodes=4, frames=400, tune_trials=12, tune_startup=6,
+              tune_candidates=24, tune_episodes=4, ablation_episodes=8, ablation_frames=200,
               resamples=500)
-# Test-only (hidden --sizes tiny): the whole pipeline on a few short episodes.
+# Hidden --sizes tiny: the whole pipeline in about 25 s, a smoke test while editing analysis/.
 TINY = Sizes("tiny", n15_episodes=4, density_episodes=3, sensitivity_episodes=3,
              interarrival_episodes=2, frames=60, tune_trials=3, tune_startup=2, tune_candidates=4,
              tune_episodes=2, ablation_episodes=2, ablation_frames=40, trace_frames=60, resamples=50,

@@ -1,4 +1,4 @@
-"""netsim reproduce: the whole pipeline on tiny sizes (hidden ``--sizes tiny``), resuming, the sizes,
+"""netsim reproduce: ``--quick`` end to end (what CI runs), resuming, the sizes,
 and the helpers of analysis.paper against hand-computed values."""
 from __future__ import annotations
 
@@ -35,17 +35,17 @@ ITEM_FILES = {
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    """One tiny end-to-end reproduction shared by the tests below (the slow part of this file)."""
+def quick(tmp_path_factory):
+    """One ``netsim reproduce --quick`` shared by the tests below (the slow part of the suite)."""
     out = tmp_path_factory.mktemp("repro") / "out"
     t0 = time.perf_counter()
-    rc = main(["reproduce", "--sizes", "tiny", "--out", str(out), "--workers", "2"])
+    rc = main(["reproduce", "--quick", "--out", str(out), "--workers", "2"])
     assert rc == 0
     return out, time.perf_counter() - t0
 
 
-def test_end_to_end_writes_every_file(tiny):
-    out, _ = tiny
+def test_end_to_end_writes_every_file(quick):
+    out, _ = quick
     for d, names in ITEM_FILES.items():
         for name in names:
             f = out / d / name
@@ -58,7 +58,7 @@ def test_end_to_end_writes_every_file(tiny):
                 assert len(rows) >= 2, f  # header and at least one row
             if name.endswith(".md"):
                 assert "|" in f.read_text() or f.name == "ablation.md"
-    for step in reproduce.Reproduction(out, reproduce.TINY).build_steps():
+    for step in reproduce.Reproduction(out, reproduce.QUICK).build_steps():
         info = json.loads((out / step.key / reproduce.STEP_FILE).read_text())
         assert info["step"] == step.key and info["seconds"] >= 0
     report = (out / "report.md").read_text()
@@ -84,15 +84,15 @@ def test_end_to_end_writes_every_file(tiny):
     assert {int(r["N"]) for r in cost} == {10, 15, 20}
 
 
-def test_rerun_resumes_quickly(tiny, capsys):
-    out, first = tiny
+def test_rerun_resumes_quickly(quick, capsys):
+    out, first = quick
     markers = {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)}
     capsys.readouterr()
     t0 = time.perf_counter()
-    assert main(["reproduce", "--sizes", "tiny", "--out", str(out), "--workers", "2"]) == 0
+    assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     seconds = time.perf_counter() - t0
     text = capsys.readouterr().out
-    n_steps = len(reproduce.Reproduction(out, reproduce.TINY).build_steps())
+    n_steps = len(reproduce.Reproduction(out, reproduce.QUICK).build_steps())
     assert text.count("skipped") == n_steps
     assert "netsim run" not in text  # no command was run again
     assert {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)} == markers
@@ -100,10 +100,10 @@ def test_rerun_resumes_quickly(tiny, capsys):
     assert (out / "report.md").is_file()
 
 
-def test_other_sizes_in_the_same_dir_are_refused(tiny, capsys):
-    out, _ = tiny
-    assert main(["reproduce", "--quick", "--out", str(out)]) == 2
-    assert "holds a --tiny reproduction" in capsys.readouterr().err
+def test_other_sizes_in_the_same_dir_are_refused(quick, capsys):
+    out, _ = quick
+    assert main(["reproduce", "--full", "--out", str(out)]) == 2
+    assert "holds a --quick reproduction" in capsys.readouterr().err
 
 
 def test_interrupted_step_resumes(tmp_path, monkeypatch):
@@ -138,8 +138,8 @@ def test_quick_and_full_differ_only_in_sizes():
         (9000, 400, 100, 24, 20)
     assert f.density_episodes >= 2000 and f.sensitivity_episodes >= 2000
     assert f.ablation_episodes == 500 and f.frames is None and f.ablation_frames is None
-    assert (q.n15_episodes, q.density_episodes, q.tune_trials, q.tune_episodes, q.tune_startup) == (48, 24, 12, 4, 6)
-    assert (q.ablation_episodes, q.ablation_frames) == (16, 300)
+    assert (q.n15_episodes, q.density_episodes, q.tune_trials, q.tune_episodes, q.tune_startup) == (32, 16, 12, 4, 6)
+    assert (q.ablation_episodes, q.ablation_frames) == (8, 200)
     keys = [s.key for s in reproduce.Reproduction(Path("x"), q).build_steps()]
     assert keys == [s.key for s in reproduce.Reproduction(Path("x"), f).build_steps()]
     assert dataclasses.is_dataclass(q) and set(reproduce.SIZES) == {"quick", "full", "tiny"}
