@@ -279,18 +279,17 @@ def pick_trace_subnet(trace: Mapping[str, np.ndarray], plant_trace: Mapping[str,
     return best
 
 
-def interarrival_limit(rows: Sequence[Mapping], plant: int, factor: float = 2.0) -> int:
+def interarrival_limit(rows: Sequence[Mapping], plant: int, factor: float | None = None) -> int:
     """The largest inter-arrival k (ms) such that every k' <= k, counted up from the shortest, has
-    a 99% cost (``p99``) within ``factor`` times that of the shortest and no failed plant
-    (``failed_frac`` 0): our reading of the paper's "maintain a low control cost". 0 if even the
-    shortest fails."""
+    no failed plant (``failed_frac`` 0) and, if ``factor`` is given, a 99% cost (``p99``) within
+    ``factor`` times that of the shortest. 0 if even the shortest fails."""
     pr = sorted((r for r in rows if r["plant"] == plant), key=lambda r: r["interarrival_ms"])
     if not pr:
         raise ValueError(f"no rows of plant {plant}")
     base = pr[0]["p99"]
     limit = 0
     for r in pr:
-        if r["p99"] <= factor * base and r["failed_frac"] == 0:
+        if r["failed_frac"] == 0 and (factor is None or r["p99"] <= factor * base):
             limit = r["interarrival_ms"]
         else:
             break
@@ -390,8 +389,9 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
         row.update(percentile_rows(p["cost"], p["episode"], (50.0, 99.0), n_resamples))
         row["failed_frac"] = float(np.mean(p["failed"]))
         rows.append(row)
-    knees = {plant: interarrival_limit(rows, plant) for plant in (1, 2)
-             if any(r["plant"] == plant for r in rows)}
+    plants = [plant for plant in (1, 2) if any(r["plant"] == plant for r in rows)]
+    stable = {plant: interarrival_limit(rows, plant) for plant in plants}
+    knees = {plant: interarrival_limit(rows, plant, factor=2.0) for plant in plants}
     fig, axes = _figure(size=(7.5, 4.8))
     ax = axes[0, 0]
     colors = {1: "tab:blue", 2: "tab:orange"}
@@ -421,6 +421,7 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
             ("p99", "99%"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"), ("mean", "Mean"),
             ("failed_frac", "Failed")]
     md = write_table(item, "interarrival", rows, cols)
+    stable_text = "; ".join(f"Plant {p}: up to {k} ms" for p, k in stable.items())
     knee_text = "; ".join(f"Plant {p}: up to {k} ms" for p, k in knees.items())
     item.markdown = "\n".join([
         "## Item 1: plant response to the sensor inter-arrival time (perfect channel)", "",
@@ -430,9 +431,10 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
         _fig(f"{rel}interarrival.png", "Finite-horizon cost vs sensor inter-arrival time (median dashed, "
              "99% solid); dotted lines: the paper's requirements."),
         md,
-        f"Largest inter-arrival, counted from 1 ms, whose 99% cost stays within twice the 1 ms value with "
-        f"no failed plant: {knee_text}. The paper (Figure \"interarrival\"): Plant 1 needs "
-        "closed-loop control at least every 2 ms, Plant 2 at least every 4 ms.", ""])
+        f"Largest inter-arrival, counted up from 1 ms, at which no plant fails (|θ| or |x| beyond the "
+        f"failure limits): {stable_text}. A stricter reading, the 99% cost also within twice its 1 ms "
+        f"value: {knee_text}. The paper (Figure \"interarrival\"): Plant 1 needs closed-loop control "
+        "at least every 2 ms, Plant 2 at least every 4 ms.", ""])
     return item.finish()
 
 

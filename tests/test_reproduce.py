@@ -270,7 +270,8 @@ def test_plant_frames_and_pick():
 def test_interarrival_limit():
     rows = [{"plant": 1, "interarrival_ms": k, "p99": v, "failed_frac": f}
             for k, v, f in ((1, 30.0, 0), (2, 55.0, 0), (3, 1e5, 0.2), (4, 50.0, 0))]
-    assert paper.interarrival_limit(rows, 1) == 2  # 55 <= 2 * 30; 3 ms breaks the run
+    assert paper.interarrival_limit(rows, 1) == 2  # 3 ms has failed plants and breaks the run
+    assert paper.interarrival_limit(rows, 1, factor=2.0) == 2  # 55 <= 2 * 30
     assert paper.interarrival_limit(rows, 1, factor=1.5) == 1
     rows.append({"plant": 2, "interarrival_ms": 1, "p99": 1.0, "failed_frac": 0.5})
     assert paper.interarrival_limit(rows, 2) == 0
