@@ -81,6 +81,18 @@ def _ccdf_curve(ax, values, label, color, logx, linestyle="-"):
     return n
 
 
+def _curve_styles(series: Mapping[str, np.ndarray]) -> dict[str, tuple[str, str]]:
+    """``{name: (label, linestyle)}``: a series equal to an earlier one (as a set of values, NaN
+    aside) is drawn dashed on top of it and labelled so, or it would hide behind it unseen."""
+    styles, seen = {}, []
+    for name, vals in series.items():
+        v = np.sort(np.asarray(vals, float)[~np.isnan(np.asarray(vals, float))])
+        twin = next((n for n, w in seen if w.shape == v.shape and np.array_equal(w, v)), None)
+        styles[name] = (name, "-") if twin is None else (f"{name} (= {twin})", (0, (4, 3)))
+        seen.append((name, v))
+    return styles
+
+
 def _auto_logx(series: Mapping[str, np.ndarray]) -> bool:
     pos = np.concatenate([np.asarray(v, float)[np.asarray(v, float) > 0] for v in series.values()]
                          or [np.zeros(0)])
@@ -113,14 +125,16 @@ def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = N
     ax = axes[0, 0]
     logx = _auto_logx(series) if logx is None else logx
     n_max = 0
+    styles = _curve_styles(series)
     for i, (name, vals) in enumerate(series.items()):
-        n_max = max(n_max, _ccdf_curve(ax, vals, name, protocol_color(name, i), logx))
+        label, ls = styles[name]
+        n_max = max(n_max, _ccdf_curve(ax, vals, label, protocol_color(name, i), logx, ls))
     if logx:
         ax.set_xscale("log")
     _finish_ccdf_axes(ax, n_max, xlabel)
     ax.legend(fontsize=8, loc="lower left")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return _save(fig, path)
 
 
@@ -132,10 +146,12 @@ def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, 
     names = list(dict.fromkeys(list(series_ul) + list(series_dl)))
     for ax, series, link in ((axes[0, 0], series_ul, "UL"), (axes[0, 1], series_dl, "DL")):
         n_max = 0
+        styles = _curve_styles(series)
         for i, name in enumerate(names):
             if name in series:
-                n_max = max(n_max, _ccdf_curve(ax, series[name], name,
-                                               protocol_color(name, i), logx))
+                label, ls = styles[name]
+                n_max = max(n_max, _ccdf_curve(ax, series[name], label,
+                                               protocol_color(name, i), logx, ls))
         if logx:
             ax.set_xscale("log")
         _finish_ccdf_axes(ax, n_max, f"{link} BLER (packet error rate per plant)")

@@ -439,3 +439,11 @@ def test_policy_curve_values():
     p = 0.0 - 10.0 / np.log(10.0) * np.logaddexp(0.0, -k0 * (chi - k1))
     assert p[0] == pytest.approx(-10 * np.log10(2))
     assert plots.protocol_color("CADIC") != plots.protocol_color("SISA")
+
+
+def test_identical_curves_are_dashed_and_named():
+    a = np.array([3.0, 1.0, 2.0])
+    styles = plots._curve_styles({"CADIC": a, "CADIC (M)": a[::-1].copy(), "SISA": a + 1})
+    assert styles["CADIC"] == ("CADIC", "-") and styles["SISA"] == ("SISA", "-")
+    label, ls = styles["CADIC (M)"]
+    assert label == "CADIC (M) (= CADIC)" and ls != "-"
