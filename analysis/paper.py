@@ -41,6 +41,7 @@ __all__ = [
     "plant_frames",
     "pick_trace_subnet",
     "interarrival_limit",
+    "lowest_power_dbm",
     "read_params",
     "params_min_mean",
     "item1_interarrival",
@@ -68,7 +69,13 @@ PAPER_SENSITIVITY = {
     15: ((0.49, 16, 100, 186), {10: 17.04, 15: 17.64, 20: 20.74}),
     20: ((0.66, 14, 130, 246), {10: 17.60, 15: 17.00, 20: 18.00}),
 }
+P_MAX_DBM, MIN_POWER_DBM = 0.0, -25.0  # the paper's table; CADIC (Modified)'s muting level
 PERCENTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
+
+
+def lowest_power_dbm(k0: float, k1: float, p_max_dbm: float = P_MAX_DBM) -> float:
+    """CADIC's transmit power at χ = 0, the least it ever uses (χ >= 0): P_max / (1 + e^{k0 k1})."""
+    return p_max_dbm - 10.0 * math.log10(1.0 + math.exp(k0 * k1))
 
 
 def display(name: str) -> str:
@@ -502,6 +509,11 @@ def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel
         lines += [f"`cadic (re-tuned)` / `cadic_m (re-tuned)`: CADIC and CADIC (Modified) on the paper "
                   f"profile with the parameters `netsim tune` chose on paper-n15 ({_fmt_params(retuned)} "
                   "for k0, k1, z1, z2); the others use the paper's 0.49, 16, 100, 186.", ""]
+        floor_dbm = lowest_power_dbm(retuned["k0"], retuned["k1"])
+        if floor_dbm >= MIN_POWER_DBM:
+            lines += [f"With these parameters the policy's lowest power (at χ = 0) is {floor_dbm:.1f} dBm, "
+                      f"above CADIC (Modified)'s {MIN_POWER_DBM:g} dBm no-transmission level, so the two "
+                      "re-tuned protocols coincide.", ""]
         if pareto:
             lines += [_fig(pareto, "The re-tuning on paper-n15: every trial's mean and maximum cost, the "
                            "Pareto front and the chosen trial (netsim tune).")]
@@ -526,8 +538,8 @@ def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel
 # Item 3: CADIC policy and one plant's trace
 # ---------------------------------------------------------------------------------------------
 
-def item3_cadic(trace_run, out, params: Mapping = PAPER_PARAMS, p_max_dbm: float = 0.0,
-                min_power_dbm: float = -25.0, rel: str = "") -> Item:
+def item3_cadic(trace_run, out, params: Mapping = PAPER_PARAMS, p_max_dbm: float = P_MAX_DBM,
+                min_power_dbm: float = MIN_POWER_DBM, rel: str = "") -> Item:
     """The policy curves (the paper's k0, k1, z) and the trace of one plant of a ``--trace`` run
     of protocol cadic (one episode)."""
     out = Path(out)

@@ -328,3 +328,12 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
         assert (t.trials, t.startup, t.candidates, t.episodes) == (400, 100, 24, 20)
     (ab,) = by_verb["ablate"]
     assert ab.episodes == 500 and "authors-n15" in ab.scenario_a and "paper-n15" in ab.scenario_b
+
+
+def test_lowest_power_closed_form():
+    from protocols.cadic import power_policy
+
+    for k0, k1 in ((0.49, 16.0), (0.103, 50.3)):
+        p_w = float(power_policy(np.zeros(1), 1e-3, k0, k1)[0])  # P_max 0 dBm = 1 mW
+        assert paper.lowest_power_dbm(k0, k1) == pytest.approx(10 * np.log10(p_w / 1e-3), abs=1e-9)
+    assert paper.lowest_power_dbm(0.103, 50.3) > -25.0 > paper.lowest_power_dbm(0.49, 16.0)
