@@ -337,3 +337,18 @@ def test_lowest_power_closed_form():
         p_w = float(power_policy(np.zeros(1), 1e-3, k0, k1)[0])  # P_max 0 dBm = 1 mW
         assert paper.lowest_power_dbm(k0, k1) == pytest.approx(10 * np.log10(p_w / 1e-3), abs=1e-9)
     assert paper.lowest_power_dbm(0.103, 50.3) > -25.0 > paper.lowest_power_dbm(0.49, 16.0)
+
+
+def test_publish_copies_the_report_not_the_runs(tmp_path):
+    from analysis import publish
+
+    src, dst = tmp_path / "out", tmp_path / "docs"
+    for rel in ("report.md", "item1/a.png", "item1/a.csv", "tune/p/best.yaml", "runs/x/plants.csv",
+                "item5/runs/y/summary.md", "tune/p/study.journal", "item1/reproduce-step.json"):
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        (src / rel).write_text(rel)
+    got = {p.as_posix() for p in publish.publish(src, dst)}
+    assert got == {"report.md", "item1/a.png", "item1/a.csv", "tune/p/best.yaml"}
+    assert (dst / "item1" / "a.png").read_text() == "item1/a.png"
+    with pytest.raises(SystemExit, match="no report.md"):
+        publish.publish(dst / "item1", tmp_path / "z")
