@@ -94,6 +94,13 @@ class Item:
     files: list[str] = field(default_factory=list)
     markdown: str = ""
 
+    @classmethod
+    def start(cls, out) -> "Item":
+        """An empty item writing into ``out`` (created)."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        return cls(out)
+
     def add(self, path: Path) -> Path:
         self.files.append(Path(path).relative_to(self.out).as_posix())
         return Path(path)
@@ -384,9 +391,8 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
                        rel: str = "") -> Item:
     """``runs[(plant, k)]``: run dir of protocol ideal with sample period k frames (1 ms each),
     all plants of type ``plant``. Median and 99% finite-horizon cost vs k, both plants."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     rows = []
     for (plant, k), d in sorted(runs.items()):
         run = tables.load_run(d)
@@ -483,9 +489,8 @@ def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel
     """CCDF of the finite-horizon cost and of the per-plant UL/DL BLER at N = 15, one figure of
     each per profile (``{"authors": {"run": dir}, "paper": {"run": dir, "extra": [...]}}``), the
     control table with bootstrap intervals and the paired comparisons."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     control, paired, figs = [], [], []
     for prof, spec in profiles.items():
         plants, order, frames = _profile_plants(spec)
@@ -542,9 +547,8 @@ def item3_cadic(trace_run, out, params: Mapping = PAPER_PARAMS, p_max_dbm: float
                 min_power_dbm: float = MIN_POWER_DBM, rel: str = "") -> Item:
     """The policy curves (the paper's k0, k1, z) and the trace of one plant of a ``--trace`` run
     of protocol cadic (one episode)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     item.add(plots.plot_policy(params["k0"], params["k1"], params["thresholds"], p_max_dbm,
                                out / "cadic_policy.png", off_threshold_dbm=min_power_dbm,
                                title="CADIC policy (k0 = {:g}, k1 = {:g}, z = {})".format(
@@ -614,9 +618,8 @@ DENSITY_PAIRS = (("cadic", "sisa"), ("cadic_m", "sisa"), ("cadic", "sisa_pc"), (
 def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 2000, rel: str = "") -> Item:
     """``runs[(profile, N)]``: all protocols at N subnetworks. 99% and 99.9% cost with bootstrap
     intervals per protocol, figure per profile, paired CADIC comparisons per N."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     rows, paired, figs = [], [], []
     for prof in dict.fromkeys(p for p, _ in runs):
         by_n = {}
@@ -660,9 +663,8 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
     """``cells[(train N, test N)]``: runs of cadic at test N with the parameters tuned at train N
     (``params[train N]``). ``reference[test N]``: runs with the paper's parameters (a row "paper
     params"). 99.9% cost with bootstrap intervals; the paper's table beside."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     long_rows, values, cis = [], {}, {}
 
     def cell(d):
@@ -769,9 +771,8 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
 
     from netsim.report import overhead_rows
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     rows = []
     for (prof, n), d in sorted(runs.items()):
         run = tables.load_run(d)
@@ -852,9 +853,8 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
                 n_resamples: int = 2000, rel: str = "") -> Item:
     """``usage_runs[profile]``: the N = 20 run (usage.parquet); ``tx_runs[(profile, N)]``: runs
     for the UL transmissions of CADIC and CADIC (Modified) relative to SISA."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    item = Item(out)
+    item = Item.start(out)
+    out = item.out
     usage_rows = []
     share_plot = {}
     for prof, d in usage_runs.items():
