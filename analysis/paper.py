@@ -74,8 +74,10 @@ PERCENTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
 
 
 def lowest_power_dbm(k0: float, k1: float, p_max_dbm: float = P_MAX_DBM) -> float:
-    """CADIC's transmit power at χ = 0, the least it ever uses (χ >= 0): P_max / (1 + e^{k0 k1})."""
-    return p_max_dbm - 10.0 * math.log10(1.0 + math.exp(k0 * k1))
+    """CADIC's transmit power at χ = 0, the least it ever uses (χ >= 0), in dBm."""
+    from protocols.cadic import power_policy
+
+    return p_max_dbm + 10.0 * math.log10(float(power_policy(np.zeros(1), 1.0, k0, k1)[0]))
 
 
 def display(name: str) -> str:
@@ -348,22 +350,6 @@ def _fmt_params(p: Mapping) -> str:
 # Figures of our own (the shared ones are in analysis.plots)
 # ---------------------------------------------------------------------------------------------
 
-def _figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(nrows, ncols, squeeze=False, **kw)
-
-
-def _save(fig, path) -> Path:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, format="png", dpi=150)
-    return p
-
-
 def _errorbar(ax, x, rows, key, **kw):
     y = np.array([r[key] for r in rows], float)
     lo = np.array([r.get(f"{key}_lo", math.nan) for r in rows], float)
@@ -405,7 +391,7 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
     plants = [plant for plant in (1, 2) if any(r["plant"] == plant for r in rows)]
     stable = {plant: interarrival_limit(rows, plant) for plant in plants}
     knees = {plant: interarrival_limit(rows, plant, factor=2.0) for plant in plants}
-    fig, axes = _figure(size=(7.5, 4.8))
+    fig, axes = plots.new_figure(size=(7.5, 4.8))
     ax = axes[0, 0]
     colors = {1: "tab:blue", 2: "tab:orange"}
     for plant in (1, 2):
@@ -428,7 +414,7 @@ def item1_interarrival(runs: Mapping[tuple[int, int], Path], out, n_resamples: i
     ax.set_title("Plant response to the inter-arrival time, perfect channel (Ideal)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    item.add(_save(fig, out / "interarrival.png"))
+    item.add(plots.save(fig, out / "interarrival.png"))
     cols = [("plant", "Plant"), ("interarrival_ms", "Inter-arrival (ms)"), ("episodes", "Episodes"),
             ("plants", "Plants"), ("p50", "Median"), ("p50_lo", "Median lo"), ("p50_hi", "Median hi"),
             ("p99", "99%"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"), ("mean", "Mean"),
@@ -710,7 +696,7 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
     md_paper = write_table(item, "sensitivity_paper", paper_grid)
     trains = sorted({k[0] for k in cells})
     tests = sorted({k[1] for k in cells})
-    fig, axes = _figure(size=(6.8, 4.6))
+    fig, axes = plots.new_figure(size=(6.8, 4.6))
     ax = axes[0, 0]
     m = np.array([[values.get((tr, te), math.nan) for te in tests] for tr in trains])
     im = ax.imshow(m, cmap="viridis_r", aspect="auto")
@@ -727,7 +713,7 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
     ax.set_ylabel("Train N (k0, k1, z1, z2)")
     ax.set_title("CADIC 99.9% finite-horizon cost, authors profile")
     fig.colorbar(im, ax=ax, label="99.9% cost")
-    item.add(_save(fig, out / "sensitivity.png"))
+    item.add(plots.save(fig, out / "sensitivity.png"))
     keyed = {tr: tuple([p["k0"], p["k1"], *p["thresholds"]]) for tr, p in params.items()}
     same = [sorted(g) for g in _groups(keyed) if len(g) > 1]
     rule = ""
@@ -806,7 +792,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
                                                         "One-off PARAMS msgs/episode"),
             ("compute", "Paper: compute"), ("matches_paper", "Counts = paper")]
     md = write_table(item, "execution_cost", rows, cols)
-    fig, axes = _figure(1, 2, size=(11, 4.4))
+    fig, axes = plots.new_figure(1, 2, size=(11, 4.4))
     panels = ((axes[0, 0], "sensing_total", "paper_sensing_total", "Sensing operations per period (all subnetworks)"),
               (axes[0, 1], "signalling_total", "paper_signalling_total", "Signalling messages per period"))
     for ax, key, pkey, title in panels:
@@ -831,7 +817,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
         ax.grid(True, which="both", alpha=0.3)
     axes[0, 0].set_ylabel("Count per allocation period")
     axes[0, 0].legend(fontsize=7, title="markers: measured; dotted: paper formula", title_fontsize=7)
-    item.add(_save(fig, out / "execution_cost.png"))
+    item.add(plots.save(fig, out / "execution_cost.png"))
     item.markdown = "\n".join([
         "## Item 6: execution cost counted from the message trace", "",
         "Per allocation period (10 frames for SISA, SISA+PC and Seq Greedy, 1 frame for CADIC), counted "
@@ -879,7 +865,7 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
                 tx_rows.append({"profile": prof, "n_subnets": n, "protocol": r["protocol"],
                                 "tx_frac": r["tx_frac"], "tx_rel": r["tx_rel"]})
     L = max((len(s) for s in share_plot.values()), default=0)
-    fig, axes = _figure(1, 2, size=(13, 4.8), gridspec_kw={"width_ratios": [1.6, 1]})
+    fig, axes = plots.new_figure(1, 2, size=(13, 4.8), gridspec_kw={"width_ratios": [1.6, 1]})
     ax = axes[0, 0]
     keys = [k for k in share_plot if k[1] in ("cadic", "cadic_m", "random", "seq_greedy", "sisa", "sisa_pc")]
     width = 0.8 / max(L, 1)
@@ -911,7 +897,7 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
     ax.set_title("Transmission frames relative to SISA", fontsize=10)
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
-    item.add(_save(fig, out / "usage.png"))
+    item.add(plots.save(fig, out / "usage.png"))
     ucols = ([("profile", "Profile"), ("n_subnets", "N"), ("protocol", "Protocol"), ("episodes", "Episodes")]
              + [(f"share_{k}", f"Sub-band {k}") for k in range(L)]
              + [("spread", "Most − least"), ("spread_lo", "lo"), ("spread_hi", "hi"), ("below_3pct", "< 3%")])

@@ -27,6 +27,8 @@ from . import stats
 
 __all__ = [
     "protocol_color",
+    "new_figure",
+    "save",
     "plot_cost_ccdf",
     "plot_bler_ccdf",
     "plot_percentiles_by_density",
@@ -52,14 +54,16 @@ def protocol_color(name: str, index: int = 0) -> str:
     return _KNOWN.get(str(name).strip().lower(), _CYCLE[index % len(_CYCLE)])
 
 
-def _new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
+def new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
+    """A headless (Agg) figure with constrained layout and its axes grid (always 2-D)."""
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     return fig, axes
 
 
-def _save(fig: Figure, path) -> Path:
+def save(fig: Figure, path) -> Path:
+    """Write ``fig`` as a 150-dpi PNG at ``path`` (parents created); returns the path."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, format="png", dpi=150)
@@ -121,7 +125,7 @@ def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = N
                    xlabel: str = "Finite-horizon control cost") -> Path:
     """CCDF of the finite-horizon control cost, one curve per protocol (``{name: costs}``).
     ``logx`` defaults to a log x axis when the positive values span more than a factor 50."""
-    fig, axes = _new_figure()
+    fig, axes = new_figure()
     ax = axes[0, 0]
     logx = _auto_logx(series) if logx is None else logx
     n_max = 0
@@ -135,14 +139,14 @@ def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = N
     ax.legend(fontsize=8, loc="lower left")
     if title:
         ax.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, np.ndarray],
                    path, title: str | None = None, *, logx: bool = True) -> Path:
     """CCDF of the per-plant BLER, UL and DL side by side (shared y), one curve per protocol.
     Plants with BLER 0 are counted in n but not drawn on the log x axis."""
-    fig, axes = _new_figure(1, 2, size=(11, 4.5), sharey=True)
+    fig, axes = new_figure(1, 2, size=(11, 4.5), sharey=True)
     names = list(dict.fromkeys(list(series_ul) + list(series_dl)))
     for ax, series, link in ((axes[0, 0], series_ul, "UL"), (axes[0, 1], series_dl, "DL")):
         n_max = 0
@@ -160,7 +164,7 @@ def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, 
     axes[0, 0].legend(fontsize=8, loc="lower left")
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _density_points(table) -> dict[str, dict[int, Mapping]]:
@@ -183,7 +187,7 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
     ``p99_lo/hi``, ``p99.9_lo/hi`` are drawn as error bars.  Two panels, log y.
     """
     pts = _density_points(table)
-    fig, axes = _new_figure(1, 2, size=(11, 4.5), sharey=True)
+    fig, axes = new_figure(1, 2, size=(11, 4.5), sharey=True)
     all_n = sorted({n for d in pts.values() for n in d})
     for ax, key, name in ((axes[0, 0], "p99", "99%"), (axes[0, 1], "p99.9", "99.9%")):
         for i, (proto, d) in enumerate(pts.items()):
@@ -211,7 +215,7 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
     axes[0, 0].legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: float, path,
@@ -227,7 +231,7 @@ def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: fl
     # 10 log10(1 + e^{-a}) computed stably
     p_dbm = p_max_dbm - 10.0 / math.log(10.0) * np.logaddexp(0.0, -k0 * (chi - k1))
     n_sb = 1 + np.searchsorted(np.asarray(z), chi, side="right")
-    fig, axes = _new_figure(1, 2, size=(11, 4.2))
+    fig, axes = new_figure(1, 2, size=(11, 4.2))
     ax = axes[0, 0]
     ax.plot(chi, p_dbm, color="tab:blue", linewidth=2)
     ax.axhline(p_max_dbm, color="0.4", linestyle=":", linewidth=1)
@@ -250,7 +254,7 @@ def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: fl
     ax.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
@@ -268,7 +272,7 @@ def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
     sb = np.asarray(n_subbands, dtype=float)
     ok = np.asarray(ul_ok, dtype=float)
     attempted = np.isfinite(ok) & (ok >= 0)
-    fig, axes = _new_figure(4, 1, size=(8, 8), sharex=True)
+    fig, axes = new_figure(4, 1, size=(8, 8), sharex=True)
     ax = axes[0, 0]
     ax.plot(t, cost, color="tab:blue", linewidth=1.2)
     if np.all(cost[np.isfinite(cost)] > 0) and np.isfinite(cost).any():
@@ -306,7 +310,7 @@ def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
         a.grid(True, alpha=0.3)
     if title:
         axes[0, 0].set_title(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
@@ -317,7 +321,7 @@ def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
     xm = np.asarray(obj_mean, dtype=float)
     xM = np.asarray(obj_max, dtype=float)
     pm = np.asarray(pareto_mask, dtype=bool)
-    fig, axes = _new_figure()
+    fig, axes = new_figure()
     ax = axes[0, 0]
     ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
     order = np.argsort(xm[pm])
@@ -339,4 +343,4 @@ def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
-    return _save(fig, path)
+    return save(fig, path)

@@ -331,11 +331,10 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
 
 
 def test_lowest_power_closed_form():
-    from protocols.cadic import power_policy
-
-    for k0, k1 in ((0.49, 16.0), (0.103, 50.3)):
-        p_w = float(power_policy(np.zeros(1), 1e-3, k0, k1)[0])  # P_max 0 dBm = 1 mW
-        assert paper.lowest_power_dbm(k0, k1) == pytest.approx(10 * np.log10(p_w / 1e-3), abs=1e-9)
+    for k0, k1 in ((0.49, 16.0), (0.103, 50.3)):  # P_max / (1 + e^{k0 k1}) at χ = 0
+        assert paper.lowest_power_dbm(k0, k1) == pytest.approx(-10 * np.log10(1 + np.exp(k0 * k1)), abs=1e-9)
+    assert paper.lowest_power_dbm(0.49, 16.0) == pytest.approx(-34.05, abs=0.01)
+    assert paper.lowest_power_dbm(0.49, 16.0, p_max_dbm=10.0) == pytest.approx(-24.05, abs=0.01)
     assert paper.lowest_power_dbm(0.103, 50.3) > -25.0 > paper.lowest_power_dbm(0.49, 16.0)
 
 
