@@ -16,8 +16,10 @@ import time
 import numpy as np
 
 from netsim import config, runner
-from netsim.config import ALL_PROTOCOLS
+from netsim.config import registered_protocols
 from netsim.engine.simulation import Simulation
+
+ALL_PROTOCOLS = registered_protocols()
 
 
 def fading_floor_s(n: int, L: int = 3, K: int = 3, frames: int = 1000, reps: int = 3) -> float:

@@ -1,143 +1,140 @@
 """Scenario schema: YAML in, validated :class:`Scenario` out.
 
-Every section has the paper's defaults (Table "Simulation parameters"), so an empty YAML file is the
-paper's N = 15 paper-text scenario. Unknown keys are rejected; errors name the dotted field.
+The sections are the physics' own parameter classes (``DeploymentParams``, ``ChannelParams``,
+``RadioParams``, ``ControlParams``) and each registered protocol's ``Params``: one definition per
+field, with its default (the paper's Table "Simulation parameters", so an empty mapping is the paper's
+N = 15 scenario), range, description and unit. Model and protocol names are checked against their
+registries when the scenario is read. Unknown keys are rejected; errors name the dotted field.
 """
 from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from netsim.control import ControlParams
 from netsim.errors import UserError
+from netsim.radio import RadioParams
+from netsim.schema import Section, field_error, first_error
+from netsim.world.channel import ChannelParams
+from netsim.world.deployment import DeploymentParams
 
-ALL_PROTOCOLS = ("ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m")
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class DeploymentConfig(_Strict):
-    n_subnets: int = Field(15, gt=0)
-    factory_size_m: float = Field(30.0, gt=0)
-    subnet_radius_m: float = Field(2.0, gt=0)
-    device_distance_m: tuple[float, float] = (1.0, 2.0)
-    speed_mps: float = Field(3.0, ge=0)
-    waypoint_range_m: tuple[float, float] = (2.0, 28.0)
-    mobility: str = "rrwp"
+# the section classes under their former names
+DeploymentConfig = DeploymentParams
+ChannelConfig = ChannelParams
+RadioConfig = RadioParams
+ControlConfig = ControlParams
 
 
-class ChannelConfig(_Strict):
-    fc_ghz: float = Field(10.0, gt=0)
-    clutter_density: float = Field(0.35, gt=0, lt=1)
-    clutter_size_m: float = Field(10.0, gt=0)
-    min_distance_m: float = Field(1.0, gt=0)
-    pl_floor_los_1m: bool = False
-    los: str = "stochastic"
-    shadowing: str = "correlated"
-    sigma_los_db: float = Field(4.0, ge=0)
-    sigma_nlos_db: float = Field(5.7, ge=0)
-    sigma_shared_db: float = Field(3.38, ge=0)
-    decorrelation_m: float = Field(10.0, gt=0)
-    grid_step_m: float = Field(1.0, gt=0)
-    fading: str = "rayleigh_ar1"
+def registered_protocols() -> tuple[str, ...]:
+    """Every registered protocol, in registration order (the default of ``protocols``)."""
+    from protocols import PROTOCOLS
+
+    return tuple(PROTOCOLS)
 
 
-class RadioConfig(_Strict):
-    n_subbands: int = Field(3, gt=0)
-    blocks_per_subband: int = Field(3, gt=0)
-    subcarriers_per_block: int = Field(12, gt=0)
-    scs_hz: float = Field(480e3, gt=0)
-    noise_figure_db: float = 10.0
-    p_max_dbm: float = 0.0
-    code_rate: float = Field(0.5, gt=0, le=1)
-    slot_s: float = Field(1e-4, gt=0)
-    ul_bytes: int = Field(64, gt=0)
-    dl_bytes: int = Field(32, gt=0)
-    success: str = "per_block"
-    retransmission: bool = False
-    dl_interference: Literal["delivered_ul", "ul_active"] = "delivered_ul"
+def protocol_sections() -> dict[str, type[BaseModel]]:
+    """Section name under ``protocol.`` -> its parameter model, from the registered protocols (in
+    registration order; protocols that share a section share one model)."""
+    from protocols import PROTOCOLS
+
+    out: dict[str, type[BaseModel]] = {}
+    for name in PROTOCOLS:
+        cls = PROTOCOLS.get(name)
+        section, params = getattr(cls, "section", None), getattr(cls, "Params", None)
+        if section is None or params is None:
+            continue
+        if out.setdefault(section, params) is not params:
+            raise TypeError(f"protocol {name!r}: section protocol.{section} has two parameter models")
+    return out
 
 
-class ControlConfig(_Strict):
-    half_lengths_m: tuple[float, float] = (0.05, 0.1)
-    sample_periods_frames: tuple[int, int] = (1, 3)
-    plant1_probability: float = Field(0.5, ge=0, le=1)
-    q_diag: tuple[float, float, float, float] = (1.0, 10.0, 10.0, 100.0)
-    r: float = Field(0.1, gt=0)
-    init_range: float = Field(0.2, ge=0)
-    sensor_noise: float = Field(0.05, ge=0)
+class ProtocolsConfig(BaseModel):
+    """Section ``protocol``: ``signalling_delay_frames`` and one sub-section per registered protocol
+    section (``protocol.cadic``, ``protocol.sisa``, ...), each validated by its protocol's ``Params``
+    (absent ones get their defaults). Read as attributes: ``sc.protocol.cadic.k0``."""
 
-    @field_validator("sample_periods_frames")
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    signalling_delay_frames: int = Field(1, ge=0, description="backhaul delay of signalling messages",
+                                         json_schema_extra={"unit": "frames"})
+
+    @model_validator(mode="before")
     @classmethod
-    def _positive_periods(cls, v: tuple[int, int]) -> tuple[int, int]:
-        if min(v) <= 0:
-            raise ValueError("sample periods must be positive")
+    def _sections(cls, data: Any) -> Any:
+        if isinstance(data, BaseModel):
+            data = {**data.model_dump(), **(data.__pydantic_extra__ or {})}
+        if not isinstance(data, dict):
+            return data  # pydantic reports the wrong type
+        sections = protocol_sections()
+        out = {}
+        for key, value in data.items():
+            if key not in cls.model_fields and key not in sections:
+                known = ", ".join([*cls.model_fields, *sections])
+                raise field_error(str(key), f"unknown protocol section (known: {known})")
+            if key in cls.model_fields:
+                out[key] = value
+        for name, model in sections.items():
+            value = data.get(name)
+            if isinstance(value, model):
+                out[name] = value
+                continue
+            try:
+                out[name] = model.model_validate({} if value is None else value)
+            except ValidationError as err:
+                loc, msg = first_error(err)
+                raise field_error(f"{name}.{loc}" if loc else name, msg) from None
+        return out
+
+    def section(self, name: str) -> BaseModel:
+        """The validated sub-section ``name`` (e.g. "cadic")."""
+        return getattr(self, name)
+
+
+class TraceConfig(Section):
+    """Section ``trace``: which lanes and message kinds the message trace records."""
+
+    lanes: tuple[int, ...] = Field((0,), description="lanes (episode indices within the run) whose messages are traced")
+    kinds: tuple[str, ...] | None = Field(None, description="message kinds to trace (None: all)")
+
+    @field_validator("lanes")
+    @classmethod
+    def _non_negative(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(lane < 0 for lane in v):
+            raise ValueError(f"lanes must be non-negative, got {list(v)}")
         return v
 
-
-class CadicConfig(_Strict):
-    k0: float = Field(0.49, ge=0)
-    k1: float = 16.0
-    thresholds: tuple[float, ...] = (100.0, 186.0)
-    chi: Literal["true", "predicted", "received"] = "predicted"
-    min_power_dbm: float = -25.0
-
-    @field_validator("chi", mode="before")
+    @field_validator("kinds")
     @classmethod
-    def _yaml_true(cls, v):
-        return "true" if v is True else v  # `chi: true` (unquoted) reads as a YAML boolean
+    def _known_kinds(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
+        if v is None:
+            return v
+        from netsim.engine.message import Kind
 
-    @field_validator("thresholds")
-    @classmethod
-    def _increasing(cls, v: tuple[float, ...]) -> tuple[float, ...]:
-        if any(b <= a for a, b in zip(v, v[1:])):
-            raise ValueError("thresholds must be strictly increasing")
-        return v
-
-
-class SisaConfig(_Strict):
-    period_frames: int = Field(10, gt=0)
-    sweeps: int = Field(10, gt=0)
-    ratio: Literal["victim", "transmitter"] = "victim"
-    power_control_frames: Literal["period", "first"] = "period"
-    pc_solver: Literal["batched", "slsqp"] = "batched"
-    pc_noise: Literal["split", "unsplit"] = "split"  # unsplit: the authors' sigma^2 without the power split
+        known = [k.value for k in Kind]
+        out = tuple(str(k).upper() for k in v)
+        for k in out:
+            if k not in known:
+                raise ValueError(f"unknown message kind {k!r} (known: {', '.join(known)})")
+        return out
 
 
-class SeqGreedyConfig(_Strict):
-    period_frames: int = Field(10, gt=0)
-    interference: Literal["per_subband", "wideband"] = "per_subband"
-
-
-class ProtocolsConfig(_Strict):
-    cadic: CadicConfig = CadicConfig()
-    sisa: SisaConfig = SisaConfig()
-    seq_greedy: SeqGreedyConfig = SeqGreedyConfig()
-    signalling_delay_frames: int = Field(1, ge=0)
-
-
-class TraceConfig(_Strict):
-    lanes: tuple[int, ...] = (0,)
-    kinds: tuple[str, ...] | None = None
-
-
-class Scenario(_Strict):
-    name: str = "scenario"
-    seed: int = 1
-    episodes: int = Field(64, gt=0)
-    frames: int = Field(1000, gt=0)
-    protocols: tuple[str, ...] = ALL_PROTOCOLS
-    batch: int = Field(64, gt=0)
-    deployment: DeploymentConfig = DeploymentConfig()
-    channel: ChannelConfig = ChannelConfig()
-    radio: RadioConfig = RadioConfig()
-    control: ControlConfig = ControlConfig()
-    protocol: ProtocolsConfig = ProtocolsConfig()
+class Scenario(Section):
+    name: str = Field("scenario", description="name of the scenario (used in outputs)")
+    seed: int = Field(1, ge=0, description="master seed of every random stream")
+    episodes: int = Field(64, gt=0, description="number of episodes (lanes) of the run")
+    frames: int = Field(1000, gt=0, description="frames per episode", json_schema_extra={"unit": "frames"})
+    protocols: tuple[str, ...] = Field(default_factory=registered_protocols,
+                                       description="protocols to run (default: every registered one)")
+    batch: int = Field(64, gt=0, description="episodes simulated at once (lanes per batch)")
+    deployment: DeploymentParams = DeploymentParams()
+    channel: ChannelParams = ChannelParams()
+    radio: RadioParams = RadioParams()
+    control: ControlParams = ControlParams()
+    protocol: ProtocolsConfig = Field(default_factory=ProtocolsConfig)
     trace: TraceConfig = TraceConfig()
 
     @field_validator("protocols")
@@ -148,19 +145,22 @@ class Scenario(_Strict):
         if not v:
             raise ValueError("at least one protocol is needed")
         for name in v:
-            if name not in PROTOCOLS:
-                raise ValueError(f"unknown protocol {name!r} (known: {', '.join(PROTOCOLS.names())})")
+            PROTOCOLS.check(name)
         if len(set(v)) != len(v):
-            raise ValueError("protocols listed twice")
+            twice = sorted({n for n in v if v.count(n) > 1})
+            raise ValueError(f"protocols listed twice: {', '.join(twice)}")
         return v
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
-        n_thr = len(self.protocol.cadic.thresholds)
-        if n_thr != self.radio.n_subbands - 1:
-            raise ValueError(
-                f"protocol.cadic.thresholds: {n_thr} given, n_subbands - 1 = {self.radio.n_subbands - 1} needed"
-            )
+        for name, params in protocol_sections().items():
+            check = getattr(self.protocol.section(name), "check_scenario", None)
+            if check is not None:
+                check(self, f"protocol.{name}")
+        bad = [lane for lane in self.trace.lanes if lane >= self.episodes]
+        if bad:
+            raise field_error("trace.lanes", f"lane {bad[0]} is not among the run's episodes "
+                              f"(0 .. {self.episodes - 1})")
         return self
 
     def to_yaml(self) -> str:
@@ -176,13 +176,9 @@ def _plain(obj: Any) -> Any:
 
 
 def _format_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    field = ".".join(str(p) for p in first["loc"]) or "(top level)"
-    msg = first["msg"]
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key"
+    field, msg = first_error(err)
     more = f" (and {len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
-    return f"{source}: {field}: {msg}{more}"
+    return f"{source}: {field}: {msg}{more}" if field else f"{source}: {msg}{more}"
 
 
 def parse_value(text: str) -> Any:

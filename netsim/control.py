@@ -17,44 +17,64 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
+from pydantic import Field, field_validator
+
+from netsim.engine.clock import FRAME_S
+from netsim.schema import Section
 
 
-@dataclass(frozen=True)
-class ControlParams:
-    """Control-plant parameters with the paper's / DESIGN §6 defaults.
+class ControlParams(Section):
+    """Scenario section ``control``: the cart-pole plants, their LQR and the sensors (paper's Table
+    "Simulation parameters"; docs/MODEL.md §6). Tuples are (Plant 1, Plant 2)."""
 
-    Attributes
-    ----------
-    m_cart, m_pole : kg (0.5, 0.1).
-    gravity : m/s^2 (9.8).
-    half_lengths : pole half-length l in metres of (Plant 1, Plant 2) = (0.05, 0.1).
-    sample_periods : sensor period in frames of (Plant 1, Plant 2) = (1, 3).
-    q_diag : diagonal of the LQR state weight Q = diag(1, 10, 10, 100).
-    r : LQR input weight R (0.1).
-    frame_s : integration / frame step tau in seconds (1 ms).
-    init_range : initial state ~ U(-init_range, init_range)^4 (0.2).
-    sensor_noise : sensor reading = true state + U(-sensor_noise, sensor_noise) per component.
-    max_force : |F| clip in newtons (1000).
-    max_x : |x| clip in metres (100).
-    fail_angle_deg, fail_x_m : failure thresholds |theta| > 20 deg or |x| > 3 m (a metric only).
-    plant1_probability : probability that a subnetwork's plant is Plant 1 (0.5).
-    """
+    half_lengths_m: tuple[float, float] = Field((0.05, 0.1), description="pole half-length l of (Plant 1, Plant 2)",
+                                                json_schema_extra={"unit": "m"})
+    sample_periods_frames: tuple[int, int] = Field(
+        (1, 3), description="sensor sampling period of (Plant 1, Plant 2)", json_schema_extra={"unit": "frames"})
+    plant1_probability: float = Field(0.5, ge=0, le=1, description="probability that a subnetwork's plant is Plant 1")
+    q_diag: tuple[float, float, float, float] = Field(
+        (1.0, 10.0, 10.0, 100.0), description="diagonal of the LQR state weight Q, state (x, x_dot, theta, theta_dot)")
+    r: float = Field(0.1, gt=0, description="LQR input weight R")
+    init_range: float = Field(0.2, ge=0, description="initial state ~ U(-init_range, init_range)^4")
+    sensor_noise: float = Field(0.05, ge=0, description="sensor reading = state + U(-sensor_noise, sensor_noise) per component")
+    m_cart: float = Field(0.5, gt=0, description="cart mass", json_schema_extra={"unit": "kg"})
+    m_pole: float = Field(0.1, gt=0, description="pole mass", json_schema_extra={"unit": "kg"})
+    gravity: float = Field(9.8, gt=0, description="gravitational acceleration", json_schema_extra={"unit": "m/s^2"})
+    max_force: float = Field(1000.0, gt=0, description="|F| clip of the control force", json_schema_extra={"unit": "N"})
+    max_x: float = Field(100.0, gt=0, description="|x| clip of the cart position", json_schema_extra={"unit": "m"})
+    fail_angle_deg: float = Field(20.0, gt=0, description="failure threshold on |theta| (a metric only)",
+                                  json_schema_extra={"unit": "deg"})
+    fail_x_m: float = Field(3.0, gt=0, description="failure threshold on |x| (a metric only)",
+                            json_schema_extra={"unit": "m"})
 
-    m_cart: float = 0.5
-    m_pole: float = 0.1
-    gravity: float = 9.8
-    half_lengths: tuple[float, float] = (0.05, 0.1)
-    sample_periods: tuple[int, int] = (1, 3)
-    q_diag: tuple[float, float, float, float] = (1.0, 10.0, 10.0, 100.0)
-    r: float = 0.1
-    frame_s: float = 1e-3
-    init_range: float = 0.2
-    sensor_noise: float = 0.05
-    max_force: float = 1000.0
-    max_x: float = 100.0
-    fail_angle_deg: float = 20.0
-    fail_x_m: float = 3.0
-    plant1_probability: float = 0.5
+    @field_validator("sample_periods_frames")
+    @classmethod
+    def _positive_periods(cls, v: tuple[int, int]) -> tuple[int, int]:
+        if min(v) <= 0:
+            raise ValueError("sample periods must be positive")
+        return v
+
+    @field_validator("half_lengths_m")
+    @classmethod
+    def _positive_lengths(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) <= 0:
+            raise ValueError("half-lengths must be positive")
+        return v
+
+    @property
+    def half_lengths(self) -> tuple[float, float]:
+        """``half_lengths_m`` (m), under the name the physics uses."""
+        return self.half_lengths_m
+
+    @property
+    def sample_periods(self) -> tuple[int, int]:
+        """``sample_periods_frames``, under the name the physics uses."""
+        return self.sample_periods_frames
+
+    @property
+    def frame_s(self) -> float:
+        """Integration / frame step tau (s): one frame."""
+        return FRAME_S
 
     @property
     def total_mass(self) -> float:

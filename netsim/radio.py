@@ -16,12 +16,14 @@ Pure numpy / scipy: no simpy here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import Field, field_validator
 from scipy.special import ndtr
 
 from netsim.registry import Registry
+from netsim.schema import Section
 
 _LOG2E = 1.0 / math.log(2.0)
 
@@ -42,36 +44,45 @@ def w_to_dbm(w: np.ndarray | float) -> np.ndarray | float:
     return float(out) if out.ndim == 0 else out
 
 
-@dataclass(frozen=True)
-class RadioParams:
-    """Radio parameters, defaults from the paper's Table "Simulation parameters".
+class RadioParams(Section):
+    """Scenario section ``radio`` (paper's Table "Simulation parameters"; docs/MODEL.md §5).
 
-    Attributes
-    ----------
-    n_subbands : L, number of sub-bands (3).
-    blocks_per_subband : K, channel blocks per sub-band (3).
-    subcarriers_per_block : subcarriers in one channel block (12).
-    scs_hz : subcarrier spacing in Hz (480 kHz).
-    noise_figure_db : receiver noise figure in dB (10).
-    noise_psd_dbm_hz : thermal noise PSD in dBm/Hz (-174).
-    p_max_dbm : maximum transmit power per device in dBm (0), before the split over blocks.
-    code_rate : R_c (1/2).
-    slot_s : UL / DL air time tau in seconds (0.1 ms each).
-    ul_bits : UL (sensor) packet size D in bits (64 bytes = 512 bits).
-    dl_bits : DL (control) packet size D in bits (32 bytes = 256 bits).
+    ``success`` names a model in ``SUCCESS``. Packet sizes are stated in bytes; ``ul_bits`` and
+    ``dl_bits`` give them in bits.
     """
 
-    n_subbands: int = 3
-    blocks_per_subband: int = 3
-    subcarriers_per_block: int = 12
-    scs_hz: float = 480e3
-    noise_figure_db: float = 10.0
-    noise_psd_dbm_hz: float = -174.0
-    p_max_dbm: float = 0.0
-    code_rate: float = 0.5
-    slot_s: float = 1e-4
-    ul_bits: int = 512
-    dl_bits: int = 256
+    n_subbands: int = Field(3, gt=0, description="number of sub-bands L")
+    blocks_per_subband: int = Field(3, gt=0, description="channel blocks per sub-band K")
+    subcarriers_per_block: int = Field(12, gt=0, description="subcarriers in one channel block")
+    scs_hz: float = Field(480e3, gt=0, description="subcarrier spacing", json_schema_extra={"unit": "Hz"})
+    noise_figure_db: float = Field(10.0, description="receiver noise figure", json_schema_extra={"unit": "dB"})
+    noise_psd_dbm_hz: float = Field(-174.0, description="thermal noise power spectral density",
+                                    json_schema_extra={"unit": "dBm/Hz"})
+    p_max_dbm: float = Field(0.0, description="maximum transmit power per device, before the split over blocks",
+                             json_schema_extra={"unit": "dBm"})
+    code_rate: float = Field(0.5, gt=0, le=1, description="code rate R_c")
+    slot_s: float = Field(1e-4, gt=0, description="UL / DL air time tau", json_schema_extra={"unit": "s"})
+    ul_bytes: int = Field(64, gt=0, description="UL (sensor) packet size D", json_schema_extra={"unit": "B"})
+    dl_bytes: int = Field(32, gt=0, description="DL (control) packet size D", json_schema_extra={"unit": "B"})
+    success: str = Field("per_block", description="packet success model (a name in SUCCESS)")
+    retransmission: bool = Field(False, description="an undelivered UL sample is sent again in the following frames until delivered or replaced")
+    dl_interference: Literal["delivered_ul", "ul_active"] = Field(
+        "delivered_ul", description="DL transmitters: the APs whose UL was delivered, or every UL-active subnetwork")
+
+    @field_validator("success")
+    @classmethod
+    def _known_success(cls, v: str) -> str:
+        return SUCCESS.check(v)
+
+    @property
+    def ul_bits(self) -> int:
+        """UL packet size in bits (512)."""
+        return 8 * self.ul_bytes
+
+    @property
+    def dl_bits(self) -> int:
+        """DL packet size in bits (256)."""
+        return 8 * self.dl_bytes
 
     @property
     def block_bandwidth_hz(self) -> float:

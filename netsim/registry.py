@@ -29,7 +29,25 @@ class Registry:
             raise KeyError(f"unknown {self.what} {name!r} (known: {known})") from None
 
     def names(self) -> list[str]:
+        """Registered names, sorted (for messages)."""
         return sorted(self._items)
+
+    def ordered(self) -> list[str]:
+        """Registered names in registration order."""
+        return list(self._items)
+
+    def check(self, name: str) -> str:
+        """``name`` if registered, else ValueError listing the known names (for validators)."""
+        if name not in self._items:
+            raise ValueError(f"unknown {self.what} {name!r} (known: {', '.join(self.names())})")
+        return name
+
+    def __iter__(self):
+        """Names in registration order."""
+        return iter(list(self._items))
+
+    def __len__(self) -> int:
+        return len(self._items)
 
     def __contains__(self, name: str) -> bool:
         return name in self._items

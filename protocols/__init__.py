@@ -1,5 +1,19 @@
-"""RRM protocols, registered by name (``PROTOCOLS.get(name)``)."""
-from protocols import baseline, cadic, seq_greedy, sisa  # each module registers its protocols
-from protocols.base import PROTOCOLS, Protocol
+"""RRM protocols, registered by name (``PROTOCOLS.get(name)``), in the default order of a scenario's
+``protocols``: ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m (import order below)."""
+from protocols import baseline, seq_greedy, sisa, cadic  # noqa: I001  (each module registers its protocols, in this order)
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams
 
-__all__ = ["PROTOCOLS", "Protocol", "baseline", "cadic", "seq_greedy", "sisa"]
+
+def info(name: str) -> type[Protocol]:
+    """The registered protocol class ``name`` (its ``display_name``, ``short_name``, ``coordinates``,
+    ``colour``, ``section``, ``Params``, ``period_frames(scenario)``, ``paper_cost(n, L)``); KeyError
+    listing the known names otherwise."""
+    return PROTOCOLS.get(name)
+
+
+def names() -> list[str]:
+    """Registered protocol names in registration order."""
+    return PROTOCOLS.ordered()
+
+
+__all__ = ["PROTOCOLS", "Protocol", "ProtocolParams", "baseline", "cadic", "info", "names", "seq_greedy", "sisa"]

@@ -1,43 +1,144 @@
 """The protocol interface.
 
-A protocol is a class registered by name. The engine calls, for AP n in all lanes at once:
-``decide(ctx)`` at the start of every frame (a plain function, or a generator that may wait on
-events, e.g. another subnetwork's reference signal), then ``after_ul(ctx)`` after the UL slot. A
-centralised protocol also provides ``parent(pctx)``, the generator body of the parent-controller
-process. A protocol sees only its context (``netsim.engine.context``): never the medium or world.
+A protocol is a class registered by name (``@PROTOCOLS.register("name")``), in one file: it declares
+its names, its parameter section, its period, whether it coordinates and the paper's cost formula,
+and nothing else in netsim needs editing (docs/MODEL.md §7). Registration order is the default order
+of a scenario's ``protocols``.
+
+The engine calls, for AP n in all R lanes at once: ``decide(ctx)`` at the start of every frame (a
+plain function, or a generator that may wait on events, e.g. another subnetwork's reference signal),
+then ``after_ul(ctx)`` after the UL slot. A centralised protocol also provides ``parent(pctx)``, the
+generator body of the parent-controller process. A protocol sees only its contexts
+(``netsim.engine.context.APContext`` and ``ParentContext``: the frame, R, N, L, K, ``p_max_w``, the
+received messages, sensing and sending): never the medium or the world.
 """
 from __future__ import annotations
+
+from collections.abc import Generator, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from netsim.registry import Registry
+from netsim.schema import Section
+
+if TYPE_CHECKING:
+    from netsim.config import Scenario
+    from netsim.engine.context import APContext, ParentContext
 
 PROTOCOLS = Registry("protocol")
 
 
+class ProtocolParams(Section):
+    """Base of a protocol's parameter section (``protocol.<section>`` of the scenario)."""
+
+    def period(self) -> int:
+        """Allocation period in frames (1: the protocol decides every frame)."""
+        return 1
+
+    def check_scenario(self, scenario: Scenario, where: str) -> None:
+        """Cross-section checks against the whole scenario; raise ``netsim.schema.field_error``
+        naming ``where`` + the field. Default: none."""
+
+
 class Protocol:
-    name = ""
-    perfect_channel = False  # Ideal: every transmission succeeds
-    centralised = False  # runs a parent-controller process
-    needs_prediction = False  # the APs keep a model-based prediction of their plant's state
+    """Base class of every protocol. Class attributes (override them):
 
-    def __init__(self, scenario):
+    name: the registry name ("cadic"). display_name: the paper's figure name ("CADIC (Proposed)").
+    short_name: the short label of crowded axes ("CADIC"). section: the scenario section under
+    ``protocol.`` the protocol reads (None: no parameters); protocols may share one (cadic and cadic_m
+    read ``protocol.cadic``). Params: its pydantic model (a :class:`ProtocolParams`). coordinates:
+    whether subnetworks coordinate (sense, signal or get allocations) rather than transmit blindly.
+    colour: plot colour (None: automatic). perfect_channel: every transmission succeeds (Ideal).
+    centralised: runs a parent-controller process. needs_prediction: the APs keep a model-based
+    prediction of their plant's state. lane_param_shapes: names of the parameters that may be given per
+    lane (see ``__init__``) -> their shape, in "R" and "L-1".
+    """
+
+    name: ClassVar[str] = ""
+    display_name: ClassVar[str] = ""
+    short_name: ClassVar[str] = ""
+    section: ClassVar[str | None] = None
+    Params: ClassVar[type[ProtocolParams] | None] = None
+    coordinates: ClassVar[bool] = True
+    colour: ClassVar[str | None] = None
+    perfect_channel: ClassVar[bool] = False
+    centralised: ClassVar[bool] = False
+    needs_prediction: bool = False
+    lane_param_shapes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+
+    def __init__(self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None):
+        """``lane_params``: per-lane values of some of the protocol's parameters (names in the class's
+        ``lane_param_shapes``, each an array with the leading lane axis R of the run, e.g. k0 (R,),
+        thresholds (R, L-1)); they replace the scenario's values in ``self.params``. Shapes are
+        checked here, R against the run's lanes in :meth:`setup`."""
         self.scenario = scenario
-        self.params: dict = {}
+        self.params: dict[str, Any] = {}
+        self.lane_values = self._check_lane_params(lane_params or {})
 
-    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict | None:
-        """Draw the protocol's own randomness up front (one generator per lane); returns named arrays
-        that the APs read through ``ctx.draws(name)``."""
+    # ---- declared facts -----------------------------------------------------------------------
+    @classmethod
+    def resolved_params(cls, scenario: Scenario) -> ProtocolParams | None:
+        """The protocol's validated section of ``scenario`` (None without parameters)."""
+        return None if cls.section is None else scenario.protocol.section(cls.section)
+
+    @classmethod
+    def period_frames(cls, scenario: Scenario) -> int:
+        """Allocation period in frames under ``scenario`` (1 for per-frame protocols)."""
+        params = cls.resolved_params(scenario)
+        return 1 if params is None else params.period()
+
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """The paper's execution complexity per allocation period (Paper: Execution Complexity
+        Analysis): (sensing operations per subnetwork, signalling messages), for N = n subnetworks
+        and L sub-bands. Default: (0, 0), no coordination."""
+        return (0, 0)
+
+    # ---- per-lane parameters ------------------------------------------------------------------
+    def _check_lane_params(self, given: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        unknown = sorted(set(given) - set(self.lane_param_shapes))
+        if unknown:
+            known = ", ".join(self.lane_param_shapes) or "none"
+            raise ValueError(f"{self.name}: no per-lane parameter {unknown[0]!r} (known: {known})")
+        L = self.scenario.radio.n_subbands
+        out: dict[str, np.ndarray] = {}
+        lanes: int | None = None
+        for key, value in given.items():
+            arr = np.asarray(value, float)
+            want = tuple(L - 1 if d == "L-1" else None for d in self.lane_param_shapes[key])  # None: R
+            if arr.ndim != len(want) or any(w is not None and s != w for s, w in zip(arr.shape, want)):
+                shape = ", ".join(self.lane_param_shapes[key])
+                raise ValueError(f"{self.name}: lane parameter {key!r} has shape {arr.shape}, expected ({shape},)")
+            if lanes is not None and arr.shape[0] != lanes:
+                raise ValueError(f"{self.name}: lane parameter {key!r} has {arr.shape[0]} lanes, others {lanes}")
+            lanes = arr.shape[0]
+            out[key] = arr
+        return out
+
+    def _check_lanes(self, R: int) -> None:
+        for key, arr in self.lane_values.items():
+            if arr.shape[0] != R:
+                raise ValueError(f"{self.name}: lane parameter {key!r} has {arr.shape[0]} lanes, the run has {R}")
+
+    # ---- the engine's calls -------------------------------------------------------------------
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int,
+              frames: int) -> dict[str, np.ndarray] | None:
+        """Draw the protocol's own randomness up front (one generator per lane, ``rngs[r]``); returns
+        named arrays (leading axis R) that the APs read through ``ctx.draws(name)``. Subclasses that
+        override it call ``self._check_lanes(R)`` when they take per-lane parameters."""
+        self._check_lanes(R)
         return None
 
-    def decide(self, ctx):
-        """This frame's allocation for AP ctx.n (call ctx.allocate); default: keep the last one."""
+    def decide(self, ctx: APContext) -> Generator | None:
+        """This frame's allocation for AP ctx.n (call ``ctx.allocate(power (R,) W, subbands (R, L)
+        bool)``); default: keep the last one. May be a generator that yields events."""
         return None
 
-    def after_ul(self, ctx) -> None:
+    def after_ul(self, ctx: APContext) -> None:
         """After the UL slot: sensing results of the slot are available."""
 
-    def parent(self, pctx):
+    def parent(self, pctx: ParentContext) -> Generator | None:
         """Generator body of the parent-controller process (centralised protocols only)."""
         return None
 

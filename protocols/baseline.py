@@ -1,4 +1,4 @@
-"""Benchmarks without coordination (Paper: Benchmarks): Ideal, FP and Random."""
+"""Benchmarks without coordination (Paper: Benchmarks; docs/MODEL.md §7.1): Ideal, FP and Random."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,11 +6,10 @@ import numpy as np
 from protocols.base import PROTOCOLS, Protocol, one_hot
 
 
-@PROTOCOLS.register("fp")
-class FixedPower(Protocol):
+class _AllBands(Protocol):
     """All L sub-bands at P_max, every frame."""
 
-    name = "fp"
+    coordinates = False
 
     def decide(self, ctx):
         if ctx.frame == 0:
@@ -18,11 +17,22 @@ class FixedPower(Protocol):
 
 
 @PROTOCOLS.register("ideal")
-class Ideal(FixedPower):
+class Ideal(_AllBands):
     """Every transmission succeeds: the upper bound on control performance."""
 
     name = "ideal"
+    display_name = "Ideal"
+    short_name = "Ideal"
     perfect_channel = True
+
+
+@PROTOCOLS.register("fp")
+class FixedPower(_AllBands):
+    """All L sub-bands at P_max, every frame."""
+
+    name = "fp"
+    display_name = "FP"
+    short_name = "FP"
 
 
 @PROTOCOLS.register("random")
@@ -30,6 +40,9 @@ class RandomSubband(Protocol):
     """One uniformly random sub-band each frame, at P_max."""
 
     name = "random"
+    display_name = "Random"
+    short_name = "Random"
+    coordinates = False
 
     def setup(self, rngs, R, N, L, frames):
         return {"subband": np.stack([g.integers(0, L, size=(frames, N)) for g in rngs])}  # (R, T, N)

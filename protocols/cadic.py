@@ -25,10 +25,43 @@ so does not transmit in that frame.
 """
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
+from pydantic import Field, field_validator
 
 from netsim.engine.message import Kind
-from protocols.base import PROTOCOLS, Protocol
+from netsim.schema import field_error, increasing
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams
+
+
+class CadicParams(ProtocolParams):
+    """Section ``protocol.cadic``, read by CADIC and CADIC (Modified) (docs/MODEL.md §7.5). The
+    defaults are the paper's tuned values for N = 15."""
+
+    k0: float = Field(0.49, ge=0, description="slope of the logistic power policy g_p")
+    k1: float = Field(16.0, description="midpoint (in cost) of the logistic power policy g_p")
+    thresholds: tuple[float, ...] = Field(
+        (100.0, 186.0), description="increasing cost thresholds z_1 .. z_{L-1} of the sub-band count g_L")
+    chi: Literal["true", "predicted", "received"] = Field(
+        "predicted", description="cost estimate the AP uses: true (idealised), predicted or received")
+    min_power_dbm: float = Field(-25.0, description="CADIC (Modified): no transmission below this power",
+                                 json_schema_extra={"unit": "dBm"})
+
+    @field_validator("chi", mode="before")
+    @classmethod
+    def _yaml_true(cls, v):
+        return "true" if v is True else v  # `chi: true` (unquoted) reads as a YAML boolean
+
+    @field_validator("thresholds")
+    @classmethod
+    def _increasing(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        return increasing(v, "thresholds")
+
+    def check_scenario(self, scenario, where: str) -> None:
+        n_thr, L = len(self.thresholds), scenario.radio.n_subbands
+        if n_thr != L - 1:
+            raise field_error(f"{where}.thresholds", f"{n_thr} given, n_subbands - 1 = {L - 1} needed")
 
 
 # ---- the policy functions (pure, vectorised) -----------------------------------------------------
@@ -76,14 +109,28 @@ def subband_policy(positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
 # ---- the protocols ------------------------------------------------------------------------------
 @PROTOCOLS.register("cadic")
 class Cadic(Protocol):
-    name = "cadic"
+    """CADIC. ``lane_params`` (optional): per-lane k0 (R,), k1 (R,) and thresholds (R, L-1), sent in
+    the PARAMS messages instead of the scenario's values (the tuner evaluates many trials as lanes)."""
 
-    def __init__(self, scenario):
-        super().__init__(scenario)
-        cfg = scenario.protocol.cadic
+    name = "cadic"
+    display_name = "CADIC (Proposed)"
+    short_name = "CADIC-P"
+    section = "cadic"
+    Params = CadicParams
+    lane_param_shapes = {"k0": ("R",), "k1": ("R",), "thresholds": ("R", "L-1")}
+
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """L sensing operations per subnetwork per frame, no signalling."""
+        return (L, 0)
+
+    def __init__(self, scenario, lane_params=None):
+        super().__init__(scenario, lane_params)
+        cfg = self.resolved_params(scenario)
         self.chi_mode = cfg.chi
         self.needs_prediction = cfg.chi == "predicted"
         self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
+        self.params.update(self.lane_values)
         self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000
 
     # parent side: the tuning server signals the parameters once
@@ -94,6 +141,7 @@ class Cadic(Protocol):
         yield  # a generator body that ends at once
 
     def setup(self, rngs, R, N, L, frames):
+        self._check_lanes(R)
         return {"initial_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
     def _gate(self, power_w: np.ndarray) -> np.ndarray:
@@ -138,6 +186,8 @@ class CadicModified(Cadic):
     """CADIC, but no transmission in a lane whose power would be below min_power_dbm."""
 
     name = "cadic_m"
+    display_name = "CADIC (Modified)"
+    short_name = "CADIC-M"
 
     def _gate(self, power_w: np.ndarray) -> np.ndarray:
         return np.where(power_w < self.min_power_w, 0.0, power_w)

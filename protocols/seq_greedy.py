@@ -17,18 +17,41 @@ total sensing (and the decision latency) grows linearly with N.
 """
 from __future__ import annotations
 
-import numpy as np
+from typing import Literal
 
-from protocols.base import PROTOCOLS, Protocol, one_hot
+import numpy as np
+from pydantic import Field
+
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+
+
+class SeqGreedyParams(ProtocolParams):
+    """Section ``protocol.seq_greedy`` (docs/MODEL.md §7.2)."""
+
+    period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
+    interference: Literal["per_subband", "wideband"] = Field(
+        "per_subband", description="sensed power: per sub-band plus noise, or the authors' wideband sum")
+
+    def period(self) -> int:
+        return self.period_frames
 
 
 @PROTOCOLS.register("seq_greedy")
 class SeqGreedy(Protocol):
     name = "seq_greedy"
+    display_name = "Seq Greedy"
+    short_name = "Seq G."
+    section = "seq_greedy"
+    Params = SeqGreedyParams
 
-    def __init__(self, scenario):
-        super().__init__(scenario)
-        cfg = scenario.protocol.seq_greedy
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """L sensing operations per subnetwork, N reference signals per period."""
+        return (L, n)
+
+    def __init__(self, scenario, lane_params=None):
+        super().__init__(scenario, lane_params)
+        cfg = self.resolved_params(scenario)
         self.period = int(cfg.period_frames)
         self.wideband = cfg.interference == "wideband"
         self.params = {"period_frames": self.period, "interference": cfg.interference}

@@ -33,15 +33,34 @@ an allocation is applied, P_max in the other frames of the period.
 """
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
+from pydantic import Field
 
 from netsim.engine.message import Kind
-from netsim.radio import RadioParams
-from protocols.base import PROTOCOLS, Protocol, one_hot
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
 from protocols.power_control import subband_powers
 
 
-def isr_weights(G: np.ndarray, ratio: str = "victim") -> np.ndarray:
+class SisaParams(ProtocolParams):
+    """Section ``protocol.sisa``, read by SISA and SISA+PC (docs/MODEL.md §7.3, §7.4)."""
+
+    period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
+    sweeps: int = Field(10, gt=0, description="maximum Gauss-Seidel sweeps of SISA")
+    ratio: Literal["victim", "transmitter"] = Field(
+        "victim", description="ISR normalisation: the victim's own link, or the authors' transmitter's")
+    power_control_frames: Literal["period", "first"] = Field(
+        "period", description="SISA+PC powers hold for the whole period, or (authors) only its first frame")
+    pc_solver: Literal["batched", "slsqp"] = Field("batched", description="SISA+PC power-control solver")
+    pc_noise: Literal["split", "unsplit"] = Field(
+        "split", description="noise of the total powers: K sigma^2 (power split), or the authors' sigma^2")
+
+    def period(self) -> int:
+        return self.period_frames
+
+
+def isr_weights(G: np.ndarray, ratio: str) -> np.ndarray:
     """Pairwise cost S[r, n, m, l] = w[n, m] + w[m, n] (zero diagonal) from gains G (R, N_rx, N_tx, L)."""
     N = G.shape[1]
     own = np.diagonal(G, axis1=1, axis2=2)  # (R, L, N)
@@ -64,7 +83,7 @@ def total_isr(Sw: np.ndarray, subband: np.ndarray) -> np.ndarray:
     return 0.5 * np.einsum("rnml,rnl,rml->r", Sw, A, A)
 
 
-def sisa(G: np.ndarray, start: np.ndarray, sweeps: int = 10, ratio: str = "victim") -> np.ndarray:
+def sisa(G: np.ndarray, start: np.ndarray, sweeps: int, ratio: str) -> np.ndarray:
     """SISA for all lanes at once: gains G (R, N_rx, N_tx, L), start (R, N) int -> sub-bands (R, N) int.
 
     Stops early when a whole sweep changes nothing in any lane (the result is the same).
@@ -94,12 +113,21 @@ class Sisa(Protocol):
     """SISA: centralised sub-band allocation every ``period_frames`` frames, P_max, one sub-band."""
 
     name = "sisa"
+    display_name = "SISA"
+    short_name = "SISA"
+    section = "sisa"
+    Params = SisaParams
     centralised = True
     power_control = False
 
-    def __init__(self, scenario):
-        super().__init__(scenario)
-        cfg = scenario.protocol.sisa
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """L (N - 1) sensing operations per subnetwork, L N^2 reports plus N allocations per period."""
+        return (L * (n - 1), L * n * n + n)
+
+    def __init__(self, scenario, lane_params=None):
+        super().__init__(scenario, lane_params)
+        cfg = self.resolved_params(scenario)
         self.period = cfg.period_frames
         self.sweeps = cfg.sweeps
         self.ratio = cfg.ratio
@@ -109,9 +137,7 @@ class Sisa(Protocol):
         # noise seen by the total powers: K sigma^2 (power split over K blocks), or the authors' sigma^2
         self.pc_noise_blocks = scenario.radio.blocks_per_subband if cfg.pc_noise == "split" else 1
         self.delay = scenario.protocol.signalling_delay_frames
-        r = scenario.radio
-        self.noise_block_w = RadioParams(subcarriers_per_block=r.subcarriers_per_block, scs_hz=r.scs_hz,
-                                         noise_figure_db=r.noise_figure_db).noise_per_block_w
+        self.noise_block_w = scenario.radio.noise_per_block_w
         self._draws: dict = {}
 
     def setup(self, rngs, R, N, L, frames):
@@ -183,4 +209,6 @@ class SisaPC(Sisa):
     """SISA+PC: SISA, then per sub-band power control maximising the product of the rates."""
 
     name = "sisa_pc"
+    display_name = "SISA+PC"
+    short_name = "SISA+PC"
     power_control = True

@@ -19,16 +19,23 @@ import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import scipy.fft
+from pydantic import Field, field_validator
 from scipy.special import j0
 
+from netsim.engine.clock import FRAME_S
+from netsim.radio import RadioParams
 from netsim.registry import Registry
+from netsim.schema import Section
+from netsim.world.deployment import DeploymentParams
 
 __all__ = [
     "SPEED_OF_LIGHT_MPS",
     "ChannelParams",
+    "ChannelSetting",
     "pathloss_los_db",
     "pathloss_nlos_db",
     "los_probability",
@@ -52,45 +59,86 @@ SPEED_OF_LIGHT_MPS = 299_792_458.0
 _LN10_OVER_10 = math.log(10.0) / 10.0
 
 
+class ChannelParams(Section):
+    """Scenario section ``channel``: InF-SL path loss, LOS state, shadowing and fading (paper's Table
+    "Simulation parameters"; docs/MODEL.md §4). ``los``, ``shadowing``, ``fading`` name models in
+    ``LOS``, ``SHADOWING``, ``FADING``. The quantities of other sections the channel needs (speed,
+    hall size, L, K) come with :class:`ChannelSetting`."""
+
+    fc_ghz: float = Field(10.0, gt=0, description="carrier frequency", json_schema_extra={"unit": "GHz"})
+    clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
+    clutter_size_m: float = Field(10.0, gt=0, description="InF-SL clutter size d_clutter (LOS probability)",
+                                  json_schema_extra={"unit": "m"})
+    min_distance_m: float = Field(1.0, gt=0, description="distances are clamped to at least this in the path loss",
+                                  json_schema_extra={"unit": "m"})
+    pl_floor_los_1m: bool = Field(False, description="authors' floor: path loss >= PL_LOS(1 m)")
+    los: str = Field("stochastic", description="LOS-state model (a name in LOS)")
+    shadowing: str = Field("correlated", description="shadowing model (a name in SHADOWING)")
+    sigma_los_db: float = Field(4.0, ge=0, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"})
+    sigma_nlos_db: float = Field(5.7, ge=0, description="shadowing std on NLOS links",
+                                 json_schema_extra={"unit": "dB"})
+    sigma_shared_db: float = Field(3.38, ge=0, description="shadowing std of the authors' shared model",
+                                   json_schema_extra={"unit": "dB"})
+    decorrelation_m: float = Field(10.0, gt=0, description="shadowing decorrelation distance",
+                                   json_schema_extra={"unit": "m"})
+    grid_step_m: float = Field(1.0, gt=0, description="grid step of the shadowing field",
+                               json_schema_extra={"unit": "m"})
+    fading: str = Field("rayleigh_ar1", description="fading model (a name in FADING)")
+    dtype: Literal["float32", "float64"] = Field(
+        "float32", description="float type of the fading state and the gains (float32: about 2x faster)")
+
+    @field_validator("los")
+    @classmethod
+    def _known_los(cls, v: str) -> str:
+        return LOS.check(v)
+
+    @field_validator("shadowing")
+    @classmethod
+    def _known_shadowing(cls, v: str) -> str:
+        return SHADOWING.check(v)
+
+    @field_validator("fading")
+    @classmethod
+    def _known_fading(cls, v: str) -> str:
+        return FADING.check(v)
+
+
 @dataclass(frozen=True)
-class ChannelParams:
-    """Channel parameters (paper's Table "Simulation parameters"; DESIGN §6, §6b).
+class ChannelSetting:
+    """What the channel models read: the ``channel`` section, plus the fields of other sections the
+    channel needs (``deployment.speed_mps``, ``deployment.factory_size_m``, ``radio.n_subbands``,
+    ``radio.blocks_per_subband``), each still defined once, in its own section. The channel section's
+    fields read through (``setting.fc_ghz``)."""
 
-    fc_ghz: carrier (GHz). clutter_density (r) and clutter_size_m (d_clutter, m): InF-SL LOS
-    probability. min_distance_m: distances are clamped to at least this in the path loss (m).
-    sigma_los_db, sigma_nlos_db: shadowing std by LOS state (dB, paper); sigma_shared_db: the
-    authors' single shadowing std (dB). decorrelation_m: shadowing decorrelation distance (m).
-    speed_mps: device speed for the Doppler f_D = v f / c (Hz). frame_s: fading update period (s).
-    n_subbands (L), blocks_per_subband (K). factory_size_m: side of the shadowing field (m);
-    grid_step_m: its grid step (m). pl_floor_los_1m: authors' floor, path loss >= PL_LOS(1 m)
-    (a no-op while min_distance_m >= 1). dtype: float dtype of the fading state and of the gains
-    ("float32" is exact enough and about 2x faster; "float64" is available).
-    """
+    channel: ChannelParams = ChannelParams()
+    deployment: DeploymentParams = DeploymentParams()
+    radio: RadioParams = RadioParams()
 
-    fc_ghz: float = 10.0
-    clutter_density: float = 0.35
-    clutter_size_m: float = 10.0
-    min_distance_m: float = 1.0
-    sigma_los_db: float = 4.0
-    sigma_nlos_db: float = 5.7
-    sigma_shared_db: float = 3.38
-    decorrelation_m: float = 10.0
-    speed_mps: float = 3.0
-    frame_s: float = 1e-3
-    n_subbands: int = 3
-    blocks_per_subband: int = 3
-    factory_size_m: float = 30.0
-    grid_step_m: float = 1.0
-    pl_floor_los_1m: bool = False
-    dtype: str = "float32"
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.channel, name)
 
-    def __post_init__(self) -> None:
-        if not 0.0 < self.clutter_density < 1.0:
-            raise ValueError("clutter_density must be in (0, 1)")
-        if self.min_distance_m <= 0 or self.decorrelation_m <= 0 or self.grid_step_m <= 0:
-            raise ValueError("min_distance_m, decorrelation_m and grid_step_m must be > 0")
-        if self.dtype not in ("float32", "float64"):
-            raise ValueError("dtype must be 'float32' or 'float64'")
+    @property
+    def speed_mps(self) -> float:
+        return self.deployment.speed_mps
+
+    @property
+    def factory_size_m(self) -> float:
+        return self.deployment.factory_size_m
+
+    @property
+    def n_subbands(self) -> int:
+        return self.radio.n_subbands
+
+    @property
+    def blocks_per_subband(self) -> int:
+        return self.radio.blocks_per_subband
+
+    @property
+    def frame_s(self) -> float:
+        """Fading update period (s): one frame."""
+        return FRAME_S
 
     @property
     def doppler_hz(self) -> float:
@@ -104,23 +152,30 @@ class ChannelParams:
 
     @property
     def subband_shape(self) -> tuple[int, int]:
+        """(L, K)."""
         return (self.n_subbands, self.blocks_per_subband)
+
+
+def setting(params: ChannelParams | ChannelSetting) -> ChannelSetting:
+    """``params`` as a :class:`ChannelSetting` (a bare channel section gets the other sections'
+    defaults)."""
+    return params if isinstance(params, ChannelSetting) else ChannelSetting(params)
 
 
 # --------------------------------------------------------------------------- closed forms
 
 
-def pathloss_los_db(d, fc_ghz: float, min_distance_m: float = 1.0):
+def pathloss_los_db(d, fc_ghz: float, min_distance_m: float):
     """InF-SL LOS path loss (dB): 31.84 + 21.50 log10 d + 19.00 log10 f_GHz, d (m) >= min."""
     d = np.maximum(d, min_distance_m)
     return 31.84 + 21.50 * np.log10(d) + 19.00 * np.log10(fc_ghz)
 
 
-def pathloss_nlos_db(d, fc_ghz: float, min_distance_m: float = 1.0):
+def pathloss_nlos_db(d, fc_ghz: float, min_distance_m: float):
     """InF-SL NLOS path loss (dB): max(PL_LOS, 33.00 + 25.50 log10 d + 20.00 log10 f_GHz)."""
     dc = np.maximum(d, min_distance_m)
     nlos = 33.00 + 25.50 * np.log10(dc) + 20.00 * np.log10(fc_ghz)
-    return np.maximum(pathloss_los_db(dc, fc_ghz), nlos)
+    return np.maximum(pathloss_los_db(dc, fc_ghz, min_distance_m), nlos)
 
 
 def _clutter_k(clutter_density: float, clutter_size_m: float) -> float:
@@ -157,8 +212,8 @@ class _LosModel:
     """Interface: ``Model(params, shape (R, N, N), rngs)`` ("los" streams);
     ``model(d_ul, d_dl) -> (los_ul, los_dl)``: bool (R, N, N), True for LOS, for distances (m)."""
 
-    def __init__(self, params: ChannelParams, shape, rngs: Sequence[np.random.Generator]):
-        self.params = params
+    def __init__(self, params: ChannelParams | ChannelSetting, shape, rngs: Sequence[np.random.Generator]):
+        self.params = params = setting(params)
         self.shape = tuple(shape)
         self.k = _clutter_k(params.clutter_density, params.clutter_size_m)
 
@@ -247,10 +302,10 @@ class _FieldShadowing:
     whose std is sigma (1 - e^{-d/dc}); d is the link's (unclamped) 2-D distance.
     """
 
-    def __init__(self, params: ChannelParams, n_lanes: int, rngs: Sequence[np.random.Generator]):
+    def __init__(self, params: ChannelParams | ChannelSetting, n_lanes: int, rngs: Sequence[np.random.Generator]):
         if len(rngs) != n_lanes:
             raise ValueError(f"{len(rngs)} generators for {n_lanes} lanes")
-        self.params = params
+        self.params = params = setting(params)
         self.n = n = grid_points(params.factory_size_m, params.grid_step_m)
         m, amplitude = circulant_embedding(n, params.grid_step_m, params.decorrelation_m)
         self.field = np.empty((n_lanes, n * n))
@@ -333,8 +388,8 @@ class _Fading:
     kept as real and imaginary parts, ``self._h`` (2, R, M), so every pass is contiguous.
     """
 
-    def __init__(self, params: ChannelParams, shape, rngs: Sequence[np.random.Generator]):
-        self.params = params
+    def __init__(self, params: ChannelParams | ChannelSetting, shape, rngs: Sequence[np.random.Generator]):
+        self.params = params = setting(params)
         self.shape = tuple(int(s) for s in shape)
         if len(rngs) != self.shape[0]:
             raise ValueError(f"{len(rngs)} generators for {self.shape[0]} lanes")
@@ -482,9 +537,10 @@ class DbAR1(_Fading):
 class Channel:
     """UL and DL channel of N subnetworks in R lanes, composed from named model variants.
 
-    ``rngs``: dict with keys "shadowing", "los", "fading_ul", "fading_dl", each a list of R
-    generators (``netsim.rng.lane_streams``). ``los``, ``shadowing``, ``fading``: names in
-    ``LOS``, ``SHADOWING``, ``FADING``.
+    ``params``: a :class:`ChannelSetting` (or a bare ``ChannelParams``, with the other sections'
+    defaults). ``rngs``: dict with keys "shadowing", "los", "fading_ul", "fading_dl", each a list of
+    R generators (``netsim.rng.lane_streams``). ``los``, ``shadowing``, ``fading``: names in ``LOS``,
+    ``SHADOWING``, ``FADING``; None (default) takes the channel section's.
 
     ``step(ap, sensor, actuator)`` with this frame's positions (R, N, 2) m returns
     ``(gain_ul, gain_dl)``, each (R, N, N, L, K) linear power gain (``params.dtype``, new arrays
@@ -495,14 +551,17 @@ class Channel:
 
     def __init__(
         self,
-        params: ChannelParams,
+        params: ChannelParams | ChannelSetting,
         n_subnets: int,
         rngs: Mapping[str, Sequence[np.random.Generator]],
-        los: str = "stochastic",
-        shadowing: str = "correlated",
-        fading: str = "rayleigh_ar1",
+        los: str | None = None,
+        shadowing: str | None = None,
+        fading: str | None = None,
     ):
-        self.params = params
+        self.params = params = setting(params)
+        los = params.los if los is None else los
+        shadowing = params.shadowing if shadowing is None else shadowing
+        fading = params.fading if fading is None else fading
         self.n_subnets = n = int(n_subnets)
         self.n_lanes = n_lanes = len(rngs["fading_ul"])
         for key in ("shadowing", "los", "fading_dl"):

@@ -14,8 +14,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import Field, field_validator, model_validator
 
+from netsim.engine.clock import FRAME_S
 from netsim.registry import Registry
+from netsim.schema import Section, field_error, increasing
 
 __all__ = [
     "DeploymentParams",
@@ -27,42 +30,65 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class DeploymentParams:
-    """Deployment and mobility parameters (paper's Table "Simulation parameters").
+class DeploymentParams(Section):
+    """Scenario section ``deployment``: the drop and the AP mobility (paper's Table "Simulation
+    parameters"; docs/MODEL.md §2, §3). ``mobility`` names a model in ``MOBILITY``."""
 
-    n_subnets: N subnetworks. factory_size_m: side of the square factory (m).
-    subnet_radius_m: subnetwork radius (m); devices lie within it.
-    device_distance_m: (min, max) AP-device distance (m), drawn uniformly.
-    speed_mps: AP speed (m/s). waypoint_range_m: (lo, hi) of the restricted random waypoints and of
-    the initial AP positions, per coordinate (m). frame_s: mobility update period (s).
-    drift_target_m, drift_clamp_m: the authors'-code centre-drift model (DESIGN §6b): target point
-    (m) and per-coordinate clamp interval (m).
-    """
+    n_subnets: int = Field(15, gt=0, description="number of subnetworks N")
+    factory_size_m: float = Field(30.0, gt=0, description="side of the square factory hall",
+                                  json_schema_extra={"unit": "m"})
+    subnet_radius_m: float = Field(2.0, gt=0, description="subnetwork radius; devices lie within it",
+                                   json_schema_extra={"unit": "m"})
+    device_distance_m: tuple[float, float] = Field(
+        (1.0, 2.0), description="(min, max) AP-device distance, drawn uniformly", json_schema_extra={"unit": "m"})
+    speed_mps: float = Field(3.0, ge=0, description="AP speed", json_schema_extra={"unit": "m/s"})
+    waypoint_range_m: tuple[float, float] = Field(
+        (2.0, 28.0), description="(lo, hi) per coordinate of the waypoints and initial AP positions",
+        json_schema_extra={"unit": "m"})
+    mobility: str = Field("rrwp", description="mobility model (a name in MOBILITY)")
+    drift_target_m: tuple[float, float] = Field(
+        (15.0, 15.0), description="centre-drift mobility: the point the APs head for", json_schema_extra={"unit": "m"})
+    drift_clamp_m: tuple[float, float] = Field(
+        (2.0, 26.0), description="centre-drift mobility: per-coordinate clamp interval", json_schema_extra={"unit": "m"})
 
-    n_subnets: int = 15
-    factory_size_m: float = 30.0
-    subnet_radius_m: float = 2.0
-    device_distance_m: tuple[float, float] = (1.0, 2.0)
-    speed_mps: float = 3.0
-    waypoint_range_m: tuple[float, float] = (2.0, 28.0)
-    frame_s: float = 1e-3
-    drift_target_m: tuple[float, float] = (15.0, 15.0)
-    drift_clamp_m: tuple[float, float] = (2.0, 26.0)
+    @field_validator("mobility")
+    @classmethod
+    def _known_mobility(cls, v: str) -> str:
+        return MOBILITY.check(v)
 
-    def __post_init__(self) -> None:
-        dmin, dmax = self.device_distance_m
-        lo, hi = self.waypoint_range_m
-        if self.n_subnets < 1:
-            raise ValueError("n_subnets must be >= 1")
-        if not 0.0 <= dmin <= dmax <= self.subnet_radius_m:
-            raise ValueError("need 0 <= device_distance_m[0] <= [1] <= subnet_radius_m")
-        if not 0.0 <= lo < hi <= self.factory_size_m:
-            raise ValueError("waypoint_range_m must be an interval inside the factory")
-        if self.drift_clamp_m[0] >= self.drift_clamp_m[1]:
-            raise ValueError("drift_clamp_m must be an increasing interval")
-        if self.speed_mps < 0 or self.frame_s <= 0:
-            raise ValueError("speed_mps must be >= 0 and frame_s > 0")
+    @field_validator("drift_clamp_m")
+    @classmethod
+    def _clamp_increasing(cls, v: tuple[float, float]) -> tuple[float, float]:
+        return increasing(v, "drift_clamp_m")
+
+    @field_validator("device_distance_m")
+    @classmethod
+    def _distance_interval(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not 0.0 <= v[0] <= v[1]:
+            raise ValueError(f"need 0 <= min <= max, got {list(v)}")
+        return v
+
+    @field_validator("waypoint_range_m")
+    @classmethod
+    def _waypoint_interval(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not 0.0 <= v[0] < v[1]:
+            raise ValueError(f"need 0 <= lo < hi, got {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _inside(self) -> "DeploymentParams":
+        if self.device_distance_m[1] > self.subnet_radius_m:
+            raise field_error("device_distance_m", f"max {self.device_distance_m[1]} is beyond "
+                              f"subnet_radius_m = {self.subnet_radius_m}")
+        if self.waypoint_range_m[1] > self.factory_size_m:
+            raise field_error("waypoint_range_m", f"hi {self.waypoint_range_m[1]} is outside the hall "
+                              f"(factory_size_m = {self.factory_size_m})")
+        return self
+
+    @property
+    def frame_s(self) -> float:
+        """Mobility update period (s): one frame."""
+        return FRAME_S
 
     @property
     def step_m(self) -> float:

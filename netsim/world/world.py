@@ -9,48 +9,14 @@ import numpy as np
 
 from netsim import control, radio
 from netsim.rng import lane_streams
-from netsim.world.channel import Channel, ChannelParams
-from netsim.world.deployment import MOBILITY, DeploymentParams, drop
-
-
-def deployment_params(sc) -> DeploymentParams:
-    d = sc.deployment
-    return DeploymentParams(
-        n_subnets=d.n_subnets, factory_size_m=d.factory_size_m, subnet_radius_m=d.subnet_radius_m,
-        device_distance_m=tuple(d.device_distance_m), speed_mps=d.speed_mps,
-        waypoint_range_m=tuple(d.waypoint_range_m),
-    )
-
-
-def channel_params(sc) -> ChannelParams:
-    c, r = sc.channel, sc.radio
-    return ChannelParams(
-        fc_ghz=c.fc_ghz, clutter_density=c.clutter_density, clutter_size_m=c.clutter_size_m,
-        min_distance_m=c.min_distance_m, sigma_los_db=c.sigma_los_db, sigma_nlos_db=c.sigma_nlos_db,
-        sigma_shared_db=c.sigma_shared_db, decorrelation_m=c.decorrelation_m,
-        speed_mps=sc.deployment.speed_mps, n_subbands=r.n_subbands, blocks_per_subband=r.blocks_per_subband,
-        factory_size_m=sc.deployment.factory_size_m, grid_step_m=c.grid_step_m,
-        pl_floor_los_1m=c.pl_floor_los_1m,
-    )
+from netsim.world.channel import Channel, ChannelSetting
+from netsim.world.deployment import MOBILITY, drop
 
 
 def radio_params(sc) -> radio.RadioParams:
-    r = sc.radio
-    return radio.RadioParams(
-        n_subbands=r.n_subbands, blocks_per_subband=r.blocks_per_subband,
-        subcarriers_per_block=r.subcarriers_per_block, scs_hz=r.scs_hz, noise_figure_db=r.noise_figure_db,
-        p_max_dbm=r.p_max_dbm, code_rate=r.code_rate, slot_s=r.slot_s, ul_bits=8 * r.ul_bytes,
-        dl_bits=8 * r.dl_bytes,
-    )
-
-
-def control_params(sc) -> control.ControlParams:
-    c = sc.control
-    return control.ControlParams(
-        half_lengths=tuple(c.half_lengths_m), sample_periods=tuple(c.sample_periods_frames),
-        q_diag=tuple(c.q_diag), r=c.r, init_range=c.init_range, sensor_noise=c.sensor_noise,
-        plant1_probability=c.plant1_probability,
-    )
+    """The scenario's radio section (the physics reads the sections directly; kept for callers
+    written before issue #12)."""
+    return sc.radio
 
 
 class World:
@@ -73,16 +39,15 @@ class World:
         def rngs(purpose: str):
             return lane_streams(seed, self.episodes, purpose)
 
-        self.deployment_params = deployment_params(sc)
+        self.deployment_params = sc.deployment
         dep = drop(self.deployment_params, rngs("deployment"))
         self._dep = dep
         self.mobility = MOBILITY.get(sc.deployment.mobility)(self.deployment_params, dep, rngs("mobility"))
         self.channel = Channel(
-            channel_params(sc), self.N,
+            ChannelSetting(sc.channel, sc.deployment, sc.radio), self.N,
             {p: rngs(p) for p in ("shadowing", "los", "fading_ul", "fading_dl")},
-            los=sc.channel.los, shadowing=sc.channel.shadowing, fading=sc.channel.fading,
         )
-        self.control_params = control_params(sc)
+        self.control_params = sc.control
         self.plants = control.draw_plants(self.control_params, self.N, rngs("plant_init"))
         self._noise_rngs = rngs("sensor_noise")
         self._block_rngs = rngs("block_draws")
