@@ -20,6 +20,7 @@ from netsim.world.channel import (
     SHADOWING,
     Channel,
     ChannelParams,
+    ChannelSetting,
     los_probability,
     pathloss_los_db,
     pathloss_nlos_db,
@@ -39,7 +40,7 @@ def channel(params: ChannelParams, n: int, lanes, seed: int = 1, **models) -> Ch
 def test_db_ar1_state_moments_and_autocorrelation():
     """h <- rho h + s v, v = 0.5 (x^2 + j y^2): stationary E[Re h] = E[Im h] = 0.5 s / (1 - rho),
     Var[Re h] = Var[Im h] = s^2 Var(0.5 x^2) / (1 - rho^2) = 0.5, lag-1 autocorrelation rho."""
-    p = ChannelParams(dtype="float64")
+    p = ChannelSetting(ChannelParams(dtype="float64"))
     R = 16
     model = FADING.get("db_ar1")(p, (R, 5, 5, 3, 3), lane_streams(7, range(R), "fading_ul"))
     for _ in range(200):  # forget h0 (rho^200 ~ 1e-9)
@@ -64,7 +65,7 @@ def test_db_ar1_state_moments_and_autocorrelation():
 
 def test_db_fading_enters_the_link_loss_in_db_and_ul_dl_are_independent():
     """gain = 10^(-(PL + S + 2|h|) / 10): no Rayleigh power factor; UL and DL terms independent."""
-    p = ChannelParams(clutter_density=0.2, dtype="float64")
+    p = ChannelSetting(ChannelParams(clutter_density=0.2, dtype="float64"))
     R, N = 4, 6
     ch = channel(p, N, range(R), los="median", shadowing="shared", fading="db_ar1")
     rng = np.random.default_rng(3)
@@ -96,7 +97,7 @@ def test_db_fading_enters_the_link_loss_in_db_and_ul_dl_are_independent():
 def test_median_los_switches_exactly_at_half_through_the_channel():
     """NLOS exactly when P_LOS(d) <= 0.5 (2-D distances), beyond k ln 2 = 31.06 m for r = 0.2;
     deterministic (no draw); the link's path loss switches from PL_LOS to PL_NLOS there."""
-    p = ChannelParams(clutter_density=0.2)
+    p = ChannelSetting(ChannelParams(clutter_density=0.2))
     k = -10.0 / math.log(0.8)
     d_star = k * math.log(2.0)
     assert d_star == pytest.approx(31.06, abs=0.005)
@@ -128,7 +129,7 @@ def test_median_los_switches_exactly_at_half_through_the_channel():
         assert los[d < d_star - 1e-9].all() and not los[d > d_star + 1e-9].any()
         assert not los[np.isin(d, half)].any()
         pl = ch.pathloss_db(ch.d_ul, ch.los_ul)[:, 0, 1]
-        np.testing.assert_allclose(pl, np.where(los, pathloss_los_db(d, 10.0), pathloss_nlos_db(d, 10.0)))
+        np.testing.assert_allclose(pl, np.where(los, pathloss_los_db(d, 10.0, 1.0), pathloss_nlos_db(d, 10.0, 1.0)))
         out.append(los)
     np.testing.assert_array_equal(out[0], out[1])  # no randomness in the LOS state
 
@@ -140,7 +141,7 @@ def test_path_loss_floor_at_pl_los_1m():
     free = channel(ChannelParams(min_distance_m=0.1), 4, [0]).pathloss_db(d, los)
     floored = channel(ChannelParams(min_distance_m=0.1, pl_floor_los_1m=True), 4, [0]).pathloss_db(d, los)
     assert (free[0, 0, :2] < 50.84 - 1).all()
-    np.testing.assert_allclose(floored[0, 0], [50.84, 50.84, 50.84, pathloss_los_db(2.0, 10.0)])
+    np.testing.assert_allclose(floored[0, 0], [50.84, 50.84, 50.84, pathloss_los_db(2.0, 10.0, 1.0)])
 
 
 # --------------------------------------------------------------------------- per-packet success
@@ -175,7 +176,7 @@ def test_one_draw_per_packet_gives_one_minus_max_block_error():
 def test_shared_shadowing_sigma_is_the_same_for_los_and_nlos_links():
     """One sigma (3.38 dB) for every link through the two-endpoint formula; the paper's model uses 4 and
     5.7 dB by LOS state. UL and DL links read the same field."""
-    p = ChannelParams(dtype="float64")
+    p = ChannelSetting(ChannelParams(dtype="float64"))
     R, N = 3, 8
     rng = np.random.default_rng(5)
     ap = rng.uniform(2, 28, (R, N, 2))

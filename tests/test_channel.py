@@ -13,6 +13,7 @@ from netsim.world.channel import (
     SHADOWING,
     Channel,
     ChannelParams,
+    ChannelSetting,
     DbAR1,
     RayleighAR1,
     ar1_coefficient,
@@ -36,26 +37,26 @@ def channel_rngs(seed, episodes):
 
 def test_pathloss_los_values():
     # 31.84 + 21.5 log10 d + 19 log10 10
-    assert pathloss_los_db(1.0, 10.0) == pytest.approx(50.84, abs=1e-9)
-    assert pathloss_los_db(10.0, 10.0) == pytest.approx(72.34, abs=1e-9)
-    assert pathloss_los_db(30.0, 10.0) == pytest.approx(50.84 + 21.5 * 1.4771212547, abs=1e-6)
-    assert pathloss_los_db(30.0, 10.0) == pytest.approx(82.5981, abs=1e-3)
+    assert pathloss_los_db(1.0, 10.0, 1.0) == pytest.approx(50.84, abs=1e-9)
+    assert pathloss_los_db(10.0, 10.0, 1.0) == pytest.approx(72.34, abs=1e-9)
+    assert pathloss_los_db(30.0, 10.0, 1.0) == pytest.approx(50.84 + 21.5 * 1.4771212547, abs=1e-6)
+    assert pathloss_los_db(30.0, 10.0, 1.0) == pytest.approx(82.5981, abs=1e-3)
 
 
 def test_pathloss_nlos_values():
     # max(LOS, 33 + 25.5 log10 d + 20 log10 10); the NLOS formula dominates for d >= 1 m
-    assert pathloss_nlos_db(1.0, 10.0) == pytest.approx(53.0, abs=1e-9)
-    assert pathloss_nlos_db(10.0, 10.0) == pytest.approx(78.5, abs=1e-9)
-    assert pathloss_nlos_db(30.0, 10.0) == pytest.approx(90.6665, abs=1e-3)
+    assert pathloss_nlos_db(1.0, 10.0, 1.0) == pytest.approx(53.0, abs=1e-9)
+    assert pathloss_nlos_db(10.0, 10.0, 1.0) == pytest.approx(78.5, abs=1e-9)
+    assert pathloss_nlos_db(30.0, 10.0, 1.0) == pytest.approx(90.6665, abs=1e-3)
     # the max() matters where the NLOS formula is below LOS (very low carrier, short distance):
     # at 50 MHz, 1 m: LOS 31.84 + 19 log10 0.05 = 7.120 > NLOS 33 + 20 log10 0.05 = 6.979
-    assert pathloss_nlos_db(1.0, 0.05) == pytest.approx(7.1204, abs=1e-3)
+    assert pathloss_nlos_db(1.0, 0.05, 1.0) == pytest.approx(7.1204, abs=1e-3)
 
 
 def test_pathloss_clamped_below_min_distance():
     d = np.array([0.0, 0.3, 0.999, 1.0])
-    np.testing.assert_allclose(pathloss_los_db(d, 10.0), 50.84)
-    np.testing.assert_allclose(pathloss_nlos_db(d, 10.0), 53.0)
+    np.testing.assert_allclose(pathloss_los_db(d, 10.0, 1.0), 50.84)
+    np.testing.assert_allclose(pathloss_nlos_db(d, 10.0, 1.0), 53.0)
     assert pathloss_los_db(0.5, 10.0, min_distance_m=0.5) == pytest.approx(
         50.84 + 21.5 * math.log10(0.5)
     )
@@ -70,7 +71,7 @@ def test_los_probability_values():
 
 
 def test_doppler_and_ar1_coefficient():
-    p = ChannelParams()
+    p = ChannelSetting(ChannelParams())
     assert p.doppler_hz == pytest.approx(100.07, abs=0.01)
     assert p.rho == pytest.approx(0.9036, abs=1e-4)
     assert ar1_coefficient(0.0, 1e-3) == 1.0
@@ -81,7 +82,7 @@ def test_doppler_and_ar1_coefficient():
 
 
 def test_median_los_switches_at_half():
-    p = ChannelParams(clutter_density=0.2)
+    p = ChannelSetting(ChannelParams(clutter_density=0.2))
     d_star = 10.0 / -math.log(0.8) * math.log(2.0)
     assert d_star == pytest.approx(31.06, abs=0.005)
     model = LOS.get("median")(p, (1, 1, 2), [np.random.default_rng(0)])
@@ -105,7 +106,7 @@ def test_median_los_switches_at_half():
 
 
 def test_stochastic_los_fraction_matches_probability():
-    p = ChannelParams()
+    p = ChannelSetting(ChannelParams())
     R, N = 40, 25
     model = LOS.get("stochastic")(p, (R, N, N), lane_streams(1, range(R), "los"))
     for d in (1.0, 10.0, 30.0):
@@ -143,7 +144,7 @@ def test_circulant_embedding_is_exact():
 @pytest.fixture(scope="module")
 def many_fields():
     R = 3000  # fields are strongly correlated within the 30 m factory: many needed for 10%
-    p = ChannelParams()
+    p = ChannelSetting(ChannelParams())
     model = SHADOWING.get("correlated")(p, R, lane_streams(11, range(R), "shadowing"))
     n = grid_points(p.factory_size_m, p.grid_step_m)
     return p, model, model.field.reshape(R, n, n)
@@ -204,7 +205,7 @@ def test_link_shadowing_std(many_fields, name, d):
 
 
 def run_fading(name, shape, frames, seed=5, dtype="float32"):
-    p = ChannelParams(dtype=dtype)
+    p = ChannelSetting(ChannelParams(dtype=dtype))
     model = FADING.get(name)(p, shape, lane_streams(seed, range(shape[0]), "fading_ul"))
     return p, model
 
@@ -331,7 +332,7 @@ def test_channel_pathloss_by_los_state():
     ch.step(ap, dep.sensor(ap), dep.actuator(ap))
     pl = ch.pathloss_db(ch.d_ul, ch.los_ul)
     p = ch.params
-    los_pl, nlos_pl = pathloss_los_db(ch.d_ul, p.fc_ghz), pathloss_nlos_db(ch.d_ul, p.fc_ghz)
+    los_pl, nlos_pl = pathloss_los_db(ch.d_ul, p.fc_ghz, 1.0), pathloss_nlos_db(ch.d_ul, p.fc_ghz, 1.0)
     np.testing.assert_allclose(pl, np.where(ch.los_ul, los_pl, nlos_pl))
     floor = Channel(ChannelParams(min_distance_m=0.1, pl_floor_los_1m=True), 8,
                     channel_rngs(4, [0, 1]))

@@ -171,7 +171,7 @@ def _run_perfect_channel(plant_type: int, lanes: int, frames: int = 1000, zero_f
     if period is not None:
         sp = list(params.sample_periods)
         sp[plant_type] = period
-        params = ControlParams(plant1_probability=params.plant1_probability, sample_periods=tuple(sp))
+        params = ControlParams(plant1_probability=params.plant1_probability, sample_periods_frames=tuple(sp))
     ps = draw_plants(params, 4, rngs)
     assert np.all(ps.plant_type == plant_type)
     noise_rngs = [np.random.default_rng(900 + r) for r in range(lanes)]

@@ -88,6 +88,7 @@ class _Finder(ast.NodeVisitor):
         self.path, self.defaults, self.skip = path, defaults, skip
         self.hits: list[str] = []
         self._class: list[str] = []
+        self._seen: set[int] = set()  # class-body assignments, already checked as class attributes
 
     def _hit(self, node: ast.AST, what: str) -> None:
         self.hits.append(f"{self.path.relative_to(ROOT)}:{node.lineno}: {what}")
@@ -107,6 +108,7 @@ class _Finder(ast.NodeVisitor):
                 target, value = stmt.targets[0].id, stmt.value
             if target in self.defaults and value is not None and _literal(value) is not _NOT:
                 self._hit(stmt, f"class attribute {node.name}.{target} = {ast.unparse(value)}")
+                self._seen.add(id(stmt))
         self.generic_visit(node)
         self._class.pop()
 
@@ -131,7 +133,7 @@ class _Finder(ast.NodeVisitor):
         self.generic_visit(node)
 
     def visit_Assign(self, node: ast.Assign) -> None:
-        if not self._class or True:
+        if id(node) not in self._seen:
             for t in node.targets:
                 name = t.id if isinstance(t, ast.Name) else t.attr if isinstance(t, ast.Attribute) else None
                 if name in self.defaults:

@@ -123,8 +123,8 @@ def test_sisa_improves_dense_instances():
     R, N, L = 64, 15, 3
     G = _gains(rng, R, N, L)
     start = rng.integers(0, L, size=(R, N))
-    Sw = isr_weights(G)
-    one, ten = sisa(G, start, sweeps=1), sisa(G, start, sweeps=10)
+    Sw = isr_weights(G, "victim")
+    one, ten = sisa(G, start, sweeps=1, ratio="victim"), sisa(G, start, sweeps=10, ratio="victim")
     assert (total_isr(Sw, ten) <= total_isr(Sw, one) + 1e-12).all()
     assert (total_isr(Sw, one) <= total_isr(Sw, start) + 1e-12).all()
     assert total_isr(Sw, ten).mean() < 0.5 * total_isr(Sw, start).mean()
