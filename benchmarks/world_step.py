@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from netsim.rng import lane_streams
-from netsim.world.channel import Channel, ChannelParams
+from netsim.world.channel import Channel, ChannelParams, ChannelSetting
 from netsim.world.deployment import MOBILITY, DeploymentParams, drop
 
 PROFILES = {
@@ -47,7 +47,7 @@ def per_lane_us(fn, frames: int, lanes: int, repeats: int = 7) -> float:
 def build(lanes: int, n: int, mobility: str, models: dict, overrides: dict, seed: int = 7):
     episodes = list(range(lanes))
     dp = DeploymentParams(n_subnets=n)
-    cp = ChannelParams(**overrides)
+    cp = ChannelSetting(ChannelParams(**overrides), dp)
     dep = drop(dp, lane_streams(seed, episodes, "deployment"))
     mob = MOBILITY.get(mobility)(dp, dep, lane_streams(seed, episodes, "mobility"))
     keys = ("shadowing", "los", "fading_ul", "fading_dl")
@@ -63,7 +63,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=100)
     args = ap.parse_args()
     R, N, F = args.lanes, args.subnets, args.frames
-    cp = ChannelParams()
+    cp = ChannelSetting()
     m = N * N * cp.n_subbands * cp.blocks_per_subband
     print(f"R = {R} lanes, N = {N}, {4 * m} Gaussian numbers per lane per frame (UL + DL)")
 
