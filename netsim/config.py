@@ -123,6 +123,9 @@ class TraceConfig(Section):
 
 
 class Scenario(Section):
+    """A whole scenario: run settings, then the sections (every field has its default, so ``{}`` is
+    the paper's N = 15 scenario). Validation checks every name against its registry."""
+
     name: str = Field("scenario", description="name of the scenario (used in outputs)")
     seed: int = Field(1, ge=0, description="master seed of every random stream")
     episodes: int = Field(64, gt=0, description="number of episodes (lanes) of the run")
@@ -153,9 +156,9 @@ class Scenario(Section):
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
-        for name, params in protocol_sections().items():
+        for name in protocol_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
-            if check is not None:
+            if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
                 check(self, f"protocol.{name}")
         bad = [lane for lane in self.trace.lanes if lane >= self.episodes]
         if bad:
@@ -165,6 +168,20 @@ class Scenario(Section):
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(_plain(self.model_dump(mode="json")), sort_keys=False)
+
+
+def sections() -> dict[str, type[BaseModel]]:
+    """Dotted section name -> its model: deployment, channel, radio, control, protocol, then
+    ``protocol.<name>`` for every registered protocol section, then trace (the run settings are the
+    other fields of :class:`Scenario`). For ``netsim list keys``: each field's default, constraints,
+    ``description`` and ``json_schema_extra["unit"]``."""
+    out: dict[str, type[BaseModel]] = {}
+    for name, f in Scenario.model_fields.items():
+        if isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel):
+            out[name] = f.annotation
+            if f.annotation is ProtocolsConfig:
+                out.update({f"protocol.{k}": v for k, v in protocol_sections().items()})
+    return out
 
 
 def _plain(obj: Any) -> Any:

@@ -336,3 +336,12 @@ def test_cadic_lane_params_reach_the_aps_through_params():
     assert ctx.power_w[0] == pytest.approx(0.5e-3)  # k0 = 0: P_max / 2
     assert ctx.power_w[1] != pytest.approx(0.5e-3)
     assert ctx.subbands[0].sum() == 1  # thresholds above any cost: one sub-band
+
+
+def test_sections_lists_every_section_with_its_model():
+    got = config.sections()
+    assert list(got)[:5] == ["deployment", "channel", "radio", "control", "protocol"]
+    assert got["protocol.cadic"] is info("cadic").Params and got["protocol.sisa"] is info("sisa_pc").Params
+    assert got["deployment"] is DeploymentParams and got["trace"] is config.TraceConfig
+    f = got["deployment"].model_fields["factory_size_m"]
+    assert (f.default, f.description, f.json_schema_extra) == (30.0, "side of the square factory hall", {"unit": "m"})

@@ -12,7 +12,6 @@ import ast
 import inspect
 from pathlib import Path
 
-import pytest
 from pydantic import BaseModel
 
 from netsim import config
