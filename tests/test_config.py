@@ -164,6 +164,8 @@ def test_trace_kinds_against_the_message_kinds():
     ({"deployment": {"device_distance_m": [2, 1]}}, "deployment.device_distance_m"),
     ({"deployment": {"device_distance_m": [1, 3]}}, "deployment.device_distance_m"),
     ({"deployment": {"drift_clamp_m": [26, 2]}}, "deployment.drift_clamp_m"),
+    ({"deployment": {"drift_clamp_m": [2, 31]}}, "deployment.drift_clamp_m"),
+    ({"deployment": {"drift_clamp_m": [-1, 20]}}, "deployment.drift_clamp_m"),
     ({"deployment": {"n_subnets": 0}}, "deployment.n_subnets"),
     ({"seed": -1}, "seed"),
     ({"trace": {"lanes": [-1]}}, "trace.lanes"),
@@ -345,3 +347,22 @@ def test_sections_lists_every_section_with_its_model():
     assert got["deployment"] is DeploymentParams and got["trace"] is config.TraceConfig
     f = got["deployment"].model_fields["factory_size_m"]
     assert (f.default, f.description, f.json_schema_extra) == (30.0, "side of the square factory hall", {"unit": "m"})
+
+
+def test_lane_params_run_as_the_tuners_overwritten_params():
+    """``lane_params`` gives the same run as building CADIC and overwriting ``protocol.params`` with
+    (R,) arrays, the way netsim/tune.py did before the constructor argument existed."""
+    from netsim.engine.simulation import Simulation
+
+    sc = build({"episodes": 3, "frames": 12, "deployment": {"n_subnets": 4}, "protocols": ["cadic_m"]})
+    k0, k1 = np.array([0.1, 0.49, 2.0]), np.array([5.0, 16.0, 40.0])
+    thr = np.array([[10.0, 20.0], [100.0, 186.0], [1.0, 500.0]])
+    by_arg = info("cadic_m")(sc, lane_params={"k0": k0, "k1": k1, "thresholds": thr})
+    overwritten = info("cadic_m")(sc)
+    overwritten.params = {"k0": k0, "k1": k1, "thresholds": thr}
+    scalar = info("cadic_m")(sc)
+    runs = [Simulation(sc, [0, 1, 2], protocols=[], variants=[("cadic_m", p, sc)]).run()[0]
+            for p in (by_arg, overwritten, scalar)]
+    np.testing.assert_array_equal(runs[0].cost, runs[1].cost)
+    np.testing.assert_array_equal(runs[0].tx_frames, runs[1].tx_frames)
+    assert not np.array_equal(runs[0].cost, runs[2].cost)  # the per-lane values did change the run

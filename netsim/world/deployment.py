@@ -83,6 +83,9 @@ class DeploymentParams(Section):
         if self.waypoint_range_m[1] > self.factory_size_m:
             raise field_error("waypoint_range_m", f"hi {self.waypoint_range_m[1]} is outside the hall "
                               f"(factory_size_m = {self.factory_size_m})")
+        lo, hi = self.drift_clamp_m
+        if lo < 0 or hi > self.factory_size_m:
+            raise field_error("drift_clamp_m", f"[{lo}, {hi}] is not inside the hall [0, {self.factory_size_m}]")
         return self
 
     @property
