@@ -12,6 +12,7 @@ import ast
 import inspect
 from pathlib import Path
 
+import pytest
 from pydantic import BaseModel
 
 from netsim import config
@@ -83,8 +84,8 @@ def _same(a, b) -> bool:
 
 
 class _Finder(ast.NodeVisitor):
-    def __init__(self, path: Path, defaults: dict[str, list], skip: set[str]):
-        self.path, self.defaults, self.skip = path, defaults, skip
+    def __init__(self, path: Path, defaults: dict[str, list], skip: set[str], with_lookups: bool = False):
+        self.path, self.defaults, self.skip, self.with_lookups = path, defaults, skip, with_lookups
         self.hits: list[str] = []
         self._class: list[str] = []
         self._seen: set[int] = set()  # class-body assignments, already checked as class attributes
@@ -124,12 +125,25 @@ class _Finder(ast.NodeVisitor):
     visit_FunctionDef = visit_AsyncFunctionDef = _function
 
     def visit_Call(self, node: ast.Call) -> None:
+        if self.with_lookups:
+            self.lookups(node)
         for kw in node.keywords:
             if kw.arg in self.defaults:
                 v = _literal(kw.value)
                 if v is not _NOT and self._equal_default(kw.arg, v):
                     self._hit(node, f"keyword argument {kw.arg}={ast.unparse(kw.value)} (the schema default)")
         self.generic_visit(node)
+
+    def lookups(self, node: ast.Call) -> None:
+        """``mapping.get("field", literal)`` with the schema default: a resolved scenario read with the
+        default restated as the fallback."""
+        f = node.func
+        if isinstance(f, ast.Attribute) and f.attr == "get" and len(node.args) == 2:
+            key = node.args[0]
+            if isinstance(key, ast.Constant) and isinstance(key.value, str) and key.value in self.defaults:
+                v = _literal(node.args[1])
+                if v is not _NOT and self._equal_default(key.value, v):
+                    self._hit(node, f"lookup {ast.unparse(node)} (the schema default as fallback)")
 
     def visit_Assign(self, node: ast.Assign) -> None:
         if id(node) not in self._seen:
@@ -142,14 +156,14 @@ class _Finder(ast.NodeVisitor):
         self.generic_visit(node)
 
 
-def restatements(paths) -> list[str]:
+def restatements(paths, with_lookups: bool = False) -> list[str]:
     defaults = schema_defaults()
     skip_by_file: dict[str, set[str]] = {}
     for f, c in schema_class_names():
         skip_by_file.setdefault(f, set()).add(c)
     hits: list[str] = []
     for path in paths:
-        finder = _Finder(path, defaults, skip_by_file.get(str(path.resolve()), set()))
+        finder = _Finder(path, defaults, skip_by_file.get(str(path.resolve()), set()), with_lookups)
         finder.visit(ast.parse(path.read_text(), str(path)))
         hits += finder.hits
     return hits
@@ -171,16 +185,27 @@ def test_no_physics_default_outside_the_schema():
     assert not hits, "physics defaults stated outside the schema:\n" + "\n".join(hits)
 
 
+@pytest.mark.xfail(strict=True, reason="netsim/report.py (period_frames, overhead) reads the resolved scenario "
+                   "with the defaults restated as fallbacks; the integrator switches it to "
+                   "protocols.info(name).period_frames(scenario), then removes this mark")
+def test_no_lookup_restates_a_default():
+    hits = restatements(source_files(), with_lookups=True)
+    assert not hits, "physics defaults restated as lookup fallbacks:\n" + "\n".join(hits)
+
+
 def test_the_walk_finds_a_restated_default(tmp_path):
-    """The check can fail: a module restating defaults in each of the four ways is flagged."""
+    """The check can fail: a module restating defaults in each of the five ways is flagged."""
     bad = ROOT / "netsim" / "_restated_for_test.py"
     src = ("class P:\n    fc_ghz = 10.0\n"
            "def f(x, subnet_radius_m=2.0):\n    return x\n"
            "def g():\n    return f(1, clutter_density=0.35)\n"
-           "speed_mps = 3.0\n")
+           "speed_mps = 3.0\n"
+           "def h(sc):\n    return sc.get('n_subnets', 15)\n")
     bad.write_text(src)
     try:
         hits = restatements([bad])
+        with_lookups = restatements([bad], with_lookups=True)
     finally:
         bad.unlink()
     assert len(hits) == 4, hits
+    assert len(with_lookups) == 5, with_lookups
