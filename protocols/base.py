@@ -8,9 +8,24 @@ of a scenario's ``protocols``.
 The engine calls, for AP n in all R lanes at once: ``decide(ctx)`` at the start of every frame (a
 plain function, or a generator that may wait on events, e.g. another subnetwork's reference signal),
 then ``after_ul(ctx)`` after the UL slot. A centralised protocol also provides ``parent(pctx)``, the
-generator body of the parent-controller process. A protocol sees only its contexts
-(``netsim.engine.context.APContext`` and ``ParentContext``: the frame, R, N, L, K, ``p_max_w``, the
-received messages, sensing and sending): never the medium or the world.
+generator body of the parent-controller process. A protocol sees only its contexts, never the medium
+or the world (``netsim.engine.context``; arrays have the leading lane axis R):
+
+Both contexts: ``frame`` (int, from 0), ``frames`` (per episode), ``R``, ``N``, ``L``, ``K``,
+``p_max_w`` (W), ``params`` (the protocol's ``params`` dict), ``inbox`` (received messages),
+``take(kind) -> list[Message]`` (removes them), ``all_lanes`` ((R,) bool, read-only).
+
+``APContext`` (AP ``n``): ``allocate(power_w (R,) W, subbands (R, L) bool)`` this frame's
+allocation (zero power or no sub-band: no transmission); ``power_w``, ``subbands``, ``active`` the
+current one; ``state`` (dict, the protocol's per-AP memory); ``estimated_cost(mode) -> (R,)`` χ̂
+("true", "predicted", "received"); ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
+slot); ``sense_links(db_mean=False) -> (R, N, L)`` linear UL gains into this AP (L (N - 1)
+operations); ``sense_references(wideband=False) -> (R, L) W``; ``send_reference(subbands (R, L),
+power_w (R,))``; ``reference_heard(m) -> event``; ``report(kind, payload, lanes=None)`` to the
+parent over the backhaul; ``draws(key) -> array`` from :meth:`Protocol.setup`.
+
+``ParentContext``: ``send(kind, n, payload, lanes=None)`` to AP n over the backhaul;
+``wait_frame() -> event`` (the next frame's start).
 """
 from __future__ import annotations
 
