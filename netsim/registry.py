@@ -21,6 +21,10 @@ class Registry:
 
         return deco
 
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (tests and plugins that register temporarily)."""
+        del self._items[name]
+
     def get(self, name: str) -> Any:
         try:
             return self._items[name]

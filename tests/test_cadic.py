@@ -178,7 +178,6 @@ def test_parameters_arrive_by_one_params_message():
 
 
 # -------------------------------------------------------------------------------- the χ̂ estimates
-@PROTOCOLS.register("_test_chi_probe")
 class _ChiProbe(FixedPower):
     """FP that records the three χ̂ estimates of its AP every frame (test only)."""
 
@@ -192,9 +191,13 @@ class _ChiProbe(FixedPower):
 
 
 def _probe(sensor_noise):
-    sc = _scenario(**{"protocols": ["_test_chi_probe"], "frames": 80, "deployment.n_subnets": 1,
-                      "control.sample_periods_frames": [1, 1], "control.sensor_noise": sensor_noise})
-    sim = Simulation(sc, [0, 1, 2])
+    PROTOCOLS.register("_test_chi_probe")(_ChiProbe)  # registered only while it runs: the registry
+    try:  # order is every scenario's default protocol list
+        sc = _scenario(**{"protocols": ["_test_chi_probe"], "frames": 80, "deployment.n_subnets": 1,
+                          "control.sample_periods_frames": [1, 1], "control.sensor_noise": sensor_noise})
+        sim = Simulation(sc, [0, 1, 2])
+    finally:
+        PROTOCOLS.unregister("_test_chi_probe")
     xs = [sim.networks[0].x.copy()]
     sim.observers.append(lambda s: xs.append(s.networks[0].x.copy()))
     res = sim.run()[0]

@@ -142,7 +142,7 @@ def test_a_model_registered_later_is_known():
     try:
         assert build({"channel": {"fading": "flat_test"}}).channel.fading == "flat_test"
     finally:
-        del FADING._items["flat_test"]
+        FADING.unregister("flat_test")
     rejected({"channel": {"fading": "flat_test"}})
 
 
@@ -268,7 +268,7 @@ def toy_protocol():
     try:
         yield Toy
     finally:
-        del PROTOCOLS._items["toy"]
+        PROTOCOLS.unregister("toy")
 
 
 def test_a_protocol_registered_later_gets_its_section(toy_protocol):
