@@ -17,7 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config
+from netsim import config, files
 from netsim.engine.message import Kind
 from netsim.errors import UserError
 
@@ -121,16 +121,14 @@ def _part_dir(out: Path, episodes: list[int]) -> Path:
 
 
 def _commit(out: Path, episodes: list[int], tables: dict[str, bytes]) -> None:
-    final = _part_dir(out, episodes)
-    tmp = final.with_name(final.name + f".tmp{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for name, data in tables.items():
-        table = _from_ipc(data)
-        if name in ("trace", "plant_trace") and table.num_rows == 0:
-            continue
-        pq.write_table(table, tmp / f"{name}.parquet")
-    os.replace(tmp, final)
+    """Write one batch's tables as a new part directory (atomically: a reader sees all or none)."""
+    with files.atomic_path(_part_dir(out, episodes)) as tmp:
+        tmp.mkdir(parents=True)
+        for name, data in tables.items():
+            table = _from_ipc(data)
+            if name in ("trace", "plant_trace") and table.num_rows == 0:
+                continue
+            pq.write_table(table, tmp / f"{name}.parquet")
 
 
 def _identity(sc) -> dict:
@@ -141,23 +139,18 @@ def _identity(sc) -> dict:
 
 
 def _prepare_dir(out: Path, sc) -> None:
-    """Create ``out`` or check that it holds part of the same run."""
+    """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
+    scenario; remove the parts a killed process left half-written."""
     import yaml
 
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / PARTS).mkdir(exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot create the run directory ({exc.strerror})") from None
-    if not os.access(out, os.W_OK):
-        raise UserError(f"--out {out}: the run directory is not writable")
+    files.prepare_dir(out / PARTS)
     existing = out / "scenario.yaml"
     if existing.exists():
         old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
         if _identity(old) != _identity(sc):
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
-    _atomic_write(existing, sc.to_yaml())
-    for stale in (out / PARTS).glob("*.tmp*"):
+    files.atomic_write(existing, sc.to_yaml())
+    for stale in (out / PARTS).glob(f"*{files.TMP_MARK}*"):
         shutil.rmtree(stale, ignore_errors=True)
 
 
@@ -165,17 +158,11 @@ def _committed(out: Path) -> list[tuple[int, int]]:
     """Episode ranges (first, last) of the batches already committed to ``out``."""
     done = []
     for p in (out / PARTS).glob("episodes-*"):
-        if ".tmp" in p.name:
+        if files.TMP_MARK in p.name:
             continue
         _, a, b = p.name.split("-")
         done.append((int(a), int(b)))
     return sorted(done)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _executor(kind: str, workers: int) -> Callable:
@@ -225,25 +212,26 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
     from tqdm import tqdm
 
     out = Path(out)
-    _prepare_dir(out, sc)
-    t0 = time.perf_counter()
-    done = {e for a, b in _committed(out) for e in range(a, b + 1)}
-    remaining = [e for e in range(sc.episodes) if e not in done]
-    todo = plan_batches(remaining, sc.batch)
-    resumed = sc.episodes - len(remaining)
-    workers = workers or os.cpu_count() or 1
-    data = sc.model_dump(mode="json")
-    mapper = _executor(executor, min(workers, max(len(todo), 1)))
-    bar = tqdm(total=sc.episodes, initial=resumed, unit="ep", desc=sc.name, disable=not progress,
-               dynamic_ncols=True, smoothing=0.1)
-    try:
-        for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
-            _commit(out, episodes, tables)
-            bar.update(len(episodes))
-    finally:
-        bar.close()
-    seconds = time.perf_counter() - t0
-    _finalise(out, sc, seconds, resumed)
+    with files.output_dir(out):  # a run stopped by bad input leaves no directory it made
+        _prepare_dir(out, sc)
+        t0 = time.perf_counter()
+        done = {e for a, b in _committed(out) for e in range(a, b + 1)}
+        remaining = [e for e in range(sc.episodes) if e not in done]
+        todo = plan_batches(remaining, sc.batch)
+        resumed = sc.episodes - len(remaining)
+        workers = workers or os.cpu_count() or 1
+        data = sc.model_dump(mode="json")
+        mapper = _executor(executor, min(workers, max(len(todo), 1)))
+        bar = tqdm(total=sc.episodes, initial=resumed, unit="ep", desc=sc.name, disable=not progress,
+                   dynamic_ncols=True, smoothing=0.1)
+        try:
+            for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+                _commit(out, episodes, tables)
+                bar.update(len(episodes))
+        finally:
+            bar.close()
+        seconds = time.perf_counter() - t0
+        _finalise(out, sc, seconds, resumed)
     return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
 
 
@@ -257,16 +245,15 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
             continue
         table = pa.concat_tables([pq.read_table(p) for p in parts])
         table = table.sort_by([(k, "ascending") for k in SORT_KEYS[name]])
-        tmp = out / f".{name}.parquet.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, out / f"{name}.parquet")
+        with files.atomic_path(out / f"{name}.parquet") as tmp:
+            pq.write_table(table, tmp)
     info = {
         "scenario": sc.name, "seed": sc.seed, "episodes": sc.episodes, "frames": sc.frames,
         "n_subnets": sc.deployment.n_subnets, "protocols": list(sc.protocols), "batch": sc.batch,
         "seconds_last_invocation": round(seconds, 3), "episodes_resumed": resumed,
         "versions": versions(), "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
-    _atomic_write(out / "run.json", json.dumps(info, indent=2))
+    files.atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 
 VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic",

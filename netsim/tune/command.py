@@ -1,0 +1,238 @@
+"""``netsim tune``: the command line and the study loop (ask a batch, evaluate it, tell it)."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from netsim import config, files, runner
+from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
+from netsim.errors import UserError
+from netsim.tune.lanes import Evaluator, objective_values, trial_statistics
+from netsim.tune.outputs import write_outputs
+from netsim.tune.space import suggest_params
+from netsim.tune.storage import (OWNER_ATTR, SETUP_ATTR, _diff_keys, _one_line, fail_stale_trials,
+                                 make_sampler, open_storage, setup_fingerprint)
+
+PROTOCOL_CHOICES = ("cadic", "cadic_m")
+STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a time
+
+
+DESCRIPTION = """\
+Tune CADIC's k0, k1 and sub-band thresholds z1 < z2 < ... with Optuna's multi-objective TPE
+(paper: "CADIC parameter tuning"; defaults: its 400 trials, 100 start-up trials, 24 candidates,
+20 episodes). Two objectives, both minimised, over all plants of episodes 0..E-1 of the scenario's
+seed (the same episodes for every trial): the mean and the maximum finite-horizon cost.
+Search space: k0 in [0,1], k1 in (0,100], z1 in (k1,200], z_i in (z_{i-1},100(i+1)].
+Re-running the same command resumes the study (Ctrl-C keeps every finished trial)."""
+EPILOG = """\
+--objective raw | log
+  raw (default, the paper's): mean and max of the cost. Use it when the plants stay stable
+      for most parameter sets (costs of order 1-100): the mean then measures typical control
+      quality directly.
+  log: mean and max of log10(cost). Use it when some plants diverge (costs of 1e6-1e7): one
+      diverged plant then dominates the raw mean, most trials look equally bad and TPE gets
+      little signal; log10 keeps ranking them by how many plants diverge and by the typical
+      cost (the mean becomes the geometric mean; the max ranks trials as the raw max does).
+  In doubt, look at max_cost in trials.csv: if many trials reach 1e6 and the Pareto set is one
+  or two points, tune again with --objective log (another --study or --out).
+
+outputs in --out DIR (default runs/tune-NAME): trials.csv, pareto.csv, pareto.png, best.yaml
+(for `netsim run SCENARIO --set-file DIR/best.yaml`), tune.json, scenario.yaml, and the study
+journal study.journal unless --storage is given.
+
+example:
+  netsim tune scenarios/paper-n15.yaml --trials 400 --episodes 20 --workers 2
+  netsim run scenarios/paper-n15.yaml --set-file runs/tune-paper-n15/best.yaml --protocols cadic"""
+
+
+def add_parser(sub, scenario_args) -> None:
+    sp = sub.add_parser("tune", help="tune CADIC's parameters with multi-objective TPE (Optuna)",
+                        description=DESCRIPTION, epilog=EPILOG,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    scenario_args(sp, with_run_flags=False)
+    sp.add_argument("--trials", type=_positive_int, default=400,
+                    help="finished trials the study should hold in total (default 400)")
+    sp.add_argument("--startup", type=_nonnegative_int, default=100,
+                    help="random start-up trials before TPE (default 100)")
+    sp.add_argument("--candidates", type=_positive_int, default=24,
+                    help="TPE candidates per suggestion, n_ei_candidates (default 24)")
+    sp.add_argument("--episodes", type=_positive_int, default=20,
+                    help="episodes 0..E-1 per trial, the same for every trial (default 20)")
+    sp.add_argument("--seed", type=int, default=None,
+                    help="TPE sampler seed (default: the scenario's seed; the episodes always use the "
+                         "scenario's seed, change it with --set seed=...)")
+    sp.add_argument("--storage", metavar="URL",
+                    help="Optuna RDB URL (sqlite:///tune.db, postgresql://user@host/db, ...) or a "
+                         "*.journal file (default: DIR/study.journal)")
+    sp.add_argument("--study", metavar="NAME", help="study name (default tune-NAME[-cadic_m])")
+    sp.add_argument("--out", metavar="DIR", help="output directory (default runs/<study name>)")
+    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
+    sp.add_argument("--objective", choices=("raw", "log"), default="raw",
+                    help="statistics of the cost (raw, the paper's) or of log10(cost); see below")
+    sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
+    sp.add_argument("--trial-batch", type=_positive_int, default=16, metavar="B",
+                    help="trials asked and evaluated together over one world (default 16; the random "
+                         "start-up trials max(B, 64) at a time)")
+    sp.add_argument("--engine", choices=("lanes", "variants"), default="lanes",
+                    help="lanes: the batch's trials as lanes of one network (fast, default); "
+                         "variants: one network per trial (reference)")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.set_defaults(fn=cmd_tune)
+
+
+def _overrides(args) -> dict:
+    return config.command_line_overrides(getattr(args, "set", None), getattr(args, "set_file", None))
+
+
+def cmd_tune(args) -> int:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sc = config.load(args.scenario, _overrides(args))
+    protocol = args.protocol
+    study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")
+    out = Path(args.out or f"runs/{study_name}")
+    with files.output_dir(out):  # bad input found below leaves no directory made here
+        return _tune(args, sc, out, study_name)
+
+
+def _tune(args, sc, out: Path, study_name: str) -> int:
+    """The study loop of ``cmd_tune`` in the prepared directory ``out``."""
+    import optuna
+    from optuna.trial import TrialState
+    from tqdm import tqdm
+
+    L1 = sc.radio.n_subbands - 1
+    protocol, objective, E = args.protocol, args.objective, args.episodes
+    storage, storage_desc = open_storage(args.storage, out)
+    try:
+        study = optuna.create_study(study_name=study_name, storage=storage, load_if_exists=True,
+                                    directions=["minimize", "minimize"])
+    except Exception as exc:
+        raise UserError(f"--storage {storage_desc}: cannot open study {study_name} ({_one_line(exc)})") from None
+    if len(study.directions) != 2 or any(d != optuna.study.StudyDirection.MINIMIZE for d in study.directions):
+        raise UserError(f"study {study_name} in {storage_desc} is not a two-objective minimisation study")
+    setup = setup_fingerprint(sc, E, protocol, objective)
+    old = study.user_attrs.get(SETUP_ATTR)
+    if old is None:
+        if study.get_trials(deepcopy=False):
+            raise UserError(f"study {study_name} in {storage_desc} was not made by netsim tune; use another --study")
+        study.set_user_attr(SETUP_ATTR, setup)
+    elif old != setup:
+        keys = ", ".join(_diff_keys(old, setup)[:4])
+        raise UserError(f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
+                        f"use the same ones, or another --study / --out")
+    files.atomic_write(out / "scenario.yaml", sc.to_yaml())
+    stale = fail_stale_trials(study, storage)
+
+    seed = sc.seed if args.seed is None else args.seed
+    workers = args.workers or os.cpu_count() or 1
+    owner = f"{socket.gethostname()}:{os.getpid()}"
+    meta = {"study": study_name, "storage": storage_desc, "scenario": str(args.scenario),
+            "scenario_name": sc.name, "seed": sc.seed, "episodes": E, "frames": sc.frames,
+            "n_subnets": sc.deployment.n_subnets, "protocol": protocol, "objective": objective,
+            "trials_target": args.trials, "sampler": {"name": "TPESampler", "seed": seed,
+                                                      "n_startup_trials": args.startup,
+                                                      "n_ei_candidates": args.candidates,
+                                                      "multivariate": False, "constant_liar": True,
+                                                      "reseeded": "per batch from (seed, finished trials)"},
+            "trial_batch": args.trial_batch, "workers": workers, "engine": args.engine}
+
+    def n_complete() -> int:
+        return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+
+    def best_so_far() -> dict:
+        vals = [t.values for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
+        if not vals:
+            return {}
+        v = np.array(vals, float)
+        return {"mean": f"{v[:, 0].min():.4g}", "max": f"{v[:, 1].min():.4g}"}
+
+    resumed = n_complete()
+    evaluator = Evaluator(sc, protocol, E, workers, args.engine)
+    bar = tqdm(total=args.trials, initial=min(resumed, args.trials), unit="trial", desc=study_name,
+               disable=args.quiet, dynamic_ncols=True, file=sys.stderr)
+    bar.set_postfix(best_so_far())
+    evaluated, t_eval, pending = 0, 0.0, []
+    t0 = time.perf_counter()
+    interrupted = False
+    try:
+        while True:
+            done = n_complete()
+            if done >= args.trials:
+                break
+            n = min(args.trial_batch, args.trials - done)
+            if done < args.startup:  # random trials do not depend on results: larger batches
+                n = min(max(args.trial_batch, STARTUP_BATCH), args.trials - done, args.startup - done)
+            study.sampler = make_sampler(seed, done, args.startup, args.candidates)
+            pending, params = [], []
+            for _ in range(n):
+                trial = study.ask()
+                pending.append(trial)
+                trial.set_user_attr(OWNER_ATTR, owner)
+                params.append(suggest_params(trial, L1))
+            t1 = time.perf_counter()
+            cost, failed = evaluator(params)
+            t_eval += time.perf_counter() - t1
+            for b, trial in enumerate(pending):
+                stats = trial_statistics(cost[b], failed[b])
+                for k, v in stats.items():
+                    trial.set_user_attr(k, v)
+                study.tell(trial, objective_values(stats, objective))
+            evaluated += len(pending)
+            pending = []
+            bar.update(n)
+            bar.set_postfix(best_so_far())
+    except KeyboardInterrupt:
+        interrupted = True
+        evaluator.close(abort=True)
+        for trial in pending:
+            try:
+                study.tell(trial, state=TrialState.FAIL)
+            except Exception:
+                pass
+        raise
+    finally:
+        bar.close()
+        evaluator.close()
+        seconds = time.perf_counter() - t0
+        speed = evaluated * E / t_eval if t_eval > 0 else float("nan")
+        meta.update({"trials_evaluated_now": evaluated, "trials_resumed": resumed, "stale_trials_failed": stale,
+                     "seconds_last_invocation": round(seconds, 3), "seconds_evaluating": round(t_eval, 3),
+                     "trial_episodes_per_second": None if math.isnan(speed) else round(speed, 3),
+                     "worker_cpu_seconds": round(evaluator.cpu_seconds, 3),
+                     "interrupted": interrupted, "versions": runner.versions()})
+        log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
+        chosen = write_outputs(out, study, sc, L1, objective, protocol, meta, log)
+
+    total = n_complete()
+    print(f"{study_name}: {total} finished trials ({resumed} resumed, {evaluated} run now) -> {out}")
+    if chosen is not None:
+        from analysis.tables import render
+
+        cols = ["number", "k0", "k1"] + [f"z{i}" for i in range(1, L1 + 1)] + \
+               ["objective_mean", "objective_max", "mean_cost", "max_cost", "failed_fraction"]
+        print(f"Pareto set ({len(chosen['pareto_rows'])} trials, objective {objective}):")
+        print(render(chosen["pareto_rows"], cols), end="")
+        p = {"k0": chosen["k0"], "k1": chosen["k1"], "thresholds": [chosen[f"z{i}"] for i in range(1, L1 + 1)]}
+        thr = ", ".join(f"{z:.4g}" for z in p["thresholds"])
+        print(f"chosen: trial {chosen['number']} ({chosen['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
+              f"thresholds = [{thr}]; mean cost {chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g}"
+              f" -> {out / 'best.yaml'}")
+    if evaluated:
+        print(f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s ({seconds:.1f} s with sampling and "
+              f"storage) = {evaluated * E / t_eval:.2f} "
+              f"trial-episodes/s ({sc.frames} frames, N = {sc.deployment.n_subnets}, {evaluator.workers} "
+              f"workers, trial batch {args.trial_batch}, engine {args.engine}); worker CPU "
+              f"{evaluator.cpu_seconds:.1f} s = {evaluated * E / max(evaluator.cpu_seconds, 1e-9):.2f} "
+              f"trial-episodes per CPU second")
+    else:
+        print("speed: no trial run in this invocation (the study already holds --trials finished trials)")
+    return 0

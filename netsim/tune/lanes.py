@@ -1,0 +1,187 @@
+"""Evaluating trials: batches of parameter sets run over one world per episode chunk, either as the
+lanes of one CADIC network (``engine="lanes"``: lane b*e + j = trial b, episode j) or as one
+network per trial (``engine="variants"``), in a persistent pool of worker processes."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from netsim import config
+from netsim.tune.space import overrides_of
+
+STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction")
+MAX_LANES_PER_TASK = 1024  # trials x episodes of one worker task (memory ~ 1 MB per lane at N = 15)
+
+
+# ---- CADIC with one parameter set per lane ----------------------------------------------------
+def _lane_protocol(name: str, scenario, k0: np.ndarray, k1: np.ndarray, thresholds: np.ndarray):
+    """The registered CADIC (or CADIC-M) whose PARAMS carry k0, k1 (R,) and thresholds (R, L-1) per
+    lane: its policy functions take per-lane parameters, so everything else (the PARAMS message,
+    sensing, ranking, the random initial sub-band, CADIC-M's gate, the protocol name that keys its
+    random streams) is the protocol's own."""
+    from protocols import PROTOCOLS
+
+    protocol = PROTOCOLS.get(name)(scenario)
+    protocol.params = {"k0": np.asarray(k0, float), "k1": np.asarray(k1, float),
+                       "thresholds": np.asarray(thresholds, float)}
+    return protocol
+
+
+class _TiledWorld:
+    """The world of e episodes seen as B*e lanes (B copies, trial-major): every array whose first
+    axis is the lane axis, and every dataclass made of such arrays (the plants), is tiled B times;
+    everything else is the inner world's. Tiled values are cached until the next ``advance``."""
+
+    def __init__(self, inner, copies: int):
+        self._inner, self._copies, self._cache = inner, int(copies), {}
+        self.episodes = list(inner.episodes) * self._copies
+        self.R = inner.R * self._copies
+
+    def _tile(self, v):
+        r, b = self._inner.R, self._copies
+        if isinstance(v, np.ndarray):
+            if v.ndim >= 1 and v.shape[0] == r:
+                return np.tile(v, (b,) + (1,) * (v.ndim - 1))
+            return v
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            arrays = {f.name: getattr(v, f.name) for f in dataclasses.fields(v)
+                      if isinstance(getattr(v, f.name), np.ndarray)}
+            if arrays and all(a.ndim >= 1 and a.shape[0] == r for a in arrays.values()):
+                return dataclasses.replace(v, **{k: self._tile(a) for k, a in arrays.items()})
+        return v
+
+    def advance(self) -> None:
+        self._inner.advance()
+        self._cache.clear()
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name in ("_inner", "_copies", "_cache"):
+            raise AttributeError(name)
+        cache = self._cache
+        if name not in cache:
+            cache[name] = self._tile(getattr(self._inner, name))
+        return cache[name]
+
+
+def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol):
+    """A Simulation whose only network is ``protocol`` over the tiled world of ``episodes``."""
+    from netsim.engine.simulation import Simulation
+    from netsim.world.world import World
+
+    world = _TiledWorld(World(scenario, episodes), copies)
+    return Simulation(scenario, world.episodes, protocols=[], variants=[(protocol.name, protocol, scenario)],
+                      world=world)
+
+
+def _with_params(data: dict, params: dict):
+    return config.build(config.apply_overrides(data, overrides_of(params)), "tune trial")
+
+
+def evaluate_chunk(scenario_data: dict, protocol: str, episodes: list[int], params: list[dict],
+                   engine: str = "lanes") -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, N),
+    failed (B, e, N))."""
+    from netsim.engine.simulation import Simulation
+
+    sc = config.build(scenario_data)
+    B, e, N = len(params), len(episodes), sc.deployment.n_subnets
+    if engine == "lanes":
+        k0 = np.repeat([p["k0"] for p in params], e)
+        k1 = np.repeat([p["k1"] for p in params], e)
+        thr = np.repeat(np.array([p["thresholds"] for p in params], float).reshape(B, -1), e, axis=0)
+        proto = _lane_protocol(protocol, sc, k0, k1, thr)
+        res = _lanes_simulation(sc, episodes, B, proto).run()[0]
+        return episodes, res.cost.reshape(B, e, N), res.failed.reshape(B, e, N)
+    if engine == "variants":
+        variants = [(f"trial{i}", protocol, _with_params(scenario_data, p)) for i, p in enumerate(params)]
+        results = Simulation(sc, episodes, variants=variants).run()
+        return episodes, np.stack([r.cost for r in results]), np.stack([r.failed for r in results])
+    raise ValueError(f"unknown engine {engine!r}")
+
+
+def _timed_chunk(*args) -> tuple[tuple, float]:
+    """evaluate_chunk and the CPU seconds it took in its process."""
+    t = time.process_time()
+    out = evaluate_chunk(*args)
+    return out, time.process_time() - t
+
+
+def episode_chunks(n_episodes: int, n_trials: int, workers: int) -> list[list[int]]:
+    """Episodes 0..E-1 in contiguous chunks: one per worker, more if a task would exceed
+    MAX_LANES_PER_TASK lanes."""
+    per_task = max(1, MAX_LANES_PER_TASK // max(1, n_trials))
+    parts = max(1, min(max(workers, math.ceil(n_episodes / per_task)), n_episodes))
+    return [list(map(int, c)) for c in np.array_split(np.arange(n_episodes), parts)]
+
+
+def trial_statistics(cost: np.ndarray, failed: np.ndarray) -> dict:
+    """Statistics of one trial's (E, N) finite-horizon costs (NaN, a diverged plant, as +inf)."""
+    c = np.where(np.isnan(cost), np.inf, np.asarray(cost, float))
+    with np.errstate(divide="ignore"):
+        lg = np.log10(np.maximum(c, np.finfo(float).tiny))
+    return {"mean_cost": float(c.mean()), "max_cost": float(c.max()),
+            "mean_log10_cost": float(lg.mean()), "max_log10_cost": float(lg.max()),
+            "failed_fraction": float(np.mean(failed))}
+
+
+def objective_values(stats: dict, objective: str) -> tuple[float, float]:
+    if objective == "log":
+        return stats["mean_log10_cost"], stats["max_log10_cost"]
+    return stats["mean_cost"], stats["max_cost"]
+
+
+class Evaluator:
+    """Evaluates batches of trials on episodes 0..E-1, over a persistent process pool."""
+
+    def __init__(self, sc, protocol: str, episodes: int, workers: int, engine: str):
+        self.data = sc.model_dump(mode="json")
+        self.protocol, self.episodes, self.engine = protocol, int(episodes), engine
+        self.workers = max(1, min(int(workers), self.episodes))
+        self.N = sc.deployment.n_subnets
+        self.cpu_seconds = 0.0  # summed over the worker tasks
+        self._pool = None
+
+    def _get_pool(self):
+        if self._pool is None and self.workers > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
+        return self._pool
+
+    def __call__(self, params: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+        """Costs and failure flags (B, E, N) of the trials ``params``."""
+        B, E = len(params), self.episodes
+        cost = np.full((B, E, self.N), np.nan)
+        failed = np.zeros((B, E, self.N), bool)
+        chunks = episode_chunks(E, B, self.workers)
+        args = [(self.data, self.protocol, chunk, params, self.engine) for chunk in chunks]
+        pool = self._get_pool()
+        if pool is None:
+            outs = (_timed_chunk(*a) for a in args)
+        else:
+            futures = [pool.submit(_timed_chunk, *a) for a in args]
+            outs = (f.result() for f in futures)
+        for (eps, c, f), cpu in outs:
+            cost[:, eps] = c
+            failed[:, eps] = f
+            self.cpu_seconds += cpu
+        return cost, failed
+
+    def close(self, abort: bool = False) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if abort:  # do not wait for the running chunks of an abandoned batch
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=not abort, cancel_futures=True)
+
+
+def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C

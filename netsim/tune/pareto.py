@@ -1,0 +1,35 @@
+"""The Pareto set of the finished trials and the rule that chooses one of them (paper: "the
+parameters set that minimizes both objectives")."""
+from __future__ import annotations
+
+import numpy as np
+
+def pareto_mask(f: np.ndarray) -> np.ndarray:
+    """(n,) bool: rows of ``f`` (n, 2) not dominated (<= in both, < in one) by another row."""
+    f = np.asarray(f, float)
+    n = len(f)
+    mask = np.ones(n, bool)
+    for i in range(n):
+        le = np.all(f <= f[i], axis=1)
+        lt = np.any(f < f[i], axis=1)
+        if np.any(le & lt):
+            mask[i] = False
+    return mask
+
+
+def choose(f: np.ndarray, mask: np.ndarray) -> tuple[int, str]:
+    """Index of the chosen row and the rule that applied (the paper's: minimise both objectives;
+    else the smallest sum of objectives min-max normalised over the Pareto set). Ties: first row."""
+    f = np.asarray(f, float)
+    best = np.all(f == f.min(axis=0), axis=1)
+    if best.any():
+        return int(np.flatnonzero(best)[0]), "minimises both objectives"
+    idx = np.flatnonzero(mask)
+    p = f[idx]
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    with np.errstate(invalid="ignore"):
+        score = np.nan_to_num(((p - lo) / span).sum(axis=1), nan=np.inf)
+    k = int(np.argmin(score))
+    return int(idx[k]), (f"no trial minimises both objectives; smallest sum of min-max-normalised "
+                         f"objectives over the Pareto set ({len(idx)} trials, score {score[k]:.4g})")

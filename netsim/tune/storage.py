@@ -1,0 +1,104 @@
+"""Where a study lives (an Optuna journal file or RDB URL), what defines it (its setup
+fingerprint, refused if it changes), stale trials of dead processes, and the per-batch sampler."""
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+
+import numpy as np
+
+from netsim.errors import UserError
+
+OWNER_ATTR = "netsim_owner"
+SETUP_ATTR = "netsim_setup"
+
+
+def _redact(url: str) -> str:
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:
+        return url
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    msg = text[0] if text else ""
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def open_storage(url: str | None, out: Path):
+    """(storage, description). Default: a journal file DIR/study.journal."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    if url is None or ("://" not in url and url.endswith((".journal", ".log"))):
+        path = out / "study.journal" if url is None else Path(url)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return JournalStorage(JournalFileBackend(str(path))), f"journal file {path}"
+        except Exception as exc:
+            raise UserError(f"--storage {path}: cannot open the journal file ({_one_line(exc)})") from None
+    try:
+        storage = optuna.storages.RDBStorage(url)
+    except Exception as exc:
+        raise UserError(f"--storage {_redact(url)}: cannot open ({_one_line(exc)})") from None
+    return storage, _redact(url)
+
+
+def setup_fingerprint(sc, episodes: int, protocol: str, objective: str) -> dict:
+    """What defines a study's objectives: the resolved scenario without the tuned keys and the
+    work-splitting ones, plus episodes, protocol and objective."""
+    data = sc.model_dump(mode="json")
+    for key in ("name", "episodes", "batch", "protocols", "trace"):
+        data.pop(key, None)
+    cadic = dict(data["protocol"]["cadic"])
+    for key in ("k0", "k1", "thresholds"):
+        cadic.pop(key, None)
+    data["protocol"] = {**data["protocol"], "cadic": cadic}
+    return {"scenario": data, "episodes": int(episodes), "protocol": protocol, "objective": objective}
+
+
+def _diff_keys(a, b, prefix="") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _diff_keys(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def fail_stale_trials(study, storage) -> int:
+    """Mark FAIL the RUNNING trials left by a dead ``netsim tune`` process of this host."""
+    from optuna.trial import TrialState
+
+    host, n = socket.gethostname(), 0
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        owner = t.user_attrs.get(OWNER_ATTR, "")
+        h, _, pid = owner.rpartition(":")
+        if h == host and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+            n += 1
+    return n
+
+
+def make_sampler(seed: int, finished: int, startup: int, candidates: int):
+    """The TPE sampler for the batch asked after ``finished`` finished trials (see module doc)."""
+    import optuna
+
+    batch_seed = int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(finished)]).generate_state(1)[0])
+    return optuna.samplers.TPESampler(seed=batch_seed, n_startup_trials=startup, n_ei_candidates=candidates,
+                                      multivariate=False, constant_liar=True)
