@@ -10,8 +10,8 @@ protocols on the same episodes (A's seed, episode indices 0..E-1: common random 
 variant leaves the world unchanged) with :func:`netsim.runner.run` into ``OUT/<variant>/``, so an
 interrupted ablation resumes where it stopped.
 
-Two tables come out (printed, and written to ``OUT/ablation.csv``, ``OUT/ablation_ranking.csv`` and
-``OUT/ablation.md``):
+Two tables come out (built by :mod:`analysis.ablation`; printed, and written to ``OUT/ablation.csv``,
+``OUT/ablation_ranking.csv`` and ``OUT/ablation.md``):
 
 * variant x protocol: median, 99% and 99.9% finite-horizon cost with cluster-bootstrap confidence
   intervals (whole episodes resampled), mean cost, UL and DL packet error rate;
@@ -22,18 +22,17 @@ Two tables come out (printed, and written to ``OUT/ablation.csv``, ``OUT/ablatio
 """
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
+from analysis.ablation import cost_rows, fmt_value, ranking_rows, render_costs, render_ranking, write_tables
+from netsim import config, files
 from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int
-from netsim import config
 from netsim.errors import UserError
 
 __all__ = [
@@ -46,8 +45,6 @@ __all__ = [
     "components",
     "variants",
     "run",
-    "cost_rows",
-    "ranking_rows",
     "add_parser",
 ]
 
@@ -74,10 +71,6 @@ COMPONENTS: dict[str, tuple[str, ...]] = {
 
 BASELINE = "baseline"
 ALL = "all"
-# CADIC variants compared with SISA in the ranking table (those that were run).
-RANKED_PAIRS = (("cadic", "sisa"), ("cadic_m", "sisa"))
-CSV_DIGITS = 10  # significant digits of the numbers in the written CSV files
-RANK_QUANTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,15 +113,7 @@ class Component:
 
     def describe(self, side: int = 1) -> str:
         """``key=value, ...`` with the values of A (side 0) or B (side 1)."""
-        return ", ".join(f"{k}={_fmt_value(v[side])}" for k, v in self.changes.items())
-
-
-def _fmt_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, list):
-        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
-    return str(v)
+        return ", ".join(f"{k}={fmt_value(v[side])}" for k, v in self.changes.items())
 
 
 def components(a, b) -> list[Component]:
@@ -244,23 +229,20 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
                         f"{', '.join(IGNORED)}); nothing to ablate")
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot create the directory ({exc.strerror})") from None
-    _write_manifest(out, a, b, comps, vs)
-    say = (log or sys.stderr).write if progress else (lambda s: None)
-    for i, v in enumerate(vs, 1):
-        say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
-        info = runner.run(v.scenario, out / v.name, workers=workers, executor=executor, trace=False,
-                          progress=progress)
-        say(f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, "
-            f"{info.seconds:.1f} s\n")
-    protos = list(vs[0].scenario.protocols)
-    crows = cost_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
-    rrows = ranking_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
-    result = AblationResult(out, a, b, comps, vs, protos, crows, rrows)
-    write_tables(result, confidence)
+    with files.output_dir(out):  # bad input found below leaves no directory made here
+        _write_manifest(out, a, b, comps, vs)
+        say = (log or sys.stderr).write if progress else (lambda s: None)
+        for i, v in enumerate(vs, 1):
+            say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
+            info = runner.run(v.scenario, out / v.name, workers=workers, executor=executor, trace=False,
+                              progress=progress)
+            say(f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} "
+                f"resumed, {info.seconds:.1f} s\n")
+        protos = list(vs[0].scenario.protocols)
+        crows = cost_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
+        rrows = ranking_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples, baseline=BASELINE)
+        result = AblationResult(out, a, b, comps, vs, protos, crows, rrows)
+        write_tables(result, confidence)
     return result
 
 
@@ -270,226 +252,14 @@ def _write_manifest(out: Path, a, b, comps: Sequence[Component], vs: Sequence[Va
         "components": {c.name: {k: {"a": va, "b": vb} for k, (va, vb) in c.changes.items()} for c in comps},
         "variants": [v.name for v in vs],
     }
-    (out / "ablation.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
-
-
-# ---------------------------------------------------------------------------------------------
-# Tables
-# ---------------------------------------------------------------------------------------------
-
-def _load(directory: Path) -> dict:
-    from analysis import tables
-
-    if not (directory / "plants.parquet").exists():
-        raise UserError(f"{directory}: no plants.parquet (the variant's run did not finish)")
-    return tables.load_run(directory)
-
-
-def cost_rows(out: Path, vs: Sequence[Variant], protocols: Sequence[str], confidence: float = 0.95,
-              n_resamples: int = 2000) -> list[dict]:
-    """One row per variant x protocol: ``variant, switched, protocol, episodes, mean, median,
-    median_lo/hi, p99, p99_lo/hi, p99.9, p99.9_lo/hi, ul_per, dl_per, failed_frac``."""
-    from analysis import stats, tables
-
-    rows = []
-    for v in vs:
-        run = _load(Path(out) / v.name)
-        ctrl = {r["protocol"]: r for r in tables.control_table(
-            run, protocols=list(protocols), ci=True, confidence=confidence, n_resamples=n_resamples)}
-        plants = run["plants"]
-        for p in protocols:
-            if p not in ctrl:
-                continue
-            r = ctrl[p]
-            m = np.asarray(plants["protocol"]) == p
-            cost = np.asarray(plants["cost"], float)[m]
-            ep = np.asarray(plants["episode"])[m]
-            mlo = mhi = math.nan
-            if np.unique(ep).size >= 2 and not np.isnan(cost).any():
-                _, mlo, mhi = stats.percentile_ci(cost, 50.0, confidence=confidence,
-                                                  n_resamples=n_resamples, seed=0, groups=ep)
-            rows.append({
-                "variant": v.name, "switched": v.description, "protocol": p, "episodes": r["episodes"],
-                "mean": r["mean"], "median": r["median"], "median_lo": float(mlo), "median_hi": float(mhi),
-                "p99": r["p99"], "p99_lo": r["p99_lo"], "p99_hi": r["p99_hi"],
-                "p99.9": r["p99.9"], "p99.9_lo": r["p99.9_lo"], "p99.9_hi": r["p99.9_hi"],
-                "ul_per": r["ul_per"], "dl_per": r["dl_per"], "failed_frac": r["failed_frac"],
-            })
-    return rows
-
-
-def _order(a: str, b: str, d: float) -> str:
-    if math.isnan(d):
-        return "n/a"
-    if d == 0:
-        return f"{a} = {b}"
-    return f"{a} < {b}" if d < 0 else f"{b} < {a}"
-
-
-def _significant(lo: float, hi: float) -> bool:
-    return bool(lo > 0 or hi < 0)
-
-
-def _change(base: dict | None, row: dict, key: str) -> str:
-    """How the order at one quantile compares with the baseline's: ``no`` (same order, same
-    significance), ``no (now significant)`` / ``no (no longer significant)``, ``reversed`` (the order
-    flips and both orders are significant), ``changed (now significant)`` (it differs from a baseline
-    order that was not significant, and is) or ``changed (n.s.)`` (it differs and is not
-    significant)."""
-    if base is None or math.isnan(row[f"diff_{key}"]) or math.isnan(base[f"diff_{key}"]):
-        return "n/a"
-    sig, bsig = row[f"sig_{key}"], base[f"sig_{key}"]
-    if row[f"order_{key}"] == base[f"order_{key}"]:
-        if sig == bsig:
-            return "no"
-        return "no (now significant)" if sig else "no (no longer significant)"
-    if sig and bsig:
-        return "reversed"
-    return "changed (now significant)" if sig else "changed (n.s.)"
-
-
-def ranking_rows(out: Path, vs: Sequence[Variant], protocols: Sequence[str], confidence: float = 0.95,
-                 n_resamples: int = 2000) -> list[dict]:
-    """Per variant and ranked pair (CADIC vs SISA, CADIC (Modified) vs SISA, those that were run): the
-    99% and 99.9% costs of both, the paired bootstrap interval of their difference on the common
-    episodes (whole episodes resampled, the same world for both protocols), the order, whether it is
-    significant (interval excludes 0) and whether it changed relative to the baseline."""
-    from analysis import stats, tables
-
-    pairs = [(x, y) for x, y in RANKED_PAIRS if x in protocols and y in protocols]
-    rows: list[dict] = []
-    base: dict[tuple[str, str], dict] = {}
-    for v in vs:
-        if not pairs:
-            break
-        plants = _load(Path(out) / v.name)["plants"]
-        for x, y in pairs:
-            eps, (mx, my) = tables.paired_matrix(plants, [x, y])
-            row: dict = {"variant": v.name, "pair": f"{x} vs {y}", "episodes": int(eps.size)}
-            for q, key, _ in RANK_QUANTILES:
-                if eps.size >= 2 and np.isfinite(mx).all() and np.isfinite(my).all():
-                    d, lo, hi = stats.paired_difference_ci(mx, my, stat=q, confidence=confidence,
-                                                           n_resamples=n_resamples, seed=0)
-                    vx, vy = float(np.percentile(mx, q)), float(np.percentile(my, q))
-                else:
-                    d = lo = hi = vx = vy = math.nan
-                sig = _significant(lo, hi) if not math.isnan(lo) else False
-                row.update({f"{x}_{key}": vx, f"{y}_{key}": vy, f"diff_{key}": d, f"diff_{key}_lo": lo,
-                            f"diff_{key}_hi": hi, f"order_{key}": _order(x, y, d), f"sig_{key}": sig})
-            if v.name == BASELINE:
-                base[(x, y)] = row
-            for _, key, _ in RANK_QUANTILES:
-                row[f"change_{key}"] = ("(baseline)" if v.name == BASELINE
-                                        else _change(base.get((x, y)), row, key))
-            row["_x"], row["_y"] = x, y
-            rows.append(row)
-    return rows
-
-
-def _ci(lo: float, hi: float) -> str:
-    from analysis.tables import format_value
-
-    if math.isnan(lo) and math.isnan(hi):
-        return ""
-    return f"[{format_value(lo)}, {format_value(hi)}]"
-
-
-def _cost_columns(fmt: str, confidence: float) -> list[tuple[str, str]]:
-    if fmt == "csv":
-        keys = ["variant", "switched", "protocol", "episodes", "mean", "median", "median_lo", "median_hi",
-                "p99", "p99_lo", "p99_hi", "p99.9", "p99.9_lo", "p99.9_hi", "ul_per", "dl_per", "failed_frac"]
-        return [(k, k) for k in keys]
-    pct = f"{100 * confidence:g}%"
-    return [("variant", "Variant"), ("protocol", "Protocol"), ("episodes", "Episodes"),
-            ("median", "Median"), ("median_ci", f"Median {pct} CI"), ("p99", "99%"),
-            ("p99_ci", f"99% {pct} CI"), ("p99.9", "99.9%"), ("p99.9_ci", f"99.9% {pct} CI"),
-            ("ul_per", "UL PER"), ("dl_per", "DL PER")]
-
-
-def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
-    from analysis.tables import render
-
-    cols = _cost_columns(fmt, confidence)
-    if fmt != "csv":
-        rows = [dict(r, median_ci=_ci(r["median_lo"], r["median_hi"]), p99_ci=_ci(r["p99_lo"], r["p99_hi"]),
-                     **{"p99.9_ci": _ci(r["p99.9_lo"], r["p99.9_hi"])}) for r in rows]
-    return render(rows, cols, fmt, digits)
-
-
-def render_ranking(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
-    from analysis.tables import render
-
-    if not rows:
-        return ""
-    pct = f"{100 * confidence:g}%"
-    if fmt == "csv":
-        flat = []
-        for r in rows:
-            x, y = r["_x"], r["_y"]
-            f = {"variant": r["variant"], "pair": r["pair"], "episodes": r["episodes"]}
-            for _, key, _ in RANK_QUANTILES:
-                f.update({f"a_{key}": r[f"{x}_{key}"], f"b_{key}": r[f"{y}_{key}"],
-                          f"diff_{key}": r[f"diff_{key}"], f"diff_{key}_lo": r[f"diff_{key}_lo"],
-                          f"diff_{key}_hi": r[f"diff_{key}_hi"], f"order_{key}": r[f"order_{key}"],
-                          f"significant_{key}": r[f"sig_{key}"], f"change_{key}": r[f"change_{key}"]})
-            flat.append(f)
-        return render(flat, None, "csv", digits)
-    disp = []
-    cols: list = [("variant", "Variant"), ("pair", "Pair")]
-    for _, key, label in RANK_QUANTILES:
-        cols += [(f"diff_{key}", f"Δ{label}"), (f"ci_{key}", f"Δ{label} {pct} CI"),
-                 (f"rank_{key}", f"Order at {label}"), (f"change_{key}", "Changed vs A")]
-    for r in rows:
-        d = {"variant": r["variant"], "pair": r["pair"]}
-        for _, key, _ in RANK_QUANTILES:
-            d[f"diff_{key}"] = r[f"diff_{key}"]
-            d[f"ci_{key}"] = _ci(r[f"diff_{key}_lo"], r[f"diff_{key}_hi"])
-            d[f"rank_{key}"] = r[f"order_{key}"] + ("" if r[f"sig_{key}"] else " (n.s.)")
-            d[f"change_{key}"] = r[f"change_{key}"]
-        disp.append(d)
-    return render(disp, cols, fmt, digits)
-
-
-def _markdown(result: AblationResult, confidence: float) -> str:
-    a, b = result.a, result.b
-    lines = [f"# Ablation: {a.name} → {b.name}", "",
-             f"{result.variants[0].scenario.episodes} paired episodes (seed {a.seed}, episodes 0.."
-             f"{result.variants[0].scenario.episodes - 1}) x {a.frames} frames per variant; "
-             f"protocols: {', '.join(result.protocols)}.", "",
-             "## Components (A → B)", ""]
-    for c in result.components:
-        lines.append(f"- **{c.name}**: " + ", ".join(
-            f"`{k}` {_fmt_value(va)} → {_fmt_value(vb)}" for k, (va, vb) in c.changes.items()))
-    lines += ["", "Variants: `baseline` is A; `<component>` is A with that component switched to B's values; "
-              "`all` switches every component (B's model on A's run settings).", "",
-              "## Finite-horizon control cost and packet error rate", "",
-              f"Intervals: {100 * confidence:g}% percentile bootstrap, whole episodes resampled.", "",
-              render_costs(result.cost_rows, "markdown", confidence)]
-    if result.ranking_rows:
-        lines += ["## CADIC against SISA", "",
-                  f"Δ = cost of the first protocol minus the second's on the common episodes; interval: "
-                  f"{100 * confidence:g}% paired bootstrap (episodes resampled for both at once). "
-                  "`(n.s.)`: the interval contains 0. *Changed vs A*: `reversed` when the order flips "
-                  "with both orders significant.", "",
-                  render_ranking(result.ranking_rows, "markdown", confidence)]
-    else:
-        lines += ["(No CADIC/SISA pair among the protocols: no ranking table.)", ""]
-    return "\n".join(lines)
-
-
-def write_tables(result: AblationResult, confidence: float = 0.95) -> None:
-    out = result.out
-    (out / "ablation.csv").write_text(render_costs(result.cost_rows, "csv", confidence, CSV_DIGITS))
-    if result.ranking_rows:
-        (out / "ablation_ranking.csv").write_text(render_ranking(result.ranking_rows, "csv", confidence, CSV_DIGITS))
-    (out / "ablation.md").write_text(_markdown(result, confidence))
+    files.atomic_write(out / "ablation.yaml", yaml.safe_dump(doc, sort_keys=False))
 
 
 def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> None:
     if fmt == "table":
         print("\nComponents switched from A to B")
         for c in result.components:
-            print(f"  {c.name}: " + ", ".join(f"{k} {_fmt_value(va)} -> {_fmt_value(vb)}"
+            print(f"  {c.name}: " + ", ".join(f"{k} {fmt_value(va)} -> {fmt_value(vb)}"
                                              for k, (va, vb) in c.changes.items()))
         print("\nFinite-horizon control cost and packet error rates, per variant")
         print(render_costs(result.cost_rows, fmt, confidence))

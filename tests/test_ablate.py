@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from analysis import ablation
 from netsim import ablate, config
 from netsim.cli import main
 
@@ -138,14 +139,25 @@ def test_bad_input_is_one_line_exit_2(pair, tmp_path, capsys):
 
 def test_change_labels():
     def row(d, sig):
-        return {"diff_p99": d, "sig_p99": sig, "order_p99": ablate._order("cadic", "sisa", d)}
+        return {"diff_p99": d, "sig_p99": sig, "order_p99": ablation._order("cadic", "sisa", d)}
 
     base_sig, base_ns = row(-2.0, True), row(-2.0, False)
-    assert ablate._change(base_sig, row(-1.0, True), "p99") == "no"
-    assert ablate._change(base_sig, row(-1.0, False), "p99") == "no (no longer significant)"
-    assert ablate._change(base_ns, row(-1.0, True), "p99") == "no (now significant)"
-    assert ablate._change(base_sig, row(3.0, True), "p99") == "reversed"
-    assert ablate._change(base_ns, row(3.0, True), "p99") == "changed (now significant)"
-    assert ablate._change(base_sig, row(3.0, False), "p99") == "changed (n.s.)"
-    assert ablate._change(base_sig, row(0.0, False), "p99") == "changed (n.s.)"  # a tie
-    assert ablate._change(None, row(1.0, True), "p99") == "n/a"
+    assert ablation._change(base_sig, row(-1.0, True), "p99") == "no"
+    assert ablation._change(base_sig, row(-1.0, False), "p99") == "no (no longer significant)"
+    assert ablation._change(base_ns, row(-1.0, True), "p99") == "no (now significant)"
+    assert ablation._change(base_sig, row(3.0, True), "p99") == "reversed"
+    assert ablation._change(base_ns, row(3.0, True), "p99") == "changed (now significant)"
+    assert ablation._change(base_sig, row(3.0, False), "p99") == "changed (n.s.)"
+    assert ablation._change(base_sig, row(0.0, False), "p99") == "changed (n.s.)"  # a tie
+    assert ablation._change(None, row(1.0, True), "p99") == "n/a"
+
+
+def test_bad_input_after_the_directory_was_made_leaves_nothing(pair, tmp_path, capsys):
+    a, b = pair
+    out = tmp_path / "new" / "ablation"
+    assert main(["ablate", str(a), str(b), "--out", str(out), "--episodes", "2", "--quiet",
+                 "--executor", "bogus"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--executor bogus" in err[0]
+    assert not (tmp_path / "new").exists()  # the directories it made are gone, tmp_path is kept
+    assert tmp_path.is_dir()
