@@ -229,7 +229,7 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
                         f"{', '.join(IGNORED)}); nothing to ablate")
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)
-    with files.output_dir(out):  # bad input found below leaves no directory made here
+    with files.output_dir(out) as made:  # bad input found before a variant ran leaves nothing made here
         _write_manifest(out, a, b, comps, vs)
         say = (log or sys.stderr).write if progress else (lambda s: None)
         for i, v in enumerate(vs, 1):
@@ -238,6 +238,7 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
                               progress=progress)
             say(f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} "
                 f"resumed, {info.seconds:.1f} s\n")
+            made.keep()
         protos = list(vs[0].scenario.protocols)
         crows = cost_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
         rrows = ranking_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples, baseline=BASELINE)

@@ -82,17 +82,29 @@ def prepare_dir(path: str | Path, flag: str = "--out") -> Path | None:
     return created
 
 
+class OutputDir:
+    """An output directory being written (see :func:`output_dir`): ``path``, and ``created``, the
+    outermost directory made for it by this command (None if it existed, or once kept)."""
+
+    def __init__(self, path: Path, created: Path | None):
+        self.path, self.created = path, created
+
+    def keep(self) -> None:
+        """Results worth keeping are in the directory (a committed batch, a told trial, a finished
+        step): it is not removed from now on, whatever happens (the command resumes from it)."""
+        self.created = None
+
+
 @contextlib.contextmanager
-def output_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
+def output_dir(path: str | Path, flag: str = "--out") -> Iterator[OutputDir]:
     """:func:`prepare_dir`, then the body; if the body raises UserError (bad input found after the
-    directory was made), the directories created here are removed again. Directories that existed
-    before (a run being resumed) are never removed, nor anything after other errors or Ctrl-C (the
-    command resumes from what it wrote)."""
-    path = Path(path)
-    created = prepare_dir(path, flag)
+    directory was made) before it called :meth:`OutputDir.keep`, the directories created here are
+    removed again. Directories that existed before (a run being resumed) are never removed, nor
+    anything after other errors or Ctrl-C (the command resumes from what it wrote)."""
+    made = OutputDir(Path(path), prepare_dir(path, flag))
     try:
-        yield path
+        yield made
     except UserError:
-        if created is not None:
-            shutil.rmtree(created, ignore_errors=True)
+        if made.created is not None:
+            shutil.rmtree(made.created, ignore_errors=True)
         raise

@@ -212,7 +212,7 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
     from tqdm import tqdm
 
     out = Path(out)
-    with files.output_dir(out):  # a run stopped by bad input leaves no directory it made
+    with files.output_dir(out) as made:  # a run stopped by bad input leaves no directory it made
         _prepare_dir(out, sc)
         t0 = time.perf_counter()
         done = {e for a, b in _committed(out) for e in range(a, b + 1)}
@@ -227,6 +227,7 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
         try:
             for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
                 _commit(out, episodes, tables)
+                made.keep()
                 bar.update(len(episodes))
         finally:
             bar.close()

@@ -14,6 +14,7 @@ import pytest
 from analysis import paper
 from netsim import reproduce
 from netsim.cli import main
+from netsim.errors import UserError
 
 ITEM_FILES = {
     "item1-interarrival": ["interarrival.png", "interarrival.csv", "interarrival.md"],
@@ -130,6 +131,36 @@ def test_interrupted_step_resumes(tmp_path, monkeypatch):
     assert calls == ["ok", "boom", "ok"]
     assert [s["status"] for s in statuses] == ["done before", "run now"]
     assert statuses[1]["invocations"] == 2
+
+
+def test_missing_scenarios_are_one_line_and_leave_nothing(tmp_path, capsys):
+    out = tmp_path / "new" / "r"
+    assert main(["reproduce", "--sizes", "tiny", "--out", str(out), "--scenarios", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scenario not found" in err[0]
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_plan_of_steps_refuses_another_plan(tmp_path):
+    """The generic step runner: identity recorded, a different one refused, invocations counted."""
+    class Plan(reproduce.StepRunner):
+        def __init__(self, out, version):
+            super().__init__(out, say=lambda s: None)
+            self.version = version
+
+        def identity(self):
+            return {"version": self.version}
+
+        def build_steps(self):
+            self.steps = [reproduce.Step("only", "the only step", lambda: None)]
+            return self.steps
+
+    out = tmp_path / "plan"
+    assert [s["status"] for s in Plan(out, 1).execute()] == ["run now"]
+    assert [s["status"] for s in Plan(out, 1).execute()] == ["done before"]
+    assert json.loads((out / reproduce.STATE_FILE).read_text())["invocations"] == 2
+    with pytest.raises(UserError, match="holds another plan"):
+        Plan(out, 2).execute()
 
 
 def test_quick_and_full_differ_only_in_sizes():

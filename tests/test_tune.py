@@ -171,6 +171,7 @@ def test_unreachable_storage_is_one_line_and_exit_2(scenario, tmp_path, capsys, 
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("netsim: error: --storage") and captured.out == ""
+    assert not (tmp_path / "o").exists()  # the --out made for the study is removed again
 
 
 # ---- the parts ------------------------------------------------------------------------------------

@@ -99,16 +99,17 @@ def cmd_tune(args) -> int:
     protocol = args.protocol
     study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")
     out = Path(args.out or f"runs/{study_name}")
-    with files.output_dir(out):  # bad input found below leaves no directory made here
-        return _tune(args, sc, out, study_name)
+    with files.output_dir(out) as made:  # bad input found before a trial is told leaves nothing made here
+        return _tune(args, sc, made, study_name)
 
 
-def _tune(args, sc, out: Path, study_name: str) -> int:
-    """The study loop of ``cmd_tune`` in the prepared directory ``out``."""
+def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
+    """The study loop of ``cmd_tune`` in the prepared directory ``made.path``."""
     import optuna
     from optuna.trial import TrialState
     from tqdm import tqdm
 
+    out = made.path
     L1 = sc.radio.n_subbands - 1
     protocol, objective, E = args.protocol, args.objective, args.episodes
     storage, storage_desc = open_storage(args.storage, out)
@@ -186,6 +187,7 @@ def _tune(args, sc, out: Path, study_name: str) -> int:
                 for k, v in stats.items():
                     trial.set_user_attr(k, v)
                 study.tell(trial, objective_values(stats, objective))
+            made.keep()
             evaluated += len(pending)
             pending = []
             bar.update(n)

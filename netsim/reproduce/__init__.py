@@ -1,0 +1,49 @@
+"""``netsim reproduce``: every result of the paper's Main Results section, from scratch, into one
+directory, with a report.
+
+The simulator is driven only through the ``netsim`` command itself (``netsim.cli.main`` called in
+this process with ``run``, ``tune`` and ``ablate`` argument lists); the figures and tables are built
+by :mod:`analysis.paper` from the directories those commands write. Nothing is cached between
+invocations except those directories.
+
+Layout of ``--out DIR`` (every step has its own subdirectory; a finished step holds
+``reproduce-step.json`` and is skipped when the command is run again, an unfinished one is resumed:
+``netsim run``, ``tune`` and ``ablate`` resume on the same ``--out``)::
+
+    item1-interarrival/          item 1: runs/plant{1,2}-{k}ms (Ideal), interarrival.png/.csv/.md
+    runs/{authors,paper}-n15/    items 2, 4, 6, 7: all eight protocols at N = 15
+    tune/paper-n15/              item 2: CADIC re-tuned on the paper profile
+    runs/paper-n15-retuned/      item 2: cadic, cadic_m with tune/paper-n15/best.yaml
+    item2-n15/                   item 2: cost and BLER CCDFs, control and paired tables
+    runs/trace-cadic/            item 3: one traced episode of CADIC, authors profile
+    item3-cadic/                 item 3: policy curves, one plant's trace
+    runs/{authors,paper}-n{10,20}/  items 4, 6, 7
+    item4-density/               item 4: 99% and 99.9% cost vs N
+    tune/authors-n{10,15,20}/    item 5: tuning at each density
+    item5-sensitivity/           item 5: runs/train-nA-test-nB (cadic), the train x test table
+    item6-execution-cost/        item 6: sensing / signalling counters beside the paper's formulas
+    item7-usage/                 item 7: sub-band balance at N = 20, transmissions relative to SISA
+    ablation/                    netsim ablate authors-n15 paper-n15
+    report.md                    everything stitched together (rewritten on every invocation)
+
+``--quick`` and ``--full`` differ only in :class:`Sizes`.
+
+Modules: :mod:`~netsim.reproduce.steps` (the generic resumable step runner),
+:mod:`~netsim.reproduce.plan` (the paper's plan: the sizes and the steps),
+:mod:`~netsim.reproduce.report` (report.md) and :mod:`~netsim.reproduce.command` (the command).
+"""
+from __future__ import annotations
+
+from netsim.reproduce.command import DESCRIPTION, _default_scenarios, add_parser, cmd_reproduce, describe
+from netsim.reproduce.plan import (DENSITIES, FULL, MAX_BATCH, MIN_BATCH, PROFILES, QUICK, SIZES, TINY,
+                                   Reproduction, Sizes)
+from netsim.reproduce.report import ITEM_DIRS, write_report
+from netsim.reproduce.steps import (CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner,
+                                    now)
+
+__all__ = [
+    "DESCRIPTION", "_default_scenarios", "add_parser", "cmd_reproduce", "describe",
+    "DENSITIES", "FULL", "MAX_BATCH", "MIN_BATCH", "PROFILES", "QUICK", "SIZES", "TINY", "Reproduction", "Sizes",
+    "ITEM_DIRS", "write_report",
+    "CMD_FILE", "LOG_FILE", "PARTIAL_FILE", "STATE_FILE", "STEP_FILE", "Step", "StepRunner", "now",
+]
