@@ -287,6 +287,6 @@ class Reproduction(StepRunner):
         out = self.out / "ablation"
         argv = ["ablate", self.scenario("authors", 15), self.scenario("paper", 15), "--episodes",
                 str(s.ablation_episodes), "--out", str(out), "--quiet", "--resamples", str(s.resamples),
-                "--set", f"batch={self.batch(s.ablation_episodes, self.scenario('authors', 15))}", *self.frames_set(s.ablation_frames),
-                *self.common()]
+                "--set", f"batch={self.batch(s.ablation_episodes, self.scenario('authors', 15))}",
+                *self.frames_set(s.ablation_frames), *self.common()]
         self.netsim("ablation", argv, out)
