@@ -23,6 +23,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
+from netsim import files
+
 from . import stats
 
 __all__ = [
@@ -63,10 +65,11 @@ def new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
 
 
 def save(fig: Figure, path) -> Path:
-    """Write ``fig`` as a 150-dpi PNG at ``path`` (parents created); returns the path."""
+    """Write ``fig`` as a 150-dpi PNG at ``path`` (parents created, atomically); returns the path."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, format="png", dpi=150)
+    with files.atomic_path(p) as tmp:
+        fig.savefig(tmp, format="png", dpi=150)
     return p
 
 

@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from analysis import stats, tables
+from netsim import files
 
 # Names as in the paper's figures.
 DISPLAY = {
@@ -53,7 +54,7 @@ class Item:
         return Path(path)
 
     def finish(self) -> "Item":
-        (self.out / "section.md").write_text(self.markdown)
+        files.atomic_write(self.out / "section.md", self.markdown)
         return self
 
 
@@ -61,8 +62,8 @@ def write_table(item: Item, stem: str, rows: Sequence[Mapping], columns=None, di
     """``stem.csv`` (10 significant digits) and ``stem.md``; returns the Markdown text."""
     csv_text = tables.render(rows, columns, "csv", 10)
     md = tables.render(rows, columns, "markdown", digits)
-    item.add(item.out / f"{stem}.csv").write_text(csv_text)
-    item.add(item.out / f"{stem}.md").write_text(md)
+    files.atomic_write(item.add(item.out / f"{stem}.csv"), csv_text)
+    files.atomic_write(item.add(item.out / f"{stem}.md"), md)
     return md
 
 
