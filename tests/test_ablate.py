@@ -161,3 +161,11 @@ def test_bad_input_after_the_directory_was_made_leaves_nothing(pair, tmp_path, c
     assert len(err) == 1 and "--executor bogus" in err[0]
     assert not (tmp_path / "new").exists()  # the directories it made are gone, tmp_path is kept
     assert tmp_path.is_dir()
+
+
+def test_values_and_orders_as_the_tables_show_them():
+    assert ablation.fmt_value(True) == "true" and ablation.fmt_value([1, False, "x"]) == "[1, false, x]"
+    assert ablation._order("cadic", "sisa", -0.5) == "cadic < sisa"
+    assert ablation._order("cadic", "sisa", 2.0) == "sisa < cadic"
+    assert ablation._order("cadic", "sisa", 0.0) == "cadic = sisa"
+    assert ablation._order("cadic", "sisa", float("nan")) == "n/a"

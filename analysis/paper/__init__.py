@@ -18,6 +18,8 @@ columns or lines marked "paper", beside ours; none of ours is taken from it.
 Modules: one per item (:mod:`~analysis.paper.item1_interarrival` ... :mod:`~analysis.paper.item7_usage`,
 :mod:`~analysis.paper.ablation_section`), the paper's numbers (:mod:`~analysis.paper.reference`) and
 the helpers they share (:mod:`~analysis.paper.common`); every public name is importable from here.
+An item's module and its builder share a name (``analysis.paper.item2_n15`` is the function): import
+the builders from the package, or ``from analysis.paper.item2_n15 import ...`` for a module's other names.
 """
 
 from __future__ import annotations
