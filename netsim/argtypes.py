@@ -33,3 +33,19 @@ def open_unit_interval(text: str) -> float:
     if not 0 < v < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be in (0, 1)")
     return v
+
+
+def protocol_list(text: str) -> list[str]:
+    """``--protocols a,b``: a non-empty list of names (the schema checks that they are known)."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"{text!r} names no protocol (e.g. cadic,sisa)")
+    return names
+
+
+def executor(text: str) -> str:
+    """``--executor``: 'local' or dask://HOST:PORT (checked before a run directory is made)."""
+    if text == "local" or (text.split("://", 1)[0] in ("dask", "tcp") and text.split("://", 1)[-1]
+                           and "://" in text):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r}: use 'local' or dask://HOST:PORT")

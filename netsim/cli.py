@@ -1,13 +1,25 @@
-"""The ``netsim`` command."""
+"""The ``netsim`` command.
+
+Bad input never ends in a traceback: a :class:`~netsim.errors.UserError` (or an argparse error) is
+one line on stderr and exit code 2; any other exception is one line naming its type (exit code 1),
+with the traceback only under ``--debug``.
+"""
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from pathlib import Path
 
 from netsim import config
+from netsim.argtypes import executor as _executor
+from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
+from netsim.argtypes import protocol_list as _protocol_list
 from netsim.errors import UserError
+
+EXIT_USER = 2
+EXIT_INTERNAL = 1
 
 
 def _overrides(args) -> dict:
@@ -15,13 +27,18 @@ def _overrides(args) -> dict:
     for flag, key in (("episodes", "episodes"), ("seed", "seed"), ("batch", "batch")):
         if getattr(args, flag, None) is not None:
             out[key] = getattr(args, flag)
-    if getattr(args, "protocols", None):
-        out["protocols"] = [p.strip() for p in args.protocols.split(",") if p.strip()]
+    if getattr(args, "protocols", None) is not None:
+        out["protocols"] = list(args.protocols)
     return out
 
 
 def _scenario(args):
-    return config.load(args.scenario, _overrides(args))
+    """The validated scenario of ``args``, refused if its estimated peak memory does not fit."""
+    from netsim import memory
+
+    sc = config.load(args.scenario, _overrides(args))
+    memory.check(sc, workers=getattr(args, "workers", None), force=getattr(args, "force", False))
+    return sc
 
 
 def cmd_validate(args) -> int:
@@ -36,8 +53,13 @@ def cmd_run(args) -> int:
 
     sc = _scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
-    info = runner.run(sc, out, workers=args.workers, executor=args.executor, trace=args.trace,
-                      progress=not args.quiet)
+    existed = out.exists()
+    try:
+        info = runner.run(sc, out, workers=args.workers, executor=args.executor, trace=args.trace,
+                          progress=not args.quiet)
+    except Exception:
+        _remove_if_empty_run(out, existed)
+        raise
     print(f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, "
           f"{info.seconds:.1f} s -> {out}")
     write_summaries(out)
@@ -45,10 +67,23 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _remove_if_empty_run(out: Path, existed: bool) -> None:
+    """Remove a run directory this invocation made if it holds no finished batch (nothing left
+    behind by a run that failed before its first batch was committed)."""
+    from netsim import runner
+
+    if existed or not out.is_dir():
+        return
+    parts = out / runner.PARTS
+    if parts.is_dir() and any(".tmp" not in p.name for p in parts.iterdir()):
+        return
+    shutil.rmtree(out, ignore_errors=True)
+
+
 def cmd_report(args) -> int:
     from netsim.report import print_report
 
-    print_report(Path(args.dir), args.format)
+    print_report(Path(args.dir), args.format, table=args.table)
     return 0
 
 
@@ -60,17 +95,35 @@ def cmd_trace(args) -> int:
     return 0
 
 
+def cmd_list(args) -> int:
+    from netsim import listing
+
+    sys.stdout.write(listing.render(args.what, args.format))
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit code 2)."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_USER, f"{self.prog}: error: {_one_line(message)}\n")
+
+
+def _version() -> str:
+    import importlib.metadata as md
+
+    try:
+        return md.version("netsim")
+    except md.PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="netsim", description="Protocol simulator for interference coordination "
                                 "in 6G in-factory subnetworks (SimPy, batch-first).")
-    sub = p.add_subparsers(dest="verb", required=True, metavar="VERB")
+    p.add_argument("--version", action="version", version=f"netsim {_version()}")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    sub = p.add_subparsers(dest="verb", required=True, metavar="VERB", parser_class=_Parser)
 
     def scenario_args(sp, with_run_flags: bool = True) -> None:
         sp.add_argument("scenario", help="scenario YAML file (see scenarios/)")
@@ -78,40 +131,51 @@ def build_parser() -> argparse.ArgumentParser:
                         help="override a dotted scenario key, e.g. --set protocol.cadic.k0=0.4 (repeatable)")
         sp.add_argument("--set-file", action="append", metavar="YAML",
                         help="a flat mapping of dotted keys to values (e.g. best.yaml from netsim tune)")
+        sp.add_argument("--force", action="store_true",
+                        help="run even if the estimated peak memory exceeds the memory available")
         if with_run_flags:
             sp.add_argument("--episodes", type=_positive_int, help="number of episodes")
-            sp.add_argument("--protocols", help="comma-separated protocol names")
-            sp.add_argument("--seed", type=int, help="base seed")
+            sp.add_argument("--protocols", type=_protocol_list, help="comma-separated protocol names")
+            sp.add_argument("--seed", type=_nonnegative_int, help="base seed (>= 0)")
             sp.add_argument("--batch", type=_positive_int, help="lanes per batch (episodes run in lockstep)")
 
-    sp = sub.add_parser("validate", help="check a scenario and print the resolved one")
+    sp = sub.add_parser("validate", help="check a scenario (and that it fits in memory), print the resolved one")
     scenario_args(sp)
+    sp.add_argument("--workers", type=_positive_int,
+                    help="worker processes the run would use, for the memory estimate (default: all cores)")
     sp.set_defaults(fn=cmd_validate)
 
     sp = sub.add_parser("run", help="run a scenario and print the comparison tables")
     scenario_args(sp)
     sp.add_argument("--out", help="run directory (default runs/NAME); an existing partial run is resumed")
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
+    sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
     sp.add_argument("--trace", action="store_true", help="also write per-event rows of the trace lanes")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.set_defaults(fn=cmd_run)
 
     sp = sub.add_parser("report", help="print the control-cost and overhead tables of a finished run")
     sp.add_argument("dir", help="run directory")
-    sp.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
+    sp.add_argument("--format", choices=("table", "csv", "markdown", "json"), default="table",
+                    help="csv: one table, or both with a 'table' column; json: {control: [...], overhead: [...]}")
+    sp.add_argument("--table", choices=("control", "overhead"), help="only this table")
     sp.set_defaults(fn=cmd_report)
 
     sp = sub.add_parser("trace", help="show the per-message trace of a run (run it with --trace)")
     sp.add_argument("dir", help="run directory")
-    sp.add_argument("--lane", type=int, help="episode index of the lane")
-    sp.add_argument("--subnet", type=int, help="subnetwork index")
-    sp.add_argument("--kind", help="message kind, e.g. UL_DATA (comma-separated for several)")
+    sp.add_argument("--lane", type=_nonnegative_int, help="episode index of the lane")
+    sp.add_argument("--subnet", type=_nonnegative_int, help="subnetwork index")
+    sp.add_argument("--kind", help="message kind, e.g. UL_DATA or ul_data (comma-separated for several)")
     sp.add_argument("--protocol", help="protocol name")
     sp.add_argument("--frames", help="frame range A:B (B excluded)")
     sp.add_argument("--limit", type=_positive_int, default=None, help="at most this many rows")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
     sp.set_defaults(fn=cmd_trace)
+
+    sp = sub.add_parser("list", help="list the protocols, models, message kinds or scenario keys")
+    sp.add_argument("what", choices=("protocols", "models", "kinds", "keys"))
+    sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    sp.set_defaults(fn=cmd_list)
 
     import importlib
 
@@ -123,23 +187,39 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.add_parser(sub, scenario_args)
+    for verb_parser in sub.choices.values():  # `netsim VERB ... --debug` works too
+        verb_parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                                 help="show the traceback of an internal error")
     return p
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
     try:
+        parser = build_parser()
         args = parser.parse_args(argv)
+        debug = debug or getattr(args, "debug", False)
         return args.fn(args)
     except UserError as exc:
-        print(f"netsim: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USER
     except KeyboardInterrupt:
         print("netsim: interrupted; finished batches are kept, run the same command again to resume",
               file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as exc:
+        if debug:
+            raise
+        print(f"netsim: internal error: {type(exc).__name__}: {_one_line(exc)} "
+              f"(run with --debug for the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -176,13 +176,15 @@ def _plain(obj: Any) -> Any:
 
 
 def _format_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
+    """The first validation error as one line: ``source: dotted.field: message (and n more)``."""
+    errors = err.errors()
+    first = errors[0]
     field = ".".join(str(p) for p in first["loc"]) or "(top level)"
     msg = first["msg"]
     if first["type"] == "extra_forbidden":
         msg = "unknown key"
-    more = f" (and {len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
-    return f"{source}: {field}: {msg}{more}"
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return " ".join(f"{source}: {field}: {msg}{more}".split())
 
 
 def parse_value(text: str) -> Any:
@@ -221,28 +223,57 @@ def command_line_overrides(set_items=None, set_files=None) -> dict:
     return out
 
 
-def load_mapping(path: str | Path) -> dict:
-    p = Path(path)
-    if not p.is_file():
+def _read_text(p: Path) -> str:
+    """The text of a scenario (or --set-file) file; UserError naming the file if it is not one."""
+    if p.is_dir():
+        raise UserError(f"{p}: is a directory, not a scenario file")
+    if not p.exists():
         raise UserError(f"{p}: no such file")
+    if not p.is_file():
+        raise UserError(f"{p}: not a regular file")
     try:
-        data = yaml.safe_load(p.read_text())
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise UserError(f"{p}: cannot read ({exc.strerror})") from None
+    if not raw.strip():
+        raise UserError(f"{p}: the file is empty (a scenario names at least one key, e.g. `name: my-run`)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{p}: not a text file (byte {exc.start} is not UTF-8); a scenario is YAML") from None
+
+
+def load_mapping(path: str | Path) -> dict:
+    """A YAML file that must hold a mapping of keys to values (a scenario or a --set-file)."""
+    p = Path(path)
+    text = _read_text(p)
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{p}:{where} malformed YAML ({getattr(exc, 'problem', exc)})") from None
+        problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or type(exc).__name__
+        raise UserError(f"{p}:{where} malformed YAML ({' '.join(str(problem).split())})") from None
+    except RecursionError:
+        raise UserError(f"{p}: malformed YAML (nested too deeply)") from None
     if data is None:
-        data = {}
+        raise UserError(f"{p}: the file holds no keys (only comments); a scenario names at least one key")
     if not isinstance(data, dict):
-        raise UserError(f"{p}: the scenario must be a mapping of keys to values")
+        raise UserError(f"{p}: the scenario must be a mapping of keys to values, not a {type(data).__name__}")
+    bad = [k for k in data if not isinstance(k, str)]
+    if bad:
+        raise UserError(f"{p}: key {bad[0]!r} is not a name (keys are words like `episodes`)")
     return data
 
 
 def build(data: dict, source: str = "scenario") -> Scenario:
+    """Validate a nested mapping; UserError naming ``source`` and the dotted field."""
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
         raise UserError(_format_error(err, source)) from None
+    except (TypeError, ValueError, KeyError) as exc:  # a validator that met a value it did not expect
+        raise UserError(f"{source}: invalid scenario ({type(exc).__name__}: {exc})") from None
 
 
 def load(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

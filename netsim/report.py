@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -68,40 +70,110 @@ def overhead_rows(run: dict, scenario: dict) -> list[dict]:
     return rows
 
 
-def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
-    """The control-cost table and the overhead table of a run, rendered in ``fmt``."""
+def report_rows(directory: Path) -> dict[str, list[dict]]:
+    """The control-cost and overhead tables of a run as rows (full precision), by table name."""
     import yaml
 
     run = _load(directory)
-    scenario = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+    try:
+        scenario = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
     protocols = run["run"].get("protocols")
-    control = tables.control_table(run, protocols=protocols)
-    return (tables.render(control, tables.CONTROL_COLUMNS, fmt),
-            tables.render(overhead_rows(run, scenario), OVERHEAD_COLUMNS, fmt))
+    return {"control": tables.control_table(run, protocols=protocols),
+            "overhead": overhead_rows(run, scenario)}
+
+
+COLUMNS = {"control": tables.CONTROL_COLUMNS, "overhead": OVERHEAD_COLUMNS}
+
+
+def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
+    """The control-cost table and the overhead table of a run, rendered in ``fmt`` ("table" or
+    "markdown", numbers to 4 significant digits; "csv", full precision)."""
+    rows = report_rows(directory)
+    if fmt == "csv":
+        return csv_text(rows["control"], COLUMNS["control"]), csv_text(rows["overhead"], COLUMNS["overhead"])
+    return (tables.render(rows["control"], COLUMNS["control"], fmt),
+            tables.render(rows["overhead"], COLUMNS["overhead"], fmt))
+
+
+def _plain(v):
+    """A cell as a JSON/CSV value at full precision (numpy scalars to Python, NaN kept as NaN)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _keys(columns) -> list[str]:
+    return [c if isinstance(c, str) else c[0] for c in columns]
+
+
+def csv_text(rows: list[dict], columns, table: str | None = None) -> str:
+    """Rows as CSV with the column keys as header and floats at full precision (repr), optionally
+    with a first column ``table`` naming the table of each row."""
+    import csv
+    import io
+
+    keys = _keys(columns)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow((["table"] if table else []) + keys)
+    for r in rows:
+        cells = ["" if r.get(k) is None else repr(_plain(r[k])) if isinstance(_plain(r[k]), float)
+                 else str(_plain(r[k])) for k in keys]
+        w.writerow(([table] if table else []) + cells)
+    return buf.getvalue()
+
+
+def json_text(tables_rows: dict[str, list[dict]]) -> str:
+    """``{"control": [row, ...], "overhead": [row, ...]}`` with full-precision numbers."""
+    out = {name: [{k: _plain(r.get(k)) for k in _keys(COLUMNS[name])} for r in rows]
+           for name, rows in tables_rows.items()}
+    return json.dumps(out, indent=1, allow_nan=True) + "\n"
 
 
 def write_summaries(directory: Path) -> None:
-    """summary.md (both tables) and overhead.csv in the run directory."""
+    """summary.md (both tables), control.csv and overhead.csv (full precision) in the run directory."""
     control, overhead = report_tables(directory, "markdown")
     info = json.loads((directory / "run.json").read_text())
     text = (f"# {info['scenario']}\n\n{info['episodes']} episodes x {info['frames']} frames, "
             f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Control cost\n\n{control}\n\n"
             f"## Execution overhead (counted from the message trace)\n\n{overhead}\n")
     (directory / "summary.md").write_text(text)
-    (directory / "overhead.csv").write_text(report_tables(directory, "csv")[1])
+    rows = report_rows(directory)
+    for name in ("control", "overhead"):
+        (directory / f"{name}.csv").write_text(csv_text(rows[name], COLUMNS[name]))
 
 
-def print_report(directory: Path, fmt: str = "table") -> None:
+def print_report(directory: Path, fmt: str = "table", table: str | None = None) -> None:
+    """Print both tables (or only ``table``). csv: one table, or both in one CSV whose first column
+    ``table`` names the table of each row (never two CSV tables back to back)."""
+    names = [table] if table else ["control", "overhead"]
+    if fmt in ("csv", "json"):
+        rows = report_rows(directory)
+        if fmt == "json":
+            sys.stdout.write(json_text({n: rows[n] for n in names}))
+        elif table:
+            sys.stdout.write(csv_text(rows[table], COLUMNS[table]))
+        else:
+            union = _keys(COLUMNS["control"]) + [k for k in _keys(COLUMNS["overhead"])
+                                                 if k not in _keys(COLUMNS["control"])]
+            text = csv_text(rows["control"], union, table="control")
+            over = csv_text(rows["overhead"], union, table="overhead")
+            sys.stdout.write(text + over.split("\n", 1)[1])
+        return
     control, overhead = report_tables(directory, fmt)
-    if fmt == "table":
-        print("\nFinite-horizon control cost and packet error rates")
-        print(control)
-        print("\nExecution overhead, counted from the message trace")
-        print(overhead)
-    else:
-        print(control)
-        print()
-        print(overhead)
+    titles = {"control": "Finite-horizon control cost and packet error rates",
+              "overhead": "Execution overhead, counted from the message trace"}
+    texts = {"control": control, "overhead": overhead}
+    for i, name in enumerate(names):
+        if fmt == "table":
+            print(f"\n{titles[name]}")
+        elif i:
+            print()
+        print(texts[name])
 
 
 TRACE_COLUMNS = ("protocol", "tick", "frame", "lane", "event", "kind", "msg_id", "src", "dst", "subnet",
@@ -116,28 +188,61 @@ def _frames(text: str) -> tuple[int, int]:
         raise UserError(f"--frames {text}: expected A:B (frame numbers)") from None
 
 
+def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> list[tuple[str, Callable]]:
+    """(flag, mask function of a table) of each filter given, in the order applied; bad values
+    raise UserError."""
+    from netsim.engine.message import Kind
+
+    out = []
+    if protocol is not None:
+        known = sorted(set(table["protocol"].to_pylist()))
+        if protocol not in known:
+            raise UserError(f"--protocol {protocol}: not in the trace (traced protocols: {', '.join(known)})")
+        out.append((f"--protocol {protocol}", lambda t: pc.equal(t["protocol"], protocol)))
+    if lane is not None:
+        lanes = sorted(set(table["lane"].to_pylist()))
+        if lane not in lanes:
+            shown = ", ".join(map(str, lanes)) or "none"
+            raise UserError(f"--lane {lane}: not a traced lane (traced lanes: {shown}; set trace.lanes "
+                            f"and run again with --trace)")
+        out.append((f"--lane {lane}", lambda t: pc.equal(t["lane"], lane)))
+    if subnet is not None:
+        out.append((f"--subnet {subnet}", lambda t: pc.equal(t["subnet"], subnet)))
+    if kind is not None:
+        known = [k.value for k in Kind]
+        kinds = [k.strip().upper() for k in kind.split(",") if k.strip()]
+        unknown = [k for k in kinds if k not in known]
+        if unknown or not kinds:
+            raise UserError(f"--kind {kind}: unknown message kind (known: {', '.join(known)})")
+        out.append((f"--kind {kind}", lambda t: pc.is_in(t["kind"], value_set=pa.array(kinds))))
+    if frames is not None:
+        a, b = _frames(frames)
+        out.append((f"--frames {frames}",
+                    lambda t: pc.and_(pc.greater_equal(t["frame"], a), pc.less(t["frame"], b))))
+    return out
+
+
 def print_trace(directory: Path, lane=None, subnet=None, kind=None, frames=None, protocol=None,
                 fmt="table", limit=None) -> None:
+    """Print the trace rows of a run that match every filter given. A filter that leaves no row
+    is named on stderr; an unknown kind, protocol or untraced lane is refused (UserError)."""
     path = directory / "trace.parquet"
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
     if not path.exists():
         raise UserError(f"{directory}: no trace.parquet (run with --trace)")
-    table = pq.read_table(path)
-    mask = pc.equal(table["tick"], table["tick"])
-    if lane is not None:
-        mask = pc.and_(mask, pc.equal(table["lane"], lane))
-    if subnet is not None:
-        mask = pc.and_(mask, pc.equal(table["subnet"], subnet))
-    if protocol is not None:
-        mask = pc.and_(mask, pc.equal(table["protocol"], protocol))
-    if kind is not None:
-        kinds = [k.strip().upper() for k in kind.split(",")]
-        mask = pc.and_(mask, pc.is_in(table["kind"], value_set=pa.array(kinds)))
-    if frames is not None:
-        a, b = _frames(frames)
-        mask = pc.and_(mask, pc.and_(pc.greater_equal(table["frame"], a), pc.less(table["frame"], b)))
-    table = table.filter(mask)
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise UserError(f"{path}: cannot read ({' '.join(str(exc).split())})") from None
+    applied: list[str] = []
+    for flag, mask in _trace_filters(table, lane, subnet, kind, frames, protocol):
+        before = table.num_rows
+        table = table.filter(mask(table)) if before else table
+        applied.append(flag)
+        if before and not table.num_rows:
+            others = f" (after {' '.join(applied[:-1])})" if len(applied) > 1 else ""
+            print(f"netsim: no trace rows: {flag} matched nothing{others}", file=sys.stderr)
     if limit is not None:
         table = table.slice(0, limit)
     rows = table.to_pylist()

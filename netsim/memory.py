@@ -1,0 +1,112 @@
+"""Peak memory of a run, estimated from the scenario before anything is allocated, and the check
+that refuses a run that cannot fit (``netsim validate`` and ``netsim run``; ``--force`` overrides).
+
+The dominant arrays are per lane and per link, block by block: the world's gains (R, N, N, L, K)
+float32 for UL and DL, their block-major copies (R, L, K, N, N) and the two fading states (a few
+(R, N·N·L·K) float32 buffers each), plus the SISA power-control work arrays; a large hall or a
+fine shadowing grid adds the shadowing fields (R, n²) float64 on the n × n grid and their circulant
+embedding (m × m, m ≈ 2 n). With E = R·N²·L·K link-block elements of one batch of R lanes, one
+worker's peak is
+
+    INTERPRETER + FIXED + E · (PER_ELEMENT + Σ_protocols PER_PROTOCOL[p]) + N²·L·K · SHARED
+                + R · n² · 8 + m² · EMBEDDING
+
+Calibration: peak RSS (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) of a subprocess running one
+12-frame batch (Rayleigh fading, the paper's L = K = 3), at N = 10…200, R = 4…64, with all eight
+protocols and with single ones (2026-12-16, this project's 2-core machine). Above 100 MB of
+simulation arrays the estimate is within 12 % of the measured peak (typically 2 %); below, it
+overestimates by up to 60 % (a few MB: allocator and SimPy overheads). The authors' dB-domain
+fading needs about 15 % less than estimated. The shadowing terms were measured on a 300 m hall
+with a 0.5 m grid (n = 601) at R = 4 and 32: within 15 %.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from netsim.errors import UserError
+
+INTERPRETER = 205 * 2**20  # bytes: Python with numpy, scipy, simpy, pydantic and the protocols imported
+FIXED = 20 * 2**20  # bytes per batch, independent of N and R
+PER_ELEMENT = 88  # bytes per link-block element of the world (gains, copies, fading state, temporaries)
+PER_PROTOCOL = {"sisa": 12, "sisa_pc": 12}  # bytes per element a protocol's network adds
+PER_PROTOCOL_DEFAULT = 0.5
+SHARED = 137  # bytes per N²·L·K element, not per lane
+EMBEDDING = 48  # bytes per element of the m x m circulant embedding of the shadowing grid
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Peak resident memory of a run, in bytes; ``lanes`` per batch, ``workers`` processes."""
+
+    bytes: int
+    per_worker: int
+    lanes: int
+    workers: int
+
+
+def batch_bytes(n_subnets: int, n_subbands: int, blocks: int, lanes: int, protocols,
+                grid_points: int = 31) -> int:
+    """Simulation arrays of one batch of ``lanes`` lanes, in bytes (without the interpreter);
+    ``grid_points``: n of the n x n shadowing grid."""
+    nn = n_subnets * n_subnets * n_subbands * blocks
+    per_element = PER_ELEMENT + sum(PER_PROTOCOL.get(p, PER_PROTOCOL_DEFAULT) for p in protocols)
+    m = 2 * max(grid_points - 1, 1)
+    shadowing = lanes * grid_points * grid_points * 8 + m * m * EMBEDDING
+    return int(FIXED + lanes * nn * per_element + nn * SHARED + shadowing)
+
+
+def grid_points(sc) -> int:
+    """n of the n x n shadowing grid covering the hall (as netsim.world.channel.grid_points)."""
+    return math.ceil(sc.deployment.factory_size_m / sc.channel.grid_step_m - 1e-9) + 1
+
+
+def estimate(sc, workers: int | None = None, lanes: int | None = None) -> Estimate:
+    """Peak memory of ``netsim run`` of scenario ``sc`` on ``workers`` local processes (default: all
+    cores, as the runner). ``lanes``: lanes per batch (default min(batch, episodes))."""
+    lanes = lanes or min(sc.batch, sc.episodes)
+    n_batches = -(-sc.episodes // lanes)
+    workers = max(1, min(workers or os.cpu_count() or 1, n_batches))
+    per_worker = INTERPRETER + batch_bytes(sc.deployment.n_subnets, sc.radio.n_subbands,
+                                           sc.radio.blocks_per_subband, lanes, sc.protocols,
+                                           grid_points(sc))
+    main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches
+    return Estimate(main + workers * per_worker, per_worker, lanes, workers)
+
+
+def available_bytes() -> int | None:
+    """Memory available to a new process: MemAvailable of /proc/meminfo, else free physical pages."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def human(n: float) -> str:
+    """Bytes in binary units, e.g. '1.5 GiB'."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} PiB"  # pragma: no cover
+
+
+def check(sc, workers: int | None = None, force: bool = False, available: int | None = None) -> Estimate:
+    """Raise :class:`UserError` if the run's estimated peak memory exceeds the memory available
+    (``available`` bytes, default :func:`available_bytes`), unless ``force``."""
+    est = estimate(sc, workers)
+    avail = available_bytes() if available is None else available
+    if force or avail is None or est.bytes <= avail:
+        return est
+    raise UserError(
+        f"deployment.n_subnets = {sc.deployment.n_subnets}, batch = {est.lanes} lanes x {est.workers} "
+        f"worker(s): the run needs about {human(est.bytes)} of memory, {human(avail)} available; "
+        f"lower batch, --workers or n_subnets, or pass --force")
