@@ -150,3 +150,210 @@ def test_no_traceback_from_the_installed_command(tmp_path):
                           env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+# --- no traceback for any input (issue #12 item 3) -------------------------------------------
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "Traceback" not in err[0]
+    return err[0]
+
+
+def _exit_code(argv) -> int:
+    """main's return code, or argparse's exit code."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+FILES = {
+    "binary": (bytes(range(256)) * 4, "not a text file"),
+    "empty": (b"", "empty"),
+    "blank": (b"\n  \n", "empty"),
+    "only comments": (b"# nothing here\n", "no keys"),
+    "a list": (b"- 1\n- 2\n", "mapping"),
+    "non-string key": (b"1: 2\n", "not a name"),
+    "NUL byte": (b"name: a\x00b\n", "malformed YAML"),
+}
+
+
+@pytest.mark.parametrize("verb", ["validate", "run"])
+@pytest.mark.parametrize("case", sorted(FILES))
+def test_a_bad_file_gives_one_line_naming_it(case, verb, tmp_path, capsys):
+    content, needle = FILES[case]
+    p = tmp_path / "bad.yaml"
+    p.write_bytes(content)
+    out = tmp_path / "run"
+    assert _exit_code([verb, str(p)] + (["--out", str(out), "--quiet"] if verb == "run" else [])) == 2
+    line = _one_error_line(capsys)
+    assert str(p) in line and needle in line, line
+    assert not out.exists()
+
+
+def test_a_directory_as_scenario(tmp_path, capsys):
+    assert main(["validate", str(tmp_path)]) == 2
+    assert "is a directory" in _one_error_line(capsys)
+
+
+def test_a_bad_set_file_names_it(scenario, tmp_path, capsys):
+    p = tmp_path / "best.yaml"
+    p.write_bytes(b"\xff\xfe\x00")
+    assert main(["validate", str(scenario), "--set-file", str(p)]) == 2
+    assert str(p) in _one_error_line(capsys)
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--seed", "-1"], "--seed"), (["--protocols", ""], "--protocols"), (["--protocols", " , "], "--protocols"),
+    (["--batch", "x"], "--batch"),
+])
+def test_bad_run_flags(argv, flag, scenario, tmp_path, capsys):
+    out = tmp_path / "run"
+    for verb in ("validate", "run"):
+        extra = ["--out", str(out)] if verb == "run" else []
+        assert _exit_code([verb, str(scenario), *argv, *extra]) == 2
+        assert flag in _one_error_line(capsys)
+    assert not out.exists()
+
+
+def test_bad_executor_leaves_no_run_directory(scenario, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _exit_code(["run", str(scenario), "--out", str(out), "--executor", "slurm"]) == 2
+    assert "--executor" in _one_error_line(capsys)
+    assert not out.exists()
+
+
+def test_a_run_that_fails_before_its_first_batch_leaves_nothing(scenario, tmp_path, monkeypatch, capsys):
+    def broken(*args, **kw):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(runner, "run_batch", broken)
+    out = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--workers", "1", "--quiet"]) == 1
+    assert "RuntimeError: disk on fire" in _one_error_line(capsys)
+    assert not out.exists()
+
+
+def test_too_big_for_memory_is_refused_by_validate_and_run(tmp_path, capsys):
+    p = tmp_path / "big.yaml"
+    p.write_text("deployment: {n_subnets: 100000}\n")
+    out = tmp_path / "run"
+    assert main(["validate", str(p)]) == 2
+    line = _one_error_line(capsys)
+    assert "n_subnets" in line and "TiB" in line and "available" in line and "--force" in line
+    assert main(["run", str(p), "--out", str(out)]) == 2
+    assert "n_subnets" in _one_error_line(capsys)
+    assert not out.exists()
+    assert main(["validate", str(p), "--force"]) == 0
+    assert "n_subnets: 100000" in capsys.readouterr().out
+
+
+def test_internal_errors_are_one_line_unless_debug(scenario, monkeypatch, capsys):
+    from netsim import config
+
+    def broken(*args, **kw):
+        raise ZeroDivisionError("deep\ninside")
+
+    monkeypatch.setattr(config, "load", broken)
+    assert main(["validate", str(scenario)]) == 1
+    line = _one_error_line(capsys)
+    assert line.startswith("netsim: internal error: ZeroDivisionError: deep inside") and "--debug" in line
+    for argv in (["--debug", "validate", str(scenario)], ["validate", str(scenario), "--debug"]):
+        with pytest.raises(ZeroDivisionError):
+            main(argv)
+
+
+def test_version(capsys):
+    import importlib.metadata as md
+
+    assert _exit_code(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"netsim {md.version('netsim')}"
+
+
+SCHEMA_CASES = {  # validated by the schema (helper A's part of issue #12)
+    "unknown mobility": ("deployment: {mobility: levy}\n", "deployment.mobility", "rrwp"),
+    "unknown fading": ("channel: {fading: foo}\n", "channel.fading", "rayleigh_ar1"),
+    "decreasing interval": ("deployment: {waypoint_range_m: [28, 2]}\n", "waypoint_range_m", ""),
+    "unknown trace kind": ("trace: {kinds: [UL_DAT]}\n", "trace.kinds", "UL_DATA"),
+    "trace lane outside the episodes": ("episodes: 4\ntrace: {lanes: [7]}\n", "trace.lanes", ""),
+    "negative seed": ("seed: -1\n", "seed", ""),
+}
+
+
+@pytest.mark.xfail(reason="needs the schema validation of helper A", strict=False)
+@pytest.mark.parametrize("case", sorted(SCHEMA_CASES))
+def test_schema_cases_give_one_line(case, tmp_path, capsys):
+    text, field, known = SCHEMA_CASES[case]
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    out = tmp_path / "run"
+    for argv in (["validate", str(p)], ["run", str(p), "--out", str(out), "--quiet", "--workers", "1"]):
+        assert main(argv) == 2
+        line = _one_error_line(capsys)
+        assert field in line and known in line, line
+    assert not out.exists()
+
+
+# --- report and trace ------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def traced_run(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("traced")
+    (d / "s.yaml").write_text("name: t\nepisodes: 2\nframes: 20\nbatch: 2\nprotocols: [fp, sisa]\n"
+                              "deployment: {n_subnets: 4}\n")
+    assert main(["run", str(d / "s.yaml"), "--out", str(d / "run"), "--workers", "1", "--trace", "--quiet"]) == 0
+    return d / "run"
+
+
+def test_report_json_and_csv_keep_full_precision(traced_run, capsys):
+    import csv
+    import io
+    import json
+
+    from analysis import tables
+
+    capsys.readouterr()
+    mean = {r["protocol"]: r["mean"] for r in tables.control_table(tables.load_run(traced_run))}
+    assert main(["report", str(traced_run), "--format", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"control", "overhead"}
+    assert {r["protocol"]: r["mean"] for r in data["control"]} == mean
+    assert main(["report", str(traced_run), "--format", "csv"]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    assert {r["table"] for r in rows} == {"control", "overhead"} and len(rows) == 4
+    assert {r["protocol"]: float(r["mean"]) for r in rows if r["table"] == "control"} == mean
+    assert main(["report", str(traced_run), "--format", "csv", "--table", "overhead"]) == 0
+    printed = capsys.readouterr().out
+    assert printed == (traced_run / "overhead.csv").read_text()
+    sisa = [r for r in csv.DictReader(io.StringIO(printed)) if r["protocol"] == "sisa"][0]
+    assert float(sisa["signalling_per_period"]) > 0 and "table" not in sisa
+    control = list(csv.DictReader(io.StringIO((traced_run / "control.csv").read_text())))
+    assert {r["protocol"]: float(r["mean"]) for r in control} == mean
+
+
+def test_trace_kind_is_case_insensitive_and_checked(traced_run, capsys):
+    capsys.readouterr()
+    assert main(["trace", str(traced_run), "--kind", "ul_data", "--format", "csv"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) > 1 and all(",UL_DATA," in line for line in lines[1:])
+    assert main(["trace", str(traced_run), "--kind", "UL_DAT"]) == 2
+    line = _one_error_line(capsys)
+    assert "--kind" in line and "UL_DATA" in line and "DL_CONTROL" in line
+
+
+def test_trace_filters_that_match_nothing_say_so(traced_run, capsys):
+    capsys.readouterr()
+    assert main(["trace", str(traced_run), "--subnet", "99", "--format", "csv"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == "protocol,tick,frame,lane,event,kind,msg_id,src,dst,subnet,subbands,bits,power_dbm,sinr_db,ok"
+    assert "--subnet 99" in captured.err and "nothing" in captured.err
+    assert main(["trace", str(traced_run), "--protocol", "fp", "--kind", "CHANNEL_REPORT"]) == 0
+    err = capsys.readouterr().err
+    assert "--kind CHANNEL_REPORT" in err and "--protocol fp" in err  # FP sends no channel report
+    assert main(["trace", str(traced_run), "--lane", "1"]) == 2
+    line = _one_error_line(capsys)
+    assert "--lane 1" in line and "traced lanes: 0" in line
+    assert main(["trace", str(traced_run), "--protocol", "cadic"]) == 2
+    assert "fp, sisa" in _one_error_line(capsys)

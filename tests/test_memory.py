@@ -1,0 +1,57 @@
+"""The peak-memory estimate: its arithmetic, the check, and its calibration against a real batch."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from netsim import config, memory
+from netsim.errors import UserError
+
+
+def test_estimate_grows_with_lanes_subnets_and_workers():
+    base = config.build({"episodes": 8, "batch": 4, "deployment": {"n_subnets": 20}})
+    e1 = memory.estimate(base, workers=1)
+    assert (e1.lanes, e1.workers) == (4, 1)
+    e2 = memory.estimate(base, workers=2)
+    assert e2.workers == 2 and e2.bytes > 2 * e1.bytes
+    assert memory.estimate(base, workers=8).workers == 2  # never more workers than batches
+    bigger = config.build({"episodes": 8, "batch": 4, "deployment": {"n_subnets": 40}})
+    assert memory.estimate(bigger, workers=1).bytes > e1.bytes
+    one_lane = config.build({"episodes": 1, "batch": 64, "deployment": {"n_subnets": 20}})
+    assert memory.estimate(one_lane, workers=4).lanes == 1
+
+
+def test_check_refuses_unless_forced():
+    sc = config.build({"deployment": {"n_subnets": 100000}})
+    with pytest.raises(UserError, match="n_subnets = 100000.*TiB.*1.0 GiB available"):
+        memory.check(sc, workers=1, available=2**30)
+    assert memory.check(sc, workers=1, force=True, available=2**30).bytes > 2**40
+    small = config.build({})
+    assert memory.check(small, workers=1, available=2**34).bytes < 2**34
+
+
+def test_available_memory_is_known_here():
+    avail = memory.available_bytes()
+    assert avail is None or avail > 0
+
+
+PEAK = """
+import resource, sys
+from netsim import config
+from netsim.engine.simulation import Simulation
+import protocols
+sc = config.build({"frames": 3, "episodes": 8, "batch": 8, "protocols": ["fp"], "deployment": {"n_subnets": 120}})
+Simulation(sc, list(range(8))).run()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+def test_estimate_is_within_a_quarter_of_the_measured_peak():
+    measured = int(subprocess.run([sys.executable, "-c", PEAK], capture_output=True, text=True,
+                                  check=True).stdout.split()[-1])
+    sc = config.build({"frames": 3, "episodes": 8, "batch": 8, "protocols": ["fp"],
+                       "deployment": {"n_subnets": 120}})
+    estimated = memory.estimate(sc, workers=1).bytes
+    assert 0.75 < estimated / measured < 1.25, (estimated, measured)
