@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int
+from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int, protocol_list
 from netsim import config
 from netsim.errors import UserError
 
@@ -516,7 +516,7 @@ def cmd_ablate(args) -> int:
     overrides = _overrides(args)
     a = config.load(args.scenario_a, overrides)
     b = config.load(args.scenario_b, overrides)
-    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()] if args.protocols else None
+    protocols = args.protocols  # a non-empty list (argtypes.protocol_list) or None
     out = Path(args.out or f"runs/ablate-{a.name}-vs-{b.name}")
     result = run(a, b, out, episodes=args.episodes, protocols=protocols, workers=args.workers,
                  executor=args.executor, progress=not args.quiet, confidence=args.confidence,
@@ -539,7 +539,7 @@ def add_parser(sub, scenario_args=None) -> None:
                                   "re-running resumes")
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
     sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
-    sp.add_argument("--protocols", help="comma-separated protocol names (default: A's)")
+    sp.add_argument("--protocols", type=protocol_list, help="comma-separated protocol names (default: A's)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)")
     sp.add_argument("--set-file", action="append", metavar="YAML",

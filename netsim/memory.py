@@ -62,14 +62,16 @@ def grid_points(sc) -> int:
     return math.ceil(sc.deployment.factory_size_m / sc.channel.grid_step_m - 1e-9) + 1
 
 
-def estimate(sc, workers: int | None = None, lanes: int | None = None) -> Estimate:
+def estimate(sc, workers: int | None = None, lanes: int | None = None, protocols=None) -> Estimate:
     """Peak memory of ``netsim run`` of scenario ``sc`` on ``workers`` local processes (default: all
-    cores, as the runner). ``lanes``: lanes per batch (default min(batch, episodes))."""
+    cores, as the runner). ``lanes``: lanes per batch (default min(batch, episodes));
+    ``protocols``: the networks of a batch (default the scenario's)."""
     lanes = lanes or min(sc.batch, sc.episodes)
-    n_batches = -(-sc.episodes // lanes)
+    n_batches = max(1, -(-sc.episodes // lanes))
     workers = max(1, min(workers or os.cpu_count() or 1, n_batches))
     per_worker = INTERPRETER + batch_bytes(sc.deployment.n_subnets, sc.radio.n_subbands,
-                                           sc.radio.blocks_per_subband, lanes, sc.protocols,
+                                           sc.radio.blocks_per_subband, lanes,
+                                           sc.protocols if protocols is None else protocols,
                                            grid_points(sc))
     main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches
     return Estimate(main + workers * per_worker, per_worker, lanes, workers)
@@ -99,10 +101,11 @@ def human(n: float) -> str:
     return f"{n:.1f} PiB"  # pragma: no cover
 
 
-def check(sc, workers: int | None = None, force: bool = False, available: int | None = None) -> Estimate:
-    """Raise :class:`UserError` if the run's estimated peak memory exceeds the memory available
-    (``available`` bytes, default :func:`available_bytes`), unless ``force``."""
-    est = estimate(sc, workers)
+def check(sc, workers: int | None = None, force: bool = False, available: int | None = None,
+          lanes: int | None = None, protocols=None) -> Estimate:
+    """Raise :class:`UserError` if the run's estimated peak memory (:func:`estimate`) exceeds the
+    memory available (``available`` bytes, default :func:`available_bytes`), unless ``force``."""
+    est = estimate(sc, workers, lanes, protocols)
     avail = available_bytes() if available is None else available
     if force or avail is None or est.bytes <= avail:
         return est

@@ -631,6 +631,8 @@ def cmd_reproduce(args) -> int:
     sizes = SIZES[args.sizes or "quick"]
     out = Path(args.out or f"runs/reproduce-{sizes.name}")
     scenarios = Path(args.scenarios) if args.scenarios else _default_scenarios()
+    if not scenarios.is_dir():  # before anything is written
+        raise UserError(f"--scenarios {scenarios}: no such directory")
     argv = ["reproduce", f"--{sizes.name}" if sizes.name != "tiny" else "--sizes=tiny", "--out", str(out)]
     if args.workers:
         argv += ["--workers", str(args.workers)]

@@ -79,6 +79,7 @@ import numpy as np
 
 from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
 from netsim import config, runner
+from netsim import memory
 from netsim.errors import UserError
 
 PROTOCOL_CHOICES = ("cadic", "cadic_m")
@@ -557,7 +558,7 @@ def add_parser(sub, scenario_args) -> None:
                     help="TPE candidates per suggestion, n_ei_candidates (default 24)")
     sp.add_argument("--episodes", type=_positive_int, default=20,
                     help="episodes 0..E-1 per trial, the same for every trial (default 20)")
-    sp.add_argument("--seed", type=int, default=None,
+    sp.add_argument("--seed", type=_nonnegative_int, default=None,
                     help="TPE sampler seed (default: the scenario's seed; the episodes always use the "
                          "scenario's seed, change it with --set seed=...)")
     sp.add_argument("--storage", metavar="URL",
@@ -590,6 +591,7 @@ def cmd_tune(args) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, _overrides(args))
+    memory.check(sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol])  # refuse before any output
     L1 = sc.radio.n_subbands - 1
     protocol, objective, E = args.protocol, args.objective, args.episodes
     study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")

@@ -357,3 +357,25 @@ def test_trace_filters_that_match_nothing_say_so(traced_run, capsys):
     assert "--lane 1" in line and "traced lanes: 0" in line
     assert main(["trace", str(traced_run), "--protocol", "cadic"]) == 2
     assert "fp, sisa" in _one_error_line(capsys)
+
+
+def test_the_other_verbs_refuse_bad_input_before_writing(scenario, tmp_path, capsys):
+    big = tmp_path / "big.yaml"
+    big.write_text("deployment: {n_subnets: 100000}\n")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    out = tmp_path / "out"
+    cases = [
+        (["tune", str(big), "--trials", "1", "--episodes", "1", "--out", str(out)], "n_subnets"),
+        (["tune", str(scenario), "--seed", "-1", "--out", str(out)], "--seed"),
+        (["tune", str(empty), "--out", str(out)], "empty"),
+        (["ablate", str(scenario), str(empty), "--out", str(out)], "empty"),
+        (["ablate", str(scenario), str(big), "--protocols", ",", "--out", str(out)], "--protocols"),
+        (["reproduce", "--scenarios", str(tmp_path / "nowhere"), "--out", str(out)], "--scenarios"),
+        (["report", str(scenario)], "not a finished run"),
+        (["trace", str(tmp_path / "nowhere")], "no such run directory"),
+    ]
+    for argv, needle in cases:
+        assert _exit_code(argv) == 2, argv
+        assert needle in _one_error_line(capsys), argv
+        assert not out.exists(), argv
