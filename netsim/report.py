@@ -222,6 +222,23 @@ def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> lis
     return out
 
 
+def _no_trace_advice(directory: Path) -> str:
+    """Why a run may have no trace: not run with --trace, or trace.lanes outside its episodes."""
+    import yaml
+
+    try:
+        sc = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+        lanes = list((sc.get("trace") or {}).get("lanes", [0]))
+        episodes = int(sc.get("episodes"))
+    except (OSError, yaml.YAMLError, UnicodeDecodeError, TypeError, ValueError, AttributeError):
+        return "run with --trace"
+    outside = [lane for lane in lanes if not 0 <= int(lane) < episodes]
+    if outside and len(outside) == len(lanes):
+        return (f"its trace.lanes {lanes} are outside its episodes 0..{episodes - 1}; set trace.lanes "
+                f"and run with --trace")
+    return f"run with --trace; trace.lanes {lanes} would be traced"
+
+
 def print_trace(directory: Path, lane=None, subnet=None, kind=None, frames=None, protocol=None,
                 fmt="table", limit=None) -> None:
     """Print the trace rows of a run that match every filter given. A filter that leaves no row
@@ -230,7 +247,7 @@ def print_trace(directory: Path, lane=None, subnet=None, kind=None, frames=None,
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
     if not path.exists():
-        raise UserError(f"{directory}: no trace.parquet (run with --trace)")
+        raise UserError(f"{directory}: no trace.parquet ({_no_trace_advice(directory)})")
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:

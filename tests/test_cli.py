@@ -379,3 +379,15 @@ def test_the_other_verbs_refuse_bad_input_before_writing(scenario, tmp_path, cap
         assert _exit_code(argv) == 2, argv
         assert needle in _one_error_line(capsys), argv
         assert not out.exists(), argv
+
+
+def test_trace_advice_when_the_run_has_no_trace(tmp_path, capsys):
+    p = tmp_path / "s.yaml"
+    p.write_text("episodes: 2\nframes: 5\nbatch: 2\nprotocols: [fp]\ndeployment: {n_subnets: 3}\n")
+    for lanes, advice in (("[0]", "run with --trace"), ("[7]", "outside its episodes 0..1")):
+        out = tmp_path / f"run{lanes}"
+        assert main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet", "--set",
+                     f"trace.lanes={lanes}"]) == 0
+        capsys.readouterr()
+        assert main(["trace", str(out)]) == 2
+        assert advice in _one_error_line(capsys)
