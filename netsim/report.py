@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -127,11 +128,19 @@ def csv_text(rows: list[dict], columns, table: str | None = None) -> str:
     return buf.getvalue()
 
 
+def _json_value(v):
+    v = _plain(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return None  # strict JSON has no NaN or infinity
+    return v
+
+
 def json_text(tables_rows: dict[str, list[dict]]) -> str:
-    """``{"control": [row, ...], "overhead": [row, ...]}`` with full-precision numbers."""
-    out = {name: [{k: _plain(r.get(k)) for k in _keys(COLUMNS[name])} for r in rows]
+    """``{"control": [row, ...], "overhead": [row, ...]}`` with full-precision numbers (NaN and
+    infinities as null)."""
+    out = {name: [{k: _json_value(r.get(k)) for k in _keys(COLUMNS[name])} for r in rows]
            for name, rows in tables_rows.items()}
-    return json.dumps(out, indent=1, allow_nan=True) + "\n"
+    return json.dumps(out, indent=1, allow_nan=False) + "\n"
 
 
 def write_summaries(directory: Path) -> None:
