@@ -37,21 +37,22 @@ def test_available_memory_is_known_here():
     assert avail is None or avail > 0
 
 
-PEAK = """
-import resource, sys
+SMALL_BATCH = {"frames": 12, "episodes": 8, "batch": 8, "protocols": ["fp", "sisa"], "deployment": {"n_subnets": 160}}
+# VmHWM, the peak RSS of this process image: ru_maxrss would survive the exec and report the
+# parent's (pytest's) peak when it is the larger
+PEAK = f"""
 from netsim import config
 from netsim.engine.simulation import Simulation
 import protocols
-sc = config.build({"frames": 3, "episodes": 8, "batch": 8, "protocols": ["fp"], "deployment": {"n_subnets": 120}})
+sc = config.build({SMALL_BATCH!r})
 Simulation(sc, list(range(8))).run()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+print([int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM")][0])
 """
 
 
 def test_estimate_is_within_a_quarter_of_the_measured_peak():
     measured = int(subprocess.run([sys.executable, "-c", PEAK], capture_output=True, text=True,
                                   check=True).stdout.split()[-1])
-    sc = config.build({"frames": 3, "episodes": 8, "batch": 8, "protocols": ["fp"],
-                       "deployment": {"n_subnets": 120}})
+    sc = config.build(SMALL_BATCH)
     estimated = memory.estimate(sc, workers=1).bytes
     assert 0.75 < estimated / measured < 1.25, (estimated, measured)
