@@ -516,7 +516,7 @@ def cmd_ablate(args) -> int:
     overrides = _overrides(args)
     a = config.load(args.scenario_a, overrides)
     b = config.load(args.scenario_b, overrides)
-    protocols = args.protocols  # a non-empty list (argtypes.protocol_list) or None
+    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()] if args.protocols else None
     out = Path(args.out or f"runs/ablate-{a.name}-vs-{b.name}")
     result = run(a, b, out, episodes=args.episodes, protocols=protocols, workers=args.workers,
                  executor=args.executor, progress=not args.quiet, confidence=args.confidence,

@@ -35,12 +35,13 @@ def open_unit_interval(text: str) -> float:
     return v
 
 
-def protocol_list(text: str) -> list[str]:
-    """``--protocols a,b``: a non-empty list of names (the schema checks that they are known)."""
+def protocol_list(text: str) -> str:
+    """``--protocols a,b``: at least one name; returned as "a,b" without blanks (split it with
+    ``.split(",")``; the schema checks that the names are known)."""
     names = [p.strip() for p in text.split(",") if p.strip()]
     if not names:
         raise argparse.ArgumentTypeError(f"{text!r} names no protocol (e.g. cadic,sisa)")
-    return names
+    return ",".join(names)
 
 
 def executor(text: str) -> str:

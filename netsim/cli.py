@@ -28,7 +28,7 @@ def _overrides(args) -> dict:
         if getattr(args, flag, None) is not None:
             out[key] = getattr(args, flag)
     if getattr(args, "protocols", None) is not None:
-        out["protocols"] = list(args.protocols)
+        out["protocols"] = args.protocols.split(",")
     return out
 
 
