@@ -32,7 +32,7 @@ import yaml
 
 from analysis.ablation import cost_rows, fmt_value, ranking_rows, render_costs, render_ranking, write_tables
 from netsim import config, files
-from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int
+from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int, protocol_list
 from netsim.errors import UserError
 
 __all__ = [
@@ -310,7 +310,7 @@ def add_parser(sub, scenario_args=None) -> None:
                                   "re-running resumes")
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
     sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
-    sp.add_argument("--protocols", help="comma-separated protocol names (default: A's)")
+    sp.add_argument("--protocols", type=protocol_list, help="comma-separated protocol names (default: A's)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)")
     sp.add_argument("--set-file", action="append", metavar="YAML",

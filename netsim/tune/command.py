@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from netsim import config, files, runner
+from netsim import config, files, memory, runner
 from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
 from netsim.errors import UserError
 from netsim.tune.lanes import Evaluator, objective_values, trial_statistics
@@ -65,7 +65,7 @@ def add_parser(sub, scenario_args) -> None:
                     help="TPE candidates per suggestion, n_ei_candidates (default 24)")
     sp.add_argument("--episodes", type=_positive_int, default=20,
                     help="episodes 0..E-1 per trial, the same for every trial (default 20)")
-    sp.add_argument("--seed", type=int, default=None,
+    sp.add_argument("--seed", type=_nonnegative_int, default=None,
                     help="TPE sampler seed (default: the scenario's seed; the episodes always use the "
                          "scenario's seed, change it with --set seed=...)")
     sp.add_argument("--storage", metavar="URL",
@@ -96,6 +96,7 @@ def cmd_tune(args) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, _overrides(args))
+    memory.check(sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol])  # refuse before any output
     protocol = args.protocol
     study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")
     out = Path(args.out or f"runs/{study_name}")
