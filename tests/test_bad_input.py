@@ -134,8 +134,6 @@ def test_validate_accepts_or_says_one_line(capsys, data):
         _validate(_written(data, d), capsys)
 
 
-@pytest.mark.xfail(reason="needs the schema validation of helper A (model names, intervals, seed >= 0)",
-                   strict=False)
 @CHECKS
 @given(mutated())
 def test_what_validate_accepts_run_runs(capsys, data):

@@ -282,7 +282,6 @@ SCHEMA_CASES = {  # validated by the schema (helper A's part of issue #12)
 }
 
 
-@pytest.mark.xfail(reason="needs the schema validation of helper A", strict=False)
 @pytest.mark.parametrize("case", sorted(SCHEMA_CASES))
 def test_schema_cases_give_one_line(case, tmp_path, capsys):
     text, field, known = SCHEMA_CASES[case]
@@ -384,10 +383,11 @@ def test_the_other_verbs_refuse_bad_input_before_writing(scenario, tmp_path, cap
 def test_trace_advice_when_the_run_has_no_trace(tmp_path, capsys):
     p = tmp_path / "s.yaml"
     p.write_text("episodes: 2\nframes: 5\nbatch: 2\nprotocols: [fp]\ndeployment: {n_subnets: 3}\n")
-    for lanes, advice in (("[0]", "run with --trace"), ("[7]", "outside its episodes 0..1")):
-        out = tmp_path / f"run{lanes}"
-        assert main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet", "--set",
-                     f"trace.lanes={lanes}"]) == 0
-        capsys.readouterr()
-        assert main(["trace", str(out)]) == 2
-        assert advice in _one_error_line(capsys)
+    out = tmp_path / "run"
+    assert main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["trace", str(out)]) == 2
+    assert "run with --trace" in _one_error_line(capsys)
+    # lanes outside the episodes never get this far: the scenario refuses them
+    assert main(["run", str(p), "--out", str(tmp_path / "bad"), "--quiet", "--set", "trace.lanes=[7]"]) == 2
+    assert "trace.lanes" in _one_error_line(capsys) and not (tmp_path / "bad").exists()
