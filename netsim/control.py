@@ -283,7 +283,17 @@ def sensor_reading(x: np.ndarray, noise_u: np.ndarray) -> np.ndarray:
 
 
 def draw_sensor_noise(rngs: Sequence[np.random.Generator], n_subnets: int,
-                      params: ControlParams = ControlParams()) -> np.ndarray:
-    """(R, N, 4) draws U(-sensor_noise, sensor_noise); lane r uses only ``rngs[r]``."""
+                      params: ControlParams = ControlParams(), out: np.ndarray | None = None) -> np.ndarray:
+    """(R, N, 4) draws U(-sensor_noise, sensor_noise); lane r uses only ``rngs[r]``.
+
+    ``2 a u - a`` from ``rng.random`` (the same bits as ``rng.uniform(-a, a)``), written into
+    ``out`` (R, N, 4) float64 when given (the world's per-frame buffer) and returned.
+    """
     a = params.sensor_noise
-    return np.stack([rng.uniform(-a, a, size=(int(n_subnets), 4)) for rng in rngs])
+    if out is None:
+        out = np.empty((len(rngs), int(n_subnets), 4))
+    for r, rng in enumerate(rngs):
+        rng.random(out=out[r])
+    out *= 2 * a
+    out -= a
+    return out

@@ -116,6 +116,20 @@ def bits_per_block(packet_bits: float, n_used_subbands: np.ndarray | int,
     return params.bits_per_block(packet_bits, n_used_subbands)
 
 
+def subband_power(power_w: np.ndarray, subbands: np.ndarray, blocks_per_subband: int,
+                  dtype: np.dtype | type = np.float64) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`split_power` in the block-major layout the engine runs.
+
+    power_w : (R, N) W per transmitter; subbands : (R, N, L) bool, the used sub-bands (every block
+    of a used sub-band is used). Returns ``(p_sub, n_used)``: p_sub (R, L, N) W per block on each
+    sub-band (0 where unused), computed in float64 and cast to ``dtype``; n_used (R, N) int, L_bar.
+    """
+    n_used = subbands.sum(axis=2)
+    per_block = power_w / np.maximum(n_used * blocks_per_subband, 1)
+    p_sub = (per_block[:, :, None] * subbands).transpose(0, 2, 1).astype(dtype)
+    return p_sub, n_used
+
+
 def split_power(p_total_w: np.ndarray, used: np.ndarray) -> np.ndarray:
     """Split each transmitter's total power evenly over its used blocks: p_block = p / (L_bar K).
 
@@ -170,27 +184,58 @@ def interference_plus_noise(gain: np.ndarray, p_block: np.ndarray, noise_w: floa
 
 
 def interference_layout(gain: np.ndarray) -> np.ndarray:
-    """(R, N, N, L, K) rx-major gains -> (R, L, K, N_rx, N_tx) with a zero diagonal: the layout of
-    :func:`interference_plus_noise_fast`. Build it once per frame and reuse it for every network."""
+    """(R, N, N, L, K) rx-major gains -> (R, L, K, N_rx, N_tx) with a zero diagonal: the block-major
+    layout of :func:`interference_plus_noise_fast`. Built once per frame, reused by every network."""
     out = np.asarray(gain).transpose(0, 3, 4, 1, 2).copy()  # a copy even when already contiguous
     n = out.shape[-1]
     out[..., np.arange(n), np.arange(n)] = 0.0
     return out
 
 
-def interference_plus_noise_fast(gain_t: np.ndarray, p_block: np.ndarray, noise_w: float) -> np.ndarray:
-    """As :func:`interference_plus_noise`, from ``gain_t = interference_layout(gain)``.
+def interference_plus_noise_fast(gain_t: np.ndarray, p_sub: np.ndarray, noise_w: float) -> np.ndarray:
+    """As :func:`interference_plus_noise`, in the block-major layout the engine runs.
 
-    One matrix-vector product per (lane, block) over the other transmitters (the diagonal is zero,
-    so it is still a sum over the others, never total minus own). Returns (R, N, L, K) W.
-    einsum's own loops, not BLAS: BLAS results depend on its thread count, and a run must give
-    the same numbers in any process or on any machine.
+    gain_t : (R, L, K, N_rx, N_tx) from :func:`interference_layout` (zero diagonal); p_sub : (R, L, N)
+    W per block on each sub-band (:func:`subband_power`, in the gains' dtype: a mixed-precision
+    einsum would cast the gains). Returns (R, L, K, N) W. One matrix-vector product per (lane,
+    block) over the other transmitters (the diagonal is zero, so it is still a sum over the others,
+    never total minus own). einsum's own loops, not BLAS: BLAS results depend on its thread count,
+    and a run must give the same numbers in any process or on any machine.
     """
-    p_t = np.ascontiguousarray(np.asarray(p_block).transpose(0, 2, 3, 1))  # (R, L, K, N)
-    interf = np.einsum("rlkij,rlkj->rlki", gain_t, p_t, optimize=False)  # (R, L, K, N)
-    out = np.ascontiguousarray(interf.transpose(0, 3, 1, 2))
-    out += noise_w
-    return out
+    ipn = np.einsum("rlkij,rlj->rlki", gain_t, p_sub, optimize=False)
+    ipn += noise_w
+    return ipn
+
+
+def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray,
+              index: np.ndarray | None = None) -> np.ndarray:
+    """As :func:`sinr`, block-major: ``own_t * p_sub / ipn_t``.
+
+    own_t : (R, L, K, N) own-link gains; p_sub : (R, L, N) W per block; ipn_t : (R, L, K, N) W from
+    :func:`interference_plus_noise_fast`. Returns (R, L, K, N) linear SINR (0 where the own
+    transmitter is silent), or with ``index`` (flat indices into (R, L, K, N)) only those entries,
+    1-D.
+    """
+    signal = own_t * p_sub[:, :, None, :]
+    if index is None:
+        return signal / ipn_t
+    return signal.ravel()[index] / ipn_t.ravel()[index]
+
+
+def bler_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, used_t: np.ndarray,
+              bits: np.ndarray, channel_uses: float) -> np.ndarray:
+    """Block error probabilities of the used blocks, block-major; :func:`bler` of :func:`sinr_fast`.
+
+    own_t, ipn_t, used_t (bool) : (R, L, K, N); p_sub : (R, L, N) W; bits : (R, N) coded bits per
+    block (:func:`bits_per_block`). Returns (R, L, K, N) float64 eps, evaluated only where a block
+    is used (most protocols use one sub-band of L) and 0 elsewhere.
+    """
+    idx = np.flatnonzero(used_t)
+    sinr_used = sinr_fast(own_t, p_sub, ipn_t, idx)
+    bits_used = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()[idx]
+    eps = np.zeros(used_t.shape)
+    eps.ravel()[idx] = bler(sinr_used, bits_used, channel_uses)
+    return eps
 
 
 def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> np.ndarray:

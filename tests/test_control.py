@@ -290,3 +290,12 @@ def test_sensor_reading_and_noise():
     assert n.shape == (3, 5, 4) and np.all(np.abs(n) <= P.sensor_noise)
     x = np.ones((3, 5, 4))
     np.testing.assert_allclose(sensor_reading(x, n), x + n)
+
+
+def test_sensor_noise_is_uniform_bit_for_bit_and_fills_out():
+    a = P.sensor_noise
+    want = np.stack([np.random.default_rng(r).uniform(-a, a, size=(5, 4)) for r in range(3)])
+    out = np.empty((3, 5, 4))
+    got = draw_sensor_noise([np.random.default_rng(r) for r in range(3)], 5, P, out=out)
+    assert got is out
+    np.testing.assert_array_equal(got, want)  # the same bits as rng.uniform(-a, a)

@@ -226,17 +226,78 @@ def test_registry_names():
     assert set(SUCCESS.names()) >= {"per_block", "per_packet"}
 
 
-def test_fast_interference_layout_matches_the_reference():
-    from netsim import radio as rd
+# ------------------------------------------------------------------------ block-major fast path
+def _random_slot(seed: int, R: int = 3, N: int = 6, L: int = 3, K: int = 3):
+    """Random rx-major gains, per-transmitter powers and used sub-bands (some silent transmitters)."""
+    rng = np.random.default_rng(seed)
+    gain = rng.exponential(size=(R, N, N, L, K)) * 10 ** rng.uniform(-11, -6, size=(R, N, N, 1, 1))
+    power = rng.uniform(1e-5, 1e-3, size=(R, N))
+    sub = rng.random((R, N, L)) < 0.5
+    sub[:, 0] = False  # a silent transmitter
+    sub[:, 1, 0] = True  # and one surely active
+    return gain, power, sub
 
-    rng = np.random.default_rng(5)
-    gain = rng.random((3, 6, 6, 3, 3)) * 1e-9
-    p = rng.random((3, 6, 3, 3)) * (rng.random((3, 6, 3, 1)) < 0.5) * 1e-3
-    ref = rd.interference_plus_noise(gain, p, 2e-13)
-    fast = rd.interference_plus_noise_fast(rd.interference_layout(gain), p, 2e-13)
-    np.testing.assert_allclose(fast, ref, rtol=1e-12)
+
+def _rx_major_power(power, sub, K):
+    used = np.broadcast_to(sub[..., None], sub.shape + (K,))
+    return radio.split_power(power, used), used
+
+
+def test_subband_power_is_split_power_block_major():
+    gain, power, sub = _random_slot(6)
+    K = gain.shape[-1]
+    p_sub, n_used = radio.subband_power(power, sub, K)
+    p_block, used = _rx_major_power(power, sub, K)
+    assert p_sub.shape == (3, 3, 6) and p_sub.dtype == np.float64
+    np.testing.assert_array_equal(n_used, sub.sum(axis=2))
+    # the same numbers as the rx-major split (exactly: one division by L_bar K each)
+    np.testing.assert_array_equal(np.broadcast_to(p_sub.transpose(0, 2, 1)[..., None], p_block.shape), p_block)
+    # closed form: total power on every active transmitter, 1 mW over 2 sub-bands of 3 blocks
+    p1, _ = radio.subband_power(np.array([[1e-3]]), np.array([[[True, False, True]]]), 3, np.float32)
+    assert p1.dtype == np.float32
+    np.testing.assert_allclose(p1[0, :, 0], [1e-3 / 6, 0.0, 1e-3 / 6], rtol=1e-7)
+
+
+def test_fast_interference_and_sinr_match_the_rx_major_reference():
+    gain, power, sub = _random_slot(5)
+    K = gain.shape[-1]
+    noise = RadioParams().noise_per_block_w
+    p_sub, _ = radio.subband_power(power, sub, K)
+    p_block, used = _rx_major_power(power, sub, K)
+    gain_t = radio.interference_layout(gain)
+    own_t = np.diagonal(gain, axis1=1, axis2=2).copy()  # (R, L, K, N)
+    ipn_t = radio.interference_plus_noise_fast(gain_t, p_sub, noise)
+    to_rx = (0, 3, 1, 2)  # (R, L, K, N) -> (R, N, L, K)
+    np.testing.assert_allclose(ipn_t.transpose(to_rx), interference_plus_noise(gain, p_block, noise), rtol=1e-12)
+    s_t = radio.sinr_fast(own_t, p_sub, ipn_t)
+    ref = sinr(gain, p_block, noise)
+    np.testing.assert_allclose(s_t.transpose(to_rx), ref, rtol=1e-12)
+    assert np.all(s_t.transpose(to_rx)[~used] == 0.0)
+    # the indexed form gives the same entries
+    idx = np.flatnonzero(np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], s_t.shape))
+    np.testing.assert_array_equal(radio.sinr_fast(own_t, p_sub, ipn_t, idx), s_t.ravel()[idx])
     # a lone transmitter: interference is exactly the noise everywhere (nothing cancels)
-    lone = np.zeros_like(p)
-    lone[:, 0] = 1e-3
-    out = rd.interference_plus_noise_fast(rd.interference_layout(gain), lone, 2e-13)
-    assert (out[:, 0] == 2e-13).all()
+    lone = np.zeros_like(sub)
+    lone[:, 0] = True
+    p_lone, _ = radio.subband_power(power, lone, K)
+    assert (radio.interference_plus_noise_fast(gain_t, p_lone, 2e-13)[..., 0] == 2e-13).all()
+
+
+def test_fast_bler_matches_bler_of_the_reference_sinr():
+    gain, power, sub = _random_slot(7)
+    gain *= 1e3  # SINRs around 0 dB, where eps is neither 0 nor 1
+    K = gain.shape[-1]
+    p = RadioParams()
+    noise = p.noise_per_block_w
+    p_sub, n_used = radio.subband_power(power, sub, K)
+    p_block, used = _rx_major_power(power, sub, K)
+    gain_t = radio.interference_layout(gain)
+    own_t = np.diagonal(gain, axis1=1, axis2=2).copy()
+    ipn_t = radio.interference_plus_noise_fast(gain_t, p_sub, noise)
+    bits = radio.bits_per_block(p.ul_bits, n_used, p)
+    used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], ipn_t.shape)
+    eps = radio.bler_fast(own_t, p_sub, ipn_t, used_t, bits, p.channel_uses).transpose(0, 3, 1, 2)
+    ref = bler(sinr(gain, p_block, noise), bits[:, :, None, None], p.channel_uses)
+    np.testing.assert_allclose(eps[used], ref[used], rtol=1e-9, atol=1e-300)
+    assert np.all(eps[~used] == 0.0)
+    assert ((eps[used] > 1e-6) & (eps[used] < 1 - 1e-6)).any()  # the comparison is not all 0 or 1

@@ -56,29 +56,20 @@ class Medium:
         """
         R, L, K, N = self.R, self.L, self.K, self.N
         sub = self.subbands  # (R, N, L)
-        n_used = sub.sum(axis=2)
-        per_block = self.power_w / np.maximum(n_used * K, 1)
-        # (R, L, N) W per block, in the gains' precision (a mixed-precision einsum would cast the gains)
-        p_sub = (per_block[:, :, None] * sub).transpose(0, 2, 1).astype(gain_t.dtype)
-        ipn = np.einsum("rlkij,rlj->rlki", gain_t, p_sub, optimize=False)  # not BLAS: see radio
-        ipn += self.noise_w
+        p_sub, n_used = radio.subband_power(self.power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
+        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         active = n_used > 0
         record = self.net.trace.recording
         used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
         if self.perfect:
             ok = active
         else:
-            # BLER only where a block is in use (most protocols use one sub-band of L)
-            idx = np.flatnonzero(used_t)
-            sinr_used = (own_t * p_sub[:, :, None, :]).ravel()[idx] / ipn.ravel()[idx]
-            bits = packet_bits / (self.params.code_rate * np.maximum(n_used, 1) * K)  # (R, N)
-            bits_used = np.broadcast_to(bits[:, None, None, :], (R, L, K, N)).ravel()[idx]
-            eps = np.zeros((R, L, K, N))
-            eps.ravel()[idx] = radio.bler(sinr_used, bits_used, self.channel_uses)
+            bits = radio.bits_per_block(packet_bits, n_used, self.params)  # (R, N), inf where silent
+            eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
             ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
         if record:
             with np.errstate(divide="ignore"):
-                sinr = np.where(used_t, own_t * p_sub[:, :, None, :] / ipn, np.inf).min(axis=(1, 2))  # (R, N)
+                sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))  # (R, N)
                 sinr_db = 10 * np.log10(sinr)
         for n, msg in enumerate(self.msgs):
             if msg is None:
@@ -134,8 +125,8 @@ class Medium:
             if wideband:
                 out += on * gain[:, m].sum(axis=(1, 2))[:, None]
             else:
-                n_on = np.maximum(on.sum(axis=1), 1)
-                out += on * (msg.power_w / (n_on * self.K))[:, None] * gain[:, m].sum(axis=2)
+                p_sub, _ = radio.subband_power(msg.power_w[:, None], on[:, None, :], self.K)  # (R, L, 1)
+                out += p_sub[:, :, 0] * gain[:, m].sum(axis=2)
         if not wideband:
             out += self.noise_w * self.K
         return out

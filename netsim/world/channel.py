@@ -110,17 +110,27 @@ class ChannelParams:
 # --------------------------------------------------------------------------- closed forms
 
 
+def pathloss_los_lg_db(lg, fc_ghz: float):
+    """InF-SL LOS path loss (dB) from lg = log10 of the clamped distance (m):
+    ``(31.84 + 19.00 log10 f_GHz) + 21.50 lg`` (the frequency term first, once per call)."""
+    return (31.84 + 19.00 * math.log10(fc_ghz)) + 21.50 * lg
+
+
+def pathloss_nlos_lg_db(lg, fc_ghz: float):
+    """InF-SL NLOS formula (dB) from lg = log10 of the clamped distance (m), before the max with
+    PL_LOS: ``(33.00 + 20.00 log10 f_GHz) + 25.50 lg``."""
+    return (33.00 + 20.00 * math.log10(fc_ghz)) + 25.50 * lg
+
+
 def pathloss_los_db(d, fc_ghz: float, min_distance_m: float = 1.0):
     """InF-SL LOS path loss (dB): 31.84 + 21.50 log10 d + 19.00 log10 f_GHz, d (m) >= min."""
-    d = np.maximum(d, min_distance_m)
-    return 31.84 + 21.50 * np.log10(d) + 19.00 * np.log10(fc_ghz)
+    return pathloss_los_lg_db(np.log10(np.maximum(d, min_distance_m)), fc_ghz)
 
 
 def pathloss_nlos_db(d, fc_ghz: float, min_distance_m: float = 1.0):
     """InF-SL NLOS path loss (dB): max(PL_LOS, 33.00 + 25.50 log10 d + 20.00 log10 f_GHz)."""
-    dc = np.maximum(d, min_distance_m)
-    nlos = 33.00 + 25.50 * np.log10(dc) + 20.00 * np.log10(fc_ghz)
-    return np.maximum(pathloss_los_db(dc, fc_ghz), nlos)
+    lg = np.log10(np.maximum(d, min_distance_m))
+    return np.maximum(pathloss_nlos_lg_db(lg, fc_ghz), pathloss_los_lg_db(lg, fc_ghz))
 
 
 def _clutter_k(clutter_density: float, clutter_size_m: float) -> float:
@@ -522,8 +532,8 @@ class Channel:
         """Path loss (R, Nrx, Ntx) dB: PL_LOS on LOS links, PL_NLOS elsewhere (one log10)."""
         p = self.params
         lg = np.log10(np.maximum(d, p.min_distance_m))
-        pl_los = (31.84 + 19.00 * math.log10(p.fc_ghz)) + 21.50 * lg
-        pl_nlos = (33.00 + 20.00 * math.log10(p.fc_ghz)) + 25.50 * lg
+        pl_los = pathloss_los_lg_db(lg, p.fc_ghz)
+        pl_nlos = pathloss_nlos_lg_db(lg, p.fc_ghz)
         np.maximum(pl_nlos, pl_los, out=pl_nlos)
         pl = np.where(los, pl_los, pl_nlos)
         if p.pl_floor_los_1m:

@@ -103,12 +103,7 @@ class World:
         self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
         self.gain_ul_t = radio.interference_layout(self.gain_ul)
         self.gain_dl_t = radio.interference_layout(self.gain_dl)
-        p = self.plants
-        self.due = (self.frame - p.offset) % p.period == 0
-        s = self.control_params.sensor_noise
-        for r, g in enumerate(self._noise_rngs):
-            g.random(out=self.noise_u[r])
-        self.noise_u *= 2 * s
-        self.noise_u -= s
+        self.due = self.plants.due(self.frame)
+        control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
