@@ -8,7 +8,7 @@ from netsim.engine.medium import Medium
 from netsim.engine.message import Message
 from netsim.rng import lane_streams
 from netsim.engine.nodes import AccessPoint, Actuator, ParentController, Sensor
-from netsim.trace import Trace
+from netsim.engine.trace import Trace
 
 
 class Network:

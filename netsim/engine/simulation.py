@@ -10,7 +10,7 @@ import simpy
 
 from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US, Clock
 from netsim.engine.network import Network
-from netsim.trace import plant_table
+from netsim.engine.trace import plant_table
 from netsim.world.world import World, radio_params
 
 
@@ -36,7 +36,9 @@ class Simulation:
     """``protocols``: names to run (default: the scenario's). ``variants``: extra networks as
     (label, protocol name or instance, scenario) triples, e.g. CADIC with other parameters, sharing
     this world (the variant scenarios may differ from ``scenario`` only in protocol settings).
-    ``world``: a ready world for ``episodes`` (default: built from the scenario)."""
+    ``world``: a ready world for ``episodes`` (default: ``World(scenario, episodes)``), e.g. a
+    :class:`netsim.world.tiled.TiledWorld` that runs B variants of a protocol as B copies of every
+    episode's lanes over one world computation; ``episodes`` must then be ``world.episodes``."""
 
     def __init__(self, scenario, episodes: Sequence[int], protocols: Sequence[str] | None = None,
                  trace: bool = False, observers: Sequence = (), variants: Sequence[tuple] = (), world=None):
@@ -45,7 +47,11 @@ class Simulation:
         self.scenario = scenario
         self.env = simpy.Environment()
         self.clock = Clock(self.env)
-        self.world = World(scenario, episodes) if world is None else world
+        if world is None:
+            world = World(scenario, episodes)
+        elif list(episodes) != list(world.episodes):
+            raise ValueError("Simulation: episodes differ from the given world's episodes")
+        self.world = world
         rp = radio_params(scenario)
         if protocols is None:
             names = [] if variants else list(scenario.protocols)
