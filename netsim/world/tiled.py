@@ -3,9 +3,9 @@ parameter sets of the tuner) run over one world computation.
 
 Lane ``b * e + i`` is copy ``b`` of episode ``i`` (copy-major, "trial-major" in the tuner): every
 copy sees exactly the gains, draws and plants of its episode, so B variants of a protocol over a
-``TiledWorld`` give the same numbers as B separate runs over ``World`` (common random numbers; see
-docs/MODEL.md on the shared world). Only the world is shared: each network draws its own protocol
-streams per lane from ``episodes``.
+``TiledWorld`` give the same numbers as B separate runs over ``World`` (common random numbers,
+docs/MODEL.md §9 "Randomness and pairing"). Only the world is shared: each network draws its own
+protocol streams per lane from ``episodes``.
 """
 from __future__ import annotations
 
