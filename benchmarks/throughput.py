@@ -16,7 +16,6 @@ import time
 import numpy as np
 
 from netsim import config, runner
-from netsim.config import ALL_PROTOCOLS
 from netsim.engine.simulation import Simulation
 
 
@@ -51,11 +50,12 @@ def main() -> None:
     print(f"one core, R = {R} lanes, {T} frames per measurement; figures per episode-frame (us)\n")
     for n in (int(x) for x in args.densities.split(",")):
         sc = config.build({"frames": T, "deployment": {"n_subnets": n}, "episodes": R, "batch": R})
+        protocols = list(sc.protocols)  # every registered protocol by default
         world = timed(sc, R, [])
         per = {}
-        for name in ALL_PROTOCOLS:
+        for name in protocols:
             per[name] = timed(sc, R, [name]) - world
-        full = timed(sc, R, list(ALL_PROTOCOLS))
+        full = timed(sc, R, protocols)
         us = 1e6 / (R * T)
         floor_s = fading_floor_s(n)  # one episode's fading normals (1000 frames)
         episode_s = full / R * 1000 / T

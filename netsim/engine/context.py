@@ -5,13 +5,23 @@ controller. Arrays have the leading lane axis R.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+import simpy
 
 from netsim.engine.message import BITS, Kind, Message
 
+if TYPE_CHECKING:
+    from netsim.engine.network import Network
+
 
 class _Base:
-    def __init__(self, net):
+    """What every context has: sizes ``R`` lanes, ``N`` subnetworks, ``L`` sub-bands, ``K`` blocks per
+    sub-band; ``p_max_w`` (W); ``params`` (the protocol's resolved parameters, as sent in PARAMS);
+    ``inbox`` (messages delivered to this node and not yet taken); ``all_lanes`` ((R,) bool, read-only)."""
+
+    def __init__(self, net: Network):
         self.net = net
         self.R, self.N, self.L, self.K = net.world.R, net.world.N, net.world.L, net.world.K
         self.p_max_w = net.p_max_w
@@ -21,10 +31,12 @@ class _Base:
 
     @property
     def frame(self) -> int:
+        """The running frame, 0-based."""
         return self.net.clock.frame
 
     @property
     def frames(self) -> int:
+        """Frames in the episode."""
         return self.net.scenario.frames
 
     def take(self, kind: Kind) -> list[Message]:
@@ -35,9 +47,14 @@ class _Base:
 
 
 class APContext(_Base):
-    """What the protocol at AP n sees and can do."""
+    """What the protocol at AP n sees and can do, in every lane at once.
 
-    def __init__(self, net, n: int):
+    ``n``, ``name`` ("ap<n>"); this frame's decision ``power_w`` (R,) W, ``subbands`` (R, L) bool and
+    ``active`` (R,) bool (set by :meth:`allocate`; full power on every sub-band until the protocol
+    decides); ``state``: the protocol's own per-AP memory.
+    """
+
+    def __init__(self, net: Network, n: int):
         super().__init__(net)
         self.n = n
         self.name = f"ap{n}"
@@ -84,16 +101,19 @@ class APContext(_Base):
 
     # ---- sending ------------------------------------------------------------------------------
     def send_reference(self, subbands: np.ndarray, power_w: np.ndarray) -> None:
+        """Put this subnetwork's reference signal on the air until the frame ends: subbands (R, L)
+        bool, power_w (R,) W split evenly over the blocks of the chosen sub-bands (REF_SIGNAL)."""
         msg = Message(Kind.REF_SIGNAL, f"sensor{self.n}", "*", self.n, self.all_lanes,
                       bits=BITS[Kind.REF_SIGNAL], subbands=np.asarray(subbands, bool), power_w=np.asarray(power_w))
         self.net.medium.send_reference(msg)
 
-    def reference_heard(self, m: int):
+    def reference_heard(self, m: int) -> simpy.Event:
         """An event that fires when subnetwork m's reference signal of this frame is on the air."""
         return self.net.medium.reference_event(m)
 
-    def report(self, kind: Kind, payload, lanes: np.ndarray | None = None) -> None:
-        """Send one signalling message to the parent controller over the backhaul."""
+    def report(self, kind: Kind, payload: Any, lanes: np.ndarray | None = None) -> None:
+        """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
+        every lane or in ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
 
@@ -103,13 +123,17 @@ class APContext(_Base):
 
 
 class ParentContext(_Base):
-    """What the protocol at the parent-network controller sees and can do."""
+    """What the protocol at the parent-network controller sees and can do: its inbox of reports
+    from the APs, :meth:`send` to an AP over the backhaul, and :meth:`wait_frame`."""
 
     name = "parent"
 
-    def send(self, kind: Kind, n: int, payload, lanes: np.ndarray | None = None) -> None:
+    def send(self, kind: Kind, n: int, payload: Any, lanes: np.ndarray | None = None) -> None:
+        """Send one signalling message of ``kind`` to AP ``n`` over the backhaul, in every lane or in
+        ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
 
-    def wait_frame(self):
+    def wait_frame(self) -> simpy.Event:
+        """An event that fires at the start of the next frame (``yield ctx.wait_frame()``)."""
         return self.net.clock.next.frame_start
