@@ -301,3 +301,27 @@ def test_fast_bler_matches_bler_of_the_reference_sinr():
     np.testing.assert_allclose(eps[used], ref[used], rtol=1e-9, atol=1e-300)
     assert np.all(eps[~used] == 0.0)
     assert ((eps[used] > 1e-6) & (eps[used] < 1 - 1e-6)).any()  # the comparison is not all 0 or 1
+
+
+def test_fast_path_closed_form_two_links():
+    # two subnetworks on sub-band 0 (1 mW over its 3 blocks), subnet 1 also alone on sub-band 2
+    # (it splits over 2 sub-bands); gains own 1e-7, cross 1e-9, in one lane
+    L = K = 3
+    noise = 6e-11  # SINRs near -6 dB, where eps is neither 0 nor 1
+    gain = np.full((1, 2, 2, L, K), 1e-9)
+    gain[0, 0, 0] = gain[0, 1, 1] = 1e-7
+    sub = np.array([[[True, False, False], [True, False, True]]])
+    p_sub, n_used = radio.subband_power(np.full((1, 2), 1e-3), sub, K)
+    ipn = radio.interference_plus_noise_fast(radio.interference_layout(gain), p_sub, noise)
+    own_t = np.diagonal(gain, axis1=1, axis2=2).copy()
+    s = radio.sinr_fast(own_t, p_sub, ipn)
+    p0, p1 = 1e-3 / 3, 1e-3 / 6
+    assert s[0, 0, 0, 0] == pytest.approx(1e-7 * p0 / (1e-9 * p1 + noise), rel=1e-12)
+    assert s[0, 0, 0, 1] == pytest.approx(1e-7 * p1 / (1e-9 * p0 + noise), rel=1e-12)
+    assert s[0, 2, 0, 1] == pytest.approx(1e-7 * p1 / noise, rel=1e-12)
+    assert s[0, 1].max() == 0.0 and s[0, 2, :, 0].max() == 0.0
+    bits = radio.bits_per_block(512, n_used)
+    used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], ipn.shape)
+    eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, 1152.0)
+    assert eps[0, 0, 0, 1] == pytest.approx(_bler_reference(float(s[0, 0, 0, 1]), 512 / (0.5 * 2 * 3)), rel=1e-9)
+    assert 1e-6 < eps[0, 0, 0, 1] < 1 - 1e-6 and eps[0, 1].max() == 0.0
