@@ -3,7 +3,6 @@ lanes of one CADIC network (``engine="lanes"``: lane b*e + j = trial b, episode 
 network per trial (``engine="variants"``), in a persistent pool of worker processes."""
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -17,63 +16,18 @@ STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "fail
 MAX_LANES_PER_TASK = 1024  # trials x episodes of one worker task (memory ~ 1 MB per lane at N = 15)
 
 
-# ---- CADIC with one parameter set per lane ----------------------------------------------------
-def _lane_protocol(name: str, scenario, k0: np.ndarray, k1: np.ndarray, thresholds: np.ndarray):
-    """The registered CADIC (or CADIC-M) whose PARAMS carry k0, k1 (R,) and thresholds (R, L-1) per
-    lane: its policy functions take per-lane parameters, so everything else (the PARAMS message,
-    sensing, ranking, the random initial sub-band, CADIC-M's gate, the protocol name that keys its
-    random streams) is the protocol's own."""
+def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol: str, lane_params: dict):
+    """A Simulation whose only network is ``protocol`` with one parameter set per lane
+    (``lane_params``: k0, k1 (R,), thresholds (R, L-1), R = copies x len(episodes)), over the
+    world of ``episodes`` tiled ``copies`` times (netsim.world.tiled.TiledWorld)."""
+    from netsim.engine.simulation import Simulation
+    from netsim.world.tiled import TiledWorld
+    from netsim.world.world import World
     from protocols import PROTOCOLS
 
-    protocol = PROTOCOLS.get(name)(scenario)
-    protocol.params = {"k0": np.asarray(k0, float), "k1": np.asarray(k1, float),
-                       "thresholds": np.asarray(thresholds, float)}
-    return protocol
-
-
-class _TiledWorld:
-    """The world of e episodes seen as B*e lanes (B copies, trial-major): every array whose first
-    axis is the lane axis, and every dataclass made of such arrays (the plants), is tiled B times;
-    everything else is the inner world's. Tiled values are cached until the next ``advance``."""
-
-    def __init__(self, inner, copies: int):
-        self._inner, self._copies, self._cache = inner, int(copies), {}
-        self.episodes = list(inner.episodes) * self._copies
-        self.R = inner.R * self._copies
-
-    def _tile(self, v):
-        r, b = self._inner.R, self._copies
-        if isinstance(v, np.ndarray):
-            if v.ndim >= 1 and v.shape[0] == r:
-                return np.tile(v, (b,) + (1,) * (v.ndim - 1))
-            return v
-        if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            arrays = {f.name: getattr(v, f.name) for f in dataclasses.fields(v)
-                      if isinstance(getattr(v, f.name), np.ndarray)}
-            if arrays and all(a.ndim >= 1 and a.shape[0] == r for a in arrays.values()):
-                return dataclasses.replace(v, **{k: self._tile(a) for k, a in arrays.items()})
-        return v
-
-    def advance(self) -> None:
-        self._inner.advance()
-        self._cache.clear()
-
-    def __getattr__(self, name):
-        if name.startswith("__") or name in ("_inner", "_copies", "_cache"):
-            raise AttributeError(name)
-        cache = self._cache
-        if name not in cache:
-            cache[name] = self._tile(getattr(self._inner, name))
-        return cache[name]
-
-
-def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol):
-    """A Simulation whose only network is ``protocol`` over the tiled world of ``episodes``."""
-    from netsim.engine.simulation import Simulation
-    from netsim.world.world import World
-
-    world = _TiledWorld(World(scenario, episodes), copies)
-    return Simulation(scenario, world.episodes, protocols=[], variants=[(protocol.name, protocol, scenario)],
+    world = TiledWorld(World(scenario, episodes), copies)
+    proto = PROTOCOLS.get(protocol)(scenario, lane_params=lane_params)
+    return Simulation(scenario, world.episodes, protocols=[], variants=[(proto.name, proto, scenario)],
                       world=world)
 
 
@@ -93,8 +47,8 @@ def evaluate_chunk(scenario_data: dict, protocol: str, episodes: list[int], para
         k0 = np.repeat([p["k0"] for p in params], e)
         k1 = np.repeat([p["k1"] for p in params], e)
         thr = np.repeat(np.array([p["thresholds"] for p in params], float).reshape(B, -1), e, axis=0)
-        proto = _lane_protocol(protocol, sc, k0, k1, thr)
-        res = _lanes_simulation(sc, episodes, B, proto).run()[0]
+        lane_params = {"k0": k0, "k1": k1, "thresholds": thr}
+        res = _lanes_simulation(sc, episodes, B, protocol, lane_params).run()[0]
         return episodes, res.cost.reshape(B, e, N), res.failed.reshape(B, e, N)
     if engine == "variants":
         variants = [(f"trial{i}", protocol, _with_params(scenario_data, p)) for i, p in enumerate(params)]

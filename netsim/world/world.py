@@ -13,12 +13,6 @@ from netsim.world.channel import Channel, ChannelSetting
 from netsim.world.deployment import MOBILITY, drop
 
 
-def radio_params(sc) -> radio.RadioParams:
-    """The scenario's radio section (the physics reads the sections directly; kept for callers
-    written before issue #12)."""
-    return sc.radio
-
-
 class World:
     """State of R lanes for the current frame.
 
@@ -68,12 +62,7 @@ class World:
         self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
         self.gain_ul_t = radio.interference_layout(self.gain_ul)
         self.gain_dl_t = radio.interference_layout(self.gain_dl)
-        p = self.plants
-        self.due = (self.frame - p.offset) % p.period == 0
-        s = self.control_params.sensor_noise
-        for r, g in enumerate(self._noise_rngs):
-            g.random(out=self.noise_u[r])
-        self.noise_u *= 2 * s
-        self.noise_u -= s
+        self.due = self.plants.due(self.frame)
+        control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
