@@ -25,7 +25,7 @@ from matplotlib.ticker import FuncFormatter
 
 from netsim import files
 
-from . import stats
+from . import protocol_info, stats
 
 __all__ = [
     "protocol_color",
@@ -39,21 +39,13 @@ __all__ = [
     "plot_pareto",
 ]
 
-# Fixed colours for the paper's protocols, so that every figure agrees; other names cycle.
-_KNOWN = {
-    "ideal": "black", "fp": "tab:red", "random": "tab:orange", "seq greedy": "tab:brown",
-    "seqgreedy": "tab:brown", "seq_greedy": "tab:brown", "sisa": "tab:blue",
-    "sisa+pc": "tab:cyan", "sisa_pc": "tab:cyan", "sisa-pc": "tab:cyan", "cadic": "tab:green",
-    "cadic (proposed)": "tab:green", "cadic-p": "tab:green", "cadic (modified)": "tab:purple",
-    "cadic-m": "tab:purple", "cadic_modified": "tab:purple", "cadic_m": "tab:purple",
-}
-_CYCLE = ["tab:olive", "tab:pink", "tab:gray", "gold", "navy", "teal", "maroon"]
 _LEVELS = ((1e-2, "99%"), (1e-3, "99.9%"))
 
 
 def protocol_color(name: str, index: int = 0) -> str:
-    """Colour of a protocol: fixed for the paper's protocols, else from a cycle by ``index``."""
-    return _KNOWN.get(str(name).strip().lower(), _CYCLE[index % len(_CYCLE)])
+    """Colour of a protocol (name, display or short name): its class's ``colour``, else one from a
+    cycle by ``index`` (analysis.protocol_info.colour)."""
+    return protocol_info.colour(name, index)
 
 
 def new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):

@@ -19,7 +19,7 @@ import control as ct
 import numpy as np
 from pydantic import Field, field_validator
 
-from netsim.engine.clock import FRAME_S
+from netsim.timing import FRAME_S
 from netsim.schema import Section
 
 

@@ -13,6 +13,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from analysis import tables
+from analysis.overhead import OVERHEAD_COLUMNS, overhead_rows
 from netsim.errors import UserError
 
 
@@ -20,55 +21,6 @@ def _load(directory: Path) -> dict:
     if not (directory / "plants.parquet").exists():
         raise UserError(f"{directory}: not a finished run directory (no plants.parquet)")
     return tables.load_run(directory)
-
-
-def period_frames(scenario: dict) -> dict[str, int]:
-    """Allocation period of each protocol, in frames (1 for per-frame protocols)."""
-    p = scenario.get("protocol", {})
-    sisa = p.get("sisa", {}).get("period_frames", 10)
-    seq = p.get("seq_greedy", {}).get("period_frames", 10)
-    return {"sisa": sisa, "sisa_pc": sisa, "seq_greedy": seq}
-
-
-def paper_formula(protocol: str, n: int, n_subbands: int) -> tuple[float, float]:
-    """The paper's execution-complexity figures per allocation period (Execution Complexity
-    Analysis): (sensing operations per subnetwork, signalling messages in all)."""
-    L = n_subbands
-    return {
-        "cadic": (L, 0), "cadic_m": (L, 0),
-        "sisa": (L * (n - 1), L * n * n + n), "sisa_pc": (L * (n - 1), L * n * n + n),
-        "seq_greedy": (L, n),
-    }.get(protocol, (0, 0))
-
-
-OVERHEAD_COLUMNS = [
-    ("protocol", "Protocol"), ("period", "Period"),
-    ("sensing_per_subnet_period", "Sensing/subnet/period"), ("paper_sensing", "Paper: L, L(N-1)"),
-    ("signalling_per_period", "Signalling/period"), ("paper_signalling", "Paper: 0, LN²+N, N"),
-    ("sensing_per_subnet_frame", "Sensing/subnet/frame"), ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
-    ("signalling_bits_per_episode", "Signalling bits/episode"),
-]
-
-
-def overhead_rows(run: dict, scenario: dict) -> list[dict]:
-    """Overhead counted from the trace, per protocol, beside the paper's formulas.
-
-    Per-period figures exclude one-off messages (CADIC's PARAMS): they are reported per frame and
-    per episode."""
-    protocols = run["run"].get("protocols")
-    n = run["run"]["n_subnets"]
-    L = scenario.get("radio", {}).get("n_subbands", 3)
-    periods = {name: period_frames(scenario).get(name, 1) for name in protocols or []}
-    rows = tables.overhead_table(run, period_frames=periods, protocols=protocols, by_kind=True)
-    frames = run["run"]["frames"]
-    for r in rows:
-        name = r["protocol"]
-        r["period"] = periods.get(name, 1)
-        params = r.get("PARAMS_per_episode", 0) or 0
-        per_period = r["signalling_per_episode"] - params
-        r["signalling_per_period"] = per_period * r["period"] / frames
-        r["paper_sensing"], r["paper_signalling"] = paper_formula(name, n, L)
-    return rows
 
 
 def report_rows(directory: Path) -> dict[str, list[dict]]:

@@ -22,6 +22,7 @@ class Ideal(_AllBands):
 
     name = "ideal"
     display_name = "Ideal"
+    colour = "black"
     short_name = "Ideal"
     perfect_channel = True
 
@@ -32,6 +33,7 @@ class FixedPower(_AllBands):
 
     name = "fp"
     display_name = "FP"
+    colour = "tab:red"
     short_name = "FP"
 
 
@@ -41,6 +43,7 @@ class RandomSubband(Protocol):
 
     name = "random"
     display_name = "Random"
+    colour = "tab:orange"
     short_name = "Random"
     coordinates = False
 

@@ -114,6 +114,7 @@ class Cadic(Protocol):
 
     name = "cadic"
     display_name = "CADIC (Proposed)"
+    colour = "tab:green"
     short_name = "CADIC-P"
     section = "cadic"
     Params = CadicParams
@@ -187,6 +188,7 @@ class CadicModified(Cadic):
 
     name = "cadic_m"
     display_name = "CADIC (Modified)"
+    colour = "tab:purple"
     short_name = "CADIC-M"
 
     def _gate(self, power_w: np.ndarray) -> np.ndarray:

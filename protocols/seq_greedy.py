@@ -40,6 +40,7 @@ class SeqGreedyParams(ProtocolParams):
 class SeqGreedy(Protocol):
     name = "seq_greedy"
     display_name = "Seq Greedy"
+    colour = "tab:brown"
     short_name = "Seq G."
     section = "seq_greedy"
     Params = SeqGreedyParams

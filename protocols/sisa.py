@@ -114,6 +114,7 @@ class Sisa(Protocol):
 
     name = "sisa"
     display_name = "SISA"
+    colour = "tab:blue"
     short_name = "SISA"
     section = "sisa"
     Params = SisaParams
@@ -210,5 +211,6 @@ class SisaPC(Sisa):
 
     name = "sisa_pc"
     display_name = "SISA+PC"
+    colour = "tab:cyan"
     short_name = "SISA+PC"
     power_control = True

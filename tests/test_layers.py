@@ -1,18 +1,21 @@
 """The layers import downwards only (docs/ARCHITECTURE.md): physics < engine < protocols <
 analysis < orchestration, with one allowed import back up (the engine looks protocols up by name).
 
-Every import statement is read with ast, lazy imports inside functions included."""
+Every import statement is read with ast, lazy imports inside functions included; imports under
+``if TYPE_CHECKING:`` (annotations only) do not count."""
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
-PHYSICS = ("netsim.world", "netsim.radio", "netsim.control", "netsim.rng", "netsim.registry", "netsim.errors")
+# the physics and the foundations everything may use (schema base, registries, errors, files, time)
+PHYSICS = ("netsim.world", "netsim.radio", "netsim.control", "netsim.rng", "netsim.registry", "netsim.errors",
+           "netsim.schema", "netsim.files", "netsim.timing")
 LEVEL = {"physics": 0, "engine": 1, "protocols": 2, "analysis": 3, "orchestration": 4}
 ALLOWED_UP = {("netsim.engine.simulation", "protocols")}  # the protocol registry, by name
-# Known upward imports that are to go (the integrator empties this set when merging issue #12).
-PENDING_UP = {("analysis.paper", "netsim.report")}
+# Known upward imports that are to go (empty: none is left).
+PENDING_UP: set[tuple[str, str]] = set()
 
 
 def layer(module: str) -> str | None:
@@ -27,9 +30,22 @@ def layer(module: str) -> str | None:
     return None
 
 
+def _type_only(tree: ast.AST) -> set[int]:
+    """ids of the nodes under ``if TYPE_CHECKING:`` (imports for annotations only; they never run)."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            out.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
 def imports(path: Path) -> set[str]:
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    skip = _type_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

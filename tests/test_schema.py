@@ -185,9 +185,6 @@ def test_no_physics_default_outside_the_schema():
     assert not hits, "physics defaults stated outside the schema:\n" + "\n".join(hits)
 
 
-@pytest.mark.xfail(strict=True, reason="netsim/report.py (period_frames, overhead) reads the resolved scenario "
-                   "with the defaults restated as fallbacks; the integrator switches it to "
-                   "protocols.info(name).period_frames(scenario), then removes this mark")
 def test_no_lookup_restates_a_default():
     hits = restatements(source_files(), with_lookups=True)
     assert not hits, "physics defaults restated as lookup fallbacks:\n" + "\n".join(hits)

@@ -25,7 +25,7 @@ the builders from the package, or ``from analysis.paper.item2_n15 import ...`` f
 from __future__ import annotations
 
 from analysis.paper.ablation_section import ablation_section
-from analysis.paper.common import (CONTROL_COLS, DISPLAY, PAIRED_COLS, PERCENTILES, RETUNED, SHORT, Item, display,
+from analysis.paper.common import (CONTROL_COLS, PAIRED_COLS, PERCENTILES, RETUNED, Item, display,
                                    merge_plants, paired_rows, params_min_mean, percentile_rows, read_params,
                                    write_table)
 from analysis.paper.item1_interarrival import interarrival_limit, item1_interarrival
@@ -33,16 +33,13 @@ from analysis.paper.item2_n15 import N15_PAIRS, item2_n15, lowest_power_dbm
 from analysis.paper.item3_cadic import item3_cadic, pick_trace_subnet, plant_frames
 from analysis.paper.item4_density import DENSITY_PAIRS, item4_density
 from analysis.paper.item5_sensitivity import item5_sensitivity
-from analysis.paper.item6_execution_cost import COORDINATING, item6_execution_cost
+from analysis.paper.item6_execution_cost import item6_execution_cost
 from analysis.paper.item7_usage import item7_usage, share_spread_ci, subband_shares
 from analysis.paper.reference import (COMPUTE, MIN_POWER_DBM, P_MAX_DBM, PAPER_INTERARRIVAL_MS, PAPER_PARAMS,
                                       PAPER_SENSITIVITY, PAPER_SPREAD_MAX, PAPER_TX_REL_CADIC_M)
 
 __all__ = [
     "Item",
-    "DISPLAY",
-    "SHORT",
-    "COORDINATING",
     "display",
     "write_table",
     "merge_plants",

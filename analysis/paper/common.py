@@ -12,16 +12,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from analysis import stats, tables
+from analysis import protocol_info, stats, tables
 from netsim import files
 
-# Names as in the paper's figures.
-DISPLAY = {
-    "ideal": "Ideal", "fp": "FP", "random": "Random", "seq_greedy": "Seq Greedy", "sisa": "SISA",
-    "sisa_pc": "SISA+PC", "cadic": "CADIC (Proposed)", "cadic_m": "CADIC (Modified)",
-}
-SHORT = {"ideal": "Ideal", "fp": "FP", "random": "Random", "seq_greedy": "Seq G.", "sisa": "SISA",
-         "sisa_pc": "SISA+PC", "cadic": "CADIC-P", "cadic_m": "CADIC-M"}  # the paper's density figure
 RETUNED = " (re-tuned)"
 PERCENTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
 
@@ -29,9 +22,9 @@ PERCENTILES = ((99.0, "p99", "99%"), (99.9, "p99.9", "99.9%"))
 def display(name: str) -> str:
     """The paper's name of a protocol key; ``"cadic (re-tuned)"`` -> ``"CADIC (Proposed, re-tuned)"``."""
     if name.endswith(RETUNED):
-        base = DISPLAY.get(name[: -len(RETUNED)], name[: -len(RETUNED)])
+        base = protocol_info.display_name(name[: -len(RETUNED)])
         return base[:-1] + ", re-tuned)" if base.endswith(")") else base + RETUNED
-    return DISPLAY.get(name, name)
+    return protocol_info.display_name(name)
 
 
 @dataclass

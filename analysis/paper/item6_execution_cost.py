@@ -6,12 +6,10 @@ from pathlib import Path
 from typing import Mapping
 
 
-from analysis import plots, tables
+from analysis import plots, protocol_info, tables
+from analysis.overhead import overhead_rows
 from analysis.paper.common import Item, _fig, display, write_table
 from analysis.paper.reference import COMPUTE
-
-
-COORDINATING = ("cadic", "cadic_m", "seq_greedy", "sisa", "sisa_pc")
 
 
 def _close(measured: float, formula: float) -> bool:
@@ -23,8 +21,6 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
     in total, counted from the message trace, beside the paper's formulas."""
     import yaml
 
-    from netsim.report import overhead_rows
-
     item = Item.start(out)
     out = item.out
     rows = []
@@ -32,7 +28,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
         run = tables.load_run(d)
         scenario = yaml.safe_load((Path(d) / "scenario.yaml").read_text()) or {}
         for r in overhead_rows(run, scenario):
-            if r["protocol"] not in COORDINATING:
+            if not protocol_info.coordinating([r["protocol"]]):
                 continue
             period = r["period"]
             frames = run["run"]["frames"]
@@ -63,8 +59,9 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
     fig, axes = plots.new_figure(1, 2, size=(11, 4.4))
     panels = ((axes[0, 0], "sensing_total", "paper_sensing_total", "Sensing operations per period (all subnetworks)"),
               (axes[0, 1], "signalling_total", "paper_signalling_total", "Signalling messages per period"))
+    shown = protocol_info.coordinating(list(dict.fromkeys(r["protocol"] for r in rows)))
     for ax, key, pkey, title in panels:
-        for i, proto in enumerate(COORDINATING):
+        for i, proto in enumerate(shown):
             for prof, ls in (("authors", "-"), ("paper", "--")):
                 pr = sorted((r for r in rows if r["protocol"] == proto and r["profile"] == prof),
                             key=lambda r: r["n_subnets"])
@@ -90,7 +87,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
         "## Item 6: execution cost counted from the message trace", "",
         "Per allocation period (10 frames for SISA, SISA+PC and Seq Greedy, 1 frame for CADIC), counted "
         "from the messages the runs exchanged (`costs.parquet`), beside the paper's formulas "
-        "(`netsim.report.paper_formula`): sensing L (CADIC, Seq Greedy) and L(N−1) (SISA) per subnetwork; "
+        "(each protocol class's `paper_cost`): sensing L (CADIC, Seq Greedy) and L(N−1) (SISA) per subnetwork; "
         "signalling 0 (CADIC), N (Seq Greedy) and LN²+N (SISA) in total. CADIC's one-off PARAMS messages "
         "(the policy sent once per episode) are excluded from the per-period counts and listed apart.", "",
         _fig(f"{rel}execution_cost.png", "Sensing operations and signalling messages per allocation period vs N "

@@ -7,8 +7,8 @@ from typing import Mapping
 
 import numpy as np
 
-from analysis import plots, tables
-from analysis.paper.common import SHORT, Item, _fig, display, write_table
+from analysis import plots, protocol_info, tables
+from analysis.paper.common import Item, _fig, display, write_table
 from analysis.paper.reference import PAPER_SPREAD_MAX, PAPER_TX_REL_CADIC_M
 
 
@@ -89,7 +89,7 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
                width, label=f"sub-band {k}")
     if L:
         ax.axhline(100 / L, color="0.3", linestyle="--", linewidth=1, label=f"equal share {100 / L:.1f}%")
-    ax.set_xticks(range(len(keys)), [f"{SHORT.get(p, p)}\n{prof}" for prof, p in keys], fontsize=8)
+    ax.set_xticks(range(len(keys)), [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys], fontsize=8)
     ax.set_ylabel("Share of UL sub-band transmissions (%)")
     n20 = sorted({r["n_subnets"] for r in usage_rows})
     ax.set_title(f"Sub-band usage at N = {', '.join(map(str, n20))}", fontsize=10)

@@ -10,15 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # the constants below are read by the schema, which must not import simpy
+from netsim.timing import DL_END_US, DL_START_US, FRAME_S, FRAME_US, UL_END_US, UL_START_US
+
+if TYPE_CHECKING:
     import simpy
 
-FRAME_US = 1000
-FRAME_S = FRAME_US / 1_000_000  # the frame length in seconds (1 ms): the only place it is stated
-UL_START_US = 50
-UL_END_US = UL_START_US + 100  # UL air time 0.1 ms
-DL_START_US = 850
-DL_END_US = DL_START_US + 100  # DL air time 0.1 ms
+__all__ = ["DL_END_US", "DL_START_US", "FRAME_S", "FRAME_US", "UL_END_US", "UL_START_US", "Clock", "Phases"]
 
 
 @dataclass(slots=True)

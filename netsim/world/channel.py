@@ -26,7 +26,7 @@ import scipy.fft
 from pydantic import Field, field_validator
 from scipy.special import j0
 
-from netsim.engine.clock import FRAME_S
+from netsim.timing import FRAME_S
 from netsim.radio import RadioParams
 from netsim.registry import Registry
 from netsim.schema import Section

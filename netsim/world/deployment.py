@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from netsim.engine.clock import FRAME_S
+from netsim.timing import FRAME_S
 from netsim.registry import Registry
 from netsim.schema import Section, field_error, increasing
 

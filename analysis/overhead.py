@@ -1,0 +1,38 @@
+"""The execution overhead of each protocol of a run, counted from its message trace, beside the
+paper's formulas (Paper: Execution Complexity Analysis). Used by ``netsim report`` and item 6."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from analysis import protocol_info, tables
+from netsim.radio import RadioParams
+
+OVERHEAD_COLUMNS = [
+    ("protocol", "Protocol"), ("period", "Period"),
+    ("sensing_per_subnet_period", "Sensing/subnet/period"), ("paper_sensing", "Paper: L, L(N-1)"),
+    ("signalling_per_period", "Signalling/period"), ("paper_signalling", "Paper: 0, LN²+N, N"),
+    ("sensing_per_subnet_frame", "Sensing/subnet/frame"), ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
+    ("signalling_bits_per_episode", "Signalling bits/episode"),
+]
+
+
+def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
+    """Overhead counted from the trace, per protocol of ``run`` (analysis.tables.load_run), beside
+    the paper's formulas; ``scenario`` is the run's resolved scenario mapping (scenario.yaml).
+
+    Periods and formulas come from the protocol classes. Per-period figures exclude one-off
+    messages (CADIC's PARAMS): they are reported per frame and per episode."""
+    protocols = run["run"].get("protocols")
+    n = run["run"]["n_subnets"]
+    L = RadioParams.model_validate(scenario.get("radio") or {}).n_subbands
+    periods = {name: protocol_info.period_frames(name, scenario) for name in protocols or []}
+    rows = tables.overhead_table(run, period_frames=periods, protocols=protocols, by_kind=True)
+    frames = run["run"]["frames"]
+    for r in rows:
+        name = r["protocol"]
+        r["period"] = periods.get(name, 1)
+        params = r.get("PARAMS_per_episode", 0) or 0
+        per_period = r["signalling_per_episode"] - params
+        r["signalling_per_period"] = per_period * r["period"] / frames
+        r["paper_sensing"], r["paper_signalling"] = protocol_info.paper_cost(name, n, L)
+    return rows
