@@ -4,7 +4,7 @@ Usage: python benchmarks/world_step.py [--lanes 128] [--subnets 15] [--frames 30
 
 Prints microseconds per lane per frame for the paper profile and the authors' profile, a
 breakdown (mobility, large scale, fading), and the floors: drawing the 2 N^2 L K Gaussian numbers
-per lane with Generator.standard_normal (float64, the DESIGN §9 floor) and drawing the uniforms
+per lane with Generator.standard_normal (float64, the fading floor of the benchmark) and drawing the uniforms
 the fading models actually use.
 """
 from __future__ import annotations

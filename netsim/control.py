@@ -2,7 +2,7 @@
 
 Paper: Preliminaries / Control System (eqs. system_dynamics, inst_lqrcost, finiteLQR),
 In-Factory Subnetwork Control System Model / The Communication-Control Model (eq. loop),
-Simulation Settings / Control plants and Table "Simulation parameters"; DESIGN.md §6 "Control".
+Simulation Settings / Control plants and Table "Simulation parameters"; docs/MODEL.md §6.
 
 State order is ``(x, x_dot, theta, theta_dot)`` (metres, m/s, rad, rad/s); force in newtons.
 Every array carries a leading replication axis ``R`` ("lanes"): states are (R, N, 4), per-subnet
@@ -91,7 +91,7 @@ class ControlParams(Section):
 # --------------------------------------------------------------------------------------------
 def dynamics(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
              params: ControlParams = ControlParams()) -> np.ndarray:
-    """Continuous-time derivative of the nonlinear cart-pole (DESIGN §6), no guards.
+    """Continuous-time derivative of the nonlinear cart-pole (docs/MODEL.md §6.1), no guards.
 
     x : (..., 4) state; force : (...) newtons; half_length : broadcastable to (...) metres.
     Returns (..., 4) = (x_dot, x_ddot, theta_dot, theta_ddot):

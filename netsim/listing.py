@@ -88,11 +88,16 @@ def key_rows(model=None, prefix: str = "") -> list[dict]:
         from netsim.config import Scenario
 
         model = Scenario
+    from netsim.config import ProtocolsConfig, protocol_sections
+
     rows: list[dict] = []
     for name, field in _fields(model).items():
         key = f"{prefix}{name}"
         if _is_section(field.annotation):
             rows.extend(key_rows(field.annotation, key + "."))
+            if field.annotation is ProtocolsConfig:  # its sections come from the registered protocols
+                for section, params in protocol_sections().items():
+                    rows.extend(key_rows(params, f"{key}.{section}."))
             continue
         default = field.get_default(call_default_factory=True)
         extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}

@@ -2,7 +2,7 @@
 
 Paper: Preliminaries / Communication Model (eqs. errormodel, errorindicatorblock,
 errorindicatorsubbands), In-Factory Subnetwork Control System Model / The SINR Model (eq. SINR),
-Simulation Settings (Table "Simulation parameters"); DESIGN.md §6 "Radio" and §6b "Success".
+Simulation Settings (Table "Simulation parameters"); docs/MODEL.md §5 and §11.
 
 Conventions
 -----------
@@ -267,7 +267,7 @@ def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> 
 # Finite-blocklength BLER
 # --------------------------------------------------------------------------------------------
 def bler(sinr_lin: np.ndarray, bits_per_block: np.ndarray | float, channel_uses: float = 1152.0) -> np.ndarray:
-    """Finite-blocklength block error probability (Paper eq. errormodel; DESIGN §6 Radio).
+    """Finite-blocklength block error probability (Paper eq. errormodel; docs/MODEL.md §5.2).
 
     eps = Q((Pi C - b + 0.5 log2 Pi) / sqrt(Pi V)), C = 0.5 log2(1 + gamma),
     V = gamma (gamma + 2) / (2 (gamma + 1)^2) (log2 e)^2.
@@ -328,7 +328,7 @@ def success_per_block(eps: np.ndarray, used: np.ndarray, u: np.ndarray) -> np.nd
 
 @SUCCESS.register("per_packet")
 def success_per_packet(eps: np.ndarray, used: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Authors'-code model (DESIGN §6b "Success"): one uniform per packet, ``u[..., 0, 0]``.
+    """Authors'-code model (docs/MODEL.md §11): one uniform per packet, ``u[..., 0, 0]``.
 
     eps, used (bool), u: (R, N, L, K). The packet is received iff ``u0 > eps_k`` for every used
     block, i.e. P(ok) = 1 - max_k eps_k. No used block -> False. Returns (R, N) bool.

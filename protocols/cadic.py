@@ -1,7 +1,7 @@
 """CADIC, control-aware decentralised interference coordination, and CADIC (Modified).
 
 Paper: "Dynamic Interference Coordination" (eqs. logistic, gL, rank, subband_dec) and "CADIC
-execution"; DESIGN.md §5. Every frame, AP n of every lane independently:
+execution"; docs/MODEL.md §7.5. Every frame, AP n of every lane independently:
 
 1. estimates its plant's instantaneous cost χ̂ (``scenario.protocol.cadic.chi``: true, predicted or
    received; +inf until the first state is delivered);

@@ -1,10 +1,10 @@
-"""Sequential Greedy distributed sub-band selection (Paper: Benchmarks, after Bagheri 2024; DESIGN §5).
+"""Sequential Greedy distributed sub-band selection (Paper: Benchmarks, after Bagheri 2024; docs/MODEL.md §7.2).
 
 Every ``period_frames`` frames (from frame 0), within that frame's decision phase, the subnetworks
 decide one after another in the fixed order 0, 1, ..., N-1. Subnetwork i > 0 waits until the
 reference signal of subnetwork i-1 is on the air, then senses the power the reference signals already
 on the air put on each sub-band (L sensing operations; plus noise per sub-band by default, or the
-authors' wideband sum without noise, ``interference: wideband``, DESIGN §6b), takes the
+authors' wideband sum without noise, ``interference: wideband``, docs/MODEL.md §11), takes the
 least-interfered sub-band (ties to the lowest index, so the first L subnetworks take distinct
 sub-bands) and sends its own reference signal on it, at P_max. The reference signals stay on the air
 until the frame's decision phase is over (the engine clears them at the frame end).

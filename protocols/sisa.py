@@ -1,4 +1,4 @@
-"""Centralised benchmarks SISA and SISA+PC (Paper: Benchmarks; DESIGN §5, §6b).
+"""Centralised benchmarks SISA and SISA+PC (Paper: Benchmarks; docs/MODEL.md §7.3, §7.4, §11).
 
 Every ``period_frames`` frames (frames 0, P, 2P, ...), after the UL slot, each AP measures the gain of
 every UL link into it on every sub-band (``ctx.sense_links``: L (N - 1) CHANNEL_SENSE operations, its
@@ -15,7 +15,7 @@ takes the sub-band k minimising sum_{m on k, m != n} (w[n, m] + w[m, n]), one su
 Ratios on sub-band k (gains g rx-major, g[n, m] = gain of transmitter m into receiver n):
 - ``victim`` (default, the standard ISR): w[n, m] = g[n, m] / g[n, n], the interference victim n
   suffers from m normalised by the victim's own link; gains averaged linearly over the blocks.
-- ``transmitter`` (authors' code, DESIGN §6b): w[n, m] = g(n -> m) / g(n -> n) = g[m, n] / g[n, n],
+- ``transmitter`` (authors' code, docs/MODEL.md §11): w[n, m] = g(n -> m) / g(n -> n) = g[m, n] / g[n, n],
   normalised by the transmitter's own link, with gains averaged in dB over the sub-band's blocks.
 The cost sum_n cost_n / 2 (total ISR of co-channel pairs) is a potential: every move lowers it, so
 SISA ends in an allocation that no single move improves (or after ``sweeps`` sweeps).
@@ -27,7 +27,7 @@ with the reported sub-band gain g the per-block SINR is
 (p_n / K) g[n, n] / (sum_m (p_m / K) g[n, m] + sigma^2) = p_n g[n, n] / (sum_m p_m g[n, m] + K sigma^2):
 the total powers see noise K sigma^2 (the rate per block is the same on all K blocks, so the rate
 over the sub-band is K log2(1 + SINR), a constant factor in the log objective). ``pc_noise:
-unsplit`` is the authors' variant (DESIGN §6b): SINR_n = p_n g_nn / (sum_m p_m g_mn + sigma^2). With
+unsplit`` is the authors' variant (docs/MODEL.md §11): SINR_n = p_n g_nn / (sum_m p_m g_mn + sigma^2). With
 ``power_control_frames: first`` (authors' variant) the optimised powers hold only in the first frame
 an allocation is applied, P_max in the other frames of the period.
 """

@@ -1,4 +1,4 @@
-# The authors'-code profile (DESIGN.md §6b): the paper's parameters with every modelling choice of
+# The authors'-code profile (docs/MODEL.md §11): the paper's parameters with every modelling choice of
 # the authors' published simulator switched on, to reproduce the published evaluation. The paper-text
 # physics is scenarios/paper-n15.yaml; `netsim ablate` switches between the two one choice at a time.
 name: authors-n15

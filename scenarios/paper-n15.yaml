@@ -1,5 +1,5 @@
 # The paper's settings (Table "Simulation parameters") on the physics of the paper's text
-# (DESIGN.md §6): stochastic LOS, LOS/NLOS shadowing, Rayleigh fading, per-block success draws,
+# (docs/MODEL.md §1–§6): stochastic LOS, LOS/NLOS shadowing, Rayleigh fading, per-block success draws,
 # CADIC's chi predicted by the AP from the last received state. CADIC parameters tuned at N = 15.
 name: paper-n15
 seed: 2024

@@ -1,4 +1,4 @@
-"""The authors'-code model variants (DESIGN §6b), each against its formula.
+"""The authors'-code model variants (docs/MODEL.md §11), each against its formula.
 
 Already covered elsewhere and not repeated here: the dB fading term's stationary mean (~6.4 dB) and
 std (~1.5 dB) of the extra loss (tests/test_channel.py::test_db_ar1_stationary_extra_loss).

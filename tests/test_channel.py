@@ -247,7 +247,7 @@ def test_db_ar1_stationary_extra_loss():
     loss = np.array([-10 * np.log10(model.step().astype(np.float64)) for _ in range(1500)])
     assert loss.mean() == pytest.approx(6.4, abs=0.1)
     assert loss.std() == pytest.approx(1.5, abs=0.06)
-    # against the literal x, y ~ N(0, 1) recursion of DESIGN §6b
+    # against the literal x, y ~ N(0, 1) recursion of docs/MODEL.md §11
     rng = np.random.default_rng(0)
     s = math.sqrt(1 - p.rho**2)
     x, y = rng.standard_normal((2, 20000))

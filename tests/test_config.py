@@ -223,23 +223,23 @@ def test_physics_classes_validate_when_built_directly():
 def test_protocol_declarations():
     sc = build({"protocol": {"sisa": {"period_frames": 5}, "seq_greedy": {"period_frames": 7}}})
     want = {
-        "ideal": ("Ideal", "Ideal", False, 1, (0, 0)),
-        "fp": ("FP", "FP", False, 1, (0, 0)),
-        "random": ("Random", "Random", False, 1, (0, 0)),
-        "seq_greedy": ("Seq Greedy", "Seq G.", True, 7, (3, 10)),
-        "sisa": ("SISA", "SISA", True, 5, (27, 310)),
-        "sisa_pc": ("SISA+PC", "SISA+PC", True, 5, (27, 310)),
-        "cadic": ("CADIC (Proposed)", "CADIC-P", True, 1, (3, 0)),
-        "cadic_m": ("CADIC (Modified)", "CADIC-M", True, 1, (3, 0)),
+        "ideal": ("Ideal", "Ideal", False, 1, (0, 0), "black"),
+        "fp": ("FP", "FP", False, 1, (0, 0), "tab:red"),
+        "random": ("Random", "Random", False, 1, (0, 0), "tab:orange"),
+        "seq_greedy": ("Seq Greedy", "Seq G.", True, 7, (3, 10), "tab:brown"),
+        "sisa": ("SISA", "SISA", True, 5, (27, 310), "tab:blue"),
+        "sisa_pc": ("SISA+PC", "SISA+PC", True, 5, (27, 310), "tab:cyan"),
+        "cadic": ("CADIC (Proposed)", "CADIC-P", True, 1, (3, 0), "tab:green"),
+        "cadic_m": ("CADIC (Modified)", "CADIC-M", True, 1, (3, 0), "tab:purple"),
     }
     assert names() == list(want)
-    for name, (display, short, coord, period, cost) in want.items():
+    for name, (display, short, coord, period, cost, colour) in want.items():
         cls = info(name)
         assert cls.name == name
         assert (cls.display_name, cls.short_name, cls.coordinates) == (display, short, coord)
         assert cls.period_frames(sc) == period
         assert tuple(cls.paper_cost(10, 3)) == cost, name
-        assert cls.colour is None
+        assert cls.colour == colour
     assert info("cadic").section == info("cadic_m").section == "cadic"
     assert info("sisa").section == info("sisa_pc").section == "sisa"
     with pytest.raises(KeyError):
@@ -366,3 +366,21 @@ def test_lane_params_run_as_the_tuners_overwritten_params():
     np.testing.assert_array_equal(runs[0].cost, runs[1].cost)
     np.testing.assert_array_equal(runs[0].tx_frames, runs[1].tx_frames)
     assert not np.array_equal(runs[0].cost, runs[2].cost)  # the per-lane values did change the run
+
+
+def test_the_analysis_reads_a_new_protocol_from_its_class(toy_protocol):
+    """Names, colour, coordination, period and cost of a protocol come from its class alone."""
+    from analysis import plots, protocol_info
+
+    toy_protocol.colour = "tab:olive"
+    toy_protocol.paper_cost = staticmethod(lambda n, L: (L, n))
+    assert protocol_info.display_name("toy") == "Toy"
+    assert plots.protocol_color("Toy") == plots.protocol_color("toy") == "tab:olive"
+    assert protocol_info.coordinating(["fp", "toy", "cadic"]) == ["toy", "cadic"]
+    assert protocol_info.period_frames("toy", {"protocol": {"toy": {"every": 6}}}) == 6
+    assert protocol_info.period_frames("sisa", {"protocol": {"sisa": {"period_frames": 8}}}) == 8
+    assert protocol_info.paper_cost("toy", 10, 3) == (3, 10)
+    # a label that is no registered protocol: itself, period 1, no formula, a cycled colour
+    assert protocol_info.display_name("trial3") == "trial3" and protocol_info.period_frames("trial3", {}) == 1
+    assert protocol_info.paper_cost("trial3", 10, 3) == (0, 0)
+    assert plots.protocol_color("trial3", 0) != plots.protocol_color("trial3", 1)

@@ -24,7 +24,7 @@ from netsim.control import (
 )
 
 P = ControlParams()
-K_DESIGN = {
+K_EXPECTED = {
     0.05: np.array([-3.1623, -12.5765, -96.0126, -32.5741]),
     0.1: np.array([-3.1623, -12.6073, -97.2166, -33.5452]),
 }
@@ -35,13 +35,13 @@ K_DESIGN = {
 def test_lqr_gains_match_design(l):
     k = lqr_gain(l, P)
     assert k.shape == (4,)
-    np.testing.assert_allclose(k, K_DESIGN[l], atol=1e-3)
+    np.testing.assert_allclose(k, K_EXPECTED[l], atol=1e-3)
     assert lqr_gain(l, P) is k  # cached
     assert not k.flags.writeable
 
 
 def test_gain_table_order():
-    np.testing.assert_allclose(gain_table(P), np.stack([K_DESIGN[0.05], K_DESIGN[0.1]]), atol=1e-3)
+    np.testing.assert_allclose(gain_table(P), np.stack([K_EXPECTED[0.05], K_EXPECTED[0.1]]), atol=1e-3)
 
 
 def test_linearisation_matches_paper_table():
@@ -237,7 +237,7 @@ def test_draw_plants_distribution():
     for v in (0, 1, 2):
         assert abs((off2 == v).mean() - 1 / 3) < 0.03
     assert np.all(np.abs(ps.x0) <= 0.2) and ps.x0.max() > 0.19 and ps.x0.min() < -0.19
-    np.testing.assert_allclose(ps.gain[ps.plant_type == 0], np.broadcast_to(K_DESIGN[0.05], (n - off2.size, 4)),
+    np.testing.assert_allclose(ps.gain[ps.plant_type == 0], np.broadcast_to(K_EXPECTED[0.05], (n - off2.size, 4)),
                                atol=1e-3)
     # due(): Plant 2 samples in every third frame starting at its offset
     due = np.stack([ps.due(t) for t in range(6)])

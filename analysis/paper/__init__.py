@@ -12,7 +12,7 @@ world); comparisons between protocols are paired on common episodes (common rand
 every protocol, and every run of the same scenario seed, sees the same worlds) with
 :func:`analysis.stats.paired_difference_ci`.
 
-The paper (goal-oriented-interference-coordination.tex) is quoted for the numbers it reports, in
+The paper (*Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*) is quoted for the numbers it reports, in
 columns or lines marked "paper", beside ours; none of ours is taken from it.
 
 Modules: one per item (:mod:`~analysis.paper.item1_interarrival` ... :mod:`~analysis.paper.item7_usage`,

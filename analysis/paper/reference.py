@@ -1,4 +1,4 @@
-"""The paper's own numbers (goal-oriented-interference-coordination.tex), each with where the paper
+"""The paper's own numbers (*Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*), each with where the paper
 states it. They appear only in columns, lines or text marked "paper", beside ours; none of ours is
 taken from them (docs/MODEL.md §7.5 quotes the CADIC ones)."""
 from __future__ import annotations

@@ -2,7 +2,7 @@
 per-event rows for selected lanes (only when asked).
 
 The counters are filled by the engine from what was actually sent and sensed; protocols never
-report their own costs. Row schema (DESIGN.md §4):
+report their own costs. Row schema (docs/MODEL.md §8):
 ``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok``
 where ``lane`` is the episode index of the lane.
 """

@@ -76,7 +76,7 @@ def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wal
              f"Command: `{shlex.join(['netsim'] + argv)}`  ", f"Report written {now()}; started "
              f"{state.get('started')}, {state.get('invocations', 1)} invocation(s); this invocation "
              f"{wall:.1f} s; steps in total {sum(st['seconds'] for st in statuses):.1f} s.", "",
-             "Paper: *goal-oriented-interference-coordination.tex*, sections \"Simulation Settings\" and "
+             "Paper: *Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*, sections \"Simulation Settings\" and "
              "\"Main Results And Discussion\". Every number below was simulated for this report; the "
              "paper's own numbers appear only in columns or lines marked \"paper\".", "",
              "Contents: " + ", ".join(f"[item {i}](#{_anchor(t)})" for i, t in enumerate(_ITEM_TITLES, 1))

@@ -4,7 +4,7 @@ Paper: "Proposed Solution using Bayesian Optimization" (the two objectives, the 
 search space), "CADIC parameter tuning" (Algorithm "CADIC Parameter Tuning using MOTPE BO", the
 choice of the parameter set that minimises both objectives) and "Bayesian optimization
 configurations" (Optuna, 400 trials, S = 100 start-up trials, C = 24 candidates, E = 20 episodes,
-K0 = [0, 1], K1 = (0, 100], Z1 = (k1, 200], Z2 = (z1, 300]); DESIGN.md §5 (CADIC), §7.
+K0 = [0, 1], K1 = (0, 100], Z1 = (k1, 200], Z2 = (z1, 300]); docs/MODEL.md §7.5 (CADIC), §10.
 
 The study
     An Optuna study with directions (minimise, minimise): the mean and the maximum, over all plants

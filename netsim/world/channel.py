@@ -1,6 +1,6 @@
 """InF-SL channel: path loss, LOS state, correlated shadowing and time-correlated fading.
 
-Paper: Simulation Settings / Channel model and radio parameters; DESIGN §6 (paper text) and §6b
+Paper: Simulation Settings / Channel model and radio parameters; docs/MODEL.md §4 (paper text) and §11
 (the authors'-code variants). Pure numpy/scipy.
 
 Conventions: a leading replication axis R ("lanes"); lane r draws only from its own generator.
@@ -493,7 +493,7 @@ class RayleighAR1(_Fading):
 
 @FADING.register("db_ar1")
 class DbAR1(_Fading):
-    """Authors' code (DESIGN §6b): with x, y ~ N(0, 1) fresh each frame and
+    """Authors' code (docs/MODEL.md §11): with x, y ~ N(0, 1) fresh each frame and
     v = 0.5 (x^2 + j y^2): h0 = sqrt(v0) (principal complex square root), then
     h <- rho h + sqrt(1 - rho^2) v; extra loss 2 |h| dB, factor = 10^(-2 |h| / 10).
     Stationary extra loss about 6.4 dB, std about 1.5 dB, no deep fades.

@@ -1,4 +1,4 @@
-"""Factory, subnetwork drop and AP mobility (Paper: Deployment Settings; DESIGN §6, §6b).
+"""Factory, subnetwork drop and AP mobility (Paper: Deployment Settings; docs/MODEL.md §2, §3, §11).
 
 Every array carries a leading replication axis R ("lanes"). Lane r draws only from its own
 generator ``rngs[r]``, so lane r's world is bit-identical whether it runs alone (R = 1) or as one
@@ -225,7 +225,7 @@ class RestrictedRandomWaypoint(_Mobility):
 
 @MOBILITY.register("centre_drift")
 class CentreDrift(_Mobility):
-    """The authors'-code mobility (DESIGN §6b): each AP heads in a straight line at ``speed_mps``
+    """The authors'-code mobility (docs/MODEL.md §11): each AP heads in a straight line at ``speed_mps``
     for ``drift_target_m`` (its heading is fixed at the start, so it passes through the target and
     keeps going); whenever a coordinate leaves ``drift_clamp_m`` it is clamped into it and a new
     heading is drawn uniformly in [0, 2 pi) from the lane's generator (in AP order).
