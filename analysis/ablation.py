@@ -8,6 +8,7 @@ A variant here is anything with ``name`` (its run directory under ``out``) and `
 result (for :func:`markdown` and :func:`write_tables`) has ``out, a, b, components, variants,
 protocols, cost_rows, ranking_rows``, as :class:`netsim.ablate.AblationResult`.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,8 +43,9 @@ def _load(directory: Path) -> dict:
     return tables.load_run(directory)
 
 
-def cost_rows(out: Path, vs: Sequence, protocols: Sequence[str], confidence: float = 0.95,
-              n_resamples: int = 2000) -> list[dict]:
+def cost_rows(
+    out: Path, vs: Sequence, protocols: Sequence[str], confidence: float = 0.95, n_resamples: int = 2000
+) -> list[dict]:
     """One row per variant x protocol: ``variant, switched, protocol, episodes, mean, median,
     median_lo/hi, p99, p99_lo/hi, p99.9, p99.9_lo/hi, ul_per, dl_per, failed_frac``."""
     from analysis import stats, tables
@@ -51,8 +53,12 @@ def cost_rows(out: Path, vs: Sequence, protocols: Sequence[str], confidence: flo
     rows = []
     for v in vs:
         run = _load(Path(out) / v.name)
-        ctrl = {r["protocol"]: r for r in tables.control_table(
-            run, protocols=list(protocols), ci=True, confidence=confidence, n_resamples=n_resamples)}
+        ctrl = {
+            r["protocol"]: r
+            for r in tables.control_table(
+                run, protocols=list(protocols), ci=True, confidence=confidence, n_resamples=n_resamples
+            )
+        }
         plants = run["plants"]
         for p in protocols:
             if p not in ctrl:
@@ -63,15 +69,30 @@ def cost_rows(out: Path, vs: Sequence, protocols: Sequence[str], confidence: flo
             ep = np.asarray(plants["episode"])[m]
             mlo = mhi = math.nan
             if np.unique(ep).size >= 2 and not np.isnan(cost).any():
-                _, mlo, mhi = stats.percentile_ci(cost, 50.0, confidence=confidence,
-                                                  n_resamples=n_resamples, seed=0, groups=ep)
-            rows.append({
-                "variant": v.name, "switched": v.description, "protocol": p, "episodes": r["episodes"],
-                "mean": r["mean"], "median": r["median"], "median_lo": float(mlo), "median_hi": float(mhi),
-                "p99": r["p99"], "p99_lo": r["p99_lo"], "p99_hi": r["p99_hi"],
-                "p99.9": r["p99.9"], "p99.9_lo": r["p99.9_lo"], "p99.9_hi": r["p99.9_hi"],
-                "ul_per": r["ul_per"], "dl_per": r["dl_per"], "failed_frac": r["failed_frac"],
-            })
+                _, mlo, mhi = stats.percentile_ci(
+                    cost, 50.0, confidence=confidence, n_resamples=n_resamples, seed=0, groups=ep
+                )
+            rows.append(
+                {
+                    "variant": v.name,
+                    "switched": v.description,
+                    "protocol": p,
+                    "episodes": r["episodes"],
+                    "mean": r["mean"],
+                    "median": r["median"],
+                    "median_lo": float(mlo),
+                    "median_hi": float(mhi),
+                    "p99": r["p99"],
+                    "p99_lo": r["p99_lo"],
+                    "p99_hi": r["p99_hi"],
+                    "p99.9": r["p99.9"],
+                    "p99.9_lo": r["p99.9_lo"],
+                    "p99.9_hi": r["p99.9_hi"],
+                    "ul_per": r["ul_per"],
+                    "dl_per": r["dl_per"],
+                    "failed_frac": r["failed_frac"],
+                }
+            )
     return rows
 
 
@@ -105,8 +126,14 @@ def _change(base: dict | None, row: dict, key: str) -> str:
     return "changed (now significant)" if sig else "changed (n.s.)"
 
 
-def ranking_rows(out: Path, vs: Sequence, protocols: Sequence[str], confidence: float = 0.95,
-                 n_resamples: int = 2000, baseline: str | None = None) -> list[dict]:
+def ranking_rows(
+    out: Path,
+    vs: Sequence,
+    protocols: Sequence[str],
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    baseline: str | None = None,
+) -> list[dict]:
     """Per variant and ranked pair (CADIC vs SISA, CADIC (Modified) vs SISA, those that were run): the
     99% and 99.9% costs of both, the paired bootstrap interval of their difference on the common
     episodes (whole episodes resampled, the same world for both protocols), the order, whether it is
@@ -128,19 +155,28 @@ def ranking_rows(out: Path, vs: Sequence, protocols: Sequence[str], confidence: 
             row: dict = {"variant": v.name, "pair": f"{x} vs {y}", "episodes": int(eps.size)}
             for q, key, _ in RANK_QUANTILES:
                 if eps.size >= 2 and np.isfinite(mx).all() and np.isfinite(my).all():
-                    d, lo, hi = stats.paired_difference_ci(mx, my, stat=q, confidence=confidence,
-                                                           n_resamples=n_resamples, seed=0)
+                    d, lo, hi = stats.paired_difference_ci(
+                        mx, my, stat=q, confidence=confidence, n_resamples=n_resamples, seed=0
+                    )
                     vx, vy = float(np.percentile(mx, q)), float(np.percentile(my, q))
                 else:
                     d = lo = hi = vx = vy = math.nan
                 sig = _significant(lo, hi) if not math.isnan(lo) else False
-                row.update({f"{x}_{key}": vx, f"{y}_{key}": vy, f"diff_{key}": d, f"diff_{key}_lo": lo,
-                            f"diff_{key}_hi": hi, f"order_{key}": _order(x, y, d), f"sig_{key}": sig})
+                row.update(
+                    {
+                        f"{x}_{key}": vx,
+                        f"{y}_{key}": vy,
+                        f"diff_{key}": d,
+                        f"diff_{key}_lo": lo,
+                        f"diff_{key}_hi": hi,
+                        f"order_{key}": _order(x, y, d),
+                        f"sig_{key}": sig,
+                    }
+                )
             if v.name == baseline:
                 base[(x, y)] = row
             for _, key, _ in RANK_QUANTILES:
-                row[f"change_{key}"] = ("(baseline)" if v.name == baseline
-                                        else _change(base.get((x, y)), row, key))
+                row[f"change_{key}"] = "(baseline)" if v.name == baseline else _change(base.get((x, y)), row, key)
             row["_x"], row["_y"] = x, y
             rows.append(row)
     return rows
@@ -156,14 +192,40 @@ def _ci(lo: float, hi: float) -> str:
 
 def _cost_columns(fmt: str, confidence: float) -> list[tuple[str, str]]:
     if fmt == "csv":
-        keys = ["variant", "switched", "protocol", "episodes", "mean", "median", "median_lo", "median_hi",
-                "p99", "p99_lo", "p99_hi", "p99.9", "p99.9_lo", "p99.9_hi", "ul_per", "dl_per", "failed_frac"]
+        keys = [
+            "variant",
+            "switched",
+            "protocol",
+            "episodes",
+            "mean",
+            "median",
+            "median_lo",
+            "median_hi",
+            "p99",
+            "p99_lo",
+            "p99_hi",
+            "p99.9",
+            "p99.9_lo",
+            "p99.9_hi",
+            "ul_per",
+            "dl_per",
+            "failed_frac",
+        ]
         return [(k, k) for k in keys]
     pct = f"{100 * confidence:g}%"
-    return [("variant", "Variant"), ("protocol", "Protocol"), ("episodes", "Episodes"),
-            ("median", "Median"), ("median_ci", f"Median {pct} CI"), ("p99", "99%"),
-            ("p99_ci", f"99% {pct} CI"), ("p99.9", "99.9%"), ("p99.9_ci", f"99.9% {pct} CI"),
-            ("ul_per", "UL PER"), ("dl_per", "DL PER")]
+    return [
+        ("variant", "Variant"),
+        ("protocol", "Protocol"),
+        ("episodes", "Episodes"),
+        ("median", "Median"),
+        ("median_ci", f"Median {pct} CI"),
+        ("p99", "99%"),
+        ("p99_ci", f"99% {pct} CI"),
+        ("p99.9", "99.9%"),
+        ("p99.9_ci", f"99.9% {pct} CI"),
+        ("ul_per", "UL PER"),
+        ("dl_per", "DL PER"),
+    ]
 
 
 def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
@@ -171,8 +233,15 @@ def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digit
 
     cols = _cost_columns(fmt, confidence)
     if fmt != "csv":
-        rows = [dict(r, median_ci=_ci(r["median_lo"], r["median_hi"]), p99_ci=_ci(r["p99_lo"], r["p99_hi"]),
-                     **{"p99.9_ci": _ci(r["p99.9_lo"], r["p99.9_hi"])}) for r in rows]
+        rows = [
+            dict(
+                r,
+                median_ci=_ci(r["median_lo"], r["median_hi"]),
+                p99_ci=_ci(r["p99_lo"], r["p99_hi"]),
+                **{"p99.9_ci": _ci(r["p99.9_lo"], r["p99.9_hi"])},
+            )
+            for r in rows
+        ]
     return render(rows, cols, fmt, digits)
 
 
@@ -188,17 +257,29 @@ def render_ranking(rows: Sequence[dict], fmt: str, confidence: float = 0.95, dig
             x, y = r["_x"], r["_y"]
             f = {"variant": r["variant"], "pair": r["pair"], "episodes": r["episodes"]}
             for _, key, _ in RANK_QUANTILES:
-                f.update({f"a_{key}": r[f"{x}_{key}"], f"b_{key}": r[f"{y}_{key}"],
-                          f"diff_{key}": r[f"diff_{key}"], f"diff_{key}_lo": r[f"diff_{key}_lo"],
-                          f"diff_{key}_hi": r[f"diff_{key}_hi"], f"order_{key}": r[f"order_{key}"],
-                          f"significant_{key}": r[f"sig_{key}"], f"change_{key}": r[f"change_{key}"]})
+                f.update(
+                    {
+                        f"a_{key}": r[f"{x}_{key}"],
+                        f"b_{key}": r[f"{y}_{key}"],
+                        f"diff_{key}": r[f"diff_{key}"],
+                        f"diff_{key}_lo": r[f"diff_{key}_lo"],
+                        f"diff_{key}_hi": r[f"diff_{key}_hi"],
+                        f"order_{key}": r[f"order_{key}"],
+                        f"significant_{key}": r[f"sig_{key}"],
+                        f"change_{key}": r[f"change_{key}"],
+                    }
+                )
             flat.append(f)
         return render(flat, None, "csv", digits)
     disp = []
     cols: list = [("variant", "Variant"), ("pair", "Pair")]
     for _, key, label in RANK_QUANTILES:
-        cols += [(f"diff_{key}", f"Δ{label}"), (f"ci_{key}", f"Δ{label} {pct} CI"),
-                 (f"rank_{key}", f"Order at {label}"), (f"change_{key}", "Changed vs A")]
+        cols += [
+            (f"diff_{key}", f"Δ{label}"),
+            (f"ci_{key}", f"Δ{label} {pct} CI"),
+            (f"rank_{key}", f"Order at {label}"),
+            (f"change_{key}", "Changed vs A"),
+        ]
     for r in rows:
         d = {"variant": r["variant"], "pair": r["pair"]}
         for _, key, _ in RANK_QUANTILES:
@@ -213,26 +294,43 @@ def render_ranking(rows: Sequence[dict], fmt: str, confidence: float = 0.95, dig
 def markdown(result, confidence: float = 0.95) -> str:
     """ablation.md: the components, the cost table and the ranking table."""
     a, b = result.a, result.b
-    lines = [f"# Ablation: {a.name} → {b.name}", "",
-             f"{result.variants[0].scenario.episodes} paired episodes (seed {a.seed}, episodes 0.."
-             f"{result.variants[0].scenario.episodes - 1}) x {a.frames} frames per variant; "
-             f"protocols: {', '.join(result.protocols)}.", "",
-             "## Components (A → B)", ""]
+    lines = [
+        f"# Ablation: {a.name} → {b.name}",
+        "",
+        f"{result.variants[0].scenario.episodes} paired episodes (seed {a.seed}, episodes 0.."
+        f"{result.variants[0].scenario.episodes - 1}) x {a.frames} frames per variant; "
+        f"protocols: {', '.join(result.protocols)}.",
+        "",
+        "## Components (A → B)",
+        "",
+    ]
     for c in result.components:
-        lines.append(f"- **{c.name}**: " + ", ".join(
-            f"`{k}` {fmt_value(va)} → {fmt_value(vb)}" for k, (va, vb) in c.changes.items()))
-    lines += ["", "Variants: `baseline` is A; `<component>` is A with that component switched to B's values; "
-              "`all` switches every component (B's model on A's run settings).", "",
-              "## Finite-horizon control cost and packet error rate", "",
-              f"Intervals: {100 * confidence:g}% percentile bootstrap, whole episodes resampled.", "",
-              render_costs(result.cost_rows, "markdown", confidence)]
+        lines.append(
+            f"- **{c.name}**: "
+            + ", ".join(f"`{k}` {fmt_value(va)} → {fmt_value(vb)}" for k, (va, vb) in c.changes.items())
+        )
+    lines += [
+        "",
+        "Variants: `baseline` is A; `<component>` is A with that component switched to B's values; "
+        "`all` switches every component (B's model on A's run settings).",
+        "",
+        "## Finite-horizon control cost and packet error rate",
+        "",
+        f"Intervals: {100 * confidence:g}% percentile bootstrap, whole episodes resampled.",
+        "",
+        render_costs(result.cost_rows, "markdown", confidence),
+    ]
     if result.ranking_rows:
-        lines += ["## CADIC against SISA", "",
-                  f"Δ = cost of the first protocol minus the second's on the common episodes; interval: "
-                  f"{100 * confidence:g}% paired bootstrap (episodes resampled for both at once). "
-                  "`(n.s.)`: the interval contains 0. *Changed vs A*: `reversed` when the order flips "
-                  "with both orders significant.", "",
-                  render_ranking(result.ranking_rows, "markdown", confidence)]
+        lines += [
+            "## CADIC against SISA",
+            "",
+            f"Δ = cost of the first protocol minus the second's on the common episodes; interval: "
+            f"{100 * confidence:g}% paired bootstrap (episodes resampled for both at once). "
+            "`(n.s.)`: the interval contains 0. *Changed vs A*: `reversed` when the order flips "
+            "with both orders significant.",
+            "",
+            render_ranking(result.ranking_rows, "markdown", confidence),
+        ]
     else:
         lines += ["(No CADIC/SISA pair among the protocols: no ranking table.)", ""]
     return "\n".join(lines)
@@ -243,6 +341,7 @@ def write_tables(result, confidence: float = 0.95) -> None:
     out = result.out
     files.atomic_write(out / "ablation.csv", render_costs(result.cost_rows, "csv", confidence, CSV_DIGITS))
     if result.ranking_rows:
-        files.atomic_write(out / "ablation_ranking.csv",
-                           render_ranking(result.ranking_rows, "csv", confidence, CSV_DIGITS))
+        files.atomic_write(
+            out / "ablation_ranking.csv", render_ranking(result.ranking_rows, "csv", confidence, CSV_DIGITS)
+        )
     files.atomic_write(out / "ablation.md", markdown(result, confidence))

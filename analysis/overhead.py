@@ -1,5 +1,6 @@
 """The execution overhead of each protocol of a run, counted from its message trace, beside the
 paper's formulas (Paper: Execution Complexity Analysis). Used by ``netsim report`` and item 6."""
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -8,10 +9,14 @@ from analysis import protocol_info, tables
 from netsim.radio import RadioParams
 
 OVERHEAD_COLUMNS = [
-    ("protocol", "Protocol"), ("period", "Period"),
-    ("sensing_per_subnet_period", "Sensing/subnet/period"), ("paper_sensing", "Paper: L, L(N-1)"),
-    ("signalling_per_period", "Signalling/period"), ("paper_signalling", "Paper: 0, LN²+N, N"),
-    ("sensing_per_subnet_frame", "Sensing/subnet/frame"), ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
+    ("protocol", "Protocol"),
+    ("period", "Period"),
+    ("sensing_per_subnet_period", "Sensing/subnet/period"),
+    ("paper_sensing", "Paper: L, L(N-1)"),
+    ("signalling_per_period", "Signalling/period"),
+    ("paper_signalling", "Paper: 0, LN²+N, N"),
+    ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
+    ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
     ("signalling_bits_per_episode", "Signalling bits/episode"),
 ]
 

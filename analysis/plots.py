@@ -15,8 +15,8 @@ starts at the share of positive values.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -73,8 +73,7 @@ def _ccdf_curve(ax, values, label, color, logx, linestyle="-"):
         keep = x > 0
         x, p = x[keep], p[keep]
     if x.size:
-        ax.plot(x, p, drawstyle="steps-pre", color=color, linestyle=linestyle, label=label,
-                linewidth=1.6)
+        ax.plot(x, p, drawstyle="steps-pre", color=color, linestyle=linestyle, label=label, linewidth=1.6)
     else:  # nothing drawable (e.g. all-zero BLER of Ideal): keep the legend entry
         ax.plot([], [], color=color, linestyle=linestyle, label=f"{label} (all 0)")
     return n
@@ -93,8 +92,7 @@ def _curve_styles(series: Mapping[str, np.ndarray]) -> dict[str, tuple[str, str]
 
 
 def _auto_logx(series: Mapping[str, np.ndarray]) -> bool:
-    pos = np.concatenate([np.asarray(v, float)[np.asarray(v, float) > 0] for v in series.values()]
-                         or [np.zeros(0)])
+    pos = np.concatenate([np.asarray(v, float)[np.asarray(v, float) > 0] for v in series.values()] or [np.zeros(0)])
     if pos.size == 0:
         return False
     return pos.max() / pos.min() > 50
@@ -107,17 +105,30 @@ def _finish_ccdf_axes(ax, n_max, xlabel, show_levels=True):
     if show_levels:
         for level, name in _LEVELS:
             ax.axhline(level, color="0.35", linestyle="--", linewidth=0.9)
-            ax.annotate(name, xy=(0.995, level), xycoords=("axes fraction", "data"),
-                        xytext=(0, 2), textcoords="offset points", fontsize=8, color="0.3",
-                        ha="right", va="bottom")
+            ax.annotate(
+                name,
+                xy=(0.995, level),
+                xycoords=("axes fraction", "data"),
+                xytext=(0, 2),
+                textcoords="offset points",
+                fontsize=8,
+                color="0.3",
+                ha="right",
+                va="bottom",
+            )
     ax.set_xlabel(xlabel)
     ax.set_ylabel("CCDF  P(X ≥ x)")
     ax.grid(True, which="both", alpha=0.25)
 
 
-def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = None, *,
-                   logx: bool | None = None,
-                   xlabel: str = "Finite-horizon control cost") -> Path:
+def plot_cost_ccdf(
+    series: Mapping[str, np.ndarray],
+    path,
+    title: str | None = None,
+    *,
+    logx: bool | None = None,
+    xlabel: str = "Finite-horizon control cost",
+) -> Path:
     """CCDF of the finite-horizon control cost, one curve per protocol (``{name: costs}``).
     ``logx`` defaults to a log x axis when the positive values span more than a factor 50."""
     fig, axes = new_figure()
@@ -137,8 +148,14 @@ def plot_cost_ccdf(series: Mapping[str, np.ndarray], path, title: str | None = N
     return save(fig, path)
 
 
-def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, np.ndarray],
-                   path, title: str | None = None, *, logx: bool = True) -> Path:
+def plot_bler_ccdf(
+    series_ul: Mapping[str, np.ndarray],
+    series_dl: Mapping[str, np.ndarray],
+    path,
+    title: str | None = None,
+    *,
+    logx: bool = True,
+) -> Path:
     """CCDF of the per-plant BLER, UL and DL side by side (shared y), one curve per protocol.
     Plants with BLER 0 are counted in n but not drawn on the log x axis."""
     fig, axes = new_figure(1, 2, size=(11, 4.5), sharey=True)
@@ -149,8 +166,7 @@ def plot_bler_ccdf(series_ul: Mapping[str, np.ndarray], series_dl: Mapping[str, 
         for i, name in enumerate(names):
             if name in series:
                 label, ls = styles[name]
-                n_max = max(n_max, _ccdf_curve(ax, series[name], label,
-                                               protocol_color(name, i), logx, ls))
+                n_max = max(n_max, _ccdf_curve(ax, series[name], label, protocol_color(name, i), logx, ls))
         if logx:
             ax.set_xscale("log")
         _finish_ccdf_axes(ax, n_max, f"{link} BLER (packet error rate per plant)")
@@ -193,8 +209,9 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
                 lo = np.array([float(d[n][f"{key}_lo"]) for n in ns])
                 hi = np.array([float(d[n][f"{key}_hi"]) for n in ns])
                 yerr = np.clip(np.vstack([y - lo, hi - y]), 0, None)
-            ax.errorbar(ns, y, yerr=yerr, marker="o", capsize=3, label=proto,
-                        color=protocol_color(proto, i), linewidth=1.5)
+            ax.errorbar(
+                ns, y, yerr=yerr, marker="o", capsize=3, label=proto, color=protocol_color(proto, i), linewidth=1.5
+            )
         ax.set_yscale("log")
         ax.set_xticks(all_n)
         ax.set_xlabel("Number of subnetworks N")
@@ -213,9 +230,17 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
     return save(fig, path)
 
 
-def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: float, path,
-                chi_max: float | None = None, *, off_threshold_dbm: float | None = None,
-                title: str | None = None) -> Path:
+def plot_policy(
+    k0: float,
+    k1: float,
+    thresholds: Sequence[float],
+    p_max_dbm: float,
+    path,
+    chi_max: float | None = None,
+    *,
+    off_threshold_dbm: float | None = None,
+    title: str | None = None,
+) -> Path:
     """The CADIC policy: transmit power p = P_max / (1 + exp(-k0 (chi - k1))) in dBm, and the
     number of sub-bands 1 + #{z_i <= chi}, against the instantaneous cost chi.
     ``off_threshold_dbm`` (e.g. -25 for CADIC (Modified)) draws the no-transmission level."""
@@ -231,8 +256,13 @@ def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: fl
     ax.plot(chi, p_dbm, color="tab:blue", linewidth=2)
     ax.axhline(p_max_dbm, color="0.4", linestyle=":", linewidth=1)
     if off_threshold_dbm is not None:
-        ax.axhline(off_threshold_dbm, color="tab:red", linestyle="--", linewidth=1,
-                   label=f"no transmission below {off_threshold_dbm:g} dBm")
+        ax.axhline(
+            off_threshold_dbm,
+            color="tab:red",
+            linestyle="--",
+            linewidth=1,
+            label=f"no transmission below {off_threshold_dbm:g} dBm",
+        )
         ax.legend(fontsize=8, loc="lower right")
     ax.set_xlabel("Instantaneous control cost χ")
     ax.set_ylabel("Transmit power (dBm)")
@@ -252,8 +282,9 @@ def plot_policy(k0: float, k1: float, thresholds: Sequence[float], p_max_dbm: fl
     return save(fig, path)
 
 
-def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
-                     title: str | None = None, *, window: int = 20) -> Path:
+def plot_plant_trace(
+    frames, cost, power_dbm, n_subbands, ul_ok, path, title: str | None = None, *, window: int = 20
+) -> Path:
     """One plant over time in four stacked panels: instantaneous cost, transmit power (dBm),
     number of sub-bands, UL outcome.
 
@@ -274,20 +305,17 @@ def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
         ax.set_yscale("log")
     ax.set_ylabel("Inst. cost χ")
     ax = axes[1, 0]
-    ax.plot(t, np.where(np.isfinite(pw), pw, np.nan), drawstyle="steps-post",
-            color="tab:orange", linewidth=1.2)
+    ax.plot(t, np.where(np.isfinite(pw), pw, np.nan), drawstyle="steps-post", color="tab:orange", linewidth=1.2)
     ax.set_ylabel("Power (dBm)")
     ax = axes[2, 0]
-    ax.plot(t, np.where(np.isfinite(sb), sb, np.nan), drawstyle="steps-post",
-            color="tab:green", linewidth=1.2)
+    ax.plot(t, np.where(np.isfinite(sb), sb, np.nan), drawstyle="steps-post", color="tab:green", linewidth=1.2)
     top = int(np.nanmax(sb)) if np.isfinite(sb).any() else 1
     ax.set_yticks(range(0, max(top, 1) + 1))
     ax.set_ylabel("Sub-bands")
     ax = axes[3, 0]
     good = attempted & (ok > 0)
     bad = attempted & (ok <= 0)
-    ax.plot(t[good], np.ones(good.sum()), "o", color="tab:green", markersize=3,
-            label="UL delivered")
+    ax.plot(t[good], np.ones(good.sum()), "o", color="tab:green", markersize=3, label="UL delivered")
     ax.plot(t[bad], np.zeros(bad.sum()), "x", color="tab:red", markersize=4, label="UL lost")
     if window > 1 and attempted.any():
         kernel = np.ones(int(window))
@@ -308,8 +336,9 @@ def plot_plant_trace(frames, cost, power_dbm, n_subbands, ul_ok, path,
     return save(fig, path)
 
 
-def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
-                title: str | None = None, *, log: bool | None = None) -> Path:
+def plot_pareto(
+    obj_mean, obj_max, pareto_mask, chosen_index: int | None, path, title: str | None = None, *, log: bool | None = None
+) -> Path:
     """Tuning trials in the (mean cost, max cost) plane: all trials, the Pareto front (as a
     staircase) and the chosen trial (star).  ``log`` defaults to log axes when a coordinate
     spans more than a factor 50."""
@@ -320,15 +349,29 @@ def plot_pareto(obj_mean, obj_max, pareto_mask, chosen_index: int | None, path,
     ax = axes[0, 0]
     ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
     order = np.argsort(xm[pm])
-    ax.plot(xm[pm][order], xM[pm][order], drawstyle="steps-post", color="tab:blue",
-            marker="o", markersize=5, linewidth=1.2, label="Pareto front")
+    ax.plot(
+        xm[pm][order],
+        xM[pm][order],
+        drawstyle="steps-post",
+        color="tab:blue",
+        marker="o",
+        markersize=5,
+        linewidth=1.2,
+        label="Pareto front",
+    )
     if chosen_index is not None:
-        ax.plot([xm[chosen_index]], [xM[chosen_index]], marker="*", markersize=16,
-                color="tab:red", linestyle="none", label=f"chosen (trial {chosen_index})")
+        ax.plot(
+            [xm[chosen_index]],
+            [xM[chosen_index]],
+            marker="*",
+            markersize=16,
+            color="tab:red",
+            linestyle="none",
+            label=f"chosen (trial {chosen_index})",
+        )
     if log is None:
         fin = np.isfinite(xm) & np.isfinite(xM) & (xm > 0) & (xM > 0)
-        log = bool(fin.any()) and (xm[fin].max() / xm[fin].min() > 50 or
-                                   xM[fin].max() / xM[fin].min() > 50)
+        log = bool(fin.any()) and (xm[fin].max() / xm[fin].min() > 50 or xM[fin].max() / xM[fin].min() > 50)
     if log:
         ax.set_xscale("log")
         ax.set_yscale("log")

@@ -5,6 +5,7 @@ Labels that are not registered protocol names (a tuning variant, "cadic (re-tune
 a plugin that is not loaded) fall back to the label itself, no coordination, period 1, no formula,
 and a cycled colour.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence

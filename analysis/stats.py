@@ -19,7 +19,7 @@ Conventions
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy import stats as _sps
@@ -45,6 +45,7 @@ _BATCH_ELEMENTS = 2_000_000
 # ---------------------------------------------------------------------------------------------
 # CCDF and percentiles
 # ---------------------------------------------------------------------------------------------
+
 
 def _clean(values) -> np.ndarray:
     x = np.asarray(values, dtype=float).ravel()
@@ -92,6 +93,7 @@ def percentile(values, q, axis=None):
 # Bootstrap machinery
 # ---------------------------------------------------------------------------------------------
 
+
 def as_statistic(stat) -> Statistic:
     """Normalise a statistic to ``f(x, axis=-1)``.
 
@@ -130,8 +132,7 @@ def _group_matrix(values: np.ndarray, groups) -> np.ndarray:
     order = np.argsort(groups, kind="stable")
     _, counts = np.unique(groups[order], return_counts=True)
     if counts.size and np.any(counts != counts[0]):
-        raise ValueError("cluster bootstrap needs groups of equal size "
-                         f"(got sizes {counts.min()}..{counts.max()})")
+        raise ValueError(f"cluster bootstrap needs groups of equal size (got sizes {counts.min()}..{counts.max()})")
     return values[order].reshape(counts.size, -1)
 
 
@@ -154,14 +155,22 @@ def _linear_percentile_inplace(v: np.ndarray, qs: np.ndarray) -> np.ndarray:
     return out.reshape(np.shape(qs) + v.shape[:-1])
 
 
-def _bootstrap_rows(rows: Sequence[np.ndarray], statistic: Callable, *, confidence: float,
-                    n_resamples: int, seed, method: str, batch: int | None):
+def _bootstrap_rows(
+    rows: Sequence[np.ndarray],
+    statistic: Callable,
+    *,
+    confidence: float,
+    n_resamples: int,
+    seed,
+    method: str,
+    batch: int | None,
+):
     """Bootstrap over the leading axis of every array in ``rows`` jointly.
 
     ``statistic(*resampled)`` receives fresh arrays (it may modify them) of shape
-    (b, n_rows * m) (each resampled row block flattened) and must reduce the last axis.  Implemented through scipy.stats.bootstrap on an
-    index array, which keeps scipy's interval methods while allowing joint (paired) and
-    cluster resampling.
+    (b, n_rows * m) (each resampled row block flattened) and must reduce the last axis.
+    Implemented through scipy.stats.bootstrap on an index array, which keeps scipy's interval
+    methods while allowing joint (paired) and cluster resampling.
     """
     n_rows = rows[0].shape[0]
     if n_rows < 2:
@@ -177,15 +186,31 @@ def _bootstrap_rows(rows: Sequence[np.ndarray], statistic: Callable, *, confiden
         taken = [f[idx].reshape(*lead, n_rows * width) for f in flat]
         return statistic(*taken)
 
-    res = _sps.bootstrap((np.arange(n_rows),), _stat, n_resamples=n_resamples, batch=batch,
-                         vectorized=True, axis=-1, confidence_level=confidence,
-                         method=method, rng=np.random.default_rng(seed))
+    res = _sps.bootstrap(
+        (np.arange(n_rows),),
+        _stat,
+        n_resamples=n_resamples,
+        batch=batch,
+        vectorized=True,
+        axis=-1,
+        confidence_level=confidence,
+        method=method,
+        rng=np.random.default_rng(seed),
+    )
     return res.confidence_interval.low, res.confidence_interval.high
 
 
-def percentile_ci(values, q, confidence: float = 0.95, n_resamples: int = DEFAULT_RESAMPLES,
-                  seed=0, *, groups=None, method: str = "percentile",
-                  batch: int | None = None):
+def percentile_ci(
+    values,
+    q,
+    confidence: float = 0.95,
+    n_resamples: int = DEFAULT_RESAMPLES,
+    seed=0,
+    *,
+    groups=None,
+    method: str = "percentile",
+    batch: int | None = None,
+):
     """Percentile ``q`` and its bootstrap confidence interval: ``(estimate, low, high)``.
 
     ``q`` may be a scalar or a sequence (then each output is an array, one entry per q, all
@@ -213,25 +238,47 @@ def percentile_ci(values, q, confidence: float = 0.95, n_resamples: int = DEFAUL
 
         if batch is None:
             batch = max(1, min(n_resamples, _BATCH_ELEMENTS // sample.size))
-        res = _sps.bootstrap((sample,), _stat_iid, n_resamples=n_resamples, batch=batch,
-                             vectorized=True, axis=-1, confidence_level=confidence,
-                             method=method, rng=np.random.default_rng(seed))
+        res = _sps.bootstrap(
+            (sample,),
+            _stat_iid,
+            n_resamples=n_resamples,
+            batch=batch,
+            vectorized=True,
+            axis=-1,
+            confidence_level=confidence,
+            method=method,
+            rng=np.random.default_rng(seed),
+        )
         low, high = res.confidence_interval.low, res.confidence_interval.high
     else:
         if not keep.all():
             raise ValueError("NaN values with groups: drop them consistently before calling")
         rows = _group_matrix(x, groups)
-        low, high = _bootstrap_rows([rows], lambda v: _linear_percentile_inplace(v, qs),
-                                    confidence=confidence, n_resamples=n_resamples,
-                                    seed=seed, method=method, batch=batch)
+        low, high = _bootstrap_rows(
+            [rows],
+            lambda v: _linear_percentile_inplace(v, qs),
+            confidence=confidence,
+            n_resamples=n_resamples,
+            seed=seed,
+            method=method,
+            batch=batch,
+        )
     if qs.ndim == 0:
         return float(estimate), float(low), float(high)
     return np.asarray(estimate), np.asarray(low), np.asarray(high)
 
 
-def bootstrap_ci(values, stat=np.mean, confidence: float = 0.95,
-                 n_resamples: int = DEFAULT_RESAMPLES, seed=0, *, groups=None,
-                 method: str = "percentile", batch: int | None = None):
+def bootstrap_ci(
+    values,
+    stat=np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = DEFAULT_RESAMPLES,
+    seed=0,
+    *,
+    groups=None,
+    method: str = "percentile",
+    batch: int | None = None,
+):
     """Bootstrap CI of any statistic of one sample: ``(estimate, low, high)``.
 
     ``stat`` is anything :func:`as_statistic` accepts.  NaNs are dropped (not allowed with
@@ -247,14 +294,30 @@ def bootstrap_ci(values, stat=np.mean, confidence: float = 0.95,
             raise ValueError("NaN values with groups: drop them consistently before calling")
         rows = _group_matrix(x, groups)
     estimate = float(f(x[keep], axis=-1))
-    low, high = _bootstrap_rows([rows], lambda v: f(v, axis=-1), confidence=confidence,
-                                n_resamples=n_resamples, seed=seed, method=method, batch=batch)
+    low, high = _bootstrap_rows(
+        [rows],
+        lambda v: f(v, axis=-1),
+        confidence=confidence,
+        n_resamples=n_resamples,
+        seed=seed,
+        method=method,
+        batch=batch,
+    )
     return estimate, float(low), float(high)
 
 
-def paired_difference_ci(a, b, stat=np.mean, confidence: float = 0.95,
-                         n_resamples: int = DEFAULT_RESAMPLES, seed=0, *, groups=None,
-                         method: str = "percentile", batch: int | None = None):
+def paired_difference_ci(
+    a,
+    b,
+    stat=np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = DEFAULT_RESAMPLES,
+    seed=0,
+    *,
+    groups=None,
+    method: str = "percentile",
+    batch: int | None = None,
+):
     """Bootstrap CI of ``stat(a) - stat(b)`` for paired samples: ``(estimate, low, high)``.
 
     ``a`` and ``b`` are the same quantity for two protocols over the same units (common random
@@ -286,14 +349,16 @@ def paired_difference_ci(a, b, stat=np.mean, confidence: float = 0.95,
     def _diff(x, y):
         return f(x, axis=-1) - f(y, axis=-1)
 
-    low, high = _bootstrap_rows([ra, rb], _diff, confidence=confidence,
-                                n_resamples=n_resamples, seed=seed, method=method, batch=batch)
+    low, high = _bootstrap_rows(
+        [ra, rb], _diff, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method, batch=batch
+    )
     return estimate, float(low), float(high)
 
 
 # ---------------------------------------------------------------------------------------------
 # Radio metrics
 # ---------------------------------------------------------------------------------------------
+
 
 def packet_error_rate(failures, attempts, axis=None, pooled: bool = True):
     """Packet error rate per transmission attempt.

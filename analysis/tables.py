@@ -12,8 +12,8 @@ import csv
 import io
 import json
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -51,6 +51,7 @@ DEFAULT_FRAMES = 1000  # T of the design (1000 frames of 1 ms), used when no run
 # ---------------------------------------------------------------------------------------------
 # Loading and selecting
 # ---------------------------------------------------------------------------------------------
+
 
 def read_columns(path) -> dict[str, np.ndarray]:
     """Read a Parquet file into ``{column: numpy array}`` (strings as numpy ``str`` arrays)."""
@@ -108,17 +109,18 @@ def select(table: Mapping[str, np.ndarray], **equal) -> dict[str, np.ndarray]:
     return {k: np.asarray(v)[mask] for k, v in table.items()}
 
 
-def series(table: Mapping[str, np.ndarray], column: str = "cost",
-           protocols: Sequence[str] | None = None, **equal) -> dict[str, np.ndarray]:
+def series(
+    table: Mapping[str, np.ndarray], column: str = "cost", protocols: Sequence[str] | None = None, **equal
+) -> dict[str, np.ndarray]:
     """``{protocol: values of column}``, e.g. the finite-horizon costs for a CCDF plot.
     Extra keyword filters (``plant_type=1``) are applied first."""
     t = select(table, **equal) if equal else table
-    return {p: np.asarray(t[column])[np.asarray(t["protocol"]) == p]
-            for p in protocols_in(t, protocols)}
+    return {p: np.asarray(t[column])[np.asarray(t["protocol"]) == p] for p in protocols_in(t, protocols)}
 
 
-def bler_series(plants: Mapping[str, np.ndarray], link: str = "ul",
-                protocols: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+def bler_series(
+    plants: Mapping[str, np.ndarray], link: str = "ul", protocols: Sequence[str] | None = None
+) -> dict[str, np.ndarray]:
     """``{protocol: per-plant packet error rate}`` for ``link`` in {"ul", "dl"}; plants that
     made no attempt are dropped (the pooled rates are in :func:`control_table`)."""
     if link not in ("ul", "dl"):
@@ -126,14 +128,14 @@ def bler_series(plants: Mapping[str, np.ndarray], link: str = "ul",
     out = {}
     for p in protocols_in(plants, protocols):
         m = np.asarray(plants["protocol"]) == p
-        r = stats.packet_error_rate(plants[f"{link}_failures"][m], plants[f"{link}_attempts"][m],
-                                    pooled=False)
+        r = stats.packet_error_rate(plants[f"{link}_failures"][m], plants[f"{link}_attempts"][m], pooled=False)
         out[p] = r[~np.isnan(r)]
     return out
 
 
-def paired_matrix(plants: Mapping[str, np.ndarray], protocols: Sequence[str],
-                  column: str = "cost") -> tuple[np.ndarray, list[np.ndarray]]:
+def paired_matrix(
+    plants: Mapping[str, np.ndarray], protocols: Sequence[str], column: str = "cost"
+) -> tuple[np.ndarray, list[np.ndarray]]:
     """Align ``column`` of several protocols on common (episode, subnet) pairs.
 
     Returns ``(episodes, [matrix per protocol])`` with each matrix of shape (E, N): episodes
@@ -168,13 +170,24 @@ def paired_matrix(plants: Mapping[str, np.ndarray], protocols: Sequence[str],
 # ---------------------------------------------------------------------------------------------
 
 CONTROL_COLUMNS = [
-    ("protocol", "Protocol"), ("episodes", "Episodes"), ("mean", "Mean cost"),
-    ("median", "Median"), ("p99", "99%"), ("p99.9", "99.9%"), ("failed_frac", "Failed"),
-    ("ul_per", "UL PER"), ("dl_per", "DL PER"), ("tx_frac", "Tx frac"),
+    ("protocol", "Protocol"),
+    ("episodes", "Episodes"),
+    ("mean", "Mean cost"),
+    ("median", "Median"),
+    ("p99", "99%"),
+    ("p99.9", "99.9%"),
+    ("failed_frac", "Failed"),
+    ("ul_per", "UL PER"),
+    ("dl_per", "DL PER"),
+    ("tx_frac", "Tx frac"),
 ]
 CONTROL_CI_COLUMNS = [
-    ("mean_lo", "Mean lo"), ("mean_hi", "Mean hi"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"),
-    ("p99.9_lo", "99.9% lo"), ("p99.9_hi", "99.9% hi"),
+    ("mean_lo", "Mean lo"),
+    ("mean_hi", "Mean hi"),
+    ("p99_lo", "99% lo"),
+    ("p99_hi", "99% hi"),
+    ("p99.9_lo", "99.9% lo"),
+    ("p99.9_hi", "99.9% hi"),
 ]
 
 
@@ -185,10 +198,18 @@ def _run_parts(obj):
     return None, {}
 
 
-def control_table(plants, frames: int | None = None, *, protocols: Sequence[str] | None = None,
-                  ci: bool = False, confidence: float = 0.95,
-                  n_resamples: int = stats.DEFAULT_RESAMPLES, seed=0,
-                  reference: str | None = None, **equal) -> list[dict]:
+def control_table(
+    plants,
+    frames: int | None = None,
+    *,
+    protocols: Sequence[str] | None = None,
+    ci: bool = False,
+    confidence: float = 0.95,
+    n_resamples: int = stats.DEFAULT_RESAMPLES,
+    seed=0,
+    reference: str | None = None,
+    **equal,
+) -> list[dict]:
     """One row per protocol from ``plants`` (columns, or a :func:`load_run` dict).
 
     Row keys: ``protocol, episodes, plants, mean, median, p99, p99.9`` (finite-horizon cost
@@ -242,10 +263,17 @@ def control_table(plants, frames: int | None = None, *, protocols: Sequence[str]
             else:
                 lo = hi = [math.nan, math.nan]
                 mlo = mhi = math.nan
-            row.update({"mean_lo": float(mlo), "mean_hi": float(mhi),
-                        "p99_lo": float(lo[0]), "p99_hi": float(hi[0]),
-                        "p99.9_lo": float(lo[1]), "p99.9_hi": float(hi[1]),
-                        "ci_unit": "episode" if clustered else "plant"})
+            row.update(
+                {
+                    "mean_lo": float(mlo),
+                    "mean_hi": float(mhi),
+                    "p99_lo": float(lo[0]),
+                    "p99_hi": float(hi[0]),
+                    "p99.9_lo": float(lo[1]),
+                    "p99.9_hi": float(hi[1]),
+                    "ci_unit": "episode" if clustered else "plant",
+                }
+            )
         rows.append(row)
     if reference is not None:
         ref = [r for r in rows if r["protocol"] == reference]
@@ -261,7 +289,8 @@ def control_table(plants, frames: int | None = None, *, protocols: Sequence[str]
 # ---------------------------------------------------------------------------------------------
 
 OVERHEAD_COLUMNS = [
-    ("protocol", "Protocol"), ("episodes", "Episodes"),
+    ("protocol", "Protocol"),
+    ("episodes", "Episodes"),
     ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
     ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
     ("sensing_per_episode", "Sensing/episode"),
@@ -270,10 +299,16 @@ OVERHEAD_COLUMNS = [
 ]
 
 
-def overhead_table(costs, n_subnets: int | None = None, frames: int | None = None,
-                   period_frames: int | Mapping[str, int] | None = None, *,
-                   protocols: Sequence[str] | None = None, episodes: int | None = None,
-                   by_kind: bool = False) -> list[dict]:
+def overhead_table(
+    costs,
+    n_subnets: int | None = None,
+    frames: int | None = None,
+    period_frames: int | Mapping[str, int] | None = None,
+    *,
+    protocols: Sequence[str] | None = None,
+    episodes: int | None = None,
+    by_kind: bool = False,
+) -> list[dict]:
     """Execution overhead per protocol from ``costs`` (columns, or a :func:`load_run` dict,
     whose run.json then supplies ``n_subnets``, ``frames``, ``protocols``).
 
@@ -317,12 +352,17 @@ def overhead_table(costs, n_subnets: int | None = None, frames: int | None = Non
             e = int(meta["episodes"])
         sens = m & np.isin(kind, SENSING_KINDS)
         sig = m & np.isin(kind, SIGNALLING_KINDS)
-        tot = {"sens": int(count[sens].sum()), "sig": int(count[sig].sum()),
-               "sens_bits": int(bits[sens].sum()), "sig_bits": int(bits[sig].sum())}
+        tot = {
+            "sens": int(count[sens].sum()),
+            "sig": int(count[sig].sum()),
+            "sens_bits": int(bits[sens].sum()),
+            "sig_bits": int(bits[sig].sum()),
+        }
         per_ep = {k: (v / e if e else math.nan) for k, v in tot.items()}
         per_sf = {k: v / (n_subnets * frames) for k, v in per_ep.items()}
         row = {
-            "protocol": p, "episodes": int(e),
+            "protocol": p,
+            "episodes": int(e),
             "sensing_per_subnet_frame": per_sf["sens"],
             "signalling_per_subnet_frame": per_sf["sig"],
             "sensing_per_episode": per_ep["sens"],
@@ -341,14 +381,14 @@ def overhead_table(costs, n_subnets: int | None = None, frames: int | None = Non
             row["signalling_per_period"] = per_sf["sig"] * pf * n_subnets
         if by_kind:
             for k in SENSING_KINDS + SIGNALLING_KINDS:
-                row[f"{k}_per_episode"] = (int(count[m & (kind == k)].sum()) / e
-                                           if e else math.nan)
+                row[f"{k}_per_episode"] = int(count[m & (kind == k)].sum()) / e if e else math.nan
         rows.append(row)
     return rows
 
 
-def sensitivity_table(values: Mapping[tuple[int, int], float],
-                      params: Mapping[int, Sequence[float]] | None = None) -> list[dict]:
+def sensitivity_table(
+    values: Mapping[tuple[int, int], float], params: Mapping[int, Sequence[float]] | None = None
+) -> list[dict]:
     """The paper's train-N x test-N table: ``values[(train_n, test_n)]`` (e.g. the 99.9%
     cost) -> rows ``{"train N": n, "<test_n>": value, ...}``; ``params[train_n]`` (k0, k1,
     z1, ...) adds a ``params`` column."""
@@ -368,6 +408,7 @@ def sensitivity_table(values: Mapping[tuple[int, int], float],
 # ---------------------------------------------------------------------------------------------
 # Rendering
 # ---------------------------------------------------------------------------------------------
+
 
 def format_value(v, digits: int = 4) -> str:
     """Human formatting: ints as ints; floats rounded to ``digits`` significant digits, in
@@ -412,8 +453,7 @@ def _is_numeric(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
-def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = "table",
-           digits: int = 4) -> str:
+def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = "table", digits: int = 4) -> str:
     """Render a row list.
 
     ``columns``: keys, or ``(key, header)`` pairs, in order (default: every key, first-seen
@@ -425,8 +465,10 @@ def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = 
     cols = _norm_columns(rows, columns)
     headers = [h for _, h in cols]
     cells = [[format_value(r.get(k), digits) for k, _ in cols] for r in rows]
-    numeric = [all(_is_numeric(r.get(k)) for r in rows if r.get(k) is not None) and
-               any(r.get(k) is not None for r in rows) for k, _ in cols]
+    numeric = [
+        all(_is_numeric(r.get(k)) for r in rows if r.get(k) is not None) and any(r.get(k) is not None for r in rows)
+        for k, _ in cols
+    ]
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -434,18 +476,22 @@ def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = 
         w.writerows(cells)
         return buf.getvalue()
     if fmt == "markdown":
+
         def esc(s: str) -> str:
             return s.replace("|", "\\|")
-        lines = ["| " + " | ".join(esc(h) for h in headers) + " |",
-                 "|" + "|".join("---:" if num else ":---" for num in numeric) + "|"]
+
+        lines = [
+            "| " + " | ".join(esc(h) for h in headers) + " |",
+            "|" + "|".join("---:" if num else ":---" for num in numeric) + "|",
+        ]
         lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in cells]
         return "\n".join(lines) + "\n"
     if fmt == "table":
         widths = [max([len(h)] + [len(row[i]) for row in cells]) for i, h in enumerate(headers)]
 
         def line(vals):
-            return "  ".join(v.rjust(wd) if num else v.ljust(wd)
-                             for v, wd, num in zip(vals, widths, numeric)).rstrip()
+            return "  ".join(v.rjust(wd) if num else v.ljust(wd) for v, wd, num in zip(vals, widths, numeric)).rstrip()
+
         out = [line(headers), "  ".join("-" * wd for wd in widths)]
         out += [line(row) for row in cells]
         return "\n".join(out) + "\n"

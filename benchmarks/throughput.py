@@ -6,6 +6,7 @@ fading, draws, shared by all protocols), each protocol's extra cost per episode-
 it runs the N = 15 paper scenario on all cores through the runner and projects the paper's
 9000-episode evaluation.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -60,8 +61,10 @@ def main() -> None:
         floor_s = fading_floor_s(n)  # one episode's fading normals (1000 frames)
         episode_s = full / R * 1000 / T
         print(f"N = {n}: world {world * us:.1f}" + "".join(f", {k} {v * us:.1f}" for k, v in per.items()))
-        print(f"  full 8-protocol episode: {episode_s:.3f} s  ({full * us:.1f} us per episode-frame); "
-              f"fading floor {floor_s:.3f} s per episode; ratio {episode_s / floor_s:.2f}x")
+        print(
+            f"  full 8-protocol episode: {episode_s:.3f} s  ({full * us:.1f} us per episode-frame); "
+            f"fading floor {floor_s:.3f} s per episode; ratio {episode_s / floor_s:.2f}x"
+        )
         print(f"  one core: {1 / episode_s:.2f} episodes/s of the 8-protocol scenario\n")
     workers = os.cpu_count() or 1
     sc = config.load("scenarios/paper-n15.yaml", {"episodes": args.run_episodes})
@@ -70,8 +73,10 @@ def main() -> None:
         runner.run(sc, d, workers=workers, progress=False)
         dt = time.perf_counter() - t
     rate = args.run_episodes / dt
-    print(f"runner, paper-n15 (8 protocols, 1000 frames), {workers} workers: {rate:.2f} episodes/s; "
-          f"projected 9000 episodes: {9000 / rate / 60:.1f} min")
+    print(
+        f"runner, paper-n15 (8 protocols, 1000 frames), {workers} workers: {rate:.2f} episodes/s; "
+        f"projected 9000 episodes: {9000 / rate / 60:.1f} min"
+    )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ breakdown (mobility, large scale, fading), and the floors: drawing the 2 N^2 L K
 per lane with Generator.standard_normal (float64, the fading floor of the benchmark) and drawing the uniforms
 the fading models actually use.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,10 +25,15 @@ from netsim.world.deployment import MOBILITY, DeploymentParams, drop
 
 PROFILES = {
     "paper (rrwp, stochastic, correlated, rayleigh_ar1)": (
-        "rrwp", dict(los="stochastic", shadowing="correlated", fading="rayleigh_ar1"), {}),
+        "rrwp",
+        dict(los="stochastic", shadowing="correlated", fading="rayleigh_ar1"),
+        {},
+    ),
     "authors (centre_drift, median, shared, db_ar1)": (
-        "centre_drift", dict(los="median", shadowing="shared", fading="db_ar1"),
-        dict(clutter_density=0.2, pl_floor_los_1m=True)),
+        "centre_drift",
+        dict(los="median", shadowing="shared", fading="db_ar1"),
+        dict(clutter_density=0.2, pl_floor_los_1m=True),
+    ),
 }
 
 
@@ -88,17 +94,17 @@ def main() -> None:
     for name, (mobility, models, overrides) in PROFILES.items():
         dep, mob, ch = build(R, N, mobility, models, overrides)
 
-        def world() -> None:
+        def world(mob=mob, ch=ch, dep=dep) -> None:
             a = mob.step()
             ch.step(a, dep.sensor(a), dep.actuator(a))
 
         a0 = mob.ap
         s0, x0 = dep.sensor(a0), dep.actuator(a0)
 
-        def channel_only() -> None:
+        def channel_only(ch=ch, a0=a0, s0=s0, x0=x0) -> None:
             ch.step(a0, s0, x0)
 
-        def fading_only() -> None:
+        def fading_only(ch=ch) -> None:
             ch.fading_ul.step()
             ch.fading_dl.step()
 

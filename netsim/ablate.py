@@ -20,6 +20,7 @@ Two tables come out (built by :mod:`analysis.ablation`; printed, and written to 
   (:func:`analysis.stats.paired_difference_ci`), the resulting order, whether it is significant, and
   whether it changed relative to the baseline A.
 """
+
 from __future__ import annotations
 
 import sys
@@ -32,7 +33,9 @@ import yaml
 
 from analysis.ablation import cost_rows, fmt_value, ranking_rows, render_costs, render_ranking, write_tables
 from netsim import config, files
-from netsim.argtypes import open_unit_interval as _confidence, positive_int as _positive_int, protocol_list
+from netsim.argtypes import open_unit_interval as _confidence
+from netsim.argtypes import positive_int as _positive_int
+from netsim.argtypes import protocol_list
 from netsim.errors import UserError
 
 __all__ = [
@@ -55,8 +58,14 @@ IGNORED = ("name", "seed", "episodes", "batch", "trace", "protocols")
 # Named model components: a differing key belongs to the first component listing it.
 COMPONENTS: dict[str, tuple[str, ...]] = {
     "los": ("channel.los", "channel.clutter_density", "channel.clutter_size_m", "channel.pl_floor_los_1m"),
-    "shadowing": ("channel.shadowing", "channel.sigma_shared_db", "channel.sigma_los_db",
-                  "channel.sigma_nlos_db", "channel.decorrelation_m", "channel.grid_step_m"),
+    "shadowing": (
+        "channel.shadowing",
+        "channel.sigma_shared_db",
+        "channel.sigma_los_db",
+        "channel.sigma_nlos_db",
+        "channel.decorrelation_m",
+        "channel.grid_step_m",
+    ),
     "fading": ("channel.fading",),
     "mobility": ("deployment.mobility",),
     "success": ("radio.success",),
@@ -76,6 +85,7 @@ ALL = "all"
 # ---------------------------------------------------------------------------------------------
 # Comparing two scenarios
 # ---------------------------------------------------------------------------------------------
+
 
 def flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
     """Nested mapping -> ``{dotted.key: leaf}``; lists and tuples are leaves (compared whole)."""
@@ -158,8 +168,13 @@ def _set_dotted(data: dict, dotted: str, value: Any) -> None:
     node[parts[-1]] = value
 
 
-def variants(a, b, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | None = None,
-             comps: Sequence[Component] | None = None) -> list[Variant]:
+def variants(
+    a,
+    b,
+    episodes: int = DEFAULT_EPISODES,
+    protocols: Sequence[str] | None = None,
+    comps: Sequence[Component] | None = None,
+) -> list[Variant]:
     """Baseline A, each component switched to B on its own, and all switched at once (omitted when
     there is only one component: it would repeat the single switch). Every variant scenario has A's
     seed, ``episodes`` episodes and the protocols (default A's)."""
@@ -189,11 +204,12 @@ def variants(a, b, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | 
         try:
             sc = config.Scenario.model_validate(data)
         except Exception as exc:  # pydantic ValidationError: the combination is not a valid scenario
-            message = str(exc)
-            first = getattr(exc, "errors", lambda: [{"loc": (), "msg": message}])()[0]
+            errors = exc.errors() if hasattr(exc, "errors") else [{"loc": (), "msg": str(exc)}]
+            first = errors[0]
             where = ".".join(str(p) for p in first.get("loc", ())) or "(top level)"
-            raise UserError(f"{label}: switching to B's values gives an invalid scenario "
-                            f"({where}: {first.get('msg')})") from None
+            raise UserError(
+                f"{label}: switching to B's values gives an invalid scenario ({where}: {first.get('msg')})"
+            ) from None
         out.append(Variant(name, list(switched), sc))
     return out
 
@@ -201,6 +217,7 @@ def variants(a, b, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | 
 # ---------------------------------------------------------------------------------------------
 # Running
 # ---------------------------------------------------------------------------------------------
+
 
 @dataclass
 class AblationResult:
@@ -214,9 +231,19 @@ class AblationResult:
     ranking_rows: list[dict]
 
 
-def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequence[str] | None = None,
-        workers: int | None = None, executor: str = "local", progress: bool = True,
-        confidence: float = 0.95, n_resamples: int = 2000, log=None) -> AblationResult:
+def run(
+    a,
+    b,
+    out: str | Path,
+    episodes: int = DEFAULT_EPISODES,
+    protocols: Sequence[str] | None = None,
+    workers: int | None = None,
+    executor: str = "local",
+    progress: bool = True,
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    log=None,
+) -> AblationResult:
     """Run (or resume) every variant of A vs B into ``out/<variant>/`` and build both tables.
 
     ``a``, ``b``: validated scenarios. ``log``: where the per-variant progress lines go (default
@@ -225,8 +252,9 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
 
     comps = components(a, b)
     if not comps:
-        raise UserError("the two scenarios model the same thing (they differ at most in "
-                        f"{', '.join(IGNORED)}); nothing to ablate")
+        raise UserError(
+            f"the two scenarios model the same thing (they differ at most in {', '.join(IGNORED)}); nothing to ablate"
+        )
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)
     with files.output_dir(out) as made:  # bad input found before a variant ran leaves nothing made here
@@ -234,10 +262,13 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
         say = (log or sys.stderr).write if progress else (lambda s: None)
         for i, v in enumerate(vs, 1):
             say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
-            info = runner.run(v.scenario, out / v.name, workers=workers, executor=executor, trace=False,
-                              progress=progress)
-            say(f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} "
-                f"resumed, {info.seconds:.1f} s\n")
+            info = runner.run(
+                v.scenario, out / v.name, workers=workers, executor=executor, trace=False, progress=progress
+            )
+            say(
+                f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} "
+                f"resumed, {info.seconds:.1f} s\n"
+            )
             made.keep()
         protos = list(vs[0].scenario.protocols)
         crows = cost_rows(out, vs, protos, confidence=confidence, n_resamples=n_resamples)
@@ -249,7 +280,9 @@ def run(a, b, out: str | Path, episodes: int = DEFAULT_EPISODES, protocols: Sequ
 
 def _write_manifest(out: Path, a, b, comps: Sequence[Component], vs: Sequence[Variant]) -> None:
     doc = {
-        "a": a.name, "b": b.name, "seed": a.seed,
+        "a": a.name,
+        "b": b.name,
+        "seed": a.seed,
         "components": {c.name: {k: {"a": va, "b": vb} for k, (va, vb) in c.changes.items()} for c in comps},
         "variants": [v.name for v in vs],
     }
@@ -260,8 +293,10 @@ def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> 
     if fmt == "table":
         print("\nComponents switched from A to B")
         for c in result.components:
-            print(f"  {c.name}: " + ", ".join(f"{k} {fmt_value(va)} -> {fmt_value(vb)}"
-                                             for k, (va, vb) in c.changes.items()))
+            print(
+                f"  {c.name}: "
+                + ", ".join(f"{k} {fmt_value(va)} -> {fmt_value(vb)}" for k, (va, vb) in c.changes.items())
+            )
         print("\nFinite-horizon control cost and packet error rates, per variant")
         print(render_costs(result.cost_rows, fmt, confidence))
         if result.ranking_rows:
@@ -279,6 +314,7 @@ def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> 
 # Command line
 # ---------------------------------------------------------------------------------------------
 
+
 def _overrides(args) -> dict:
     return config.command_line_overrides(args.set, args.set_file)
 
@@ -289,35 +325,64 @@ def cmd_ablate(args) -> int:
     b = config.load(args.scenario_b, overrides)
     protocols = [p.strip() for p in args.protocols.split(",") if p.strip()] if args.protocols else None
     out = Path(args.out or f"runs/ablate-{a.name}-vs-{b.name}")
-    result = run(a, b, out, episodes=args.episodes, protocols=protocols, workers=args.workers,
-                 executor=args.executor, progress=not args.quiet, confidence=args.confidence,
-                 n_resamples=args.resamples)
+    result = run(
+        a,
+        b,
+        out,
+        episodes=args.episodes,
+        protocols=protocols,
+        workers=args.workers,
+        executor=args.executor,
+        progress=not args.quiet,
+        confidence=args.confidence,
+        n_resamples=args.resamples,
+    )
     print_tables(result, args.format, args.confidence)
     return 0
 
 
 def add_parser(sub, scenario_args=None) -> None:
     """Register ``netsim ablate`` (two positional scenarios, so not ``scenario_args``)."""
-    sp = sub.add_parser("ablate", help="switch the model components of A to B's one at a time and compare",
-                        description="Compare two scenarios leaf by leaf, group the differing settings into "
-                                    "model components, and run A with each component switched to B's values "
-                                    "(one at a time, then all at once) on paired episodes.")
+    sp = sub.add_parser(
+        "ablate",
+        help="switch the model components of A to B's one at a time and compare",
+        description="Compare two scenarios leaf by leaf, group the differing settings into "
+        "model components, and run A with each component switched to B's values "
+        "(one at a time, then all at once) on paired episodes.",
+    )
     sp.add_argument("scenario_a", metavar="SCENARIO_A", help="baseline scenario YAML (e.g. scenarios/paper-n15.yaml)")
     sp.add_argument("scenario_b", metavar="SCENARIO_B", help="target scenario YAML (e.g. scenarios/authors-n15.yaml)")
-    sp.add_argument("--episodes", type=_positive_int, default=DEFAULT_EPISODES,
-                    help=f"paired episodes per variant (default {DEFAULT_EPISODES})")
-    sp.add_argument("--out", help="directory of the variant runs and tables (default runs/ablate-A-vs-B); "
-                                  "re-running resumes")
+    sp.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=DEFAULT_EPISODES,
+        help=f"paired episodes per variant (default {DEFAULT_EPISODES})",
+    )
+    sp.add_argument(
+        "--out", help="directory of the variant runs and tables (default runs/ablate-A-vs-B); re-running resumes"
+    )
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
     sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
     sp.add_argument("--protocols", type=protocol_list, help="comma-separated protocol names (default: A's)")
-    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)")
-    sp.add_argument("--set-file", action="append", metavar="YAML",
-                    help="a flat mapping of dotted keys to values, applied to both scenarios")
+    sp.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)",
+    )
+    sp.add_argument(
+        "--set-file",
+        action="append",
+        metavar="YAML",
+        help="a flat mapping of dotted keys to values, applied to both scenarios",
+    )
     sp.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
-    sp.add_argument("--confidence", type=_confidence, default=0.95,
-                    help="confidence level of the bootstrap intervals (default 0.95)")
+    sp.add_argument(
+        "--confidence",
+        type=_confidence,
+        default=0.95,
+        help="confidence level of the bootstrap intervals (default 0.95)",
+    )
     sp.add_argument("--resamples", type=_positive_int, default=2000, help="bootstrap resamples (default 2000)")
     sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
     sp.set_defaults(fn=cmd_ablate)

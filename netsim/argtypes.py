@@ -1,4 +1,5 @@
 """argparse value types shared by the netsim verbs (one-line errors that name the value)."""
+
 from __future__ import annotations
 
 import argparse
@@ -46,7 +47,6 @@ def protocol_list(text: str) -> str:
 
 def executor(text: str) -> str:
     """``--executor``: 'local' or dask://HOST:PORT (checked before a run directory is made)."""
-    if text == "local" or (text.split("://", 1)[0] in ("dask", "tcp") and text.split("://", 1)[-1]
-                           and "://" in text):
+    if text == "local" or (text.split("://", 1)[0] in ("dask", "tcp") and text.split("://", 1)[-1] and "://" in text):
         return text
     raise argparse.ArgumentTypeError(f"{text!r}: use 'local' or dask://HOST:PORT")

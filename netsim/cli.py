@@ -4,6 +4,7 @@ Bad input never ends in a traceback: a :class:`~netsim.errors.UserError` (or an 
 one line on stderr and exit code 2; any other exception is one line naming its type (exit code 1),
 with the traceback only under ``--debug``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,13 +56,15 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"runs/{sc.name}")
     existed = out.exists()
     try:
-        info = runner.run(sc, out, workers=args.workers, executor=args.executor, trace=args.trace,
-                          progress=not args.quiet)
+        info = runner.run(
+            sc, out, workers=args.workers, executor=args.executor, trace=args.trace, progress=not args.quiet
+        )
     except Exception:
         _remove_if_empty_run(out, existed)
         raise
-    print(f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, "
-          f"{info.seconds:.1f} s -> {out}")
+    print(
+        f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
+    )
     write_summaries(out)
     print_report(out, "table")
     return 0
@@ -90,8 +93,16 @@ def cmd_report(args) -> int:
 def cmd_trace(args) -> int:
     from netsim.report import print_trace
 
-    print_trace(Path(args.dir), lane=args.lane, subnet=args.subnet, kind=args.kind, frames=args.frames,
-                protocol=args.protocol, fmt=args.format, limit=args.limit)
+    print_trace(
+        Path(args.dir),
+        lane=args.lane,
+        subnet=args.subnet,
+        kind=args.kind,
+        frames=args.frames,
+        protocol=args.protocol,
+        fmt=args.format,
+        limit=args.limit,
+    )
     return 0
 
 
@@ -119,20 +130,32 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="netsim", description="Protocol simulator for interference coordination "
-                                "in 6G in-factory subnetworks (SimPy, batch-first).")
+    p = _Parser(
+        prog="netsim",
+        description="Protocol simulator for interference coordination "
+        "in 6G in-factory subnetworks (SimPy, batch-first).",
+    )
     p.add_argument("--version", action="version", version=f"netsim {_version()}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     sub = p.add_subparsers(dest="verb", required=True, metavar="VERB", parser_class=_Parser)
 
     def scenario_args(sp, with_run_flags: bool = True) -> None:
         sp.add_argument("scenario", help="scenario YAML file (see scenarios/)")
-        sp.add_argument("--set", action="append", metavar="KEY=VALUE",
-                        help="override a dotted scenario key, e.g. --set protocol.cadic.k0=0.4 (repeatable)")
-        sp.add_argument("--set-file", action="append", metavar="YAML",
-                        help="a flat mapping of dotted keys to values (e.g. best.yaml from netsim tune)")
-        sp.add_argument("--force", action="store_true",
-                        help="run even if the estimated peak memory exceeds the memory available")
+        sp.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a dotted scenario key, e.g. --set protocol.cadic.k0=0.4 (repeatable)",
+        )
+        sp.add_argument(
+            "--set-file",
+            action="append",
+            metavar="YAML",
+            help="a flat mapping of dotted keys to values (e.g. best.yaml from netsim tune)",
+        )
+        sp.add_argument(
+            "--force", action="store_true", help="run even if the estimated peak memory exceeds the memory available"
+        )
         if with_run_flags:
             sp.add_argument("--episodes", type=_positive_int, help="number of episodes")
             sp.add_argument("--protocols", type=_protocol_list, help="comma-separated protocol names")
@@ -141,8 +164,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("validate", help="check a scenario (and that it fits in memory), print the resolved one")
     scenario_args(sp)
-    sp.add_argument("--workers", type=_positive_int,
-                    help="worker processes the run would use, for the memory estimate (default: all cores)")
+    sp.add_argument(
+        "--workers",
+        type=_positive_int,
+        help="worker processes the run would use, for the memory estimate (default: all cores)",
+    )
     sp.set_defaults(fn=cmd_validate)
 
     sp = sub.add_parser("run", help="run a scenario and print the comparison tables")
@@ -156,8 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("report", help="print the control-cost and overhead tables of a finished run")
     sp.add_argument("dir", help="run directory")
-    sp.add_argument("--format", choices=("table", "csv", "markdown", "json"), default="table",
-                    help="csv: one table, or both with a 'table' column; json: {control: [...], overhead: [...]}")
+    sp.add_argument(
+        "--format",
+        choices=("table", "csv", "markdown", "json"),
+        default="table",
+        help="csv: one table, or both with a 'table' column; json: {control: [...], overhead: [...]}",
+    )
     sp.add_argument("--table", choices=("control", "overhead"), help="only this table")
     sp.set_defaults(fn=cmd_report)
 
@@ -188,8 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module.add_parser(sub, scenario_args)
     for verb_parser in sub.choices.values():  # `netsim VERB ... --debug` works too
-        verb_parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                                 help="show the traceback of an internal error")
+        verb_parser.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an internal error"
+        )
     return p
 
 
@@ -209,16 +240,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER
     except KeyboardInterrupt:
-        print("netsim: interrupted; finished batches are kept, run the same command again to resume",
-              file=sys.stderr)
+        print("netsim: interrupted; finished batches are kept, run the same command again to resume", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
     except Exception as exc:
         if debug:
             raise
-        print(f"netsim: internal error: {type(exc).__name__}: {_one_line(exc)} "
-              f"(run with --debug for the traceback)", file=sys.stderr)
+        print(
+            f"netsim: internal error: {type(exc).__name__}: {_one_line(exc)} (run with --debug for the traceback)",
+            file=sys.stderr,
+        )
         return EXIT_INTERNAL
 
 

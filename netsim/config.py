@@ -6,6 +6,7 @@ field, with its default (the paper's Table "Simulation parameters", so an empty 
 N = 15 scenario), range, description and unit. Model and protocol names are checked against their
 registries when the scenario is read. Unknown keys are rejected; errors name the dotted field.
 """
+
 from __future__ import annotations
 
 import copy
@@ -59,8 +60,9 @@ class ProtocolsConfig(BaseModel):
 
     model_config = ConfigDict(extra="allow", frozen=True)
 
-    signalling_delay_frames: int = Field(1, ge=0, description="backhaul delay of signalling messages",
-                                         json_schema_extra={"unit": "frames"})
+    signalling_delay_frames: int = Field(
+        1, ge=0, description="backhaul delay of signalling messages", json_schema_extra={"unit": "frames"}
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -130,8 +132,9 @@ class Scenario(Section):
     seed: int = Field(1, ge=0, description="master seed of every random stream")
     episodes: int = Field(64, gt=0, description="number of episodes (lanes) of the run")
     frames: int = Field(1000, gt=0, description="frames per episode", json_schema_extra={"unit": "frames"})
-    protocols: tuple[str, ...] = Field(default_factory=registered_protocols,
-                                       description="protocols to run (default: every registered one)")
+    protocols: tuple[str, ...] = Field(
+        default_factory=registered_protocols, description="protocols to run (default: every registered one)"
+    )
     batch: int = Field(64, gt=0, description="episodes simulated at once (lanes per batch)")
     deployment: DeploymentParams = DeploymentParams()
     channel: ChannelParams = ChannelParams()
@@ -155,15 +158,16 @@ class Scenario(Section):
         return v
 
     @model_validator(mode="after")
-    def _consistent(self) -> "Scenario":
+    def _consistent(self) -> Scenario:
         for name in protocol_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
                 check(self, f"protocol.{name}")
         bad = [lane for lane in self.trace.lanes if lane >= self.episodes]
         if bad:
-            raise field_error("trace.lanes", f"lane {bad[0]} is not among the run's episodes "
-                              f"(0 .. {self.episodes - 1})")
+            raise field_error(
+                "trace.lanes", f"lane {bad[0]} is not among the run's episodes (0 .. {self.episodes - 1})"
+            )
         return self
 
     def to_yaml(self) -> str:

@@ -8,6 +8,7 @@ State order is ``(x, x_dot, theta, theta_dot)`` (metres, m/s, rad, rad/s); force
 Every array carries a leading replication axis ``R`` ("lanes"): states are (R, N, 4), per-subnet
 quantities (R, N). Pure numpy / scipy / python-control: no simpy here.
 """
+
 from __future__ import annotations
 
 import functools
@@ -19,33 +20,40 @@ import control as ct
 import numpy as np
 from pydantic import Field, field_validator
 
-from netsim.timing import FRAME_S
 from netsim.schema import Section
+from netsim.timing import FRAME_S
 
 
 class ControlParams(Section):
     """Scenario section ``control``: the cart-pole plants, their LQR and the sensors (paper's Table
     "Simulation parameters"; docs/MODEL.md §6). Tuples are (Plant 1, Plant 2)."""
 
-    half_lengths_m: tuple[float, float] = Field((0.05, 0.1), description="pole half-length l of (Plant 1, Plant 2)",
-                                                json_schema_extra={"unit": "m"})
+    half_lengths_m: tuple[float, float] = Field(
+        (0.05, 0.1), description="pole half-length l of (Plant 1, Plant 2)", json_schema_extra={"unit": "m"}
+    )
     sample_periods_frames: tuple[int, int] = Field(
-        (1, 3), description="sensor sampling period of (Plant 1, Plant 2)", json_schema_extra={"unit": "frames"})
+        (1, 3), description="sensor sampling period of (Plant 1, Plant 2)", json_schema_extra={"unit": "frames"}
+    )
     plant1_probability: float = Field(0.5, ge=0, le=1, description="probability that a subnetwork's plant is Plant 1")
     q_diag: tuple[float, float, float, float] = Field(
-        (1.0, 10.0, 10.0, 100.0), description="diagonal of the LQR state weight Q, state (x, x_dot, theta, theta_dot)")
+        (1.0, 10.0, 10.0, 100.0), description="diagonal of the LQR state weight Q, state (x, x_dot, theta, theta_dot)"
+    )
     r: float = Field(0.1, gt=0, description="LQR input weight R")
     init_range: float = Field(0.2, ge=0, description="initial state ~ U(-init_range, init_range)^4")
-    sensor_noise: float = Field(0.05, ge=0, description="sensor reading = state + U(-sensor_noise, sensor_noise) per component")
+    sensor_noise: float = Field(
+        0.05, ge=0, description="sensor reading = state + U(-sensor_noise, sensor_noise) per component"
+    )
     m_cart: float = Field(0.5, gt=0, description="cart mass", json_schema_extra={"unit": "kg"})
     m_pole: float = Field(0.1, gt=0, description="pole mass", json_schema_extra={"unit": "kg"})
     gravity: float = Field(9.8, gt=0, description="gravitational acceleration", json_schema_extra={"unit": "m/s^2"})
     max_force: float = Field(1000.0, gt=0, description="|F| clip of the control force", json_schema_extra={"unit": "N"})
     max_x: float = Field(100.0, gt=0, description="|x| clip of the cart position", json_schema_extra={"unit": "m"})
-    fail_angle_deg: float = Field(20.0, gt=0, description="failure threshold on |theta| (a metric only)",
-                                  json_schema_extra={"unit": "deg"})
-    fail_x_m: float = Field(3.0, gt=0, description="failure threshold on |x| (a metric only)",
-                            json_schema_extra={"unit": "m"})
+    fail_angle_deg: float = Field(
+        20.0, gt=0, description="failure threshold on |theta| (a metric only)", json_schema_extra={"unit": "deg"}
+    )
+    fail_x_m: float = Field(
+        3.0, gt=0, description="failure threshold on |x| (a metric only)", json_schema_extra={"unit": "m"}
+    )
 
     @field_validator("sample_periods_frames")
     @classmethod
@@ -89,8 +97,9 @@ class ControlParams(Section):
 # --------------------------------------------------------------------------------------------
 # Nonlinear dynamics
 # --------------------------------------------------------------------------------------------
-def dynamics(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
-             params: ControlParams = ControlParams()) -> np.ndarray:
+def dynamics(
+    x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float, params: ControlParams = ControlParams()
+) -> np.ndarray:
     """Continuous-time derivative of the nonlinear cart-pole (docs/MODEL.md §6.1), no guards.
 
     x : (..., 4) state; force : (...) newtons; half_length : broadcastable to (...) metres.
@@ -111,8 +120,9 @@ def dynamics(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
     return np.stack([xd, xdd, thd, thdd], axis=-1)
 
 
-def step(x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
-         params: ControlParams = ControlParams()) -> np.ndarray:
+def step(
+    x: np.ndarray, force: np.ndarray, half_length: np.ndarray | float, params: ControlParams = ControlParams()
+) -> np.ndarray:
     """One frame (tau = frame_s) of the nonlinear cart-pole by explicit Euler, with guards.
 
     x : (R, N, 4) true state; force : (R, N) applied force in N; half_length : (R, N) metres (or
@@ -163,10 +173,7 @@ def linearise(half_length: float, params: ControlParams = ControlParams()) -> tu
     Plant 2 (l = 0.1) A[3,2] = 84, B[3] = -14.29.
     """
     a12, a32, b1, b3 = (float(v) for v in linear_coefficients(float(half_length), params))
-    A = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [0.0, 0.0, a12, 0.0],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [0.0, 0.0, a32, 0.0]])
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, a12, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, a32, 0.0]])
     B = np.array([[0.0], [b1], [0.0], [b3]])
     return A, B
 
@@ -245,8 +252,7 @@ def draw_plants(params: ControlParams, n_subnets: int, rngs: Sequence[np.random.
     period = np.asarray(params.sample_periods, dtype=np.int64)[plant_type]
     offset = np.minimum(np.floor(u_off * period).astype(np.int64), period - 1)
     gain = gain_table(params)[plant_type]
-    return PlantSet(plant_type=plant_type, half_length=half_length, period=period,
-                    offset=offset, gain=gain, x0=x0)
+    return PlantSet(plant_type=plant_type, half_length=half_length, period=period, offset=offset, gain=gain, x0=x0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -262,8 +268,9 @@ def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = C
     return np.clip(f, -params.max_force, params.max_force, out=f)
 
 
-def predict(x_hat: np.ndarray, force: np.ndarray, half_length: np.ndarray | float,
-            params: ControlParams = ControlParams()) -> np.ndarray:
+def predict(
+    x_hat: np.ndarray, force: np.ndarray, half_length: np.ndarray | float, params: ControlParams = ControlParams()
+) -> np.ndarray:
     """One frame of the linearised model by Euler: x + tau (A x + B F).
 
     x_hat : (R, N, 4); force : (R, N) newtons (used as given, no clipping); half_length : (R, N)
@@ -302,8 +309,12 @@ def sensor_reading(x: np.ndarray, noise_u: np.ndarray) -> np.ndarray:
     return np.asarray(x, dtype=float) + noise_u
 
 
-def draw_sensor_noise(rngs: Sequence[np.random.Generator], n_subnets: int,
-                      params: ControlParams = ControlParams(), out: np.ndarray | None = None) -> np.ndarray:
+def draw_sensor_noise(
+    rngs: Sequence[np.random.Generator],
+    n_subnets: int,
+    params: ControlParams = ControlParams(),
+    out: np.ndarray | None = None,
+) -> np.ndarray:
     """(R, N, 4) draws U(-sensor_noise, sensor_noise); lane r uses only ``rngs[r]``.
 
     ``2 a u - a`` from ``rng.random`` (the same bits as ``rng.uniform(-a, a)``), written into

@@ -1,6 +1,7 @@
 """Writing result files: atomically (temporary name + rename, so a reader or a resumed command never
 sees half a file) into output directories that are created, checked and, if the command then fails
 on bad input, removed again (no half-made directory is left behind)."""
+
 from __future__ import annotations
 
 import contextlib

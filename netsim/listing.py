@@ -1,6 +1,7 @@
 """``netsim list protocols|models|kinds|keys``: what a scenario can name, generated from the
 registries, the message kinds and the scenario schema (so nothing here is edited by hand when a
 model, a protocol or a key is added)."""
+
 from __future__ import annotations
 
 import csv
@@ -54,21 +55,31 @@ def protocol_rows() -> list[dict]:
     rows = []
     for name in PROTOCOLS.names():
         cls = PROTOCOLS.get(name)
-        rows.append({"name": name, "display_name": getattr(cls, "display_name", "") or "",
-                     "description": _first_line(cls.__doc__)})
+        rows.append(
+            {
+                "name": name,
+                "display_name": getattr(cls, "display_name", "") or "",
+                "description": _first_line(cls.__doc__),
+            }
+        )
     return rows
 
 
 def model_rows() -> list[dict]:
-    return [{"registry": what, "name": name, "description": _first_line(getattr(reg.get(name), "__doc__", ""))}
-            for what, reg in registries().items() for name in reg.names()]
+    return [
+        {"registry": what, "name": name, "description": _first_line(getattr(reg.get(name), "__doc__", ""))}
+        for what, reg in registries().items()
+        for name in reg.names()
+    ]
 
 
 def kind_rows() -> list[dict]:
     from netsim.engine.message import Kind
 
-    return [{"kind": k.value, "description": getattr(k, "description", None) or KIND_DESCRIPTIONS.get(k.value, "")}
-            for k in Kind]
+    return [
+        {"kind": k.value, "description": getattr(k, "description", None) or KIND_DESCRIPTIONS.get(k.value, "")}
+        for k in Kind
+    ]
 
 
 def _fields(model) -> dict:
@@ -101,8 +112,14 @@ def key_rows(model=None, prefix: str = "") -> list[dict]:
             continue
         default = field.get_default(call_default_factory=True)
         extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
-        rows.append({"key": key, "default": _plain(default), "unit": extra.get("unit", ""),
-                     "description": field.description or ""})
+        rows.append(
+            {
+                "key": key,
+                "default": _plain(default),
+                "unit": extra.get("unit", ""),
+                "description": field.description or "",
+            }
+        )
     return rows
 
 

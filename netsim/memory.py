@@ -19,6 +19,7 @@ overestimates by up to 60 % (a few MB: allocator and SimPy overheads). The autho
 fading needs about 15 % less than estimated. The shadowing terms were measured on a 300 m hall
 with a 0.5 m grid (n = 601) at R = 4 and 32: within 15 %.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,8 +47,7 @@ class Estimate:
     workers: int
 
 
-def batch_bytes(n_subnets: int, n_subbands: int, blocks: int, lanes: int, protocols,
-                grid_points: int = 31) -> int:
+def batch_bytes(n_subnets: int, n_subbands: int, blocks: int, lanes: int, protocols, grid_points: int = 31) -> int:
     """Simulation arrays of one batch of ``lanes`` lanes, in bytes (without the interpreter);
     ``grid_points``: n of the n x n shadowing grid."""
     nn = n_subnets * n_subnets * n_subbands * blocks
@@ -69,10 +69,14 @@ def estimate(sc, workers: int | None = None, lanes: int | None = None, protocols
     lanes = lanes or min(sc.batch, sc.episodes)
     n_batches = max(1, -(-sc.episodes // lanes))
     workers = max(1, min(workers or os.cpu_count() or 1, n_batches))
-    per_worker = INTERPRETER + batch_bytes(sc.deployment.n_subnets, sc.radio.n_subbands,
-                                           sc.radio.blocks_per_subband, lanes,
-                                           sc.protocols if protocols is None else protocols,
-                                           grid_points(sc))
+    per_worker = INTERPRETER + batch_bytes(
+        sc.deployment.n_subnets,
+        sc.radio.n_subbands,
+        sc.radio.blocks_per_subband,
+        lanes,
+        sc.protocols if protocols is None else protocols,
+        grid_points(sc),
+    )
     main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches
     return Estimate(main + workers * per_worker, per_worker, lanes, workers)
 
@@ -101,8 +105,14 @@ def human(n: float) -> str:
     return f"{n:.1f} PiB"  # pragma: no cover
 
 
-def check(sc, workers: int | None = None, force: bool = False, available: int | None = None,
-          lanes: int | None = None, protocols=None) -> Estimate:
+def check(
+    sc,
+    workers: int | None = None,
+    force: bool = False,
+    available: int | None = None,
+    lanes: int | None = None,
+    protocols=None,
+) -> Estimate:
     """Raise :class:`UserError` if the run's estimated peak memory (:func:`estimate`) exceeds the
     memory available (``available`` bytes, default :func:`available_bytes`), unless ``force``."""
     est = estimate(sc, workers, lanes, protocols)
@@ -112,4 +122,5 @@ def check(sc, workers: int | None = None, force: bool = False, available: int | 
     raise UserError(
         f"deployment.n_subnets = {sc.deployment.n_subnets}, batch = {est.lanes} lanes x {est.workers} "
         f"worker(s): the run needs about {human(est.bytes)} of memory, {human(avail)} available; "
-        f"lower batch, --workers or n_subnets, or pass --force")
+        f"lower batch, --workers or n_subnets, or pass --force"
+    )

@@ -13,6 +13,7 @@ Conventions
 
 Pure numpy / scipy: no simpy here.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,18 +57,25 @@ class RadioParams(Section):
     subcarriers_per_block: int = Field(12, gt=0, description="subcarriers in one channel block")
     scs_hz: float = Field(480e3, gt=0, description="subcarrier spacing", json_schema_extra={"unit": "Hz"})
     noise_figure_db: float = Field(10.0, description="receiver noise figure", json_schema_extra={"unit": "dB"})
-    noise_psd_dbm_hz: float = Field(-174.0, description="thermal noise power spectral density",
-                                    json_schema_extra={"unit": "dBm/Hz"})
-    p_max_dbm: float = Field(0.0, description="maximum transmit power per device, before the split over blocks",
-                             json_schema_extra={"unit": "dBm"})
+    noise_psd_dbm_hz: float = Field(
+        -174.0, description="thermal noise power spectral density", json_schema_extra={"unit": "dBm/Hz"}
+    )
+    p_max_dbm: float = Field(
+        0.0,
+        description="maximum transmit power per device, before the split over blocks",
+        json_schema_extra={"unit": "dBm"},
+    )
     code_rate: float = Field(0.5, gt=0, le=1, description="code rate R_c")
     slot_s: float = Field(1e-4, gt=0, description="UL / DL air time tau", json_schema_extra={"unit": "s"})
     ul_bytes: int = Field(64, gt=0, description="UL (sensor) packet size D", json_schema_extra={"unit": "B"})
     dl_bytes: int = Field(32, gt=0, description="DL (control) packet size D", json_schema_extra={"unit": "B"})
     success: str = Field("per_block", description="packet success model (a name in SUCCESS)")
-    retransmission: bool = Field(False, description="an undelivered UL sample is sent again in the following frames until delivered or replaced")
+    retransmission: bool = Field(
+        False, description="an undelivered UL sample is sent again in the following frames until delivered or replaced"
+    )
     dl_interference: Literal["delivered_ul", "ul_active"] = Field(
-        "delivered_ul", description="DL transmitters: the APs whose UL was delivered, or every UL-active subnetwork")
+        "delivered_ul", description="DL transmitters: the APs whose UL was delivered, or every UL-active subnetwork"
+    )
 
     @field_validator("success")
     @classmethod
@@ -121,14 +129,16 @@ class RadioParams(Section):
         return float(b) if b.ndim == 0 else b
 
 
-def bits_per_block(packet_bits: float, n_used_subbands: np.ndarray | int,
-                   params: RadioParams = RadioParams()) -> np.ndarray | float:
+def bits_per_block(
+    packet_bits: float, n_used_subbands: np.ndarray | int, params: RadioParams = RadioParams()
+) -> np.ndarray | float:
     """Module-level alias of :meth:`RadioParams.bits_per_block`."""
     return params.bits_per_block(packet_bits, n_used_subbands)
 
 
-def subband_power(power_w: np.ndarray, subbands: np.ndarray, blocks_per_subband: int,
-                  dtype: np.dtype | type = np.float64) -> tuple[np.ndarray, np.ndarray]:
+def subband_power(
+    power_w: np.ndarray, subbands: np.ndarray, blocks_per_subband: int, dtype: np.dtype | type = np.float64
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`split_power` in the block-major layout the engine runs.
 
     power_w : (R, N) W per transmitter; subbands : (R, N, L) bool, the used sub-bands (every block
@@ -218,8 +228,7 @@ def interference_plus_noise_fast(gain_t: np.ndarray, p_sub: np.ndarray, noise_w:
     return ipn
 
 
-def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray,
-              index: np.ndarray | None = None) -> np.ndarray:
+def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
     """As :func:`sinr`, block-major: ``own_t * p_sub / ipn_t``.
 
     own_t : (R, L, K, N) own-link gains; p_sub : (R, L, N) W per block; ipn_t : (R, L, K, N) W from
@@ -233,8 +242,9 @@ def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray,
     return signal.ravel()[index] / ipn_t.ravel()[index]
 
 
-def bler_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, used_t: np.ndarray,
-              bits: np.ndarray, channel_uses: float) -> np.ndarray:
+def bler_fast(
+    own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, used_t: np.ndarray, bits: np.ndarray, channel_uses: float
+) -> np.ndarray:
     """Block error probabilities of the used blocks, block-major; :func:`bler` of :func:`sinr_fast`.
 
     own_t, ipn_t, used_t (bool) : (R, L, K, N); p_sub : (R, L, N) W; bits : (R, N) coded bits per

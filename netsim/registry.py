@@ -1,4 +1,5 @@
 """Name -> implementation registries, so that scenarios pick model components by name."""
+
 from __future__ import annotations
 
 from collections.abc import Callable

@@ -1,4 +1,5 @@
 """What ``netsim run``, ``netsim report`` and ``netsim trace`` print, read from a run directory."""
+
 from __future__ import annotations
 
 import json
@@ -33,8 +34,7 @@ def report_rows(directory: Path) -> dict[str, list[dict]]:
     except (OSError, yaml.YAMLError, UnicodeDecodeError):
         raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
     protocols = run["run"].get("protocols")
-    return {"control": tables.control_table(run, protocols=protocols),
-            "overhead": overhead_rows(run, scenario)}
+    return {"control": tables.control_table(run, protocols=protocols), "overhead": overhead_rows(run, scenario)}
 
 
 COLUMNS = {"control": tables.CONTROL_COLUMNS, "overhead": OVERHEAD_COLUMNS}
@@ -46,8 +46,10 @@ def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
     rows = report_rows(directory)
     if fmt == "csv":
         return csv_text(rows["control"], COLUMNS["control"]), csv_text(rows["overhead"], COLUMNS["overhead"])
-    return (tables.render(rows["control"], COLUMNS["control"], fmt),
-            tables.render(rows["overhead"], COLUMNS["overhead"], fmt))
+    return (
+        tables.render(rows["control"], COLUMNS["control"], fmt),
+        tables.render(rows["overhead"], COLUMNS["overhead"], fmt),
+    )
 
 
 def _plain(v):
@@ -74,8 +76,10 @@ def csv_text(rows: list[dict], columns, table: str | None = None) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow((["table"] if table else []) + keys)
     for r in rows:
-        cells = ["" if r.get(k) is None else repr(_plain(r[k])) if isinstance(_plain(r[k]), float)
-                 else str(_plain(r[k])) for k in keys]
+        cells = [
+            "" if r.get(k) is None else repr(_plain(r[k])) if isinstance(_plain(r[k]), float) else str(_plain(r[k]))
+            for k in keys
+        ]
         w.writerow(([table] if table else []) + cells)
     return buf.getvalue()
 
@@ -90,8 +94,10 @@ def _json_value(v):
 def json_text(tables_rows: dict[str, list[dict]]) -> str:
     """``{"control": [row, ...], "overhead": [row, ...]}`` with full-precision numbers (NaN and
     infinities as null)."""
-    out = {name: [{k: _json_value(r.get(k)) for k in _keys(COLUMNS[name])} for r in rows]
-           for name, rows in tables_rows.items()}
+    out = {
+        name: [{k: _json_value(r.get(k)) for k in _keys(COLUMNS[name])} for r in rows]
+        for name, rows in tables_rows.items()
+    }
     return json.dumps(out, indent=1, allow_nan=False) + "\n"
 
 
@@ -99,9 +105,11 @@ def write_summaries(directory: Path) -> None:
     """summary.md (both tables), control.csv and overhead.csv (full precision) in the run directory."""
     control, overhead = report_tables(directory, "markdown")
     info = json.loads((directory / "run.json").read_text())
-    text = (f"# {info['scenario']}\n\n{info['episodes']} episodes x {info['frames']} frames, "
-            f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Control cost\n\n{control}\n\n"
-            f"## Execution overhead (counted from the message trace)\n\n{overhead}\n")
+    text = (
+        f"# {info['scenario']}\n\n{info['episodes']} episodes x {info['frames']} frames, "
+        f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Control cost\n\n{control}\n\n"
+        f"## Execution overhead (counted from the message trace)\n\n{overhead}\n"
+    )
     (directory / "summary.md").write_text(text)
     rows = report_rows(directory)
     for name in ("control", "overhead"):
@@ -119,15 +127,18 @@ def print_report(directory: Path, fmt: str = "table", table: str | None = None) 
         elif table:
             sys.stdout.write(csv_text(rows[table], COLUMNS[table]))
         else:
-            union = _keys(COLUMNS["control"]) + [k for k in _keys(COLUMNS["overhead"])
-                                                 if k not in _keys(COLUMNS["control"])]
+            union = _keys(COLUMNS["control"]) + [
+                k for k in _keys(COLUMNS["overhead"]) if k not in _keys(COLUMNS["control"])
+            ]
             text = csv_text(rows["control"], union, table="control")
             over = csv_text(rows["overhead"], union, table="overhead")
             sys.stdout.write(text + over.split("\n", 1)[1])
         return
     control, overhead = report_tables(directory, fmt)
-    titles = {"control": "Finite-horizon control cost and packet error rates",
-              "overhead": "Execution overhead, counted from the message trace"}
+    titles = {
+        "control": "Finite-horizon control cost and packet error rates",
+        "overhead": "Execution overhead, counted from the message trace",
+    }
     texts = {"control": control, "overhead": overhead}
     for i, name in enumerate(names):
         if fmt == "table":
@@ -137,8 +148,23 @@ def print_report(directory: Path, fmt: str = "table", table: str | None = None) 
         print(texts[name])
 
 
-TRACE_COLUMNS = ("protocol", "tick", "frame", "lane", "event", "kind", "msg_id", "src", "dst", "subnet",
-                 "subbands", "bits", "power_dbm", "sinr_db", "ok")
+TRACE_COLUMNS = (
+    "protocol",
+    "tick",
+    "frame",
+    "lane",
+    "event",
+    "kind",
+    "msg_id",
+    "src",
+    "dst",
+    "subnet",
+    "subbands",
+    "bits",
+    "power_dbm",
+    "sinr_db",
+    "ok",
+)
 
 
 def _frames(text: str) -> tuple[int, int]:
@@ -164,8 +190,9 @@ def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> lis
         lanes = sorted(set(table["lane"].to_pylist()))
         if lane not in lanes:
             shown = ", ".join(map(str, lanes)) or "none"
-            raise UserError(f"--lane {lane}: not a traced lane (traced lanes: {shown}; set trace.lanes "
-                            f"and run again with --trace)")
+            raise UserError(
+                f"--lane {lane}: not a traced lane (traced lanes: {shown}; set trace.lanes and run again with --trace)"
+            )
         out.append((f"--lane {lane}", lambda t: pc.equal(t["lane"], lane)))
     if subnet is not None:
         out.append((f"--subnet {subnet}", lambda t: pc.equal(t["subnet"], subnet)))
@@ -178,8 +205,7 @@ def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> lis
         out.append((f"--kind {kind}", lambda t: pc.is_in(t["kind"], value_set=pa.array(kinds))))
     if frames is not None:
         a, b = _frames(frames)
-        out.append((f"--frames {frames}",
-                    lambda t: pc.and_(pc.greater_equal(t["frame"], a), pc.less(t["frame"], b))))
+        out.append((f"--frames {frames}", lambda t: pc.and_(pc.greater_equal(t["frame"], a), pc.less(t["frame"], b))))
     return out
 
 
@@ -195,13 +221,15 @@ def _no_trace_advice(directory: Path) -> str:
         return "run with --trace"
     outside = [lane for lane in lanes if not 0 <= int(lane) < episodes]
     if outside and len(outside) == len(lanes):
-        return (f"its trace.lanes {lanes} are outside its episodes 0..{episodes - 1}; set trace.lanes "
-                f"and run with --trace")
+        return (
+            f"its trace.lanes {lanes} are outside its episodes 0..{episodes - 1}; set trace.lanes and run with --trace"
+        )
     return f"run with --trace; trace.lanes {lanes} would be traced"
 
 
-def print_trace(directory: Path, lane=None, subnet=None, kind=None, frames=None, protocol=None,
-                fmt="table", limit=None) -> None:
+def print_trace(
+    directory: Path, lane=None, subnet=None, kind=None, frames=None, protocol=None, fmt="table", limit=None
+) -> None:
     """Print the trace rows of a run that match every filter given. A filter that leaves no row
     is named on stderr; an unknown kind, protocol or untraced lane is refused (UserError)."""
     path = directory / "trace.parquet"

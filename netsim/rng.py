@@ -4,6 +4,7 @@ Episode e draws every model's randomness from its own stream
 ``SeedSequence(seed, spawn_key=(e, purpose_index[, extra]))`` so that episode e's world is the same
 whether it runs alone, inside a batch of R lanes, in another process or on another machine.
 """
+
 from __future__ import annotations
 
 import zlib

@@ -1,6 +1,7 @@
 """Runs a scenario: episodes split into batches of R lanes, spread over local worker processes or a
 Dask cluster, each finished batch committed to the run directory as it completes (atomic rename), so
 an interrupted run resumes where it stopped and gives the same results as an uninterrupted one."""
+
 from __future__ import annotations
 
 import json
@@ -21,23 +22,47 @@ from netsim import config, files
 from netsim.engine.message import Kind
 from netsim.errors import UserError
 
-PLANTS_SCHEMA = pa.schema([
-    ("protocol", pa.string()), ("episode", pa.int64()), ("subnet", pa.int32()), ("plant_type", pa.int8()),
-    ("cost", pa.float64()), ("ul_attempts", pa.int64()), ("ul_failures", pa.int64()),
-    ("dl_attempts", pa.int64()), ("dl_failures", pa.int64()), ("failed", pa.bool_()), ("tx_frames", pa.int64()),
-])
-COSTS_SCHEMA = pa.schema([
-    ("protocol", pa.string()), ("episode", pa.int64()), ("kind", pa.string()), ("count", pa.int64()),
-    ("bits", pa.int64()),
-])
-USAGE_SCHEMA = pa.schema([
-    ("protocol", pa.string()), ("episode", pa.int64()), ("subband", pa.int32()), ("ul_tx", pa.int64()),
-])
+PLANTS_SCHEMA = pa.schema(
+    [
+        ("protocol", pa.string()),
+        ("episode", pa.int64()),
+        ("subnet", pa.int32()),
+        ("plant_type", pa.int8()),
+        ("cost", pa.float64()),
+        ("ul_attempts", pa.int64()),
+        ("ul_failures", pa.int64()),
+        ("dl_attempts", pa.int64()),
+        ("dl_failures", pa.int64()),
+        ("failed", pa.bool_()),
+        ("tx_frames", pa.int64()),
+    ]
+)
+COSTS_SCHEMA = pa.schema(
+    [
+        ("protocol", pa.string()),
+        ("episode", pa.int64()),
+        ("kind", pa.string()),
+        ("count", pa.int64()),
+        ("bits", pa.int64()),
+    ]
+)
+USAGE_SCHEMA = pa.schema(
+    [
+        ("protocol", pa.string()),
+        ("episode", pa.int64()),
+        ("subband", pa.int32()),
+        ("ul_tx", pa.int64()),
+    ]
+)
 PARTS = "parts"
 TABLES = ("plants", "costs", "usage", "trace", "plant_trace")  # the last two only with --trace
-SORT_KEYS = {"plants": ["protocol", "episode", "subnet"], "costs": ["protocol", "episode", "kind"],
-             "usage": ["protocol", "episode", "subband"], "trace": ["protocol", "lane", "tick", "msg_id"],
-             "plant_trace": ["protocol", "lane", "frame", "subnet"]}
+SORT_KEYS = {
+    "plants": ["protocol", "episode", "subnet"],
+    "costs": ["protocol", "episode", "kind"],
+    "usage": ["protocol", "episode", "subband"],
+    "trace": ["protocol", "lane", "tick", "msg_id"],
+    "plant_trace": ["protocol", "lane", "frame", "subnet"],
+}
 
 
 def plan_batches(episodes: Sequence[int], batch: int) -> list[list[int]]:
@@ -58,35 +83,53 @@ def results_to_tables(results) -> dict[str, pa.Table]:
         R, N = res.cost.shape
         ep = np.repeat(np.asarray(res.episodes, np.int64), N)
         cols = {
-            "protocol": [res.protocol] * (R * N), "episode": ep,
-            "subnet": np.tile(np.arange(N, dtype=np.int32), R), "plant_type": res.plant_type.astype(np.int8).ravel(),
-            "cost": res.cost.ravel(), "ul_attempts": res.count[Kind.UL_DATA].ravel(),
-            "ul_failures": res.fail[Kind.UL_DATA].ravel(), "dl_attempts": res.count[Kind.DL_CONTROL].ravel(),
-            "dl_failures": res.fail[Kind.DL_CONTROL].ravel(), "failed": res.failed.ravel(),
+            "protocol": [res.protocol] * (R * N),
+            "episode": ep,
+            "subnet": np.tile(np.arange(N, dtype=np.int32), R),
+            "plant_type": res.plant_type.astype(np.int8).ravel(),
+            "cost": res.cost.ravel(),
+            "ul_attempts": res.count[Kind.UL_DATA].ravel(),
+            "ul_failures": res.fail[Kind.UL_DATA].ravel(),
+            "dl_attempts": res.count[Kind.DL_CONTROL].ravel(),
+            "dl_failures": res.fail[Kind.DL_CONTROL].ravel(),
+            "failed": res.failed.ravel(),
             "tx_frames": res.tx_frames.ravel(),
         }
         plants.append(pa.table(cols, schema=PLANTS_SCHEMA))
         kinds = list(Kind)
-        costs.append(pa.table({
-            "protocol": [res.protocol] * (R * len(kinds)),
-            "episode": np.repeat(np.asarray(res.episodes, np.int64), len(kinds)),
-            "kind": [k.value for k in kinds] * R,
-            "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
-            "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
-        }, schema=COSTS_SCHEMA))
+        costs.append(
+            pa.table(
+                {
+                    "protocol": [res.protocol] * (R * len(kinds)),
+                    "episode": np.repeat(np.asarray(res.episodes, np.int64), len(kinds)),
+                    "kind": [k.value for k in kinds] * R,
+                    "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
+                    "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
+                },
+                schema=COSTS_SCHEMA,
+            )
+        )
         L = res.subband_tx.shape[1]
-        usage.append(pa.table({
-            "protocol": [res.protocol] * (R * L), "episode": np.repeat(np.asarray(res.episodes, np.int64), L),
-            "subband": np.tile(np.arange(L, dtype=np.int32), R), "ul_tx": res.subband_tx.ravel(),
-        }, schema=USAGE_SCHEMA))
+        usage.append(
+            pa.table(
+                {
+                    "protocol": [res.protocol] * (R * L),
+                    "episode": np.repeat(np.asarray(res.episodes, np.int64), L),
+                    "subband": np.tile(np.arange(L, dtype=np.int32), R),
+                    "ul_tx": res.subband_tx.ravel(),
+                },
+                schema=USAGE_SCHEMA,
+            )
+        )
         rows.append(res.rows)
         plant_rows.append(res.plant_rows)
     tables = (plants, costs, usage, rows, plant_rows)
     return {name: pa.concat_tables(t) for name, t in zip(TABLES, tables)}
 
 
-def run_batch(scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None,
-              trace: bool = False) -> tuple[list[int], dict[str, bytes]]:
+def run_batch(
+    scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None, trace: bool = False
+) -> tuple[list[int], dict[str, bytes]]:
     """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
     (cheap to send between processes and machines)."""
     from netsim.engine.simulation import Simulation
@@ -172,7 +215,8 @@ def _executor(kind: str, workers: int) -> Callable:
 
         def dask_map(fn, arglist) -> Iterator:
             try:
-                from distributed import Client, as_completed as dask_completed
+                from distributed import Client
+                from distributed import as_completed as dask_completed
             except ImportError:
                 raise UserError("--executor dask://: install the [dask] extra (pip install 'netsim[dask]')") from None
             try:
@@ -206,8 +250,9 @@ def _executor(kind: str, workers: int) -> Callable:
     return pool_map
 
 
-def run(sc, out: str | Path, workers: int | None = None, executor: str = "local", trace: bool = False,
-        progress: bool = True) -> RunInfo:
+def run(
+    sc, out: str | Path, workers: int | None = None, executor: str = "local", trace: bool = False, progress: bool = True
+) -> RunInfo:
     """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory."""
     from tqdm import tqdm
 
@@ -222,8 +267,15 @@ def run(sc, out: str | Path, workers: int | None = None, executor: str = "local"
         workers = workers or os.cpu_count() or 1
         data = sc.model_dump(mode="json")
         mapper = _executor(executor, min(workers, max(len(todo), 1)))
-        bar = tqdm(total=sc.episodes, initial=resumed, unit="ep", desc=sc.name, disable=not progress,
-                   dynamic_ncols=True, smoothing=0.1)
+        bar = tqdm(
+            total=sc.episodes,
+            initial=resumed,
+            unit="ep",
+            desc=sc.name,
+            disable=not progress,
+            dynamic_ncols=True,
+            smoothing=0.1,
+        )
         try:
             for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
                 _commit(out, episodes, tables)
@@ -249,16 +301,22 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         with files.atomic_path(out / f"{name}.parquet") as tmp:
             pq.write_table(table, tmp)
     info = {
-        "scenario": sc.name, "seed": sc.seed, "episodes": sc.episodes, "frames": sc.frames,
-        "n_subnets": sc.deployment.n_subnets, "protocols": list(sc.protocols), "batch": sc.batch,
-        "seconds_last_invocation": round(seconds, 3), "episodes_resumed": resumed,
-        "versions": versions(), "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
+        "scenario": sc.name,
+        "seed": sc.seed,
+        "episodes": sc.episodes,
+        "frames": sc.frames,
+        "n_subnets": sc.deployment.n_subnets,
+        "protocols": list(sc.protocols),
+        "batch": sc.batch,
+        "seconds_last_invocation": round(seconds, 3),
+        "episodes_resumed": resumed,
+        "versions": versions(),
+        "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 
-VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic",
-             "pyyaml")
+VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic", "pyyaml")
 
 
 def versions() -> dict:

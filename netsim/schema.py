@@ -5,6 +5,7 @@ A section is at the same time the physics' parameter class (``DeploymentParams``
 ``Field(default, <constraints>, description="...", json_schema_extra={"unit": "m"})`` (``unit``
 omitted for dimensionless fields). Frozen models are hashable (``control``'s LQR cache relies on it).
 """
+
 from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -41,5 +42,5 @@ def first_error(err: ValidationError) -> tuple[str, str]:
     elif first["type"] == "extra_forbidden":
         msg = "unknown key"
     elif msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+        msg = msg[len("Value error, ") :]
     return ".".join(loc), msg

@@ -4,6 +4,7 @@ A frame is 1 ms: decisions at t = 0, the UL slot [UL_START_US, UL_END_US), proce
 [DL_START_US, DL_END_US), and the plants' update at the frame end (docs/MODEL.md §1). The physics
 reads ``FRAME_S``; the engine's clock (netsim/engine/clock.py) runs on these instants.
 """
+
 from __future__ import annotations
 
 FRAME_US = 1000

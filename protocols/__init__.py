@@ -1,5 +1,6 @@
 """RRM protocols, registered by name (``PROTOCOLS.get(name)``), in the default order of a scenario's
 ``protocols``: ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m (import order below)."""
+
 from protocols import baseline, seq_greedy, sisa, cadic  # noqa: I001  (each module registers its protocols, in this order)
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams
 

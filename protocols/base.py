@@ -27,6 +27,7 @@ parent over the backhaul; ``draws(key) -> array`` from :meth:`Protocol.setup`.
 ``ParentContext``: ``send(kind, n, payload, lanes=None)`` to AP n over the backhaul;
 ``wait_frame() -> event`` (the next frame's start).
 """
+
 from __future__ import annotations
 
 from collections.abc import Generator, Mapping
@@ -137,8 +138,9 @@ class Protocol:
                 raise ValueError(f"{self.name}: lane parameter {key!r} has {arr.shape[0]} lanes, the run has {R}")
 
     # ---- the engine's calls -------------------------------------------------------------------
-    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int,
-              frames: int) -> dict[str, np.ndarray] | None:
+    def setup(
+        self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int
+    ) -> dict[str, np.ndarray] | None:
         """Draw the protocol's own randomness up front (one generator per lane, ``rngs[r]``); returns
         named arrays (leading axis R) that the APs read through ``ctx.draws(name)``. Subclasses that
         override it call ``self._check_lanes(R)`` when they take per-lane parameters."""

@@ -1,4 +1,5 @@
 """Benchmarks without coordination (Paper: Benchmarks; docs/MODEL.md §7.1): Ideal, FP and Random."""
+
 from __future__ import annotations
 
 import numpy as np

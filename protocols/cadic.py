@@ -23,6 +23,7 @@ default one-frame backhaul delay). Until an AP holds its parameters it uses P_ma
 CADIC (Modified): as CADIC, but a lane whose power p is below ``min_power_dbm`` allocates power 0 and
 so does not transmit in that frame.
 """
+
 from __future__ import annotations
 
 from typing import Literal
@@ -42,11 +43,14 @@ class CadicParams(ProtocolParams):
     k0: float = Field(0.49, ge=0, description="slope of the logistic power policy g_p")
     k1: float = Field(16.0, description="midpoint (in cost) of the logistic power policy g_p")
     thresholds: tuple[float, ...] = Field(
-        (100.0, 186.0), description="increasing cost thresholds z_1 .. z_{L-1} of the sub-band count g_L")
+        (100.0, 186.0), description="increasing cost thresholds z_1 .. z_{L-1} of the sub-band count g_L"
+    )
     chi: Literal["true", "predicted", "received"] = Field(
-        "predicted", description="cost estimate the AP uses: true (idealised), predicted or received")
-    min_power_dbm: float = Field(-25.0, description="CADIC (Modified): no transmission below this power",
-                                 json_schema_extra={"unit": "dBm"})
+        "predicted", description="cost estimate the AP uses: true (idealised), predicted or received"
+    )
+    min_power_dbm: float = Field(
+        -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
+    )
 
     @field_validator("chi", mode="before")
     @classmethod

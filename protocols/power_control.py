@@ -22,6 +22,7 @@ reference (scipy SLSQP in u, one problem at a time, analytic gradient), as in th
 Arrays: a (B, S, S), member (B, S) bool (problems padded to S; non-members are ignored and returned
 as 0), results u (B, S) in (0, 1].
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -155,8 +156,14 @@ def solve_slsqp(a: np.ndarray, member: np.ndarray) -> np.ndarray:
             f, g, _ = _fgh(np.log(u), o, c, mm)
             return -f, -g / u
 
-        res = minimize(fun, np.ones(len(m)), jac=True, method="SLSQP",
-                       bounds=[(U_MIN, 1.0)] * len(m), options={"ftol": 1e-12, "maxiter": 500})
+        res = minimize(
+            fun,
+            np.ones(len(m)),
+            jac=True,
+            method="SLSQP",
+            bounds=[(U_MIN, 1.0)] * len(m),
+            options={"ftol": 1e-12, "maxiter": 500},
+        )
         out[b, m] = np.clip(res.x, U_MIN, 1.0)
     return out
 
@@ -164,8 +171,9 @@ def solve_slsqp(a: np.ndarray, member: np.ndarray) -> np.ndarray:
 SOLVERS = {"batched": solve_batched, "slsqp": solve_slsqp}
 
 
-def subband_powers(G: np.ndarray, subband: np.ndarray, noise_w: float, p_max_w: float,
-                   solver: str = "batched") -> np.ndarray:
+def subband_powers(
+    G: np.ndarray, subband: np.ndarray, noise_w: float, p_max_w: float, solver: str = "batched"
+) -> np.ndarray:
     """Powers (R, N) W of a one-sub-band-each allocation.
 
     G: (R, N_rx, N_tx, L) reported linear gains; subband: (R, N) int; noise_w: the noise s2 the total

@@ -15,6 +15,7 @@ Costs per period (counted by the engine): N REF_SIGNAL messages and N L RSSI_SEN
 L per subnetwork, but the round-robin makes subnetwork i wait for the i subnetworks before it: the
 total sensing (and the decision latency) grows linearly with N.
 """
+
 from __future__ import annotations
 
 from typing import Literal
@@ -30,7 +31,8 @@ class SeqGreedyParams(ProtocolParams):
 
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
     interference: Literal["per_subband", "wideband"] = Field(
-        "per_subband", description="sensed power: per sub-band plus noise, or the authors' wideband sum")
+        "per_subband", description="sensed power: per sub-band plus noise, or the authors' wideband sum"
+    )
 
     def period(self) -> int:
         return self.period_frames

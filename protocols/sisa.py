@@ -31,6 +31,7 @@ unsplit`` is the authors' variant (docs/MODEL.md §11): SINR_n = p_n g_nn / (sum
 ``power_control_frames: first`` (authors' variant) the optimised powers hold only in the first frame
 an allocation is applied, P_max in the other frames of the period.
 """
+
 from __future__ import annotations
 
 from typing import Literal
@@ -49,12 +50,15 @@ class SisaParams(ProtocolParams):
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
     sweeps: int = Field(10, gt=0, description="maximum Gauss-Seidel sweeps of SISA")
     ratio: Literal["victim", "transmitter"] = Field(
-        "victim", description="ISR normalisation: the victim's own link, or the authors' transmitter's")
+        "victim", description="ISR normalisation: the victim's own link, or the authors' transmitter's"
+    )
     power_control_frames: Literal["period", "first"] = Field(
-        "period", description="SISA+PC powers hold for the whole period, or (authors) only its first frame")
+        "period", description="SISA+PC powers hold for the whole period, or (authors) only its first frame"
+    )
     pc_solver: Literal["batched", "slsqp"] = Field("batched", description="SISA+PC power-control solver")
     pc_noise: Literal["split", "unsplit"] = Field(
-        "split", description="noise of the total powers: K sigma^2 (power split), or the authors' sigma^2")
+        "split", description="noise of the total powers: K sigma^2 (power split), or the authors' sigma^2"
+    )
 
     def period(self) -> int:
         return self.period_frames

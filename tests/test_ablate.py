@@ -1,4 +1,5 @@
 """``netsim ablate``: component grouping, variants, end-to-end tables, resume, bad input."""
+
 from __future__ import annotations
 
 import csv
@@ -54,32 +55,54 @@ def _csv(path: Path) -> list[dict]:
 def test_components_group_the_differing_keys():
     paper, authors = config.load("scenarios/paper-n15.yaml"), config.load("scenarios/authors-n15.yaml")
     comps = {c.name: c for c in ablate.components(paper, authors)}
-    assert list(comps) == ["los", "shadowing", "fading", "mobility", "success", "retransmission",
-                           "dl_interference", "chi", "sisa_ratio", "sisa_pc_frames", "sisa_pc_noise",
-                           "seq_greedy_interference"]
+    assert list(comps) == [
+        "los",
+        "shadowing",
+        "fading",
+        "mobility",
+        "success",
+        "retransmission",
+        "dl_interference",
+        "chi",
+        "sisa_ratio",
+        "sisa_pc_frames",
+        "sisa_pc_noise",
+        "seq_greedy_interference",
+    ]
     assert set(comps["los"].changes) == {"channel.los", "channel.clutter_density", "channel.pl_floor_los_1m"}
     assert comps["chi"].changes == {"protocol.cadic.chi": ("predicted", "true")}
     # run settings are ignored; an unlisted modelled key is a component of its own
-    other = config.build(dict(paper.model_dump(mode="json"), seed=1, episodes=3, batch=2, name="x",
-                              protocols=["fp"], trace={"lanes": [2]},
-                              control={"sensor_noise": 0.01}))
+    other = config.build(
+        dict(
+            paper.model_dump(mode="json"),
+            seed=1,
+            episodes=3,
+            batch=2,
+            name="x",
+            protocols=["fp"],
+            trace={"lanes": [2]},
+            control={"sensor_noise": 0.01},
+        )
+    )
     assert [c.name for c in ablate.components(paper, other)] == ["control.sensor_noise"]
     vs = ablate.variants(paper, authors, episodes=10, protocols=["fp", "cadic"])
     assert [v.name for v in vs] == ["baseline", *comps, "all"]
     base, los, allv = vs[0].scenario, vs[1].scenario, vs[-1].scenario
-    assert base.model_dump(exclude={"name", "episodes", "protocols"}) == \
-        paper.model_dump(exclude={"name", "episodes", "protocols"})
+    assert base.model_dump(exclude={"name", "episodes", "protocols"}) == paper.model_dump(
+        exclude={"name", "episodes", "protocols"}
+    )
     assert (los.channel.los, los.channel.clutter_density, los.channel.fading) == ("median", 0.2, "rayleigh_ar1")
     assert ablate.diff(allv, authors) == {}  # all at once is B's model
-    assert all(v.scenario.episodes == 10 and v.scenario.seed == paper.seed and
-               list(v.scenario.protocols) == ["fp", "cadic"] for v in vs)
+    assert all(
+        v.scenario.episodes == 10 and v.scenario.seed == paper.seed and list(v.scenario.protocols) == ["fp", "cadic"]
+        for v in vs
+    )
 
 
 def test_ablate_end_to_end_and_resume(pair, tmp_path, capsys):
     a, b = pair
     out = tmp_path / "abl"
-    argv = ["ablate", str(a), str(b), "--episodes", "4", "--out", str(out), "--workers", "1",
-            "--resamples", "200"]
+    argv = ["ablate", str(a), str(b), "--episodes", "4", "--out", str(out), "--workers", "1", "--resamples", "200"]
     assert main(argv) == 0
     captured = capsys.readouterr()
     for word in ("fading", "retransmission", "chi", "99.9%", "UL PER", "cadic vs sisa"):
@@ -105,8 +128,18 @@ def test_ablate_end_to_end_and_resume(pair, tmp_path, capsys):
     rank = _csv(out / "ablation_ranking.csv")
     assert [r["variant"] for r in rank] == VARIANTS and {r["pair"] for r in rank} == {"cadic vs sisa"}
     assert rank[0]["change_p99"] == "(baseline)"
-    assert all(r["change_p99"] in ("no", "no (now significant)", "no (no longer significant)", "reversed",
-                                   "changed (now significant)", "changed (n.s.)") for r in rank[1:])
+    assert all(
+        r["change_p99"]
+        in (
+            "no",
+            "no (now significant)",
+            "no (no longer significant)",
+            "reversed",
+            "changed (now significant)",
+            "changed (n.s.)",
+        )
+        for r in rank[1:]
+    )
     md = (out / "ablation.md").read_text()
     assert "`radio.retransmission` false → true" in md and "| all | cadic |" in md
     # re-running resumes every variant (nothing left to simulate) and gives the same table
@@ -155,8 +188,7 @@ def test_change_labels():
 def test_bad_input_after_the_directory_was_made_leaves_nothing(pair, tmp_path, capsys):
     a, b = pair
     out = tmp_path / "new" / "ablation"
-    assert main(["ablate", str(a), str(b), "--out", str(out), "--episodes", "2", "--quiet",
-                 "--executor", "bogus"]) == 2
+    assert main(["ablate", str(a), str(b), "--out", str(out), "--episodes", "2", "--quiet", "--executor", "bogus"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--executor bogus" in err[0]
     assert not (tmp_path / "new").exists()  # the directories it made are gone, tmp_path is kept

@@ -13,10 +13,10 @@ import pytest
 
 from analysis import plots, stats, tables
 
-
 # ---------------------------------------------------------------------------------------------
 # stats: CCDF and percentiles
 # ---------------------------------------------------------------------------------------------
+
 
 def test_ccdf_hand_computed_with_ties():
     x, p = stats.ccdf([3.0, 1.0, 2.0, 2.0, 5.0])
@@ -39,8 +39,8 @@ def test_percentile_hand_computed():
     # linear interpolation: h = (n - 1) q / 100 on the sorted sample
     v = [3.0, 1.0, 2.0, 2.0, 5.0]  # sorted 1 2 2 3 5
     assert stats.percentile(v, 50) == pytest.approx(2.0)
-    assert stats.percentile(v, 10) == pytest.approx(1.4)   # h = 0.4
-    assert stats.percentile(v, 90) == pytest.approx(4.2)   # h = 3.6: 3 + 0.6 * 2
+    assert stats.percentile(v, 10) == pytest.approx(1.4)  # h = 0.4
+    assert stats.percentile(v, 90) == pytest.approx(4.2)  # h = 3.6: 3 + 0.6 * 2
     assert stats.percentile(v + [np.nan], 90) == pytest.approx(4.2)
     np.testing.assert_allclose(stats.percentile(v, [0, 100]), [1.0, 5.0])
 
@@ -59,6 +59,7 @@ def test_inplace_fast_percentile_matches_numpy():
 # ---------------------------------------------------------------------------------------------
 # stats: bootstrap
 # ---------------------------------------------------------------------------------------------
+
 
 def _coverage(reps, n, resamples, seed):
     rng = np.random.default_rng(seed)
@@ -100,6 +101,7 @@ def test_percentile_ci_reproducible_and_non_mutating():
 
 def test_percentile_ci_large_sample_is_fast():
     import time
+
     x = np.random.default_rng(0).exponential(size=100_000)
     t0 = time.perf_counter()
     est, lo, hi = stats.percentile_ci(x, 99.9, n_resamples=300, seed=0)
@@ -147,8 +149,9 @@ def test_paired_difference_uses_pairing():
     a2 = rng.normal(size=(50, 4))
     b2 = a2 + rng.normal(size=(50, 4))
     r2d = stats.paired_difference_ci(a2, b2, 90.0, n_resamples=200, seed=3)
-    r1d = stats.paired_difference_ci(a2.ravel(), b2.ravel(), 90.0, n_resamples=200, seed=3,
-                                     groups=np.repeat(np.arange(50), 4))
+    r1d = stats.paired_difference_ci(
+        a2.ravel(), b2.ravel(), 90.0, n_resamples=200, seed=3, groups=np.repeat(np.arange(50), 4)
+    )
     np.testing.assert_allclose(r2d, r1d)
     with pytest.raises(ValueError):
         stats.paired_difference_ci(a2, b2[:-1])
@@ -159,8 +162,7 @@ def test_packet_error_rate():
     r = stats.packet_error_rate([1, 0, 0], [4, 0, 2], pooled=False)
     np.testing.assert_allclose(r, [0.25, np.nan, 0.0])
     assert np.isnan(stats.packet_error_rate([0], [0]))
-    np.testing.assert_allclose(stats.packet_error_rate([[1, 1], [0, 2]], [[2, 2], [4, 4]], axis=1),
-                               [0.5, 0.25])
+    np.testing.assert_allclose(stats.packet_error_rate([[1, 1], [0, 2]], [[2, 2], [4, 4]], axis=1), [0.5, 0.25])
     with pytest.raises(ValueError):
         stats.packet_error_rate([3], [2])
 
@@ -187,25 +189,34 @@ def _plants():
     """2 protocols x 2 episodes x 3 subnets, hand-made."""
     rows = []
     # (protocol, episode, subnet, type, cost, ul_att, ul_fail, dl_att, dl_fail, failed, tx)
-    rows += [("SISA", 0, 0, 1, 1.0, 10, 1, 9, 0, False, 10),
-             ("SISA", 0, 1, 2, 2.0, 4, 0, 4, 1, False, 4),
-             ("SISA", 0, 2, 1, 3.0, 10, 2, 8, 0, False, 10),
-             ("SISA", 1, 0, 2, 4.0, 4, 1, 3, 0, True, 4),
-             ("SISA", 1, 1, 1, 5.0, 10, 0, 10, 0, False, 10),
-             ("SISA", 1, 2, 2, 6.0, 4, 0, 4, 0, False, 4)]
-    rows += [("CADIC", 0, 0, 1, 2.0, 6, 3, 3, 0, False, 6),
-             ("CADIC", 0, 1, 2, 2.5, 2, 0, 2, 0, False, 2),
-             ("CADIC", 0, 2, 1, 3.5, 8, 4, 4, 1, False, 8),
-             ("CADIC", 1, 0, 2, 4.5, 0, 0, 0, 0, False, 0),
-             ("CADIC", 1, 1, 1, 5.5, 4, 1, 3, 0, False, 4),
-             ("CADIC", 1, 2, 2, 6.5, 0, 0, 0, 0, False, 0)]
+    rows += [
+        ("SISA", 0, 0, 1, 1.0, 10, 1, 9, 0, False, 10),
+        ("SISA", 0, 1, 2, 2.0, 4, 0, 4, 1, False, 4),
+        ("SISA", 0, 2, 1, 3.0, 10, 2, 8, 0, False, 10),
+        ("SISA", 1, 0, 2, 4.0, 4, 1, 3, 0, True, 4),
+        ("SISA", 1, 1, 1, 5.0, 10, 0, 10, 0, False, 10),
+        ("SISA", 1, 2, 2, 6.0, 4, 0, 4, 0, False, 4),
+    ]
+    rows += [
+        ("CADIC", 0, 0, 1, 2.0, 6, 3, 3, 0, False, 6),
+        ("CADIC", 0, 1, 2, 2.5, 2, 0, 2, 0, False, 2),
+        ("CADIC", 0, 2, 1, 3.5, 8, 4, 4, 1, False, 8),
+        ("CADIC", 1, 0, 2, 4.5, 0, 0, 0, 0, False, 0),
+        ("CADIC", 1, 1, 1, 5.5, 4, 1, 3, 0, False, 4),
+        ("CADIC", 1, 2, 2, 6.5, 0, 0, 0, 0, False, 0),
+    ]
     cols = list(zip(*rows))
     return {
-        "protocol": np.array(cols[0], dtype=str), "episode": np.array(cols[1], np.int64),
-        "subnet": np.array(cols[2], np.int32), "plant_type": np.array(cols[3], np.int8),
-        "cost": np.array(cols[4], float), "ul_attempts": np.array(cols[5], np.int64),
-        "ul_failures": np.array(cols[6], np.int64), "dl_attempts": np.array(cols[7], np.int64),
-        "dl_failures": np.array(cols[8], np.int64), "failed": np.array(cols[9], bool),
+        "protocol": np.array(cols[0], dtype=str),
+        "episode": np.array(cols[1], np.int64),
+        "subnet": np.array(cols[2], np.int32),
+        "plant_type": np.array(cols[3], np.int8),
+        "cost": np.array(cols[4], float),
+        "ul_attempts": np.array(cols[5], np.int64),
+        "ul_failures": np.array(cols[6], np.int64),
+        "dl_attempts": np.array(cols[7], np.int64),
+        "dl_failures": np.array(cols[8], np.int64),
+        "failed": np.array(cols[9], bool),
         "tx_frames": np.array(cols[10], np.int64),
     }
 
@@ -213,15 +224,27 @@ def _plants():
 def _costs():
     rows = []
     for ep in (0, 1):
-        rows += [("SISA", ep, "UL_DATA", 42, 42 * 512), ("SISA", ep, "DL_CONTROL", 38, 38 * 256),
-                 ("SISA", ep, "CHANNEL_SENSE", 6, 0), ("SISA", ep, "CHANNEL_REPORT", 9, 9 * 16),
-                 ("SISA", ep, "ALLOCATION", 3, 3 * 8), ("SISA", ep, "GRANT", 30, 30 * 8)]
-        rows += [("CADIC", ep, "UL_DATA", 20, 20 * 512), ("CADIC", ep, "RSSI_SENSE", 90, 0),
-                 ("CADIC", ep, "PARAMS", 3 * (1 - ep), 3 * (1 - ep) * 128)]
+        rows += [
+            ("SISA", ep, "UL_DATA", 42, 42 * 512),
+            ("SISA", ep, "DL_CONTROL", 38, 38 * 256),
+            ("SISA", ep, "CHANNEL_SENSE", 6, 0),
+            ("SISA", ep, "CHANNEL_REPORT", 9, 9 * 16),
+            ("SISA", ep, "ALLOCATION", 3, 3 * 8),
+            ("SISA", ep, "GRANT", 30, 30 * 8),
+        ]
+        rows += [
+            ("CADIC", ep, "UL_DATA", 20, 20 * 512),
+            ("CADIC", ep, "RSSI_SENSE", 90, 0),
+            ("CADIC", ep, "PARAMS", 3 * (1 - ep), 3 * (1 - ep) * 128),
+        ]
     cols = list(zip(*rows))
-    return {"protocol": np.array(cols[0], dtype=str), "episode": np.array(cols[1], np.int64),
-            "kind": np.array(cols[2], dtype=str), "count": np.array(cols[3], np.int64),
-            "bits": np.array(cols[4], np.int64)}
+    return {
+        "protocol": np.array(cols[0], dtype=str),
+        "episode": np.array(cols[1], np.int64),
+        "kind": np.array(cols[2], dtype=str),
+        "count": np.array(cols[3], np.int64),
+        "bits": np.array(cols[4], np.int64),
+    }
 
 
 def test_control_table_hand_checked():
@@ -231,7 +254,7 @@ def test_control_table_hand_checked():
     s = by["SISA"]
     assert s["episodes"] == 2 and s["plants"] == 6
     assert s["mean"] == pytest.approx(3.5) and s["median"] == pytest.approx(3.5)
-    assert s["p99"] == pytest.approx(1 + 0.99 * 5)   # linear: h = 5 * 0.99
+    assert s["p99"] == pytest.approx(1 + 0.99 * 5)  # linear: h = 5 * 0.99
     assert s["p99.9"] == pytest.approx(1 + 0.999 * 5)
     assert s["failed_frac"] == pytest.approx(1 / 6)
     assert s["ul_per"] == pytest.approx(4 / 42)
@@ -252,12 +275,17 @@ def test_control_table_ci_columns():
     rng = np.random.default_rng(0)
     n_ep, n = 40, 5
     plants = {
-        "protocol": np.array(["FP"] * (n_ep * n)), "episode": np.repeat(np.arange(n_ep), n),
-        "subnet": np.tile(np.arange(n), n_ep), "plant_type": np.ones(n_ep * n, np.int8),
+        "protocol": np.array(["FP"] * (n_ep * n)),
+        "episode": np.repeat(np.arange(n_ep), n),
+        "subnet": np.tile(np.arange(n), n_ep),
+        "plant_type": np.ones(n_ep * n, np.int8),
         "cost": rng.exponential(size=n_ep * n) + 1,
-        "ul_attempts": np.full(n_ep * n, 10), "ul_failures": np.ones(n_ep * n, int),
-        "dl_attempts": np.full(n_ep * n, 9), "dl_failures": np.zeros(n_ep * n, int),
-        "failed": np.zeros(n_ep * n, bool), "tx_frames": np.full(n_ep * n, 10),
+        "ul_attempts": np.full(n_ep * n, 10),
+        "ul_failures": np.ones(n_ep * n, int),
+        "dl_attempts": np.full(n_ep * n, 9),
+        "dl_failures": np.zeros(n_ep * n, int),
+        "failed": np.zeros(n_ep * n, bool),
+        "tx_frames": np.full(n_ep * n, 10),
     }
     (row,) = tables.control_table(plants, frames=10, ci=True, n_resamples=200)
     assert row["ci_unit"] == "episode"
@@ -268,9 +296,15 @@ def test_control_table_ci_columns():
 
 
 def test_overhead_table_hand_checked():
-    rows = tables.overhead_table(_costs(), n_subnets=N_SUB, frames=FRAMES,
-                                 period_frames={"SISA": 10, "CADIC": 1},
-                                 protocols=["FP", "SISA", "CADIC"], episodes=None, by_kind=True)
+    rows = tables.overhead_table(
+        _costs(),
+        n_subnets=N_SUB,
+        frames=FRAMES,
+        period_frames={"SISA": 10, "CADIC": 1},
+        protocols=["FP", "SISA", "CADIC"],
+        episodes=None,
+        by_kind=True,
+    )
     by = {r["protocol"]: r for r in rows}
     s = by["SISA"]
     assert s["episodes"] == 2
@@ -284,9 +318,9 @@ def test_overhead_table_hand_checked():
     assert s["sensing_per_subnet_period"] == pytest.approx(6 / 30 * 10)
     assert s["CHANNEL_REPORT_per_episode"] == pytest.approx(9)
     c = by["CADIC"]
-    assert c["sensing_per_subnet_frame"] == pytest.approx(90 / 30)   # = L = 3
+    assert c["sensing_per_subnet_frame"] == pytest.approx(90 / 30)  # = L = 3
     assert c["sensing_per_subnet_period"] == pytest.approx(3.0)
-    assert c["signalling_per_episode"] == pytest.approx(1.5)           # PARAMS 3 in ep 0 only
+    assert c["signalling_per_episode"] == pytest.approx(1.5)  # PARAMS 3 in ep 0 only
     assert c["signalling_bits_per_episode"] == pytest.approx(3 * 128 / 2)
     f = by["FP"]  # absent from costs: zero overhead, no episodes known
     assert f["episodes"] == 0 and np.isnan(f["sensing_per_episode"])
@@ -310,8 +344,9 @@ def _write_run(tmp_path):
     d.mkdir()
     pq.write_table(pa.table(_plants()), d / "plants.parquet", row_group_size=4)  # 3 chunks
     pq.write_table(pa.table(_costs()), d / "costs.parquet")
-    (d / "run.json").write_text(json.dumps({"n_subnets": N_SUB, "frames": FRAMES, "episodes": 2,
-                                            "protocols": ["CADIC", "SISA"]}))
+    (d / "run.json").write_text(
+        json.dumps({"n_subnets": N_SUB, "frames": FRAMES, "episodes": 2, "protocols": ["CADIC", "SISA"]})
+    )
     return d
 
 
@@ -401,24 +436,36 @@ def _is_png(path):
 
 def test_plots_write_png(tmp_path):
     rng = np.random.default_rng(1)
-    costs = {"Ideal": rng.lognormal(1, 0.2, 3000), "FP": rng.lognormal(1.5, 1.0, 3000),
-             "CADIC": rng.lognormal(1.1, 0.4, 3000)}
+    costs = {
+        "Ideal": rng.lognormal(1, 0.2, 3000),
+        "FP": rng.lognormal(1.5, 1.0, 3000),
+        "CADIC": rng.lognormal(1.1, 0.4, 3000),
+    }
     assert _is_png(plots.plot_cost_ccdf(costs, tmp_path / "cost.png", "N = 15"))
     ul = {"Ideal": np.zeros(500), "FP": rng.beta(1, 20, 500), "SISA": rng.beta(1, 60, 500)}
     dl = {"Ideal": np.zeros(500), "FP": rng.beta(1, 30, 500), "SISA": rng.beta(1, 90, 500)}
     assert _is_png(plots.plot_bler_ccdf(ul, dl, tmp_path / "bler.png"))
-    density = {n: [{"protocol": "Ideal", "p99": 15.0 + n / 10, "p99.9": 17.0 + n / 10},
-                   {"protocol": "SISA", "p99": 16.0 + n, "p99.9": 20.0 + 3 * n,
-                    "p99_lo": 15.0 + n, "p99_hi": 17.0 + n,
-                    "p99.9_lo": 18.0 + 3 * n, "p99.9_hi": 25.0 + 3 * n}]
-               for n in (10, 15, 20)}
+    density = {
+        n: [
+            {"protocol": "Ideal", "p99": 15.0 + n / 10, "p99.9": 17.0 + n / 10},
+            {
+                "protocol": "SISA",
+                "p99": 16.0 + n,
+                "p99.9": 20.0 + 3 * n,
+                "p99_lo": 15.0 + n,
+                "p99_hi": 17.0 + n,
+                "p99.9_lo": 18.0 + 3 * n,
+                "p99.9_hi": 25.0 + 3 * n,
+            },
+        ]
+        for n in (10, 15, 20)
+    }
     assert _is_png(plots.plot_percentiles_by_density(density, tmp_path / "sub" / "dens.png"))
     flat = [dict(r, n_subnets=n) for n, rs in density.items() for r in rs]
     assert _is_png(plots.plot_percentiles_by_density(flat, tmp_path / "dens2.png"))
-    assert _is_png(plots.plot_policy(0.49, 16, [100, 186], 0.0, tmp_path / "policy.png",
-                                     off_threshold_dbm=-25))
+    assert _is_png(plots.plot_policy(0.49, 16, [100, 186], 0.0, tmp_path / "policy.png", off_threshold_dbm=-25))
     t = np.arange(200)
-    chi = 5 + 50 * np.exp(-((t - 80) / 15.0) ** 2)
+    chi = 5 + 50 * np.exp(-(((t - 80) / 15.0) ** 2))
     pw = 0.0 - 10 * np.log10(1 + np.exp(-0.49 * (chi - 16)))
     pw[:10] = -np.inf
     sb = 1 + (chi >= 100) + (chi >= 186)

@@ -3,6 +3,7 @@
 Already covered elsewhere and not repeated here: the dB fading term's stationary mean (~6.4 dB) and
 std (~1.5 dB) of the extra loss (tests/test_channel.py::test_db_ar1_stationary_extra_loss).
 """
+
 from __future__ import annotations
 
 import math
@@ -160,8 +161,9 @@ def test_one_draw_per_packet_gives_one_minus_max_block_error():
     ok = np.zeros(cases)
     for _ in range(draws // 1000):
         u = rng.random((1000, cases, 1, 3, 3))
-        ok += radio.SUCCESS.get("per_packet")(np.broadcast_to(eps, u.shape), np.broadcast_to(used, u.shape),
-                                              u)[..., 0].sum(axis=0)
+        ok += radio.SUCCESS.get("per_packet")(np.broadcast_to(eps, u.shape), np.broadcast_to(used, u.shape), u)[
+            ..., 0
+        ].sum(axis=0)
     freq = ok / draws
     sigma = np.sqrt(want * (1 - want) / draws)
     assert np.all(np.abs(freq - want) < 5 * sigma)
@@ -209,8 +211,7 @@ def test_shared_shadowing_sigma_is_the_same_for_los_and_nlos_links():
 def _drift(ap0, speed=3.0, seed=0):
     R = ap0.shape[0]
     params = DeploymentParams(n_subnets=ap0.shape[1], speed_mps=speed)
-    dep = Deployment(ap0=np.asarray(ap0, float), sensor_offset=np.zeros_like(ap0),
-                     actuator_offset=np.zeros_like(ap0))
+    dep = Deployment(ap0=np.asarray(ap0, float), sensor_offset=np.zeros_like(ap0), actuator_offset=np.zeros_like(ap0))
     return params, MOBILITY.get("centre_drift")(params, dep, lane_streams(seed, range(R), "mobility"))
 
 
@@ -264,8 +265,13 @@ def test_authors_drop_is_uniform_in_2_28():
 
 def tiny(**kw) -> config.Scenario:
     """One Plant-2 subnetwork (sensor period 3 frames), no interference."""
-    data = {"episodes": 6, "frames": 30, "protocols": ["fp"], "deployment": {"n_subnets": 1},
-            "control": {"plant1_probability": 0.0}}
+    data = {
+        "episodes": 6,
+        "frames": 30,
+        "protocols": ["fp"],
+        "deployment": {"n_subnets": 1},
+        "control": {"plant1_probability": 0.0},
+    }
     for k, v in kw.items():
         node = data
         parts = k.split(".")
@@ -297,16 +303,23 @@ def test_ul_attempts_when_the_uplink_always_fails_or_always_succeeds(retransmiss
         np.testing.assert_array_equal(ul, samples)  # 1 per 3 frames
     # always succeeds (Ideal): one attempt per sample whatever the retransmission setting
     sim, res = _run(tiny(**{"radio.retransmission": retransmission}), ["ideal"])
-    np.testing.assert_array_equal(res["ideal"].count[Kind.UL_DATA][:, 0],
-                                  -(-(T - sim.world.plants.offset[:, 0]) // 3))
+    np.testing.assert_array_equal(res["ideal"].count[Kind.UL_DATA][:, 0], -(-(T - sim.world.plants.offset[:, 0]) // 3))
 
 
 def test_retransmissions_follow_exactly_the_failed_attempts():
     """With real interference: an attempt at frame t+1 that is not a new sample exists iff the attempt at
     t failed (the sample is resent until delivered or replaced), checked on the trace rows."""
-    sc = config.build({"episodes": 4, "frames": 60, "protocols": ["fp"], "deployment": {"n_subnets": 8},
-                       "control": {"plant1_probability": 0.0}, "radio": {"retransmission": True},
-                       "trace": {"lanes": [0, 1, 2, 3], "kinds": ["UL_DATA"]}})
+    sc = config.build(
+        {
+            "episodes": 4,
+            "frames": 60,
+            "protocols": ["fp"],
+            "deployment": {"n_subnets": 8},
+            "control": {"plant1_probability": 0.0},
+            "radio": {"retransmission": True},
+            "trace": {"lanes": [0, 1, 2, 3], "kinds": ["UL_DATA"]},
+        }
+    )
     sim, res = _run(sc, ["fp"], range(4), trace=True)
     rows = res["fp"].rows.to_pylist()
     plants = sim.world.plants
@@ -314,8 +327,11 @@ def test_retransmissions_follow_exactly_the_failed_attempts():
     for lane in range(4):
         for n in range(8):
             tx = {r["frame"] for r in rows if r["lane"] == lane and r["subnet"] == n and r["event"] == "tx"}
-            ok = {r["frame"]: r["ok"] for r in rows
-                  if r["lane"] == lane and r["subnet"] == n and r["event"] in ("rx", "drop")}
+            ok = {
+                r["frame"]: r["ok"]
+                for r in rows
+                if r["lane"] == lane and r["subnet"] == n and r["event"] in ("rx", "drop")
+            }
             off, per = plants.offset[lane, n], plants.period[lane, n]
             for t in range(60):
                 sample = t >= off and (t - off) % per == 0
@@ -336,8 +352,15 @@ def test_retransmissions_follow_exactly_the_failed_attempts():
 
 @pytest.mark.parametrize("mode", ["ul_active", "delivered_ul"])
 def test_dl_transmissions_follow_the_ul_active_or_the_delivered(mode):
-    sc = config.build({"episodes": 4, "frames": 80, "protocols": ["fp", "random"],
-                       "deployment": {"n_subnets": 8}, "radio": {"dl_interference": mode}})
+    sc = config.build(
+        {
+            "episodes": 4,
+            "frames": 80,
+            "protocols": ["fp", "random"],
+            "deployment": {"n_subnets": 8},
+            "radio": {"dl_interference": mode},
+        }
+    )
     _, res = _run(sc, None, range(4))
     for r in res.values():
         ul, ul_fail, dl = r.count[Kind.UL_DATA], r.fail[Kind.UL_DATA], r.count[Kind.DL_CONTROL]
@@ -351,8 +374,15 @@ def test_dl_transmissions_follow_the_ul_active_or_the_delivered(mode):
 def test_dl_after_a_failed_ul_carries_nothing_useful():
     """ul_active: a subnetwork whose UL failed still transmits (and interferes) in the DL slot, but the
     actuator does not apply what it carries: with every UL lost no control is ever applied."""
-    sc = config.build({"episodes": 3, "frames": 30, "protocols": ["fp"], "deployment": {"n_subnets": 3},
-                       "radio": {"dl_interference": "ul_active", "ul_bytes": 100_000}})
+    sc = config.build(
+        {
+            "episodes": 3,
+            "frames": 30,
+            "protocols": ["fp"],
+            "deployment": {"n_subnets": 3},
+            "radio": {"dl_interference": "ul_active", "ul_bytes": 100_000},
+        }
+    )
     sim, res = _run(sc, None, range(3))
     r = res["fp"]
     assert (r.fail[Kind.UL_DATA] == r.count[Kind.UL_DATA]).all()
@@ -365,8 +395,15 @@ def test_dl_after_a_failed_ul_carries_nothing_useful():
 
 
 def test_chi_true_is_the_plants_instantaneous_cost_from_frame_0():
-    sc = config.build({"episodes": 2, "frames": 5, "protocols": ["cadic"], "deployment": {"n_subnets": 3},
-                       "protocol": {"cadic": {"chi": "true"}}})
+    sc = config.build(
+        {
+            "episodes": 2,
+            "frames": 5,
+            "protocols": ["cadic"],
+            "deployment": {"n_subnets": 3},
+            "protocol": {"cadic": {"chi": "true"}},
+        }
+    )
     seen = []
 
     def observe(sim):

@@ -1,6 +1,7 @@
 """Property-based: a mutated scenario is either accepted by ``validate`` or refused with exactly one
 line on stderr and exit code 2, never a traceback; and what ``validate`` accepts, ``run`` runs for
 one short episode (same overrides), while what it refuses, ``run`` refuses with the same line."""
+
 from __future__ import annotations
 
 import math
@@ -16,14 +17,34 @@ from netsim.cli import main
 from netsim.config import Scenario
 
 SHORT = ["--episodes", "1", "--batch", "1", "--set", "frames=2"]  # one short episode, for both verbs
-BASE = Scenario.model_validate({
-    "name": "prop", "episodes": 1, "frames": 2, "batch": 1, "protocols": ["fp", "cadic"],
-    "deployment": {"n_subnets": 3},
-}).model_dump(mode="json")
-NAMES = ("deployment.mobility", "channel.los", "channel.shadowing", "channel.fading", "radio.success",
-         "radio.dl_interference", "protocol.cadic.chi", "protocol.sisa.ratio", "protocols")
-CHECKS = settings(max_examples=25, deadline=None, derandomize=True, database=None,
-                  suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+BASE = Scenario.model_validate(
+    {
+        "name": "prop",
+        "episodes": 1,
+        "frames": 2,
+        "batch": 1,
+        "protocols": ["fp", "cadic"],
+        "deployment": {"n_subnets": 3},
+    }
+).model_dump(mode="json")
+NAMES = (
+    "deployment.mobility",
+    "channel.los",
+    "channel.shadowing",
+    "channel.fading",
+    "radio.success",
+    "radio.dl_interference",
+    "protocol.cadic.chi",
+    "protocol.sisa.ratio",
+    "protocols",
+)
+CHECKS = settings(
+    max_examples=25,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 def _paths(d: dict, prefix: str = "") -> tuple[list[str], list[str]]:
@@ -43,8 +64,38 @@ def _paths(d: dict, prefix: str = "") -> tuple[list[str], list[str]]:
 LEAVES, SECTIONS = _paths(BASE)
 # small, odd and out-of-range values (bounded, so that an accepted scenario stays cheap to run)
 VALUES = st.one_of(
-    st.sampled_from([-1, 0, 1, 2, 3, 7, -1.5, 0.25, 0.5, 2.5, 28.0, 1e9, math.nan, math.inf, -math.inf,
-                     True, False, None, "", "x", [], {}, [1], [28, 2], [2, 28], [0, 0], [1, 2, 3], {"a": 1}]),
+    st.sampled_from(
+        [
+            -1,
+            0,
+            1,
+            2,
+            3,
+            7,
+            -1.5,
+            0.25,
+            0.5,
+            2.5,
+            28.0,
+            1e9,
+            math.nan,
+            math.inf,
+            -math.inf,
+            True,
+            False,
+            None,
+            "",
+            "x",
+            [],
+            {},
+            [1],
+            [28, 2],
+            [2, 28],
+            [0, 0],
+            [1, 2, 3],
+            {"a": 1},
+        ]
+    ),
     st.text(max_size=6),
 )
 

@@ -1,5 +1,6 @@
 """CADIC and CADIC (Modified): the policy functions, the executed allocation, the χ̂ estimates and the
 execution costs against the paper's complexity section."""
+
 from __future__ import annotations
 
 import math
@@ -70,7 +71,10 @@ def test_subbands_are_the_lowest_running_mean_ones():
     # frame 0: the random initial sub-band, then the next ones cyclically
     pos0 = initial_positions(np.array([2, 0, 1]), 3)
     assert subband_policy(pos0, np.array([1, 2, 2])).tolist() == [
-        [False, False, True], [True, True, False], [False, True, True]]
+        [False, False, True],
+        [True, True, False],
+        [False, True, True],
+    ]
 
 
 def test_needs_prediction_follows_the_chi_mode():
@@ -116,9 +120,19 @@ def test_allocation_follows_the_policy_on_the_true_cost(name):
     """chi = true; thresholds chosen so that both regimes occur. Every UL transmission's power and
     sub-bands are g_p, g_L̄ and the rank of the AP's running-mean RSSI, recomputed independently."""
     k0, k1, thr = 0.5, 8.0, (6.0, 30.0)
-    sc = _scenario(**{"protocols": [name], "frames": 60, "deployment.n_subnets": 5, "control.init_range": 0.3,
-                      "protocol.cadic.chi": "true", "protocol.cadic.k0": k0, "protocol.cadic.k1": k1,
-                      "protocol.cadic.thresholds": list(thr), "trace.lanes": [0, 1]})
+    sc = _scenario(
+        **{
+            "protocols": [name],
+            "frames": 60,
+            "deployment.n_subnets": 5,
+            "control.init_range": 0.3,
+            "protocol.cadic.chi": "true",
+            "protocol.cadic.k0": k0,
+            "protocol.cadic.k1": k1,
+            "protocol.cadic.thresholds": list(thr),
+            "trace.lanes": [0, 1],
+        }
+    )
     sim, rec, res = _traced(sc, [0, 1])
     first = sim.networks[0].protocol_draws["initial_subband"]  # (R, N)
     cum = np.cumsum(np.stack(rec.rssi), axis=0)  # cum[f]: sum over frames 0..f
@@ -193,8 +207,15 @@ class _ChiProbe(FixedPower):
 def _probe(sensor_noise):
     PROTOCOLS.register("_test_chi_probe")(_ChiProbe)  # registered only while it runs: the registry
     try:  # order is every scenario's default protocol list
-        sc = _scenario(**{"protocols": ["_test_chi_probe"], "frames": 80, "deployment.n_subnets": 1,
-                          "control.sample_periods_frames": [1, 1], "control.sensor_noise": sensor_noise})
+        sc = _scenario(
+            **{
+                "protocols": ["_test_chi_probe"],
+                "frames": 80,
+                "deployment.n_subnets": 1,
+                "control.sample_periods_frames": [1, 1],
+                "control.sensor_noise": sensor_noise,
+            }
+        )
         sim = Simulation(sc, [0, 1, 2])
     finally:
         PROTOCOLS.unregister("_test_chi_probe")
@@ -243,8 +264,15 @@ def test_estimates_differ_from_the_true_cost_by_the_sensor_noise_only():
 
 # ------------------------------------------------------------------------------------- CADIC-M
 def test_cadic_m_transmits_less_than_cadic_on_the_same_worlds():
-    sc = _scenario(**{"protocols": ["cadic", "cadic_m"], "episodes": 4, "frames": 100,
-                      "deployment.n_subnets": 6, "trace.lanes": [0]})
+    sc = _scenario(
+        **{
+            "protocols": ["cadic", "cadic_m"],
+            "episodes": 4,
+            "frames": 100,
+            "deployment.n_subnets": 6,
+            "trace.lanes": [0],
+        }
+    )
     res = {r.protocol: r for r in Simulation(sc, [0, 1, 2, 3], trace=True).run()}
     ul = {k: int(r.count[Kind.UL_DATA].sum()) for k, r in res.items()}
     assert ul["cadic_m"] < ul["cadic"]

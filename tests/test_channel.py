@@ -1,4 +1,5 @@
 """Channel closed forms: path loss, LOS, shadowing field, fading statistics, determinism."""
+
 from __future__ import annotations
 
 import math
@@ -57,9 +58,7 @@ def test_pathloss_clamped_below_min_distance():
     d = np.array([0.0, 0.3, 0.999, 1.0])
     np.testing.assert_allclose(pathloss_los_db(d, 10.0, 1.0), 50.84)
     np.testing.assert_allclose(pathloss_nlos_db(d, 10.0, 1.0), 53.0)
-    assert pathloss_los_db(0.5, 10.0, min_distance_m=0.5) == pytest.approx(
-        50.84 + 21.5 * math.log10(0.5)
-    )
+    assert pathloss_los_db(0.5, 10.0, min_distance_m=0.5) == pytest.approx(50.84 + 21.5 * math.log10(0.5))
 
 
 def test_los_probability_values():
@@ -170,9 +169,7 @@ def test_field_interpolation(many_fields):
     vals = model.field_at(np.broadcast_to(xy, (f.shape[0], *xy.shape)))
     np.testing.assert_allclose(vals[:, 0], f[:, 3, 7])
     np.testing.assert_allclose(vals[:, 1], 0.5 * (f[:, 3, 7] + f[:, 4, 7]))
-    np.testing.assert_allclose(
-        vals[:, 2], 0.25 * (f[:, 3, 7] + f[:, 4, 7] + f[:, 3, 8] + f[:, 4, 8])
-    )
+    np.testing.assert_allclose(vals[:, 2], 0.25 * (f[:, 3, 7] + f[:, 4, 7] + f[:, 3, 8] + f[:, 4, 8]))
     np.testing.assert_allclose(vals[:, 3], f[:, 30, 30])
     np.testing.assert_allclose(vals[:, 4], f[:, 30, 0])  # clipped to the grid
 
@@ -291,8 +288,7 @@ def make_world(seed, episodes, n=6, **channel_kw):
 
 PROFILES = [
     dict(),
-    dict(los="median", shadowing="shared", fading="db_ar1",
-         params=dict(clutter_density=0.2, pl_floor_los_1m=True)),
+    dict(los="median", shadowing="shared", fading="db_ar1", params=dict(clutter_density=0.2, pl_floor_los_1m=True)),
 ]
 
 
@@ -334,8 +330,7 @@ def test_channel_pathloss_by_los_state():
     p = ch.params
     los_pl, nlos_pl = pathloss_los_db(ch.d_ul, p.fc_ghz, 1.0), pathloss_nlos_db(ch.d_ul, p.fc_ghz, 1.0)
     np.testing.assert_allclose(pl, np.where(ch.los_ul, los_pl, nlos_pl))
-    floor = Channel(ChannelParams(min_distance_m=0.1, pl_floor_los_1m=True), 8,
-                    channel_rngs(4, [0, 1]))
+    floor = Channel(ChannelParams(min_distance_m=0.1, pl_floor_los_1m=True), 8, channel_rngs(4, [0, 1]))
     assert floor.pathloss_db(np.array([[[0.2]]]), np.array([[[True]]])) == pytest.approx(50.84)
 
 

@@ -1,4 +1,5 @@
 """The netsim command: runs, result files, trace inspection, determinism and bad input."""
+
 from __future__ import annotations
 
 import os
@@ -44,8 +45,19 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
         assert (out / name).is_file(), name
     plants = pq.read_table(out / "plants.parquet")
     assert plants.num_rows == 3 * 6 * 4
-    assert set(plants.column_names) == {"protocol", "episode", "subnet", "plant_type", "cost", "ul_attempts",
-                                        "ul_failures", "dl_attempts", "dl_failures", "failed", "tx_frames"}
+    assert set(plants.column_names) == {
+        "protocol",
+        "episode",
+        "subnet",
+        "plant_type",
+        "cost",
+        "ul_attempts",
+        "ul_failures",
+        "dl_attempts",
+        "dl_failures",
+        "failed",
+        "tx_frames",
+    }
     costs = pq.read_table(out / "costs.parquet")
     assert set(costs.column_names) == {"protocol", "episode", "kind", "count", "bits"}
     # FP sends every UL on all three sub-bands: usage counts three per attempt
@@ -59,8 +71,25 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
         if row["episode"] == 0:
             costs_0 = [r["cost"] for r in ptrace if r["protocol"] == row["protocol"] and r["subnet"] == row["subnet"]]
             assert abs(sum(costs_0) / 40 - row["cost"]) < 1e-9 * max(1.0, row["cost"])
-    assert main(["trace", str(out), "--lane", "0", "--subnet", "1", "--kind", "UL_DATA", "--frames", "0:3",
-                 "--format", "csv"]) == 0
+    assert (
+        main(
+            [
+                "trace",
+                str(out),
+                "--lane",
+                "0",
+                "--subnet",
+                "1",
+                "--kind",
+                "UL_DATA",
+                "--frames",
+                "0:3",
+                "--format",
+                "csv",
+            ]
+        )
+        == 0
+    )
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("protocol,tick")
     assert len(lines) > 1 and all(",UL_DATA," in line for line in lines[1:])
@@ -146,13 +175,18 @@ def test_set_overrides_and_validate_prints_resolved(scenario, capsys):
 def test_no_traceback_from_the_installed_command(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("episodes: -1\n")
-    proc = subprocess.run([sys.executable, "-m", "netsim.cli", "validate", str(p)], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    proc = subprocess.run(
+        [sys.executable, "-m", "netsim.cli", "validate", str(p)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
 
 
 # --- no traceback for any input (issue #12 item 3) -------------------------------------------
+
 
 def _one_error_line(capsys) -> str:
     err = capsys.readouterr().err.strip().splitlines()
@@ -205,10 +239,15 @@ def test_a_bad_set_file_names_it(scenario, tmp_path, capsys):
     assert str(p) in _one_error_line(capsys)
 
 
-@pytest.mark.parametrize("argv, flag", [
-    (["--seed", "-1"], "--seed"), (["--protocols", ""], "--protocols"), (["--protocols", " , "], "--protocols"),
-    (["--batch", "x"], "--batch"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--seed", "-1"], "--seed"),
+        (["--protocols", ""], "--protocols"),
+        (["--protocols", " , "], "--protocols"),
+        (["--batch", "x"], "--batch"),
+    ],
+)
 def test_bad_run_flags(argv, flag, scenario, tmp_path, capsys):
     out = tmp_path / "run"
     for verb in ("validate", "run"):
@@ -297,11 +336,13 @@ def test_schema_cases_give_one_line(case, tmp_path, capsys):
 
 # --- report and trace ------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def traced_run(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("traced")
-    (d / "s.yaml").write_text("name: t\nepisodes: 2\nframes: 20\nbatch: 2\nprotocols: [fp, sisa]\n"
-                              "deployment: {n_subnets: 4}\n")
+    (d / "s.yaml").write_text(
+        "name: t\nepisodes: 2\nframes: 20\nbatch: 2\nprotocols: [fp, sisa]\ndeployment: {n_subnets: 4}\n"
+    )
     assert main(["run", str(d / "s.yaml"), "--out", str(d / "run"), "--workers", "1", "--trace", "--quiet"]) == 0
     return d / "run"
 
@@ -346,7 +387,10 @@ def test_trace_filters_that_match_nothing_say_so(traced_run, capsys):
     capsys.readouterr()
     assert main(["trace", str(traced_run), "--subnet", "99", "--format", "csv"]) == 0
     captured = capsys.readouterr()
-    assert captured.out.strip() == "protocol,tick,frame,lane,event,kind,msg_id,src,dst,subnet,subbands,bits,power_dbm,sinr_db,ok"
+    assert (
+        captured.out.strip()
+        == "protocol,tick,frame,lane,event,kind,msg_id,src,dst,subnet,subbands,bits,power_dbm,sinr_db,ok"
+    )
     assert "--subnet 99" in captured.err and "nothing" in captured.err
     assert main(["trace", str(traced_run), "--protocol", "fp", "--kind", "CHANNEL_REPORT"]) == 0
     err = capsys.readouterr().err

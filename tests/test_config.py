@@ -1,5 +1,6 @@
 """The scenario schema: paper defaults, every name and range checked when the scenario is read,
 protocol sections from the protocol registry, per-lane protocol parameters."""
+
 from __future__ import annotations
 
 import pickle
@@ -52,7 +53,14 @@ def test_defaults_are_the_papers_table():
     assert k.half_lengths_m == (0.05, 0.1) and k.sample_periods_frames == (1, 3)
     assert k.q_diag == (1.0, 10.0, 10.0, 100.0) and k.r == 0.1
     np.testing.assert_array_equal(k.Q, np.diag([1.0, 10.0, 10.0, 100.0]))
-    assert (k.m_cart, k.m_pole, k.gravity, k.max_force, k.fail_angle_deg, k.fail_x_m) == (0.5, 0.1, 9.8, 1000.0, 20.0, 3.0)
+    assert (k.m_cart, k.m_pole, k.gravity, k.max_force, k.fail_angle_deg, k.fail_x_m) == (
+        0.5,
+        0.1,
+        9.8,
+        1000.0,
+        20.0,
+        3.0,
+    )
     cadic = sc.protocol.cadic
     assert (cadic.k0, cadic.k1, cadic.thresholds) == (0.49, 16.0, (100.0, 186.0))
     assert sc.protocol.sisa.period_frames == 10 and sc.protocol.seq_greedy.period_frames == 10
@@ -73,8 +81,14 @@ def test_packet_sizes_have_one_unit():
 
 
 def test_every_field_has_a_description_and_a_string_unit():
-    sections = [DeploymentParams, config.ChannelParams, RadioParams, control.ControlParams,
-                *config.protocol_sections().values(), config.TraceConfig]
+    sections = [
+        DeploymentParams,
+        config.ChannelParams,
+        RadioParams,
+        control.ControlParams,
+        *config.protocol_sections().values(),
+        config.TraceConfig,
+    ]
     for cls in sections:
         for name, f in cls.model_fields.items():
             assert f.description, f"{cls.__name__}.{name} has no description"
@@ -105,9 +119,13 @@ def test_resolved_scenario_round_trips():
 
 
 def test_channel_setting_reads_other_sections_once():
-    sc = build({"deployment": {"speed_mps": 6.0, "factory_size_m": 40.0, "waypoint_range_m": [2, 38]},
-                "radio": {"n_subbands": 4, "blocks_per_subband": 2},
-                "protocol": {"cadic": {"thresholds": [1, 2, 3]}}})
+    sc = build(
+        {
+            "deployment": {"speed_mps": 6.0, "factory_size_m": 40.0, "waypoint_range_m": [2, 38]},
+            "radio": {"n_subbands": 4, "blocks_per_subband": 2},
+            "protocol": {"cadic": {"thresholds": [1, 2, 3]}},
+        }
+    )
     s = ChannelSetting(sc.channel, sc.deployment, sc.radio)
     assert (s.speed_mps, s.factory_size_m, s.subband_shape) == (6.0, 40.0, (4, 2))
     assert s.doppler_hz == pytest.approx(2 * ChannelSetting().doppler_hz)
@@ -117,14 +135,17 @@ def test_channel_setting_reads_other_sections_once():
 
 
 # --------------------------------------------------------------------------- names from the registries
-@pytest.mark.parametrize("field, registry, data", [
-    ("deployment.mobility", MOBILITY, {"deployment": {"mobility": "levy"}}),
-    ("channel.los", LOS, {"channel": {"los": "levy"}}),
-    ("channel.shadowing", SHADOWING, {"channel": {"shadowing": "levy"}}),
-    ("channel.fading", FADING, {"channel": {"fading": "levy"}}),
-    ("radio.success", SUCCESS, {"radio": {"success": "levy"}}),
-    ("protocols", PROTOCOLS, {"protocols": ["levy"]}),
-])
+@pytest.mark.parametrize(
+    "field, registry, data",
+    [
+        ("deployment.mobility", MOBILITY, {"deployment": {"mobility": "levy"}}),
+        ("channel.los", LOS, {"channel": {"los": "levy"}}),
+        ("channel.shadowing", SHADOWING, {"channel": {"shadowing": "levy"}}),
+        ("channel.fading", FADING, {"channel": {"fading": "levy"}}),
+        ("radio.success", SUCCESS, {"radio": {"success": "levy"}}),
+        ("protocols", PROTOCOLS, {"protocols": ["levy"]}),
+    ],
+)
 def test_unknown_model_name_lists_the_known_ones(field, registry, data):
     msg = rejected(data)
     assert msg.startswith(f"case.yaml: {field}: unknown {registry.what} 'levy' (known: ")
@@ -133,7 +154,8 @@ def test_unknown_model_name_lists_the_known_ones(field, registry, data):
 
 def test_exact_message_for_an_unknown_mobility_model():
     assert rejected({"deployment": {"mobility": "levy"}}) == (
-        "case.yaml: deployment.mobility: unknown mobility model 'levy' (known: centre_drift, rrwp)")
+        "case.yaml: deployment.mobility: unknown mobility model 'levy' (known: centre_drift, rrwp)"
+    )
 
 
 def test_a_model_registered_later_is_known():
@@ -154,43 +176,46 @@ def test_trace_kinds_against_the_message_kinds():
     assert set(sc.trace.kinds) <= {k.value for k in Kind}
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"protocols": []}, "protocols"),
-    ({"protocols": ["cadic", "fp", "cadic"]}, "protocols"),
-    ({"deployment": {"waypoint_range_m": [28, 2]}}, "deployment.waypoint_range_m"),
-    ({"deployment": {"waypoint_range_m": [5, 5]}}, "deployment.waypoint_range_m"),
-    ({"deployment": {"waypoint_range_m": [2, 31]}}, "deployment.waypoint_range_m"),
-    ({"deployment": {"waypoint_range_m": [-1, 20]}}, "deployment.waypoint_range_m"),
-    ({"deployment": {"device_distance_m": [2, 1]}}, "deployment.device_distance_m"),
-    ({"deployment": {"device_distance_m": [1, 3]}}, "deployment.device_distance_m"),
-    ({"deployment": {"drift_clamp_m": [26, 2]}}, "deployment.drift_clamp_m"),
-    ({"deployment": {"drift_clamp_m": [2, 31]}}, "deployment.drift_clamp_m"),
-    ({"deployment": {"drift_clamp_m": [-1, 20]}}, "deployment.drift_clamp_m"),
-    ({"deployment": {"n_subnets": 0}}, "deployment.n_subnets"),
-    ({"seed": -1}, "seed"),
-    ({"trace": {"lanes": [-1]}}, "trace.lanes"),
-    ({"trace": {"lanes": [64]}}, "trace.lanes"),
-    ({"episodes": 4, "trace": {"lanes": [0, 4]}}, "trace.lanes"),
-    ({"channel": {"clutter_density": 1.0}}, "channel.clutter_density"),
-    ({"channel": {"dtype": "float16"}}, "channel.dtype"),
-    ({"radio": {"code_rate": 1.5}}, "radio.code_rate"),
-    ({"control": {"sample_periods_frames": [0, 3]}}, "control.sample_periods_frames"),
-    ({"control": {"half_lengths_m": [0.0, 0.1]}}, "control.half_lengths_m"),
-    ({"control": {"plant1_probability": 1.5}}, "control.plant1_probability"),
-    ({"radio": {"ul_bits": 512}}, "radio.ul_bits"),
-    ({"protocol": {"cadic": {"thresholds": [186, 100]}}}, "protocol.cadic.thresholds"),
-    ({"protocol": {"cadic": {"thresholds": [1, 2, 3]}}}, "protocol.cadic.thresholds"),
-    ({"radio": {"n_subbands": 4}}, "protocol.cadic.thresholds"),
-    ({"protocol": {"cadic": {"k0": -1}}}, "protocol.cadic.k0"),
-    ({"protocol": {"cadic": {"chi": "guessed"}}}, "protocol.cadic.chi"),
-    ({"protocol": {"cadic": {"kk": 1}}}, "protocol.cadic.kk"),
-    ({"protocol": {"sisa": {"period_frames": 0}}}, "protocol.sisa.period_frames"),
-    ({"protocol": {"seq_greedy": {"interference": "x"}}}, "protocol.seq_greedy.interference"),
-    ({"protocol": {"signalling_delay_frames": -1}}, "protocol.signalling_delay_frames"),
-    ({"protocol": {"cadic": 3}}, "protocol.cadic"),
-    ({"protocol": {"levy": {}}}, "protocol.levy"),
-    ({"deployment": {"levy": 1}}, "deployment.levy"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"protocols": []}, "protocols"),
+        ({"protocols": ["cadic", "fp", "cadic"]}, "protocols"),
+        ({"deployment": {"waypoint_range_m": [28, 2]}}, "deployment.waypoint_range_m"),
+        ({"deployment": {"waypoint_range_m": [5, 5]}}, "deployment.waypoint_range_m"),
+        ({"deployment": {"waypoint_range_m": [2, 31]}}, "deployment.waypoint_range_m"),
+        ({"deployment": {"waypoint_range_m": [-1, 20]}}, "deployment.waypoint_range_m"),
+        ({"deployment": {"device_distance_m": [2, 1]}}, "deployment.device_distance_m"),
+        ({"deployment": {"device_distance_m": [1, 3]}}, "deployment.device_distance_m"),
+        ({"deployment": {"drift_clamp_m": [26, 2]}}, "deployment.drift_clamp_m"),
+        ({"deployment": {"drift_clamp_m": [2, 31]}}, "deployment.drift_clamp_m"),
+        ({"deployment": {"drift_clamp_m": [-1, 20]}}, "deployment.drift_clamp_m"),
+        ({"deployment": {"n_subnets": 0}}, "deployment.n_subnets"),
+        ({"seed": -1}, "seed"),
+        ({"trace": {"lanes": [-1]}}, "trace.lanes"),
+        ({"trace": {"lanes": [64]}}, "trace.lanes"),
+        ({"episodes": 4, "trace": {"lanes": [0, 4]}}, "trace.lanes"),
+        ({"channel": {"clutter_density": 1.0}}, "channel.clutter_density"),
+        ({"channel": {"dtype": "float16"}}, "channel.dtype"),
+        ({"radio": {"code_rate": 1.5}}, "radio.code_rate"),
+        ({"control": {"sample_periods_frames": [0, 3]}}, "control.sample_periods_frames"),
+        ({"control": {"half_lengths_m": [0.0, 0.1]}}, "control.half_lengths_m"),
+        ({"control": {"plant1_probability": 1.5}}, "control.plant1_probability"),
+        ({"radio": {"ul_bits": 512}}, "radio.ul_bits"),
+        ({"protocol": {"cadic": {"thresholds": [186, 100]}}}, "protocol.cadic.thresholds"),
+        ({"protocol": {"cadic": {"thresholds": [1, 2, 3]}}}, "protocol.cadic.thresholds"),
+        ({"radio": {"n_subbands": 4}}, "protocol.cadic.thresholds"),
+        ({"protocol": {"cadic": {"k0": -1}}}, "protocol.cadic.k0"),
+        ({"protocol": {"cadic": {"chi": "guessed"}}}, "protocol.cadic.chi"),
+        ({"protocol": {"cadic": {"kk": 1}}}, "protocol.cadic.kk"),
+        ({"protocol": {"sisa": {"period_frames": 0}}}, "protocol.sisa.period_frames"),
+        ({"protocol": {"seq_greedy": {"interference": "x"}}}, "protocol.seq_greedy.interference"),
+        ({"protocol": {"signalling_delay_frames": -1}}, "protocol.signalling_delay_frames"),
+        ({"protocol": {"cadic": 3}}, "protocol.cadic"),
+        ({"protocol": {"levy": {}}}, "protocol.levy"),
+        ({"deployment": {"levy": 1}}, "deployment.levy"),
+    ],
+)
 def test_bad_values_are_rejected_naming_the_field(data, field):
     assert rejected(data).startswith(f"case.yaml: {field}: ")
 
@@ -201,8 +226,13 @@ def test_unknown_protocol_section_lists_the_known_ones():
 
 
 def test_good_intervals_and_lanes_pass():
-    sc = build({"episodes": 4, "trace": {"lanes": [0, 3]},
-                "deployment": {"waypoint_range_m": [0, 30], "device_distance_m": [2, 2]}})
+    sc = build(
+        {
+            "episodes": 4,
+            "trace": {"lanes": [0, 3]},
+            "deployment": {"waypoint_range_m": [0, 30], "device_distance_m": [2, 2]},
+        }
+    )
     assert sc.trace.lanes == (0, 3)
     assert build({"radio": {"n_subbands": 2}, "protocol": {"cadic": {"thresholds": [50]}}}).radio.n_subbands == 2
     assert build({"protocol": {"cadic": {"chi": True}}}).protocol.cadic.chi == "true"
@@ -300,13 +330,16 @@ def test_cadic_lane_params_replace_the_scenarios():
     assert Cadic(sc).params == {"k0": 0.49, "k1": 16.0, "thresholds": (100.0, 186.0)}
 
 
-@pytest.mark.parametrize("lane_params, words", [
-    ({"k0": np.zeros((4, 1))}, "shape"),
-    ({"thresholds": np.zeros((4, 3))}, "shape"),
-    ({"thresholds": np.zeros(4)}, "shape"),
-    ({"k0": np.zeros(4), "k1": np.zeros(3)}, "lanes"),
-    ({"chi": np.zeros(4)}, "no per-lane parameter 'chi'"),
-])
+@pytest.mark.parametrize(
+    "lane_params, words",
+    [
+        ({"k0": np.zeros((4, 1))}, "shape"),
+        ({"thresholds": np.zeros((4, 3))}, "shape"),
+        ({"thresholds": np.zeros(4)}, "shape"),
+        ({"k0": np.zeros(4), "k1": np.zeros(3)}, "lanes"),
+        ({"chi": np.zeros(4)}, "no per-lane parameter 'chi'"),
+    ],
+)
 def test_cadic_lane_params_shape_checks(lane_params, words):
     with pytest.raises(ValueError, match=words):
         Cadic(build({}), lane_params=lane_params)
@@ -327,10 +360,23 @@ def test_cadic_lane_params_reach_the_aps_through_params():
     """A short run: per-lane k0 = 0 gives P_max / 2 in those lanes (the policy's k0 = 0 limit)."""
     from netsim.engine.simulation import Simulation
 
-    sc = build({"episodes": 2, "frames": 3, "deployment": {"n_subnets": 3}, "protocols": ["cadic"],
-                "protocol": {"cadic": {"chi": "true"}}})
-    proto = Cadic(sc, lane_params={"k0": np.array([0.0, 0.49]), "k1": np.array([16.0, 16.0]),
-                                   "thresholds": np.array([[1e9, 2e9], [100.0, 186.0]])})
+    sc = build(
+        {
+            "episodes": 2,
+            "frames": 3,
+            "deployment": {"n_subnets": 3},
+            "protocols": ["cadic"],
+            "protocol": {"cadic": {"chi": "true"}},
+        }
+    )
+    proto = Cadic(
+        sc,
+        lane_params={
+            "k0": np.array([0.0, 0.49]),
+            "k1": np.array([16.0, 16.0]),
+            "thresholds": np.array([[1e9, 2e9], [100.0, 186.0]]),
+        },
+    )
     sim = Simulation(sc, [0, 1], protocols=[], variants=[("cadic", proto, sc)])
     sim.run()
     ctx = sim.networks[0].aps[0].ctx
@@ -361,8 +407,10 @@ def test_lane_params_run_as_the_tuners_overwritten_params():
     overwritten = info("cadic_m")(sc)
     overwritten.params = {"k0": k0, "k1": k1, "thresholds": thr}
     scalar = info("cadic_m")(sc)
-    runs = [Simulation(sc, [0, 1, 2], protocols=[], variants=[("cadic_m", p, sc)]).run()[0]
-            for p in (by_arg, overwritten, scalar)]
+    runs = [
+        Simulation(sc, [0, 1, 2], protocols=[], variants=[("cadic_m", p, sc)]).run()[0]
+        for p in (by_arg, overwritten, scalar)
+    ]
     np.testing.assert_array_equal(runs[0].cost, runs[1].cost)
     np.testing.assert_array_equal(runs[0].tx_frames, runs[1].tx_frames)
     assert not np.array_equal(runs[0].cost, runs[2].cost)  # the per-lane values did change the run

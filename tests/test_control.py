@@ -1,4 +1,5 @@
 """Closed-form tests of netsim.control (linearisation, LQR, Lyapunov cost, stability, guards)."""
+
 from __future__ import annotations
 
 import math
@@ -164,8 +165,9 @@ def test_nonlinear_closed_loop_cost_matches_lyapunov(l):
 
 
 # ------------------------------------------------------------------------------------------ stability
-def _run_perfect_channel(plant_type: int, lanes: int, frames: int = 1000, zero_force: bool = False,
-                         period: int | None = None):
+def _run_perfect_channel(
+    plant_type: int, lanes: int, frames: int = 1000, zero_force: bool = False, period: int | None = None
+):
     rngs = [np.random.default_rng(100 + r) for r in range(lanes)]
     params = ControlParams(plant1_probability=1.0 if plant_type == 0 else 0.0)
     if period is not None:
@@ -237,8 +239,9 @@ def test_draw_plants_distribution():
     for v in (0, 1, 2):
         assert abs((off2 == v).mean() - 1 / 3) < 0.03
     assert np.all(np.abs(ps.x0) <= 0.2) and ps.x0.max() > 0.19 and ps.x0.min() < -0.19
-    np.testing.assert_allclose(ps.gain[ps.plant_type == 0], np.broadcast_to(K_EXPECTED[0.05], (n - off2.size, 4)),
-                               atol=1e-3)
+    np.testing.assert_allclose(
+        ps.gain[ps.plant_type == 0], np.broadcast_to(K_EXPECTED[0.05], (n - off2.size, 4)), atol=1e-3
+    )
     # due(): Plant 2 samples in every third frame starting at its offset
     due = np.stack([ps.due(t) for t in range(6)])
     assert np.all(due[:, ps.plant_type == 0])
@@ -268,7 +271,9 @@ def test_step_guards():
     hl = np.array([[0.05, 0.05]])
     x = np.zeros((1, 2, 4))
     # force clipped to max_force
-    np.testing.assert_array_equal(step(x, np.array([[1e6, 1e3]]), hl, P)[0, 0], step(x, np.array([[1e3, 1e3]]), hl, P)[0, 1])
+    np.testing.assert_array_equal(
+        step(x, np.array([[1e6, 1e3]]), hl, P)[0, 0], step(x, np.array([[1e3, 1e3]]), hl, P)[0, 1]
+    )
     # position clipped to |x| <= max_x
     x = np.array([[[99.99, 100.0, 0, 0], [-99.99, -100.0, 0, 0]]])
     xn = step(x, np.zeros((1, 2)), hl, P)

@@ -1,4 +1,5 @@
 """Deployment drop and mobility: geometry, speeds, bounds, determinism across batch sizes."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -66,9 +67,7 @@ def test_rrwp_speed_until_waypoint():
         moving = np.all(mob.waypoint == wp0, axis=-1)  # no arrival yet
         np.testing.assert_allclose(step[moving], 3e-3, rtol=1e-9)
         # straight towards the waypoint
-        cos = np.sum((ap - prev) * (wp0 - prev), axis=-1) / (
-            step * np.linalg.norm(wp0 - prev, axis=-1)
-        )
+        cos = np.sum((ap - prev) * (wp0 - prev), axis=-1) / (step * np.linalg.norm(wp0 - prev, axis=-1))
         np.testing.assert_allclose(cos[moving], 1.0, atol=1e-9)
         prev = ap
 

@@ -1,4 +1,5 @@
 """The SimPy engine: messages, medium, trace counters, end to end for every protocol."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -3,6 +3,7 @@ analysis < orchestration, with one allowed import back up (the engine looks prot
 
 Every import statement is read with ast, lazy imports inside functions included; imports under
 ``if TYPE_CHECKING:`` (annotations only) do not count."""
+
 from __future__ import annotations
 
 import ast
@@ -10,8 +11,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 # the physics and the foundations everything may use (schema base, registries, errors, files, time)
-PHYSICS = ("netsim.world", "netsim.radio", "netsim.control", "netsim.rng", "netsim.registry", "netsim.errors",
-           "netsim.schema", "netsim.files", "netsim.timing")
+PHYSICS = (
+    "netsim.world",
+    "netsim.radio",
+    "netsim.control",
+    "netsim.rng",
+    "netsim.registry",
+    "netsim.errors",
+    "netsim.schema",
+    "netsim.files",
+    "netsim.timing",
+)
 LEVEL = {"physics": 0, "engine": 1, "protocols": 2, "analysis": 3, "orchestration": 4}
 ALLOWED_UP = {("netsim.engine.simulation", "protocols")}  # the protocol registry, by name
 # Known upward imports that are to go (empty: none is left).

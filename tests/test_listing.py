@@ -1,4 +1,5 @@
 """`netsim list`: generated from the registries, the message kinds and the scenario schema."""
+
 from __future__ import annotations
 
 import json
@@ -80,8 +81,10 @@ def test_keys_read_units_and_descriptions_from_the_fields():
         inner: Inner = Inner()
         n: int = 2
 
-    assert key_rows(Outer) == [{"key": "inner.speed", "default": 3.0, "unit": "m/s", "description": "AP speed"},
-                               {"key": "n", "default": 2, "unit": "", "description": ""}]
+    assert key_rows(Outer) == [
+        {"key": "inner.speed", "default": 3.0, "unit": "m/s", "description": "AP speed"},
+        {"key": "n", "default": 2, "unit": "", "description": ""},
+    ]
 
 
 @pytest.mark.parametrize("what", ["protocols", "models", "kinds", "keys"])

@@ -1,6 +1,7 @@
 """netsim.engine.medium.Medium on a constructed world of three subnetworks with known gains:
 delivered masks, power split, SINR and interference against the closed form, sensing answers,
 reference signals and backhaul delay."""
+
 from __future__ import annotations
 
 import math
@@ -39,8 +40,9 @@ class FakeNet:
     def __init__(self, gain, perfect=False, delay=0, success="per_block", trace_lanes=()):
         self.world = SimpleNamespace(R=R, N=N, L=L, K=K, gain_ul=gain)
         self.radio_params = P
-        self.scenario = SimpleNamespace(radio=SimpleNamespace(success=success),
-                                        protocol=SimpleNamespace(signalling_delay_frames=delay))
+        self.scenario = SimpleNamespace(
+            radio=SimpleNamespace(success=success), protocol=SimpleNamespace(signalling_delay_frames=delay)
+        )
         self.protocol = SimpleNamespace(perfect_channel=perfect)
         self.all_lanes = np.ones(R, bool)
         self.trace = Trace("test", R, N, list(range(R)), trace_lanes, None, self.all_lanes)
@@ -66,8 +68,16 @@ P_TX = 1e-3
 def transmit_all(medium: Medium) -> dict[int, Message]:
     msgs = {}
     for n in range(N):
-        msgs[n] = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, LANES[n], bits=P.ul_bits,
-                          subbands=SUBBANDS[n], power_w=np.full(R, P_TX))
+        msgs[n] = Message(
+            Kind.UL_DATA,
+            f"sensor{n}",
+            f"ap{n}",
+            n,
+            LANES[n],
+            bits=P.ul_bits,
+            subbands=SUBBANDS[n],
+            power_w=np.full(R, P_TX),
+        )
         medium.transmit(msgs[n])
     return msgs
 
@@ -137,8 +147,9 @@ def test_recorded_sinr_is_the_worst_used_block_closed_form():
             if not LANES[n][r]:
                 continue
             p = per_block_power(n, r)
-            want = min(g[r, n, n, sb, k] * p / ipn_ref[r, sb, k, n]
-                       for sb in range(L) if SUBBANDS[n][r, sb] for k in range(K))
+            want = min(
+                g[r, n, n, sb, k] * p / ipn_ref[r, sb, k, n] for sb in range(L) if SUBBANDS[n][r, sb] for k in range(K)
+            )
             assert msgs[n].sinr_db[r] == pytest.approx(10 * math.log10(want), abs=1e-9)
     # the closed form at one point: lane 1, subnet 0 alone on sub-band 0, block 0
     assert msgs[0].sinr_db[1] == pytest.approx(10 * math.log10(OWN * P_TX / 3 / NOISE), abs=1e-9)
@@ -169,8 +180,9 @@ def test_reference_power_per_subband_and_wideband():
     net = FakeNet(g)
     medium = Medium(net)
     bands = np.array([[1, 1, 0], [0, 0, 1]], bool)  # subnet 1: two sub-bands in lane 0, one in lane 1
-    medium.send_reference(Message(Kind.REF_SIGNAL, "sensor1", "*", 1, net.all_lanes, subbands=bands,
-                                  power_w=np.full(R, P_TX)))
+    medium.send_reference(
+        Message(Kind.REF_SIGNAL, "sensor1", "*", 1, net.all_lanes, subbands=bands, power_w=np.full(R, P_TX))
+    )
     assert medium.reference_event(1).triggered
     got = medium.reference_power(0)
     want = np.full((R, L), K * NOISE)

@@ -1,4 +1,5 @@
 """The peak-memory estimate: its arithmetic, the check, and its calibration against a real batch."""
+
 from __future__ import annotations
 
 import subprocess
@@ -51,8 +52,9 @@ print([int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line
 
 
 def test_estimate_is_within_a_quarter_of_the_measured_peak():
-    measured = int(subprocess.run([sys.executable, "-c", PEAK], capture_output=True, text=True,
-                                  check=True).stdout.split()[-1])
+    measured = int(
+        subprocess.run([sys.executable, "-c", PEAK], capture_output=True, text=True, check=True).stdout.split()[-1]
+    )
     sc = config.build(SMALL_BATCH)
     estimated = memory.estimate(sc, workers=1).bytes
     assert 0.75 < estimated / measured < 1.25, (estimated, measured)

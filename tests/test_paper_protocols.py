@@ -1,4 +1,5 @@
 """All eight protocols on the paper-text N = 15 scenario: orderings the paper's comparison rests on."""
+
 from __future__ import annotations
 
 import numpy as np

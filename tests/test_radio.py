@@ -1,4 +1,5 @@
 """Closed-form tests of netsim.radio (noise, SINR, finite-blocklength BLER, success draws)."""
+
 from __future__ import annotations
 
 import math
@@ -34,8 +35,7 @@ def test_channel_uses_and_bits_per_block():
     assert p.bits_per_block(512, 1) == pytest.approx(512 / (0.5 * 1 * 3))
     assert p.bits_per_block(512, 3) == pytest.approx(512 / (0.5 * 3 * 3))
     assert p.bits_per_block(256, 2) == pytest.approx(256 / (0.5 * 2 * 3))
-    np.testing.assert_allclose(radio.bits_per_block(512, np.array([[1, 2, 3]])),
-                               [[512 / 1.5, 512 / 3.0, 512 / 4.5]])
+    np.testing.assert_allclose(radio.bits_per_block(512, np.array([[1, 2, 3]])), [[512 / 1.5, 512 / 3.0, 512 / 4.5]])
     assert p.bits_per_block(p.ul_bits, 1) == pytest.approx(341.3333333)
     assert p.bits_per_block(p.dl_bits, 1) == pytest.approx(170.6666667)
 
@@ -154,8 +154,8 @@ def test_interference_excludes_own_link_and_is_float32_safe():
 
 def test_split_power():
     used = np.zeros((1, 3, 3, 3), bool)
-    used[0, 0, 0] = True          # one sub-band
-    used[0, 1] = True             # all sub-bands
+    used[0, 0, 0] = True  # one sub-band
+    used[0, 1] = True  # all sub-bands
     p = radio.split_power(np.array([[1e-3, 1e-3, 1e-3]]), used)
     np.testing.assert_allclose(p[0, 0, 0], 1e-3 / 3)
     np.testing.assert_allclose(p[0, 1], 1e-3 / 9)
@@ -167,9 +167,9 @@ def _success_case(n_draws: int, seed: int):
     rng = np.random.default_rng(seed)
     eps = np.full((n_draws, 2, 3, 3), 0.9)  # unused blocks are very bad: must be ignored
     used = np.zeros_like(eps, dtype=bool)
-    eps[:, 0, 0, :] = [0.1, 0.2, 0.05]      # subnet 0: one sub-band, three blocks
+    eps[:, 0, 0, :] = [0.1, 0.2, 0.05]  # subnet 0: one sub-band, three blocks
     used[:, 0, 0, :] = True
-    eps[:, 1, 0, :] = [0.01, 0.02, 0.03]    # subnet 1: two sub-bands
+    eps[:, 1, 0, :] = [0.01, 0.02, 0.03]  # subnet 1: two sub-bands
     eps[:, 1, 2, :] = [0.3, 0.01, 0.02]
     used[:, 1, 0, :] = True
     used[:, 1, 2, :] = True

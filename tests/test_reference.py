@@ -3,6 +3,7 @@
 tests/reference/make_reference.py made them before the round-2 refactor. Every integer column and
 `failed` must be identical; costs may differ only by floating-point order (1e-9 relative).
 """
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,11 @@ from netsim import config, runner, tune
 
 REFERENCE = Path(__file__).parent / "reference"
 CASES = sorted(p.name for p in REFERENCE.iterdir() if (p / "case.yaml").is_file())
-KEYS = {"plants": ["protocol", "episode", "subnet"], "costs": ["protocol", "episode", "kind"],
-        "usage": ["protocol", "episode", "subband"]}
+KEYS = {
+    "plants": ["protocol", "episode", "subnet"],
+    "costs": ["protocol", "episode", "kind"],
+    "usage": ["protocol", "episode", "subband"],
+}
 
 
 def _sorted(table, keys):
@@ -50,8 +54,7 @@ def test_run_gives_the_stored_numbers(case, tmp_path):
 
 def test_tuner_lanes_give_the_stored_costs():
     trials = json.loads((REFERENCE / "tune_trials.json").read_text())
-    sc = config.load(Path(__file__).parents[1] / "scenarios/paper-n15.yaml",
-                     {"deployment.n_subnets": 5, "frames": 150})
+    sc = config.load(Path(__file__).parents[1] / "scenarios/paper-n15.yaml", {"deployment.n_subnets": 5, "frames": 150})
     _, cost, failed = tune.evaluate_chunk(sc.model_dump(mode="json"), "cadic", [0, 1, 2], trials)
     ref = np.load(REFERENCE / "tune_lanes.npz")
     np.testing.assert_allclose(cost, ref["cost"], rtol=1e-9, atol=0)

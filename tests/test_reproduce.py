@@ -1,5 +1,6 @@
 """netsim reproduce: ``--quick`` end to end (what CI runs), resuming, the sizes,
 and the helpers of analysis.paper against hand-computed values."""
+
 from __future__ import annotations
 
 import csv
@@ -18,16 +19,44 @@ from netsim.errors import UserError
 
 ITEM_FILES = {
     "item1-interarrival": ["interarrival.png", "interarrival.csv", "interarrival.md"],
-    "item2-n15": ["cost_ccdf_authors.png", "cost_ccdf_paper.png", "bler_ccdf_authors.png",
-                  "bler_ccdf_paper.png", "n15_control.csv", "n15_control.md", "n15_paired.csv",
-                  "n15_paired.md"],
-    "item3-cadic": ["cadic_policy.png", "cadic_trace.png", "cadic_trace_frames.csv", "cadic_trace_frames.md",
-                    "cadic_trace_summary.csv", "cadic_trace_summary.md"],
-    "item4-density": ["density_authors.png", "density_paper.png", "density.csv", "density.md",
-                      "density_paired.csv", "density_paired.md"],
-    "item5-sensitivity": ["sensitivity.png", "sensitivity.csv", "sensitivity.md", "sensitivity_long.csv",
-                          "sensitivity_long.md", "sensitivity_paper.csv", "sensitivity_paper.md",
-                          "params-train-n10.yaml", "params-train-n15.yaml", "params-train-n20.yaml"],
+    "item2-n15": [
+        "cost_ccdf_authors.png",
+        "cost_ccdf_paper.png",
+        "bler_ccdf_authors.png",
+        "bler_ccdf_paper.png",
+        "n15_control.csv",
+        "n15_control.md",
+        "n15_paired.csv",
+        "n15_paired.md",
+    ],
+    "item3-cadic": [
+        "cadic_policy.png",
+        "cadic_trace.png",
+        "cadic_trace_frames.csv",
+        "cadic_trace_frames.md",
+        "cadic_trace_summary.csv",
+        "cadic_trace_summary.md",
+    ],
+    "item4-density": [
+        "density_authors.png",
+        "density_paper.png",
+        "density.csv",
+        "density.md",
+        "density_paired.csv",
+        "density_paired.md",
+    ],
+    "item5-sensitivity": [
+        "sensitivity.png",
+        "sensitivity.csv",
+        "sensitivity.md",
+        "sensitivity_long.csv",
+        "sensitivity_long.md",
+        "sensitivity_paper.csv",
+        "sensitivity_paper.md",
+        "params-train-n10.yaml",
+        "params-train-n15.yaml",
+        "params-train-n20.yaml",
+    ],
     "item6-execution-cost": ["execution_cost.png", "execution_cost.csv", "execution_cost.md"],
     "item7-usage": ["usage.png", "subband_usage.csv", "subband_usage.md", "tx_relative.csv", "tx_relative.md"],
     "ablation": ["ablation.csv", "ablation.md", "ablation_ranking.csv"],
@@ -143,6 +172,7 @@ def test_missing_scenarios_are_one_line_and_leave_nothing(tmp_path, capsys):
 
 def test_a_plan_of_steps_refuses_another_plan(tmp_path):
     """The generic step runner: identity recorded, a different one refused, invocations counted."""
+
     class Plan(reproduce.StepRunner):
         def __init__(self, out, version):
             super().__init__(out, say=lambda s: None)
@@ -165,8 +195,13 @@ def test_a_plan_of_steps_refuses_another_plan(tmp_path):
 
 def test_quick_and_full_differ_only_in_sizes():
     q, f = reproduce.QUICK, reproduce.FULL
-    assert (f.n15_episodes, f.tune_trials, f.tune_startup, f.tune_candidates, f.tune_episodes) == \
-        (9000, 400, 100, 24, 20)
+    assert (f.n15_episodes, f.tune_trials, f.tune_startup, f.tune_candidates, f.tune_episodes) == (
+        9000,
+        400,
+        100,
+        24,
+        20,
+    )
     assert f.density_episodes >= 2000 and f.sensitivity_episodes >= 2000
     assert f.ablation_episodes == 500 and f.frames is None and f.ablation_frames is None
     assert (q.n15_episodes, q.density_episodes, q.tune_trials, q.tune_episodes, q.tune_startup) == (32, 16, 12, 4, 6)
@@ -193,14 +228,29 @@ def test_batches_cover_the_workers():
 # analysis.paper helpers against hand-computed values
 # ---------------------------------------------------------------------------------------------
 
+
 def _usage(rows):
     proto, ep, sb, tx = zip(*rows)
     return {"protocol": np.array(proto), "episode": np.array(ep), "subband": np.array(sb), "ul_tx": np.array(tx)}
 
 
 def test_subband_shares_and_spread():
-    usage = _usage([("a", 0, 0, 1), ("a", 0, 1, 2), ("a", 0, 2, 3), ("a", 1, 0, 3), ("a", 1, 1, 2), ("a", 1, 2, 1),
-                    ("b", 0, 0, 2), ("b", 0, 1, 0), ("b", 0, 2, 0), ("b", 1, 0, 0), ("b", 1, 1, 1), ("b", 1, 2, 1)])
+    usage = _usage(
+        [
+            ("a", 0, 0, 1),
+            ("a", 0, 1, 2),
+            ("a", 0, 2, 3),
+            ("a", 1, 0, 3),
+            ("a", 1, 1, 2),
+            ("a", 1, 2, 1),
+            ("b", 0, 0, 2),
+            ("b", 0, 1, 0),
+            ("b", 0, 2, 0),
+            ("b", 1, 0, 0),
+            ("b", 1, 1, 1),
+            ("b", 1, 2, 1),
+        ]
+    )
     shares, mat = paper.subband_shares(usage, "a")
     np.testing.assert_allclose(shares, [1 / 3, 1 / 3, 1 / 3])
     np.testing.assert_array_equal(mat, [[1, 2, 3], [3, 2, 1]])
@@ -270,22 +320,32 @@ def test_merge_plants_relabels_and_keeps_only_named():
 
 def _trace(rows):
     keys = ("protocol", "lane", "subnet", "kind", "event", "frame", "power_dbm", "subbands", "ok")
-    return {k: np.array([r[i] for r in rows], dtype=object if k in ("ok",) else None)
-            for i, k in enumerate(keys)}
+    return {k: np.array([r[i] for r in rows], dtype=object if k in ("ok",) else None) for i, k in enumerate(keys)}
 
 
 def test_plant_frames_and_pick():
     c = "cadic"
-    trace = _trace([
-        (c, 0, 0, "UL_DATA", "tx", 0, -10.0, "011", None), (c, 0, 0, "UL_DATA", "rx", 0, -10.0, "011", True),
-        (c, 0, 0, "UL_DATA", "tx", 1, -3.0, "100", None), (c, 0, 0, "UL_DATA", "drop", 1, -3.0, "100", False),
-        (c, 0, 0, "DL_CONTROL", "tx", 2, 0.0, "100", None),
-        (c, 0, 1, "UL_DATA", "tx", 0, 0.0, "001", None), (c, 0, 1, "UL_DATA", "rx", 0, 0.0, "001", True),
-        (c, 0, 1, "UL_DATA", "tx", 2, 0.0, "010", None), (c, 0, 1, "UL_DATA", "rx", 2, 0.0, "010", True),
-        ("sisa", 0, 0, "UL_DATA", "tx", 2, 5.0, "111", None),
-    ])
-    ptrace = {"protocol": np.array([c] * 6), "lane": np.zeros(6, int), "subnet": np.array([0, 0, 0, 1, 1, 1]),
-              "frame": np.array([0, 1, 2, 0, 1, 2]), "cost": np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])}
+    trace = _trace(
+        [
+            (c, 0, 0, "UL_DATA", "tx", 0, -10.0, "011", None),
+            (c, 0, 0, "UL_DATA", "rx", 0, -10.0, "011", True),
+            (c, 0, 0, "UL_DATA", "tx", 1, -3.0, "100", None),
+            (c, 0, 0, "UL_DATA", "drop", 1, -3.0, "100", False),
+            (c, 0, 0, "DL_CONTROL", "tx", 2, 0.0, "100", None),
+            (c, 0, 1, "UL_DATA", "tx", 0, 0.0, "001", None),
+            (c, 0, 1, "UL_DATA", "rx", 0, 0.0, "001", True),
+            (c, 0, 1, "UL_DATA", "tx", 2, 0.0, "010", None),
+            (c, 0, 1, "UL_DATA", "rx", 2, 0.0, "010", True),
+            ("sisa", 0, 0, "UL_DATA", "tx", 2, 5.0, "111", None),
+        ]
+    )
+    ptrace = {
+        "protocol": np.array([c] * 6),
+        "lane": np.zeros(6, int),
+        "subnet": np.array([0, 0, 0, 1, 1, 1]),
+        "frame": np.array([0, 1, 2, 0, 1, 2]),
+        "cost": np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+    }
     s = paper.plant_frames(trace, ptrace, 0, 3)
     np.testing.assert_array_equal(s["frame"], [0, 1, 2])
     np.testing.assert_allclose(s["cost"], [1, 2, 3])
@@ -299,8 +359,10 @@ def test_plant_frames_and_pick():
 
 
 def test_interarrival_limit():
-    rows = [{"plant": 1, "interarrival_ms": k, "p99": v, "failed_frac": f}
-            for k, v, f in ((1, 30.0, 0), (2, 55.0, 0), (3, 1e5, 0.2), (4, 50.0, 0))]
+    rows = [
+        {"plant": 1, "interarrival_ms": k, "p99": v, "failed_frac": f}
+        for k, v, f in ((1, 30.0, 0), (2, 55.0, 0), (3, 1e5, 0.2), (4, 50.0, 0))
+    ]
     assert paper.interarrival_limit(rows, 1) == 2  # 3 ms has failed plants and breaks the run
     assert paper.interarrival_limit(rows, 1, factor=2.0) == 2  # 55 <= 2 * 30
     assert paper.interarrival_limit(rows, 1, factor=1.5) == 1
@@ -310,8 +372,10 @@ def test_interarrival_limit():
 
 def test_params_min_mean_and_read_params(tmp_path):
     f = tmp_path / "trials.csv"
-    f.write_text("number,k0,k1,z1,z2,objective_mean,objective_max,mean_cost,max_cost\n"
-                 "0,0.5,10,50,150,9,30,9,30\n1,0.25,20,60,160,7,40,7,40\n2,0.9,5,70,170,7,20,7,20\n")
+    f.write_text(
+        "number,k0,k1,z1,z2,objective_mean,objective_max,mean_cost,max_cost\n"
+        "0,0.5,10,50,150,9,30,9,30\n1,0.25,20,60,160,7,40,7,40\n2,0.9,5,70,170,7,20,7,20\n"
+    )
     number, p = paper.params_min_mean(f)
     assert number == 1 and p == {"k0": 0.25, "k1": 20.0, "thresholds": [60.0, 160.0]}
     y = tmp_path / "best.yaml"
@@ -348,12 +412,17 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
     assert runs["runs/paper-n15-retuned"].set_file[0].endswith("tune/paper-n15/best.yaml")
     trace = runs["runs/trace-cadic"]
     assert trace.trace and trace.episodes == 1 and "frames=200" in trace.set and "authors-n15" in trace.scenario
-    assert all(a.set is None or not any(s.startswith("frames=") for s in a.set)
-               for k, a in runs.items() if k != "runs/trace-cadic")  # full: the paper's 1000 frames
+    assert all(
+        a.set is None or not any(s.startswith("frames=") for s in a.set)
+        for k, a in runs.items()
+        if k != "runs/trace-cadic"
+    )  # full: the paper's 1000 frames
     item1 = [a for k, a in runs.items() if k.startswith("item1")]
     assert len(item1) == 20 and all(a.protocols == "ideal" for a in item1)
-    assert {s for a in item1 for s in a.set if "plant1" in s} == {"control.plant1_probability=1",
-                                                                   "control.plant1_probability=0"}
+    assert {s for a in item1 for s in a.set if "plant1" in s} == {
+        "control.plant1_probability=1",
+        "control.plant1_probability=0",
+    }
     assert len(by_verb["tune"]) == 4
     for t in by_verb["tune"]:
         assert (t.trials, t.startup, t.candidates, t.episodes) == (400, 100, 24, 20)
@@ -373,8 +442,16 @@ def test_publish_copies_the_report_not_the_runs(tmp_path):
     from analysis import publish
 
     src, dst = tmp_path / "out", tmp_path / "docs"
-    for rel in ("report.md", "item1/a.png", "item1/a.csv", "tune/p/best.yaml", "runs/x/plants.csv",
-                "item5/runs/y/summary.md", "tune/p/study.journal", "item1/reproduce-step.json"):
+    for rel in (
+        "report.md",
+        "item1/a.png",
+        "item1/a.csv",
+        "tune/p/best.yaml",
+        "runs/x/plants.csv",
+        "item5/runs/y/summary.md",
+        "tune/p/study.journal",
+        "item1/reproduce-step.json",
+    ):
         (src / rel).parent.mkdir(parents=True, exist_ok=True)
         (src / rel).write_text(rel)
     got = {p.as_posix() for p in publish.publish(src, dst)}

@@ -2,6 +2,7 @@
 merging the parts, the executor choice, and output directories left behind (or not) on errors.
 The simulation is replaced by a fake batch function (the real one is tested end to end in
 tests/test_cli.py and tests/test_reference.py)."""
+
 from __future__ import annotations
 
 import os
@@ -18,8 +19,14 @@ N = 3  # subnetworks
 
 
 def _scenario(**kw):
-    data = {"name": "unit", "episodes": 7, "frames": 20, "batch": 3, "protocols": ["fp"],
-            "deployment": {"n_subnets": N}}
+    data = {
+        "name": "unit",
+        "episodes": 7,
+        "frames": 20,
+        "batch": 3,
+        "protocols": ["fp"],
+        "deployment": {"n_subnets": N},
+    }
     data.update(kw)
     return config.build(data, "test")
 
@@ -30,15 +37,41 @@ def _tables(episodes: list[int], protocol: str = "fp") -> dict[str, bytes]:
     ep = np.repeat(np.asarray(episodes, np.int64), N)
     sub = np.tile(np.arange(N, dtype=np.int32), R)
     ints = np.zeros(R * N, np.int64)
-    plants = pa.table({"protocol": [protocol] * (R * N), "episode": ep, "subnet": sub,
-                       "plant_type": np.ones(R * N, np.int8), "cost": 10.0 * ep + sub, "ul_attempts": ints,
-                       "ul_failures": ints, "dl_attempts": ints, "dl_failures": ints,
-                       "failed": np.zeros(R * N, bool), "tx_frames": ints}, schema=runner.PLANTS_SCHEMA)
-    costs = pa.table({"protocol": [protocol] * R, "episode": np.asarray(episodes, np.int64),
-                      "kind": ["UL_DATA"] * R, "count": np.ones(R, np.int64), "bits": np.ones(R, np.int64)},
-                     schema=runner.COSTS_SCHEMA)
-    usage = pa.table({"protocol": [protocol] * R, "episode": np.asarray(episodes, np.int64),
-                      "subband": np.zeros(R, np.int32), "ul_tx": np.ones(R, np.int64)}, schema=runner.USAGE_SCHEMA)
+    plants = pa.table(
+        {
+            "protocol": [protocol] * (R * N),
+            "episode": ep,
+            "subnet": sub,
+            "plant_type": np.ones(R * N, np.int8),
+            "cost": 10.0 * ep + sub,
+            "ul_attempts": ints,
+            "ul_failures": ints,
+            "dl_attempts": ints,
+            "dl_failures": ints,
+            "failed": np.zeros(R * N, bool),
+            "tx_frames": ints,
+        },
+        schema=runner.PLANTS_SCHEMA,
+    )
+    costs = pa.table(
+        {
+            "protocol": [protocol] * R,
+            "episode": np.asarray(episodes, np.int64),
+            "kind": ["UL_DATA"] * R,
+            "count": np.ones(R, np.int64),
+            "bits": np.ones(R, np.int64),
+        },
+        schema=runner.COSTS_SCHEMA,
+    )
+    usage = pa.table(
+        {
+            "protocol": [protocol] * R,
+            "episode": np.asarray(episodes, np.int64),
+            "subband": np.zeros(R, np.int32),
+            "ul_tx": np.ones(R, np.int64),
+        },
+        schema=runner.USAGE_SCHEMA,
+    )
     return {"plants": runner._to_ipc(plants), "costs": runner._to_ipc(costs), "usage": runner._to_ipc(usage)}
 
 

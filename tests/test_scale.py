@@ -1,4 +1,5 @@
 """Paper scale: identical results for any batch size, worker count or Dask cluster; resume after SIGKILL."""
+
 from __future__ import annotations
 
 import signal
@@ -41,8 +42,10 @@ def reference(scenario, tmp_path_factory) -> list[tuple]:
     return _rows(out)
 
 
-@pytest.mark.parametrize("flags", [["--batch", "1", "--workers", "1"], ["--batch", "7", "--workers", "1"],
-                                   ["--batch", "4", "--workers", "2"]])
+@pytest.mark.parametrize(
+    "flags",
+    [["--batch", "1", "--workers", "1"], ["--batch", "7", "--workers", "1"], ["--batch", "4", "--workers", "2"]],
+)
 def test_identical_plants_for_any_split(scenario, reference, tmp_path, flags):
     out = tmp_path / "run"
     assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
@@ -60,8 +63,20 @@ def test_dask_cluster_gives_the_local_numbers(scenario, reference, tmp_path):
 
 def test_sigkill_then_resume_gives_the_uninterrupted_result(scenario, reference, tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "netsim.cli", "run", str(scenario), "--out", str(out), "--batch", "1",
-           "--workers", "1", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "netsim.cli",
+        "run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--batch",
+        "1",
+        "--workers",
+        "1",
+        "--quiet",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parts = out / "parts"
     deadline = time.time() + 120

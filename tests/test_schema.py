@@ -6,13 +6,13 @@ attribute, function keyword default, keyword argument or assignment may state a 
 schema field name (a keyword argument or an assignment only when the literal equals the schema
 default: ``x = 15`` is a restatement, ``n_subnets=4`` in a helper is not a default).
 """
+
 from __future__ import annotations
 
 import ast
 import inspect
 from pathlib import Path
 
-import pytest
 from pydantic import BaseModel
 
 from netsim import config
@@ -115,7 +115,7 @@ class _Finder(ast.NodeVisitor):
     def _function(self, node) -> None:
         a = node.args
         positional = a.posonlyargs + a.args
-        pairs = list(zip(positional[len(positional) - len(a.defaults):], a.defaults))
+        pairs = list(zip(positional[len(positional) - len(a.defaults) :], a.defaults))
         pairs += [(k, d) for k, d in zip(a.kwonlyargs, a.kw_defaults) if d is not None]
         for arg, default in pairs:
             if arg.arg in self.defaults and _literal(default) is not _NOT:
@@ -193,11 +193,13 @@ def test_no_lookup_restates_a_default():
 def test_the_walk_finds_a_restated_default(tmp_path):
     """The check can fail: a module restating defaults in each of the five ways is flagged."""
     bad = ROOT / "netsim" / "_restated_for_test.py"
-    src = ("class P:\n    fc_ghz = 10.0\n"
-           "def f(x, subnet_radius_m=2.0):\n    return x\n"
-           "def g():\n    return f(1, clutter_density=0.35)\n"
-           "speed_mps = 3.0\n"
-           "def h(sc):\n    return sc.get('n_subnets', 15)\n")
+    src = (
+        "class P:\n    fc_ghz = 10.0\n"
+        "def f(x, subnet_radius_m=2.0):\n    return x\n"
+        "def g():\n    return f(1, clutter_density=0.35)\n"
+        "speed_mps = 3.0\n"
+        "def h(sc):\n    return sc.get('n_subnets', 15)\n"
+    )
     bad.write_text(src)
     try:
         hits = restatements([bad])

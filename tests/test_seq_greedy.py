@@ -1,5 +1,6 @@
 """Seq Greedy: the sequential least-interfered choice, the held allocation, and the execution costs
 against the paper's complexity section."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,9 +12,16 @@ from netsim.engine.simulation import Simulation
 
 
 def _scenario(N=6, frames=25, episodes=3, interference="per_subband", **extra):
-    return config.build({"episodes": episodes, "frames": frames, "protocols": ["seq_greedy"],
-                         "deployment": {"n_subnets": N},
-                         "protocol": {"seq_greedy": {"interference": interference}}, **extra})
+    return config.build(
+        {
+            "episodes": episodes,
+            "frames": frames,
+            "protocols": ["seq_greedy"],
+            "deployment": {"n_subnets": N},
+            "protocol": {"seq_greedy": {"interference": interference}},
+            **extra,
+        }
+    )
 
 
 class _Watch:
@@ -110,7 +118,14 @@ def test_costs_match_the_complexity_section(N):
 
 
 def test_period_is_configurable():
-    sc = config.build({"episodes": 1, "frames": 9, "protocols": ["seq_greedy"], "deployment": {"n_subnets": 4},
-                       "protocol": {"seq_greedy": {"period_frames": 4}}})
+    sc = config.build(
+        {
+            "episodes": 1,
+            "frames": 9,
+            "protocols": ["seq_greedy"],
+            "deployment": {"n_subnets": 4},
+            "protocol": {"seq_greedy": {"period_frames": 4}},
+        }
+    )
     res = Simulation(sc, [0]).run()[0]
     assert np.all(res.count[Kind.REF_SIGNAL] == 3)  # frames 0, 4, 8

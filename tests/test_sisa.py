@@ -1,4 +1,5 @@
 """SISA and SISA+PC: complexity counters, the SISA iteration, and the power-control solvers."""
+
 from __future__ import annotations
 
 import itertools
@@ -24,8 +25,7 @@ def _gains(rng, R, N, L, spread_db=30.0, selectivity_db=3.0):
 
 
 def _run(protocols, N, frames, episodes=2, sisa_cfg=None, observers=()):
-    data = {"episodes": episodes, "frames": frames, "protocols": list(protocols),
-            "deployment": {"n_subnets": N}}
+    data = {"episodes": episodes, "frames": frames, "protocols": list(protocols), "deployment": {"n_subnets": N}}
     if sisa_cfg:
         data["protocol"] = {"sisa": sisa_cfg}
     sim = Simulation(config.build(data), list(range(episodes)), observers=observers)
@@ -112,9 +112,9 @@ def test_sisa_objective_vs_start_and_brute_force(selectivity_db, min_global):
         for r in np.flatnonzero(~is_global):
             for n in range(N):
                 for k in range(L):
-                    b = a[r:r + 1].copy()
+                    b = a[r : r + 1].copy()
                     b[0, n] = k
-                    assert total_isr(Sw[r:r + 1], b)[0] >= obj[r] * (1 - 1e-12)
+                    assert total_isr(Sw[r : r + 1], b)[0] >= obj[r] * (1 - 1e-12)
         assert is_global.mean() > min_global, (ratio, is_global.mean())
 
 
@@ -191,17 +191,17 @@ def test_power_control_first_frame_only():
         def obs(sim):
             net = sim.networks[0]
             log[key].append(np.stack([ap.ctx.power_w for ap in net.aps], axis=1).copy())
+
         return obs
 
     for key in log:
-        _run(["sisa_pc"], 12, frames=32, episodes=2, sisa_cfg={"power_control_frames": key},
-             observers=[obs_for(key)])
+        _run(["sisa_pc"], 12, frames=32, episodes=2, sisa_cfg={"power_control_frames": key}, observers=[obs_for(key)])
     period, first = np.array(log["period"]), np.array(log["first"])  # (T, R, N)
     arrive = [2, 12, 22]
     assert (period[:2] == p_max).all() and (first[:2] == p_max).all()
     assert (period[arrive] < p_max).any()
     for f0 in arrive:  # the powers of an allocation hold through its period
-        assert (period[f0:f0 + 10] == period[f0]).all()
+        assert (period[f0 : f0 + 10] == period[f0]).all()
     assert np.array_equal(first[arrive], period[arrive])
     others = [f for f in range(2, 32) if f not in arrive]
     assert (first[others] == p_max).all()
@@ -247,11 +247,22 @@ def test_pc_noise_unsplit_changes_the_optimised_powers():
     from netsim.engine.simulation import Simulation as _Simulation
 
     def ul_powers(pc_noise):
-        sc = _config.build({"episodes": 2, "frames": 12, "protocols": ["sisa_pc"], "deployment": {"n_subnets": 8},
-                            "protocol": {"sisa": {"pc_noise": pc_noise}}, "trace": {"lanes": [0, 1]}})
+        sc = _config.build(
+            {
+                "episodes": 2,
+                "frames": 12,
+                "protocols": ["sisa_pc"],
+                "deployment": {"n_subnets": 8},
+                "protocol": {"sisa": {"pc_noise": pc_noise}},
+                "trace": {"lanes": [0, 1]},
+            }
+        )
         rows = _Simulation(sc, [0, 1], trace=True).run()[0].rows.to_pylist()
-        return [(r["lane"], r["frame"], r["subnet"], r["power_dbm"]) for r in rows
-                if r["kind"] == "UL_DATA" and r["event"] == "tx" and r["frame"] >= 2]
+        return [
+            (r["lane"], r["frame"], r["subnet"], r["power_dbm"])
+            for r in rows
+            if r["kind"] == "UL_DATA" and r["event"] == "tx" and r["frame"] >= 2
+        ]
 
     split, unsplit = ul_powers("split"), ul_powers("unsplit")
     assert [k[:3] for k in split] == [k[:3] for k in unsplit]  # same transmissions

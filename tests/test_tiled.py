@@ -1,4 +1,5 @@
 """netsim.world.tiled.TiledWorld: B copies of a world's lanes give B copies of its numbers."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -10,8 +11,21 @@ from netsim.world.tiled import TiledWorld, tile_lanes
 from netsim.world.world import World
 
 EPISODES = [3, 5]
-PER_FRAME = ("ap", "sensor", "actuator", "gain_ul", "gain_dl", "gain_ul_t", "gain_dl_t", "own_ul_t",
-             "own_dl_t", "u_ul", "u_dl", "noise_u", "due")
+PER_FRAME = (
+    "ap",
+    "sensor",
+    "actuator",
+    "gain_ul",
+    "gain_dl",
+    "gain_ul_t",
+    "gain_dl_t",
+    "own_ul_t",
+    "own_dl_t",
+    "u_ul",
+    "u_dl",
+    "noise_u",
+    "due",
+)
 
 
 def small(**kw) -> config.Scenario:

@@ -1,5 +1,6 @@
 """netsim.engine.trace.Trace: counters of all-lane and per-lane messages, bits, failures and sensing
 operations, and rows recorded only for the traced lanes and kinds."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,8 +25,7 @@ def radio_msg(t: Trace, n: int, lanes=None, kind=Kind.UL_DATA, bits=512) -> Mess
     lanes = t.all_lanes if lanes is None else lanes
     sub = np.zeros((R, L), bool)
     sub[:, n % L] = True
-    return Message(kind, f"sensor{n}", f"ap{n}", n, lanes, bits=bits, subbands=sub,
-                   power_w=np.full(R, 1e-3))
+    return Message(kind, f"sensor{n}", f"ap{n}", n, lanes, bits=bits, subbands=sub, power_w=np.full(R, 1e-3))
 
 
 def test_all_lane_and_per_lane_counts_and_bits():
@@ -103,8 +103,12 @@ def test_rows_only_for_traced_lanes_and_kinds():
     t.sensed(Kind.CHANNEL_SENSE, 0, L)  # kind not traced
     rows = t.row_table().to_pylist()
     assert {(r["lane"], r["event"], r["kind"]) for r in rows} == {
-        (12, "tx", "UL_DATA"), (11, "tx", "UL_DATA"), (12, "drop", "UL_DATA"), (11, "rx", "UL_DATA"),
-        (11, "sense", "RSSI_SENSE")}
+        (12, "tx", "UL_DATA"),
+        (11, "tx", "UL_DATA"),
+        (12, "drop", "UL_DATA"),
+        (11, "rx", "UL_DATA"),
+        (11, "sense", "RSSI_SENSE"),
+    }
     assert len(rows) == 5
     for r in rows:
         assert r["frame"] == 3 and r["tick"] == 3 * FRAME_US + 250 and r["protocol"] == "p"

@@ -1,4 +1,5 @@
 """netsim tune: search space, batched evaluation against netsim run, choice rule, storage, resume, bad input."""
+
 from __future__ import annotations
 
 import csv
@@ -32,8 +33,23 @@ def scenario(tmp_path: Path) -> Path:
 
 
 def _tune(scenario, out, *extra) -> int:
-    return main(["tune", str(scenario), *FRAMES, "--episodes", "4", "--startup", "6", "--trial-batch", "4",
-                 "--out", str(out), "--quiet", *extra])
+    return main(
+        [
+            "tune",
+            str(scenario),
+            *FRAMES,
+            "--episodes",
+            "4",
+            "--startup",
+            "6",
+            "--trial-batch",
+            "4",
+            "--out",
+            str(out),
+            "--quiet",
+            *extra,
+        ]
+    )
 
 
 def _rows(path: Path) -> list[dict]:
@@ -53,8 +69,27 @@ def _storage_states(out: Path, name: str = "tune-tiny") -> dict:
 
 
 def _run_costs(scenario, params_file: Path, out: Path, protocol: str = "cadic") -> np.ndarray:
-    assert main(["run", str(scenario), *FRAMES, "--set-file", str(params_file), "--episodes", "4",
-                 "--protocols", protocol, "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(scenario),
+                *FRAMES,
+                "--set-file",
+                str(params_file),
+                "--episodes",
+                "4",
+                "--protocols",
+                protocol,
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     t = pq.read_table(out / "plants.parquet").to_pydict()
     return np.array([c for c, p in zip(t["cost"], t["protocol"]) if p == protocol])
 
@@ -100,8 +135,11 @@ def test_short_study_writes_outputs_resumes_and_matches_netsim_run(scenario, tmp
 
     # and another trial, from the second (TPE) part of the study
     other = rows[14]
-    params = {"protocol.cadic.k0": float(other["k0"]), "protocol.cadic.k1": float(other["k1"]),
-              "protocol.cadic.thresholds": [float(other["z1"]), float(other["z2"])]}
+    params = {
+        "protocol.cadic.k0": float(other["k0"]),
+        "protocol.cadic.k1": float(other["k1"]),
+        "protocol.cadic.thresholds": [float(other["z1"]), float(other["z2"])],
+    }
     pfile = tmp_path / "other.yaml"
     pfile.write_text(yaml.safe_dump(params))
     cost = _run_costs(scenario, pfile, tmp_path / "run-other")
@@ -147,8 +185,25 @@ def test_other_settings_on_the_same_study_are_refused(scenario, tmp_path, capsys
     out = tmp_path / "tune"
     assert _tune(scenario, out, "--trials", "4", "--startup", "4", "--workers", "1") == 0
     capsys.readouterr()
-    assert main(["tune", str(scenario), *FRAMES, "--episodes", "5", "--trials", "8", "--out", str(out),
-                 "--quiet", "--workers", "1"]) == 2
+    assert (
+        main(
+            [
+                "tune",
+                str(scenario),
+                *FRAMES,
+                "--episodes",
+                "5",
+                "--trials",
+                "8",
+                "--out",
+                str(out),
+                "--quiet",
+                "--workers",
+                "1",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "episodes" in err[0]
 
@@ -163,11 +218,13 @@ def test_bad_trial_count_is_one_line_and_exit_2(scenario, tmp_path, capsys, tria
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("url", ["postgresql://nobody@127.0.0.1:1/x",
-                                 "sqlite:////nonexistent-dir-for-netsim/x/tune.db"])
+@pytest.mark.parametrize(
+    "url", ["postgresql://nobody@127.0.0.1:1/x", "sqlite:////nonexistent-dir-for-netsim/x/tune.db"]
+)
 def test_unreachable_storage_is_one_line_and_exit_2(scenario, tmp_path, capsys, url):
-    assert main(["tune", str(scenario), "--trials", "4", "--storage", url, "--out", str(tmp_path / "o"),
-                 "--quiet"]) == 2
+    assert (
+        main(["tune", str(scenario), "--trials", "4", "--storage", url, "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    )
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("netsim: error: --storage") and captured.out == ""
@@ -178,9 +235,10 @@ def test_unreachable_storage_is_one_line_and_exit_2(scenario, tmp_path, capsys, 
 def test_sampled_parameters_respect_the_tree_structured_space():
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     for n_thr in (2, 3):
-        study = optuna.create_study(directions=["minimize", "minimize"],
-                                    sampler=optuna.samplers.TPESampler(seed=1, n_startup_trials=10,
-                                                                       multivariate=False))
+        study = optuna.create_study(
+            directions=["minimize", "minimize"],
+            sampler=optuna.samplers.TPESampler(seed=1, n_startup_trials=10, multivariate=False),
+        )
         rng = np.random.default_rng(0)
         for _ in range(60):
             t = study.ask()
@@ -209,17 +267,19 @@ def test_lane_policies_equal_cadic_per_lane():
     p = power_policy(chi, 1e-3, k0, k1)  # per-lane parameters
     nb = n_subbands_policy(chi, thr)
     for r in range(R):
-        assert p[r] == power_policy(chi[r:r + 1], 1e-3, float(k0[r]), float(k1[r]))[0]
-        assert nb[r] == n_subbands_policy(chi[r:r + 1], thr[r])[0]
+        assert p[r] == power_policy(chi[r : r + 1], 1e-3, float(k0[r]), float(k1[r]))[0]
+        assert nb[r] == n_subbands_policy(chi[r : r + 1], thr[r])[0]
 
 
 @pytest.mark.parametrize("protocol", ["cadic", "cadic_m"])
 def test_lane_engine_equals_one_network_per_trial(scenario, protocol):
     sc = config.load(scenario, {"frames": 60})
     data = sc.model_dump(mode="json")
-    params = [{"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]},
-              {"k0": 0.0, "k1": 50.0, "thresholds": [60.0, 70.0]},
-              {"k0": 1.0, "k1": 1e-3, "thresholds": [0.01, 250.0]}]
+    params = [
+        {"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]},
+        {"k0": 0.0, "k1": 50.0, "thresholds": [60.0, 70.0]},
+        {"k0": 1.0, "k1": 1e-3, "thresholds": [0.01, 250.0]},
+    ]
     _, c_lanes, f_lanes = tune.evaluate_chunk(data, protocol, [0, 1, 2], params, "lanes")
     _, c_var, f_var = tune.evaluate_chunk(data, protocol, [0, 1, 2], params, "variants")
     assert c_lanes.shape == (3, 3, 6)

@@ -12,8 +12,9 @@ world); comparisons between protocols are paired on common episodes (common rand
 every protocol, and every run of the same scenario seed, sees the same worlds) with
 :func:`analysis.stats.paired_difference_ci`.
 
-The paper (*Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*) is quoted for the numbers it reports, in
-columns or lines marked "paper", beside ours; none of ours is taken from it.
+The paper (*Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*) is quoted for
+the numbers it reports, in columns or lines marked "paper", beside ours; none of ours is taken
+from it.
 
 Modules: one per item (:mod:`~analysis.paper.item1_interarrival` ... :mod:`~analysis.paper.item7_usage`,
 :mod:`~analysis.paper.ablation_section`), the paper's numbers (:mod:`~analysis.paper.reference`) and
@@ -25,9 +26,20 @@ the builders from the package, or ``from analysis.paper.item2_n15 import ...`` f
 from __future__ import annotations
 
 from analysis.paper.ablation_section import ablation_section
-from analysis.paper.common import (CONTROL_COLS, PAIRED_COLS, PERCENTILES, RETUNED, Item, display,
-                                   merge_plants, paired_rows, params_min_mean, percentile_rows, read_params,
-                                   write_table)
+from analysis.paper.common import (
+    CONTROL_COLS,
+    PAIRED_COLS,
+    PERCENTILES,
+    RETUNED,
+    Item,
+    display,
+    merge_plants,
+    paired_rows,
+    params_min_mean,
+    percentile_rows,
+    read_params,
+    write_table,
+)
 from analysis.paper.item1_interarrival import interarrival_limit, item1_interarrival
 from analysis.paper.item2_n15 import N15_PAIRS, item2_n15, lowest_power_dbm
 from analysis.paper.item3_cadic import item3_cadic, pick_trace_subnet, plant_frames
@@ -35,8 +47,16 @@ from analysis.paper.item4_density import DENSITY_PAIRS, item4_density
 from analysis.paper.item5_sensitivity import item5_sensitivity
 from analysis.paper.item6_execution_cost import item6_execution_cost
 from analysis.paper.item7_usage import item7_usage, share_spread_ci, subband_shares
-from analysis.paper.reference import (COMPUTE, MIN_POWER_DBM, P_MAX_DBM, PAPER_INTERARRIVAL_MS, PAPER_PARAMS,
-                                      PAPER_SENSITIVITY, PAPER_SPREAD_MAX, PAPER_TX_REL_CADIC_M)
+from analysis.paper.reference import (
+    COMPUTE,
+    MIN_POWER_DBM,
+    P_MAX_DBM,
+    PAPER_INTERARRIVAL_MS,
+    PAPER_PARAMS,
+    PAPER_SENSITIVITY,
+    PAPER_SPREAD_MAX,
+    PAPER_TX_REL_CADIC_M,
+)
 
 __all__ = [
     "Item",
@@ -61,7 +81,18 @@ __all__ = [
     "item6_execution_cost",
     "item7_usage",
     "ablation_section",
-    "PAPER_PARAMS", "PAPER_SENSITIVITY", "P_MAX_DBM", "MIN_POWER_DBM", "PAPER_INTERARRIVAL_MS",
-    "PAPER_SPREAD_MAX", "PAPER_TX_REL_CADIC_M", "COMPUTE",
-    "CONTROL_COLS", "PAIRED_COLS", "PERCENTILES", "RETUNED", "N15_PAIRS", "DENSITY_PAIRS",
+    "PAPER_PARAMS",
+    "PAPER_SENSITIVITY",
+    "P_MAX_DBM",
+    "MIN_POWER_DBM",
+    "PAPER_INTERARRIVAL_MS",
+    "PAPER_SPREAD_MAX",
+    "PAPER_TX_REL_CADIC_M",
+    "COMPUTE",
+    "CONTROL_COLS",
+    "PAIRED_COLS",
+    "PERCENTILES",
+    "RETUNED",
+    "N15_PAIRS",
+    "DENSITY_PAIRS",
 ]

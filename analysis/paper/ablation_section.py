@@ -1,4 +1,5 @@
 """The ablation section of report.md, from the ablation.md of ``netsim ablate``."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -2,13 +2,14 @@
 wrote and its report section), writing a table as CSV and Markdown, merging runs, percentiles and
 paired comparisons with bootstrap intervals, reading tuned parameters, and small figure and text
 helpers. Conventions: see :mod:`analysis.paper`."""
+
 from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -36,7 +37,7 @@ class Item:
     markdown: str = ""
 
     @classmethod
-    def start(cls, out) -> "Item":
+    def start(cls, out) -> Item:
         """An empty item writing into ``out`` (created)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -46,7 +47,7 @@ class Item:
         self.files.append(Path(path).relative_to(self.out).as_posix())
         return Path(path)
 
-    def finish(self) -> "Item":
+    def finish(self) -> Item:
         files.atomic_write(self.out / "section.md", self.markdown)
         return self
 
@@ -60,8 +61,7 @@ def write_table(item: Item, stem: str, rows: Sequence[Mapping], columns=None, di
     return md
 
 
-def merge_plants(parts: Sequence[tuple[Mapping[str, np.ndarray], Mapping[str, str] | None]]
-                 ) -> dict[str, np.ndarray]:
+def merge_plants(parts: Sequence[tuple[Mapping[str, np.ndarray], Mapping[str, str] | None]]) -> dict[str, np.ndarray]:
     """Concatenate plants column tables, renaming protocols (``{old: new}``; ``None`` keeps all).
     With a mapping only the protocols it names are kept."""
     cols: dict[str, list[np.ndarray]] = {}
@@ -91,8 +91,9 @@ def percentile_rows(values, groups, qs=(50.0, 99.0), n_resamples: int = 2000, se
     clustered = counts.size >= 2 and np.all(counts == counts[0])
     out: dict = {}
     if v.size >= 2:
-        est, lo, hi = stats.percentile_ci(v, list(qs), n_resamples=n_resamples, seed=seed,
-                                          groups=g if clustered else None)
+        est, lo, hi = stats.percentile_ci(
+            v, list(qs), n_resamples=n_resamples, seed=seed, groups=g if clustered else None
+        )
     else:
         est = np.atleast_1d(stats.percentile(v, list(qs)))
         lo = hi = np.full(len(qs), math.nan)
@@ -102,8 +103,9 @@ def percentile_rows(values, groups, qs=(50.0, 99.0), n_resamples: int = 2000, se
     return out
 
 
-def paired_rows(plants: Mapping[str, np.ndarray], pairs: Sequence[tuple[str, str]],
-                n_resamples: int = 2000, seed: int = 0, **extra) -> list[dict]:
+def paired_rows(
+    plants: Mapping[str, np.ndarray], pairs: Sequence[tuple[str, str]], n_resamples: int = 2000, seed: int = 0, **extra
+) -> list[dict]:
     """Paired bootstrap of ``P_q(a) - P_q(b)`` at 99% and 99.9% on the common episodes of each
     pair present in ``plants``; rows carry ``extra`` first (e.g. profile, N)."""
     have = set(np.asarray(plants["protocol"]).tolist())
@@ -142,8 +144,11 @@ def read_params(path) -> dict:
     import yaml
 
     data = yaml.safe_load(Path(path).read_text()) or {}
-    return {"k0": float(data["protocol.cadic.k0"]), "k1": float(data["protocol.cadic.k1"]),
-            "thresholds": [float(z) for z in data["protocol.cadic.thresholds"]]}
+    return {
+        "k0": float(data["protocol.cadic.k0"]),
+        "k1": float(data["protocol.cadic.k1"]),
+        "thresholds": [float(z) for z in data["protocol.cadic.thresholds"]],
+    }
 
 
 def params_min_mean(trials_csv) -> tuple[int, dict]:
@@ -155,8 +160,11 @@ def params_min_mean(trials_csv) -> tuple[int, dict]:
         raise ValueError(f"{trials_csv}: no finished trial")
     best = min(rows, key=lambda r: (float(r["mean_cost"]), int(r["number"])))
     zs = sorted((k for k in best if k.startswith("z") and k[1:].isdigit()), key=lambda k: int(k[1:]))
-    return int(best["number"]), {"k0": float(best["k0"]), "k1": float(best["k1"]),
-                                 "thresholds": [float(best[z]) for z in zs]}
+    return int(best["number"]), {
+        "k0": float(best["k0"]),
+        "k1": float(best["k1"]),
+        "thresholds": [float(best[z]) for z in zs],
+    }
 
 
 def _groups(values: Mapping) -> list[list]:
@@ -171,19 +179,42 @@ def _fmt_params(p: Mapping) -> str:
     return ", ".join(f"{v:.3g}" for v in [p["k0"], p["k1"], *p["thresholds"]])
 
 
-CONTROL_COLS = [("profile", "Profile"), ("protocol", "Protocol"), ("episodes", "Episodes"),
-                ("median", "Median"), ("p99", "99%"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"),
-                ("p99.9", "99.9%"), ("p99.9_lo", "99.9% lo"), ("p99.9_hi", "99.9% hi"),
-                ("mean", "Mean"), ("failed_frac", "Failed"), ("ul_per", "UL PER"),
-                ("dl_per", "DL PER"), ("tx_frac", "Tx frac")]
+CONTROL_COLS = [
+    ("profile", "Profile"),
+    ("protocol", "Protocol"),
+    ("episodes", "Episodes"),
+    ("median", "Median"),
+    ("p99", "99%"),
+    ("p99_lo", "99% lo"),
+    ("p99_hi", "99% hi"),
+    ("p99.9", "99.9%"),
+    ("p99.9_lo", "99.9% lo"),
+    ("p99.9_hi", "99.9% hi"),
+    ("mean", "Mean"),
+    ("failed_frac", "Failed"),
+    ("ul_per", "UL PER"),
+    ("dl_per", "DL PER"),
+    ("tx_frac", "Tx frac"),
+]
 
 
-PAIRED_COLS = [("a", "A"), ("b", "B"), ("episodes", "Episodes"),
-               ("a_p99", "A 99%"), ("b_p99", "B 99%"), ("diff_p99", "Δ 99%"),
-               ("diff_p99_lo", "Δ 99% lo"), ("diff_p99_hi", "Δ 99% hi"), ("verdict_p99", "At 99%"),
-               ("a_p99.9", "A 99.9%"), ("b_p99.9", "B 99.9%"), ("diff_p99.9", "Δ 99.9%"),
-               ("diff_p99.9_lo", "Δ 99.9% lo"), ("diff_p99.9_hi", "Δ 99.9% hi"),
-               ("verdict_p99.9", "At 99.9%")]
+PAIRED_COLS = [
+    ("a", "A"),
+    ("b", "B"),
+    ("episodes", "Episodes"),
+    ("a_p99", "A 99%"),
+    ("b_p99", "B 99%"),
+    ("diff_p99", "Δ 99%"),
+    ("diff_p99_lo", "Δ 99% lo"),
+    ("diff_p99_hi", "Δ 99% hi"),
+    ("verdict_p99", "At 99%"),
+    ("a_p99.9", "A 99.9%"),
+    ("b_p99.9", "B 99.9%"),
+    ("diff_p99.9", "Δ 99.9%"),
+    ("diff_p99.9_lo", "Δ 99.9% lo"),
+    ("diff_p99.9_hi", "Δ 99.9% hi"),
+    ("verdict_p99.9", "At 99.9%"),
+]
 
 
 def _errorbar(ax, x, rows, key, **kw):

@@ -1,15 +1,25 @@
 """Item 2: CCDFs of the finite-horizon cost and of the per-plant BLER at N = 15, the control table and
 the paired comparisons, with CADIC re-tuned on the paper profile."""
+
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
 from analysis import plots, tables
-from analysis.paper.common import (CONTROL_COLS, PAIRED_COLS, Item, _fig, _fmt_params, display, merge_plants,
-                                    paired_rows, write_table)
+from analysis.paper.common import (
+    CONTROL_COLS,
+    PAIRED_COLS,
+    Item,
+    _fig,
+    _fmt_params,
+    display,
+    merge_plants,
+    paired_rows,
+    write_table,
+)
 from analysis.paper.reference import MIN_POWER_DBM, P_MAX_DBM
 
 
@@ -20,9 +30,17 @@ def lowest_power_dbm(k0: float, k1: float, p_max_dbm: float = P_MAX_DBM) -> floa
     return p_max_dbm + 10.0 * math.log10(float(power_policy(np.zeros(1), 1.0, k0, k1)[0]))
 
 
-N15_PAIRS = (("cadic", "sisa"), ("cadic_m", "sisa"), ("cadic", "sisa_pc"), ("cadic", "seq_greedy"),
-             ("cadic", "ideal"), ("cadic_m", "cadic"), ("cadic (re-tuned)", "cadic"),
-             ("cadic (re-tuned)", "sisa"), ("cadic_m (re-tuned)", "cadic_m"))
+N15_PAIRS = (
+    ("cadic", "sisa"),
+    ("cadic_m", "sisa"),
+    ("cadic", "sisa_pc"),
+    ("cadic", "seq_greedy"),
+    ("cadic", "ideal"),
+    ("cadic_m", "cadic"),
+    ("cadic (re-tuned)", "cadic"),
+    ("cadic (re-tuned)", "sisa"),
+    ("cadic_m (re-tuned)", "cadic_m"),
+)
 
 
 def _profile_plants(profile: Mapping) -> tuple[dict, list[str], int]:
@@ -36,8 +54,14 @@ def _profile_plants(profile: Mapping) -> tuple[dict, list[str], int]:
     return merge_plants(parts), order, int(base["run"].get("frames", tables.DEFAULT_FRAMES))
 
 
-def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel: str = "",
-              retuned: Mapping | None = None, pareto: str | None = None) -> Item:
+def item2_n15(
+    profiles: Mapping[str, Mapping],
+    out,
+    n_resamples: int = 2000,
+    rel: str = "",
+    retuned: Mapping | None = None,
+    pareto: str | None = None,
+) -> Item:
     """CCDF of the finite-horizon cost and of the per-plant UL/DL BLER at N = 15, one figure of
     each per profile (``{"authors": {"run": dir}, "paper": {"run": dir, "extra": [...]}}``), the
     control table with bootstrap intervals and the paired comparisons."""
@@ -48,13 +72,20 @@ def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel
         plants, order, frames = _profile_plants(spec)
         n_ep = int(np.unique(plants["episode"]).size)
         costs = {display(p): v for p, v in tables.series(plants, "cost", order).items()}
-        f1 = item.add(plots.plot_cost_ccdf(costs, out / f"cost_ccdf_{prof}.png",
-                                           title=f"CCDF of the finite-horizon cost, N = 15, {prof} profile "
-                                                 f"({n_ep} episodes)"))
+        f1 = item.add(
+            plots.plot_cost_ccdf(
+                costs,
+                out / f"cost_ccdf_{prof}.png",
+                title=f"CCDF of the finite-horizon cost, N = 15, {prof} profile ({n_ep} episodes)",
+            )
+        )
         ul = {display(p): v for p, v in tables.bler_series(plants, "ul", order).items()}
         dl = {display(p): v for p, v in tables.bler_series(plants, "dl", order).items()}
-        f2 = item.add(plots.plot_bler_ccdf(ul, dl, out / f"bler_ccdf_{prof}.png",
-                                           title=f"CCDF of the per-plant BLER, N = 15, {prof} profile"))
+        f2 = item.add(
+            plots.plot_bler_ccdf(
+                ul, dl, out / f"bler_ccdf_{prof}.png", title=f"CCDF of the per-plant BLER, N = 15, {prof} profile"
+            )
+        )
         figs.append((prof, f1.name, f2.name, n_ep))
         for r in tables.control_table(plants, frames, protocols=order, ci=True, n_resamples=n_resamples):
             control.append({"profile": prof, **r})
@@ -63,29 +94,55 @@ def item2_n15(profiles: Mapping[str, Mapping], out, n_resamples: int = 2000, rel
     md_p = write_table(item, "n15_paired", paired, [("profile", "Profile")] + PAIRED_COLS)
     lines = ["## Item 2: CCDF of the finite-horizon cost and of the BLER at N = 15", ""]
     if retuned:
-        lines += [f"`cadic (re-tuned)` / `cadic_m (re-tuned)`: CADIC and CADIC (Modified) on the paper "
-                  f"profile with the parameters `netsim tune` chose on paper-n15 ({_fmt_params(retuned)} "
-                  "for k0, k1, z1, z2); the others use the paper's 0.49, 16, 100, 186.", ""]
+        lines += [
+            f"`cadic (re-tuned)` / `cadic_m (re-tuned)`: CADIC and CADIC (Modified) on the paper "
+            f"profile with the parameters `netsim tune` chose on paper-n15 ({_fmt_params(retuned)} "
+            "for k0, k1, z1, z2); the others use the paper's 0.49, 16, 100, 186.",
+            "",
+        ]
         floor_dbm = lowest_power_dbm(retuned["k0"], retuned["k1"])
         if floor_dbm >= MIN_POWER_DBM:
-            lines += [f"With these parameters the policy's lowest power (at χ = 0) is {floor_dbm:.1f} dBm, "
-                      f"above CADIC (Modified)'s {MIN_POWER_DBM:g} dBm no-transmission level, so the two "
-                      "re-tuned protocols coincide.", ""]
+            lines += [
+                f"With these parameters the policy's lowest power (at χ = 0) is {floor_dbm:.1f} dBm, "
+                f"above CADIC (Modified)'s {MIN_POWER_DBM:g} dBm no-transmission level, so the two "
+                "re-tuned protocols coincide.",
+                "",
+            ]
         if pareto:
-            lines += [_fig(pareto, "The re-tuning on paper-n15: every trial's mean and maximum cost, the "
-                           "Pareto front and the chosen trial (netsim tune).")]
+            lines += [
+                _fig(
+                    pareto,
+                    "The re-tuning on paper-n15: every trial's mean and maximum cost, the "
+                    "Pareto front and the chosen trial (netsim tune).",
+                )
+            ]
     for prof, f1, f2, n_ep in figs:
-        lines += [f"### {prof} profile ({n_ep} episodes)", "",
-                  _fig(f"{rel}{f1}", f"CCDF of the finite-horizon cost, N = 15, {prof} profile; dashed "
-                       "lines: the 99% and 99.9% levels."),
-                  _fig(f"{rel}{f2}", f"CCDF of the per-plant UL and DL BLER, N = 15, {prof} profile "
-                       "(plants with BLER 0 count but are not drawn on the log axis).")]
-    lines += ["### Control cost and packet error rates", "",
-              "Pooled packet error rate per attempt; 95% bootstrap intervals of the percentiles "
-              "(episodes resampled).", "", md_c,
-              "### Paired comparisons (common episodes)", "",
-              "Δ = percentile of A minus that of B over the same episodes; 95% paired bootstrap interval; "
-              "`n.s.`: the interval contains 0. The paper: CADIC at or below SISA, SISA+PC and Seq Greedy, "
-              "comparable to Ideal up to the 99.9th percentile.", "", md_p]
+        lines += [
+            f"### {prof} profile ({n_ep} episodes)",
+            "",
+            _fig(
+                f"{rel}{f1}",
+                f"CCDF of the finite-horizon cost, N = 15, {prof} profile; dashed lines: the 99% and 99.9% levels.",
+            ),
+            _fig(
+                f"{rel}{f2}",
+                f"CCDF of the per-plant UL and DL BLER, N = 15, {prof} profile "
+                "(plants with BLER 0 count but are not drawn on the log axis).",
+            ),
+        ]
+    lines += [
+        "### Control cost and packet error rates",
+        "",
+        "Pooled packet error rate per attempt; 95% bootstrap intervals of the percentiles (episodes resampled).",
+        "",
+        md_c,
+        "### Paired comparisons (common episodes)",
+        "",
+        "Δ = percentile of A minus that of B over the same episodes; 95% paired bootstrap interval; "
+        "`n.s.`: the interval contains 0. The paper: CADIC at or below SISA, SISA+PC and Seq Greedy, "
+        "comparable to Ideal up to the 99.9th percentile.",
+        "",
+        md_p,
+    ]
     item.markdown = "\n".join(lines)
     return item.finish()

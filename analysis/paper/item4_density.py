@@ -1,16 +1,20 @@
 """Item 4: the 99% and 99.9% finite-horizon cost for N = 10, 15, 20, with paired CADIC comparisons."""
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
-
 
 from analysis import plots, tables
 from analysis.paper.common import CONTROL_COLS, PAIRED_COLS, Item, _fig, display, paired_rows, write_table
 
-
-DENSITY_PAIRS = (("cadic", "sisa"), ("cadic_m", "sisa"), ("cadic", "sisa_pc"), ("cadic", "seq_greedy"),
-                 ("cadic", "ideal"))
+DENSITY_PAIRS = (
+    ("cadic", "sisa"),
+    ("cadic_m", "sisa"),
+    ("cadic", "sisa_pc"),
+    ("cadic", "seq_greedy"),
+    ("cadic", "ideal"),
+)
 
 
 def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 2000, rel: str = "") -> Item:
@@ -30,22 +34,36 @@ def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 
             rows += [{"profile": prof, "n_subnets": n, **r} for r in ctrl]
             paired += paired_rows(run["plants"], DENSITY_PAIRS, n_resamples, profile=prof, n_subnets=n)
         eps = ", ".join(f"N = {n}: {rs[0]['episodes']}" for n, rs in by_n.items() if rs)
-        f = item.add(plots.plot_percentiles_by_density(
-            by_n, out / f"density_{prof}.png",
-            title=f"99% and 99.9% finite-horizon cost vs density, {prof} profile"))
+        f = item.add(
+            plots.plot_percentiles_by_density(
+                by_n, out / f"density_{prof}.png", title=f"99% and 99.9% finite-horizon cost vs density, {prof} profile"
+            )
+        )
         figs.append((prof, f.name, eps))
     cols = [("profile", "Profile"), ("n_subnets", "N")] + [c for c in CONTROL_COLS if c[0] != "profile"]
     md = write_table(item, "density", rows, cols)
-    md_p = write_table(item, "density_paired", paired,
-                       [("profile", "Profile"), ("n_subnets", "N")] + PAIRED_COLS)
-    lines = ["## Item 4: 99% and 99.9% finite-horizon cost for N = 10, 15, 20", "",
-             "CADIC and CADIC (Modified) with the paper's N = 15 parameters at every density. Error bars: "
-             "95% bootstrap intervals (episodes resampled).", ""]
+    md_p = write_table(item, "density_paired", paired, [("profile", "Profile"), ("n_subnets", "N")] + PAIRED_COLS)
+    lines = [
+        "## Item 4: 99% and 99.9% finite-horizon cost for N = 10, 15, 20",
+        "",
+        "CADIC and CADIC (Modified) with the paper's N = 15 parameters at every density. Error bars: "
+        "95% bootstrap intervals (episodes resampled).",
+        "",
+    ]
     for prof, f, eps in figs:
-        lines += [_fig(f"{rel}{f}", f"99% (left) and 99.9% (right) finite-horizon cost vs N, {prof} profile "
-                       f"(episodes: {eps}).")]
-    lines += [md, "### Paired comparisons per density", "", md_p,
-              "The paper: CADIC stays close to Ideal up to N = 20 at both percentiles while SISA and "
-              "SISA+PC (at 99.9%, N = 15 and 20) and Seq Greedy degrade.", ""]
+        lines += [
+            _fig(
+                f"{rel}{f}", f"99% (left) and 99.9% (right) finite-horizon cost vs N, {prof} profile (episodes: {eps})."
+            )
+        ]
+    lines += [
+        md,
+        "### Paired comparisons per density",
+        "",
+        md_p,
+        "The paper: CADIC stays close to Ideal up to N = 20 at both percentiles while SISA and "
+        "SISA+PC (at 99.9%, N = 15 and 20) and Seq Greedy degrade.",
+        "",
+    ]
     item.markdown = "\n".join(lines)
     return item.finish()

@@ -1,9 +1,10 @@
 """Item 5: sensitivity of the tuned parameters to the density (train N x execution N)."""
+
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -12,9 +13,16 @@ from analysis.paper.common import Item, _ci_text, _fig, _fmt_params, _groups, pe
 from analysis.paper.reference import PAPER_PARAMS, PAPER_SENSITIVITY
 
 
-def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int, Mapping], out,
-                      n_resamples: int = 2000, rel: str = "", reference: Mapping[int, Path] | None = None,
-                      chosen: Mapping[int, str] | None = None, pareto: Mapping[int, str] | None = None) -> Item:
+def item5_sensitivity(
+    cells: Mapping[tuple[int, int], Path],
+    params: Mapping[int, Mapping],
+    out,
+    n_resamples: int = 2000,
+    rel: str = "",
+    reference: Mapping[int, Path] | None = None,
+    chosen: Mapping[int, str] | None = None,
+    pareto: Mapping[int, str] | None = None,
+) -> Item:
     """``cells[(train N, test N)]``: runs of cadic at test N with the parameters tuned at train N
     (``params[train N]``). ``reference[test N]``: runs with the paper's parameters (a row "paper
     params"). 99.9% cost with bootstrap intervals; the paper's table beside."""
@@ -30,15 +38,30 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
         r, e = cell(d)
         values[(tr, te)] = r["p99.9"]
         cis[(tr, te)] = (r["p99.9_lo"], r["p99.9_hi"])
-        long_rows.append({"train_n": tr, "test_n": te, "params": _fmt_params(params[tr]),
-                          "episodes": e, **r,
-                          "paper_p99.9": PAPER_SENSITIVITY.get(tr, (None, {}))[1].get(te, math.nan)})
+        long_rows.append(
+            {
+                "train_n": tr,
+                "test_n": te,
+                "params": _fmt_params(params[tr]),
+                "episodes": e,
+                **r,
+                "paper_p99.9": PAPER_SENSITIVITY.get(tr, (None, {}))[1].get(te, math.nan),
+            }
+        )
     ref_vals = {}
     for te, d in sorted((reference or {}).items()):
         r, e = cell(d)
         ref_vals[te] = (r["p99.9"], r["p99.9_lo"], r["p99.9_hi"])
-        long_rows.append({"train_n": "paper", "test_n": te, "params": _fmt_params(PAPER_PARAMS),
-                          "episodes": e, **r, "paper_p99.9": PAPER_SENSITIVITY[15][1].get(te, math.nan)})
+        long_rows.append(
+            {
+                "train_n": "paper",
+                "test_n": te,
+                "params": _fmt_params(PAPER_PARAMS),
+                "episodes": e,
+                **r,
+                "paper_p99.9": PAPER_SENSITIVITY[15][1].get(te, math.nan),
+            }
+        )
     grid = tables.sensitivity_table(values, {tr: [p["k0"], p["k1"], *p["thresholds"]] for tr, p in params.items()})
     for row in grid:  # the intervals beside the values
         tr = row["train N"]
@@ -53,14 +76,24 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
         for te, (v, lo, hi) in ref_vals.items():
             row[f"test N={te}"] = _ci_text(v, lo, hi)
         grid.append(row)
-    paper_grid = [{"train N": tr, "params": ", ".join(f"{v:g}" for v in pp),
-                   **{f"test N={te}": v for te, v in vals.items()}}
-                  for tr, (pp, vals) in PAPER_SENSITIVITY.items()]
+    paper_grid = [
+        {"train N": tr, "params": ", ".join(f"{v:g}" for v in pp), **{f"test N={te}": v for te, v in vals.items()}}
+        for tr, (pp, vals) in PAPER_SENSITIVITY.items()
+    ]
     md_grid = write_table(item, "sensitivity", grid)
-    cols = [("train_n", "Train N"), ("test_n", "Execution N"), ("params", "k0, k1, z1, z2"),
-            ("episodes", "Episodes"), ("p99", "99%"), ("p99_lo", "99% lo"), ("p99_hi", "99% hi"),
-            ("p99.9", "99.9%"), ("p99.9_lo", "99.9% lo"), ("p99.9_hi", "99.9% hi"),
-            ("paper_p99.9", "Paper 99.9%")]
+    cols = [
+        ("train_n", "Train N"),
+        ("test_n", "Execution N"),
+        ("params", "k0, k1, z1, z2"),
+        ("episodes", "Episodes"),
+        ("p99", "99%"),
+        ("p99_lo", "99% lo"),
+        ("p99_hi", "99% hi"),
+        ("p99.9", "99.9%"),
+        ("p99.9_lo", "99.9% lo"),
+        ("p99.9_hi", "99.9% hi"),
+        ("paper_p99.9", "Paper 99.9%"),
+    ]
     write_table(item, "sensitivity_long", long_rows, cols)
     md_paper = write_table(item, "sensitivity_paper", paper_grid)
     trains = sorted({k[0] for k in cells})
@@ -74,8 +107,15 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
             v = m[i, j]
             lo, hi = cis.get((tr, te), (math.nan, math.nan))
             txt = tables.format_value(v, 4) + (f"\n[{lo:.3g}, {hi:.3g}]" if np.isfinite(lo) else "")
-            ax.text(j, i, txt, ha="center", va="center", fontsize=9,
-                    color="white" if np.isfinite(v) and v > np.nanmean(m) else "black")
+            ax.text(
+                j,
+                i,
+                txt,
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="white" if np.isfinite(v) and v > np.nanmean(m) else "black",
+            )
     ax.set_xticks(range(len(tests)), [f"{te}" for te in tests])
     ax.set_yticks(range(len(trains)), [f"{tr}\n({_fmt_params(params[tr])})" for tr in trains], fontsize=8)
     ax.set_xlabel("Execution N")
@@ -87,21 +127,42 @@ def item5_sensitivity(cells: Mapping[tuple[int, int], Path], params: Mapping[int
     same = [sorted(g) for g in _groups(keyed) if len(g) > 1]
     rule = ""
     if same:
-        rule = ("The tunings at " + "; ".join(" and ".join(f"N = {n}" for n in g) for g in same)
-                + " chose the same parameters (with few trials the choice is often a start-up trial, and the "
-                "start-up trials come from the same sampler seed at every N). ")
+        rule = (
+            "The tunings at "
+            + "; ".join(" and ".join(f"N = {n}" for n in g) for g in same)
+            + " chose the same parameters (with few trials the choice is often a start-up trial, and the "
+            "start-up trials come from the same sampler seed at every N). "
+        )
     if chosen:
-        rule += ("Parameters per training density: "
-                 + "; ".join(f"N = {tr}: {c}" for tr, c in sorted(chosen.items())) + ". ")
-    item.markdown = "\n".join([
-        "## Item 5: sensitivity of the tuned parameters to the density (train N × execution N)", "",
-        "CADIC tuned with `netsim tune` on the authors profile at N = 10, 15 and 20, each parameter set "
-        "executed at N = 10, 15 and 20. " + rule +
-        "As the paper (\"we consider parameters that minimize the mean finite-horizon control costs\"), "
-        "the trial with the lowest mean cost is used. Cells: 99.9% cost [95% bootstrap interval].", "",
-        _fig(f"{rel}sensitivity.png", "99.9% finite-horizon cost of CADIC, train N (rows) × execution N (columns)."),
-        md_grid, "The paper's Table \"sensitivity\" (99.9% cost; parameters k0, k1, z1, z2):", "", md_paper,
-        "Details with 99% and intervals: `sensitivity_long.csv`."
-        + ("" if not pareto else " Tuning trials and Pareto fronts: "
-           + ", ".join(f"[N = {n}]({link})" for n, link in sorted(pareto.items())) + "."), ""])
+        rule += (
+            "Parameters per training density: " + "; ".join(f"N = {tr}: {c}" for tr, c in sorted(chosen.items())) + ". "
+        )
+    item.markdown = "\n".join(
+        [
+            "## Item 5: sensitivity of the tuned parameters to the density (train N × execution N)",
+            "",
+            "CADIC tuned with `netsim tune` on the authors profile at N = 10, 15 and 20, each parameter set "
+            "executed at N = 10, 15 and 20. "
+            + rule
+            + 'As the paper ("we consider parameters that minimize the mean finite-horizon control costs"), '
+            "the trial with the lowest mean cost is used. Cells: 99.9% cost [95% bootstrap interval].",
+            "",
+            _fig(
+                f"{rel}sensitivity.png", "99.9% finite-horizon cost of CADIC, train N (rows) × execution N (columns)."
+            ),
+            md_grid,
+            'The paper\'s Table "sensitivity" (99.9% cost; parameters k0, k1, z1, z2):',
+            "",
+            md_paper,
+            "Details with 99% and intervals: `sensitivity_long.csv`."
+            + (
+                ""
+                if not pareto
+                else " Tuning trials and Pareto fronts: "
+                + ", ".join(f"[N = {n}]({link})" for n, link in sorted(pareto.items()))
+                + "."
+            ),
+            "",
+        ]
+    )
     return item.finish()

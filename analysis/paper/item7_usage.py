@@ -1,9 +1,10 @@
 """Item 7: the sub-band usage balance and the UL transmissions relative to SISA."""
+
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -29,8 +30,9 @@ def subband_shares(usage: Mapping[str, np.ndarray], protocol: str) -> tuple[np.n
     return shares, mat
 
 
-def share_spread_ci(counts: np.ndarray, n_resamples: int = 2000, seed: int = 0,
-                    confidence: float = 0.95) -> tuple[float, float, float]:
+def share_spread_ci(
+    counts: np.ndarray, n_resamples: int = 2000, seed: int = 0, confidence: float = 0.95
+) -> tuple[float, float, float]:
     """Most-used minus least-used sub-band share of pooled ``counts`` (E, L), with a percentile
     bootstrap interval over episodes: ``(estimate, low, high)``."""
     c = np.asarray(counts, float)
@@ -50,8 +52,9 @@ def share_spread_ci(counts: np.ndarray, n_resamples: int = 2000, seed: int = 0,
     return est, float(np.quantile(boot, a)), float(np.quantile(boot, 1 - a))
 
 
-def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int], Path], out,
-                n_resamples: int = 2000, rel: str = "") -> Item:
+def item7_usage(
+    usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 2000, rel: str = ""
+) -> Item:
     """``usage_runs[profile]``: the N = 20 run (usage.parquet); ``tx_runs[(profile, N)]``: runs
     for the UL transmissions of CADIC and CADIC (Modified) relative to SISA."""
     item = Item.start(out)
@@ -66,10 +69,19 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
             if not np.isfinite(shares).all():
                 continue
             est, lo, hi = share_spread_ci(mat, n_resamples)
-            usage_rows.append({"profile": prof, "n_subnets": n, "protocol": proto, "episodes": mat.shape[0],
-                               **{f"share_{k}": float(s) for k, s in enumerate(shares)},
-                               "spread": est, "spread_lo": lo, "spread_hi": hi,
-                               "below_3pct": bool(est < PAPER_SPREAD_MAX)})
+            usage_rows.append(
+                {
+                    "profile": prof,
+                    "n_subnets": n,
+                    "protocol": proto,
+                    "episodes": mat.shape[0],
+                    **{f"share_{k}": float(s) for k, s in enumerate(shares)},
+                    "spread": est,
+                    "spread_lo": lo,
+                    "spread_hi": hi,
+                    "below_3pct": bool(est < PAPER_SPREAD_MAX),
+                }
+            )
             share_plot[(prof, proto)] = shares
     tx_rows = []
     for (prof, n), d in sorted(tx_runs.items()):
@@ -77,16 +89,27 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
         ctrl = tables.control_table(run, reference="sisa")
         for r in ctrl:
             if r["protocol"] in ("cadic", "cadic_m", "sisa"):
-                tx_rows.append({"profile": prof, "n_subnets": n, "protocol": r["protocol"],
-                                "tx_frac": r["tx_frac"], "tx_rel": r["tx_rel"]})
+                tx_rows.append(
+                    {
+                        "profile": prof,
+                        "n_subnets": n,
+                        "protocol": r["protocol"],
+                        "tx_frac": r["tx_frac"],
+                        "tx_rel": r["tx_rel"],
+                    }
+                )
     L = max((len(s) for s in share_plot.values()), default=0)
     fig, axes = plots.new_figure(1, 2, size=(13, 4.8), gridspec_kw={"width_ratios": [1.6, 1]})
     ax = axes[0, 0]
     keys = [k for k in share_plot if k[1] in ("cadic", "cadic_m", "random", "seq_greedy", "sisa", "sisa_pc")]
     width = 0.8 / max(L, 1)
     for k in range(L):
-        ax.bar(np.arange(len(keys)) + (k - (L - 1) / 2) * width, [100 * share_plot[key][k] for key in keys],
-               width, label=f"sub-band {k}")
+        ax.bar(
+            np.arange(len(keys)) + (k - (L - 1) / 2) * width,
+            [100 * share_plot[key][k] for key in keys],
+            width,
+            label=f"sub-band {k}",
+        )
     if L:
         ax.axhline(100 / L, color="0.3", linestyle="--", linewidth=1, label=f"equal share {100 / L:.1f}%")
     ax.set_xticks(range(len(keys)), [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys], fontsize=8)
@@ -98,15 +121,28 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
     ax = axes[0, 1]
     combos = sorted({(r["profile"], r["protocol"]) for r in tx_rows if r["protocol"] != "sisa"})
     for i, (prof, proto) in enumerate(combos):
-        pr = sorted((r for r in tx_rows if (r["profile"], r["protocol"]) == (prof, proto)),
-                    key=lambda r: r["n_subnets"])
-        ax.plot([r["n_subnets"] for r in pr], [100 * r["tx_rel"] for r in pr], marker="o",
-                linestyle="-" if prof == "authors" else "--", color=plots.protocol_color(display(proto), i),
-                label=f"{display(proto)} ({prof})")
+        pr = sorted(
+            (r for r in tx_rows if (r["profile"], r["protocol"]) == (prof, proto)), key=lambda r: r["n_subnets"]
+        )
+        ax.plot(
+            [r["n_subnets"] for r in pr],
+            [100 * r["tx_rel"] for r in pr],
+            marker="o",
+            linestyle="-" if prof == "authors" else "--",
+            color=plots.protocol_color(display(proto), i),
+            label=f"{display(proto)} ({prof})",
+        )
     tx_paper = 100 * PAPER_TX_REL_CADIC_M
     ax.axhline(tx_paper, color="0.3", linestyle=":", linewidth=1)
-    ax.annotate(f"paper: CADIC (Modified) ≈ {tx_paper:.0f}%", xy=(0.02, tx_paper), xycoords=("axes fraction", "data"),
-                xytext=(0, 3), textcoords="offset points", fontsize=8, color="0.3")
+    ax.annotate(
+        f"paper: CADIC (Modified) ≈ {tx_paper:.0f}%",
+        xy=(0.02, tx_paper),
+        xycoords=("axes fraction", "data"),
+        xytext=(0, 3),
+        textcoords="offset points",
+        fontsize=8,
+        color="0.3",
+    )
     ax.set_xticks(sorted({r["n_subnets"] for r in tx_rows}))
     ax.set_xlabel("Number of subnetworks N")
     ax.set_ylabel("UL transmissions relative to SISA (%)")
@@ -114,27 +150,56 @@ def item7_usage(usage_runs: Mapping[str, Path], tx_runs: Mapping[tuple[str, int]
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     item.add(plots.save(fig, out / "usage.png"))
-    ucols = ([("profile", "Profile"), ("n_subnets", "N"), ("protocol", "Protocol"), ("episodes", "Episodes")]
-             + [(f"share_{k}", f"Sub-band {k}") for k in range(L)]
-             + [("spread", "Most − least"), ("spread_lo", "lo"), ("spread_hi", "hi"),
-                ("below_3pct", f"< {100 * PAPER_SPREAD_MAX:g}%")])
+    ucols = (
+        [("profile", "Profile"), ("n_subnets", "N"), ("protocol", "Protocol"), ("episodes", "Episodes")]
+        + [(f"share_{k}", f"Sub-band {k}") for k in range(L)]
+        + [
+            ("spread", "Most − least"),
+            ("spread_lo", "lo"),
+            ("spread_hi", "hi"),
+            ("below_3pct", f"< {100 * PAPER_SPREAD_MAX:g}%"),
+        ]
+    )
     md_u = write_table(item, "subband_usage", usage_rows, ucols)
-    md_t = write_table(item, "tx_relative", tx_rows, [("profile", "Profile"), ("n_subnets", "N"),
-                                                      ("protocol", "Protocol"), ("tx_frac", "Tx frac"),
-                                                      ("tx_rel", "Relative to SISA")])
+    md_t = write_table(
+        item,
+        "tx_relative",
+        tx_rows,
+        [
+            ("profile", "Profile"),
+            ("n_subnets", "N"),
+            ("protocol", "Protocol"),
+            ("tx_frac", "Tx frac"),
+            ("tx_rel", "Relative to SISA"),
+        ],
+    )
     cad = [r for r in usage_rows if r["protocol"] == "cadic"]
     cm = [r for r in tx_rows if r["protocol"] == "cadic_m"]
-    summary = "; ".join(f"CADIC {r['profile']}: {100 * r['spread']:.2f} percentage points "
-                        f"[{100 * r['spread_lo']:.2f}, {100 * r['spread_hi']:.2f}]" for r in cad)
+    summary = "; ".join(
+        f"CADIC {r['profile']}: {100 * r['spread']:.2f} percentage points "
+        f"[{100 * r['spread_lo']:.2f}, {100 * r['spread_hi']:.2f}]"
+        for r in cad
+    )
     summary_t = "; ".join(f"{r['profile']} N = {r['n_subnets']}: {100 * r['tx_rel']:.0f}%" for r in cm)
-    item.markdown = "\n".join([
-        "## Item 7: sub-band usage balance and transmissions relative to SISA", "",
-        _fig(f"{rel}usage.png", "Left: share of each sub-band among the UL sub-band transmissions at N = 20. "
-             "Right: frames with a UL transmission relative to SISA."),
-        "Share of the UL sub-band transmissions (`usage.parquet`, pooled over episodes), most-used minus "
-        "least-used share with a 95% bootstrap interval over episodes (the paper: "
-        f"< {100 * PAPER_SPREAD_MAX:g}% for CADIC at N = 20). "
-        f"{summary}.", "", md_u,
-        "Frames with a UL transmission (`tx_frames`) relative to SISA (`control_table(reference=\"sisa\")`; "
-        f"the paper: CADIC (Modified) about {tx_paper:.0f}%). CADIC (Modified): {summary_t}.", "", md_t])
+    item.markdown = "\n".join(
+        [
+            "## Item 7: sub-band usage balance and transmissions relative to SISA",
+            "",
+            _fig(
+                f"{rel}usage.png",
+                "Left: share of each sub-band among the UL sub-band transmissions at N = 20. "
+                "Right: frames with a UL transmission relative to SISA.",
+            ),
+            "Share of the UL sub-band transmissions (`usage.parquet`, pooled over episodes), most-used minus "
+            "least-used share with a 95% bootstrap interval over episodes (the paper: "
+            f"< {100 * PAPER_SPREAD_MAX:g}% for CADIC at N = 20). "
+            f"{summary}.",
+            "",
+            md_u,
+            'Frames with a UL transmission (`tx_frames`) relative to SISA (`control_table(reference="sisa")`; '
+            f"the paper: CADIC (Modified) about {tx_paper:.0f}%). CADIC (Modified): {summary_t}.",
+            "",
+            md_t,
+        ]
+    )
     return item.finish()

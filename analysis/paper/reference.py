@@ -1,6 +1,7 @@
-"""The paper's own numbers (*Goal-Oriented Interference Coordination in 6G In-Factory Subnetworks*), each with where the paper
-states it. They appear only in columns, lines or text marked "paper", beside ours; none of ours is
-taken from them (docs/MODEL.md §7.5 quotes the CADIC ones)."""
+"""The paper's own numbers (*Goal-Oriented Interference Coordination in 6G In-Factory
+Subnetworks*), each with where the paper states it. They appear only in columns, lines or text
+marked "paper", beside ours; none of ours is taken from them (docs/MODEL.md §7.5 quotes the CADIC ones)."""
+
 from __future__ import annotations
 
 # Section "Main Results", the tuned CADIC parameters (k0, k1, z1, z2 = 0.49, 16, 100, 186).

@@ -5,6 +5,7 @@ A frame is 1 ms: decisions at t = 0, the UL slot [UL_START, UL_END), processing,
 phase; the events of frame f + 1 exist from the start of frame f, so a node that has finished its
 work can wait for the next frame's phase.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -3,6 +3,7 @@
 An :class:`APContext` acts for AP n in every lane; a :class:`ParentContext` for the parent-network
 controller. Arrays have the leading lane axis R.
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
@@ -103,8 +104,16 @@ class APContext(_Base):
     def send_reference(self, subbands: np.ndarray, power_w: np.ndarray) -> None:
         """Put this subnetwork's reference signal on the air until the frame ends: subbands (R, L)
         bool, power_w (R,) W split evenly over the blocks of the chosen sub-bands (REF_SIGNAL)."""
-        msg = Message(Kind.REF_SIGNAL, f"sensor{self.n}", "*", self.n, self.all_lanes,
-                      bits=BITS[Kind.REF_SIGNAL], subbands=np.asarray(subbands, bool), power_w=np.asarray(power_w))
+        msg = Message(
+            Kind.REF_SIGNAL,
+            f"sensor{self.n}",
+            "*",
+            self.n,
+            self.all_lanes,
+            bits=BITS[Kind.REF_SIGNAL],
+            subbands=np.asarray(subbands, bool),
+            power_w=np.asarray(power_w),
+        )
         self.net.medium.send_reference(msg)
 
     def reference_heard(self, m: int) -> simpy.Event:

@@ -5,6 +5,7 @@ block, BLER, per-block success draws from the shared world), delivers each messa
 mask, answers the sensing operations of the slot, and carries the backhaul signalling between the
 APs and the parent controller (reliable, delivered ``delay`` frames after it was sent).
 """
+
 from __future__ import annotations
 
 from collections import defaultdict

@@ -1,4 +1,5 @@
 """Messages exchanged between nodes, and their kinds."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ BITS = {
     Kind.ALLOCATION: 16,  # sub-band bitmap + power index
     Kind.PARAMS: 32 * 4,  # k0, k1, z1, z2 as float32
 }
+
 
 @dataclass(slots=True)
 class Message:

@@ -1,4 +1,5 @@
 """One protocol's network: its nodes, medium, trace and plants, over the shared world."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -6,9 +7,9 @@ import numpy as np
 from netsim import control
 from netsim.engine.medium import Medium
 from netsim.engine.message import Message
-from netsim.rng import lane_streams
 from netsim.engine.nodes import AccessPoint, Actuator, ParentController, Sensor
 from netsim.engine.trace import Trace
+from netsim.rng import lane_streams
 
 
 class Network:
@@ -18,8 +19,18 @@ class Network:
     running sum of the instantaneous cost; failed: (R, N) bool, ever failed.
     """
 
-    def __init__(self, env, clock, world, scenario, protocol, radio_params, trace_lanes=(), trace_kinds=None,
-                 label: str | None = None):
+    def __init__(
+        self,
+        env,
+        clock,
+        world,
+        scenario,
+        protocol,
+        radio_params,
+        trace_lanes=(),
+        trace_kinds=None,
+        label: str | None = None,
+    ):
         self.env, self.clock, self.world, self.scenario = env, clock, world, scenario
         self.label = label or protocol.name
         self.protocol = protocol
@@ -82,5 +93,15 @@ class Network:
             for lane, episode in self.trace.row_lanes:
                 for n in range(self.world.N):
                     x = self.x[lane, n]
-                    self.plant_rows.append((self.label, episode, frame, n, float(self.true_cost[lane, n]),
-                                            float(self.force[lane, n]), float(x[0]), float(x[2])))
+                    self.plant_rows.append(
+                        (
+                            self.label,
+                            episode,
+                            frame,
+                            n,
+                            float(self.true_cost[lane, n]),
+                            float(self.force[lane, n]),
+                            float(x[0]),
+                            float(x[2]),
+                        )
+                    )

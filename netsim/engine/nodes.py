@@ -1,4 +1,5 @@
 """Node processes. Each node acts for its node index n in all R lanes at once."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -84,8 +85,17 @@ class AccessPoint:
             return
         ctx = self.ctx
         payload = (self.u_sent.copy(), self._valid.copy())
-        msg = Message(Kind.DL_CONTROL, ctx.name, f"act{self.n}", self.n, lanes, payload,
-                      self.net.radio_params.dl_bits, ctx.subbands, ctx.power_w)
+        msg = Message(
+            Kind.DL_CONTROL,
+            ctx.name,
+            f"act{self.n}",
+            self.n,
+            lanes,
+            payload,
+            self.net.radio_params.dl_bits,
+            ctx.subbands,
+            ctx.power_w,
+        )
         self.net.medium.transmit(msg)
 
 
@@ -105,8 +115,15 @@ class Sensor:
     def grant(self, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray, active: np.ndarray) -> None:
         """The AP's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
         ``active``: (R,) lanes where the grant allows a transmission."""
-        msg = Message(Kind.GRANT, f"ap{self.n}", f"sensor{self.n}", self.n, self.net.all_lanes,
-                      (power_w, subbands, ack, active), BITS[Kind.GRANT])
+        msg = Message(
+            Kind.GRANT,
+            f"ap{self.n}",
+            f"sensor{self.n}",
+            self.n,
+            self.net.all_lanes,
+            (power_w, subbands, ack, active),
+            BITS[Kind.GRANT],
+        )
         self.net.trace.sent(msg)
         self._grant = msg.payload
 
@@ -126,8 +143,17 @@ class Sensor:
                 self.pending |= due
             lanes = self.pending & active
             if lanes.any():
-                msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes, self.buffer.copy(),
-                              net.radio_params.ul_bits, subbands, power_w)
+                msg = Message(
+                    Kind.UL_DATA,
+                    f"sensor{n}",
+                    f"ap{n}",
+                    n,
+                    lanes,
+                    self.buffer.copy(),
+                    net.radio_params.ul_bits,
+                    subbands,
+                    power_w,
+                )
                 net.tx_frames[:, n] += lanes
                 net.subband_tx += subbands & lanes[:, None]
                 net.medium.transmit(msg)

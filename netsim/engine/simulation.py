@@ -1,5 +1,6 @@
 """One batch: R episodes in lockstep, every protocol's network in one SimPy environment over one
 shared world process (common random numbers: the world is computed once per frame)."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -40,8 +41,16 @@ class Simulation:
     :class:`netsim.world.tiled.TiledWorld` that runs B variants of a protocol as B copies of every
     episode's lanes over one world computation; ``episodes`` must then be ``world.episodes``."""
 
-    def __init__(self, scenario, episodes: Sequence[int], protocols: Sequence[str] | None = None,
-                 trace: bool = False, observers: Sequence = (), variants: Sequence[tuple] = (), world=None):
+    def __init__(
+        self,
+        scenario,
+        episodes: Sequence[int],
+        protocols: Sequence[str] | None = None,
+        trace: bool = False,
+        observers: Sequence = (),
+        variants: Sequence[tuple] = (),
+        world=None,
+    ):
         from protocols import PROTOCOLS
 
         self.scenario = scenario
@@ -63,8 +72,9 @@ class Simulation:
         for label, protocol, sc in specs:
             if isinstance(protocol, str):
                 protocol = PROTOCOLS.get(protocol)(sc)
-            self.networks.append(Network(self.env, self.clock, self.world, sc, protocol, rp, lanes,
-                                         scenario.trace.kinds, label=label))
+            self.networks.append(
+                Network(self.env, self.clock, self.world, sc, protocol, rp, lanes, scenario.trace.kinds, label=label)
+            )
         self.observers = list(observers)
         self.env.process(self._world_process())
 
@@ -80,7 +90,9 @@ class Simulation:
             ph.ul_start.succeed()
             yield env.timeout(UL_END_US - UL_START_US)
             for net in nets:
-                net.medium.ul_ipn_t = net.medium.resolve(world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits)
+                net.medium.ul_ipn_t = net.medium.resolve(
+                    world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits
+                )
             ph.ul_end.succeed()
             yield env.timeout(DL_START_US - UL_END_US)
             ph.dl_start.succeed()
@@ -102,10 +114,20 @@ class Simulation:
         for net in self.networks:
             t = net.trace
             count, bits, fail = t.count, t.bits, t.fail
-            out.append(NetworkResult(
-                protocol=net.label, episodes=self.world.episodes,
-                plant_type=self.world.plants.plant_type + 1, cost=net.cost_sum / T, failed=net.failed.copy(),
-                tx_frames=net.tx_frames.copy(), count=count, bits=bits, fail=fail, rows=t.row_table(),
-                subband_tx=net.subband_tx.copy(), plant_rows=plant_table(net.plant_rows),
-            ))
+            out.append(
+                NetworkResult(
+                    protocol=net.label,
+                    episodes=self.world.episodes,
+                    plant_type=self.world.plants.plant_type + 1,
+                    cost=net.cost_sum / T,
+                    failed=net.failed.copy(),
+                    tx_frames=net.tx_frames.copy(),
+                    count=count,
+                    bits=bits,
+                    fail=fail,
+                    rows=t.row_table(),
+                    subband_tx=net.subband_tx.copy(),
+                    plant_rows=plant_table(net.plant_rows),
+                )
+            )
         return out

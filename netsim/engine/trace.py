@@ -6,6 +6,7 @@ report their own costs. Row schema (docs/MODEL.md §8):
 ``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok``
 where ``lane`` is the episode index of the lane.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -37,10 +38,18 @@ ROW_SCHEMA = pa.schema(
 )
 
 
-PLANT_SCHEMA = pa.schema([
-    ("protocol", pa.string()), ("lane", pa.int32()), ("frame", pa.int32()), ("subnet", pa.int32()),
-    ("cost", pa.float64()), ("force", pa.float64()), ("x", pa.float64()), ("theta", pa.float64()),
-])
+PLANT_SCHEMA = pa.schema(
+    [
+        ("protocol", pa.string()),
+        ("lane", pa.int32()),
+        ("frame", pa.int32()),
+        ("subnet", pa.int32()),
+        ("cost", pa.float64()),
+        ("force", pa.float64()),
+        ("x", pa.float64()),
+        ("theta", pa.float64()),
+    ]
+)
 
 
 def plant_table(rows: list[tuple]) -> pa.Table:
@@ -56,9 +65,16 @@ class Trace:
     that sent the message (or performed the sensing operation).
     """
 
-    def __init__(self, protocol: str, n_lanes: int, n_subnets: int, episodes: Sequence[int],
-                 row_lanes: Sequence[int] = (), row_kinds: Sequence[str] | None = None,
-                 all_lanes: np.ndarray | None = None):
+    def __init__(
+        self,
+        protocol: str,
+        n_lanes: int,
+        n_subnets: int,
+        episodes: Sequence[int],
+        row_lanes: Sequence[int] = (),
+        row_kinds: Sequence[str] | None = None,
+        all_lanes: np.ndarray | None = None,
+    ):
         self.protocol = protocol
         shape = (n_subnets, n_lanes)  # subnet-major inside, so each update touches one row
         self._count = {k: np.zeros(shape, np.int64) for k in Kind}
@@ -120,8 +136,25 @@ class Trace:
             for lane, episode in self._row_lanes:
                 if lanes is None or lanes[lane]:
                     tick = self.now()
-                    self.rows.append((self.protocol, tick, tick // FRAME_US, episode, "sense", kind.value,
-                                      -1, f"ap{subnet}", "", subnet, "", 0, None, None, None))
+                    self.rows.append(
+                        (
+                            self.protocol,
+                            tick,
+                            tick // FRAME_US,
+                            episode,
+                            "sense",
+                            kind.value,
+                            -1,
+                            f"ap{subnet}",
+                            "",
+                            subnet,
+                            "",
+                            0,
+                            None,
+                            None,
+                            None,
+                        )
+                    )
 
     def _rows(self, msg: Message, event: str, ok: bool | None) -> None:
         for lane, episode in self._row_lanes:
@@ -135,9 +168,25 @@ class Trace:
                 power = float(10 * np.log10(msg.power_w[lane]) + 30)
             sinr = None if msg.sinr_db is None or event == "tx" else float(msg.sinr_db[lane])
             tick = self.now()
-            self.rows.append((self.protocol, tick, tick // FRAME_US, episode, event, msg.kind.value, msg.msg_id,
-                              msg.src, msg.dst, msg.subnet, sub, msg.bits, power, sinr,
-                              None if ok is None else ok))
+            self.rows.append(
+                (
+                    self.protocol,
+                    tick,
+                    tick // FRAME_US,
+                    episode,
+                    event,
+                    msg.kind.value,
+                    msg.msg_id,
+                    msg.src,
+                    msg.dst,
+                    msg.subnet,
+                    sub,
+                    msg.bits,
+                    power,
+                    sinr,
+                    None if ok is None else ok,
+                )
+            )
 
     def row_table(self) -> pa.Table:
         cols = list(zip(*self.rows)) if self.rows else [[] for _ in ROW_SCHEMA]

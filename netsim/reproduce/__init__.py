@@ -32,18 +32,49 @@ Modules: :mod:`~netsim.reproduce.steps` (the generic resumable step runner),
 :mod:`~netsim.reproduce.plan` (the paper's plan: the sizes and the steps),
 :mod:`~netsim.reproduce.report` (report.md) and :mod:`~netsim.reproduce.command` (the command).
 """
+
 from __future__ import annotations
 
 from netsim.reproduce.command import DESCRIPTION, _default_scenarios, add_parser, cmd_reproduce, describe
-from netsim.reproduce.plan import (DENSITIES, FULL, MAX_BATCH, MIN_BATCH, PROFILES, QUICK, SIZES, TINY,
-                                   Reproduction, Sizes)
+from netsim.reproduce.plan import (
+    DENSITIES,
+    FULL,
+    MAX_BATCH,
+    MIN_BATCH,
+    PROFILES,
+    QUICK,
+    SIZES,
+    TINY,
+    Reproduction,
+    Sizes,
+)
 from netsim.reproduce.report import ITEM_DIRS, write_report
-from netsim.reproduce.steps import (CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner,
-                                    now)
+from netsim.reproduce.steps import CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner, now
 
 __all__ = [
-    "DESCRIPTION", "_default_scenarios", "add_parser", "cmd_reproduce", "describe",
-    "DENSITIES", "FULL", "MAX_BATCH", "MIN_BATCH", "PROFILES", "QUICK", "SIZES", "TINY", "Reproduction", "Sizes",
-    "ITEM_DIRS", "write_report",
-    "CMD_FILE", "LOG_FILE", "PARTIAL_FILE", "STATE_FILE", "STEP_FILE", "Step", "StepRunner", "now",
+    "DESCRIPTION",
+    "_default_scenarios",
+    "add_parser",
+    "cmd_reproduce",
+    "describe",
+    "DENSITIES",
+    "FULL",
+    "MAX_BATCH",
+    "MIN_BATCH",
+    "PROFILES",
+    "QUICK",
+    "SIZES",
+    "TINY",
+    "Reproduction",
+    "Sizes",
+    "ITEM_DIRS",
+    "write_report",
+    "CMD_FILE",
+    "LOG_FILE",
+    "PARTIAL_FILE",
+    "STATE_FILE",
+    "STEP_FILE",
+    "Step",
+    "StepRunner",
+    "now",
 ]

@@ -1,4 +1,5 @@
 """``netsim reproduce``: the command line."""
+
 from __future__ import annotations
 
 import argparse
@@ -18,43 +19,71 @@ transmissions relative to SISA, and the ablation between the two profiles; then 
 Every step writes into its own subdirectory of DIR; re-running the command skips finished steps and
 resumes an interrupted one."""
 
+
 def describe(s: Sizes) -> str:
     """One line of what ``s`` runs (the --help text)."""
     frames = f"{s.frames} frames per episode" if s.frames else "1000 frames per episode"
     abl = f"{s.ablation_episodes} episodes" + (f" x {s.ablation_frames} frames" if s.ablation_frames else "")
-    return (f"{s.n15_episodes} episodes at N = 15, {s.density_episodes} per density cell, "
-            f"{s.sensitivity_episodes} per sensitivity cell, {s.interarrival_episodes} per inter-arrival point, "
-            f"tuning {s.tune_trials} trials x {s.tune_episodes} episodes ({s.tune_startup} start-up, "
-            f"{s.tune_candidates} candidates), {frames}, ablation {abl}, {s.resamples} bootstrap resamples")
+    return (
+        f"{s.n15_episodes} episodes at N = 15, {s.density_episodes} per density cell, "
+        f"{s.sensitivity_episodes} per sensitivity cell, {s.interarrival_episodes} per inter-arrival point, "
+        f"tuning {s.tune_trials} trials x {s.tune_episodes} episodes ({s.tune_startup} start-up, "
+        f"{s.tune_candidates} candidates), {frames}, ablation {abl}, {s.resamples} bootstrap resamples"
+    )
 
 
 def _epilog() -> str:
     import textwrap
 
     def block(flag: str, s: Sizes, extra: str) -> str:
-        return textwrap.fill(describe(s) + extra, width=100, initial_indent=f"  {flag:<8} ",
-                             subsequent_indent=" " * 11, break_on_hyphens=False)
+        return textwrap.fill(
+            describe(s) + extra,
+            width=100,
+            initial_indent=f"  {flag:<8} ",
+            subsequent_indent=" " * 11,
+            break_on_hyphens=False,
+        )
 
-    return ("sizes:\n" + block("--quick", QUICK, ": a few minutes on 2 cores (the default)") + "\n"
-            + block("--full", FULL, ": the paper's") + "\n\nexample:\n"
-            "  netsim reproduce --quick --out runs/reproduce-quick\n"
-            "  netsim reproduce --full --out runs/reproduce-full --workers 2")
+    return (
+        "sizes:\n"
+        + block("--quick", QUICK, ": a few minutes on 2 cores (the default)")
+        + "\n"
+        + block("--full", FULL, ": the paper's")
+        + "\n\nexample:\n"
+        "  netsim reproduce --quick --out runs/reproduce-quick\n"
+        "  netsim reproduce --full --out runs/reproduce-full --workers 2"
+    )
 
 
 def add_parser(sub, scenario_args=None) -> None:
-    sp = sub.add_parser("reproduce", help="run and render every result of the paper's Main Results section",
-                        description=DESCRIPTION, epilog=_epilog(),
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp = sub.add_parser(
+        "reproduce",
+        help="run and render every result of the paper's Main Results section",
+        description=DESCRIPTION,
+        epilog=_epilog(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     g = sp.add_mutually_exclusive_group()
-    g.add_argument("--quick", dest="sizes", action="store_const", const="quick",
-                   help="scaled-down sizes, a few minutes on 2 cores (default)")
+    g.add_argument(
+        "--quick",
+        dest="sizes",
+        action="store_const",
+        const="quick",
+        help="scaled-down sizes, a few minutes on 2 cores (default)",
+    )
     g.add_argument("--full", dest="sizes", action="store_const", const="full", help="the paper's sizes")
     g.add_argument("--sizes", dest="sizes", choices=sorted(SIZES), help=argparse.SUPPRESS)
-    sp.add_argument("--out", metavar="DIR", help="output directory (default runs/reproduce-quick or "
-                                                 "runs/reproduce-full); re-running resumes")
+    sp.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output directory (default runs/reproduce-quick or runs/reproduce-full); re-running resumes",
+    )
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--scenarios", metavar="DIR", help="directory of the paper-n*.yaml and authors-n*.yaml "
-                                                       "scenarios (default: the repository's scenarios/)")
+    sp.add_argument(
+        "--scenarios",
+        metavar="DIR",
+        help="directory of the paper-n*.yaml and authors-n*.yaml scenarios (default: the repository's scenarios/)",
+    )
     sp.set_defaults(fn=cmd_reproduce, sizes=None)
 
 

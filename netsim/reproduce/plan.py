@@ -2,6 +2,7 @@
 :class:`~netsim.reproduce.steps.StepRunner`, in the layout described in :mod:`netsim.reproduce`.
 ``--quick`` and ``--full`` differ only in :class:`Sizes`. The figures and tables are built by
 :mod:`analysis.paper` from the directories the ``netsim run``, ``tune`` and ``ablate`` steps write."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,34 +27,69 @@ class Sizes:
     """How much to run. ``None`` frames: the scenarios' own (1000 frames of 1 ms)."""
 
     name: str
-    n15_episodes: int            # item 2 (and the N = 15 column of items 4, 6, 7)
-    density_episodes: int        # items 4, 6, 7 at N = 10 and 20
-    sensitivity_episodes: int    # item 5, per train x execution cell
-    interarrival_episodes: int   # item 1, per (plant, inter-arrival) point (x 15 plants)
-    frames: int | None           # every run and tuning except the trace and the ablation
+    n15_episodes: int  # item 2 (and the N = 15 column of items 4, 6, 7)
+    density_episodes: int  # items 4, 6, 7 at N = 10 and 20
+    sensitivity_episodes: int  # item 5, per train x execution cell
+    interarrival_episodes: int  # item 1, per (plant, inter-arrival) point (x 15 plants)
+    frames: int | None  # every run and tuning except the trace and the ablation
     tune_trials: int
     tune_startup: int
     tune_candidates: int
     tune_episodes: int
     ablation_episodes: int
     ablation_frames: int | None
-    trace_frames: int = 200      # item 3: the paper's first 200 ms
-    resamples: int = 2000        # bootstrap resamples of every interval
+    trace_frames: int = 200  # item 3: the paper's first 200 ms
+    resamples: int = 2000  # bootstrap resamples of every interval
     interarrival_ms: tuple[int, ...] = tuple(range(1, 11))
 
 
-FULL = Sizes("full", n15_episodes=9000, density_episodes=2000, sensitivity_episodes=2000,
-             interarrival_episodes=200, frames=None, tune_trials=400, tune_startup=100,
-             tune_candidates=24, tune_episodes=20, ablation_episodes=500, ablation_frames=None)
-QUICK = Sizes("quick", n15_episodes=32, density_episodes=16, sensitivity_episodes=12,
-              interarrival_episodes=4, frames=400, tune_trials=12, tune_startup=6,
-              tune_candidates=24, tune_episodes=4, ablation_episodes=8, ablation_frames=200,
-              resamples=500)
+FULL = Sizes(
+    "full",
+    n15_episodes=9000,
+    density_episodes=2000,
+    sensitivity_episodes=2000,
+    interarrival_episodes=200,
+    frames=None,
+    tune_trials=400,
+    tune_startup=100,
+    tune_candidates=24,
+    tune_episodes=20,
+    ablation_episodes=500,
+    ablation_frames=None,
+)
+QUICK = Sizes(
+    "quick",
+    n15_episodes=32,
+    density_episodes=16,
+    sensitivity_episodes=12,
+    interarrival_episodes=4,
+    frames=400,
+    tune_trials=12,
+    tune_startup=6,
+    tune_candidates=24,
+    tune_episodes=4,
+    ablation_episodes=8,
+    ablation_frames=200,
+    resamples=500,
+)
 # Hidden --sizes tiny: the whole pipeline in about 25 s, a smoke test while editing analysis/.
-TINY = Sizes("tiny", n15_episodes=4, density_episodes=3, sensitivity_episodes=3,
-             interarrival_episodes=2, frames=60, tune_trials=3, tune_startup=2, tune_candidates=4,
-             tune_episodes=2, ablation_episodes=2, ablation_frames=40, trace_frames=60, resamples=50,
-             interarrival_ms=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+TINY = Sizes(
+    "tiny",
+    n15_episodes=4,
+    density_episodes=3,
+    sensitivity_episodes=3,
+    interarrival_episodes=2,
+    frames=60,
+    tune_trials=3,
+    tune_startup=2,
+    tune_candidates=4,
+    tune_episodes=2,
+    ablation_episodes=2,
+    ablation_frames=40,
+    trace_frames=60,
+    resamples=50,
+    interarrival_ms=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+)
 SIZES = {s.name: s for s in (QUICK, FULL, TINY)}
 
 
@@ -74,8 +110,10 @@ class Reproduction(StepRunner):
         return mine
 
     def refusal(self, old: dict) -> str:
-        return (f"--out {self.out}: holds a --{old.get('name', '?')} reproduction; choose another --out "
-                f"for --{self.sizes.name}")
+        return (
+            f"--out {self.out}: holds a --{old.get('name', '?')} reproduction; choose another --out "
+            f"for --{self.sizes.name}"
+        )
 
     def step_info(self) -> dict:
         return {"sizes": self.sizes.name}
@@ -118,18 +156,42 @@ class Reproduction(StepRunner):
         """A command as the report shows it: DIR and scenarios/ instead of absolute paths."""
         return super().shown([a.replace(str(self.scenarios), "scenarios") for a in argv])
 
-    def run(self, step: str, scenario: str, out: Path, episodes: int, *extra: str,
-            frames: int | None = None) -> None:
-        argv = ["run", scenario, "--out", str(out), "--episodes", str(episodes),
-                "--batch", str(self.batch(episodes, scenario)), "--quiet", *self.frames_set(frames), *extra,
-                *self.common()]
+    def run(self, step: str, scenario: str, out: Path, episodes: int, *extra: str, frames: int | None = None) -> None:
+        argv = [
+            "run",
+            scenario,
+            "--out",
+            str(out),
+            "--episodes",
+            str(episodes),
+            "--batch",
+            str(self.batch(episodes, scenario)),
+            "--quiet",
+            *self.frames_set(frames),
+            *extra,
+            *self.common(),
+        ]
         self.netsim(step, argv, out)
 
     def tune(self, step: str, scenario: str, out: Path) -> None:
         s = self.sizes
-        argv = ["tune", scenario, "--out", str(out), "--trials", str(s.tune_trials), "--startup",
-                str(s.tune_startup), "--candidates", str(s.tune_candidates), "--episodes",
-                str(s.tune_episodes), "--quiet", *self.frames_set(s.frames), *self.common()]
+        argv = [
+            "tune",
+            scenario,
+            "--out",
+            str(out),
+            "--trials",
+            str(s.tune_trials),
+            "--startup",
+            str(s.tune_startup),
+            "--candidates",
+            str(s.tune_candidates),
+            "--episodes",
+            str(s.tune_episodes),
+            "--quiet",
+            *self.frames_set(s.frames),
+            *self.common(),
+        ]
         self.netsim(step, argv, out)
 
     # ---- layout -----------------------------------------------------------------------------
@@ -148,40 +210,74 @@ class Reproduction(StepRunner):
     # ---- the steps --------------------------------------------------------------------------
     def build_steps(self) -> list[Step]:
         s = self.sizes
-        steps = [Step("item1-interarrival", "Plant response to the inter-arrival time (Ideal, 2 plants x "
-                      f"{len(s.interarrival_ms)} inter-arrival times)", self.step_interarrival, "1")]
+        steps = [
+            Step(
+                "item1-interarrival",
+                "Plant response to the inter-arrival time (Ideal, 2 plants x "
+                f"{len(s.interarrival_ms)} inter-arrival times)",
+                self.step_interarrival,
+                "1",
+            )
+        ]
         for p in PROFILES:
-            steps.append(Step(f"runs/{p}-n15", f"All protocols, {p} profile, N = 15",
-                              self._run_step(p, 15, s.n15_episodes), "2, 4, 6, 7"))
-        steps += [Step("tune/paper-n15", "Tune CADIC on paper-n15", lambda: self.tune(
-                           "tune/paper-n15", self.scenario("paper", 15), self.out / "tune/paper-n15"), "2"),
-                  Step("runs/paper-n15-retuned", "CADIC, CADIC (Modified) re-tuned, paper profile, N = 15",
-                       self.step_retuned, "2"),
-                  Step("item2-n15", "Item 2: cost and BLER CCDFs at N = 15", self.step_item2, "2"),
-                  Step("runs/trace-cadic", "One traced episode of CADIC, authors profile", self.step_trace, "3"),
-                  Step("item3-cadic", "Item 3: CADIC policy and one plant's trace", self.step_item3, "3")]
+            steps.append(
+                Step(
+                    f"runs/{p}-n15",
+                    f"All protocols, {p} profile, N = 15",
+                    self._run_step(p, 15, s.n15_episodes),
+                    "2, 4, 6, 7",
+                )
+            )
+        steps += [
+            Step(
+                "tune/paper-n15",
+                "Tune CADIC on paper-n15",
+                lambda: self.tune("tune/paper-n15", self.scenario("paper", 15), self.out / "tune/paper-n15"),
+                "2",
+            ),
+            Step(
+                "runs/paper-n15-retuned",
+                "CADIC, CADIC (Modified) re-tuned, paper profile, N = 15",
+                self.step_retuned,
+                "2",
+            ),
+            Step("item2-n15", "Item 2: cost and BLER CCDFs at N = 15", self.step_item2, "2"),
+            Step("runs/trace-cadic", "One traced episode of CADIC, authors profile", self.step_trace, "3"),
+            Step("item3-cadic", "Item 3: CADIC policy and one plant's trace", self.step_item3, "3"),
+        ]
         for p in PROFILES:
             for n in (10, 20):
-                steps.append(Step(f"runs/{p}-n{n}", f"All protocols, {p} profile, N = {n}",
-                                  self._run_step(p, n, s.density_episodes), "4, 6, 7"))
+                steps.append(
+                    Step(
+                        f"runs/{p}-n{n}",
+                        f"All protocols, {p} profile, N = {n}",
+                        self._run_step(p, n, s.density_episodes),
+                        "4, 6, 7",
+                    )
+                )
         steps.append(Step("item4-density", "Item 4: 99% and 99.9% cost vs N", self.step_item4, "4"))
         for n in DENSITIES:
             key = f"tune/authors-n{n}"
-            steps.append(Step(key, f"Tune CADIC on authors-n{n}",
-                              (lambda k=key, n=n: self.tune(k, self.scenario("authors", n), self.out / k)), "5"))
-        steps += [Step("item5-sensitivity", "Item 5: train N x execution N", self.step_item5, "5"),
-                  Step("item6-execution-cost", "Item 6: execution cost from the trace counters",
-                       self.step_item6, "6"),
-                  Step("item7-usage", "Item 7: sub-band balance, transmissions relative to SISA",
-                       self.step_item7, "7"),
-                  Step("ablation", "Ablation authors-n15 -> paper-n15", self.step_ablation, "ablation")]
+            steps.append(
+                Step(
+                    key,
+                    f"Tune CADIC on authors-n{n}",
+                    (lambda k=key, n=n: self.tune(k, self.scenario("authors", n), self.out / k)),
+                    "5",
+                )
+            )
+        steps += [
+            Step("item5-sensitivity", "Item 5: train N x execution N", self.step_item5, "5"),
+            Step("item6-execution-cost", "Item 6: execution cost from the trace counters", self.step_item6, "6"),
+            Step("item7-usage", "Item 7: sub-band balance, transmissions relative to SISA", self.step_item7, "7"),
+            Step("ablation", "Ablation authors-n15 -> paper-n15", self.step_ablation, "ablation"),
+        ]
         self.steps = steps
         return steps
 
     def _run_step(self, profile: str, n: int, episodes: int) -> Callable[[], None]:
         key = f"runs/{profile}-n{n}"
-        return lambda: self.run(key, self.scenario(profile, n), self.out / key, episodes,
-                                frames=self.sizes.frames)
+        return lambda: self.run(key, self.scenario(profile, n), self.out / key, episodes, frames=self.sizes.frames)
 
     def step_interarrival(self) -> None:
         from analysis import paper
@@ -191,34 +287,72 @@ class Reproduction(StepRunner):
         for plant in (1, 2):
             for k in s.interarrival_ms:
                 d = self.interarrival_dir(plant, k)
-                self.run("item1-interarrival", self.scenario("paper", 15), d, s.interarrival_episodes,
-                         "--protocols", "ideal", "--set", f"control.sample_periods_frames=[{k}, {k}]",
-                         "--set", f"control.plant1_probability={1 if plant == 1 else 0}", frames=s.frames)
+                self.run(
+                    "item1-interarrival",
+                    self.scenario("paper", 15),
+                    d,
+                    s.interarrival_episodes,
+                    "--protocols",
+                    "ideal",
+                    "--set",
+                    f"control.sample_periods_frames=[{k}, {k}]",
+                    "--set",
+                    f"control.plant1_probability={1 if plant == 1 else 0}",
+                    frames=s.frames,
+                )
                 runs[(plant, k)] = d
         paper.item1_interarrival(runs, self.out / "item1-interarrival", s.resamples, rel="item1-interarrival/")
 
     def step_retuned(self) -> None:
         key = "runs/paper-n15-retuned"
         best = self.out / "tune/paper-n15/best.yaml"
-        self.run(key, self.scenario("paper", 15), self.out / key, self.sizes.n15_episodes,
-                 "--protocols", "cadic,cadic_m", "--set-file", str(best), frames=self.sizes.frames)
+        self.run(
+            key,
+            self.scenario("paper", 15),
+            self.out / key,
+            self.sizes.n15_episodes,
+            "--protocols",
+            "cadic,cadic_m",
+            "--set-file",
+            str(best),
+            frames=self.sizes.frames,
+        )
 
     def step_item2(self) -> None:
         from analysis import paper
 
-        profiles = {"authors": {"run": self.run_dir("authors", 15)},
-                    "paper": {"run": self.run_dir("paper", 15),
-                              "extra": [(self.out / "runs/paper-n15-retuned",
-                                         {"cadic": "cadic (re-tuned)", "cadic_m": "cadic_m (re-tuned)"})]}}
+        profiles = {
+            "authors": {"run": self.run_dir("authors", 15)},
+            "paper": {
+                "run": self.run_dir("paper", 15),
+                "extra": [
+                    (
+                        self.out / "runs/paper-n15-retuned",
+                        {"cadic": "cadic (re-tuned)", "cadic_m": "cadic_m (re-tuned)"},
+                    )
+                ],
+            },
+        }
         retuned = paper.read_params(self.out / "tune/paper-n15/best.yaml")
         pareto = "tune/paper-n15/pareto.png" if (self.out / "tune/paper-n15/pareto.png").exists() else None
-        paper.item2_n15(profiles, self.out / "item2-n15", self.sizes.resamples, rel="item2-n15/",
-                        retuned=retuned, pareto=pareto)
+        paper.item2_n15(
+            profiles, self.out / "item2-n15", self.sizes.resamples, rel="item2-n15/", retuned=retuned, pareto=pareto
+        )
 
     def step_trace(self) -> None:
         key = "runs/trace-cadic"
-        self.run(key, self.scenario("authors", 15), self.out / key, 1, "--protocols", "cadic", "--trace",
-                 "--set", "trace.lanes=[0]", frames=self.sizes.trace_frames)
+        self.run(
+            key,
+            self.scenario("authors", 15),
+            self.out / key,
+            1,
+            "--protocols",
+            "cadic",
+            "--trace",
+            "--set",
+            "trace.lanes=[0]",
+            frames=self.sizes.trace_frames,
+        )
 
     def step_item3(self) -> None:
         import yaml
@@ -228,15 +362,19 @@ class Reproduction(StepRunner):
         sc = yaml.safe_load((self.out / "runs/trace-cadic/scenario.yaml").read_text())
         c = sc["protocol"]["cadic"]
         params = {"k0": c["k0"], "k1": c["k1"], "thresholds": c["thresholds"]}
-        paper.item3_cadic(self.out / "runs/trace-cadic", self.out / "item3-cadic", params,
-                          p_max_dbm=sc["radio"]["p_max_dbm"], min_power_dbm=c["min_power_dbm"],
-                          rel="item3-cadic/")
+        paper.item3_cadic(
+            self.out / "runs/trace-cadic",
+            self.out / "item3-cadic",
+            params,
+            p_max_dbm=sc["radio"]["p_max_dbm"],
+            min_power_dbm=c["min_power_dbm"],
+            rel="item3-cadic/",
+        )
 
     def step_item4(self) -> None:
         from analysis import paper
 
-        paper.item4_density(self.density_runs(), self.out / "item4-density", self.sizes.resamples,
-                            rel="item4-density/")
+        paper.item4_density(self.density_runs(), self.out / "item4-density", self.sizes.resamples, rel="item4-density/")
 
     def step_item5(self) -> None:
         import yaml
@@ -253,40 +391,77 @@ class Reproduction(StepRunner):
             f = self.out / "item5-sensitivity" / f"params-train-n{tr}.yaml"
             f.parent.mkdir(parents=True, exist_ok=True)
             if not f.exists():  # fixed once written: the cell runs depend on it
-                files.atomic_write(f, f"# lowest mean cost of tune/authors-n{tr} (trial {number})\n"
-                                 + yaml.safe_dump(overrides_of(p), sort_keys=False, default_flow_style=None))
+                files.atomic_write(
+                    f,
+                    f"# lowest mean cost of tune/authors-n{tr} (trial {number})\n"
+                    + yaml.safe_dump(overrides_of(p), sort_keys=False, default_flow_style=None),
+                )
             params[tr] = paper.read_params(f)
         cells = {}
         for tr in DENSITIES:
             for te in DENSITIES:
                 d = self.sensitivity_dir(tr, te)
-                self.run("item5-sensitivity", self.scenario("authors", te), d, s.sensitivity_episodes,
-                         "--protocols", "cadic", "--set-file",
-                         str(self.out / "item5-sensitivity" / f"params-train-n{tr}.yaml"), frames=s.frames)
+                self.run(
+                    "item5-sensitivity",
+                    self.scenario("authors", te),
+                    d,
+                    s.sensitivity_episodes,
+                    "--protocols",
+                    "cadic",
+                    "--set-file",
+                    str(self.out / "item5-sensitivity" / f"params-train-n{tr}.yaml"),
+                    frames=s.frames,
+                )
                 cells[(tr, te)] = d
         reference = {n: self.run_dir("authors", n) for n in DENSITIES}
-        paper.item5_sensitivity(cells, params, self.out / "item5-sensitivity", s.resamples,
-                                rel="item5-sensitivity/", reference=reference, chosen=chosen,
-                                pareto={n: f"tune/authors-n{n}/pareto.png" for n in DENSITIES
-                                        if (self.out / f"tune/authors-n{n}/pareto.png").exists()})
+        paper.item5_sensitivity(
+            cells,
+            params,
+            self.out / "item5-sensitivity",
+            s.resamples,
+            rel="item5-sensitivity/",
+            reference=reference,
+            chosen=chosen,
+            pareto={
+                n: f"tune/authors-n{n}/pareto.png"
+                for n in DENSITIES
+                if (self.out / f"tune/authors-n{n}/pareto.png").exists()
+            },
+        )
 
     def step_item6(self) -> None:
         from analysis import paper
 
-        paper.item6_execution_cost(self.density_runs(), self.out / "item6-execution-cost",
-                                   rel="item6-execution-cost/")
+        paper.item6_execution_cost(self.density_runs(), self.out / "item6-execution-cost", rel="item6-execution-cost/")
 
     def step_item7(self) -> None:
         from analysis import paper
 
-        paper.item7_usage({p: self.run_dir(p, 20) for p in PROFILES}, self.density_runs(),
-                          self.out / "item7-usage", self.sizes.resamples, rel="item7-usage/")
+        paper.item7_usage(
+            {p: self.run_dir(p, 20) for p in PROFILES},
+            self.density_runs(),
+            self.out / "item7-usage",
+            self.sizes.resamples,
+            rel="item7-usage/",
+        )
 
     def step_ablation(self) -> None:
         s = self.sizes
         out = self.out / "ablation"
-        argv = ["ablate", self.scenario("authors", 15), self.scenario("paper", 15), "--episodes",
-                str(s.ablation_episodes), "--out", str(out), "--quiet", "--resamples", str(s.resamples),
-                "--set", f"batch={self.batch(s.ablation_episodes, self.scenario('authors', 15))}",
-                *self.frames_set(s.ablation_frames), *self.common()]
+        argv = [
+            "ablate",
+            self.scenario("authors", 15),
+            self.scenario("paper", 15),
+            "--episodes",
+            str(s.ablation_episodes),
+            "--out",
+            str(out),
+            "--quiet",
+            "--resamples",
+            str(s.resamples),
+            "--set",
+            f"batch={self.batch(s.ablation_episodes, self.scenario('authors', 15))}",
+            *self.frames_set(s.ablation_frames),
+            *self.common(),
+        ]
         self.netsim("ablation", argv, out)

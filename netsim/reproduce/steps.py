@@ -8,6 +8,7 @@ same directory is refused.
 A plan subclasses :class:`StepRunner` and gives :meth:`~StepRunner.build_steps`,
 :meth:`~StepRunner.identity` and :meth:`~StepRunner.refusal` (the paper's plan:
 :class:`netsim.reproduce.plan.Reproduction`)."""
+
 from __future__ import annotations
 
 import contextlib
@@ -16,7 +17,7 @@ import shlex
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from netsim import files
@@ -31,15 +32,15 @@ LOG_FILE = "reproduce.log"
 
 @dataclass
 class Step:
-    key: str                      # subdirectory of DIR
+    key: str  # subdirectory of DIR
     title: str
     fn: Callable[[], None]
-    items: str = ""               # which paper items use it
+    items: str = ""  # which paper items use it
 
 
 def now() -> str:
     """The local time, ISO 8601 to the second (markers and reports)."""
-    return datetime.now(timezone.utc).astimezone().isoformat(timespec="seconds")
+    return datetime.now(UTC).astimezone().isoformat(timespec="seconds")
 
 
 @dataclass
@@ -113,8 +114,9 @@ class StepRunner:
             old["invocations"] = old.get("invocations", 0) + 1
             files.atomic_write(state, json.dumps(old, indent=2))
         else:
-            files.atomic_write(state, json.dumps({self.IDENTITY_KEY: mine, "started": now(), "invocations": 1},
-                                                 indent=2))
+            files.atomic_write(
+                state, json.dumps({self.IDENTITY_KEY: mine, "started": now(), "invocations": 1}, indent=2)
+            )
 
     def execute(self) -> list[dict]:
         """Run every step not finished before; returns one status dict per step."""
@@ -148,9 +150,16 @@ class StepRunner:
                 files.atomic_write(partial, json.dumps(before))
                 raise
             seconds = before["seconds"] + time.perf_counter() - t0
-            info = {"step": st.key, "title": st.title, "items": st.items, "seconds": round(seconds, 3),
-                    "invocations": before["invocations"] + 1, "commands": self._commands.get(st.key, []),
-                    "finished": now(), **self.step_info()}
+            info = {
+                "step": st.key,
+                "title": st.title,
+                "items": st.items,
+                "seconds": round(seconds, 3),
+                "invocations": before["invocations"] + 1,
+                "commands": self._commands.get(st.key, []),
+                "finished": now(),
+                **self.step_info(),
+            }
             files.atomic_write(marker, json.dumps(info, indent=2))
             if partial.exists():
                 partial.unlink()

@@ -65,22 +65,53 @@ trials), :mod:`~netsim.tune.pareto` (the Pareto set and the choice rule),
 :mod:`~netsim.tune.storage` (study storage, setup fingerprint, sampler), :mod:`~netsim.tune.outputs`
 (the files of DIR) and :mod:`~netsim.tune.command` (``netsim tune``).
 """
+
 from __future__ import annotations
 
 from netsim.tune.command import DESCRIPTION, EPILOG, PROTOCOL_CHOICES, STARTUP_BATCH, add_parser, cmd_tune
-from netsim.tune.lanes import (MAX_LANES_PER_TASK, STAT_KEYS, Evaluator, episode_chunks, evaluate_chunk,
-                               objective_values, trial_statistics)
+from netsim.tune.lanes import (
+    MAX_LANES_PER_TASK,
+    STAT_KEYS,
+    Evaluator,
+    episode_chunks,
+    evaluate_chunk,
+    objective_values,
+    trial_statistics,
+)
 from netsim.tune.outputs import trial_rows, write_outputs
 from netsim.tune.pareto import choose, pareto_mask
 from netsim.tune.space import K0_RANGE, K1_HIGH, open_low, overrides_of, params_of, suggest_params, threshold_high
-from netsim.tune.storage import (OWNER_ATTR, SETUP_ATTR, fail_stale_trials, make_sampler, open_storage,
-                                 setup_fingerprint)
+from netsim.tune.storage import OWNER_ATTR, SETUP_ATTR, fail_stale_trials, make_sampler, open_storage, setup_fingerprint
 
 __all__ = [
-    "DESCRIPTION", "EPILOG", "PROTOCOL_CHOICES", "STARTUP_BATCH", "add_parser", "cmd_tune",
-    "MAX_LANES_PER_TASK", "STAT_KEYS", "Evaluator", "episode_chunks", "evaluate_chunk", "objective_values",
+    "DESCRIPTION",
+    "EPILOG",
+    "PROTOCOL_CHOICES",
+    "STARTUP_BATCH",
+    "add_parser",
+    "cmd_tune",
+    "MAX_LANES_PER_TASK",
+    "STAT_KEYS",
+    "Evaluator",
+    "episode_chunks",
+    "evaluate_chunk",
+    "objective_values",
     "trial_statistics",
-    "trial_rows", "write_outputs", "choose", "pareto_mask",
-    "K0_RANGE", "K1_HIGH", "open_low", "overrides_of", "params_of", "suggest_params", "threshold_high",
-    "OWNER_ATTR", "SETUP_ATTR", "fail_stale_trials", "make_sampler", "open_storage", "setup_fingerprint",
+    "trial_rows",
+    "write_outputs",
+    "choose",
+    "pareto_mask",
+    "K0_RANGE",
+    "K1_HIGH",
+    "open_low",
+    "overrides_of",
+    "params_of",
+    "suggest_params",
+    "threshold_high",
+    "OWNER_ATTR",
+    "SETUP_ATTR",
+    "fail_stale_trials",
+    "make_sampler",
+    "open_storage",
+    "setup_fingerprint",
 ]

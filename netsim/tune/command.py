@@ -1,4 +1,5 @@
 """``netsim tune``: the command line and the study loop (ask a batch, evaluate it, tell it)."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,13 +13,22 @@ from pathlib import Path
 import numpy as np
 
 from netsim import config, files, memory, runner
-from netsim.argtypes import nonnegative_int as _nonnegative_int, positive_int as _positive_int
+from netsim.argtypes import nonnegative_int as _nonnegative_int
+from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 from netsim.tune.lanes import Evaluator, objective_values, trial_statistics
 from netsim.tune.outputs import write_outputs
 from netsim.tune.space import suggest_params
-from netsim.tune.storage import (OWNER_ATTR, SETUP_ATTR, _diff_keys, _one_line, fail_stale_trials,
-                                 make_sampler, open_storage, setup_fingerprint)
+from netsim.tune.storage import (
+    OWNER_ATTR,
+    SETUP_ATTR,
+    _diff_keys,
+    _one_line,
+    fail_stale_trials,
+    make_sampler,
+    open_storage,
+    setup_fingerprint,
+)
 
 PROTOCOL_CHOICES = ("cadic", "cadic_m")
 STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a time
@@ -53,36 +63,70 @@ example:
 
 
 def add_parser(sub, scenario_args) -> None:
-    sp = sub.add_parser("tune", help="tune CADIC's parameters with multi-objective TPE (Optuna)",
-                        description=DESCRIPTION, epilog=EPILOG,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp = sub.add_parser(
+        "tune",
+        help="tune CADIC's parameters with multi-objective TPE (Optuna)",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     scenario_args(sp, with_run_flags=False)
-    sp.add_argument("--trials", type=_positive_int, default=400,
-                    help="finished trials the study should hold in total (default 400)")
-    sp.add_argument("--startup", type=_nonnegative_int, default=100,
-                    help="random start-up trials before TPE (default 100)")
-    sp.add_argument("--candidates", type=_positive_int, default=24,
-                    help="TPE candidates per suggestion, n_ei_candidates (default 24)")
-    sp.add_argument("--episodes", type=_positive_int, default=20,
-                    help="episodes 0..E-1 per trial, the same for every trial (default 20)")
-    sp.add_argument("--seed", type=_nonnegative_int, default=None,
-                    help="TPE sampler seed (default: the scenario's seed; the episodes always use the "
-                         "scenario's seed, change it with --set seed=...)")
-    sp.add_argument("--storage", metavar="URL",
-                    help="Optuna RDB URL (sqlite:///tune.db, postgresql://user@host/db, ...) or a "
-                         "*.journal file (default: DIR/study.journal)")
+    sp.add_argument(
+        "--trials", type=_positive_int, default=400, help="finished trials the study should hold in total (default 400)"
+    )
+    sp.add_argument(
+        "--startup", type=_nonnegative_int, default=100, help="random start-up trials before TPE (default 100)"
+    )
+    sp.add_argument(
+        "--candidates",
+        type=_positive_int,
+        default=24,
+        help="TPE candidates per suggestion, n_ei_candidates (default 24)",
+    )
+    sp.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=20,
+        help="episodes 0..E-1 per trial, the same for every trial (default 20)",
+    )
+    sp.add_argument(
+        "--seed",
+        type=_nonnegative_int,
+        default=None,
+        help="TPE sampler seed (default: the scenario's seed; the episodes always use the "
+        "scenario's seed, change it with --set seed=...)",
+    )
+    sp.add_argument(
+        "--storage",
+        metavar="URL",
+        help="Optuna RDB URL (sqlite:///tune.db, postgresql://user@host/db, ...) or a "
+        "*.journal file (default: DIR/study.journal)",
+    )
     sp.add_argument("--study", metavar="NAME", help="study name (default tune-NAME[-cadic_m])")
     sp.add_argument("--out", metavar="DIR", help="output directory (default runs/<study name>)")
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--objective", choices=("raw", "log"), default="raw",
-                    help="statistics of the cost (raw, the paper's) or of log10(cost); see below")
+    sp.add_argument(
+        "--objective",
+        choices=("raw", "log"),
+        default="raw",
+        help="statistics of the cost (raw, the paper's) or of log10(cost); see below",
+    )
     sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
-    sp.add_argument("--trial-batch", type=_positive_int, default=16, metavar="B",
-                    help="trials asked and evaluated together over one world (default 16; the random "
-                         "start-up trials max(B, 64) at a time)")
-    sp.add_argument("--engine", choices=("lanes", "variants"), default="lanes",
-                    help="lanes: the batch's trials as lanes of one network (fast, default); "
-                         "variants: one network per trial (reference)")
+    sp.add_argument(
+        "--trial-batch",
+        type=_positive_int,
+        default=16,
+        metavar="B",
+        help="trials asked and evaluated together over one world (default 16; the random "
+        "start-up trials max(B, 64) at a time)",
+    )
+    sp.add_argument(
+        "--engine",
+        choices=("lanes", "variants"),
+        default="lanes",
+        help="lanes: the batch's trials as lanes of one network (fast, default); "
+        "variants: one network per trial (reference)",
+    )
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.set_defaults(fn=cmd_tune)
 
@@ -96,7 +140,9 @@ def cmd_tune(args) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, _overrides(args))
-    memory.check(sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol])  # refuse before any output
+    memory.check(
+        sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol]
+    )  # refuse before any output
     protocol = args.protocol
     study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")
     out = Path(args.out or f"runs/{study_name}")
@@ -115,8 +161,9 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
     protocol, objective, E = args.protocol, args.objective, args.episodes
     storage, storage_desc = open_storage(args.storage, out)
     try:
-        study = optuna.create_study(study_name=study_name, storage=storage, load_if_exists=True,
-                                    directions=["minimize", "minimize"])
+        study = optuna.create_study(
+            study_name=study_name, storage=storage, load_if_exists=True, directions=["minimize", "minimize"]
+        )
     except Exception as exc:
         raise UserError(f"--storage {storage_desc}: cannot open study {study_name} ({_one_line(exc)})") from None
     if len(study.directions) != 2 or any(d != optuna.study.StudyDirection.MINIMIZE for d in study.directions):
@@ -129,23 +176,41 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         study.set_user_attr(SETUP_ATTR, setup)
     elif old != setup:
         keys = ", ".join(_diff_keys(old, setup)[:4])
-        raise UserError(f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
-                        f"use the same ones, or another --study / --out")
+        raise UserError(
+            f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
+            f"use the same ones, or another --study / --out"
+        )
     files.atomic_write(out / "scenario.yaml", sc.to_yaml())
     stale = fail_stale_trials(study, storage)
 
     seed = sc.seed if args.seed is None else args.seed
     workers = args.workers or os.cpu_count() or 1
     owner = f"{socket.gethostname()}:{os.getpid()}"
-    meta = {"study": study_name, "storage": storage_desc, "scenario": str(args.scenario),
-            "scenario_name": sc.name, "seed": sc.seed, "episodes": E, "frames": sc.frames,
-            "n_subnets": sc.deployment.n_subnets, "protocol": protocol, "objective": objective,
-            "trials_target": args.trials, "sampler": {"name": "TPESampler", "seed": seed,
-                                                      "n_startup_trials": args.startup,
-                                                      "n_ei_candidates": args.candidates,
-                                                      "multivariate": False, "constant_liar": True,
-                                                      "reseeded": "per batch from (seed, finished trials)"},
-            "trial_batch": args.trial_batch, "workers": workers, "engine": args.engine}
+    meta = {
+        "study": study_name,
+        "storage": storage_desc,
+        "scenario": str(args.scenario),
+        "scenario_name": sc.name,
+        "seed": sc.seed,
+        "episodes": E,
+        "frames": sc.frames,
+        "n_subnets": sc.deployment.n_subnets,
+        "protocol": protocol,
+        "objective": objective,
+        "trials_target": args.trials,
+        "sampler": {
+            "name": "TPESampler",
+            "seed": seed,
+            "n_startup_trials": args.startup,
+            "n_ei_candidates": args.candidates,
+            "multivariate": False,
+            "constant_liar": True,
+            "reseeded": "per batch from (seed, finished trials)",
+        },
+        "trial_batch": args.trial_batch,
+        "workers": workers,
+        "engine": args.engine,
+    }
 
     def n_complete() -> int:
         return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
@@ -159,8 +224,15 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
 
     resumed = n_complete()
     evaluator = Evaluator(sc, protocol, E, workers, args.engine)
-    bar = tqdm(total=args.trials, initial=min(resumed, args.trials), unit="trial", desc=study_name,
-               disable=args.quiet, dynamic_ncols=True, file=sys.stderr)
+    bar = tqdm(
+        total=args.trials,
+        initial=min(resumed, args.trials),
+        unit="trial",
+        desc=study_name,
+        disable=args.quiet,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )
     bar.set_postfix(best_so_far())
     evaluated, t_eval, pending = 0, 0.0, []
     t0 = time.perf_counter()
@@ -207,11 +279,19 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         evaluator.close()
         seconds = time.perf_counter() - t0
         speed = evaluated * E / t_eval if t_eval > 0 else float("nan")
-        meta.update({"trials_evaluated_now": evaluated, "trials_resumed": resumed, "stale_trials_failed": stale,
-                     "seconds_last_invocation": round(seconds, 3), "seconds_evaluating": round(t_eval, 3),
-                     "trial_episodes_per_second": None if math.isnan(speed) else round(speed, 3),
-                     "worker_cpu_seconds": round(evaluator.cpu_seconds, 3),
-                     "interrupted": interrupted, "versions": runner.versions()})
+        meta.update(
+            {
+                "trials_evaluated_now": evaluated,
+                "trials_resumed": resumed,
+                "stale_trials_failed": stale,
+                "seconds_last_invocation": round(seconds, 3),
+                "seconds_evaluating": round(t_eval, 3),
+                "trial_episodes_per_second": None if math.isnan(speed) else round(speed, 3),
+                "worker_cpu_seconds": round(evaluator.cpu_seconds, 3),
+                "interrupted": interrupted,
+                "versions": runner.versions(),
+            }
+        )
         log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
         chosen = write_outputs(out, study, sc, L1, objective, protocol, meta, log)
 
@@ -220,22 +300,29 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
     if chosen is not None:
         from analysis.tables import render
 
-        cols = ["number", "k0", "k1"] + [f"z{i}" for i in range(1, L1 + 1)] + \
-               ["objective_mean", "objective_max", "mean_cost", "max_cost", "failed_fraction"]
+        cols = (
+            ["number", "k0", "k1"]
+            + [f"z{i}" for i in range(1, L1 + 1)]
+            + ["objective_mean", "objective_max", "mean_cost", "max_cost", "failed_fraction"]
+        )
         print(f"Pareto set ({len(chosen['pareto_rows'])} trials, objective {objective}):")
         print(render(chosen["pareto_rows"], cols), end="")
         p = {"k0": chosen["k0"], "k1": chosen["k1"], "thresholds": [chosen[f"z{i}"] for i in range(1, L1 + 1)]}
         thr = ", ".join(f"{z:.4g}" for z in p["thresholds"])
-        print(f"chosen: trial {chosen['number']} ({chosen['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
-              f"thresholds = [{thr}]; mean cost {chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g}"
-              f" -> {out / 'best.yaml'}")
+        print(
+            f"chosen: trial {chosen['number']} ({chosen['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
+            f"thresholds = [{thr}]; mean cost {chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g}"
+            f" -> {out / 'best.yaml'}"
+        )
     if evaluated:
-        print(f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s ({seconds:.1f} s with sampling and "
-              f"storage) = {evaluated * E / t_eval:.2f} "
-              f"trial-episodes/s ({sc.frames} frames, N = {sc.deployment.n_subnets}, {evaluator.workers} "
-              f"workers, trial batch {args.trial_batch}, engine {args.engine}); worker CPU "
-              f"{evaluator.cpu_seconds:.1f} s = {evaluated * E / max(evaluator.cpu_seconds, 1e-9):.2f} "
-              f"trial-episodes per CPU second")
+        print(
+            f"speed: {evaluated} trials x {E} episodes in {t_eval:.1f} s ({seconds:.1f} s with sampling and "
+            f"storage) = {evaluated * E / t_eval:.2f} "
+            f"trial-episodes/s ({sc.frames} frames, N = {sc.deployment.n_subnets}, {evaluator.workers} "
+            f"workers, trial batch {args.trial_batch}, engine {args.engine}); worker CPU "
+            f"{evaluator.cpu_seconds:.1f} s = {evaluated * E / max(evaluator.cpu_seconds, 1e-9):.2f} "
+            f"trial-episodes per CPU second"
+        )
     else:
         print("speed: no trial run in this invocation (the study already holds --trials finished trials)")
     return 0

@@ -1,6 +1,7 @@
 """Evaluating trials: batches of parameter sets run over one world per episode chunk, either as the
 lanes of one CADIC network (``engine="lanes"``: lane b*e + j = trial b, episode j) or as one
 network per trial (``engine="variants"``), in a persistent pool of worker processes."""
+
 from __future__ import annotations
 
 import math
@@ -27,16 +28,16 @@ def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol: 
 
     world = TiledWorld(World(scenario, episodes), copies)
     proto = PROTOCOLS.get(protocol)(scenario, lane_params=lane_params)
-    return Simulation(scenario, world.episodes, protocols=[], variants=[(proto.name, proto, scenario)],
-                      world=world)
+    return Simulation(scenario, world.episodes, protocols=[], variants=[(proto.name, proto, scenario)], world=world)
 
 
 def _with_params(data: dict, params: dict):
     return config.build(config.apply_overrides(data, overrides_of(params)), "tune trial")
 
 
-def evaluate_chunk(scenario_data: dict, protocol: str, episodes: list[int], params: list[dict],
-                   engine: str = "lanes") -> tuple[list[int], np.ndarray, np.ndarray]:
+def evaluate_chunk(
+    scenario_data: dict, protocol: str, episodes: list[int], params: list[dict], engine: str = "lanes"
+) -> tuple[list[int], np.ndarray, np.ndarray]:
     """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, N),
     failed (B, e, N))."""
     from netsim.engine.simulation import Simulation
@@ -77,9 +78,13 @@ def trial_statistics(cost: np.ndarray, failed: np.ndarray) -> dict:
     c = np.where(np.isnan(cost), np.inf, np.asarray(cost, float))
     with np.errstate(divide="ignore"):
         lg = np.log10(np.maximum(c, np.finfo(float).tiny))
-    return {"mean_cost": float(c.mean()), "max_cost": float(c.max()),
-            "mean_log10_cost": float(lg.mean()), "max_log10_cost": float(lg.max()),
-            "failed_fraction": float(np.mean(failed))}
+    return {
+        "mean_cost": float(c.mean()),
+        "max_cost": float(c.max()),
+        "mean_log10_cost": float(lg.mean()),
+        "max_log10_cost": float(lg.max()),
+        "failed_fraction": float(np.mean(failed)),
+    }
 
 
 def objective_values(stats: dict, objective: str) -> tuple[float, float]:

@@ -1,5 +1,6 @@
 """The files of a tuning directory: trials.csv, pareto.csv, pareto.png, best.yaml and tune.json,
 rewritten (atomically) from the study after every invocation."""
+
 from __future__ import annotations
 
 import csv
@@ -15,6 +16,7 @@ from netsim.tune.lanes import STAT_KEYS
 from netsim.tune.pareto import choose, pareto_mask
 from netsim.tune.space import overrides_of, params_of
 from netsim.tune.storage import _one_line
+
 
 def trial_rows(trials, n_thresholds: int) -> list[dict]:
     rows = []
@@ -37,8 +39,9 @@ def _csv_text(rows: list[dict], columns: list[str]) -> str:
     return buf.getvalue()
 
 
-def write_outputs(out: Path, study, sc, n_thresholds: int, objective: str, protocol: str,
-                  meta: dict, log: Callable[[str], None]) -> dict | None:
+def write_outputs(
+    out: Path, study, sc, n_thresholds: int, objective: str, protocol: str, meta: dict, log: Callable[[str], None]
+) -> dict | None:
     """trials.csv, pareto.csv, pareto.png, best.yaml, tune.json. Returns the chosen row (or None)."""
     import yaml
     from optuna.trial import TrialState
@@ -84,17 +87,21 @@ def write_outputs(out: Path, study, sc, n_thresholds: int, objective: str, proto
         pm = np.zeros(numbers.max() + 1, bool)
         pm[numbers] = mask
         if objective == "log":  # plot costs: 10**mean log10 is the geometric mean
-            xm, xM = 10.0 ** xm, 10.0 ** xM
-        title = (f"{meta['study']}: {len(rows)} trials, objective {objective}"
-                 + (" (x: geometric mean cost)" if objective == "log" else ""))
+            xm, xM = 10.0**xm, 10.0**xM
+        title = f"{meta['study']}: {len(rows)} trials, objective {objective}" + (
+            " (x: geometric mean cost)" if objective == "log" else ""
+        )
         with files.atomic_path(out / "pareto.png") as tmp:  # plots.save writes PNG whatever the suffix
-            plot_pareto(xm, xM, pm, int(chosen["number"]), tmp, title=title,
-                        log=True if objective == "log" else None)
+            plot_pareto(xm, xM, pm, int(chosen["number"]), tmp, title=title, log=True if objective == "log" else None)
     except Exception as exc:  # a plot must not lose the tables
         log(f"warning: pareto.png not written ({_one_line(exc)})")
 
-    meta["chosen"] = {"trial": chosen["number"], "rule": rule, "params": params,
-                      **{k: chosen[k] for k in ("objective_mean", "objective_max", *STAT_KEYS)}}
+    meta["chosen"] = {
+        "trial": chosen["number"],
+        "rule": rule,
+        "params": params,
+        **{k: chosen[k] for k in ("objective_mean", "objective_max", *STAT_KEYS)},
+    }
     meta["pareto_trials"] = int(mask.sum())
     files.atomic_write(out / "tune.json", json.dumps(meta, indent=2))
     chosen["rule"] = rule

@@ -1,8 +1,10 @@
 """The Pareto set of the finished trials and the rule that chooses one of them (paper: "the
 parameters set that minimizes both objectives")."""
+
 from __future__ import annotations
 
 import numpy as np
+
 
 def pareto_mask(f: np.ndarray) -> np.ndarray:
     """(n,) bool: rows of ``f`` (n, 2) not dominated (<= in both, < in one) by another row."""
@@ -31,5 +33,7 @@ def choose(f: np.ndarray, mask: np.ndarray) -> tuple[int, str]:
     with np.errstate(invalid="ignore"):
         score = np.nan_to_num(((p - lo) / span).sum(axis=1), nan=np.inf)
     k = int(np.argmin(score))
-    return int(idx[k]), (f"no trial minimises both objectives; smallest sum of min-max-normalised "
-                         f"objectives over the Pareto set ({len(idx)} trials, score {score[k]:.4g})")
+    return int(idx[k]), (
+        f"no trial minimises both objectives; smallest sum of min-max-normalised "
+        f"objectives over the Pareto set ({len(idx)} trials, score {score[k]:.4g})"
+    )

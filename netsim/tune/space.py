@@ -1,6 +1,7 @@
 """The tuner's search space (paper: "Bayesian optimization configurations"): k0 in [0, 1], k1 in
 (0, 100], z1 in (k1, 200], z_i in (z_{i-1}, 100 (i + 1)], defined by run (each bound may be the
 trial's previous value), and the conversions of a trial to parameters and scenario keys."""
+
 from __future__ import annotations
 
 import math
@@ -36,11 +37,17 @@ def suggest_params(trial, n_thresholds: int) -> dict:
 def params_of(trial, n_thresholds: int) -> dict:
     """The parameter dict of a finished (frozen) trial."""
     p = trial.params
-    return {"k0": float(p["k0"]), "k1": float(p["k1"]),
-            "thresholds": [float(p[f"z{i}"]) for i in range(1, n_thresholds + 1)]}
+    return {
+        "k0": float(p["k0"]),
+        "k1": float(p["k1"]),
+        "thresholds": [float(p[f"z{i}"]) for i in range(1, n_thresholds + 1)],
+    }
 
 
 def overrides_of(params: dict) -> dict:
     """Dotted scenario keys of a parameter set (what best.yaml holds)."""
-    return {"protocol.cadic.k0": float(params["k0"]), "protocol.cadic.k1": float(params["k1"]),
-            "protocol.cadic.thresholds": [float(z) for z in params["thresholds"]]}
+    return {
+        "protocol.cadic.k0": float(params["k0"]),
+        "protocol.cadic.k1": float(params["k1"]),
+        "protocol.cadic.thresholds": [float(z) for z in params["thresholds"]],
+    }

@@ -1,5 +1,6 @@
 """Where a study lives (an Optuna journal file or RDB URL), what defines it (its setup
 fingerprint, refused if it changes), stale trials of dead processes, and the per-batch sampler."""
+
 from __future__ import annotations
 
 import os
@@ -100,5 +101,6 @@ def make_sampler(seed: int, finished: int, startup: int, candidates: int):
     import optuna
 
     batch_seed = int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(finished)]).generate_state(1)[0])
-    return optuna.samplers.TPESampler(seed=batch_seed, n_startup_trials=startup, n_ei_candidates=candidates,
-                                      multivariate=False, constant_liar=True)
+    return optuna.samplers.TPESampler(
+        seed=batch_seed, n_startup_trials=startup, n_ei_candidates=candidates, multivariate=False, constant_liar=True
+    )

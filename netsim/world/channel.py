@@ -13,6 +13,7 @@ Model variants are chosen by name from three registries:
 - ``SHADOWING``: "correlated" (paper, sigma by LOS state) or "shared" (authors, one sigma).
 - ``FADING``: "rayleigh_ar1" (paper) or "db_ar1" (authors).
 """
+
 from __future__ import annotations
 
 import functools
@@ -26,10 +27,10 @@ import scipy.fft
 from pydantic import Field, field_validator
 from scipy.special import j0
 
-from netsim.timing import FRAME_S
 from netsim.radio import RadioParams
 from netsim.registry import Registry
 from netsim.schema import Section
+from netsim.timing import FRAME_S
 from netsim.world.deployment import DeploymentParams
 
 __all__ = [
@@ -67,25 +68,33 @@ class ChannelParams(Section):
 
     fc_ghz: float = Field(10.0, gt=0, description="carrier frequency", json_schema_extra={"unit": "GHz"})
     clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
-    clutter_size_m: float = Field(10.0, gt=0, description="InF-SL clutter size d_clutter (LOS probability)",
-                                  json_schema_extra={"unit": "m"})
-    min_distance_m: float = Field(1.0, gt=0, description="distances are clamped to at least this in the path loss",
-                                  json_schema_extra={"unit": "m"})
+    clutter_size_m: float = Field(
+        10.0, gt=0, description="InF-SL clutter size d_clutter (LOS probability)", json_schema_extra={"unit": "m"}
+    )
+    min_distance_m: float = Field(
+        1.0,
+        gt=0,
+        description="distances are clamped to at least this in the path loss",
+        json_schema_extra={"unit": "m"},
+    )
     pl_floor_los_1m: bool = Field(False, description="authors' floor: path loss >= PL_LOS(1 m)")
     los: str = Field("stochastic", description="LOS-state model (a name in LOS)")
     shadowing: str = Field("correlated", description="shadowing model (a name in SHADOWING)")
     sigma_los_db: float = Field(4.0, ge=0, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"})
-    sigma_nlos_db: float = Field(5.7, ge=0, description="shadowing std on NLOS links",
-                                 json_schema_extra={"unit": "dB"})
-    sigma_shared_db: float = Field(3.38, ge=0, description="shadowing std of the authors' shared model",
-                                   json_schema_extra={"unit": "dB"})
-    decorrelation_m: float = Field(10.0, gt=0, description="shadowing decorrelation distance",
-                                   json_schema_extra={"unit": "m"})
-    grid_step_m: float = Field(1.0, gt=0, description="grid step of the shadowing field",
-                               json_schema_extra={"unit": "m"})
+    sigma_nlos_db: float = Field(5.7, ge=0, description="shadowing std on NLOS links", json_schema_extra={"unit": "dB"})
+    sigma_shared_db: float = Field(
+        3.38, ge=0, description="shadowing std of the authors' shared model", json_schema_extra={"unit": "dB"}
+    )
+    decorrelation_m: float = Field(
+        10.0, gt=0, description="shadowing decorrelation distance", json_schema_extra={"unit": "m"}
+    )
+    grid_step_m: float = Field(
+        1.0, gt=0, description="grid step of the shadowing field", json_schema_extra={"unit": "m"}
+    )
     fading: str = Field("rayleigh_ar1", description="fading model (a name in FADING)")
     dtype: Literal["float32", "float64"] = Field(
-        "float32", description="float type of the fading state and the gains (float32: about 2x faster)")
+        "float32", description="float type of the fading state and the gains (float32: about 2x faster)"
+    )
 
     @field_validator("los")
     @classmethod
@@ -344,9 +353,7 @@ class _FieldShadowing:
         """Shadowing std (dB) per link, broadcastable to los (R, Nrx, Ntx)."""
         raise NotImplementedError
 
-    def link_db(
-        self, f_rx: np.ndarray, f_tx: np.ndarray, d: np.ndarray, los: np.ndarray
-    ) -> np.ndarray:
+    def link_db(self, f_rx: np.ndarray, f_tx: np.ndarray, d: np.ndarray, los: np.ndarray) -> np.ndarray:
         """Link shadowing (R, Nrx, Ntx) dB from endpoint field values f_rx (R, Nrx), f_tx
         (R, Ntx), distances d (R, Nrx, Ntx) m and LOS states los (R, Nrx, Ntx) bool."""
         e = np.exp(d * (-1.0 / self.params.decorrelation_m))
@@ -604,9 +611,7 @@ class Channel:
         loss = self.pathloss_db(d, los) + self.shadowing_model.link_db(f_rx, f_tx, d, los)
         return loss, np.exp(loss * -_LN10_OVER_10).astype(self.dtype)
 
-    def step(
-        self, ap: np.ndarray, sensor: np.ndarray, actuator: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, ap: np.ndarray, sensor: np.ndarray, actuator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """This frame's (gain_ul, gain_dl), each (R, N, N, L, K) linear, from positions (m)."""
         n = self.n_subnets
         self.d_ul = link_distance(ap, sensor)  # rx AP i, tx sensor j

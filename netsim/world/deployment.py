@@ -8,6 +8,7 @@ lane of a larger batch. Positions are 2-D, in metres, with the factory spanning
 A subnetwork is an AP (the controller) with one sensor (UL device) and one actuator (DL device).
 Devices move rigidly with their AP: ``position = ap + offset`` with a fixed per-episode offset.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -16,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from netsim.timing import FRAME_S
 from netsim.registry import Registry
 from netsim.schema import Section, field_error, increasing
+from netsim.timing import FRAME_S
 
 __all__ = [
     "DeploymentParams",
@@ -35,21 +36,28 @@ class DeploymentParams(Section):
     parameters"; docs/MODEL.md §2, §3). ``mobility`` names a model in ``MOBILITY``."""
 
     n_subnets: int = Field(15, gt=0, description="number of subnetworks N")
-    factory_size_m: float = Field(30.0, gt=0, description="side of the square factory hall",
-                                  json_schema_extra={"unit": "m"})
-    subnet_radius_m: float = Field(2.0, gt=0, description="subnetwork radius; devices lie within it",
-                                   json_schema_extra={"unit": "m"})
+    factory_size_m: float = Field(
+        30.0, gt=0, description="side of the square factory hall", json_schema_extra={"unit": "m"}
+    )
+    subnet_radius_m: float = Field(
+        2.0, gt=0, description="subnetwork radius; devices lie within it", json_schema_extra={"unit": "m"}
+    )
     device_distance_m: tuple[float, float] = Field(
-        (1.0, 2.0), description="(min, max) AP-device distance, drawn uniformly", json_schema_extra={"unit": "m"})
+        (1.0, 2.0), description="(min, max) AP-device distance, drawn uniformly", json_schema_extra={"unit": "m"}
+    )
     speed_mps: float = Field(3.0, ge=0, description="AP speed", json_schema_extra={"unit": "m/s"})
     waypoint_range_m: tuple[float, float] = Field(
-        (2.0, 28.0), description="(lo, hi) per coordinate of the waypoints and initial AP positions",
-        json_schema_extra={"unit": "m"})
+        (2.0, 28.0),
+        description="(lo, hi) per coordinate of the waypoints and initial AP positions",
+        json_schema_extra={"unit": "m"},
+    )
     mobility: str = Field("rrwp", description="mobility model (a name in MOBILITY)")
     drift_target_m: tuple[float, float] = Field(
-        (15.0, 15.0), description="centre-drift mobility: the point the APs head for", json_schema_extra={"unit": "m"})
+        (15.0, 15.0), description="centre-drift mobility: the point the APs head for", json_schema_extra={"unit": "m"}
+    )
     drift_clamp_m: tuple[float, float] = Field(
-        (2.0, 26.0), description="centre-drift mobility: per-coordinate clamp interval", json_schema_extra={"unit": "m"})
+        (2.0, 26.0), description="centre-drift mobility: per-coordinate clamp interval", json_schema_extra={"unit": "m"}
+    )
 
     @field_validator("mobility")
     @classmethod
@@ -76,13 +84,17 @@ class DeploymentParams(Section):
         return v
 
     @model_validator(mode="after")
-    def _inside(self) -> "DeploymentParams":
+    def _inside(self) -> DeploymentParams:
         if self.device_distance_m[1] > self.subnet_radius_m:
-            raise field_error("device_distance_m", f"max {self.device_distance_m[1]} is beyond "
-                              f"subnet_radius_m = {self.subnet_radius_m}")
+            raise field_error(
+                "device_distance_m",
+                f"max {self.device_distance_m[1]} is beyond subnet_radius_m = {self.subnet_radius_m}",
+            )
         if self.waypoint_range_m[1] > self.factory_size_m:
-            raise field_error("waypoint_range_m", f"hi {self.waypoint_range_m[1]} is outside the hall "
-                              f"(factory_size_m = {self.factory_size_m})")
+            raise field_error(
+                "waypoint_range_m",
+                f"hi {self.waypoint_range_m[1]} is outside the hall (factory_size_m = {self.factory_size_m})",
+            )
         lo, hi = self.drift_clamp_m
         if lo < 0 or hi > self.factory_size_m:
             raise field_error("drift_clamp_m", f"[{lo}, {hi}] is not inside the hall [0, {self.factory_size_m}]")
@@ -172,9 +184,7 @@ class _Mobility:
     each frame, so earlier positions handed out stay valid).
     """
 
-    def __init__(
-        self, params: DeploymentParams, deployment: Deployment, rngs: Sequence[np.random.Generator]
-    ):
+    def __init__(self, params: DeploymentParams, deployment: Deployment, rngs: Sequence[np.random.Generator]):
         if len(rngs) != deployment.n_lanes:
             raise ValueError(f"{len(rngs)} generators for {deployment.n_lanes} lanes")
         self.params = params

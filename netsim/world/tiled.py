@@ -7,6 +7,7 @@ copy sees exactly the gains, draws and plants of its episode, so B variants of a
 docs/MODEL.md §9 "Randomness and pairing"). Only the world is shared: each network draws its own
 protocol streams per lane from ``episodes``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,8 +27,11 @@ def tile_lanes(value, copies: int, n_lanes: int):
             return np.tile(value, (copies,) + (1,) * (value.ndim - 1))
         return value
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        arrays = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)
-                  if isinstance(getattr(value, f.name), np.ndarray)}
+        arrays = {
+            f.name: getattr(value, f.name)
+            for f in dataclasses.fields(value)
+            if isinstance(getattr(value, f.name), np.ndarray)
+        }
         if arrays and all(a.ndim >= 1 and a.shape[0] == n_lanes for a in arrays.values()):
             return dataclasses.replace(value, **{k: tile_lanes(a, copies, n_lanes) for k, a in arrays.items()})
     return value

@@ -1,6 +1,7 @@
 """The protocol-independent world of R lanes: deployment, mobility, channel, plant draws, sensor noise
 and per-block success draws. Computed once per frame and read by every protocol's network (common
 random numbers)."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -20,7 +21,8 @@ class World:
     actuator i, both (R, N, N, L, K) linear. noise_u: (R, N, 4) sensor noise of this frame's samples.
     u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws. plants: PlantSet (types, x0, ...).
     own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
-    copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium). due: (R, N) bool, sensors that sample this frame.
+    copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium).
+    due: (R, N) bool, sensors that sample this frame.
     """
 
     def __init__(self, sc, episodes: Sequence[int]):
@@ -38,7 +40,8 @@ class World:
         self._dep = dep
         self.mobility = MOBILITY.get(sc.deployment.mobility)(self.deployment_params, dep, rngs("mobility"))
         self.channel = Channel(
-            ChannelSetting(sc.channel, sc.deployment, sc.radio), self.N,
+            ChannelSetting(sc.channel, sc.deployment, sc.radio),
+            self.N,
             {p: rngs(p) for p in ("shadowing", "los", "fading_ul", "fading_dl")},
         )
         self.control_params = sc.control

@@ -7,6 +7,7 @@ also stores the tuner's lane-engine costs for a fixed set of CADIC trials.
 
     python tests/reference/make_reference.py
 """
+
 from __future__ import annotations
 
 import json
@@ -25,11 +26,21 @@ CASES = {
     # name: (base scenario, overrides)
     "paper": ("scenarios/paper-n15.yaml", {"deployment.n_subnets": 6, "episodes": 6, "frames": 300, "batch": 4}),
     "authors": ("scenarios/authors-n15.yaml", {"deployment.n_subnets": 6, "episodes": 5, "frames": 300, "batch": 3}),
-    "paper-chi-true-n10": ("scenarios/paper-n10.yaml", {"episodes": 3, "frames": 200, "batch": 3,
-                                                        "protocol.cadic.chi": "true"}),
-    "quickstart-received": ("scenarios/quickstart.yaml", {"deployment.n_subnets": 5, "episodes": 4, "frames": 150,
-                                                          "batch": 2, "protocol.cadic.chi": "received",
-                                                          "protocol.signalling_delay_frames": 2}),
+    "paper-chi-true-n10": (
+        "scenarios/paper-n10.yaml",
+        {"episodes": 3, "frames": 200, "batch": 3, "protocol.cadic.chi": "true"},
+    ),
+    "quickstart-received": (
+        "scenarios/quickstart.yaml",
+        {
+            "deployment.n_subnets": 5,
+            "episodes": 4,
+            "frames": 150,
+            "batch": 2,
+            "protocol.cadic.chi": "received",
+            "protocol.signalling_delay_frames": 2,
+        },
+    ),
 }
 TUNE_TRIALS = [
     {"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]},
