@@ -79,10 +79,15 @@ def _ccdf_curve(ax, values, label, color, logx, linestyle="-"):
     return n
 
 
-def _curve_styles(series: Mapping[str, np.ndarray]) -> dict[str, tuple[str, str]]:
+# a matplotlib linestyle: a name ("-") or a dash pattern (offset, (on, off, ...))
+LineStyle = str | tuple[int, tuple[int, ...]]
+
+
+def _curve_styles(series: Mapping[str, np.ndarray]) -> dict[str, tuple[str, LineStyle]]:
     """``{name: (label, linestyle)}``: a series equal to an earlier one (as a set of values, NaN
     aside) is drawn dashed on top of it and labelled so, or it would hide behind it unseen."""
-    styles, seen = {}, []
+    styles: dict[str, tuple[str, LineStyle]] = {}
+    seen: list[tuple[str, np.ndarray]] = []
     for name, vals in series.items():
         v = np.sort(np.asarray(vals, float)[~np.isnan(np.asarray(vals, float))])
         twin = next((n for n, w in seen if w.shape == v.shape and np.array_equal(w, v)), None)

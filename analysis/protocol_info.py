@@ -66,6 +66,7 @@ def period_frames(name: str, scenario: Mapping) -> int:
     cls = protocol_class(name)
     if cls is None or cls.section is None:
         return 1
+    assert cls.Params is not None  # a protocol with a section declares its Params
     section = (scenario.get("protocol") or {}).get(cls.section) or {}
     return cls.Params.model_validate(section).period()
 

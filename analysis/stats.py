@@ -20,6 +20,7 @@ Conventions
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Literal, cast
 
 import numpy as np
 from scipy import stats as _sps
@@ -70,7 +71,7 @@ def ccdf(values, inclusive: bool = False) -> tuple[np.ndarray, np.ndarray]:
     n = x.size
     if n == 0:
         return x, np.zeros(0)
-    side = "left" if inclusive else "right"
+    side: Literal["left", "right"] = "left" if inclusive else "right"
     p = (n - np.searchsorted(x, x, side=side)) / n
     return x, p
 
@@ -107,7 +108,7 @@ def as_statistic(stat) -> Statistic:
         s = stat.strip().lower()
         named = {"mean": np.mean, "median": np.median, "max": np.max, "min": np.min}
         if s in named:
-            return named[s]
+            return cast(Statistic, named[s])
         if s.startswith("p"):
             stat = float(s[1:])
         else:

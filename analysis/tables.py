@@ -14,6 +14,7 @@ import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -105,7 +106,11 @@ def select(table: Mapping[str, np.ndarray], **equal) -> dict[str, np.ndarray]:
     mask = np.ones(_nrows(table), dtype=bool)
     for col, val in equal.items():
         c = np.asarray(table[col])
-        mask &= np.isin(c, val) if isinstance(val, (list, tuple, set, np.ndarray)) else (c == val)
+        if isinstance(val, (list, tuple, set, np.ndarray)):
+            # cast: numpy's stubs reject a set (np.isin turns it into one 0-d object element)
+            mask &= np.isin(c, cast(Any, val))
+        else:
+            mask &= c == val
     return {k: np.asarray(v)[mask] for k, v in table.items()}
 
 
@@ -146,7 +151,7 @@ def paired_matrix(
     ep_all = np.asarray(plants["episode"])
     sub_all = np.asarray(plants["subnet"])
     subnets = np.unique(sub_all)
-    common = None
+    common: np.ndarray | None = None
     for p in protocols:
         m = proto == p
         if not m.any():
@@ -154,6 +159,7 @@ def paired_matrix(
         eps, counts = np.unique(ep_all[m], return_counts=True)
         eps = eps[counts == subnets.size]
         common = eps if common is None else np.intersect1d(common, eps)
+    assert common is not None, "paired_matrix needs at least one protocol"
     mats = []
     for p in protocols:
         m = proto == p
@@ -372,7 +378,7 @@ def overhead_table(
             "signalling_bits_per_subnet_frame": per_sf["sig_bits"],
         }
         if period_frames is not None:
-            pf = period_frames.get(p) if isinstance(period_frames, Mapping) else period_frames
+            pf: float | None = period_frames.get(p) if isinstance(period_frames, Mapping) else period_frames
             if pf is None:
                 pf = math.nan
             row["period_frames"] = pf

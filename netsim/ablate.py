@@ -188,7 +188,7 @@ def variants(
     if len(set(protos)) != len(protos):
         raise UserError("--protocols: a protocol is listed twice")
     base = a.model_dump(mode="json")
-    plan = [(BASELINE, [])] + [(c.name, [c]) for c in comps]
+    plan: list[tuple[str, list[Component]]] = [(BASELINE, [])] + [(c.name, [c]) for c in comps]
     if len(comps) > 1:
         plan.append((ALL, comps))
     out = []

@@ -17,7 +17,7 @@ Pure numpy / scipy: no simpy here.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, overload
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -276,7 +276,13 @@ def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> 
 # --------------------------------------------------------------------------------------------
 # Finite-blocklength BLER
 # --------------------------------------------------------------------------------------------
-def bler(sinr_lin: np.ndarray, bits_per_block: np.ndarray | float, channel_uses: float = 1152.0) -> np.ndarray:
+@overload
+def bler(sinr_lin: float, bits_per_block: float, channel_uses: float = ...) -> float: ...
+@overload
+def bler(sinr_lin: np.ndarray, bits_per_block: np.ndarray | float, channel_uses: float = ...) -> np.ndarray: ...
+def bler(
+    sinr_lin: np.ndarray | float, bits_per_block: np.ndarray | float, channel_uses: float = 1152.0
+) -> np.ndarray | float:
     """Finite-blocklength block error probability (Paper eq. errormodel; docs/MODEL.md §5.2).
 
     eps = Q((Pi C - b + 0.5 log2 Pi) / sqrt(Pi V)), C = 0.5 log2(1 + gamma),

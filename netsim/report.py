@@ -7,6 +7,7 @@ import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -214,7 +215,7 @@ def _no_trace_advice(directory: Path) -> str:
     import yaml
 
     try:
-        sc = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+        sc: Any = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
         lanes = list((sc.get("trace") or {}).get("lanes", [0]))
         episodes = int(sc.get("episodes"))
     except (OSError, yaml.YAMLError, UnicodeDecodeError, TypeError, ValueError, AttributeError):

@@ -8,6 +8,8 @@ omitted for dimensionless fields). Frozen models are hashable (``control``'s LQR
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 from pydantic import BaseModel, ConfigDict, ValidationError
 from pydantic_core import PydanticCustomError
 
@@ -18,7 +20,10 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-def increasing(v: tuple[float, ...], what: str = "interval") -> tuple[float, ...]:
+_T = TypeVar("_T", bound=tuple[float, ...])
+
+
+def increasing(v: _T, what: str = "interval") -> _T:
     """``v`` if strictly increasing, else ValueError naming ``what``."""
     if any(b <= a for a, b in zip(v, v[1:])):
         raise ValueError(f"{what} must be strictly increasing, got {list(v)}")

@@ -31,7 +31,7 @@ parent over the backhaul; ``draws(key) -> array`` from :meth:`Protocol.setup`.
 from __future__ import annotations
 
 from collections.abc import Generator, Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
 
@@ -96,7 +96,9 @@ class Protocol:
     @classmethod
     def resolved_params(cls, scenario: Scenario) -> ProtocolParams | None:
         """The protocol's validated section of ``scenario`` (None without parameters)."""
-        return None if cls.section is None else scenario.protocol.section(cls.section)
+        if cls.section is None:
+            return None
+        return cast(ProtocolParams, scenario.protocol.section(cls.section))  # validated by cls.Params
 
     @classmethod
     def period_frames(cls, scenario: Scenario) -> int:

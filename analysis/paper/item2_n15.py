@@ -116,16 +116,16 @@ def item2_n15(
                     "Pareto front and the chosen trial (netsim tune).",
                 )
             ]
-    for prof, f1, f2, n_ep in figs:
+    for prof, name1, name2, n_ep in figs:
         lines += [
             f"### {prof} profile ({n_ep} episodes)",
             "",
             _fig(
-                f"{rel}{f1}",
+                f"{rel}{name1}",
                 f"CCDF of the finite-horizon cost, N = 15, {prof} profile; dashed lines: the 99% and 99.9% levels.",
             ),
             _fig(
-                f"{rel}{f2}",
+                f"{rel}{name2}",
                 f"CCDF of the per-plant UL and DL BLER, N = 15, {prof} profile "
                 "(plants with BLER 0 count but are not drawn on the log axis).",
             ),

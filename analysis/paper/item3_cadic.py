@@ -123,8 +123,8 @@ def item3_cadic(
     ptrace = tables.read_columns(d / "plant_trace.parquet")
     subnet = pick_trace_subnet(trace, ptrace, n, frames)
     s = plant_frames(trace, ptrace, subnet, frames)
-    ptype = tables.select(run["plants"], protocol="cadic", subnet=subnet, episode=0)["plant_type"]
-    ptype = int(ptype[0]) if ptype.size else 0
+    ptypes = tables.select(run["plants"], protocol="cadic", subnet=subnet, episode=0)["plant_type"]
+    ptype = int(ptypes[0]) if ptypes.size else 0
     item.add(
         plots.plot_plant_trace(
             s["frame"],

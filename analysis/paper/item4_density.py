@@ -50,10 +50,11 @@ def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 
         "95% bootstrap intervals (episodes resampled).",
         "",
     ]
-    for prof, f, eps in figs:
+    for prof, fig_name, eps in figs:
         lines += [
             _fig(
-                f"{rel}{f}", f"99% (left) and 99.9% (right) finite-horizon cost vs N, {prof} profile (episodes: {eps})."
+                f"{rel}{fig_name}",
+                f"99% (left) and 99.9% (right) finite-horizon cost vs N, {prof} profile (episodes: {eps}).",
             )
         ]
     lines += [

@@ -9,6 +9,7 @@ APs and the parent controller (reliable, delivered ``delay`` frames after it was
 from __future__ import annotations
 
 from collections import defaultdict
+from typing import cast
 
 import numpy as np
 
@@ -43,8 +44,9 @@ class Medium:
     def transmit(self, msg: Message) -> None:
         """Queue a UL_DATA or DL_CONTROL message for the running slot (one per subnetwork)."""
         n = msg.subnet
-        np.copyto(self.power_w[:, n], msg.power_w, where=msg.lanes)
-        np.copyto(self.subbands[:, n], msg.subbands, where=msg.lanes[:, None])
+        # radio messages carry power_w and subbands
+        np.copyto(self.power_w[:, n], cast(np.ndarray, msg.power_w), where=msg.lanes)
+        np.copyto(self.subbands[:, n], cast(np.ndarray, msg.subbands), where=msg.lanes[:, None])
         self.msgs[n] = msg
         self.net.trace.sent(msg)
 
@@ -65,7 +67,7 @@ class Medium:
         if self.perfect:
             ok = active
         else:
-            bits = radio.bits_per_block(packet_bits, n_used, self.params)  # (R, N), inf where silent
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
             ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
         if record:
@@ -87,11 +89,11 @@ class Medium:
     @property
     def ul_ipn(self) -> np.ndarray:
         """(R, N, L, K) W interference plus noise of the last UL slot (a view)."""
-        return self.ul_ipn_t.transpose(0, 3, 1, 2)
+        return cast(np.ndarray, self.ul_ipn_t).transpose(0, 3, 1, 2)  # set once the first UL slot resolved
 
     def rssi(self, n: int) -> np.ndarray:
         """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
-        return self.ul_ipn_t[:, :, :, n].sum(axis=2)
+        return cast(np.ndarray, self.ul_ipn_t)[:, :, :, n].sum(axis=2)
 
     def link_gains(self, n: int) -> np.ndarray:
         """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""
@@ -126,7 +128,8 @@ class Medium:
             if wideband:
                 out += on * gain[:, m].sum(axis=(1, 2))[:, None]
             else:
-                p_sub, _ = radio.subband_power(msg.power_w[:, None], on[:, None, :], self.K)  # (R, L, 1)
+                power_w = cast(np.ndarray, msg.power_w)  # reference signals are radio messages
+                p_sub, _ = radio.subband_power(power_w[:, None], on[:, None, :], self.K)  # (R, L, 1)
                 out += p_sub[:, :, 0] * gain[:, m].sum(axis=2)
         if not wideband:
             out += self.noise_w * self.K

@@ -62,7 +62,13 @@ class Network:
         self.sensors = [Sensor(self, n) for n in range(N)]
         self.actuators = [Actuator(self, n) for n in range(N)]
         self.parent = ParentController(self)
-        for node in (self.parent, *self.aps, *self.sensors, *self.actuators):
+        nodes: list[ParentController | AccessPoint | Sensor | Actuator] = [
+            self.parent,
+            *self.aps,
+            *self.sensors,
+            *self.actuators,
+        ]
+        for node in nodes:
             env.process(node.run())
 
     def deliver(self, msg: Message) -> None:

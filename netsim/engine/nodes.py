@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from netsim import control
@@ -67,7 +69,7 @@ class AccessPoint:
             self.ack = np.zeros(self.net.world.R, bool)
             self._dl_lanes = self.ack
             return
-        ok = msg.delivered
+        ok = cast(np.ndarray, msg.delivered)  # set by the medium before delivery
         self.ack = ok
         if ok.any():
             x = msg.payload

@@ -10,6 +10,7 @@ where ``lane`` is the episode index of the lane.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 import pyarrow as pa
@@ -54,7 +55,7 @@ PLANT_SCHEMA = pa.schema(
 
 def plant_table(rows: list[tuple]) -> pa.Table:
     """Per-frame plant rows (protocol, lane = episode, frame, subnet, cost, force, x, theta)."""
-    cols = list(zip(*rows)) if rows else [[] for _ in PLANT_SCHEMA]
+    cols: list[Sequence[Any]] = list(zip(*rows)) if rows else [[] for _ in PLANT_SCHEMA]
     return pa.table({f.name: pa.array(c, f.type) for f, c in zip(PLANT_SCHEMA, cols)}, schema=PLANT_SCHEMA)
 
 
@@ -157,10 +158,11 @@ class Trace:
                     )
 
     def _rows(self, msg: Message, event: str, ok: bool | None) -> None:
+        delivered = cast(np.ndarray, msg.delivered)  # set by the medium whenever ok is given
         for lane, episode in self._row_lanes:
             if not msg.lanes[lane]:
                 continue
-            if ok is not None and bool(msg.delivered[lane]) != ok:
+            if ok is not None and bool(delivered[lane]) != ok:
                 continue
             sub = "" if msg.subbands is None else "".join("1" if b else "0" for b in msg.subbands[lane])
             power = None
@@ -189,7 +191,7 @@ class Trace:
             )
 
     def row_table(self) -> pa.Table:
-        cols = list(zip(*self.rows)) if self.rows else [[] for _ in ROW_SCHEMA]
+        cols: list[Sequence[Any]] = list(zip(*self.rows)) if self.rows else [[] for _ in ROW_SCHEMA]
         return pa.table({f.name: pa.array(c, f.type) for f, c in zip(ROW_SCHEMA, cols)}, schema=ROW_SCHEMA)
 
     @property

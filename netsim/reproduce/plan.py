@@ -262,7 +262,7 @@ class Reproduction(StepRunner):
                 Step(
                     key,
                     f"Tune CADIC on authors-n{n}",
-                    (lambda k=key, n=n: self.tune(k, self.scenario("authors", n), self.out / k)),
+                    self._tune_step(key, "authors", n),
                     "5",
                 )
             )
@@ -278,6 +278,9 @@ class Reproduction(StepRunner):
     def _run_step(self, profile: str, n: int, episodes: int) -> Callable[[], None]:
         key = f"runs/{profile}-n{n}"
         return lambda: self.run(key, self.scenario(profile, n), self.out / key, episodes, frames=self.sizes.frames)
+
+    def _tune_step(self, key: str, profile: str, n: int) -> Callable[[], None]:
+        return lambda: self.tune(key, self.scenario(profile, n), self.out / key)
 
     def step_interarrival(self) -> None:
         from analysis import paper
@@ -321,7 +324,7 @@ class Reproduction(StepRunner):
     def step_item2(self) -> None:
         from analysis import paper
 
-        profiles = {
+        profiles: dict[str, dict[str, object]] = {
             "authors": {"run": self.run_dir("authors", 15)},
             "paper": {
                 "run": self.run_dir("paper", 15),

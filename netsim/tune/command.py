@@ -234,7 +234,8 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         file=sys.stderr,
     )
     bar.set_postfix(best_so_far())
-    evaluated, t_eval, pending = 0, 0.0, []
+    evaluated, t_eval = 0, 0.0
+    pending: list[optuna.trial.Trial] = []
     t0 = time.perf_counter()
     interrupted = False
     try:
