@@ -14,7 +14,6 @@ import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, cast
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -107,8 +106,8 @@ def select(table: Mapping[str, np.ndarray], **equal) -> dict[str, np.ndarray]:
     for col, val in equal.items():
         c = np.asarray(table[col])
         if isinstance(val, (list, tuple, set, np.ndarray)):
-            # cast: numpy's stubs reject a set (np.isin turns it into one 0-d object element)
-            mask &= np.isin(c, cast(Any, val))
+            # a set as a list: np.isin would take a set as one 0-d object element and match nothing
+            mask &= np.isin(c, list(val) if isinstance(val, set) else val)
         else:
             mask &= c == val
     return {k: np.asarray(v)[mask] for k, v in table.items()}

@@ -23,13 +23,6 @@ from netsim.schema import Section, field_error, first_error
 from netsim.world.channel import ChannelParams
 from netsim.world.deployment import DeploymentParams
 
-# the section classes under their former names
-DeploymentConfig = DeploymentParams
-ChannelConfig = ChannelParams
-RadioConfig = RadioParams
-ControlConfig = ControlParams
-
-
 def registered_protocols() -> tuple[str, ...]:
     """Every registered protocol, in registration order (the default of ``protocols``)."""
     from protocols import PROTOCOLS

@@ -494,3 +494,9 @@ def test_identical_curves_are_dashed_and_named():
     assert styles["CADIC"] == ("CADIC", "-") and styles["SISA"] == ("SISA", "-")
     label, ls = styles["CADIC (M)"]
     assert label == "CADIC (M) (= CADIC)" and ls != "-"
+
+
+def test_select_takes_a_set_as_membership():
+    t = {"protocol": np.array(["a", "b", "c"]), "cost": np.array([1.0, 2.0, 3.0])}
+    assert tables.select(t, protocol={"a", "c"})["cost"].tolist() == [1.0, 3.0]
+    assert tables.select(t, protocol=["b"])["cost"].tolist() == [2.0]
