@@ -23,6 +23,7 @@ from netsim.schema import Section, field_error, first_error
 from netsim.world.channel import ChannelParams
 from netsim.world.deployment import DeploymentParams
 
+
 def registered_protocols() -> tuple[str, ...]:
     """Every registered protocol, in registration order (the default of ``protocols``)."""
     from protocols import PROTOCOLS
