@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import importlib
 
-    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce"):
+    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep"):
         try:
             module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:

@@ -1,0 +1,377 @@
+"""``netsim sweep SCENARIO --grid KEY=V1,V2,... [--grid ...]``: a grid of overrides, one run per point.
+
+Every point of the grid (the Cartesian product of the ``--grid`` keys' values, the first key outermost)
+is the scenario with those dotted keys set, run by the ordinary runner (:func:`netsim.runner.run`) into
+``OUT/<point label>/``, an ordinary run directory. Every point keeps the scenario's seed, so episode e
+of every point draws from the same streams: the episodes are paired across points (common random
+numbers wherever the world does not depend on the swept key).
+
+Resumable: ``OUT/sweep.yaml`` records the scenario and the grid; re-running the same command skips the
+finished points and resumes the unfinished one where its runner stopped, and a different grid or
+scenario in the same ``OUT`` is refused. Every point is validated (schema, memory) before anything
+runs; a bad point is one line naming the point and the field, and leaves no directory behind.
+
+The combined table (built by :mod:`analysis.sweep`) is written as ``OUT/sweep.csv`` (full precision),
+``OUT/sweep.md`` and plotted as ``OUT/sweep.png``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from netsim import config, files
+from netsim.argtypes import executor as _executor
+from netsim.argtypes import open_unit_interval as _confidence
+from netsim.argtypes import positive_int as _positive_int
+from netsim.errors import UserError
+
+__all__ = ["RESERVED", "Point", "SweepResult", "parse_grid", "points", "label", "run", "add_parser"]
+
+# Top-level keys a grid may not sweep: the sweep sets them itself (name, episodes via --episodes,
+# protocols via --protocols), or sweeping them would break the pairing of episodes (seed).
+RESERVED = ("name", "seed", "episodes", "protocols")
+MANIFEST = "sweep.yaml"
+MAX_LABEL = 120  # longer point labels are cut and made unique by a hash of the whole label
+_UNSAFE = re.compile(r"[^A-Za-z0-9._=+,-]")
+
+
+# ---------------------------------------------------------------------------------------------
+# The grid
+# ---------------------------------------------------------------------------------------------
+
+
+def _split_values(text: str) -> list[str]:
+    """``"5,10,[1, 2]"`` -> ``["5", "10", "[1, 2]"]``: commas inside brackets, braces or quotes do not
+    split."""
+    out: list[str] = []
+    cur: list[str] = []
+    depth, quote = 0, ""
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append("".join(cur))
+            cur = []
+            continue
+        cur.append(ch)
+    out.append("".join(cur))
+    return out
+
+
+def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
+    """``["a.b=1,2", "c=x,y"]`` -> ``{"a.b": [1, 2], "c": ["x", "y"]}``, values read as YAML (as
+    ``--set``). One-line :class:`UserError` for an item without ``=``, an empty key or value, a key
+    given twice, a value repeated within a key, or a reserved key (:data:`RESERVED`)."""
+    if not items:
+        raise UserError("--grid: give at least one KEY=V1,V2,... (e.g. --grid deployment.n_subnets=10,15)")
+    grid: dict[str, list[Any]] = {}
+    for item in items:
+        if "=" not in item:
+            raise UserError(f"--grid {item}: expected dotted.key=V1,V2,...")
+        key, text = (s.strip() for s in item.split("=", 1))
+        if not key:
+            raise UserError(f"--grid {item}: no key before '='")
+        if key in grid:
+            raise UserError(f"--grid {key}: the key is given twice (put all its values in one --grid)")
+        if key.split(".", 1)[0] in RESERVED:
+            raise UserError(
+                f"--grid {key}: {', '.join(RESERVED)} cannot be swept (use --episodes, --protocols, --seed; "
+                "every point keeps the scenario's seed so the episodes are paired)"
+            )
+        raw = [s.strip() for s in _split_values(text)] if text else []
+        if not raw or any(not s for s in raw):
+            raise UserError(
+                f"--grid {key}: no value (expected {key}=V1,V2,...)" if not raw else f"--grid {item}: an empty value"
+            )
+        try:
+            values = [config.parse_value(s) for s in raw]
+        except yaml.YAMLError:
+            raise UserError(f"--grid {key}: a value is not valid YAML ({text})") from None
+        dumped = [json.dumps(v, sort_keys=True, default=str) for v in values]
+        if len(set(dumped)) != len(dumped):
+            raise UserError(f"--grid {key}: a value is listed twice ({text})")
+        grid[key] = values
+    return grid
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ",".join(f"{k}:{_fmt(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+def describe(values: dict[str, Any]) -> str:
+    """``key=value key=value``: a point as the progress lines show it."""
+    return " ".join(f"{k}={_fmt(v)}" for k, v in values.items())
+
+
+def label(values: dict[str, Any]) -> str:
+    """The directory name of a point: ``key=value,key=value`` with unsafe characters replaced by ``_``;
+    a label longer than :data:`MAX_LABEL` is cut and ends in a hash of the whole."""
+    text = _UNSAFE.sub("_", ",".join(f"{k}={_fmt(v)}" for k, v in values.items()))
+    if len(text) > MAX_LABEL:
+        text = text[: MAX_LABEL - 13] + "-" + hashlib.sha1(text.encode()).hexdigest()[:12]
+    return text
+
+
+@dataclass
+class Point:
+    """One grid point: ``index`` (1-based), ``values`` (grid key -> value), ``label`` (its directory
+    under OUT) and the validated ``scenario``."""
+
+    index: int
+    values: dict[str, Any]
+    label: str
+    scenario: Any = field(default=None, repr=False)
+
+    @property
+    def description(self) -> str:
+        return describe(self.values)
+
+
+def _set(data: dict, key: str, value: Any) -> dict:
+    try:
+        return config.apply_overrides(data, {key: value})
+    except UserError as exc:  # "--set KEY: PART is not a section"
+        raise UserError(str(exc).replace("--set ", "--grid ", 1)) from None
+
+
+def points(base: dict, grid: dict[str, list[Any]], name: str) -> list[Point]:
+    """Every point of ``grid`` applied to ``base`` (a nested scenario mapping, overrides applied),
+    validated: a :class:`UserError` names the first invalid point and field. Point scenarios are named
+    ``NAME-<label>``."""
+    keys = list(grid)
+    combos = list(itertools.product(*(grid[k] for k in keys)))
+    out: list[Point] = []
+    seen: dict[str, int] = {}
+    for i, combo in enumerate(combos, 1):
+        values = dict(zip(keys, combo, strict=True))
+        lab = label(values)
+        if lab in seen:  # two values that differ only in unsafe characters
+            lab = f"{lab}-{i}"
+        seen[lab] = i
+        data = base
+        for k, v in values.items():
+            data = _set(data, k, v)
+        data = dict(data, name=f"{name}-{lab}")
+        sc = config.build(data, f"point {i}/{len(combos)} {describe(values)}")
+        out.append(Point(i, values, lab, sc))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SweepResult:
+    out: Path
+    name: str
+    grid: dict[str, list[Any]]
+    points: list[Point]
+    protocols: list[str]
+    rows: list[dict]
+
+
+def _identity(sc) -> dict:
+    """What makes two runs of a point the same run (as the runner: everything but the batch size)."""
+    data = sc.model_dump(mode="json")
+    data.pop("batch", None)
+    return data
+
+
+def _manifest(name: str, grid: dict[str, list[Any]], base, pts: Sequence[Point]) -> dict:
+    return {
+        "scenario": name,
+        "seed": base.seed,
+        "episodes": base.episodes,
+        "protocols": list(base.protocols),
+        "grid": {k: list(v) for k, v in grid.items()},
+        "points": [{"index": p.index, "values": dict(p.values), "dir": p.label} for p in pts],
+        "base": _identity(base),
+    }
+
+
+def _check_existing(out: Path, doc: dict, pts: Sequence[Point]) -> None:
+    """Refuse an ``out`` holding another sweep, or a point directory holding another run."""
+    path = out / MANIFEST
+    if path.exists():
+        try:
+            old = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        except (OSError, yaml.YAMLError):
+            raise UserError(f"--out {out}: {MANIFEST} is unreadable; choose another --out") from None
+        if old.get("scenario") != doc["scenario"] or old.get("base") != doc["base"]:
+            raise UserError(
+                f"--out {out}: holds a sweep of another scenario (its {MANIFEST} differs); choose another --out"
+            )
+        if old.get("grid") != doc["grid"]:
+            raise UserError(
+                f"--out {out}: holds a sweep over another grid (its {MANIFEST} differs); choose another --out"
+            )
+    for p in pts:
+        existing = out / p.label / "scenario.yaml"
+        if existing.exists():
+            old_sc = config.build(yaml.safe_load(existing.read_text(encoding="utf-8")) or {}, str(existing))
+            if _identity(old_sc) != _identity(p.scenario):
+                raise UserError(f"--out {out}: {p.label} holds a different run (its scenario.yaml differs)")
+
+
+def _finished(directory: Path, sc) -> bool:
+    """A point whose runner finished: run.json (written only after the last batch) for all episodes."""
+    info = directory / "run.json"
+    if not (info.exists() and (directory / "plants.parquet").exists()):
+        return False
+    try:
+        return int(json.loads(info.read_text(encoding="utf-8")).get("episodes", -1)) == sc.episodes
+    except (OSError, ValueError):
+        return False
+
+
+def run(
+    base,
+    grid: dict[str, list[Any]],
+    out: str | Path,
+    base_data: dict | None = None,
+    workers: int | None = None,
+    executor: str = "local",
+    progress: bool = True,
+    force: bool = False,
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    log=None,
+) -> SweepResult:
+    """Run (or resume) every point of ``grid`` over the validated scenario ``base`` into ``out`` and
+    write sweep.yaml, sweep.csv, sweep.md and sweep.png.
+
+    ``base_data``: the nested mapping ``base`` was validated from (default ``base.model_dump``); the grid
+    keys are set in it, so a point is validated as if the file said so. ``log``: where the per-point
+    lines go (default stderr; nothing when ``progress`` is False)."""
+    from analysis import sweep as tables
+    from netsim import memory, runner
+
+    data = base.model_dump(mode="json") if base_data is None else base_data
+    pts = points(data, grid, base.name)
+    for p in pts:
+        try:
+            memory.check(p.scenario, workers=workers, force=force)
+        except UserError as exc:
+            raise UserError(f"point {p.index}/{len(pts)} {p.description}: {exc}") from None
+    out = Path(out)
+    doc = _manifest(base.name, grid, base, pts)
+    say = (log or sys.stderr).write if progress else (lambda s: None)
+    with files.output_dir(out) as made:  # bad input found before a point ran leaves nothing made here
+        _check_existing(out, doc, pts)
+        files.atomic_write(out / MANIFEST, yaml.safe_dump(doc, sort_keys=False))
+        for p in pts:
+            head = f"point {p.index}/{len(pts)} {p.description}"
+            if _finished(out / p.label, p.scenario):
+                say(f"{head}: finished, skipped\n")
+                made.keep()
+                continue
+            say(f"{head}: running\n")
+            info = runner.run(
+                p.scenario, out / p.label, workers=workers, executor=executor, trace=False, progress=progress
+            )
+            made.keep()
+            say(f"{head}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s\n")
+        protos = list(base.protocols)
+        rows = tables.rows(out, pts, protos, confidence=confidence, n_resamples=n_resamples)
+        result = SweepResult(out, base.name, grid, pts, protos, rows)
+        tables.write(result, confidence)
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+
+def _overrides(args) -> dict:
+    out = config.command_line_overrides(args.set, args.set_file)
+    for flag in ("episodes", "seed", "batch"):
+        if getattr(args, flag, None) is not None:
+            out[flag] = getattr(args, flag)
+    if getattr(args, "protocols", None) is not None:
+        out["protocols"] = args.protocols.split(",")
+    return out
+
+
+def cmd_sweep(args) -> int:
+    from analysis import sweep as tables
+
+    grid = parse_grid(args.grid or [])
+    data = config.load_mapping(args.scenario)
+    overrides = _overrides(args)
+    if overrides:
+        data = config.apply_overrides(data, overrides)
+    base = config.build(data, str(args.scenario))
+    out = Path(args.out or f"runs/sweep-{base.name}")
+    result = run(
+        base,
+        grid,
+        out,
+        base_data=data,
+        workers=args.workers,
+        executor=args.executor,
+        progress=not args.quiet,
+        force=args.force,
+        confidence=args.confidence,
+        n_resamples=args.resamples,
+    )
+    print(tables.render(result.rows, list(result.grid), "table", args.confidence))
+    print(f"-> {result.out}/sweep.csv, sweep.md, sweep.png")
+    return 0
+
+
+def add_parser(sub, scenario_args) -> None:
+    """Register ``netsim sweep`` (the scenario arguments of ``netsim run``, plus the grid)."""
+    sp = sub.add_parser(
+        "sweep",
+        help="run a grid of overrides into one directory (paired episodes, resumable) and tabulate it",
+        description="Run the scenario at every point of the grid (the Cartesian product of the --grid "
+        "keys' values) into OUT/<point>/, each with the scenario's seed (paired episodes); write "
+        "sweep.csv, sweep.md, sweep.yaml and sweep.png. Re-running the same command resumes.",
+    )
+    scenario_args(sp)
+    sp.add_argument(
+        "--grid",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="a dotted scenario key and its values, read as YAML like --set, e.g. "
+        "--grid protocol.sisa.period_frames=5,10,20 (repeatable: the grid is the product)",
+    )
+    sp.add_argument(
+        "--out", help="directory of the point runs and tables (default runs/sweep-NAME); re-running resumes"
+    )
+    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
+    sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
+    sp.add_argument(
+        "--confidence",
+        type=_confidence,
+        default=0.95,
+        help="confidence level of the bootstrap intervals (default 0.95)",
+    )
+    sp.add_argument("--resamples", type=_positive_int, default=2000, help="bootstrap resamples (default 2000)")
+    sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
+    sp.set_defaults(fn=cmd_sweep)
