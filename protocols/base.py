@@ -13,7 +13,9 @@ or the world (``netsim.engine.context``; arrays have the leading lane axis R):
 
 Both contexts: ``frame`` (int, from 0), ``frames`` (per episode), ``R``, ``N``, ``L``, ``K``,
 ``p_max_w`` (W), ``params`` (the protocol's ``params`` dict), ``inbox`` (received messages),
-``take(kind) -> list[Message]`` (removes them), ``all_lanes`` ((R,) bool, read-only).
+``take(kind) -> list[Message]`` (removes them), ``all_lanes`` ((R,) bool, read-only). A signalling message
+arrives in some lanes only (its transport may lose it, or bring it in another frame in other lanes):
+read it only where :func:`received` (its ``delivered`` mask) is set.
 
 ``APContext`` (AP ``n``): ``allocate(power_w (R,) W, subbands (R, L) bool)`` this frame's
 allocation (zero power or no sub-band: no transmission); ``power_w``, ``subbands``, ``active`` the
@@ -41,6 +43,7 @@ from netsim.schema import Section
 if TYPE_CHECKING:
     from netsim.config import Scenario
     from netsim.engine.context import APContext, ParentContext
+    from netsim.engine.message import Message
 
 PROTOCOLS = Registry("protocol")
 
@@ -160,6 +163,16 @@ class Protocol:
     def parent(self, pctx: ParentContext) -> Generator | None:
         """Generator body of the parent-controller process (centralised protocols only)."""
         return None
+
+
+def received(msg: Message) -> np.ndarray:
+    """(R,) bool: the lanes in which ``msg`` was delivered this time (its ``delivered`` mask, within its
+    ``lanes``; a message not yet resolved counts as delivered where it exists)."""
+    if msg.delivered is None:
+        return msg.lanes
+    if msg.delivered is msg.lanes:
+        return msg.lanes
+    return msg.delivered & msg.lanes
 
 
 def one_hot(index: np.ndarray, L: int) -> np.ndarray:

@@ -16,9 +16,13 @@ After each UL slot the AP senses the RSSI of all L sub-bands (L sensing operatio
 own sensor transmitted) and updates the running mean.
 
 The tuned parameters (k0, k1, thresholds) reach the APs by one PARAMS message each, posted by the
-parent (the tuning server) when its process starts and delivered at the start of frame 0 (with the
-default one-frame backhaul delay). Until an AP holds its parameters it uses P_max on all sub-bands
-(the policy's χ̂ = +inf limit). After that CADIC sends no signalling at all.
+parent (the tuning server) when its process starts and delivered at the start of frame 0 with the
+ideal transport's default one-frame delay; another transport may bring it later, in some lanes
+only, or lose it (it is sent once). In a lane where an AP does not hold its parameters yet it runs on
+the default: P_max on all sub-bands, the policy's χ̂ = +inf limit for any parameters (its own
+plant's safety first; the scenario's parameters are not a default, since they are what PARAMS
+carries: an AP that knew them would need no PARAMS, and the tuner sends other values per lane).
+After that CADIC sends no signalling at all.
 
 CADIC (Modified): as CADIC, but a lane whose power p is below ``min_power_dbm`` allocates power 0 and
 so does not transmit in that frame.
@@ -33,7 +37,7 @@ from pydantic import Field, field_validator
 
 from netsim.engine.message import Kind
 from netsim.schema import field_error, increasing
-from protocols.base import PROTOCOLS, Protocol, ProtocolParams
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams, received
 
 
 class CadicParams(ProtocolParams):
@@ -155,11 +159,10 @@ class Cadic(Protocol):
     def decide(self, ctx):
         st = ctx.state
         if ctx.inbox:
-            got = ctx.take(Kind.PARAMS)
-            if got:
-                st["params"] = got[-1].payload
+            for msg in ctx.take(Kind.PARAMS):
+                self._receive_params(st, msg, ctx.R)
         prm = st.get("params")
-        if prm is None:  # no parameters yet: the χ̂ = +inf allocation
+        if prm is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
             ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
             return
         chi = ctx.estimated_cost(self.chi_mode)
@@ -170,7 +173,38 @@ class Cadic(Protocol):
             pos = initial_positions(ctx.draws("initial_subband")[:, ctx.n], ctx.L)
         else:  # the running mean orders as the running sum: every lane senses every frame
             pos = rank_positions(ipn_sum)
-        ctx.allocate(self._gate(power), subband_policy(pos, n_bands))
+        power, bands = self._gate(power), subband_policy(pos, n_bands)
+        have = st.get("have")  # None: parameters in every lane
+        if have is not None:  # lanes still without parameters: the χ̂ = +inf allocation
+            power = np.where(have, power, ctx.p_max_w)
+            bands = bands | ~have[:, None]
+        ctx.allocate(power, bands)
+
+    @staticmethod
+    def _receive_params(st: dict, msg, R: int) -> None:
+        """Take a PARAMS message in the lanes where it was delivered. ``st["params"]``: the payload
+        itself while one message reached every lane, else per-lane arrays k0 (R,), k1 (R,),
+        thresholds (R, L-1); ``st["have"]`` (R,) bool: lanes holding parameters (None: all)."""
+        got = received(msg)
+        if not got.any():
+            return
+        if got.all():
+            st["params"], st["have"] = msg.payload, None
+            return
+        new = {key: np.asarray(v, float) for key, v in msg.payload.items()}
+        old = st.get("params")
+        have = st.get("have")
+        if old is None:
+            have = np.zeros(R, bool)
+            old = {key: np.zeros((R, *v.shape[-1:]) if key == "thresholds" else R) for key, v in new.items()}
+        elif have is None:
+            have = np.ones(R, bool)
+        merged = {}
+        for key, v in new.items():
+            cur = np.broadcast_to(np.asarray(old[key], float), (R, *v.shape[-1:]) if key == "thresholds" else (R,))
+            v = np.broadcast_to(v, cur.shape)
+            merged[key] = np.where(got[:, None], v, cur) if cur.ndim == 2 else np.where(got, v, cur)
+        st["params"], st["have"] = merged, have | got
 
     def after_ul(self, ctx):
         ipn = ctx.sense_rssi()  # (R, L) W

@@ -9,6 +9,12 @@ least-interfered sub-band (ties to the lowest index, so the first L subnetworks 
 sub-bands) and sends its own reference signal on it, at P_max. The reference signals stay on the air
 until the frame's decision phase is over (the engine clears them at the frame end).
 
+A listener hears a reference signal only in the lanes where its SINR at the listener's AP exceeds
+``signalling.ref_detection_db`` (default -inf: every signal is heard; docs/MODEL.md §7.2): a missed
+signal's power is absent from what it senses. Subnetwork i's wait ends when i-1's signal goes on the
+air, heard or not (the end of i-1's reference slot), so a missed signal never stalls the sequence; with
+nothing heard a subnetwork picks as if alone (the least noisy sub-band: ties to the lowest index).
+
 Allocation: P_max on the one chosen sub-band, held until the next period.
 
 Costs per period (counted by the engine): N REF_SIGNAL messages and N L RSSI_SENSE operations, i.e.

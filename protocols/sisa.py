@@ -1,14 +1,27 @@
 """Centralised benchmarks SISA and SISA+PC (Paper: Benchmarks; docs/MODEL.md §7.3, §7.4, §11).
 
-Every ``period_frames`` frames (frames 0, P, 2P, ...), after the UL slot, each AP measures the gain of
-every UL link into it on every sub-band (``ctx.sense_links``: L (N - 1) CHANNEL_SENSE operations, its
-own link is known from the data) and reports each of the L N gains to the parent controller in one
-CHANNEL_REPORT message (payload ``(m, l, gain (R,))``: transmitter m, sub-band l). The parent receives
-the reports at the next frame start (backhaul delay), runs SISA for all lanes at once and sends every
-AP one ALLOCATION (payload ``(subband (R,) int, power (R,) W)``), which the AP applies when it arrives
-and keeps until the next one. Before the first allocation an AP uses a random sub-band at P_max.
-Per period: N L (N - 1) sensing operations and L N^2 + N signalling messages (Paper: Execution
-Complexity Analysis).
+Every ``period_frames`` frames (frames 0, P, 2P, ...: period k = frame // P), after the UL slot, each
+AP measures the gain of every UL link into it on every sub-band (``ctx.sense_links``: L (N - 1)
+CHANNEL_SENSE operations, its own link is known from the data) and reports each of the L N gains to
+the parent controller in one CHANNEL_REPORT message (payload ``(k, m, l, gain (R,))``: period k,
+transmitter m, sub-band l). Per period: N L (N - 1) sensing operations and L N^2 + N signalling
+messages (Paper: Execution Complexity Analysis).
+
+The parent keeps, per lane, the last gain it received of every (receiver, transmitter, sub-band) and
+the period it belongs to (a late report of an older period never replaces a newer gain). At every
+frame start that brings it, in some lanes, a report of the newest period it has heard of in that
+lane, it runs SISA for those lanes on the gains it holds (a gain missing from this period is the last
+one received), from the SISA start draws of that period, and sends every AP one ALLOCATION in those
+lanes only (payload ``(k (R,) int, subband (R,) int, power (R,) W)``, k the period it answers). A lane
+that has not yet received every gain once does not allocate (its APs keep what they have); it never
+raises on missing reports. With every report delivered in the frame after it was sent (the ideal
+transport) this is one allocation per period at the frame after the sensing, as before; a transport
+that spreads one period's reports over several frames makes the parent re-allocate at each of them
+(and send N ALLOCATIONs each time: the overhead counts them).
+
+An AP applies an ALLOCATION in the lanes where it is delivered and answers a period no older than
+the one it holds, and keeps it until the next one; where one is lost it keeps its previous
+allocation. Before the first allocation an AP uses a random sub-band at P_max.
 
 SISA (Li et al. 2023): random start, ``sweeps`` Gauss-Seidel sweeps over n = 0..N-1; subnetwork n
 takes the sub-band k minimising sum_{m on k, m != n} (w[n, m] + w[m, n]), one sub-band at P_max.
@@ -40,7 +53,7 @@ import numpy as np
 from pydantic import Field
 
 from netsim.engine.message import Kind
-from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot, received
 from protocols.power_control import subband_powers
 
 
@@ -141,7 +154,6 @@ class Sisa(Protocol):
         self.pc_solver = cfg.pc_solver
         # noise seen by the total powers: K sigma^2 (power split over K blocks), or the authors' sigma^2
         self.pc_noise_blocks = scenario.radio.blocks_per_subband if cfg.pc_noise == "split" else 1
-        self.delay = scenario.protocol.signalling_delay_frames
         self.noise_block_w = scenario.radio.noise_per_block_w
         self._draws: dict = {}
 
@@ -159,25 +171,44 @@ class Sisa(Protocol):
     # ---- AP side ------------------------------------------------------------------------------
     def decide(self, ctx):
         st = ctx.state
+        R = ctx.R
         if ctx.frame == 0:
-            st["pc_frame"] = -1
-            ctx.allocate(np.full(ctx.R, ctx.p_max_w), one_hot(ctx.draws("init_subband")[:, ctx.n], ctx.L))
-        got = ctx.take(Kind.ALLOCATION)
-        if got:
-            subband, power = got[-1].payload
-            st["pc_frame"] = ctx.frame
-            ctx.allocate(power, one_hot(subband, ctx.L))
-        elif self.power_control and self.pc_first_only and st["pc_frame"] == ctx.frame - 1:
-            ctx.allocate(np.full(ctx.R, ctx.p_max_w), ctx.subbands)
+            st["period"] = np.full(R, -1)  # (R,) period of the allocation held (-1: the initial one)
+            st["pc_frame"] = np.full(R, -1)  # (R,) frame an allocation was last applied
+            ctx.allocate(np.full(R, ctx.p_max_w), one_hot(ctx.draws("init_subband")[:, ctx.n], ctx.L))
+        applied = np.zeros(R, bool)
+        power, bands = ctx.power_w, ctx.subbands
+        for msg in ctx.take(Kind.ALLOCATION):  # in arrival order: a later one of the same period wins
+            k, subband, p = msg.payload
+            use = received(msg) & (k >= st["period"])
+            if not use.any():
+                continue
+            if use.all():
+                power, bands = p, one_hot(subband, ctx.L)
+            else:
+                power = np.where(use, p, power)
+                bands = np.where(use[:, None], one_hot(subband, ctx.L), bands)
+            st["period"] = np.where(use, k, st["period"])
+            applied |= use
+        revert = np.zeros(R, bool)
+        if self.power_control and self.pc_first_only:  # the optimised powers hold for one frame only
+            revert = (st["pc_frame"] == ctx.frame - 1) & ~applied
+        if applied.any():
+            st["pc_frame"] = np.where(applied, ctx.frame, st["pc_frame"])
+        if revert.any():
+            power = np.where(revert, ctx.p_max_w, power)
+        if applied.any() or revert.any():
+            ctx.allocate(power, bands)
 
     def after_ul(self, ctx):
         if ctx.frame % self.period:
             return
+        k = ctx.frame // self.period  # the period these gains belong to
         g = ctx.sense_links(db_mean=self.db_mean)  # (R, N_tx, L), a fresh array: the payloads may view it
-        lanes = ctx.all_lanes  # reports exist in every lane (the engine only reads the mask)
+        lanes = ctx.all_lanes  # reports exist in every lane (the transport decides where they arrive)
         for m in range(ctx.N):
             for l in range(ctx.L):
-                ctx.report(Kind.CHANNEL_REPORT, (m, l, g[:, m, l]), lanes)
+                ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), lanes)
 
     # ---- parent side --------------------------------------------------------------------------
     def allocate(self, G: np.ndarray, start: np.ndarray, p_max_w: float, K: int):
@@ -191,22 +222,65 @@ class Sisa(Protocol):
 
     def parent(self, pctx):
         R, N, L = pctx.R, pctx.N, pctx.L
+        starts = self._draws["sisa_start"]  # (R, periods, N)
+        gain = ReportStore(R, N, L)
         while True:
             yield pctx.wait_frame()
             reports = pctx.take(Kind.CHANNEL_REPORT)
             if not reports:
                 continue
-            G = np.full((R, N, N, L), np.nan)
-            for msg in reports:  # the APs report in every lane
-                m, l, gain = msg.payload
-                G[:, msg.subnet, m, l] = gain
-            if np.isnan(G).any():
-                raise RuntimeError("SISA: incomplete channel reports at the parent")
-            starts = self._draws["sisa_start"]  # (R, periods, N)
-            k = (pctx.frame - self.delay) // self.period  # the period whose sensing this is
-            subband, power = self.allocate(G, starts[:, min(max(k, 0), starts.shape[1] - 1)], pctx.p_max_w, pctx.K)
+            run = gain.update(reports)  # (R,) lanes that heard news of their newest period
+            if not run.any():
+                continue
+            k = np.minimum(gain.newest, starts.shape[1] - 1)  # (R,) the period each lane answers
+            if run.all():
+                subband, power = self.allocate(gain.G, starts[np.arange(R), k], pctx.p_max_w, pctx.K)
+                lanes = pctx.all_lanes
+            else:
+                sub_run, pow_run = self.allocate(gain.G[run], starts[run, k[run]], pctx.p_max_w, pctx.K)
+                subband, power = np.zeros((R, N), np.intp), np.full((R, N), pctx.p_max_w)
+                subband[run], power[run] = sub_run, pow_run
+                lanes = run
+            period = np.where(run, k, -1)
             for n in range(N):
-                pctx.send(Kind.ALLOCATION, n, (subband[:, n].copy(), power[:, n].copy()))
+                pctx.send(Kind.ALLOCATION, n, (period, subband[:, n].copy(), power[:, n].copy()), lanes)
+
+
+class ReportStore:
+    """The parent's view of the channel, per lane: the last received gain of every (receiver n,
+    transmitter m, sub-band l), ``G`` (R, N_rx, N_tx, L) linear (NaN: never received), the period of
+    each, ``period`` (R, N, N, L) int (-1: never), and ``newest`` (R,) the newest period heard of."""
+
+    def __init__(self, R: int, N: int, L: int):
+        self.G = np.full((R, N, N, L), np.nan)
+        self.period = np.full((R, N, N, L), -1)
+        self.newest = np.full(R, -1)
+
+    def update(self, reports) -> np.ndarray:
+        """Store CHANNEL_REPORTs (payload ``(k, m, l, gain (R,))``, receiver ``msg.subnet``) in the lanes
+        where each was delivered, unless a newer gain of that link is held. Returns (R,) bool: the
+        lanes to allocate now, those that received a report of their newest period and hold every
+        gain at least once."""
+        got_k = []
+        for msg in reports:
+            k, m, l, g = msg.payload
+            n, lanes = msg.subnet, received(msg)
+            held = self.period[:, n, m, l]
+            if lanes.all() and (held <= k).all():
+                self.G[:, n, m, l] = g
+                self.period[:, n, m, l] = k
+            else:
+                use = lanes & (held <= k)
+                self.G[:, n, m, l] = np.where(use, g, self.G[:, n, m, l])
+                self.period[:, n, m, l] = np.where(use, k, held)
+            got_k.append((k, lanes))
+        for k, lanes in got_k:
+            self.newest = np.where(lanes, np.maximum(self.newest, k), self.newest)
+        news = np.zeros(self.newest.shape, bool)
+        for k, lanes in got_k:
+            news |= lanes & (self.newest == k)
+        complete = (self.period >= 0).reshape(len(self.newest), -1).all(axis=1)
+        return news & complete
 
 
 @PROTOCOLS.register("sisa_pc")

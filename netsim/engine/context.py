@@ -41,7 +41,8 @@ class _Base:
         return self.net.scenario.frames
 
     def take(self, kind: Kind) -> list[Message]:
-        """Remove and return the received messages of one kind."""
+        """Remove and return the received messages of one kind, in arrival order. Each holds in the
+        lanes of its ``delivered`` mask (R,) only (``protocols.base.received``)."""
         got = [m for m in self.inbox if m.kind == kind]
         self.inbox = [m for m in self.inbox if m.kind != kind]
         return got
@@ -95,8 +96,9 @@ class APContext(_Base):
         return self.net.medium.link_gains(self.n)
 
     def sense_references(self, wideband: bool = False) -> np.ndarray:
-        """(R, L) W received from the active reference signals (plus noise unless ``wideband``);
-        L sensing operations."""
+        """(R, L) W received from the active reference signals that this AP hears (their SINR above
+        ``signalling.ref_detection_db``; all by default), plus noise unless ``wideband``; L sensing
+        operations."""
         self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
         return self.net.medium.reference_power(self.n, wideband)
 
@@ -117,12 +119,15 @@ class APContext(_Base):
         self.net.medium.send_reference(msg)
 
     def reference_heard(self, m: int) -> simpy.Event:
-        """An event that fires when subnetwork m's reference signal of this frame is on the air."""
+        """An event that fires when subnetwork m's reference signal of this frame is on the air, in
+        every lane, whether or not this AP will hear it (see :meth:`sense_references`)."""
         return self.net.medium.reference_event(m)
 
     def report(self, kind: Kind, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
-        every lane or in ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
+        every lane or in ``lanes`` ((R,) bool). Its kind's transport (``signalling``) delivers it, maybe
+        late, in some lanes only or in different frames in different lanes: the receiver reads each
+        delivered copy only where its ``delivered`` mask is set."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
 
@@ -139,7 +144,7 @@ class ParentContext(_Base):
 
     def send(self, kind: Kind, n: int, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to AP ``n`` over the backhaul, in every lane or in
-        ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
+        ``lanes`` ((R,) bool); delivered by its kind's transport, per lane (see :meth:`APContext.report`)."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
 

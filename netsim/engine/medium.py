@@ -34,6 +34,10 @@ class Medium:
         self.delay = net.scenario.protocol.signalling_delay_frames
         self._refs: dict[int, Message] = {}
         self._ref_events: dict[int, object] = {}
+        # reference signals are heard where their SINR exceeds this (dB; -inf: always, as before)
+        signalling = getattr(net.scenario, "signalling", None)
+        self.ref_detection_db = float(getattr(signalling, "ref_detection_db", float("-inf")))
+        self._ref_missed: dict[int, np.ndarray] = {}  # m -> (R,) lanes where a listener missed m's signal
 
     # ---- radio slots -------------------------------------------------------------------------
     def _new_slot(self) -> None:
@@ -101,30 +105,92 @@ class Medium:
 
     # ---- reference signals (Seq Greedy) -----------------------------------------------------
     def send_reference(self, msg: Message) -> None:
-        """A reference signal from subnetwork msg.subnet's UL device, active until the frame ends."""
+        """A reference signal from subnetwork msg.subnet's UL device, active until the frame ends.
+
+        Its event (:meth:`reference_event`) fires now in every lane, whether or not a listener will
+        detect it: a listener that misses it goes on with what it heard."""
         msg.delivered = msg.lanes
         self._refs[msg.subnet] = msg
         self.net.trace.sent(msg)
         self.reference_event(msg.subnet).succeed(msg)
 
     def reference_event(self, n: int):
+        """The event of subnetwork n's reference signal of this frame going on the air."""
         ev = self._ref_events.get(n)
         if ev is None:
             ev = self._ref_events[n] = self.net.env.event()
         return ev
 
+    def _ref_rx(self, n: int) -> dict[int, np.ndarray]:
+        """(R, L) W received at AP n from each active reference signal m != n on each of its sub-bands
+        (power split evenly over the blocks of its sub-bands, summed over the sub-band's K blocks)."""
+        gain = self.net.world.gain_ul[:, n]  # (R, N_tx, L, K)
+        out = {}
+        for m, msg in self._refs.items():
+            if m == n:
+                continue
+            on = msg.subbands & msg.lanes[:, None]  # (R, L)
+            power_w = cast(np.ndarray, msg.power_w)  # reference signals are radio messages
+            p_sub, _ = radio.subband_power(power_w[:, None], on[:, None, :], self.K)  # (R, L, 1)
+            out[m] = p_sub[:, :, 0] * gain[:, m].sum(axis=2)
+        return out
+
+    def reference_sinr(self, n: int) -> dict[int, np.ndarray]:
+        """SINR (R,) linear of every active reference signal m != n at AP n (docs/MODEL.md §7.2):
+        over m's sub-bands B_m, S = sum_{l in B_m} P_m,l and
+        I = sum_{l in B_m} (sum_{m' != m, n} P_m',l + K sigma^2), P_m,l the power received from m on l
+        (:meth:`_ref_rx`); 0 in lanes where m's signal does not exist."""
+        rx = self._ref_rx(n)
+        out = {}
+        for m, msg in self._refs.items():
+            if m == n:
+                continue
+            on = msg.subbands & msg.lanes[:, None]  # (R, L)
+            interference = np.full((self.R, self.L), self.noise_w * self.K)
+            for m2, p in rx.items():
+                if m2 != m:
+                    interference = interference + p
+            signal = (rx[m] * on).sum(axis=1)
+            ipn = (interference * on).sum(axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[m] = np.where(on.any(axis=1), signal / ipn, 0.0)
+        return out
+
+    def references_detected(self, n: int) -> dict[int, np.ndarray]:
+        """(R,) bool per active reference signal m != n: heard at AP n now, i.e. its SINR
+        (:meth:`reference_sinr`) exceeds ``signalling.ref_detection_db``; a miss is recorded, and the
+        trace counts the signal as not delivered in those lanes at the frame end."""
+        if self.ref_detection_db == float("-inf"):
+            return {m: msg.lanes for m, msg in self._refs.items() if m != n}
+        threshold = 10 ** (self.ref_detection_db / 10) if self.ref_detection_db < float("inf") else float("inf")
+        out = {}
+        for m, sinr in self.reference_sinr(n).items():
+            lanes = self._refs[m].lanes
+            heard = lanes & (sinr > threshold)
+            missed = lanes & ~heard
+            if missed.any():
+                prev = self._ref_missed.get(m)
+                self._ref_missed[m] = missed if prev is None else prev | missed
+            out[m] = heard
+        return out
+
     def reference_power(self, n: int, wideband: bool = False) -> np.ndarray:
-        """(R, L) W received at AP n from the active reference signals of other subnetworks.
+        """(R, L) W received at AP n from the active reference signals of other subnetworks that it
+        hears (all of them with the default ``signalling.ref_detection_db`` = -inf; a missed signal's
+        power is absent).
 
         Per sub-band (default): power on that sub-band's blocks. ``wideband``: the authors' variant,
         every sub-band's gains from the subnetworks active on it summed, no noise.
         """
         gain = self.net.world.gain_ul[:, n]  # (R, N_tx, L, K)
+        heard = None if self.ref_detection_db == float("-inf") else self.references_detected(n)
         out = np.zeros((self.R, self.L))
         for m, msg in self._refs.items():
             if m == n:
                 continue
             on = msg.subbands & msg.lanes[:, None]  # (R, L)
+            if heard is not None:
+                on = on & heard[m][:, None]
             if wideband:
                 out += on * gain[:, m].sum(axis=(1, 2))[:, None]
             else:
@@ -136,8 +202,16 @@ class Medium:
         return out
 
     def end_frame(self) -> None:
+        """The frame's reference signals go off the air. With a finite ``ref_detection_db`` each is
+        resolved in the trace: delivered in the lanes where no listener missed it."""
+        if self.ref_detection_db != float("-inf"):
+            for m, msg in self._refs.items():
+                missed = self._ref_missed.get(m)
+                msg.delivered = msg.lanes if missed is None else msg.lanes & ~missed
+                self.net.trace.received(msg)
         self._refs.clear()
         self._ref_events.clear()
+        self._ref_missed.clear()
 
     # ---- backhaul signalling ------------------------------------------------------------------
     def post(self, msg: Message) -> None:
