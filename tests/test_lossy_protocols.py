@@ -317,3 +317,21 @@ def test_every_message_lost_runs_without_error(monkeypatch):
         if protocol.startswith("cadic"):
             assert (np.array(w.power) == 1e-3).all() and np.array(w.bands).all()
         assert np.isfinite(res.cost).all() or res.failed.any()
+
+
+def test_sisa_period_comes_from_the_payload_not_the_delay(monkeypatch):
+    """Every message 12 frames late (longer than the period): the reports of period k reach the parent
+    at frame 10k + 12, after period k + 1 has been sensed, and are still allocated with period k's
+    start (the old rule inferred the period from the scenario's fixed delay)."""
+
+    def late(msg, frame):
+        return [(frame + 12, np.ones(R, bool))]
+
+    sim, w, res, tr = _run("sisa", frames=40, monkeypatch=monkeypatch, rule=late)
+    proto = sim.networks[0].protocol
+    starts = proto._draws["sisa_start"]
+    bands = np.array(w.bands).argmax(axis=3)
+    for k in range(2):  # sensed at 10k, allocated at 10k + 12, applied from 10k + 24
+        want = sisa(_reported(tr, k), starts[:, k], proto.sweeps, "victim")
+        np.testing.assert_array_equal(bands[10 * k + 24], want)
+    assert (res.count[Kind.ALLOCATION] == 3).all()  # periods 0, 1, 2 (reports of frame 20 reach it at 32)
