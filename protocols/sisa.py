@@ -227,11 +227,12 @@ class Sisa(Protocol):
         while True:
             yield pctx.wait_frame()
             reports = pctx.take(Kind.CHANNEL_REPORT)
-            if not reports:
-                continue
-            run = gain.update(reports)  # (R,) lanes that heard news of their newest period
+            if reports:
+                gain.update(reports, pctx.frame)
+            run = gain.due(pctx.frame)  # (R,) lanes whose newest period is allocated now
             if not run.any():
                 continue
+            gain.allocated = np.where(run, gain.newest, gain.allocated)
             k = np.minimum(gain.newest, starts.shape[1] - 1)  # (R,) the period each lane answers
             if run.all():
                 subband, power = self.allocate(gain.G, starts[np.arange(R), k], pctx.p_max_w, pctx.K)
@@ -249,19 +250,28 @@ class Sisa(Protocol):
 class ReportStore:
     """The parent's view of the channel, per lane: the last received gain of every (receiver n,
     transmitter m, sub-band l), ``G`` (R, N_rx, N_tx, L) linear (NaN: never received), the period of
-    each, ``period`` (R, N, N, L) int (-1: never), and ``newest`` (R,) the newest period heard of."""
+    each, ``period`` (R, N, N, L) int (-1: never), ``newest`` (R,) the newest period heard of,
+    ``last_frame`` (R,) the last frame a report of it arrived, and ``allocated`` (R,) the newest
+    period allocated (-1: none).
+
+    A lane's newest period is allocated once (:meth:`due`): at the frame start that completes its
+    L N^2 reports, or, when some are lost or still on their way, at the first frame start that brings
+    none of them, on the last gains received (a missing gain is the last one of that link). A lane
+    allocates only once it holds every gain at least once."""
 
     def __init__(self, R: int, N: int, L: int):
         self.G = np.full((R, N, N, L), np.nan)
         self.period = np.full((R, N, N, L), -1)
         self.newest = np.full(R, -1)
+        self.last_frame = np.full(R, -1)
+        self.allocated = np.full(R, -1)
 
-    def update(self, reports) -> np.ndarray:
-        """Store CHANNEL_REPORTs (payload ``(k, m, l, gain (R,))``, receiver ``msg.subnet``) in the lanes
-        where each was delivered, unless a newer gain of that link is held. Returns (R,) bool: the
-        lanes to allocate now, those that received a report of their newest period and hold every
-        gain at least once."""
-        got_k = []
+    def update(self, reports, frame: int) -> None:
+        """Store CHANNEL_REPORTs (payload ``(k, m, l, gain (R,))``, receiver ``msg.subnet``) delivered
+        at the start of ``frame``, in the lanes where each was delivered, unless a newer gain of that
+        link is held."""
+        newest = self.newest.copy()
+        arrived = [(msg.payload[0], received(msg)) for msg in reports]
         for msg in reports:
             k, m, l, g = msg.payload
             n, lanes = msg.subnet, received(msg)
@@ -273,14 +283,21 @@ class ReportStore:
                 use = lanes & (held <= k)
                 self.G[:, n, m, l] = np.where(use, g, self.G[:, n, m, l])
                 self.period[:, n, m, l] = np.where(use, k, held)
-            got_k.append((k, lanes))
-        for k, lanes in got_k:
-            self.newest = np.where(lanes, np.maximum(self.newest, k), self.newest)
-        news = np.zeros(self.newest.shape, bool)
-        for k, lanes in got_k:
-            news |= lanes & (self.newest == k)
-        complete = (self.period >= 0).reshape(len(self.newest), -1).all(axis=1)
-        return news & complete
+            newest = np.where(lanes, np.maximum(newest, k), newest)
+        self.newest = newest
+        for k, lanes in arrived:
+            self.last_frame = np.where(lanes & (newest == k), frame, self.last_frame)
+
+    def due(self, frame: int) -> np.ndarray:
+        """(R,) bool: the lanes whose newest period is to be allocated at the start of ``frame``."""
+        fresh = self.newest > self.allocated
+        if not fresh.any():
+            return fresh
+        R = len(self.newest)
+        held = self.period.reshape(R, -1)
+        complete = (held == self.newest[:, None]).all(axis=1)
+        stopped = frame > self.last_frame  # this frame brought none of its reports
+        return fresh & (held >= 0).all(axis=1) & (complete | stopped)
 
 
 @PROTOCOLS.register("sisa_pc")

@@ -159,7 +159,8 @@ def test_sisa_reports_lost_in_some_lanes(monkeypatch):
     mixed[2, 3] = G1[2, 3]
     for r in range(R):
         want = sisa(mixed[r : r + 1], starts[r : r + 1, 2], proto.sweeps, "victim")[0]
-        np.testing.assert_array_equal(bands[22, r], want)
+        # lane 2 allocates at frame 22, the first frame start that brings none of its missing reports
+        np.testing.assert_array_equal(bands[23 if r == 2 else 22, r], want)
     assert not np.array_equal(mixed[2], G2[2])  # the gains did differ
 
 
@@ -177,8 +178,8 @@ def test_sisa_every_report_lost_keeps_the_initial_allocation(monkeypatch):
 
 
 def test_sisa_reports_of_a_period_over_two_frames(monkeypatch):
-    """Half of AP 0's reports of period 1 come a frame late in lane 0: the parent allocates lane 0 at
-    both frames (N ALLOCATIONs each), the second time on the complete reports, like the other lanes."""
+    """Half of AP 0's reports of period 1 come a frame late in lane 0: the parent waits while they are
+    coming and allocates lane 0 once, at the frame that completes them (a frame after the others)."""
 
     def split(msg, frame):
         if msg.kind == Kind.CHANNEL_REPORT and msg.payload[0] == 1 and msg.subnet == 0 and msg.payload[1] % 2:
@@ -187,11 +188,12 @@ def test_sisa_reports_of_a_period_over_two_frames(monkeypatch):
 
     _, w0, _, _ = _run("sisa")
     _, w, res, _ = _run("sisa", monkeypatch=monkeypatch, rule=split)
-    assert res.count[Kind.ALLOCATION].tolist() == [[5] * N, [4] * N, [4] * N]  # 4 periods, one twice
+    assert res.count[Kind.ALLOCATION].tolist() == [[4] * N] * R  # one allocation per period and lane
     b0, b = np.array(w0.bands), np.array(w.bands)
     np.testing.assert_array_equal(b[13:], b0[13:])  # from the complete reports on: as if none were late
     np.testing.assert_array_equal(b[:12], b0[:12])
     np.testing.assert_array_equal(b[12, 1:], b0[12, 1:])
+    np.testing.assert_array_equal(b[12, 0], b[11, 0])  # lane 0 still holds period 0's allocation
 
 
 # ---- SISA: allocations lost or late ---------------------------------------------------------------
