@@ -47,6 +47,14 @@ def protocol_sections() -> dict[str, type[BaseModel]]:
     return out
 
 
+def transport_sections() -> dict[str, type[BaseModel]]:
+    """Section name under ``signalling.`` -> its parameter model, one per registered transport."""
+    from netsim.engine.transport import registry
+
+    reg = registry()
+    return {name: reg.get(name).Params for name in reg}
+
+
 class ProtocolsConfig(BaseModel):
     """Section ``protocol``: ``signalling_delay_frames`` and one sub-section per registered protocol
     section (``protocol.cadic``, ``protocol.sisa``, ...), each validated by its protocol's ``Params``
@@ -54,8 +62,11 @@ class ProtocolsConfig(BaseModel):
 
     model_config = ConfigDict(extra="allow", frozen=True)
 
-    signalling_delay_frames: int = Field(
-        1, ge=0, description="backhaul delay of signalling messages", json_schema_extra={"unit": "frames"}
+    signalling_delay_frames: int | None = Field(
+        None,
+        ge=0,
+        description="the old name of signalling.ideal.delay_frames (accepted; always set to it when read)",
+        json_schema_extra={"unit": "frames"},
     )
 
     @model_validator(mode="before")
@@ -88,6 +99,112 @@ class ProtocolsConfig(BaseModel):
     def section(self, name: str) -> BaseModel:
         """The validated sub-section ``name`` (e.g. "cadic")."""
         return getattr(self, name)
+
+
+class SignallingConfig(BaseModel):
+    """Section ``signalling``: which transport carries the signalling messages (``transport`` for
+    CHANNEL_REPORT, ALLOCATION and PARAMS; ``kinds`` overrides it per kind, e.g.
+    ``{ALLOCATION: backhaul}``), ``ref_detection_db``, and one sub-section per registered transport
+    (``signalling.ideal``, ``signalling.backhaul``, ...) validated by its ``Params`` (docs/MODEL.md §8)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    transport: str = Field("ideal", description="transport of every signalling kind (a registered transport)")
+    kinds: dict[str, str] = Field(
+        default_factory=dict, description="per-kind transport overrides: CHANNEL_REPORT, ALLOCATION or PARAMS -> name"
+    )
+    ref_detection_db: float = Field(
+        float("-inf"),
+        description="SINR a reference signal needs at a listener to be heard (-inf: always heard)",
+        json_schema_extra={"unit": "dB"},
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sections(cls, data: Any) -> Any:
+        if isinstance(data, BaseModel):
+            data = {**data.model_dump(), **(data.__pydantic_extra__ or {})}
+        if not isinstance(data, dict):
+            return data
+        from netsim.engine.message import TRANSPORTED
+
+        sections = transport_sections()
+        out = {}
+        for key, value in data.items():
+            if key not in cls.model_fields and key not in sections:
+                known = ", ".join([*cls.model_fields, *sections])
+                raise field_error(str(key), f"unknown signalling key or transport section (known: {known})")
+            if key in cls.model_fields:
+                out[key] = value
+        known_t = ", ".join(sections)
+        if isinstance(data.get("transport"), str) and data["transport"] not in sections:
+            raise field_error("transport", f"unknown transport {data['transport']!r} (known: {known_t})")
+        kinds = data.get("kinds") or {}
+        if not isinstance(kinds, dict):
+            raise field_error("kinds", "expected a mapping of message kind to transport")
+        carried = [k.value for k in TRANSPORTED]
+        fixed = {}
+        for kind, name in kinds.items():
+            k = str(kind).upper()
+            if k not in carried:
+                raise field_error(f"kinds.{kind}", f"not a transported kind (known: {', '.join(carried)})")
+            if not isinstance(name, str) or name not in sections:
+                raise field_error(f"kinds.{kind}", f"unknown transport {name!r} (known: {known_t})")
+            fixed[k] = name
+        if "kinds" in data:
+            out["kinds"] = fixed
+        for name, model in sections.items():
+            value = data.get(name)
+            if isinstance(value, model):
+                out[name] = value
+                continue
+            try:
+                out[name] = model.model_validate({} if value is None else value)
+            except ValidationError as err:
+                loc, msg = first_error(err)
+                raise field_error(f"{name}.{loc}" if loc else name, msg) from None
+        return out
+
+    def section(self, name: str) -> BaseModel:
+        """The validated transport sub-section ``name`` (e.g. "backhaul")."""
+        return getattr(self, name)
+
+    def transport_for(self, kind: str) -> str:
+        """The transport that carries messages of ``kind`` (a Kind value)."""
+        return self.kinds.get(kind, self.transport)
+
+
+def _old_delay_key(data: Any) -> Any:
+    """``protocol.signalling_delay_frames`` (the old key) means ``signalling.ideal.delay_frames``; the
+    two are set to the one given (error if both are given and differ), or to the ideal's default."""
+    if not isinstance(data, dict):
+        return data
+    proto, sig = data.get("protocol"), data.get("signalling")
+    proto = dict(proto) if isinstance(proto, dict) else proto
+    sig = dict(sig) if isinstance(sig, dict) else sig
+    old = proto.get("signalling_delay_frames") if isinstance(proto, dict) else None
+    ideal = sig.get("ideal") if isinstance(sig, dict) else None
+    new = ideal.get("delay_frames") if isinstance(ideal, dict) else getattr(ideal, "delay_frames", None)
+    if old is not None and new is not None and old != new:
+        raise field_error(
+            "signalling.ideal.delay_frames",
+            f"{new} differs from protocol.signalling_delay_frames {old} (its old name): give one",
+        )
+    if isinstance(ideal, BaseModel) or (proto is not None and not isinstance(proto, dict)):
+        return data
+    if sig is None:
+        sig = {}
+    if not isinstance(sig, dict):
+        return data  # pydantic reports the wrong type
+    value = new if new is not None else old
+    if value is None:
+        from netsim.engine.transport import TRANSPORTS
+
+        value = TRANSPORTS.get("ideal").Params.model_fields["delay_frames"].default
+    sig["ideal"] = {**(ideal or {}), "delay_frames": value}
+    proto = {} if proto is None else proto
+    proto["signalling_delay_frames"] = value
+    return {**data, "protocol": proto, "signalling": sig}
 
 
 class TraceConfig(Section):
@@ -135,7 +252,13 @@ class Scenario(Section):
     radio: RadioParams = RadioParams()
     control: ControlParams = ControlParams()
     protocol: ProtocolsConfig = Field(default_factory=ProtocolsConfig)
+    signalling: SignallingConfig = Field(default_factory=SignallingConfig)
     trace: TraceConfig = TraceConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_keys(cls, data: Any) -> Any:
+        return _old_delay_key(data)
 
     @field_validator("protocols")
     @classmethod
@@ -157,6 +280,10 @@ class Scenario(Section):
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
                 check(self, f"protocol.{name}")
+        for name in transport_sections():
+            check = getattr(self.signalling.section(name), "check_scenario", None)
+            if check is not None:  # a transport's cross-section checks (e.g. the backhaul's edge list)
+                check(self, f"signalling.{name}")
         bad = [lane for lane in self.trace.lanes if lane >= self.episodes]
         if bad:
             raise field_error(
@@ -170,7 +297,8 @@ class Scenario(Section):
 
 def sections() -> dict[str, type[BaseModel]]:
     """Dotted section name -> its model: deployment, channel, radio, control, protocol, then
-    ``protocol.<name>`` for every registered protocol section, then trace (the run settings are the
+    ``protocol.<name>`` for every registered protocol section, signalling and ``signalling.<name>``
+    for every registered transport, then trace (the run settings are the
     other fields of :class:`Scenario`). For ``netsim list keys``: each field's default, constraints,
     ``description`` and ``json_schema_extra["unit"]``."""
     out: dict[str, type[BaseModel]] = {}
@@ -179,6 +307,8 @@ def sections() -> dict[str, type[BaseModel]]:
             out[name] = f.annotation
             if f.annotation is ProtocolsConfig:
                 out.update({f"protocol.{k}": v for k, v in protocol_sections().items()})
+            if f.annotation is SignallingConfig:
+                out.update({f"signalling.{k}": v for k, v in transport_sections().items()})
     return out
 
 

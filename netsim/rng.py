@@ -23,6 +23,7 @@ PURPOSES = (
     "sensor_noise",
     "block_draws",
     "protocol",
+    "transport",  # signalling transports' loss draws (appended: the earlier streams do not change)
 )
 
 

@@ -44,6 +44,11 @@ COSTS_SCHEMA = pa.schema(
         ("kind", pa.string()),
         ("count", pa.int64()),
         ("bits", pa.int64()),
+        ("delivered", pa.int64()),
+        ("lost", pa.int64()),
+        ("delay_us_mean", pa.float64()),
+        ("delay_us_max", pa.float64()),
+        ("airtime_us", pa.float64()),
     ]
 )
 USAGE_SCHEMA = pa.schema(
@@ -105,6 +110,7 @@ def results_to_tables(results) -> dict[str, pa.Table]:
                     "kind": [k.value for k in kinds] * R,
                     "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
                     "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
+                    **_delivery_columns(res, kinds),
                 },
                 schema=COSTS_SCHEMA,
             )
@@ -125,6 +131,30 @@ def results_to_tables(results) -> dict[str, pa.Table]:
         plant_rows.append(res.plant_rows)
     tables = (plants, costs, usage, rows, plant_rows)
     return {name: pa.concat_tables(t) for name, t in zip(TABLES, tables)}
+
+
+def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
+    """costs.parquet's delivery columns, (R * kinds,) lane-major (docs/MODEL.md §8). Transported kinds
+    (CHANNEL_REPORT, ALLOCATION, PARAMS): lane-deliveries, lanes lost, delay from posting to the
+    delivering frame start (mean and maximum, NaN where nothing was delivered) and airtime (0 off the
+    air). Radio kinds (UL_DATA, DL_CONTROL): delivered = count - failures, lost = failures, delay NaN,
+    airtime 0. Other kinds: whatever the trace was told (0, NaN delays) unless a transport counts them."""
+    cols: dict[str, list[np.ndarray]] = {c: [] for c in ("delivered", "lost", "delay_us_mean", "delay_us_max")}
+    cols["airtime_us"] = []
+    for k in kinds:
+        t = res.transport[k]
+        dlv, lost = t["delivered"].astype(np.int64), t["lost"].astype(np.int64)
+        if k in (Kind.UL_DATA, Kind.DL_CONTROL):
+            fail = res.fail[k].sum(axis=1)
+            dlv, lost = res.count[k].sum(axis=1) - fail, fail
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(t["delivered"] > 0, t["delay_sum_us"] / np.maximum(t["delivered"], 1), np.nan)
+        cols["delivered"].append(dlv)
+        cols["lost"].append(lost)
+        cols["delay_us_mean"].append(mean)
+        cols["delay_us_max"].append(np.where(t["delay_max_us"] >= 0, t["delay_max_us"], np.nan).astype(float))
+        cols["airtime_us"].append(np.asarray(t["airtime_us"], float))
+    return {c: np.stack(v, axis=1).ravel() for c, v in cols.items()}
 
 
 def run_batch(

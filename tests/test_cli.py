@@ -59,7 +59,11 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
         "tx_frames",
     }
     costs = pq.read_table(out / "costs.parquet")
-    assert set(costs.column_names) == {"protocol", "episode", "kind", "count", "bits"}
+    assert set(costs.column_names) == {"protocol", "episode", "kind", "count", "bits", "delivered", "lost"} | {
+        "delay_us_mean",
+        "delay_us_max",
+        "airtime_us",
+    }
     # FP sends every UL on all three sub-bands: usage counts three per attempt
     usage = pq.read_table(out / "usage.parquet").to_pylist()
     fp_attempts = sum(r["ul_attempts"] for r in plants.to_pylist() if r["protocol"] == "fp")

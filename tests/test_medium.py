@@ -12,6 +12,7 @@ import pytest
 import simpy
 
 from netsim import radio
+from netsim.config import SignallingConfig
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.trace import Trace
@@ -41,7 +42,9 @@ class FakeNet:
         self.world = SimpleNamespace(R=R, N=N, L=L, K=K, gain_ul=gain)
         self.radio_params = P
         self.scenario = SimpleNamespace(
-            radio=SimpleNamespace(success=success), protocol=SimpleNamespace(signalling_delay_frames=delay)
+            radio=SimpleNamespace(success=success),
+            protocol=SimpleNamespace(signalling_delay_frames=delay),
+            signalling=SignallingConfig(ideal={"delay_frames": delay}),
         )
         self.protocol = SimpleNamespace(perfect_channel=perfect)
         self.all_lanes = np.ones(R, bool)
@@ -201,7 +204,7 @@ def test_reference_power_per_subband_and_wideband():
 @pytest.mark.parametrize("delay", [0, 2])
 def test_backhaul_delivers_after_the_delay(delay):
     net = FakeNet(gains(), delay=delay)
-    medium = Medium(net)
+    medium = net.medium = Medium(net)
     msg = Message(Kind.ALLOCATION, "parent", "ap1", 1, net.all_lanes, payload="x", bits=16)
     medium.post(msg)
     for frame in range(1, delay + 1):

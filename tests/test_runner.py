@@ -18,6 +18,9 @@ from netsim.errors import UserError
 N = 3  # subnetworks
 
 
+BASE_COSTS = ("protocol", "episode", "kind", "count", "bits")
+
+
 def _scenario(**kw):
     data = {
         "name": "unit",
@@ -60,6 +63,7 @@ def _tables(episodes: list[int], protocol: str = "fp") -> dict[str, bytes]:
             "kind": ["UL_DATA"] * R,
             "count": np.ones(R, np.int64),
             "bits": np.ones(R, np.int64),
+            **{f.name: np.zeros(R, f.type.to_pandas_dtype()) for f in runner.COSTS_SCHEMA if f.name not in BASE_COSTS},
         },
         schema=runner.COSTS_SCHEMA,
     )

@@ -2,19 +2,20 @@
 
 It collects the radio transmissions of a slot and resolves them in one vectorised call (SINR per
 block, BLER, per-block success draws from the shared world), delivers each message with a per-lane
-mask, answers the sensing operations of the slot, and carries the backhaul signalling between the
-APs and the parent controller (reliable, delivered ``delay`` frames after it was sent).
+mask, answers the sensing operations of the slot, and hands the signalling between the APs and the
+parent controller to the transport of its kind (``signalling.transport``, ``signalling.kinds``;
+netsim/engine/transport.py), whose deliveries it gives to their nodes at every frame start.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
 from typing import cast
 
 import numpy as np
 
 from netsim import radio
-from netsim.engine.message import Message
+from netsim.engine.message import TRANSPORTED, Kind, Message
+from netsim.engine.transport import Transport, registry
 
 
 class Medium:
@@ -30,8 +31,7 @@ class Medium:
         self.perfect = net.protocol.perfect_channel
         self._new_slot()
         self.ul_ipn_t: np.ndarray | None = None  # (R, L, K, N) interference plus noise, last UL slot
-        self._backhaul: dict[int, list[Message]] = defaultdict(list)
-        self.delay = net.scenario.protocol.signalling_delay_frames
+        self.transports, self.transport_of = self._transports(net)
         self._refs: dict[int, Message] = {}
         self._ref_events: dict[int, object] = {}
 
@@ -139,20 +139,35 @@ class Medium:
         self._refs.clear()
         self._ref_events.clear()
 
-    # ---- backhaul signalling ------------------------------------------------------------------
+    # ---- signalling, through the transports ---------------------------------------------------
+    @staticmethod
+    def _transports(net) -> tuple[list[Transport], dict[Kind, Transport]]:
+        """One transport instance per transport name the scenario uses, and the one of each kind."""
+        sig = net.scenario.signalling
+        reg = registry()
+        by_name: dict[str, set[Kind]] = {}
+        for kind in TRANSPORTED:
+            by_name.setdefault(sig.transport_for(kind.value), set()).add(kind)
+        made = {name: reg.get(name)(net, sig.section(name), frozenset(kinds)) for name, kinds in by_name.items()}
+        return list(made.values()), {k: t for t in made.values() for k in t.kinds}
+
     def post(self, msg: Message) -> None:
-        """Send a signalling message over the backhaul; reliable, delivered after ``delay`` frames."""
+        """Send a signalling message (CHANNEL_REPORT, ALLOCATION, PARAMS) through its kind's transport."""
+        now = int(self.net.env.now)
+        msg.sent_us = now
         self.net.trace.sent(msg)
-        if self.delay == 0:
-            self._deliver(msg)
-        else:
-            self._backhaul[self.net.clock.frame + self.delay].append(msg)
+        self.transport_of[msg.kind].post(msg, now)
 
     def deliver_backhaul(self, frame: int) -> None:
-        for msg in self._backhaul.pop(frame, []):
-            self._deliver(msg)
+        """Frame start: every transport steps, then its messages due now go to their nodes."""
+        for t in self.transports:
+            t.step(frame)
+        for t in self.transports:
+            for msg in t.deliver(frame):
+                self.hand(msg)
 
-    def _deliver(self, msg: Message) -> None:
-        msg.delivered = msg.lanes  # reliable
-        self.net.trace.received(msg)
+    def hand(self, msg: Message) -> None:
+        """Give a delivered signalling message (``msg.delivered`` (R,) set) to its node now; the
+        trace counts the delivery and its delay (now minus the posting tick)."""
+        self.net.trace.delivered(msg, cast(np.ndarray, msg.delivered), int(self.net.env.now) - msg.sent_us)
         self.net.deliver(msg)

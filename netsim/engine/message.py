@@ -23,6 +23,7 @@ class Kind(str, Enum):
 
 SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)
 SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)
+TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)  # carried by a signalling transport
 DATA = (Kind.UL_DATA, Kind.DL_CONTROL)
 
 # Payload sizes in bits of the control-plane messages (data sizes come from the scenario).
@@ -39,8 +40,11 @@ BITS = {
 class Message:
     """One message, for the R lanes at once.
 
-    lanes: (R,) bool, where the message exists. delivered: (R,) bool, set by the medium.
-    subbands: (R, L) bool, power_w: (R,) total transmit power in W (radio messages only).
+    lanes: (R,) bool, where the message exists. delivered: (R,) bool, set by the medium or the
+    signalling transport (a transported message may come back in several frames as copies sharing
+    the payload, each with the lanes that receive it then). subbands: (R, L) bool, power_w: (R,)
+    total transmit power in W (radio messages only). sent_us: the absolute tick (µs) it was posted
+    (signalling messages).
     """
 
     kind: Kind
@@ -55,3 +59,4 @@ class Message:
     delivered: np.ndarray | None = None
     sinr_db: np.ndarray | None = None
     msg_id: int = -1  # assigned by the trace, in send order within a network
+    sent_us: int = -1  # set by Medium.post

@@ -29,6 +29,7 @@ class NetworkResult:
     bits: dict
     fail: dict
     rows: object  # pyarrow Table of trace rows (possibly empty)
+    transport: dict  # Kind -> {delivered, lost, delay_sum_us, delay_max_us, airtime_us}: (R,) arrays (Trace.transport)
     subband_tx: np.ndarray  # (R, L) UL transmissions per sub-band
     plant_rows: object  # pyarrow Table of per-frame plant rows of the traced lanes (possibly empty)
 
@@ -83,7 +84,7 @@ class Simulation:
         for _ in range(self.scenario.frames):
             world.advance()
             ph = clock.begin_frame()
-            for net in nets:
+            for net in nets:  # every transport steps, then delivers the signalling due this frame
                 net.medium.deliver_backhaul(ph.frame)
             ph.frame_start.succeed()
             yield env.timeout(UL_START_US)
@@ -126,6 +127,7 @@ class Simulation:
                     bits=bits,
                     fail=fail,
                     rows=t.row_table(),
+                    transport=t.transport,
                     subband_tx=net.subband_tx.copy(),
                     plant_rows=plant_table(net.plant_rows),
                 )

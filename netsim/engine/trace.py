@@ -3,8 +3,14 @@ per-event rows for selected lanes (only when asked).
 
 The counters are filled by the engine from what was actually sent and sensed; protocols never
 report their own costs. Row schema (docs/MODEL.md §8):
-``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok``
-where ``lane`` is the episode index of the lane.
+``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok,
+reason, link`` where ``lane`` is the episode index of the lane, ``event`` one of tx, rx, drop, sense,
+hop, queue, ``reason`` (drop and queue rows) one of loss, sinr, capacity, and ``link`` the
+transport link ("parent-ap3") of hop, queue and drop rows of a transport.
+
+Signalling transports also count, per kind and lane, the deliveries and their delay (µs from the
+posting tick to the delivering frame start), the lanes lost and the airtime (:meth:`Trace.delivered`,
+:meth:`Trace.lost`, :meth:`Trace.airtime`; :attr:`Trace.transport`).
 """
 
 from __future__ import annotations
@@ -35,8 +41,11 @@ ROW_SCHEMA = pa.schema(
         ("power_dbm", pa.float64()),
         ("sinr_db", pa.float64()),
         ("ok", pa.bool_()),
+        ("reason", pa.string()),
+        ("link", pa.string()),
     ]
 )
+REASONS = ("loss", "sinr", "capacity")
 
 
 PLANT_SCHEMA = pa.schema(
@@ -85,6 +94,15 @@ class Trace:
         self._all = all_lanes
         self._count_all = {k: [0] * n_subnets for k in Kind}
         self._bits_all = {k: [0] * n_subnets for k in Kind}
+        # transport accounting per kind, (R,) per lane (summed over subnetworks), and all-lane scalars
+        self._dlv = {k: np.zeros(n_lanes, np.int64) for k in Kind}
+        self._dsum = {k: np.zeros(n_lanes, np.int64) for k in Kind}
+        self._dmax = {k: np.full(n_lanes, -1, np.int64) for k in Kind}
+        self._lost = {k: np.zeros(n_lanes, np.int64) for k in Kind}
+        self._air = {k: np.zeros(n_lanes) for k in Kind}
+        self._dlv_all = dict.fromkeys(Kind, 0)
+        self._dsum_all = dict.fromkeys(Kind, 0)
+        self._dmax_all = dict.fromkeys(Kind, -1)
         self._next_id = 0
         episode_to_lane = {int(e): i for i, e in enumerate(episodes)}
         self._row_lanes = [(episode_to_lane[e], e) for e in row_lanes if e in episode_to_lane]
@@ -127,6 +145,66 @@ class Trace:
             self._rows(msg, "rx", True)
             self._rows(msg, "drop", False)
 
+    # ---- signalling transports ----------------------------------------------------------------
+    def delivered(self, msg: Message, mask: np.ndarray, delay_us) -> None:
+        """A transport delivers ``msg`` now in the lanes ``mask`` (R,) bool, ``delay_us`` (int, or
+        (R,) int) µs after it was posted: counted per lane (deliveries, delay sum and maximum)."""
+        kind = msg.kind
+        if mask is self._all and np.ndim(delay_us) == 0:
+            d = int(delay_us)
+            self._dlv_all[kind] += 1
+            self._dsum_all[kind] += d
+            if d > self._dmax_all[kind]:
+                self._dmax_all[kind] = d
+        else:
+            d_arr = np.broadcast_to(np.asarray(delay_us, np.int64), mask.shape)
+            self._dlv[kind] += mask
+            self._dsum[kind] += np.where(mask, d_arr, 0)
+            np.maximum(self._dmax[kind], np.where(mask, d_arr, -1), out=self._dmax[kind])
+        if self._row_lanes and self._wants(kind):
+            self._rows(msg, "rx", True, mask=mask)
+
+    def lost(self, msg: Message, mask: np.ndarray, reason: str, link: str | None = None, tick=None) -> None:
+        """``msg`` is lost in the lanes ``mask`` (R,) bool for ``reason`` (loss, sinr or capacity), on
+        ``link`` at ``tick`` (int or (R,) µs, default now): counted per lane (also as failures)."""
+        if reason not in REASONS:
+            raise ValueError(f"unknown loss reason {reason!r} (known: {', '.join(REASONS)})")
+        self._lost[msg.kind] += mask
+        self._fail[msg.kind][msg.subnet] += mask
+        if self._row_lanes and self._wants(msg.kind):
+            self._rows(msg, "drop", False, mask=mask, reason=reason, link=link, tick=tick)
+
+    def airtime(self, msg: Message, airtime_us: np.ndarray) -> None:
+        """``msg`` occupied ``airtime_us`` (R,) µs of resources (summed per lane)."""
+        self._air[msg.kind] += airtime_us
+
+    def hop(self, msg: Message, mask: np.ndarray, link: str, tick) -> None:
+        """Traced lanes only: ``msg`` crosses ``link``, arriving at its far end at ``tick`` ((R,) µs)."""
+        if self._row_lanes and self._wants(msg.kind):
+            self._rows(msg, "hop", True, mask=mask, link=link, tick=tick)
+
+    def queued(self, msg: Message, mask: np.ndarray, link: str, tick) -> None:
+        """Traced lanes only: ``msg`` waits for ``link``'s capacity from ``tick`` ((R,) µs) on."""
+        if self._row_lanes and self._wants(msg.kind):
+            self._rows(msg, "queue", None, mask=mask, reason="capacity", link=link, tick=tick)
+
+    @property
+    def transport(self) -> dict[Kind, dict[str, np.ndarray]]:
+        """Per kind, (R,) arrays: ``delivered`` (lane-deliveries), ``lost``, ``delay_sum_us``,
+        ``delay_max_us`` (-1 where nothing was delivered) and ``airtime_us``."""
+        out = {}
+        for k in Kind:
+            dlv = self._dlv[k] + self._dlv_all[k]
+            dmax = np.maximum(self._dmax[k], self._dmax_all[k])
+            out[k] = {
+                "delivered": dlv,
+                "lost": self._lost[k].copy(),
+                "delay_sum_us": self._dsum[k] + self._dsum_all[k],
+                "delay_max_us": dmax,
+                "airtime_us": self._air[k].copy(),
+            }
+        return out
+
     def sensed(self, kind: Kind, subnet: int, n_ops: int, lanes: np.ndarray | None = None) -> None:
         """``n_ops`` sensing operations by ``subnet`` in every lane (or the lanes given)."""
         if lanes is None:
@@ -154,27 +232,43 @@ class Trace:
                             None,
                             None,
                             None,
+                            None,
+                            None,
                         )
                     )
 
-    def _rows(self, msg: Message, event: str, ok: bool | None) -> None:
+    def _rows(
+        self,
+        msg: Message,
+        event: str,
+        ok: bool | None,
+        mask: np.ndarray | None = None,
+        reason: str | None = None,
+        link: str | None = None,
+        tick: np.ndarray | int | None = None,
+    ) -> None:
+        """Rows of the traced lanes where the message exists (and, with ``ok``, was delivered or not;
+        with ``mask`` (R,) bool, only those lanes); ``tick``: int or (R,) µs (default: now)."""
         delivered = cast(np.ndarray, msg.delivered)  # set by the medium whenever ok is given
         for lane, episode in self._row_lanes:
             if not msg.lanes[lane]:
                 continue
-            if ok is not None and bool(delivered[lane]) != ok:
+            if mask is not None:
+                if not mask[lane]:
+                    continue
+            elif ok is not None and bool(delivered[lane]) != ok:
                 continue
             sub = "" if msg.subbands is None else "".join("1" if b else "0" for b in msg.subbands[lane])
             power = None
             if msg.power_w is not None and msg.power_w[lane] > 0:
                 power = float(10 * np.log10(msg.power_w[lane]) + 30)
             sinr = None if msg.sinr_db is None or event == "tx" else float(msg.sinr_db[lane])
-            tick = self.now()
+            t = self.now() if tick is None else int(np.broadcast_to(tick, msg.lanes.shape)[lane])
             self.rows.append(
                 (
                     self.protocol,
-                    tick,
-                    tick // FRAME_US,
+                    t,
+                    t // FRAME_US,
                     episode,
                     event,
                     msg.kind.value,
@@ -187,6 +281,8 @@ class Trace:
                     power,
                     sinr,
                     None if ok is None else ok,
+                    reason,
+                    link,
                 )
             )
 

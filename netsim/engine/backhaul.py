@@ -1,0 +1,223 @@
+"""The ``backhaul`` signalling transport: the parent network as a networkx graph (docs/MODEL.md §8).
+
+Nodes "parent", "ap0" .. "ap{N-1}" (and switches "sw0", ... for ``tree``); every link has a latency
+(µs), a capacity per frame and direction (bits, default unlimited) and a loss probability per message.
+A message follows the shortest path by latency (ties: fewest hops) and is computed eagerly when it
+is posted, hop by hop, in posting order: on each link it takes its bits from the link's budget of
+the frame it reaches it in, waiting FIFO (posting order) for the budgets of the following frames
+when that is used up (it leaves the link when its last bit is served, at a frame start); it then
+crosses the link's latency and is lost with the link's probability (one uniform per lane and lossy
+link from the lane's "transport" stream). It is delivered at the first frame start at or after its
+arrival, but never in the frame it was sent in (zero latency: the next frame, as ``ideal``).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Literal
+
+import networkx as nx
+import numpy as np
+from pydantic import Field, model_validator
+
+from netsim.engine.clock import FRAME_US
+from netsim.engine.message import Message
+from netsim.engine.transport import TRANSPORTS, LaneUniforms, Transport, TransportParams, delivery_frame
+from netsim.schema import Section, field_error
+
+
+class EdgeParams(Section):
+    """One link of ``signalling.backhaul.edges``; an absent attribute takes the section's value."""
+
+    a: str = Field(description="one end (parent, ap<n> or any switch name)")
+    b: str = Field(description="the other end")
+    latency_us: int | None = Field(None, ge=0, description="latency of the link", json_schema_extra={"unit": "us"})
+    capacity_bits_per_frame: int | None = Field(
+        None, gt=0, description="bits per frame and direction (None: the section's)", json_schema_extra={"unit": "bit"}
+    )
+    loss: float | None = Field(None, ge=0, lt=1, description="probability that a message is lost on the link")
+
+
+class BackhaulParams(TransportParams):
+    topology: Literal["star", "line", "ring", "tree", "edges"] = Field(
+        "star",
+        description="star: parent-ap<n>; line: parent-ap0-ap1-...; ring: the line closed back to the parent; "
+        "tree: parent-sw<j>-ap<n> with `fanout` APs per switch; edges: the list `edges`",
+    )
+    latency_us: int = Field(0, ge=0, description="latency of every link", json_schema_extra={"unit": "us"})
+    capacity_bits_per_frame: int | None = Field(
+        None, gt=0, description="bits per frame and direction of every link (None: unlimited)",
+        json_schema_extra={"unit": "bit"},
+    )  # fmt: skip
+    loss: float = Field(0.0, ge=0, lt=1, description="probability that a message is lost on a link")
+    fanout: int = Field(4, ge=1, description="APs per switch of the tree topology")
+    edges: tuple[EdgeParams, ...] = Field((), description="the links of topology `edges`: {a, b, latency_us, ...}")
+
+    @model_validator(mode="after")
+    def _edges_iff_topology(self) -> BackhaulParams:
+        if self.topology == "edges" and not self.edges:
+            raise field_error("edges", "topology `edges` needs a non-empty list of links")
+        if self.topology != "edges" and self.edges:
+            raise field_error("edges", f"given, but topology is {self.topology!r} (use topology: edges)")
+        return self
+
+    def check_scenario(self, scenario, where: str) -> None:
+        graph(self, scenario.deployment.n_subnets, where)
+
+
+def graph(p: BackhaulParams, n: int, where: str = "signalling.backhaul") -> nx.Graph:
+    """The parent network of ``n`` APs: edges with ``latency_us``, ``capacity`` (int or None), ``loss``.
+    Raises a field error when an AP is not connected to the parent."""
+    g = nx.Graph()
+    g.add_nodes_from(["parent", *(f"ap{i}" for i in range(n))])
+    aps = [f"ap{i}" for i in range(n)]
+    if p.topology == "star":
+        pairs = [("parent", a) for a in aps]
+    elif p.topology in ("line", "ring"):
+        chain = ["parent", *aps]
+        pairs = list(zip(chain, chain[1:]))
+        if p.topology == "ring" and n > 1:
+            pairs.append((aps[-1], "parent"))
+    elif p.topology == "tree":
+        pairs = [("parent", f"sw{j}") for j in range(-(-n // p.fanout))]
+        pairs += [(f"sw{i // p.fanout}", a) for i, a in enumerate(aps)]
+    else:
+        pairs = []
+        for e in p.edges:
+            for end in (e.a, e.b):
+                if end.startswith("ap") and end[2:].isdigit() and int(end[2:]) >= n:
+                    raise field_error(f"{where}.edges", f"{end} is not an AP of the deployment (ap0 .. ap{n - 1})")
+            if e.a == e.b:
+                raise field_error(f"{where}.edges", f"link {e.a}-{e.b} joins a node to itself")
+            g.add_edge(
+                e.a,
+                e.b,
+                latency_us=p.latency_us if e.latency_us is None else e.latency_us,
+                capacity=p.capacity_bits_per_frame if e.capacity_bits_per_frame is None else e.capacity_bits_per_frame,
+                loss=p.loss if e.loss is None else e.loss,
+            )
+    for a, b in pairs:
+        g.add_edge(a, b, latency_us=p.latency_us, capacity=p.capacity_bits_per_frame, loss=p.loss)
+    reach = nx.node_connected_component(g, "parent")
+    missing = [a for a in aps if a not in reach]
+    if missing:
+        raise field_error(f"{where}.edges", f"{missing[0]} is not connected to the parent")
+    return g
+
+
+def paths(g: nx.Graph, n: int) -> list[list[str]]:
+    """For every AP, its shortest path to the parent by latency (ties: fewest hops), as node names."""
+    hop = 1e-6  # a tie-breaker far below 1 µs
+    dist = nx.single_source_dijkstra_path(g, "parent", weight=lambda u, v, d: d["latency_us"] + hop)
+    return [list(reversed(dist[f"ap{i}"])) for i in range(n)]
+
+
+@dataclass
+class Link:
+    """One direction of a link and its per-lane capacity budget: ``frame`` (R,) the frame whose
+    budget is being used, ``left`` (R,) bits left in it."""
+
+    name: str
+    latency_us: int
+    capacity: int | None
+    loss: float
+    frame: np.ndarray
+    left: np.ndarray
+
+    def serve(self, t: np.ndarray, bits: int, lanes: np.ndarray) -> np.ndarray:
+        """(R,) µs at which a message of ``bits`` entering at ``t`` (R,) µs has left the link, in
+        ``lanes`` (R,) bool (the budgets of the other lanes are untouched)."""
+        cap = int(self.capacity or 0)
+        fa = t // FRAME_US
+        fresh = lanes & (fa > self.frame)
+        self.frame[fresh] = fa[fresh]
+        self.left[fresh] = cap
+        short = np.maximum(bits - self.left, 0)
+        k = -(-short // cap)  # further frames whose budgets it needs
+        frame = np.where(lanes, self.frame + k, self.frame)
+        left = np.where(lanes, self.left + k * cap - bits, self.left)
+        self.frame, self.left = frame, left
+        return np.where(lanes, np.maximum(t, frame * FRAME_US), t)
+
+
+@TRANSPORTS.register("backhaul")
+class Backhaul(Transport):
+    """The wired parent network (module docstring)."""
+
+    name = "backhaul"
+    Params = BackhaulParams
+
+    def __init__(self, net, params: BackhaulParams, kinds):
+        super().__init__(net, params, kinds)
+        R, N = net.world.R, net.world.N
+        g = graph(params, N)
+        self.routes: dict[str, list[list[Link]]] = {"up": [], "down": []}
+        links: dict[tuple[str, str], Link] = {}
+
+        def link(u: str, v: str) -> Link:
+            if (u, v) not in links:
+                d = g.edges[u, v]
+                links[u, v] = Link(
+                    f"{u}-{v}", int(d["latency_us"]), d["capacity"], float(d["loss"]),
+                    np.full(R, -1, np.int64), np.zeros(R, np.int64),
+                )  # fmt: skip
+            return links[u, v]
+
+        for path in paths(g, N):
+            self.routes["up"].append([link(u, v) for u, v in zip(path, path[1:])])
+            down = list(reversed(path))
+            self.routes["down"].append([link(u, v) for u, v in zip(down, down[1:])])
+        # a route without capacity limits or loss is a fixed latency: one scalar per route
+        self.fixed = {
+            d: [sum(lk.latency_us for lk in r) if all(lk.capacity is None and lk.loss == 0 for lk in r) else None
+                for r in routes]
+            for d, routes in self.routes.items()
+        }  # fmt: skip
+        self.draws = LaneUniforms(net.scenario.seed, net.world.episodes, f"{net.label}:{self.name}")
+        self._due: dict[int, list[Message]] = defaultdict(list)
+
+    def post(self, msg: Message, now_us: int) -> None:
+        d = "up" if msg.dst == "parent" else "down"
+        trace, sent_frame = self.net.trace, self.net.clock.frame
+        fixed = self.fixed[d][msg.subnet]
+        if fixed is not None:
+            if trace.recording:
+                tick = now_us
+                for lk in self.routes[d][msg.subnet]:
+                    tick += lk.latency_us
+                    trace.hop(msg, msg.lanes, lk.name, tick)
+            msg.delivered = msg.lanes
+            self._due[int(delivery_frame(sent_frame, now_us + fixed))].append(msg)
+            return
+        t = np.full(msg.lanes.shape, now_us, np.int64)
+        alive = msg.lanes.copy()
+        for lk in self.routes[d][msg.subnet]:
+            if lk.capacity is not None:
+                leave = lk.serve(t, msg.bits, alive)
+                if trace.recording:
+                    trace.queued(msg, alive & (leave > t), lk.name, t)
+                t = leave
+            t = t + lk.latency_us
+            if lk.loss > 0:
+                lost = alive & (self.draws.draw(alive) < lk.loss)
+                if lost.any():
+                    trace.lost(msg, lost, "loss", lk.name, tick=t)
+                    alive &= ~lost
+            if trace.recording:
+                trace.hop(msg, alive, lk.name, t)
+        frame = delivery_frame(sent_frame, t)
+        due = np.unique(frame[alive])
+        if due.size == 1 and (alive == msg.lanes).all():
+            msg.delivered = msg.lanes
+            self._due[int(due[0])].append(msg)
+            return
+        for f in due:
+            copy = Message(
+                msg.kind, msg.src, msg.dst, msg.subnet, msg.lanes, msg.payload, msg.bits,
+                msg.subbands, msg.power_w, alive & (frame == f), None, msg.msg_id, msg.sent_us,
+            )  # fmt: skip
+            self._due[int(f)].append(copy)
+
+    def deliver(self, frame: int) -> list[Message]:
+        return self._due.pop(frame, [])

@@ -1,0 +1,141 @@
+"""Signalling transports: what carries the CHANNEL_REPORT, ALLOCATION and PARAMS messages between
+the APs and the parent controller (docs/MODEL.md §8).
+
+A transport is registered by name in :data:`TRANSPORTS` with a parameter section ``Params`` (a
+:class:`TransportParams`), which becomes the scenario section ``signalling.<name>``. The medium
+hands it every message of its kinds (:meth:`Transport.post`); at every frame start the world
+process calls :meth:`Transport.step` and then :meth:`Transport.deliver`, whose messages the medium
+gives to their nodes. Accounting goes through the network's trace: the medium counts each delivery
+(``trace.delivered``) and its delay; a transport reports its losses (``trace.lost``), airtime
+(``trace.airtime``) and, for the traced lanes, its ``hop`` / ``queue`` rows.
+
+``ideal`` (this module) is the reliable backhaul of before the transports: a message is delivered
+at the start of frame ``sent_frame + delay_frames`` in every lane where it exists (``delay_frames``
+0: at once, when it is posted).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections import defaultdict
+from typing import ClassVar
+
+import numpy as np
+from pydantic import Field
+
+from netsim.engine.clock import FRAME_US
+from netsim.engine.message import Kind, Message
+from netsim.registry import Registry
+from netsim.rng import lane_streams
+from netsim.schema import Section
+
+TRANSPORTS = Registry("signalling transport")
+
+# modules that register transports, imported by :func:`registry` (a new transport module is added here)
+MODULES = ("netsim.engine.backhaul",)
+
+
+def registry() -> Registry:
+    """:data:`TRANSPORTS` with every transport module of :data:`MODULES` imported (registered)."""
+    for name in MODULES:
+        importlib.import_module(name)
+    return TRANSPORTS
+
+
+class TransportParams(Section):
+    """The base of a transport's scenario section ``signalling.<name>`` (no fields)."""
+
+
+class Transport:
+    """Carries the signalling messages of some kinds of one network (APs <-> parent controller).
+
+    ``net``: the engine Network (its medium, trace, clock, world, scenario); ``params``: the
+    validated ``signalling.<name>`` section; ``kinds``: the message kinds it carries.
+    """
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type[TransportParams]] = TransportParams
+
+    def __init__(self, net, params: TransportParams, kinds: frozenset[Kind]):
+        self.net = net
+        self.params = params
+        self.kinds = kinds
+
+    def post(self, msg: Message, now_us: int) -> None:
+        """``msg`` is sent at absolute tick ``now_us`` (µs), in the lanes ``msg.lanes`` (R,)."""
+        raise NotImplementedError
+
+    def step(self, frame: int) -> None:
+        """Called at every frame start, before :meth:`deliver` (default: nothing)."""
+
+    def deliver(self, frame: int) -> list[Message]:
+        """The messages whose delivery falls at the start of ``frame``, in posting order: each a
+        Message (the posted one, or a copy sharing its payload) whose ``delivered`` (R,) bool holds
+        the lanes that receive it now. A message may come back in several frames with disjoint masks;
+        a lane where it was lost never gets it."""
+        raise NotImplementedError
+
+
+class LaneUniforms:
+    """Per-lane uniform draws in [0, 1) from the "transport" stream of each lane's episode.
+
+    Lane r consumes its own sequence, one number per :meth:`draw` in which it takes part, so the
+    numbers a lane sees depend on its episode only (any batch split gives the same draws).
+    """
+
+    CHUNK = 1024
+
+    def __init__(self, seed: int, episodes, name: str):
+        self.rngs = lane_streams(seed, episodes, "transport", name)
+        R = len(self.rngs)
+        self.buf = np.stack([g.random(self.CHUNK) for g in self.rngs]) if R else np.zeros((0, self.CHUNK))
+        self.pos = np.zeros(R, np.intp)
+        self.rows = np.arange(R)
+
+    def draw(self, lanes: np.ndarray) -> np.ndarray:
+        """(R,) uniforms; only the lanes in ``lanes`` (R,) bool consume one (the others get 1.0)."""
+        full = self.pos >= self.CHUNK
+        if full.any():
+            for r in np.flatnonzero(full):
+                self.buf[r] = self.rngs[r].random(self.CHUNK)
+                self.pos[r] = 0
+        u = np.where(lanes, self.buf[self.rows, np.minimum(self.pos, self.CHUNK - 1)], 1.0)
+        self.pos += lanes
+        return u
+
+
+def delivery_frame(sent_frame: int, arrival_us):
+    """The frame at whose start a message sent in frame ``sent_frame`` and arriving at ``arrival_us``
+    (µs, int or (R,) int) is delivered: the first frame start at or after the arrival, but never the
+    frame it was sent in (so zero latency is one frame, as ``ideal`` with its default delay)."""
+    return np.maximum(sent_frame + 1, -(-np.asarray(arrival_us) // FRAME_US))
+
+
+@TRANSPORTS.register("ideal")
+class Ideal(Transport):
+    """Reliable, delivered at the start of frame ``sent_frame + delay_frames`` (0: at once)."""
+
+    name = "ideal"
+
+    class Params(TransportParams):  # signalling.ideal
+        delay_frames: int = Field(
+            1,
+            ge=0,
+            description="frames from the frame a message is posted in to the frame start that delivers it (0: at once)",
+            json_schema_extra={"unit": "frames"},
+        )
+
+    def __init__(self, net, params, kinds):
+        super().__init__(net, params, kinds)
+        self.delay = params.delay_frames
+        self._due: dict[int, list[Message]] = defaultdict(list)
+
+    def post(self, msg: Message, now_us: int) -> None:
+        msg.delivered = msg.lanes  # reliable: every lane where it exists
+        if self.delay == 0:
+            self.net.medium.hand(msg)
+        else:
+            self._due[self.net.clock.frame + self.delay].append(msg)
+
+    def deliver(self, frame: int) -> list[Message]:
+        return self._due.pop(frame, [])
