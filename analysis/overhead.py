@@ -18,6 +18,10 @@ OVERHEAD_COLUMNS = [
     ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
     ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
     ("signalling_bits_per_episode", "Signalling bits/episode"),
+    ("signalling_delivered_per_episode", "Delivered/episode"),
+    ("signalling_lost_per_episode", "Lost/episode"),
+    ("signalling_delay_us_mean", "Mean delay (µs)"),
+    ("signalling_airtime_us_per_episode", "Airtime (µs)/episode"),
 ]
 
 
@@ -26,7 +30,9 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
     the paper's formulas; ``scenario`` is the run's resolved scenario mapping (scenario.yaml).
 
     Periods and formulas come from the protocol classes. Per-period figures exclude one-off
-    messages (CADIC's PARAMS): they are reported per frame and per episode."""
+    messages (CADIC's PARAMS): they are reported per frame and per episode. Delivered and lost
+    count lane-messages of the signalling kinds; the mean delay is from posting to the delivering
+    frame start (docs/MODEL.md §8), NaN for a protocol that delivered no signalling."""
     protocols = run["run"].get("protocols")
     n = run["run"]["n_subnets"]
     L = RadioParams.model_validate(scenario.get("radio") or {}).n_subbands

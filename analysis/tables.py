@@ -327,6 +327,10 @@ def overhead_table(
     units of the paper's complexity section (e.g. SISA: L(N-1) sensings per subnetwork and
     L N^2 + N messages per 10-frame period; CADIC: L sensings per subnetwork per frame).
     ``by_kind=True`` adds ``<KIND>_per_episode`` for every sensing and signalling kind.
+    From the transports' columns of costs.parquet (docs/MODEL.md §8; NaN for runs made before them),
+    over the signalling kinds: ``signalling_delivered_per_episode`` and ``signalling_lost_per_episode``
+    (lane-messages), ``signalling_delay_us_mean`` (µs, over the deliveries; NaN if none),
+    ``signalling_delay_us_max`` and ``signalling_airtime_us_per_episode``.
 
     Episodes per protocol are the distinct episodes it has in ``costs`` (every transmitting
     protocol has UL_DATA rows), unless ``episodes`` is given.  A protocol listed in
@@ -349,6 +353,7 @@ def overhead_table(
     names = protocols_in(costs)
     if protocols is not None:
         names = list(dict.fromkeys(list(protocols) + names))
+    delivery = _delivery_columns(costs, count.size)
     rows = []
     for p in names:
         m = proto == p
@@ -384,11 +389,37 @@ def overhead_table(
             row["sensing_per_subnet_period"] = per_sf["sens"] * pf
             row["sensing_per_period"] = per_sf["sens"] * pf * n_subnets
             row["signalling_per_period"] = per_sf["sig"] * pf * n_subnets
+        row.update(_delivery_row(delivery, sig, e))
         if by_kind:
             for k in SENSING_KINDS + SIGNALLING_KINDS:
                 row[f"{k}_per_episode"] = int(count[m & (kind == k)].sum()) / e if e else math.nan
         rows.append(row)
     return rows
+
+
+DELIVERY_COLUMNS = ("delivered", "lost", "delay_us_mean", "delay_us_max", "airtime_us")
+
+
+def _delivery_columns(costs, n: int) -> dict[str, np.ndarray]:
+    """The transports' columns of ``costs`` as float arrays (NaN where the run has none)."""
+    names = costs.column_names if hasattr(costs, "column_names") else list(costs)
+    return {c: np.asarray(costs[c], float) if c in names else np.full(n, math.nan) for c in DELIVERY_COLUMNS}
+
+
+def _delivery_row(d: Mapping[str, np.ndarray], sel: np.ndarray, episodes: int) -> dict[str, float]:
+    """Signalling deliveries, losses, delay and airtime of the rows ``sel`` of costs, per episode."""
+    dlv = d["delivered"][sel]
+    with np.errstate(invalid="ignore"):
+        wsum = np.nansum(d["delay_us_mean"][sel] * dlv)
+    total = float(dlv.sum())
+    mx = d["delay_us_max"][sel]
+    return {
+        "signalling_delivered_per_episode": total / episodes if episodes else math.nan,
+        "signalling_lost_per_episode": float(d["lost"][sel].sum()) / episodes if episodes else math.nan,
+        "signalling_delay_us_mean": float(wsum) / total if total > 0 else math.nan,
+        "signalling_delay_us_max": float(np.nanmax(mx)) if np.isfinite(mx).any() else math.nan,
+        "signalling_airtime_us_per_episode": float(d["airtime_us"][sel].sum()) / episodes if episodes else math.nan,
+    }
 
 
 def sensitivity_table(

@@ -151,3 +151,22 @@ def test_loss_and_hops_reach_the_trace_and_the_costs(tmp_path):
     assert int(t["lost"][0]) == len(drops) and int(t["delivered"][0]) == len(rx)
     assert int(res.fail[Kind.PARAMS].sum()) == len(drops)
     np.testing.assert_array_equal(res.count[Kind.PARAMS].sum(), 3)
+
+
+def test_the_overhead_table_shows_deliveries_losses_delay_and_airtime(tmp_path):
+    from analysis import tables
+
+    sc = config.build({**BASE, "protocols": ["sisa", "fp"], "signalling": {"backhaul": {"latency_us": 300}}})
+    runner.run(sc, tmp_path / "run", workers=1, progress=False)
+    rows = {r["protocol"]: r for r in tables.overhead_table(tables.load_run(tmp_path / "run"))}
+    s, f = rows["sisa"], rows["fp"]
+    assert (
+        s["signalling_delivered_per_episode"] == s["signalling_per_episode"] and s["signalling_lost_per_episode"] == 0
+    )
+    reports, allocs = 3 * 3 * 3 * 3, 3 * 3  # three periods: L N^2 reports, N allocations
+    assert s["signalling_delay_us_mean"] == pytest.approx((reports * 850 + allocs * 1000) / (reports + allocs))
+    assert s["signalling_delay_us_max"] == 1000 and s["signalling_airtime_us_per_episode"] == 0
+    assert f["signalling_delivered_per_episode"] == 0 and math.isnan(f["signalling_delay_us_mean"])
+    old = tables.load_run(tmp_path / "run")
+    old["costs"] = {k: v for k, v in old["costs"].items() if k in ("protocol", "episode", "kind", "count", "bits")}
+    assert math.isnan(tables.overhead_table(old)[0]["signalling_delivered_per_episode"])  # a run made before
