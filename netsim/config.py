@@ -47,6 +47,13 @@ def protocol_sections() -> dict[str, type[BaseModel]]:
     return out
 
 
+def _ideal_delay_default() -> int:
+    """The default of ``signalling.ideal.delay_frames`` (stated once, in the ideal transport)."""
+    from netsim.engine.transport import TRANSPORTS
+
+    return TRANSPORTS.get("ideal").Params.model_fields["delay_frames"].default
+
+
 def transport_sections() -> dict[str, type[BaseModel]]:
     """Section name under ``signalling.`` -> its parameter model, one per registered transport."""
     from netsim.engine.transport import registry
@@ -62,8 +69,8 @@ class ProtocolsConfig(BaseModel):
 
     model_config = ConfigDict(extra="allow", frozen=True)
 
-    signalling_delay_frames: int | None = Field(
-        None,
+    signalling_delay_frames: int = Field(
+        default_factory=lambda: _ideal_delay_default(),
         ge=0,
         description="the old name of signalling.ideal.delay_frames (accepted; always set to it when read)",
         json_schema_extra={"unit": "frames"},
@@ -198,9 +205,7 @@ def _old_delay_key(data: Any) -> Any:
         return data  # pydantic reports the wrong type
     value = new if new is not None else old
     if value is None:
-        from netsim.engine.transport import TRANSPORTS
-
-        value = TRANSPORTS.get("ideal").Params.model_fields["delay_frames"].default
+        value = _ideal_delay_default()
     sig["ideal"] = {**(ideal or {}), "delay_frames": value}
     proto = {} if proto is None else proto
     proto["signalling_delay_frames"] = value
