@@ -16,6 +16,7 @@ from netsim.engine.backhaul import Backhaul, BackhaulParams, graph, paths
 from netsim.engine.message import TRANSPORTED, Kind, Message
 from netsim.engine.simulation import Simulation
 from netsim.engine.trace import Trace
+from netsim.engine.transport import LaneUniforms
 from netsim.errors import UserError
 
 SMALL = {"deployment": {"n_subnets": 4}, "frames": 40, "episodes": 3, "batch": 3, "protocols": ["sisa", "cadic"]}
@@ -156,6 +157,44 @@ def test_draws_do_not_depend_on_the_batch_split():
     split = np.concatenate([masks([0, 1]), masks([2, 3, 4])])
     np.testing.assert_array_equal(whole, split)
     assert 0 < whole.sum() < 5 * 20 * 3
+
+
+@pytest.mark.parametrize("chunk", [7, 1024])
+def test_lanes_out_of_step_get_what_each_lane_alone_gets(monkeypatch, chunk):
+    """Messages in some lanes only (so lanes fall out of step: per-lane budgets and draw positions)
+    give every lane what it gets when its episode runs alone (where it is always in step); a small
+    chunk of draws makes both paths refill."""
+    monkeypatch.setattr(LaneUniforms, "CHUNK", chunk)
+    params = BackhaulParams(topology="line", loss=0.2, latency_us=300, capacity_bits_per_frame=64)
+
+    def outcome(episodes):
+        R = len(episodes)
+        net = fake_net(R, 3, episodes)
+        tr = Backhaul(net, params, frozenset(TRANSPORTED))
+        for i in range(40):
+            lanes = np.array([(i + e) % 3 != 0 for e in episodes])
+            if not lanes.any():
+                continue
+            n = i % 3
+            lanes = net.all_lanes if lanes.all() else lanes
+            msg = Message(Kind.CHANNEL_REPORT, f"ap{n}", "parent", n, lanes, payload=i, bits=32)
+            msg.sent_us = 150 + 1000 * (i // 10)
+            net.clock.frame = i // 10
+            tr.post(msg, msg.sent_us)
+        got = {}
+        for f in range(0, 40):
+            net.clock.frame = f
+            for m in tr.deliver(f):
+                for r in np.flatnonzero(m.delivered):
+                    got[episodes[r], m.payload] = f
+        return got
+
+    batch = outcome([0, 1, 2, 3, 4])
+    alone: dict = {}
+    for e in range(5):
+        alone.update(outcome([e]))
+    assert batch == alone
+    assert 0 < len(batch) < sum((i + e) % 3 != 0 for i in range(40) for e in range(5))
 
 
 def test_runs_without_loss_are_the_same_for_any_batch_split(tmp_path):

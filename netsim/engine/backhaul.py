@@ -14,7 +14,6 @@ arrival, but never in the frame it was sent in (zero latency: the next frame, as
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass
 from typing import Literal
 
 import networkx as nx
@@ -113,21 +112,36 @@ def paths(g: nx.Graph, n: int) -> list[list[str]]:
     return [list(reversed(dist[f"ap{i}"])) for i in range(n)]
 
 
-@dataclass
 class Link:
-    """One direction of a link and its per-lane capacity budget: ``frame`` (R,) the frame whose
-    budget is being used, ``left`` (R,) bits left in it."""
+    """One direction of a link and its per-lane capacity budget: the frame whose budget is being
+    used and the bits left in it, per lane. While every lane has carried the same messages the
+    budget is one (frame, left) pair of ints for all lanes (``uniform``); else (R,) arrays."""
 
-    name: str
-    latency_us: int
-    capacity: int | None
-    loss: float
-    frame: np.ndarray
-    left: np.ndarray
+    def __init__(self, name: str, latency_us: int, capacity: int | None, loss: float, R: int):
+        self.name, self.latency_us, self.capacity, self.loss, self.R = name, latency_us, capacity, loss, R
+        self.uniform = True
+        self.u_frame, self.u_left = -1, 0
+        self.frame = np.empty(0, np.int64)  # (R,) once not uniform
+        self.left = np.empty(0, np.int64)
+
+    def serve_uniform(self, t: int, bits: int) -> int:
+        """µs at which a message of ``bits`` entering at ``t`` µs in every lane has left the link."""
+        cap = int(self.capacity or 0)
+        fa = t // FRAME_US
+        if fa > self.u_frame:
+            self.u_frame, self.u_left = fa, cap
+        k = -(-max(bits - self.u_left, 0) // cap)  # further frames whose budgets it needs
+        self.u_frame += k
+        self.u_left += k * cap - bits
+        return max(t, self.u_frame * FRAME_US)
 
     def serve(self, t: np.ndarray, bits: int, lanes: np.ndarray) -> np.ndarray:
         """(R,) µs at which a message of ``bits`` entering at ``t`` (R,) µs has left the link, in
         ``lanes`` (R,) bool (the budgets of the other lanes are untouched)."""
+        if self.uniform:
+            self.frame = np.full(self.R, self.u_frame, np.int64)
+            self.left = np.full(self.R, self.u_left, np.int64)
+            self.uniform = False
         cap = int(self.capacity or 0)
         fa = t // FRAME_US
         fresh = lanes & (fa > self.frame)
@@ -158,10 +172,7 @@ class Backhaul(Transport):
         def link(u: str, v: str) -> Link:
             if (u, v) not in links:
                 d = g.edges[u, v]
-                links[u, v] = Link(
-                    f"{u}-{v}", int(d["latency_us"]), d["capacity"], float(d["loss"]),
-                    np.full(R, -1, np.int64), np.zeros(R, np.int64),
-                )  # fmt: skip
+                links[u, v] = Link(f"{u}-{v}", int(d["latency_us"]), d["capacity"], float(d["loss"]), R)
             return links[u, v]
 
         for path in paths(g, N):
@@ -190,25 +201,39 @@ class Backhaul(Transport):
             msg.delivered = msg.lanes
             self._due[int(delivery_frame(sent_frame, now_us + fixed))].append(msg)
             return
-        t = np.full(msg.lanes.shape, now_us, np.int64)
-        alive = msg.lanes.copy()
+        # lockstep while the message exists in every lane, no lane lost it and no lane waited longer
+        whole = msg.lanes is self.net.all_lanes or bool(msg.lanes.all())
+        t: int | np.ndarray = now_us
+        alive = msg.lanes
         for lk in self.routes[d][msg.subnet]:
             if lk.capacity is not None:
-                leave = lk.serve(t, msg.bits, alive)
-                if trace.recording:
-                    trace.queued(msg, alive & (leave > t), lk.name, t)
+                if whole and lk.uniform and isinstance(t, int):
+                    leave: int | np.ndarray = lk.serve_uniform(t, msg.bits)
+                    waited = alive if leave > t else None
+                else:
+                    t_arr = np.broadcast_to(np.asarray(t, np.int64), alive.shape)
+                    leave = lk.serve(t_arr, msg.bits, alive)
+                    waited = alive & (leave > t_arr)
+                if trace.recording and waited is not None:
+                    trace.queued(msg, waited, lk.name, t)
                 t = leave
             t = t + lk.latency_us
             if lk.loss > 0:
-                lost = alive & (self.draws.draw(alive) < lk.loss)
+                lost = alive & (self.draws.draw(alive, every=whole) < lk.loss)
                 if lost.any():
                     trace.lost(msg, lost, "loss", lk.name, tick=t)
-                    alive &= ~lost
+                    alive = alive & ~lost
+                    whole = False
             if trace.recording:
                 trace.hop(msg, alive, lk.name, t)
+        if isinstance(t, int) and alive is msg.lanes:
+            msg.delivered = msg.lanes
+            self._due[int(delivery_frame(sent_frame, t))].append(msg)
+            return
+        t = np.broadcast_to(np.asarray(t, np.int64), alive.shape)
         frame = delivery_frame(sent_frame, t)
         due = np.unique(frame[alive])
-        if due.size == 1 and (alive == msg.lanes).all():
+        if due.size == 1 and alive is msg.lanes:
             msg.delivered = msg.lanes
             self._due[int(due[0])].append(msg)
             return

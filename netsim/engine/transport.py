@@ -80,7 +80,8 @@ class LaneUniforms:
     """Per-lane uniform draws in [0, 1) from the "transport" stream of each lane's episode.
 
     Lane r consumes its own sequence, one number per :meth:`draw` in which it takes part, so the
-    numbers a lane sees depend on its episode only (any batch split gives the same draws).
+    numbers a lane sees depend on its episode only (any batch split gives the same draws). While
+    every draw involves every lane, one position serves all lanes.
     """
 
     CHUNK = 1024
@@ -89,17 +90,33 @@ class LaneUniforms:
         self.rngs = lane_streams(seed, episodes, "transport", name)
         R = len(self.rngs)
         self.buf = np.stack([g.random(self.CHUNK) for g in self.rngs]) if R else np.zeros((0, self.CHUNK))
+        self.upos: int | None = 0  # the position of every lane, while they are in step
         self.pos = np.zeros(R, np.intp)
         self.rows = np.arange(R)
 
-    def draw(self, lanes: np.ndarray) -> np.ndarray:
-        """(R,) uniforms; only the lanes in ``lanes`` (R,) bool consume one (the others get 1.0)."""
-        full = self.pos >= self.CHUNK
+    def _refill(self, lanes) -> None:
+        for r in lanes:
+            self.buf[r] = self.rngs[r].random(self.CHUNK)
+
+    def draw(self, lanes: np.ndarray, every: bool = False) -> np.ndarray:
+        """(R,) uniforms; the lanes in ``lanes`` (R,) bool consume one (``every``: all lanes do); the
+        values of the other lanes are meaningless."""
+        if every and self.upos is not None:
+            if self.upos == self.CHUNK:
+                self._refill(range(len(self.rngs)))
+                self.upos = 0
+            self.upos += 1
+            return self.buf[:, self.upos - 1]
+        if self.upos is not None:
+            self.pos[:] = self.upos
+            self.upos = None
+        if every:
+            lanes = np.ones(len(self.rngs), bool)
+        full = self.pos == self.CHUNK
         if full.any():
-            for r in np.flatnonzero(full):
-                self.buf[r] = self.rngs[r].random(self.CHUNK)
-                self.pos[r] = 0
-        u = np.where(lanes, self.buf[self.rows, np.minimum(self.pos, self.CHUNK - 1)], 1.0)
+            self._refill(np.flatnonzero(full))
+            self.pos[full] = 0
+        u = self.buf[self.rows, self.pos]
         self.pos += lanes
         return u
 
