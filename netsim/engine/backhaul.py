@@ -199,7 +199,7 @@ class Backhaul(Transport):
                     tick += lk.latency_us
                     trace.hop(msg, msg.lanes, lk.name, tick)
             msg.delivered = msg.lanes
-            self._due[int(delivery_frame(sent_frame, now_us + fixed))].append(msg)
+            self._due[max(sent_frame + 1, -(-(now_us + fixed) // FRAME_US))].append(msg)  # delivery_frame
             return
         # lockstep while the message exists in every lane, no lane lost it and no lane waited longer
         whole = msg.lanes is self.net.all_lanes or bool(msg.lanes.all())
@@ -228,7 +228,7 @@ class Backhaul(Transport):
                 trace.hop(msg, alive, lk.name, t)
         if isinstance(t, int) and alive is msg.lanes:
             msg.delivered = msg.lanes
-            self._due[int(delivery_frame(sent_frame, t))].append(msg)
+            self._due[max(sent_frame + 1, -(-t // FRAME_US))].append(msg)  # delivery_frame, on ints
             return
         t = np.broadcast_to(np.asarray(t, np.int64), alive.shape)
         frame = delivery_frame(sent_frame, t)

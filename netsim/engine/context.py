@@ -122,7 +122,7 @@ class APContext(_Base):
 
     def report(self, kind: Kind, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
-        every lane or in ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
+        every lane or in ``lanes`` ((R,) bool); carried by its kind's transport (docs/MODEL.md §8.1)."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
 
@@ -139,7 +139,7 @@ class ParentContext(_Base):
 
     def send(self, kind: Kind, n: int, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to AP ``n`` over the backhaul, in every lane or in
-        ``lanes`` ((R,) bool); delivered ``signalling_delay_frames`` later."""
+        ``lanes`` ((R,) bool); carried by its kind's transport (docs/MODEL.md §8.1)."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
 
