@@ -125,9 +125,9 @@ class APContext(_Base):
 
     def report(self, kind: Kind, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
-        every lane or in ``lanes`` ((R,) bool). Its kind's transport (``signalling``) delivers it, maybe
-        late, in some lanes only or in different frames in different lanes: the receiver reads each
-        delivered copy only where its ``delivered`` mask is set."""
+        every lane or in ``lanes`` ((R,) bool). Its kind's transport (docs/MODEL.md §8.1) delivers it,
+        maybe late, in some lanes only or in different frames in different lanes: the receiver reads
+        each delivered copy only where its ``delivered`` mask is set."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
 
@@ -144,7 +144,7 @@ class ParentContext(_Base):
 
     def send(self, kind: Kind, n: int, payload: Any, lanes: np.ndarray | None = None) -> None:
         """Send one signalling message of ``kind`` to AP ``n`` over the backhaul, in every lane or in
-        ``lanes`` ((R,) bool); delivered by its kind's transport, per lane (see :meth:`APContext.report`)."""
+        ``lanes`` ((R,) bool); carried by its kind's transport, per lane (docs/MODEL.md §8.1)."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
 
