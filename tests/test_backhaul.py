@@ -206,11 +206,6 @@ def test_runs_without_loss_are_the_same_for_any_batch_split(tmp_path):
             np.testing.assert_array_equal(b[table][col], values, err_msg=f"{table}.{col}")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the protocols apply a message in every lane whatever its delivered mask; "
-    "helper H's protocols honour it (remove this mark when merged)",
-)
 def test_runs_with_loss_are_the_same_for_any_batch_split(tmp_path):
     lossy = {
         "signalling.kinds": {"ALLOCATION": "backhaul", "PARAMS": "backhaul"},

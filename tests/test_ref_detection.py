@@ -12,6 +12,7 @@ import pytest
 import simpy
 
 from netsim import config, radio
+from netsim.config import SignallingConfig
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.simulation import Simulation
@@ -30,9 +31,7 @@ class FakeNet:
         R, N, L, K = gain.shape[0], gain.shape[1], gain.shape[3], gain.shape[4]
         self.world = SimpleNamespace(R=R, N=N, L=L, K=K, gain_ul=gain)
         self.radio_params = P
-        self.scenario = SimpleNamespace(
-            radio=SimpleNamespace(success="per_block"), protocol=SimpleNamespace(signalling_delay_frames=1)
-        )
+        self.scenario = SimpleNamespace(radio=SimpleNamespace(success="per_block"), signalling=SignallingConfig())
         self.protocol = SimpleNamespace(perfect_channel=False)
         self.all_lanes = np.ones(R, bool)
         self.trace = Trace("test", R, N, list(range(R)), (), None, self.all_lanes)
@@ -211,9 +210,7 @@ def test_finite_threshold_against_the_recomputed_rule():
 
 
 def test_threshold_from_the_signalling_section():
-    """Once the scenario has a ``signalling`` section, ``signalling.ref_detection_db`` reaches the medium."""
-    if "signalling" not in config.Scenario.model_fields:
-        pytest.skip("no signalling section in this tree yet")
+    """``signalling.ref_detection_db`` of the scenario reaches the medium."""
     sc = _scenario(signalling={"ref_detection_db": 10.0})
     sim = Simulation(sc, [0, 1, 2])
     assert sim.networks[0].medium.ref_detection_db == 10.0

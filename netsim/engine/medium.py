@@ -35,8 +35,7 @@ class Medium:
         self._refs: dict[int, Message] = {}
         self._ref_events: dict[int, object] = {}
         # reference signals are heard where their SINR exceeds this (dB; -inf: always, as before)
-        signalling = getattr(net.scenario, "signalling", None)
-        self.ref_detection_db = float(getattr(signalling, "ref_detection_db", float("-inf")))
+        self.ref_detection_db = float(net.scenario.signalling.ref_detection_db)
         self._ref_missed: dict[int, np.ndarray] = {}  # m -> (R,) lanes where a listener missed m's signal
 
     # ---- radio slots -------------------------------------------------------------------------
@@ -203,12 +202,17 @@ class Medium:
 
     def end_frame(self) -> None:
         """The frame's reference signals go off the air. With a finite ``ref_detection_db`` each is
-        resolved in the trace: delivered in the lanes where no listener missed it."""
+        resolved in the trace: delivered in the lanes where no listener missed it, lost (reason
+        ``sinr``) in the others."""
         if self.ref_detection_db != float("-inf"):
             for m, msg in self._refs.items():
                 missed = self._ref_missed.get(m)
-                msg.delivered = msg.lanes if missed is None else msg.lanes & ~missed
-                self.net.trace.received(msg)
+                if missed is None:
+                    msg.delivered = msg.lanes
+                    continue
+                msg.delivered = msg.lanes & ~missed
+                if (msg.lanes & missed).any():
+                    self.net.trace.lost(msg, msg.lanes & missed, "sinr")
         self._refs.clear()
         self._ref_events.clear()
         self._ref_missed.clear()
