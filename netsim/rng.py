@@ -23,6 +23,10 @@ PURPOSES = (
     "sensor_noise",
     "block_draws",
     "protocol",
+    "transport",  # signalling transports' draws (helper F's; appended: the earlier streams do not change)
+    "parent_los",  # the parent cell's links (netsim/world/parent_link.py)
+    "parent_fading_ul",
+    "parent_fading_dl",
 )
 
 

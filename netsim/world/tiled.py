@@ -78,6 +78,8 @@ class TiledWorld:
     u_dl = _PerFrame()
     noise_u = _PerFrame()
     due = _PerFrame()
+    parent_gain_ul = _PerFrame()  # (R, N, B) or None (netsim/world/parent_link.py)
+    parent_gain_dl = _PerFrame()
 
     def __init__(self, inner, copies: int):
         copies = int(copies)

@@ -12,6 +12,8 @@ from netsim import control, radio
 from netsim.rng import lane_streams
 from netsim.world.channel import Channel, ChannelSetting
 from netsim.world.deployment import MOBILITY, drop
+from netsim.world.parent_link import PURPOSES as PARENT_PURPOSES
+from netsim.world.parent_link import ParentLink, air_section, parent_position
 
 
 class World:
@@ -23,6 +25,9 @@ class World:
     own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
     copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium).
     due: (R, N) bool, sensors that sample this frame.
+    parent_gain_ul, parent_gain_dl: (R, N, B) linear gains AP n -> parent and parent -> AP n on each of
+    the B resource blocks of the parent cell (netsim/world/parent_link.py); None unless the scenario
+    uses the ``air`` transport.
     """
 
     def __init__(self, sc, episodes: Sequence[int]):
@@ -52,6 +57,14 @@ class World:
         self._u = np.empty((self.R, 2, self.N, self.L, self.K))
         self.u_ul, self.u_dl = self._u[:, 0], self._u[:, 1]
         self.frame = -1
+        air = air_section(sc)
+        self.parent_link: ParentLink | None = None
+        self.parent_gain_ul: np.ndarray | None = None
+        self.parent_gain_dl: np.ndarray | None = None
+        if air is not None:
+            position = parent_position(air.position_m, sc.deployment.factory_size_m)
+            streams = {p: rngs(p) for p in PARENT_PURPOSES}
+            self.parent_link = ParentLink(self.channel, position, air.resource_blocks, streams)
 
     def advance(self) -> None:
         """Move to the next frame: positions, gains, sensor noise and block draws."""
@@ -69,3 +82,5 @@ class World:
         control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
+        if self.parent_link is not None:
+            self.parent_gain_ul, self.parent_gain_dl = self.parent_link.step(self.ap)
