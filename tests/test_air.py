@@ -362,7 +362,10 @@ def test_bad_parameters_are_refused(key, value, text):
 
 def test_a_parent_outside_the_hall_is_refused():
     assert FREE_US == 800
-    AirParams(slot_us=FREE_US)  # the whole free time is allowed
+    AirParams(slot_us=FREE_US, resource_blocks=12)  # one slot of the whole free time is allowed
+    AirParams(slot_us=100, resource_blocks=96, frequency_blocks=12)  # 8 slots of 100 µs: 800 µs
+    with pytest.raises(ValidationError, match="resource_blocks.*do not fit in the frame's free time"):
+        AirParams(slot_us=100, resource_blocks=97, frequency_blocks=12)  # 9 slots
     sc = SimpleNamespace(deployment=DeploymentParams())
     AirParams(position_m=(0.0, 30.0)).check_scenario(sc, "signalling.air")
     with pytest.raises(ValueError, match="position_m.*outside the hall"):
@@ -370,3 +373,17 @@ def test_a_parent_outside_the_hall_is_refused():
     net = fake_net(2, 2, 2)
     with pytest.raises(UserError, match=r"^signalling.air.position_m: \(-1.0, 3.0\) is outside the hall"):
         AirTransport(net, AirParams(position_m=(-1.0, 3.0)), frozenset(Kind))
+
+
+def test_blocks_of_one_frequency_share_its_gain():
+    """RB j of the pool is on frequency block j mod frequency_blocks: with block 1 dead, the 2nd and
+    4th messages of a frame fail, the 1st and 3rd go through."""
+    R, N = 2, 4
+    gain = np.zeros((R, N, 2))
+    gain[:, :, 0] = 1.0
+    net = fake_net(R, N, 2, gain)
+    d = Driver(net, resource_blocks=4, frequency_blocks=2, max_retx=0)
+    lanes = np.ones(R, bool)
+    d.run(3, {0: [report(n, lanes) for n in range(N)]})
+    assert [m.subnet for m in d.got[1]] == [0, 2]
+    np.testing.assert_array_equal(net.trace.lost_by["sinr"], 2)

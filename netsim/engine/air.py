@@ -3,12 +3,15 @@ transport").
 
 The APs' reports (UL, AP n -> parent) and the parent's allocations and parameters (DL, parent ->
 AP n) share a pool of ``resource_blocks`` resource blocks (RBs) per frame, each ``block_bandwidth_hz``
-wide and one slot of ``slot_us`` long, with Pi = 2 B tau channel uses. A message of D bits needs
-n = ceil(D / (R_c Pi)) RBs (R_c = ``radio.code_rate``) and carries b = D / (R_c n) bits on each; it is
-received with probability prod over its RBs of (1 - eps(SNR, b, Pi)) (the finite-blocklength BLER,
-``netsim.radio.bler``), SNR = P_max g / (N0 B NF) on the RB's parent-link gain g
-(``World.parent_gain_ul`` / ``parent_gain_dl``, netsim/world/parent_link.py; no interference: its
-own carrier).
+wide and one slot of ``slot_us`` long, with Pi = 2 B tau channel uses: ``frequency_blocks`` RBs side by
+side in each slot, the slots one after the other in the frame's free time. RB j of the pool lies on
+frequency block j mod ``frequency_blocks``; the RBs of one frequency block share its fading within
+the frame (the coherence time, about 1 / f_D = 10 ms, is far longer than the 800 µs free time).
+A message of D bits needs n = ceil(D / (R_c Pi)) RBs (R_c = ``radio.code_rate``) and carries
+b = D / (R_c n) bits on each; it is received with probability prod over its RBs of
+(1 - eps(SNR, b, Pi)) (the finite-blocklength BLER, ``netsim.radio.bler``), SNR = P_max g / (N0 B NF)
+on the RB's parent-link gain g (``World.parent_gain_ul`` / ``parent_gain_dl``,
+netsim/world/parent_link.py; no interference: its own carrier).
 
 Per frame f and lane, the queued messages posted by ``UL_END_US`` of frame f (later ones wait for
 frame f + 1) are scheduled in round-robin order over N + 1 queues (the N APs' UL queues and the
@@ -30,7 +33,7 @@ import dataclasses
 import math
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from netsim import radio
 from netsim.engine.message import Message
@@ -61,6 +64,9 @@ class AirParams(TransportParams):
         json_schema_extra={"unit": "m"},
     )
     resource_blocks: int = Field(96, gt=0, description="resource blocks in the parent cell's pool per frame")
+    frequency_blocks: int = Field(
+        12, gt=0, description="resource blocks side by side in one slot (the carrier is this many blocks wide)"
+    )
     block_bandwidth_hz: float = Field(
         5.76e6, gt=0, description="bandwidth of one resource block", json_schema_extra={"unit": "Hz"}
     )
@@ -86,6 +92,22 @@ class AirParams(TransportParams):
                 f"{v} µs is longer than the frame's free time ({FREE_US} µs: the frame less its UL and DL slots)"
             )
         return v
+
+    @model_validator(mode="after")
+    def _slots_fit(self) -> AirParams:
+        slots = -(-self.resource_blocks // self.frequency_blocks)
+        if slots * self.slot_us > FREE_US:
+            raise field_error(
+                "resource_blocks",
+                f"{self.resource_blocks} blocks in {slots} slots of {self.slot_us} µs"
+                f" ({self.frequency_blocks} per slot) do not fit in the frame's free time ({FREE_US} µs)",
+            )
+        return self
+
+    @property
+    def fading_blocks(self) -> int:
+        """C: frequency blocks the pool uses, min(frequency_blocks, resource_blocks)."""
+        return min(self.frequency_blocks, self.resource_blocks)
 
     @property
     def channel_uses(self) -> float:
@@ -136,6 +158,7 @@ class AirTransport(Transport):
         rp = sc.radio
         self.R, self.N = w.R, w.N
         self.pool = params.resource_blocks
+        self.n_freq = params.fading_blocks
         self.slot_us = params.slot_us
         self.max_retx = params.max_retx
         self.max_wait = params.max_wait_frames
@@ -218,8 +241,9 @@ class AirTransport(Transport):
         self._pend, self._att = self._pend[:, idx], self._att[:, idx]
 
     def _order(self, elig: np.ndarray) -> np.ndarray:
-        """(R, M) message indices per lane in round-robin order (eligible ones first)."""
-        R, M, Fq = self.R, len(self._msgs), self.N + 1
+        """(R, S) message indices per lane in round-robin order, the first S = min(pool + 1, M) of it
+        (eligible ones first; keys are distinct among eligible messages, so the order is unique)."""
+        M, Fq = len(self._msgs), self.N + 1
         order = np.argsort(self._flow, kind="stable")  # by queue, FIFO within (posting order)
         fo = self._flow[order]
         e = elig[:, order].astype(np.int64)
@@ -230,7 +254,13 @@ class AirTransport(Transport):
         k = c - 1 - base[:, seg]  # position within its queue, per lane
         key = k * Fq + (fo[None, :] - self.ptr[:, None]) % Fq
         key = np.where(e > 0, key, np.iinfo(np.int64).max)
-        return order[np.argsort(key, axis=1, kind="stable")] if M else np.zeros((R, 0), np.int64)
+        # at most pool messages are served (each takes >= 1 RB): the pool + 1 first ones are enough
+        k_first = min(self.pool + 1, M)
+        if k_first < M:
+            part = np.argpartition(key, k_first - 1, axis=1)[:, :k_first]
+            rank = np.argsort(np.take_along_axis(key, part, axis=1), axis=1, kind="stable")
+            return order[np.take_along_axis(part, rank, axis=1)]
+        return order[np.argsort(key, axis=1, kind="stable")]
 
     def _schedule(self, f: int, gain_ul: np.ndarray, gain_dl: np.ndarray) -> None:
         """Frame f's pool: schedule, decode, retransmit or lose; deliveries at frame f + 1."""
@@ -247,7 +277,7 @@ class AirTransport(Transport):
             self._compact()
             return
         rows = np.arange(R)[:, None]
-        sm = self._order(elig)  # (R, M)
+        sm = self._order(elig)  # (R, S)
         se = elig[rows, sm]
         cum = np.cumsum(self._nrb[sm] * se, axis=1)
         served = se & (cum <= self.pool)
@@ -261,7 +291,7 @@ class AirTransport(Transport):
         start = cum[rr, ss] - n  # first RB of the pool each served message takes
         off = np.cumsum(n) - n
         rep = np.repeat(np.arange(len(m)), n)
-        pos = start[rep] + np.arange(len(rep)) - off[rep]
+        pos = (start[rep] + np.arange(len(rep)) - off[rep]) % self.n_freq  # the RB's frequency block
         node, lane = self._node[m][rep], rr[rep]
         g = np.where(self._ul[m][rep], gain_ul[lane, node, pos], gain_dl[lane, node, pos]).astype(float)
         eps = radio.bler(g * self.snr_per_gain, self._brb[m][rep], self.channel_uses)
@@ -283,13 +313,21 @@ class AirTransport(Transport):
         lost = failed & (self._att > self.max_retx)
         self._pend &= ~(got | lost)
         ready = self._ready.setdefault(f + 1, [])
-        for j in np.flatnonzero(airtime.any(axis=0)):
-            msg = self._msgs[j]
-            trace.airtime(msg, airtime[:, j])
-            if got[:, j].any():
-                ready.append(dataclasses.replace(msg, delivered=got[:, j].copy()))
-            if lost[:, j].any():
-                trace.lost(msg, lost[:, j].copy(), "sinr")
+        tried = np.flatnonzero(airtime.any(axis=0))
+        # airtime is counted per kind and lane: one call per kind, with the sum over its messages
+        kinds = np.array([self._msgs[j].kind.value for j in tried])
+        for kind in dict.fromkeys(kinds.tolist()):
+            cols = tried[kinds == kind]
+            trace.airtime(self._msgs[cols[0]], airtime[:, cols].sum(axis=1))
+        for j in tried[got[:, tried].any(axis=0)]:
+            msg, mask = self._msgs[j], got[:, j]
+            if np.array_equal(mask, msg.lanes):
+                msg.delivered = msg.lanes  # delivered everywhere it exists at once: the posted message itself
+                ready.append(msg)
+            else:  # delivered in some lanes now: a copy sharing the payload
+                ready.append(dataclasses.replace(msg, delivered=mask.copy()))
+        for j in tried[lost[:, tried].any(axis=0)]:
+            trace.lost(self._msgs[j], lost[:, j].copy(), "sinr")
         if trace.recording and hasattr(trace, "queued"):
             tick = np.full(R, f * FRAME_US + UL_END_US)
             for j in np.flatnonzero((elig & ~(got | failed)).any(axis=0)):

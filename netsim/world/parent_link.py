@@ -6,7 +6,7 @@ scenario's own channel models (docs/MODEL.md §4, §8 "The air transport"): the 
 LOS state (:meth:`netsim.world.channel.Channel.pathloss_db`), the LOS model (its own draws, stream
 "parent_los"), the shadowing of the same per-episode field as the subnetworks' links (the channel's
 shadowing model's ``field_at`` at the parent's position) and the registered fading model per
-resource block (its own streams, "parent_fading_ul" and "parent_fading_dl"). Pure numpy: computed
+frequency block (its own streams, "parent_fading_ul" and "parent_fading_dl"). Pure numpy: computed
 once per frame in the World and shared by every protocol's network (common random numbers).
 """
 
@@ -47,8 +47,8 @@ class ParentLink:
     """UL (AP n -> parent) and DL (parent -> AP n) channel of the parent cell in R lanes.
 
     ``channel``: the World's :class:`Channel` (its settings, path loss and shadowing field are
-    reused); ``position_m`` (2,) m, inside the hall; ``n_blocks``: B resource blocks of the pool;
-    ``rngs``: purpose -> R generators for each name in :data:`PURPOSES`.
+    reused); ``position_m`` (2,) m, inside the hall; ``n_blocks``: B frequency blocks of the pool
+    (each fades on its own); ``rngs``: purpose -> R generators for each name in :data:`PURPOSES`.
 
     ``step(ap)`` with this frame's AP positions (R, N, 2) m returns ``(gain_ul, gain_dl)``, each
     (R, N, B) linear power gain (new arrays each frame, the channel's dtype): 10^(-(PL + S) / 10)

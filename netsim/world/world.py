@@ -25,8 +25,8 @@ class World:
     own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
     copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium).
     due: (R, N) bool, sensors that sample this frame.
-    parent_gain_ul, parent_gain_dl: (R, N, B) linear gains AP n -> parent and parent -> AP n on each of
-    the B resource blocks of the parent cell (netsim/world/parent_link.py); None unless the scenario
+    parent_gain_ul, parent_gain_dl: (R, N, C) linear gains AP n -> parent and parent -> AP n on each of
+    the C frequency blocks of the parent cell (netsim/world/parent_link.py); None unless the scenario
     uses the ``air`` transport.
     """
 
@@ -64,7 +64,7 @@ class World:
         if air is not None:
             position = parent_position(air.position_m, sc.deployment.factory_size_m)
             streams = {p: rngs(p) for p in PARENT_PURPOSES}
-            self.parent_link = ParentLink(self.channel, position, air.resource_blocks, streams)
+            self.parent_link = ParentLink(self.channel, position, air.fading_blocks, streams)
 
     def advance(self) -> None:
         """Move to the next frame: positions, gains, sensor noise and block draws."""
