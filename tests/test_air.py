@@ -175,9 +175,14 @@ def test_world_builds_the_parent_link_only_with_air():
     w = World(base, [0, 1, 2])
     w.advance()
     assert w.parent_gain_ul is None and w.parent_link is None
-    fields = {k: getattr(base, k) for k in type(base).model_fields}
-    air = SimpleNamespace(transport="air", kinds={}, air=AirParams(resource_blocks=5))
-    sc = SimpleNamespace(**fields, signalling=air)
+    if "signalling" in Scenario.model_fields:  # the signalling section of issue #13
+        data = base.model_dump()
+        data["signalling"] = {"transport": "air", "air": {"resource_blocks": 5}}
+        sc = Scenario.model_validate(data)
+    else:  # before it is merged: the same attributes on a stand-in
+        fields = {k: getattr(base, k) for k in type(base).model_fields}
+        fields["signalling"] = SimpleNamespace(transport="air", kinds={}, air=AirParams(resource_blocks=5))
+        sc = SimpleNamespace(**fields)
     worlds = [World(sc, [0, 1, 2]), World(sc, [2])]
     for w in worlds:
         w.advance()
@@ -387,3 +392,45 @@ def test_blocks_of_one_frequency_share_its_gain():
     d.run(3, {0: [report(n, lanes) for n in range(N)]})
     assert [m.subnet for m in d.got[1]] == [0, 2]
     np.testing.assert_array_equal(net.trace.lost_by["sinr"], 2)
+
+
+def _merged_scenario(**air):
+    """A small scenario on the air transport, or a skip before the signalling section is merged."""
+    from netsim import config
+
+    if "signalling" not in config.Scenario.model_fields:
+        pytest.skip("needs the signalling section (issue #13, helper F)")
+    from netsim.engine.transport import registry
+
+    if "air" not in registry():
+        pytest.skip("netsim.engine.air is not in netsim.engine.transport.MODULES yet")
+    return config.build(
+        {
+            "frames": 40,
+            "episodes": 4,
+            "batch": 4,
+            "deployment": {"n_subnets": 4},
+            "protocols": ["cadic", "sisa"],
+            "signalling": {"transport": "air", "air": air},
+        }
+    )
+
+
+def test_end_to_end_airtime_and_batch_split():
+    """Through the engine: every transported message costs slot_us per attempt (one RB each), and an
+    episode's numbers do not depend on the batch it runs in."""
+    from netsim.engine.simulation import Simulation
+
+    sc = _merged_scenario(max_retx=8, slot_us=50)
+    full = Simulation(sc, [0, 1, 2, 3]).run()
+    alone = Simulation(sc, [2]).run()
+    for a, b in zip(full, alone):
+        np.testing.assert_array_equal(a.cost[2], b.cost[0])
+        for kind in (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS):
+            t_full, t_alone = a.transport[kind], b.transport[kind]
+            for key in ("delivered", "airtime_us", "delay_sum_us"):
+                assert t_full[key][2] == t_alone[key][0]
+            air, dlv, lost = t_full["airtime_us"], t_full["delivered"], t_full["lost"]
+            # one RB of 50 µs per attempt; 1 to max_retx + 1 = 9 attempts per message
+            assert np.all(air % 50 == 0) and np.all(air >= 50 * (dlv + lost)) and np.all(air <= 9 * 50 * (dlv + lost))
+    assert sum(int(r.transport[Kind.CHANNEL_REPORT]["delivered"].sum()) for r in full) > 0
