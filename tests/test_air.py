@@ -434,3 +434,77 @@ def test_end_to_end_airtime_and_batch_split():
             # one RB of 50 µs per attempt; 1 to max_retx + 1 = 9 attempts per message
             assert np.all(air % 50 == 0) and np.all(air >= 50 * (dlv + lost)) and np.all(air <= 9 * 50 * (dlv + lost))
     assert sum(int(r.transport[Kind.CHANNEL_REPORT]["delivered"].sum()) for r in full) > 0
+
+
+def _reference_schedule(posts, N, pool, frames):
+    """Per-lane pure-Python round-robin (no errors): posts = {frame: [(flow, n_rb), ...]} in posting
+    order, flow N the DL queue. Returns [(delivery frame, message index)] in serving order."""
+    queues: list[list[tuple[int, int]]] = [[] for _ in range(N + 1)]
+    ptr, out, idx = 0, [], 0
+    for f in range(frames):
+        for flow, n in posts.get(f, []):
+            queues[flow].append((idx, n))
+            idx += 1
+        order = []
+        rounds = max((len(q) for q in queues), default=0)
+        for k in range(rounds):
+            for j in range(N + 1):
+                q = queues[(ptr + j) % (N + 1)]
+                if k < len(q):
+                    order.append(((ptr + j) % (N + 1), q[k]))
+        used = 0
+        for flow, (i, n) in order:
+            if used + n > pool:
+                ptr = flow
+                break
+            used += n
+            out.append((f + 1, i))
+            queues[flow].remove((i, n))
+    return out
+
+
+@pytest.mark.parametrize("pool", [1, 3, 7, 20])
+def test_round_robin_matches_a_per_lane_reference(pool):
+    R, N, frames = 6, 4, 40
+    rng = np.random.default_rng(pool)
+    pi = AirParams().channel_uses
+    sizes = {1: 32, 2: 600, 3: 1200}
+    posts_by_lane = [dict() for _ in range(R)]
+    posts = {}
+    for f in range(12):
+        posts[f] = []
+        for _ in range(int(rng.integers(0, 9))):
+            flow = int(rng.integers(0, N + 1))
+            n_rb = int(rng.choice([1, 1, 1, 2, 3])) if pool >= 3 else 1
+            lanes = rng.random(R) < 0.7
+            bits = sizes[n_rb]
+            assert resource_blocks_needed(bits, 0.5, pi) == n_rb
+            msg = report(flow, lanes, bits) if flow < N else allocation(int(rng.integers(0, N)), lanes, bits)
+            posts[f].append(msg)
+            for r in range(R):
+                if lanes[r]:
+                    posts_by_lane[r].setdefault(f, []).append((flow, n_rb, id(msg)))
+    d = Driver(fake_net(R, N, min(pool, 12), 1.0), resource_blocks=pool, max_wait_frames=1000)
+    d.run(frames, posts)
+    for r in range(R):
+        ids = [m for f in sorted(posts_by_lane[r]) for (_, _, m) in posts_by_lane[r][f]]
+        ref_posts = {f: [(fl, n) for fl, n, _ in v] for f, v in posts_by_lane[r].items()}
+        want = [(f, ids[i]) for f, i in _reference_schedule(ref_posts, N, pool, frames) if f < frames]
+        got = [(f, m) for f in sorted(d.got) for m in d.got[f] if m.delivered[r]]
+        # the transport delivers in posting order within a frame; compare per frame as sets of messages
+        want_by_frame: dict[int, set] = {}
+        for f, i in want:
+            want_by_frame.setdefault(f, set()).add(i)
+        got_by_frame: dict[int, set] = {}
+        for f, m in got:
+            got_by_frame.setdefault(f, set()).add(_origin(m, posts))
+        assert got_by_frame == want_by_frame, f"lane {r}"
+
+
+def _origin(m, posts):
+    """id() of the posted message a delivered message is (or is a copy of)."""
+    for msgs in posts.values():
+        for p in msgs:
+            if p is m or p.lanes is m.lanes:  # a copy shares the posted message's lanes array
+                return id(p)
+    raise AssertionError("not a posted message")
