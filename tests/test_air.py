@@ -463,8 +463,10 @@ def _reference_schedule(posts, N, pool, frames):
     return out
 
 
+@pytest.mark.parametrize("p_lane", [0.7, 0.97])
 @pytest.mark.parametrize("pool", [1, 3, 7, 20])
-def test_round_robin_matches_a_per_lane_reference(pool):
+def test_round_robin_matches_a_per_lane_reference(pool, p_lane):
+    """Also with most messages in every lane, where only the first few of each queue are sorted."""
     R, N, frames = 6, 4, 40
     rng = np.random.default_rng(pool)
     pi = AirParams().channel_uses
@@ -473,10 +475,10 @@ def test_round_robin_matches_a_per_lane_reference(pool):
     posts = {}
     for f in range(12):
         posts[f] = []
-        for _ in range(int(rng.integers(0, 9))):
-            flow = int(rng.integers(0, N + 1))
+        for _ in range(int(rng.integers(0, 9 if pool < 20 else 40))):
+            flow = int(rng.integers(0, N + 1)) if rng.random() < 0.5 else 0  # queue 0 the longest
             n_rb = int(rng.choice([1, 1, 1, 2, 3])) if pool >= 3 else 1
-            lanes = rng.random(R) < 0.7
+            lanes = rng.random(R) < p_lane
             bits = sizes[n_rb]
             assert resource_blocks_needed(bits, 0.5, pi) == n_rb
             msg = report(flow, lanes, bits) if flow < N else allocation(int(rng.integers(0, N)), lanes, bits)

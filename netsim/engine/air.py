@@ -243,9 +243,25 @@ class AirTransport(Transport):
     def _order(self, elig: np.ndarray) -> np.ndarray:
         """(R, S) message indices per lane in round-robin order, the first S = min(pool + 1, M) of it
         (eligible ones first; keys are distinct among eligible messages, so the order is unique)."""
-        M, Fq = len(self._msgs), self.N + 1
+        Fq = self.N + 1
         order = np.argsort(self._flow, kind="stable")  # by queue, FIFO within (posting order)
         fo = self._flow[order]
+        # a lower bound on a message's place in every lane's round-robin order: with k its position in
+        # its queue and n_j the eligible messages of queue j, place = sum_j min(n_j, k + [j before it])
+        # >= sum_j min(n_all_j, rank), where rank <= k and n_all_j <= n_j count the messages eligible in
+        # every lane. A message whose bound exceeds the pool is never among the first pool + 1; the
+        # kept set holds every earlier message of a kept one's queue, so the positions below are exact.
+        everywhere = elig[:, order].all(axis=0)
+        start = np.r_[True, fo[1:] != fo[:-1]]
+        seg = np.cumsum(start) - 1
+        c_all = np.cumsum(everywhere)
+        rank = c_all - everywhere - (c_all - everywhere)[start][seg]
+        n_all = np.bincount(fo[everywhere], minlength=Fq)
+        bound = np.minimum(n_all[None, :], rank[:, None]).sum(axis=1)
+        keep = bound <= self.pool
+        if not keep.all():
+            order, fo = order[keep], fo[keep]
+        M = len(order)
         e = elig[:, order].astype(np.int64)
         c = np.cumsum(e, axis=1)
         start = np.r_[True, fo[1:] != fo[:-1]]
