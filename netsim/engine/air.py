@@ -254,8 +254,8 @@ class AirTransport(Transport):
         everywhere = elig[:, order].all(axis=0)
         start = np.r_[True, fo[1:] != fo[:-1]]
         seg = np.cumsum(start) - 1
-        c_all = np.cumsum(everywhere)
-        rank = c_all - everywhere - (c_all - everywhere)[start][seg]
+        before: np.ndarray = np.cumsum(everywhere) - everywhere  # earlier messages eligible everywhere, any queue
+        rank: np.ndarray = before - before[start][seg]
         n_all = np.bincount(fo[everywhere], minlength=Fq)
         bound = np.minimum(n_all[None, :], rank[:, None]).sum(axis=1)
         keep = bound <= self.pool
@@ -274,8 +274,8 @@ class AirTransport(Transport):
         k_first = min(self.pool + 1, M)
         if k_first < M:
             part = np.argpartition(key, k_first - 1, axis=1)[:, :k_first]
-            rank = np.argsort(np.take_along_axis(key, part, axis=1), axis=1, kind="stable")
-            return order[np.take_along_axis(part, rank, axis=1)]
+            by_key = np.argsort(np.take_along_axis(key, part, axis=1), axis=1, kind="stable")
+            return order[np.take_along_axis(part, by_key, axis=1)]
         return order[np.argsort(key, axis=1, kind="stable")]
 
     def _schedule(self, f: int, gain_ul: np.ndarray, gain_dl: np.ndarray) -> None:
