@@ -176,6 +176,7 @@ class AirTransport(Transport):
         self._brb = np.zeros(0)
         self._elig = np.zeros(0, np.int64)
         self._posted = np.zeros(0, np.int64)
+        self._nlanes = np.zeros(0, np.int64)  # lanes where the message exists
         self._pend = np.zeros((self.R, 0), bool)
         self._att = np.zeros((self.R, 0), np.int64)
         self._new: list[tuple[Message, int, int, int]] = []
@@ -227,6 +228,7 @@ class AirTransport(Transport):
         self._elig = np.concatenate([self._elig, np.array([e for _, e, _, _ in new], np.int64)])
         self._posted = np.concatenate([self._posted, np.array([f for _, _, f, _ in new], np.int64)])
         lanes = np.stack([np.asarray(m.lanes, bool) for m in msgs], axis=1)  # (R, new)
+        self._nlanes = np.concatenate([self._nlanes, lanes.sum(axis=0)])
         self._pend = np.concatenate([self._pend, lanes], axis=1)
         self._att = np.concatenate([self._att, np.zeros(lanes.shape, np.int64)], axis=1)
 
@@ -236,7 +238,7 @@ class AirTransport(Transport):
             return
         idx = np.flatnonzero(keep)
         self._msgs = [self._msgs[i] for i in idx]
-        for name in ("_flow", "_node", "_ul", "_nrb", "_brb", "_elig", "_posted"):
+        for name in ("_flow", "_node", "_ul", "_nrb", "_brb", "_elig", "_posted", "_nlanes"):
             setattr(self, name, getattr(self, name)[idx])
         self._pend, self._att = self._pend[:, idx], self._att[:, idx]
 
@@ -335,13 +337,14 @@ class AirTransport(Transport):
         for kind in dict.fromkeys(kinds.tolist()):
             cols = tried[kinds == kind]
             trace.airtime(self._msgs[cols[0]], airtime[:, cols].sum(axis=1))
-        for j in tried[got[:, tried].any(axis=0)]:
-            msg, mask = self._msgs[j], got[:, j]
-            if np.array_equal(mask, msg.lanes):
-                msg.delivered = msg.lanes  # delivered everywhere it exists at once: the posted message itself
+        n_got = got[:, tried].sum(axis=0)
+        for j, whole in zip(tried[n_got > 0].tolist(), (n_got == self._nlanes[tried])[n_got > 0].tolist()):
+            msg = self._msgs[j]
+            if whole:  # delivered everywhere it exists, at once: the posted message itself
+                msg.delivered = msg.lanes
                 ready.append(msg)
             else:  # delivered in some lanes now: a copy sharing the payload
-                ready.append(dataclasses.replace(msg, delivered=mask.copy()))
+                ready.append(dataclasses.replace(msg, delivered=got[:, j].copy()))
         for j in tried[lost[:, tried].any(axis=0)]:
             trace.lost(self._msgs[j], lost[:, j].copy(), "sinr")
         if trace.recording and hasattr(trace, "queued"):
