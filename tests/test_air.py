@@ -196,6 +196,13 @@ def test_world_builds_the_parent_link_only_with_air():
     w_plain.advance()
     np.testing.assert_array_equal(worlds[0].gain_ul, w_plain.gain_ul)
     np.testing.assert_allclose(worlds[0].parent_link.position, [15.0, 15.0])
+    from netsim.world.tiled import TiledWorld
+
+    tiled = TiledWorld(worlds[1], 3)
+    tiled.advance()
+    assert tiled.parent_gain_ul.shape == (3, 4, 5)
+    np.testing.assert_array_equal(tiled.parent_gain_dl[2], worlds[1].parent_gain_dl[0])
+    assert TiledWorld(w_plain, 2).parent_gain_ul is None
 
 
 # ---------------------------------------------------------------------------------- the transport
