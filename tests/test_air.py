@@ -362,6 +362,7 @@ def test_lanes_are_independent_of_the_batch():
         ("resource_blocks", 0, "greater than 0"),
         ("block_bandwidth_hz", 0.0, "greater than 0"),
         ("block_bandwidth_hz", -5.0, "greater than 0"),
+        ("block_bandwidth_hz", float("inf"), "finite number"),
         ("max_retx", -1, "greater than or equal to 0"),
     ],
 )

@@ -68,7 +68,11 @@ class AirParams(TransportParams):
         12, gt=0, description="resource blocks side by side in one slot (the carrier is this many blocks wide)"
     )
     block_bandwidth_hz: float = Field(
-        5.76e6, gt=0, description="bandwidth of one resource block", json_schema_extra={"unit": "Hz"}
+        5.76e6,
+        gt=0,
+        allow_inf_nan=False,
+        description="bandwidth of one resource block",
+        json_schema_extra={"unit": "Hz"},
     )
     slot_us: int = Field(
         100,
