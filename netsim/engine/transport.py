@@ -32,7 +32,7 @@ from netsim.schema import Section
 TRANSPORTS = Registry("signalling transport")
 
 # modules that register transports, imported by :func:`registry` (a new transport module is added here)
-MODULES = ("netsim.engine.backhaul",)
+MODULES = ("netsim.engine.backhaul", "netsim.engine.air")
 
 
 def registry() -> Registry:
