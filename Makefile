@@ -25,6 +25,7 @@ test: lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/transport_overhead.py
 
 clean:
 	rm -rf $(VENV) runs

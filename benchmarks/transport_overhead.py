@@ -1,6 +1,7 @@
-"""Transport overhead benchmark (issue #13): CPU seconds of one 8-protocol N = 15 batch (R lanes, T
-frames, best of reps) with the ideal transport and with the backhaul's slowest path (every kind on a
-tree, a capacity and a loss on every hop that never bind, so SISA gets complete reports).
+"""Transport overhead benchmark (`make bench`): CPU seconds of one 8-protocol N = 15 batch (R lanes,
+T frames, best of reps) with the ideal transport, the backhaul (its slowest path: every kind on a
+tree, a capacity and a loss on every hop that never bind; and a lossy, late star) and the air
+transport (every signalling kind over the parent cell).
 
     python benchmarks/transport_overhead.py [R] [T] [reps]
 """
@@ -22,6 +23,10 @@ CASES = {
             "backhaul": {"topology": "tree", "latency_us": 300, "loss": 1e-12, "capacity_bits_per_frame": 10**12},
         }
     },
+    "backhaul, star, 1 ms latency, 5% loss": {
+        "signalling": {"transport": "backhaul", "backhaul": {"latency_us": 1000, "loss": 0.05}}
+    },
+    "air, every signalling kind": {"signalling": {"transport": "air"}},
 }
 
 
