@@ -94,3 +94,57 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(scenario, reference,
     info = json.loads((out / "run.json").read_text())
     assert info["episodes_resumed"] >= 3
     assert _rows(out) == reference
+
+
+TRANSPORTS = """\
+name: scale-transports
+episodes: 9
+frames: 40
+batch: 4
+protocols: [seq_greedy, sisa, cadic]
+deployment: {n_subnets: 5}
+signalling:
+  transport: backhaul
+  backhaul: {topology: tree, fanout: 2, latency_us: 700, loss: 0.2}
+  kinds: {ALLOCATION: air}
+  ref_detection_db: 3.0
+"""
+
+
+def _tables(out: Path) -> dict:
+    """plants and costs (transport columns included) as sorted rows; NaN delays made comparable."""
+    rows = {}
+    for name in ("plants", "costs"):
+        t = pq.read_table(out / f"{name}.parquet").to_pylist()
+        rows[name] = sorted(tuple("nan" if v != v else v for v in r.values()) for r in t)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def transports(tmp_path_factory) -> tuple[Path, dict]:
+    p = tmp_path_factory.mktemp("transports") / "transports.yaml"
+    p.write_text(TRANSPORTS)
+    out = tmp_path_factory.mktemp("transports-ref") / "run"
+    assert main(["run", str(p), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    ref = _tables(out)
+    lost = [r for r in ref["costs"] if r[2] in ("CHANNEL_REPORT", "ALLOCATION", "REF_SIGNAL")]
+    assert any(r[-4] > 0 for r in lost if r[2] == "CHANNEL_REPORT"), "the backhaul loses reports"
+    return p, ref
+
+
+@pytest.mark.parametrize("flags", [["--batch", "1", "--workers", "1"], ["--batch", "4", "--workers", "2"]])
+def test_every_transport_gives_the_same_numbers_for_any_split(transports, tmp_path, flags):
+    scenario, reference = transports
+    out = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert _tables(out) == reference
+
+
+def test_every_transport_gives_the_local_numbers_on_dask(transports, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    scenario, reference = transports
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        out = tmp_path / "run"
+        address = cl.scheduler_address.replace("tcp://", "dask://")
+        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+    assert _tables(out) == reference
