@@ -518,3 +518,22 @@ def _origin(m, posts):
             if p is m or p.lanes is m.lanes:  # a copy shares the posted message's lanes array
                 return id(p)
     raise AssertionError("not a posted message")
+
+
+def test_resource_share_is_airtime_over_the_pool():
+    """The share of the parent cell's pool: airtime over resource_blocks x slot_us x frames."""
+    from analysis.signalling import pool_us_per_frame, resource_share
+
+    sc = {"signalling": {"air": {"resource_blocks": 10, "slot_us": 50}}}
+    assert pool_us_per_frame(sc) == 500.0 and pool_us_per_frame({}) == 96 * 100.0
+    costs = {
+        "protocol": np.array(["sisa"] * 4 + ["cadic"] * 2),
+        "episode": np.array([0, 0, 1, 1, 0, 0]),
+        "kind": np.array(["CHANNEL_REPORT", "ALLOCATION"] * 2 + ["PARAMS", "CHANNEL_REPORT"]),
+        "airtime_us": np.array([1000.0, 250.0, 3000.0, 250.0, 50.0, 0.0]),
+    }
+    rows = {(r["protocol"], r["kind"]): r for r in resource_share(costs, sc, frames=10)}  # pool 5000 per episode
+    assert rows[("sisa", "CHANNEL_REPORT")]["share"] == pytest.approx((0.2 + 0.6) / 2)
+    assert rows[("sisa", "CHANNEL_REPORT")]["share_max"] == pytest.approx(0.6)
+    assert rows[("sisa", "all")]["share"] == pytest.approx((0.25 + 0.65) / 2)
+    assert rows[("cadic", "PARAMS")]["share"] == pytest.approx(0.01) and ("cadic", "CHANNEL_REPORT") not in rows
