@@ -1,0 +1,89 @@
+"""The tables of docs/SIGNALLING.md, from the sweep directories of the signalling study
+(``netsim sweep`` over scenarios/signalling-*.yaml): per sweep point, each protocol's failure
+fraction and 99% / 99.9% cost with their intervals (the point's sweep.csv), CADIC against each
+centralised scheme paired on the common episodes (failure fraction and 99% cost, paired episode
+bootstrap), and on the air transport the share of the parent cell's pool that signalling occupies.
+
+    python -m analysis.signalling_study RUNS_DIR OUT_DIR
+
+Runs nothing: it reads ``RUNS_DIR/<sweep>/`` as ``netsim sweep`` wrote them.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from analysis import stats, tables
+from analysis.signalling import resource_share
+from netsim import files
+
+CENTRALISED = ("sisa", "sisa_pc", "seq_greedy")
+SWEEPS = ("backhaul-latency", "backhaul-loss", "air")
+
+
+def _points(sweep_dir: Path) -> list[tuple[dict, Path]]:
+    meta = yaml.safe_load((sweep_dir / "sweep.yaml").read_text())
+    return [(p["values"], sweep_dir / p["dir"]) for p in meta["points"]]
+
+
+def paired_rows(point: Path, values: dict, n_resamples: int = 2000) -> list[dict]:
+    """CADIC − each centralised scheme at one sweep point: failure fraction and 99% cost, with the
+    paired 95% bootstrap interval over whole episodes (the common random numbers cancel)."""
+    plants = tables.read_columns(point / "plants.parquet")
+    rows = []
+    for other in CENTRALISED:
+        if other not in set(plants["protocol"].tolist()):
+            continue
+        _, (fa, fb) = tables.paired_matrix(plants, ["cadic", other], column="failed")
+        _, (ca, cb) = tables.paired_matrix(plants, ["cadic", other])
+        row = dict(values, a="cadic", b=other, episodes=int(fa.shape[0]))
+        for key, (xa, xb, stat) in {"failed": (fa, fb, np.mean), "p99": (ca, cb, 99.0)}.items():
+            d, lo, hi = stats.paired_difference_ci(xa.astype(float), xb.astype(float), stat, n_resamples=n_resamples)
+            row[f"diff_{key}"], row[f"diff_{key}_lo"], row[f"diff_{key}_hi"] = d, lo, hi
+            row[f"verdict_{key}"] = "cadic lower" if hi < 0 else "cadic higher" if lo > 0 else "no difference"
+        rows.append(row)
+    return rows
+
+
+def share_rows(point: Path, values: dict) -> list[dict]:
+    """The parent cell's pool occupied per protocol and kind at one air point."""
+    run = tables.load_run(point)
+    scenario = yaml.safe_load((point / "scenario.yaml").read_text())
+    return [dict(values, **r) for r in resource_share(run["costs"], scenario, run["run"]["frames"])]
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, keys, lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    files.atomic_write(path, buf.getvalue())
+
+
+def main(runs: Path, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    for sweep_dir in sorted(p for p in runs.iterdir() if (p / "sweep.yaml").is_file()):
+        paired, shares = [], []
+        for values, point in _points(sweep_dir):
+            paired += paired_rows(point, values)
+            if sweep_dir.name.startswith("air"):
+                shares += share_rows(point, values)
+        _write_csv(out / f"{sweep_dir.name}-paired.csv", paired)
+        _write_csv(out / f"{sweep_dir.name}-share.csv", shares)
+        files.atomic_write(out / f"{sweep_dir.name}.csv", (sweep_dir / "sweep.csv").read_text())
+        if (sweep_dir / "sweep.png").is_file():
+            files.atomic_write(out / f"{sweep_dir.name}.png", (sweep_dir / "sweep.png").read_bytes())
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]), Path(sys.argv[2]))
