@@ -81,8 +81,34 @@ def main(runs: Path, out: Path) -> None:
         _write_csv(out / f"{sweep_dir.name}-paired.csv", paired)
         _write_csv(out / f"{sweep_dir.name}-share.csv", shares)
         files.atomic_write(out / f"{sweep_dir.name}.csv", (sweep_dir / "sweep.csv").read_text())
+        files.atomic_write(out / f"{sweep_dir.name}-summary.md", summary_markdown(sweep_dir / "sweep.csv"))
         if (sweep_dir / "sweep.png").is_file():
             files.atomic_write(out / f"{sweep_dir.name}.png", (sweep_dir / "sweep.png").read_bytes())
+
+
+def _pct(v: str) -> str:
+    return f"{100 * float(v):.2f}"
+
+
+def summary_markdown(sweep_csv: Path, protocols=("sisa", "sisa_pc", "seq_greedy", "cadic")) -> str:
+    """A condensed Markdown table of a sweep.csv: per grid point, each protocol's failure fraction (%)
+    and 99% cost, each with its 95% interval."""
+    rows = list(csv.DictReader(open(sweep_csv)))
+    key = [k for k in rows[0] if k not in ("point", "protocol") and not k.startswith(("episodes", "plants"))][0]
+    head = f"| {key} | " + " | ".join(f"{p} failed % | {p} 99%" for p in protocols) + " |"
+    lines = [head, "|---:|" + "---:|---:|" * len(protocols)]
+    for value in dict.fromkeys(r[key] for r in rows):
+        cells = []
+        for p in protocols:
+            r = next((r for r in rows if r[key] == value and r["protocol"] == p), None)
+            if r is None:
+                cells += ["", ""]
+                continue
+            f = f"{_pct(r['failed_frac'])} [{_pct(r['failed_frac_lo'])}, {_pct(r['failed_frac_hi'])}]"
+            c = f"{float(r['p99']):.4g} [{float(r['p99_lo']):.3g}, {float(r['p99_hi']):.3g}]"
+            cells += [f, c]
+        lines.append(f"| {value} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
