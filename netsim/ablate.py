@@ -33,9 +33,8 @@ import yaml
 
 from analysis.ablation import cost_rows, fmt_value, ranking_rows, render_costs, render_ranking, write_tables
 from netsim import config, files
-from netsim.argtypes import open_unit_interval as _confidence
+from netsim.argtypes import add_interval_args, protocol_list
 from netsim.argtypes import positive_int as _positive_int
-from netsim.argtypes import protocol_list
 from netsim.errors import UserError
 
 __all__ = [
@@ -377,12 +376,6 @@ def add_parser(sub, scenario_args=None) -> None:
         help="a flat mapping of dotted keys to values, applied to both scenarios",
     )
     sp.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
-    sp.add_argument(
-        "--confidence",
-        type=_confidence,
-        default=0.95,
-        help="confidence level of the bootstrap intervals (default 0.95)",
-    )
-    sp.add_argument("--resamples", type=_positive_int, default=2000, help="bootstrap resamples (default 2000)")
+    add_interval_args(sp)
     sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
     sp.set_defaults(fn=cmd_ablate)

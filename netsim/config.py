@@ -62,6 +62,23 @@ def transport_sections() -> dict[str, type[BaseModel]]:
     return {name: reg.get(name).Params for name in reg}
 
 
+def _sub_sections(data: dict, sections: dict[str, type[BaseModel]]) -> dict[str, BaseModel]:
+    """Each registry-built sub-section (``protocol.<name>``, ``signalling.<name>``) validated by its
+    model, absent ones with their defaults; an error names ``<name>.<field>``."""
+    out: dict[str, BaseModel] = {}
+    for name, model in sections.items():
+        value = data.get(name)
+        if isinstance(value, model):
+            out[name] = value
+            continue
+        try:
+            out[name] = model.model_validate({} if value is None else value)
+        except ValidationError as err:
+            loc, msg = first_error(err)
+            raise field_error(f"{name}.{loc}" if loc else name, msg) from None
+    return out
+
+
 class ProtocolsConfig(BaseModel):
     """Section ``protocol``: ``signalling_delay_frames`` and one sub-section per registered protocol
     section (``protocol.cadic``, ``protocol.sisa``, ...), each validated by its protocol's ``Params``
@@ -91,16 +108,7 @@ class ProtocolsConfig(BaseModel):
                 raise field_error(str(key), f"unknown protocol section (known: {known})")
             if key in cls.model_fields:
                 out[key] = value
-        for name, model in sections.items():
-            value = data.get(name)
-            if isinstance(value, model):
-                out[name] = value
-                continue
-            try:
-                out[name] = model.model_validate({} if value is None else value)
-            except ValidationError as err:
-                loc, msg = first_error(err)
-                raise field_error(f"{name}.{loc}" if loc else name, msg) from None
+        out.update(_sub_sections(data, sections))
         return out
 
     def section(self, name: str) -> BaseModel:
@@ -160,16 +168,7 @@ class SignallingConfig(BaseModel):
             fixed[k] = name
         if "kinds" in data:
             out["kinds"] = fixed
-        for name, model in sections.items():
-            value = data.get(name)
-            if isinstance(value, model):
-                out[name] = value
-                continue
-            try:
-                out[name] = model.model_validate({} if value is None else value)
-            except ValidationError as err:
-                loc, msg = first_error(err)
-                raise field_error(f"{name}.{loc}" if loc else name, msg) from None
+        out.update(_sub_sections(data, sections))
         return out
 
     def section(self, name: str) -> BaseModel:

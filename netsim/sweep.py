@@ -30,8 +30,8 @@ from typing import Any
 import yaml
 
 from netsim import config, files
+from netsim.argtypes import add_interval_args
 from netsim.argtypes import executor as _executor
-from netsim.argtypes import open_unit_interval as _confidence
 from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 
@@ -366,12 +366,6 @@ def add_parser(sub, scenario_args) -> None:
     )
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
     sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
-    sp.add_argument(
-        "--confidence",
-        type=_confidence,
-        default=0.95,
-        help="confidence level of the bootstrap intervals (default 0.95)",
-    )
-    sp.add_argument("--resamples", type=_positive_int, default=2000, help="bootstrap resamples (default 2000)")
+    add_interval_args(sp)
     sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
     sp.set_defaults(fn=cmd_sweep)
