@@ -62,6 +62,14 @@ def transport_sections() -> dict[str, type[BaseModel]]:
     return {name: reg.get(name).Params for name in reg}
 
 
+def _section_input(data: Any) -> Any:
+    """A section given as a model (its fields and its registry-built sub-sections) as a mapping;
+    anything else as it is (pydantic reports a wrong type)."""
+    if isinstance(data, BaseModel):
+        return {**data.model_dump(), **(data.__pydantic_extra__ or {})}
+    return data
+
+
 def _sub_sections(data: dict, sections: dict[str, type[BaseModel]]) -> dict[str, BaseModel]:
     """Each registry-built sub-section (``protocol.<name>``, ``signalling.<name>``) validated by its
     model, absent ones with their defaults; an error names ``<name>.<field>``."""
@@ -96,8 +104,7 @@ class ProtocolsConfig(BaseModel):
     @model_validator(mode="before")
     @classmethod
     def _sections(cls, data: Any) -> Any:
-        if isinstance(data, BaseModel):
-            data = {**data.model_dump(), **(data.__pydantic_extra__ or {})}
+        data = _section_input(data)
         if not isinstance(data, dict):
             return data  # pydantic reports the wrong type
         sections = protocol_sections()
@@ -137,8 +144,7 @@ class SignallingConfig(BaseModel):
     @model_validator(mode="before")
     @classmethod
     def _sections(cls, data: Any) -> Any:
-        if isinstance(data, BaseModel):
-            data = {**data.model_dump(), **(data.__pydantic_extra__ or {})}
+        data = _section_input(data)
         if not isinstance(data, dict):
             return data
         from netsim.engine.message import TRANSPORTED
