@@ -60,14 +60,7 @@ def share_rows(point: Path, values: dict) -> list[dict]:
 def _write_csv(path: Path, rows: list[dict]) -> None:
     if not rows:
         return
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    import io
-
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, keys, lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    files.atomic_write(path, buf.getvalue())
+    files.atomic_write(path, tables.csv_rows(rows, list(dict.fromkeys(k for r in rows for k in r))))
 
 
 def main(runs: Path, out: Path) -> None:

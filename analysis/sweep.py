@@ -14,8 +14,6 @@ under ``out``); a result (for :func:`write`) has ``out, name, grid, points, prot
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from analysis import tables
 from netsim import files
 from netsim.errors import UserError
 
@@ -82,8 +81,6 @@ def point_rows(
 def rows(out: Path, points: Sequence, protocols: Sequence[str], confidence: float = 0.95, n_resamples: int = 2000):
     """The combined table: for every point (in order) and protocol, ``point`` (its label), the grid
     keys' values, then :func:`point_rows`'s columns."""
-    from analysis import tables
-
     table = []
     for pt in points:
         path = Path(out) / pt.label / "plants.parquet"
@@ -115,13 +112,7 @@ def _cell(v: Any) -> str:
 
 def write_csv(table: Sequence[dict], keys: Sequence[str]) -> str:
     """The table as CSV text, one row per point x protocol, every number at full precision."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    cols = _columns(keys)
-    w.writerow(cols)
-    for r in table:
-        w.writerow([_cell(r.get(c)) for c in cols])
-    return buf.getvalue()
+    return tables.csv_rows(table, _columns(keys), cell=_cell)
 
 
 def _ci(lo: float, hi: float, digits: int = 4) -> str:

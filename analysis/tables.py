@@ -446,6 +446,33 @@ def sensitivity_table(
 # ---------------------------------------------------------------------------------------------
 
 
+def plain_value(v):
+    """A cell as a plain Python value: numpy scalars to Python numbers, lists and tuples element-wise."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [plain_value(x) for x in v]
+    return v
+
+
+def full_precision_cell(v) -> str:
+    """A CSV cell at full precision: floats as their shortest exact repr, None empty."""
+    v = plain_value(v)
+    if v is None:
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def csv_rows(rows: Sequence[Mapping], keys: Sequence[str], cell=full_precision_cell) -> str:
+    """Rows as CSV text with ``keys`` as the header, each cell written by ``cell`` (full precision)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(keys))
+    for r in rows:
+        w.writerow([cell(r.get(k)) for k in keys])
+    return buf.getvalue()
+
+
 def format_value(v, digits: int = 4) -> str:
     """Human formatting: ints as ints; floats rounded to ``digits`` significant digits, in
     fixed notation between 1e-3 and 1e6 (``17.64``, ``0.03512``, ``135000``) and scientific

@@ -9,7 +9,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -53,15 +52,6 @@ def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
     )
 
 
-def _plain(v):
-    """A cell as a JSON/CSV value at full precision (numpy scalars to Python, NaN kept as NaN)."""
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
-
-
 def _keys(columns) -> list[str]:
     return [c if isinstance(c, str) else c[0] for c in columns]
 
@@ -69,24 +59,14 @@ def _keys(columns) -> list[str]:
 def csv_text(rows: list[dict], columns, table: str | None = None) -> str:
     """Rows as CSV with the column keys as header and floats at full precision (repr), optionally
     with a first column ``table`` naming the table of each row."""
-    import csv
-    import io
-
     keys = _keys(columns)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow((["table"] if table else []) + keys)
-    for r in rows:
-        cells = [
-            "" if r.get(k) is None else repr(_plain(r[k])) if isinstance(_plain(r[k]), float) else str(_plain(r[k]))
-            for k in keys
-        ]
-        w.writerow(([table] if table else []) + cells)
-    return buf.getvalue()
+    if table:
+        return tables.csv_rows([{"table": table, **r} for r in rows], ["table", *keys])
+    return tables.csv_rows(rows, keys)
 
 
 def _json_value(v):
-    v = _plain(v)
+    v = tables.plain_value(v)
     if isinstance(v, float) and not math.isfinite(v):
         return None  # strict JSON has no NaN or infinity
     return v

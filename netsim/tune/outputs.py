@@ -3,14 +3,13 @@ rewritten (atomically) from the study after every invocation."""
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from analysis.tables import csv_rows
 from netsim import files
 from netsim.tune.lanes import STAT_KEYS
 from netsim.tune.pareto import choose, pareto_mask
@@ -28,15 +27,6 @@ def trial_rows(trials, n_thresholds: int) -> list[dict]:
         row.update({k: t.user_attrs.get(k) for k in STAT_KEYS})
         rows.append(row)
     return rows
-
-
-def _csv_text(rows: list[dict], columns: list[str]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow([repr(v) if isinstance(v, float) else v for v in (r.get(c) for c in columns)])
-    return buf.getvalue()
 
 
 def write_outputs(
@@ -59,9 +49,9 @@ def write_outputs(
     for r, m in zip(rows, mask):
         r["pareto"] = bool(m)
     columns = list(rows[0].keys())
-    files.atomic_write(out / "trials.csv", _csv_text(rows, columns))
+    files.atomic_write(out / "trials.csv", csv_rows(rows, columns))
     pareto_rows = sorted((r for r in rows if r["pareto"]), key=lambda r: (r["objective_mean"], r["number"]))
-    files.atomic_write(out / "pareto.csv", _csv_text(pareto_rows, columns))
+    files.atomic_write(out / "pareto.csv", csv_rows(pareto_rows, columns))
 
     chosen = rows[ci]
     params = params_of(trials[ci], n_thresholds)
