@@ -25,10 +25,11 @@ from netsim.world.deployment import DeploymentParams
 
 
 def registered_protocols() -> tuple[str, ...]:
-    """Every registered protocol, in registration order (the default of ``protocols``)."""
+    """The paper's protocols (``in_paper``), in registration order: the default of ``protocols``.
+    Other registered protocols (the field's baselines, plugins) run only when named."""
     from protocols import PROTOCOLS
 
-    return tuple(PROTOCOLS)
+    return tuple(name for name in PROTOCOLS if PROTOCOLS.get(name).in_paper)
 
 
 def protocol_sections() -> dict[str, type[BaseModel]]:
@@ -254,7 +255,7 @@ class Scenario(Section):
     episodes: int = Field(64, gt=0, description="number of episodes (lanes) of the run")
     frames: int = Field(1000, gt=0, description="frames per episode", json_schema_extra={"unit": "frames"})
     protocols: tuple[str, ...] = Field(
-        default_factory=registered_protocols, description="protocols to run (default: every registered one)"
+        default_factory=registered_protocols, description="protocols to run (default: the paper's eight)"
     )
     batch: int = Field(64, gt=0, description="episodes simulated at once (lanes per batch)")
     deployment: DeploymentParams = DeploymentParams()

@@ -85,6 +85,7 @@ class Protocol:
     centralised: ClassVar[bool] = False
     needs_prediction: bool = False
     lane_param_shapes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    in_paper: ClassVar[bool] = False
 
     def __init__(self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None):
         """``lane_params``: per-lane values of some of the protocol's parameters (names in the class's

@@ -10,6 +10,8 @@ from protocols.base import PROTOCOLS, Protocol, one_hot
 class _AllBands(Protocol):
     """All L sub-bands at P_max, every frame."""
 
+    in_paper = True
+
     coordinates = False
 
     def decide(self, ctx):
@@ -41,6 +43,8 @@ class FixedPower(_AllBands):
 @PROTOCOLS.register("random")
 class RandomSubband(Protocol):
     """One uniformly random sub-band each frame, at P_max."""
+
+    in_paper = True
 
     name = "random"
     display_name = "Random"

@@ -120,6 +120,8 @@ class Cadic(Protocol):
     """CADIC. ``lane_params`` (optional): per-lane k0 (R,), k1 (R,) and thresholds (R, L-1), sent in
     the PARAMS messages instead of the scenario's values (the tuner evaluates many trials as lanes)."""
 
+    in_paper = True
+
     name = "cadic"
     display_name = "CADIC (Proposed)"
     colour = "tab:green"

@@ -46,6 +46,7 @@ class SeqGreedyParams(ProtocolParams):
 
 @PROTOCOLS.register("seq_greedy")
 class SeqGreedy(Protocol):
+    in_paper = True
     name = "seq_greedy"
     display_name = "Seq Greedy"
     colour = "tab:brown"

@@ -129,6 +129,8 @@ def sisa(G: np.ndarray, start: np.ndarray, sweeps: int, ratio: str) -> np.ndarra
 class Sisa(Protocol):
     """SISA: centralised sub-band allocation every ``period_frames`` frames, P_max, one sub-band."""
 
+    in_paper = True
+
     name = "sisa"
     display_name = "SISA"
     colour = "tab:blue"
