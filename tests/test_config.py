@@ -303,7 +303,7 @@ def toy_protocol():
 
 def test_a_protocol_registered_later_gets_its_section(toy_protocol):
     sc = build({})
-    assert sc.protocols[-1] == "toy"  # registration order
+    assert "toy" not in sc.protocols and len(sc.protocols) == 8  # not one of the paper's: runs only when named
     assert sc.protocol.toy.gain == 2.0 and toy_protocol.period_frames(sc) == 4
     sc = build({"protocols": ["toy"], "protocol": {"toy": {"gain": 3.5, "every": 2}}})
     assert sc.protocol.section("toy").gain == 3.5 and toy_protocol.period_frames(sc) == 2
