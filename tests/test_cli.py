@@ -322,6 +322,7 @@ SCHEMA_CASES = {  # validated by the schema (helper A's part of issue #12)
     "unknown trace kind": ("trace: {kinds: [UL_DAT]}\n", "trace.kinds", "UL_DATA"),
     "trace lane outside the episodes": ("episodes: 4\ntrace: {lanes: [7]}\n", "trace.lanes", ""),
     "negative seed": ("seed: -1\n", "seed", ""),
+    "separation that cannot fit": ("deployment: {min_ap_distance_m: 12}\n", "deployment.min_ap_distance_m", ""),
 }
 
 

@@ -162,3 +162,50 @@ def test_wrong_number_of_generators():
     dep = drop(p, lane_streams(0, range(3), "deployment"))
     with pytest.raises(ValueError):
         RestrictedRandomWaypoint(p, dep, lane_streams(0, range(2), "mobility"))
+
+
+# --------------------------------------------------------------------------- minimum AP separation
+def _closest_pair(ap: np.ndarray) -> np.ndarray:
+    """(R,) the smallest distance between two APs of each lane, for positions (R, N, 2)."""
+    gap = np.linalg.norm(ap[:, :, None] - ap[:, None], axis=-1)
+    idx = np.arange(ap.shape[1])
+    gap[:, idx, idx] = np.inf
+    return gap.min(axis=(1, 2))
+
+
+@pytest.mark.parametrize("mobility", ["rrwp", "centre_drift"])
+def test_minimum_separation_holds_in_every_frame(mobility):
+    d = 4.0  # twice the subnetwork radius
+    _, dep, mob = world(3, range(6), mobility, min_ap_distance_m=d, speed_mps=30.0)
+    assert _closest_pair(dep.ap0).min() >= d
+    ap, moved = dep.ap0, 0
+    for _ in range(1500):  # 30 m/s: each AP crosses the hall a few times, meeting the others
+        new = mob.step()
+        assert _closest_pair(new).min() >= d
+        moved += int((new != ap).any(axis=-1).sum())
+        ap = new
+    assert moved > 0.8 * 1500 * ap.shape[0] * ap.shape[1]  # blocking is rare: the APs keep moving
+
+
+def test_without_separation_aps_come_close_and_streams_are_unchanged():
+    _, dep, _ = world(3, range(200), "rrwp")
+    assert (_closest_pair(dep.ap0) < 2.0).mean() > 0.5  # the paper's drop: close pairs are common
+    _, dep0, mob0 = world(3, range(4), "rrwp", min_ap_distance_m=0.0)
+    _, dep1, mob1 = world(3, range(4), "rrwp")
+    np.testing.assert_array_equal(dep0.ap0, dep1.ap0)
+    for _ in range(50):
+        np.testing.assert_array_equal(mob0.step(), mob1.step())
+
+
+def test_separation_is_per_lane_deterministic():
+    _, dep8, mob8 = world(5, range(8), "rrwp", min_ap_distance_m=4.0, speed_mps=30.0)
+    _, dep1, mob1 = world(5, [6], "rrwp", min_ap_distance_m=4.0, speed_mps=30.0)
+    np.testing.assert_array_equal(dep1.ap0[0], dep8.ap0[6])
+    for _ in range(300):
+        np.testing.assert_array_equal(mob1.step()[0], mob8.step()[6])
+
+
+def test_a_separation_that_cannot_fit_is_refused():
+    assert DeploymentParams(min_ap_distance_m=4.0).separation_cover() < 0.4
+    with pytest.raises(ValueError, match="min_ap_distance_m"):
+        DeploymentParams(min_ap_distance_m=9.0)  # 15 discs of 9 m in a 26 m square: 55% of its area

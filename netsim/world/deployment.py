@@ -58,6 +58,12 @@ class DeploymentParams(Section):
     drift_clamp_m: tuple[float, float] = Field(
         (2.0, 26.0), description="centre-drift mobility: per-coordinate clamp interval", json_schema_extra={"unit": "m"}
     )
+    min_ap_distance_m: float = Field(
+        0.0,
+        ge=0,
+        description="minimum distance between any two APs, kept by the drop and by mobility (0: none, as in the paper)",
+        json_schema_extra={"unit": "m"},
+    )
 
     @field_validator("mobility")
     @classmethod
@@ -98,7 +104,21 @@ class DeploymentParams(Section):
         lo, hi = self.drift_clamp_m
         if lo < 0 or hi > self.factory_size_m:
             raise field_error("drift_clamp_m", f"[{lo}, {hi}] is not inside the hall [0, {self.factory_size_m}]")
+        cover = self.separation_cover()
+        if cover > MAX_SEPARATION_COVER:
+            raise field_error(
+                "min_ap_distance_m",
+                f"{self.min_ap_distance_m} m cannot be kept between {self.n_subnets} APs in the drop area "
+                f"(discs of that diameter would cover {cover:.0%} of it; at most {MAX_SEPARATION_COVER:.0%})",
+            )
         return self
+
+    def separation_cover(self) -> float:
+        """Fraction of the drop area (the waypoint square grown by d/2 on each side) that N discs of
+        diameter d = ``min_ap_distance_m`` cover: N pi d^2 / 4 / (s + d)^2, s the waypoint range."""
+        d = self.min_ap_distance_m
+        side = self.waypoint_range_m[1] - self.waypoint_range_m[0]
+        return self.n_subnets * np.pi * d * d / 4.0 / (side + d) ** 2
 
     @property
     def frame_s(self) -> float:
@@ -162,18 +182,52 @@ def drop(params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> Deplo
     APs: uniform in ``waypoint_range_m^2``. Sensor and actuator: each at a uniform angle and a
     distance uniform in ``device_distance_m`` from its AP (uniform in distance, not in area).
     Per lane the draws are one (N, 6) block of U[0, 1): AP x, AP y, sensor angle, sensor distance,
-    actuator angle, actuator distance.
+    actuator angle, actuator distance. With ``min_ap_distance_m`` = d > 0, AP i (in order) is then
+    redrawn from the lane's generator while it lies closer than d to an AP before it.
     """
     u = _uniform_lanes(rngs, (params.n_subnets, 6))
     lo, hi = params.waypoint_range_m
     dmin, dmax = params.device_distance_m
     ap0 = lo + (hi - lo) * u[..., 0:2]
+    if params.min_ap_distance_m > 0:
+        _separate(ap0, params, rngs)
     sensor = _polar_offset(u[..., 2], u[..., 3], dmin, dmax)
     actuator = _polar_offset(u[..., 4], u[..., 5], dmin, dmax)
     return Deployment(ap0=ap0, sensor_offset=sensor, actuator_offset=actuator)
 
 
 MOBILITY = Registry("mobility model")
+
+# A separation is refused when its discs would cover more than this share of the drop area: random
+# sequential drawing jams near 54.7% (random sequential adsorption of discs), so 40% keeps the
+# redraws of ``drop`` few and the blocked steps of mobility rare.
+MAX_SEPARATION_COVER = 0.40
+MAX_REDRAWS = 100_000
+
+
+def _too_close(points: np.ndarray, others: np.ndarray, d: float, same_aps: bool = True) -> np.ndarray:
+    """(..., M) bool: point m of ``points`` (..., M, 2) is closer than ``d`` to a point of ``others``
+    (..., K, 2); with ``same_aps`` (K = M, index m is the same AP in both) AP m's own point is ignored."""
+    gap = np.linalg.norm(points[..., :, None, :] - others[..., None, :, :], axis=-1)
+    if same_aps:
+        idx = np.arange(gap.shape[-1])
+        gap[..., idx, idx] = np.inf
+    return (gap < d).any(axis=-1)
+
+
+def _separate(ap0: np.ndarray, params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> None:
+    """Redraw APs in place until every pair is ``min_ap_distance_m`` apart: AP i (in order) is redrawn
+    uniformly in the waypoint square from lane r's generator while it is too close to an AP j < i."""
+    d = params.min_ap_distance_m
+    lo, hi = params.waypoint_range_m
+    for r, g in enumerate(rngs):
+        for i in range(1, ap0.shape[1]):
+            for _ in range(MAX_REDRAWS):
+                if not _too_close(ap0[r, i : i + 1], ap0[r, :i], d, same_aps=False).any():
+                    break
+                ap0[r, i] = lo + (hi - lo) * g.random(2)
+            else:  # pragma: no cover - the cover check keeps this out of reach
+                raise ValueError(f"could not keep APs {d} m apart after {MAX_REDRAWS} redraws")
 
 
 class _Mobility:
@@ -193,6 +247,16 @@ class _Mobility:
 
     def step(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _blocked(self, proposed: np.ndarray) -> np.ndarray | None:
+        """(R, N) bool: the APs whose step to ``proposed`` (R, N, 2) would come closer than
+        ``min_ap_distance_m`` to another AP's current or proposed position (None without a separation).
+        Blocked APs stay where they are, so every pair stays apart: two APs that both move were checked
+        against each other's new positions, a mover against a blocked AP's current one."""
+        d = self.params.min_ap_distance_m
+        if d <= 0:
+            return None
+        return _too_close(proposed, proposed, d) | _too_close(proposed, self.ap, d)
 
 
 @MOBILITY.register("rrwp")
@@ -229,6 +293,12 @@ class RestrictedRandomWaypoint(_Mobility):
                 idx = np.flatnonzero(arrived[r])
                 u = self.rngs[r].random((idx.size, 2))
                 self.waypoint[r, idx] = self._scale(u)
+        blocked = self._blocked(ap)
+        if blocked is not None and blocked.any():
+            ap[blocked] = self.ap[blocked]
+            for r in np.flatnonzero(blocked.any(axis=1)):  # a blocked AP waits and turns to a new waypoint
+                idx = np.flatnonzero(blocked[r])
+                self.waypoint[r, idx] = self._scale(self.rngs[r].random((idx.size, 2)))
         self.ap = ap
         return ap
 
@@ -262,6 +332,14 @@ class CentreDrift(_Mobility):
             np.clip(ap, lo, hi, out=ap)
             for r in np.flatnonzero(out.any(axis=1)):
                 idx = np.flatnonzero(out[r])
+                theta = 2.0 * np.pi * self.rngs[r].random(idx.size)
+                self.velocity[r, idx, 0] = self.params.step_m * np.cos(theta)
+                self.velocity[r, idx, 1] = self.params.step_m * np.sin(theta)
+        blocked = self._blocked(ap)
+        if blocked is not None and blocked.any():
+            ap[blocked] = self.ap[blocked]
+            for r in np.flatnonzero(blocked.any(axis=1)):  # a blocked AP waits and turns to a new heading
+                idx = np.flatnonzero(blocked[r])
                 theta = 2.0 * np.pi * self.rngs[r].random(idx.size)
                 self.velocity[r, idx, 0] = self.params.step_m * np.cos(theta)
                 self.velocity[r, idx, 1] = self.params.step_m * np.sin(theta)
