@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from . import stats
+from . import stats, tails
 
 __all__ = [
     "SENSING_KINDS",
@@ -37,7 +37,10 @@ __all__ = [
     "format_value",
     "render",
     "CONTROL_COLUMNS",
+    "CONTROL_DATA_COLUMNS",
     "CONTROL_CI_COLUMNS",
+    "Cell",
+    "headline_cells",
     "OVERHEAD_COLUMNS",
 ]
 
@@ -174,18 +177,52 @@ def paired_matrix(
 # Control table
 # ---------------------------------------------------------------------------------------------
 
+# What people read (cells from :func:`headline_cells`): the failure fraction first, with its interval
+# and how failures cluster, then the cost percentiles over all plants and over those that did not fail.
 CONTROL_COLUMNS = [
     ("protocol", "Protocol"),
     ("episodes", "Episodes"),
-    ("mean", "Mean cost"),
+    ("failed_cell", "Failed [95% CI]"),
+    ("failing_cell", "Failing episodes"),
+    ("per_failing_cell", "Failed/failing ep."),
     ("median", "Median"),
-    ("p99", "99%"),
-    ("p99.9", "99.9%"),
-    ("failed_frac", "Failed"),
+    ("p99_cell", "99%"),
+    ("p99.9_cell", "99.9%"),
+    ("p99_ok_cell", "99% not failed"),
+    ("p99.9_ok_cell", "99.9% not failed"),
+    ("mean", "Mean cost"),
     ("ul_per", "UL PER"),
     ("dl_per", "DL PER"),
     ("tx_frac", "Tx frac"),
 ]
+# What programs read (CSV, JSON): the numbers behind those cells, full precision.
+CONTROL_DATA_COLUMNS = [
+    "protocol",
+    "episodes",
+    "plants",
+    "failed_frac",
+    "failed_lo",
+    "failed_hi",
+    "failing_episodes",
+    "failed_per_failing_episode",
+    "median",
+    "p99",
+    "p99_above",
+    "p99.9",
+    "p99.9_above",
+    "p99_ok",
+    "p99_ok_above",
+    "p99.9_ok",
+    "p99.9_ok_above",
+    "mean",
+    "ul_per",
+    "dl_per",
+    "tx_frac",
+]
+THIN_NOTE = (
+    f"Failed: share of plants that left the failure box, with its episode-cluster 95% interval. "
+    f"* marks a percentile with fewer than {tails.THIN} plants above it: too few to measure it."
+)
 CONTROL_CI_COLUMNS = [
     ("mean_lo", "Mean lo"),
     ("mean_hi", "Mean hi"),
@@ -217,10 +254,12 @@ def control_table(
 ) -> list[dict]:
     """One row per protocol from ``plants`` (columns, or a :func:`load_run` dict).
 
-    Row keys: ``protocol, episodes, plants, mean, median, p99, p99.9`` (finite-horizon cost
-    over all plants of the protocol), ``failed_frac`` (share of plants that ever left the
-    failure box), ``ul_per, dl_per`` (pooled packet error rate per attempt: total failures /
-    total attempts), ``tx_frac`` (mean over plants of tx_frames / frames).
+    Row keys: ``protocol, episodes, plants, mean, median`` (finite-horizon cost over all plants of
+    the protocol), the tail of :func:`analysis.tails.tail_stats` (``failed_frac`` with
+    ``failed_lo/hi``, ``failing_episodes``, ``failed_per_failing_episode``, ``p99``, ``p99.9`` over all
+    plants and ``p99_ok``, ``p99.9_ok`` over those that did not fail, each with ``<key>_above``),
+    ``ul_per, dl_per`` (pooled packet error rate per attempt: total failures / total attempts),
+    ``tx_frac`` (mean over plants of tx_frames / frames).
     ``frames`` defaults to run.json's ``frames`` when a load_run dict is passed, else to 1000.
     ``ci=True`` adds ``mean_lo/hi, p99_lo/hi, p99.9_lo/hi``: percentile-bootstrap intervals
     resampling whole episodes (the subnetworks of one episode share a world realisation);
@@ -243,15 +282,14 @@ def control_table(
     for p in protocols_in(plants, protocols):
         m = proto == p
         cost = np.asarray(plants["cost"], dtype=float)[m]
+        failed = np.asarray(plants["failed"][m], dtype=bool)
         row = {
             "protocol": p,
             "episodes": int(np.unique(plants["episode"][m]).size),
             "plants": int(m.sum()),
             "mean": float(np.mean(cost)),
             "median": float(np.median(cost)),
-            "p99": float(np.percentile(cost, 99)),
-            "p99.9": float(np.percentile(cost, 99.9)),
-            "failed_frac": float(np.mean(np.asarray(plants["failed"][m], dtype=bool))),
+            **tails.tail_stats(cost, failed, np.asarray(plants["episode"])[m], confidence, n_resamples, seed),
             "ul_per": stats.packet_error_rate(plants["ul_failures"][m], plants["ul_attempts"][m]),
             "dl_per": stats.packet_error_rate(plants["dl_failures"][m], plants["dl_attempts"][m]),
             "tx_frac": float(np.mean(np.asarray(plants["tx_frames"][m], dtype=float) / frames)),
@@ -500,6 +538,34 @@ def format_value(v, digits: int = 4) -> str:
     return str(v)
 
 
+class Cell(str):
+    """A number already formatted for people (e.g. ``"0.27% [0.10%, 0.45%]"``): right-aligned by
+    :func:`render` like a number."""
+
+
+def _percent(x: float) -> str:
+    return "nan" if x is None or math.isnan(x) else f"{format_value(100.0 * x, 3)}%"
+
+
+def headline_cells(rows: Sequence[Mapping]) -> list[dict]:
+    """Control-table rows with the human cells of :data:`CONTROL_COLUMNS` added: the failure fraction
+    and its interval in percent, the failing episodes ("k of E"), the failed plants per failing
+    episode, and the percentiles with a "*" when fewer than :data:`analysis.tails.THIN` plants lie
+    above them."""
+    out = []
+    for r in rows:
+        c = dict(r)
+        c["failed_cell"] = Cell(
+            f"{_percent(r['failed_frac'])} [{_percent(r['failed_lo'])}, {_percent(r['failed_hi'])}]"
+        )
+        c["failing_cell"] = Cell(f"{r['failing_episodes']} of {r['episodes']}")
+        c["per_failing_cell"] = Cell(format_value(r["failed_per_failing_episode"]) if r["failing_episodes"] else "-")
+        for key in ("p99", "p99.9", "p99_ok", "p99.9_ok"):
+            c[f"{key}_cell"] = Cell(format_value(r[key]) + tails.thin_mark(r, key))
+        out.append(c)
+    return out
+
+
 def _norm_columns(rows: Sequence[Mapping], columns) -> list[tuple[str, str]]:
     if columns is None:
         keys: list[str] = []
@@ -513,7 +579,7 @@ def _norm_columns(rows: Sequence[Mapping], columns) -> list[tuple[str, str]]:
 
 
 def _is_numeric(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+    return isinstance(v, (int, float, np.integer, np.floating, Cell)) and not isinstance(v, bool)
 
 
 def render(rows: Sequence[Mapping], columns: Iterable | None = None, fmt: str = "table", digits: int = 4) -> str:

@@ -37,7 +37,8 @@ def report_rows(directory: Path) -> dict[str, list[dict]]:
     return {"control": tables.control_table(run, protocols=protocols), "overhead": overhead_rows(run, scenario)}
 
 
-COLUMNS = {"control": tables.CONTROL_COLUMNS, "overhead": OVERHEAD_COLUMNS}
+COLUMNS = {"control": tables.CONTROL_DATA_COLUMNS, "overhead": OVERHEAD_COLUMNS}  # CSV and JSON: the numbers
+HUMAN_COLUMNS = {"control": tables.CONTROL_COLUMNS, "overhead": OVERHEAD_COLUMNS}  # tables people read
 
 
 def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
@@ -46,9 +47,10 @@ def report_tables(directory: Path, fmt: str) -> tuple[str, str]:
     rows = report_rows(directory)
     if fmt == "csv":
         return csv_text(rows["control"], COLUMNS["control"]), csv_text(rows["overhead"], COLUMNS["overhead"])
+    control = tables.render(tables.headline_cells(rows["control"]), HUMAN_COLUMNS["control"], fmt)
     return (
-        tables.render(rows["control"], COLUMNS["control"], fmt),
-        tables.render(rows["overhead"], COLUMNS["overhead"], fmt),
+        control + ("\n" if fmt == "markdown" else "") + tables.THIN_NOTE + "\n",
+        tables.render(rows["overhead"], HUMAN_COLUMNS["overhead"], fmt),
     )
 
 
@@ -88,7 +90,7 @@ def write_summaries(directory: Path) -> None:
     info = json.loads((directory / "run.json").read_text())
     text = (
         f"# {info['scenario']}\n\n{info['episodes']} episodes x {info['frames']} frames, "
-        f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Control cost\n\n{control}\n\n"
+        f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Failed plants and control cost\n\n{control}\n\n"
         f"## Execution overhead (counted from the message trace)\n\n{overhead}\n"
     )
     (directory / "summary.md").write_text(text)
@@ -117,7 +119,7 @@ def print_report(directory: Path, fmt: str = "table", table: str | None = None) 
         return
     control, overhead = report_tables(directory, fmt)
     titles = {
-        "control": "Finite-horizon control cost and packet error rates",
+        "control": "Failed plants, finite-horizon control cost and packet error rates",
         "overhead": "Execution overhead, counted from the message trace",
     }
     texts = {"control": control, "overhead": overhead}

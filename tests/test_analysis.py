@@ -388,7 +388,7 @@ def test_format_value():
 
 
 def test_render_three_formats():
-    rows = tables.control_table(_plants(), frames=FRAMES)
+    rows = tables.headline_cells(tables.control_table(_plants(), frames=FRAMES))
     cols = tables.CONTROL_COLUMNS
     text = tables.render(rows, cols, "table")
     lines = text.splitlines()
@@ -402,7 +402,8 @@ def test_render_three_formats():
     c = tables.render(rows, cols, "csv")
     parsed = list(csv.reader(io.StringIO(c)))
     assert parsed[0] == [h for _, h in cols]
-    assert parsed[1][0] == "SISA" and float(parsed[1][7]) == pytest.approx(4 / 42, rel=1e-3)
+    ul = [h for _, h in cols].index("UL PER")
+    assert parsed[1][0] == "SISA" and float(parsed[1][ul]) == pytest.approx(4 / 42, rel=1e-3)
     md = tables.render(rows, cols, "markdown")
     mlines = md.splitlines()
     assert mlines[0].startswith("| Protocol |")
