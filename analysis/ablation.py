@@ -47,7 +47,9 @@ def cost_rows(
     out: Path, vs: Sequence, protocols: Sequence[str], confidence: float = 0.95, n_resamples: int = 2000
 ) -> list[dict]:
     """One row per variant x protocol: ``variant, switched, protocol, episodes, mean, median,
-    median_lo/hi, p99, p99_lo/hi, p99.9, p99.9_lo/hi, ul_per, dl_per, failed_frac``."""
+    median_lo/hi, p99, p99_lo/hi, p99.9, p99.9_lo/hi, ul_per, dl_per``, and the tail of
+    :func:`analysis.tails.tail_stats` (``failed_frac`` with its interval, failing episodes, failed
+    plants per failing episode, the percentiles over the plants that did not fail, plants above each)."""
     from analysis import stats, tables
 
     rows = []
@@ -90,10 +92,25 @@ def cost_rows(
                     "p99.9_hi": r["p99.9_hi"],
                     "ul_per": r["ul_per"],
                     "dl_per": r["dl_per"],
-                    "failed_frac": r["failed_frac"],
+                    **{k: r[k] for k in TAIL_KEYS},
                 }
             )
     return rows
+
+
+TAIL_KEYS = (
+    "failed_frac",
+    "failed_lo",
+    "failed_hi",
+    "failing_episodes",
+    "failed_per_failing_episode",
+    "p99_above",
+    "p99.9_above",
+    "p99_ok",
+    "p99_ok_above",
+    "p99.9_ok",
+    "p99.9_ok_above",
+)
 
 
 def _order(a: str, b: str, d: float) -> str:
@@ -209,7 +226,7 @@ def _cost_columns(fmt: str, confidence: float) -> list[tuple[str, str]]:
             "p99.9_hi",
             "ul_per",
             "dl_per",
-            "failed_frac",
+            *TAIL_KEYS,
         ]
         return [(k, k) for k in keys]
     pct = f"{100 * confidence:g}%"
@@ -217,19 +234,24 @@ def _cost_columns(fmt: str, confidence: float) -> list[tuple[str, str]]:
         ("variant", "Variant"),
         ("protocol", "Protocol"),
         ("episodes", "Episodes"),
+        ("failed_cell", f"Failed [{pct} CI]"),
+        ("failing_cell", "Failing episodes"),
+        ("per_failing_cell", "Failed/failing ep."),
         ("median", "Median"),
         ("median_ci", f"Median {pct} CI"),
-        ("p99", "99%"),
+        ("p99_cell", "99%"),
         ("p99_ci", f"99% {pct} CI"),
-        ("p99.9", "99.9%"),
+        ("p99.9_cell", "99.9%"),
         ("p99.9_ci", f"99.9% {pct} CI"),
+        ("p99_ok_cell", "99% not failed"),
+        ("p99.9_ok_cell", "99.9% not failed"),
         ("ul_per", "UL PER"),
         ("dl_per", "DL PER"),
     ]
 
 
 def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digits: int = 4) -> str:
-    from analysis.tables import render
+    from analysis.tables import headline_cells, render
 
     cols = _cost_columns(fmt, confidence)
     if fmt != "csv":
@@ -240,7 +262,7 @@ def render_costs(rows: Sequence[dict], fmt: str, confidence: float = 0.95, digit
                 p99_ci=_ci(r["p99_lo"], r["p99_hi"]),
                 **{"p99.9_ci": _ci(r["p99.9_lo"], r["p99.9_hi"])},
             )
-            for r in rows
+            for r in headline_cells(rows)
         ]
     return render(rows, cols, fmt, digits)
 

@@ -2,10 +2,12 @@
 
 One row per grid point and protocol, computed from the point's ``plants.parquet`` (one row per
 protocol x episode x subnetwork): the grid keys' values, ``episodes``, ``plants``, the failure fraction
-``failed_frac`` (share of plants that ever left the failure box), the median, 99% and 99.9%
-finite-horizon cost, each with its cluster-bootstrap interval (whole episodes resampled, seed 0:
-:func:`analysis.stats.bootstrap_ci`, :func:`analysis.stats.percentile_ci`; NaN with fewer than two
-episodes), and the pooled UL packet error rate ``ul_per`` (:func:`analysis.stats.packet_error_rate`).
+``failed_frac`` (share of plants that ever left the failure box) with its interval, the failing episodes
+and failed plants per failing episode (:func:`analysis.tails.failure_fraction`), the median, 99% and
+99.9% finite-horizon cost, each with its cluster-bootstrap interval (whole episodes resampled, seed 0:
+:func:`analysis.stats.percentile_ci`; NaN with fewer than two episodes) and the number of plants above
+it, the 99% and 99.9% over the plants that did not fail, and the pooled UL packet error rate ``ul_per``
+(:func:`analysis.stats.packet_error_rate`).
 
 A point here is anything with ``index``, ``values`` (grid key -> value) and ``label`` (its directory
 under ``out``); a result (for :func:`write`) has ``out, name, grid, points, protocols, rows``, as
@@ -21,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis import tables
+from analysis import tables, tails
 from netsim import files
 from netsim.errors import UserError
 
@@ -30,6 +32,17 @@ __all__ = ["STATS", "point_rows", "rows", "render", "markdown", "write_csv", "pl
 # (column, percentile or None for the failure fraction) of every statistic with an interval
 STATS: tuple[tuple[str, float | None], ...] = (("failed_frac", None), ("median", 50.0), ("p99", 99.0), ("p99.9", 99.9))
 _LABELS = {"failed_frac": "Failed", "median": "Median", "p99": "99%", "p99.9": "99.9%"}
+# columns without an interval, after the ones with
+TAIL_KEYS = (
+    "failing_episodes",
+    "failed_per_failing_episode",
+    "p99_above",
+    "p99.9_above",
+    "p99_ok",
+    "p99_ok_above",
+    "p99.9_ok",
+    "p99.9_ok_above",
+)
 
 
 def point_rows(
@@ -53,24 +66,25 @@ def point_rows(
         failed = np.asarray(plants["failed"], dtype=bool)[m].astype(float)  # (plants,)
         ep = np.asarray(plants["episode"])[m]  # (plants,)
         _, counts = np.unique(ep, return_counts=True)
+        tail = tails.tail_stats(cost, failed.astype(bool), ep, confidence, n_resamples, seed=0)
         row: dict[str, Any] = {
             "protocol": p,
             "episodes": int(counts.size),
             "plants": int(m.sum()),
-            "failed_frac": float(np.mean(failed)),
+            "failed_frac": tail["failed_frac"],
+            "failed_frac_lo": tail["failed_lo"],
+            "failed_frac_hi": tail["failed_hi"],
             "median": float(np.median(cost)),
-            "p99": float(np.percentile(cost, 99.0)),
-            "p99.9": float(np.percentile(cost, 99.9)),
+            "p99": tail["p99"],
+            "p99.9": tail["p99.9"],
+            **{k: tail[k] for k in TAIL_KEYS},
         }
         clustered = counts.size >= 2 and bool(np.all(counts == counts[0])) and not np.isnan(cost).any()
         kw = dict(confidence=confidence, n_resamples=n_resamples, seed=0, groups=ep)
         if clustered:
-            _, flo, fhi = stats.bootstrap_ci(failed, np.mean, **kw)
             _, lo, hi = stats.percentile_ci(cost, [50.0, 99.0, 99.9], **kw)
         else:
-            flo = fhi = math.nan
             lo = hi = np.full(3, math.nan)
-        row["failed_frac_lo"], row["failed_frac_hi"] = float(flo), float(fhi)
         for j, key in enumerate(("median", "p99", "p99.9")):
             row[f"{key}_lo"], row[f"{key}_hi"] = float(lo[j]), float(hi[j])
         row["ul_per"] = float(stats.packet_error_rate(plants["ul_failures"][m], plants["ul_attempts"][m]))
@@ -96,7 +110,7 @@ def _columns(keys: Sequence[str]) -> list[str]:
     cols = ["point", *keys, "protocol", "episodes", "plants"]
     for key, _ in STATS:
         cols += [key, f"{key}_lo", f"{key}_hi"]
-    return cols + ["ul_per"]
+    return cols + list(TAIL_KEYS) + ["ul_per"]
 
 
 def _cell(v: Any) -> str:
@@ -131,14 +145,20 @@ def render(table: Sequence[dict], keys: Sequence[str], fmt: str = "table", confi
     cols: list[tuple[str, str]] = [(k, k) for k in keys] + [("protocol", "Protocol"), ("episodes", "Episodes")]
     for key, _ in STATS:
         cols += [(key, _LABELS[key]), (f"{key}_ci", f"{_LABELS[key]} {pct} CI")]
-    cols.append(("ul_per", "UL PER"))
+        if key == "failed_frac":
+            cols += [("failing", "Failing episodes"), ("per_failing", "Failed/failing ep.")]
+    cols += [("p99_ok", "99% not failed"), ("p99.9_ok", "99.9% not failed"), ("ul_per", "UL PER")]
     shown = []
     for r in table:
         d = {k: _cell(r[k]) if not isinstance(r[k], (int, float)) or isinstance(r[k], bool) else r[k] for k in keys}
         d.update({c: r[c] for c in ("protocol", "episodes", "ul_per")})
         for key, _ in STATS:
-            d[key] = r[key]
+            d[key] = tables.Cell(tables.format_value(r[key]) + tails.thin_mark(r, key))
             d[f"{key}_ci"] = _ci(r[f"{key}_lo"], r[f"{key}_hi"])
+        d["failing"] = tables.Cell(f"{r['failing_episodes']} of {r['episodes']}")
+        d["per_failing"] = r["failed_per_failing_episode"] if r["failing_episodes"] else None
+        for key in ("p99_ok", "p99.9_ok"):
+            d[key] = tables.Cell(tables.format_value(r[key]) + tails.thin_mark(r, key))
         shown.append(d)
     return _render(shown, cols, fmt)
 
@@ -158,9 +178,12 @@ def markdown(result, confidence: float = 0.95) -> str:
     lines += [f"- `{k}`: {', '.join(_cell(v) for v in vals)}" for k, vals in result.grid.items()]
     lines += [
         "",
-        f"Failed: share of plants that ever left the failure box. Costs: finite-horizon control cost. "
-        f"Intervals: {100 * confidence:g}% percentile bootstrap, whole episodes resampled. UL PER: pooled "
-        "over every UL attempt.",
+        f"Failed: share of plants that ever left the failure box, with its interval (a bootstrap of whole "
+        "episodes, widened to the Clopper-Pearson bound on failing episodes: analysis/tails.py); failing "
+        "episodes and failed plants per failing episode say how failures cluster. Costs: finite-horizon "
+        f"control cost, over all plants and over those that did not fail; intervals: {100 * confidence:g}% "
+        f"percentile bootstrap, whole episodes resampled; * marks a percentile with fewer than {tails.THIN} "
+        "plants above it. UL PER: pooled over every UL attempt.",
         "",
         render(result.rows, list(result.grid), "markdown", confidence),
     ]

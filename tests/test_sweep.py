@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis import stats, tables
+from analysis import stats, tables, tails
 from analysis import sweep as sweep_tables
 from netsim import runner, sweep
 from netsim.cli import main
@@ -129,7 +129,8 @@ def _expected(plants: dict, protocol: str) -> dict[str, float]:
         "p99.9": float(np.percentile(cost, 99.9)),
         "ul_per": float(plants["ul_failures"][m].sum() / plants["ul_attempts"][m].sum()),
     }
-    _, out["failed_frac_lo"], out["failed_frac_hi"] = stats.bootstrap_ci(failed, np.mean, seed=0, groups=ep)
+    ff = tails.failure_fraction(failed.astype(bool), ep, seed=0)
+    out["failed_frac_lo"], out["failed_frac_hi"] = ff.lo, ff.hi
     _, lo, hi = stats.percentile_ci(cost, [50, 99, 99.9], seed=0, groups=ep)
     for j, key in enumerate(("median", "p99", "p99.9")):
         out[f"{key}_lo"], out[f"{key}_hi"] = float(lo[j]), float(hi[j])

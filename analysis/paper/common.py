@@ -179,19 +179,29 @@ def _fmt_params(p: Mapping) -> str:
     return ", ".join(f"{v:.3g}" for v in [p["k0"], p["k1"], *p["thresholds"]])
 
 
+# The failure fraction first (analysis/tails.py), then the percentiles over all plants (with the number
+# of plants above each: fewer than 10 is too few to measure it) and over the plants that did not fail.
 CONTROL_COLS = [
     ("profile", "Profile"),
     ("protocol", "Protocol"),
     ("episodes", "Episodes"),
+    ("failed_frac", "Failed"),
+    ("failed_lo", "Failed lo"),
+    ("failed_hi", "Failed hi"),
+    ("failing_episodes", "Failing episodes"),
+    ("failed_per_failing_episode", "Failed/failing ep."),
     ("median", "Median"),
     ("p99", "99%"),
     ("p99_lo", "99% lo"),
     ("p99_hi", "99% hi"),
+    ("p99_above", "Plants above 99%"),
     ("p99.9", "99.9%"),
     ("p99.9_lo", "99.9% lo"),
     ("p99.9_hi", "99.9% hi"),
+    ("p99.9_above", "Plants above 99.9%"),
+    ("p99_ok", "99% not failed"),
+    ("p99.9_ok", "99.9% not failed"),
     ("mean", "Mean"),
-    ("failed_frac", "Failed"),
     ("ul_per", "UL PER"),
     ("dl_per", "DL PER"),
     ("tx_frac", "Tx frac"),
