@@ -57,7 +57,13 @@ def cmd_run(args) -> int:
     existed = out.exists()
     try:
         info = runner.run(
-            sc, out, workers=args.workers, executor=args.executor, trace=args.trace, progress=not args.quiet
+            sc,
+            out,
+            workers=args.workers,
+            executor=args.executor,
+            trace=args.trace,
+            progress=not args.quiet,
+            export_gains=args.export_gains,
         )
     except Exception:
         _remove_if_empty_run(out, existed)
@@ -178,6 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
     sp.add_argument("--trace", action="store_true", help="also write per-event rows of the trace lanes")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument(
+        "--export-gains",
+        metavar="DIR",
+        help="also write the run's UL and DL gains there (replay them with channel.source: tensor)",
+    )
     sp.set_defaults(fn=cmd_run)
 
     sp = sub.add_parser("report", help="print the control-cost and overhead tables of a finished run")

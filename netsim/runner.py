@@ -158,15 +158,32 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
 
 
 def run_batch(
-    scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None, trace: bool = False
+    scenario_data: dict,
+    episodes: list[int],
+    protocols: Sequence[str] | None = None,
+    trace: bool = False,
+    export_gains: str | None = None,
 ) -> tuple[list[int], dict[str, bytes]]:
     """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
-    (cheap to send between processes and machines)."""
+    (cheap to send between processes and machines). ``export_gains``: a directory prepared by
+    :func:`netsim.gains_export.prepare` that gets the batch's gains (one file per episode)."""
     from netsim.engine.simulation import Simulation
 
     sc = config.build(scenario_data)
-    sim = Simulation(sc, episodes, protocols, trace=trace)
-    return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
+    if export_gains is None:
+        sim = Simulation(sc, episodes, protocols, trace=trace)
+        return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
+    from netsim.gains_export import GainWriter
+
+    writer = GainWriter(export_gains, sc, episodes)
+    try:
+        sim = Simulation(sc, episodes, protocols, trace=trace, observers=[writer])
+        results = sim.run()
+    except BaseException:
+        writer.abort()
+        raise
+    writer.close()
+    return episodes, {name: _to_ipc(t) for name, t in results_to_tables(results).items()}
 
 
 def _to_ipc(table: pa.Table) -> bytes:
@@ -281,9 +298,16 @@ def _executor(kind: str, workers: int) -> Callable:
 
 
 def run(
-    sc, out: str | Path, workers: int | None = None, executor: str = "local", trace: bool = False, progress: bool = True
+    sc,
+    out: str | Path,
+    workers: int | None = None,
+    executor: str = "local",
+    trace: bool = False,
+    progress: bool = True,
+    export_gains: str | Path | None = None,
 ) -> RunInfo:
-    """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory."""
+    """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory; with
+    ``export_gains`` also the gains of the episodes it simulates (netsim/gains_export.py)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -297,6 +321,12 @@ def run(
         workers = workers or os.cpu_count() or 1
         data = sc.model_dump(mode="json")
         mapper = _executor(executor, min(workers, max(len(todo), 1)))
+        args: list[tuple] = [(data, b, None, trace) for b in todo]
+        if export_gains is not None:
+            from netsim import gains_export
+
+            gains_export.prepare(export_gains, sc)
+            args = [(*a, str(export_gains)) for a in args]
         bar = tqdm(
             total=sc.episodes,
             initial=resumed,
@@ -307,7 +337,7 @@ def run(
             smoothing=0.1,
         )
         try:
-            for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+            for episodes, tables in mapper(run_batch, args):
                 _commit(out, episodes, tables)
                 made.keep()
                 bar.update(len(episodes))

@@ -29,7 +29,7 @@ from scipy.special import j0
 
 from netsim.radio import RadioParams
 from netsim.registry import Registry
-from netsim.schema import Section
+from netsim.schema import Section, field_error
 from netsim.timing import FRAME_S
 from netsim.world.deployment import DeploymentParams
 
@@ -54,6 +54,7 @@ __all__ = [
     "RayleighAR1",
     "DbAR1",
     "Channel",
+    "make_channel",
 ]
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
@@ -95,6 +96,37 @@ class ChannelParams(Section):
     dtype: Literal["float32", "float64"] = Field(
         "float32", description="float type of the fading state and the gains (float32: about 2x faster)"
     )
+    source: Literal["model", "tensor"] = Field(
+        "model",
+        description="where the subnetworks' gains come from: the models above, or a gain tensor replayed from "
+        "tensor_path (docs/MODEL.md §4.6)",
+    )
+    tensor_path: str | None = Field(
+        None, description="gain tensor to replay (channel.source: tensor): a directory or a .npy/.npz file"
+    )
+    tensor_layout: Literal["netsim", "itu"] = Field(
+        "netsim",
+        description="netsim: a directory written by `netsim run --export-gains`; itu: (T, K, N, N) snapshots of "
+        "the ITU AI/ML challenge",
+    )
+    tensor_hold_frames: int = Field(
+        1,
+        gt=0,
+        description="frames each row (snapshot) of the tensor is used for: frame f replays row f // hold",
+        json_schema_extra={"unit": "frames"},
+    )
+
+    def check_scenario(self, scenario, where: str) -> None:
+        """Cross-section checks: with ``source: tensor``, the tensor exists and matches the scenario's
+        N, L, K and frames, its gains are finite and >= 0 (netsim.world.tensor.check)."""
+        if self.source != "tensor":
+            return
+        from netsim.world import tensor
+
+        try:
+            tensor.check(self, scenario)
+        except tensor.TensorError as exc:
+            raise field_error(f"{where}.tensor_path", str(exc)) from None
 
     @field_validator("los")
     @classmethod
@@ -549,6 +581,23 @@ class DbAR1(_Fading):
 
 
 # --------------------------------------------------------------------------- composed channel
+
+
+def make_channel(
+    params: ChannelParams | ChannelSetting,
+    n_subnets: int,
+    rngs: Mapping[str, Sequence[np.random.Generator]],
+    episodes: Sequence[int],
+) -> Channel:
+    """The channel of ``channel.source``: :class:`Channel` (the models, ``model``) or
+    :class:`netsim.world.tensor.TensorChannel` (``tensor``: the gains of ``episodes`` replayed from
+    ``channel.tensor_path``). Same interface: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
+    params = setting(params)
+    if params.channel.source == "tensor":
+        from netsim.world.tensor import TensorChannel
+
+        return TensorChannel(params, n_subnets, rngs, episodes)
+    return Channel(params, n_subnets, rngs)
 
 
 class Channel:

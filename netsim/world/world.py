@@ -10,7 +10,7 @@ import numpy as np
 
 from netsim import control, radio
 from netsim.rng import lane_streams
-from netsim.world.channel import Channel, ChannelSetting
+from netsim.world.channel import ChannelSetting, make_channel
 from netsim.world.deployment import MOBILITY, drop
 from netsim.world.parent_link import PURPOSES as PARENT_PURPOSES
 from netsim.world.parent_link import ParentLink, air_section, parent_position
@@ -44,10 +44,11 @@ class World:
         dep = drop(self.deployment_params, rngs("deployment"))
         self._dep = dep
         self.mobility = MOBILITY.get(sc.deployment.mobility)(self.deployment_params, dep, rngs("mobility"))
-        self.channel = Channel(
+        self.channel = make_channel(  # the models, or a replayed gain tensor (channel.source)
             ChannelSetting(sc.channel, sc.deployment, sc.radio),
             self.N,
             {p: rngs(p) for p in ("shadowing", "los", "fading_ul", "fading_dl")},
+            self.episodes,
         )
         self.control_params = sc.control
         self.plants = control.draw_plants(self.control_params, self.N, rngs("plant_init"))
