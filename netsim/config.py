@@ -419,14 +419,14 @@ def load_mapping(path: str | Path) -> dict:
     return data
 
 
-def build(data: dict, source: str = "scenario") -> Scenario:
-    """Validate a nested mapping; UserError naming ``source`` and the dotted field."""
+def build(data: dict, origin: str = "scenario") -> Scenario:
+    """Validate a nested mapping; UserError naming ``origin`` (the file) and the dotted field."""
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
-        raise UserError(_format_error(err, source)) from None
+        raise UserError(_format_error(err, origin)) from None
     except (TypeError, ValueError, KeyError) as exc:  # a validator that met a value it did not expect
-        raise UserError(f"{source}: invalid scenario ({type(exc).__name__}: {exc})") from None
+        raise UserError(f"{origin}: invalid scenario ({type(exc).__name__}: {exc})") from None
 
 
 def load(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

@@ -91,7 +91,7 @@ def _sources(params: ChannelParams, episodes: Sequence[int]) -> list[Path]:
     """The file each episode replays, (R,) paths (the same file for every episode of a one-file ITU
     tensor). TensorError if the path does not exist or (netsim layout) is not a directory."""
     if params.tensor_path is None:
-        raise TensorError("channel.source: tensor needs channel.tensor_path")
+        raise TensorError("needed with channel.source: tensor (a directory or a .npy/.npz file)")
     path = Path(params.tensor_path)
     if not path.exists():
         raise TensorError(f"{path}: no such file or directory")
@@ -168,13 +168,12 @@ def check(params: ChannelParams, scenario) -> None:
     n, frames = scenario.deployment.n_subnets, scenario.frames
     sources = _sources(params, range(scenario.episodes))
     if params.tensor_layout == "netsim":
-        manifest = read_manifest(Path(str(params.tensor_path)))
-        sizes = {"n_subnets": n, "n_subbands": s.n_subbands, "blocks_per_subband": s.blocks_per_subband}
-        for key, value in sizes.items():
-            if manifest.get(key) != value:
-                raise TensorError(
-                    f"{params.tensor_path}/{MANIFEST}: {key} = {manifest.get(key)}, the scenario's is {value}"
-                )
+        read_manifest(Path(str(params.tensor_path)))
+    for e, path in enumerate(sources):
+        if not path.is_file():
+            raise TensorError(
+                f"{path}: no such file (episodes = {scenario.episodes} needs one per episode, {e} included)"
+            )
     for path in dict.fromkeys(sources):
         rows = _check_shape(path, open_gains(path), s, n, frames)
         st = path.stat()
