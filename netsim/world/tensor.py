@@ -151,6 +151,8 @@ def _scan(path: str, size: int, mtime_ns: int, rows: int) -> str | None:
     step = max(1, _SCAN_ELEMENTS // per_row)
     for start in range(0, rows, step):
         chunk = np.asarray(array[start : min(rows, start + step)])
+        if chunk.min() >= 0 and chunk.max() < np.inf:  # min is NaN if a value is
+            continue
         ok = (chunk >= 0) & (chunk < np.inf)  # False for negative, inf and NaN
         if not ok.all():
             at = tuple(int(i) for i in np.unravel_index(int(np.argmin(ok)), chunk.shape))
