@@ -205,3 +205,17 @@ def test_export_into_another_runs_gains_is_refused(scenario, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--export-gains" in err[0] and "manifest.json differs" in err[0], err
     assert not out.exists()
+
+
+def test_a_replay_keeps_the_parent_cells_links_of_the_model_run(scenario, tmp_path, capsys):
+    """The air transport's parent links stay on the models (positions, the episode's shadowing field):
+    a replay with signalling over the air still gives the model run's results."""
+    flags = ["--set", "signalling.transport=air", "--set", "protocols=[sisa, cadic]", "--episodes", "1"]
+    gains = tmp_path / "gains"
+    _run(scenario, tmp_path / "model", *flags, "--export-gains", str(gains))
+    _run(
+        scenario, tmp_path / "replay", *flags, "--set", "channel.source=tensor", "--set", f"channel.tensor_path={gains}"
+    )
+    capsys.readouterr()
+    for name in ("plants.parquet", "costs.parquet"):
+        assert (tmp_path / "model" / name).read_bytes() == (tmp_path / "replay" / name).read_bytes(), name

@@ -223,7 +223,7 @@ class TensorChannel(Channel):
         self.frame = -1
 
     @functools.cached_property
-    def shadowing_model(self):  # type: ignore[override]
+    def shadowing_model(self):
         """The episode's shadowing field (as :class:`Channel`'s), drawn on first use."""
         return SHADOWING.get(self.params.shadowing)(self.params, self.n_lanes, self._rngs["shadowing"])
 
