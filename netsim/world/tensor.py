@@ -114,10 +114,10 @@ def expected_shape(params: ChannelSetting, n_subnets: int, frames: int) -> tuple
 
 def _axis_names(params: ChannelSetting) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(axis names, what each length must equal) of the layout."""
+    n = "deployment.n_subnets"
     if params.tensor_layout == "itu":
-        return ITU_AXES, ("", "radio.n_subbands", "deployment.n_subnets", "deployment.n_subnets")
-    return NETSIM_AXES, ("", "UL and DL", "deployment.n_subnets", "deployment.n_subnets", "radio.n_subbands",
-                         "radio.blocks_per_subband")  # fmt: skip
+        return ITU_AXES, ("", "radio.n_subbands", n, n)
+    return NETSIM_AXES, ("", "UL and DL", n, n, "radio.n_subbands", "radio.blocks_per_subband")
 
 
 def _check_shape(path: Path, array: np.ndarray, params: ChannelSetting, n_subnets: int, frames: int) -> int:
