@@ -6,7 +6,8 @@ DIR gets ``manifest.json`` (written once, before the first batch) and one ``epis
 episode, (F, 2, N, N, L, K) in ``channel.dtype``: each batch writes its lanes frame by frame into
 memory-mapped temporary files (no (F, ...) array in memory) and renames them into place when the
 batch ends, so a file exists only complete. A resumed run writes the episodes it simulates (the
-batches committed before are not simulated again).
+batches committed before are not simulated again). Each worker process writes its own batches'
+files, so with ``--executor dask://`` DIR must be a directory every Dask worker can write.
 """
 
 from __future__ import annotations
