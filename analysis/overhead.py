@@ -7,6 +7,7 @@ from collections.abc import Mapping
 
 from analysis import protocol_info, tables
 from netsim.radio import RadioParams
+from netsim.timing import FRAME_S
 
 OVERHEAD_COLUMNS = [
     ("protocol", "Protocol"),
@@ -16,7 +17,9 @@ OVERHEAD_COLUMNS = [
     ("signalling_per_period", "Signalling/period"),
     ("paper_signalling", "Paper: 0, LN²+N, N"),
     ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
+    ("sensing_per_s", "Sensing/s (all subnets)"),
     ("signalling_per_subnet_frame", "Signalling/subnet/frame"),
+    ("signalling_per_s", "Signalling/s (all subnets)"),
     ("signalling_bits_per_episode", "Signalling bits/episode"),
     ("signalling_delivered_per_episode", "Delivered/episode"),
     ("signalling_lost_per_episode", "Lost/episode"),
@@ -32,7 +35,9 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
     Periods and formulas come from the protocol classes. Per-period figures exclude one-off
     messages (CADIC's PARAMS): they are reported per frame and per episode. Delivered and lost
     count lane-messages of the signalling kinds; the mean delay is from posting to the delivering
-    frame start (docs/MODEL.md §8), NaN for a protocol that delivered no signalling."""
+    frame start (docs/MODEL.md §8), NaN for a protocol that delivered no signalling. Per second: over
+    all N subnetworks, so protocols of different periods compare (CADIC senses every frame, SISA
+    every tenth)."""
     protocols = run["run"].get("protocols")
     n = run["run"]["n_subnets"]
     L = RadioParams.model_validate(scenario.get("radio") or {}).n_subbands
@@ -46,4 +51,6 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
         per_period = r["signalling_per_episode"] - params
         r["signalling_per_period"] = per_period * r["period"] / frames
         r["paper_sensing"], r["paper_signalling"] = protocol_info.paper_cost(name, n, L)
+        r["sensing_per_s"] = r["sensing_per_subnet_frame"] * n / FRAME_S
+        r["signalling_per_s"] = r["signalling_per_subnet_frame"] * n / FRAME_S
     return rows
