@@ -55,7 +55,8 @@ Outputs in DIR (default runs/tune-NAME, NAME the scenario's name; -cadic_m appen
     tune.json (settings, timings, speed), scenario.yaml (the resolved scenario). All written
     atomically (temporary file + rename, :mod:`netsim.files`).
 
-Choice rule (the paper selects "the parameters set that minimizes both objectives")
+Choice rule (netsim's: the paper reports its values as the ones "which minimizes both objectives"
+and names no rule for a front without such a trial)
     If one finished trial attains the minimum of both objectives, it is chosen. Otherwise the
     Pareto trial with the smallest sum of its objectives min-max normalised over the Pareto set.
     The rule that applied is printed and written as a comment in best.yaml.

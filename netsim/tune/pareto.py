@@ -1,5 +1,5 @@
-"""The Pareto set of the finished trials and the rule that chooses one of them (paper: "the
-parameters set that minimizes both objectives")."""
+"""The Pareto set of the finished trials and netsim's rule that chooses one of them (the paper
+reports its values as the ones "which minimizes both objectives" and names no rule otherwise)."""
 
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ def pareto_mask(f: np.ndarray) -> np.ndarray:
 
 
 def choose(f: np.ndarray, mask: np.ndarray) -> tuple[int, str]:
-    """Index of the chosen row and the rule that applied (the paper's: minimise both objectives;
-    else the smallest sum of objectives min-max normalised over the Pareto set). Ties: first row."""
+    """Index of the chosen row and the rule that applied (a trial that minimises both objectives;
+    else netsim's smallest sum of objectives min-max normalised over the Pareto set). Ties: first row."""
     f = np.asarray(f, float)
     best = np.all(f == f.min(axis=0), axis=1)
     if best.any():
