@@ -155,9 +155,9 @@ def test_results_do_not_depend_on_workers_and_log_objective(scenario, tmp_path):
     assert (a / "trials.csv").read_text() == (b / "trials.csv").read_text()
     rows = _rows(a / "trials.csv")
     for r in rows:
-        assert float(r["objective_mean"]) == float(r["mean_log10_cost"])
-        assert float(r["objective_max"]) == float(r["max_log10_cost"])
-        assert float(r["objective_max"]) == pytest.approx(np.log10(float(r["max_cost"])), rel=1e-12)
+        assert float(r["objective_log_mean"]) == float(r["mean_log10_cost"])
+        assert float(r["objective_log_max"]) == float(r["max_log10_cost"])
+        assert float(r["objective_log_max"]) == pytest.approx(np.log10(float(r["max_cost"])), rel=1e-12)
 
 
 def test_interrupted_batch_is_failed_and_the_study_resumes(scenario, tmp_path, monkeypatch, capsys):
@@ -308,3 +308,68 @@ def test_episode_chunks_cover_the_episodes():
         chunks = tune.episode_chunks(E, B, W)
         assert [e for c in chunks for e in c] == list(range(E))
         assert all(len(c) * B <= max(tune.MAX_LANES_PER_TASK, B) for c in chunks)
+
+
+# ---- objectives by name, held-out validation ---------------------------------------------------
+def test_objectives_by_name_are_the_trial_statistics(scenario, tmp_path):
+    out = tmp_path / "t"
+    assert _tune(scenario, out, "--trials", "6", "--workers", "1", "--objectives", "failed,p99,log_mean") == 0
+    rows = _rows(out / "trials.csv")
+    for r in rows:
+        assert float(r["objective_failed"]) == float(r["failed_fraction"])
+        assert float(r["objective_p99"]) == float(r["p99_cost"])
+        assert float(r["objective_log_mean"]) == float(r["mean_log10_cost"])
+    stats = tune.trial_statistics(np.array([[1.0, 2.0, np.nan, 4.0]]), np.array([[0, 0, 1, 0]], bool))
+    assert stats["failed_fraction"] == 0.25 and stats["max_cost"] == np.inf
+    assert stats["p99_cost"] > 1e307  # a diverged plant in the top 1%: huge, yet finite and ordered
+
+
+def test_validated_pick_is_reproducible_and_both_picks_are_written(scenario, tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    args = ("--trials", "8", "--workers", "1", "--validate", "3", "--validate-seed", "9")
+    assert _tune(scenario, a, *args) == 0
+    printed = capsys.readouterr().out
+    assert "validated pick: trial" in printed
+    for name in ("validation.csv", "best.yaml", "best_train.yaml", "validation-cache.json"):
+        assert (a / name).is_file(), name
+    val = _rows(a / "validation.csv")
+    pareto = _rows(a / "pareto.csv")
+    assert {r["number"] for r in val} == {r["number"] for r in pareto}
+    # the validated objectives are a netsim run of the trial's parameters on episodes 0..2 of seed 9
+    (pick,) = [r for r in val if r["validated_chosen"] == "True"]
+    best = yaml.safe_load((a / "best.yaml").read_text())
+    assert best["protocol.cadic.k0"] == float(pick["k0"])
+    run = tmp_path / "run"
+    assert main(["run", str(scenario), *FRAMES, "--set-file", str(a / "best.yaml"), "--episodes", "3", "--seed", "9",
+                 "--protocols", "cadic", "--workers", "1", "--quiet", "--out", str(run)]) == 0  # fmt: skip
+    cost = np.array(pq.read_table(run / "plants.parquet").column("cost").to_pylist())
+    assert cost.mean() == pytest.approx(float(pick["validated_objective_mean"]), rel=1e-12)
+    assert cost.max() == pytest.approx(float(pick["validated_objective_max"]), rel=1e-12)
+    # the same command elsewhere gives the same pick; a re-run resumes from the cache
+    assert _tune(scenario, b, *args) == 0
+    assert (a / "validation.csv").read_text() == (b / "validation.csv").read_text()
+    capsys.readouterr()
+    assert _tune(scenario, b, *args, "--validate-top", "1") == 0
+    assert len(_rows(b / "validation.csv")) == 1
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--validate", "0"], "--validate"),
+        (["--objectives", "mean,median"], "--objectives"),
+        (["--objectives", "mean,mean"], "--objectives"),
+        (["--objectives", "mean", "--objective", "log"], "--objectives and --objective"),
+        (["--validate", "2", "--validate-seed", "5"], "--validate-seed"),
+        (["--validate-top", "2"], "--validate-top"),
+    ],
+)
+def test_bad_tuning_options_are_one_line_and_exit_2(scenario, tmp_path, capsys, extra, words):
+    try:
+        code = _tune(scenario, tmp_path / "o", "--trials", "4", *extra)
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    assert not (tmp_path / "o").exists()

@@ -16,8 +16,8 @@ from netsim import config, files, memory, runner
 from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
-from netsim.tune.lanes import Evaluator, objective_values, trial_statistics
-from netsim.tune.outputs import write_outputs
+from netsim.tune.lanes import OBJECTIVES, Evaluator, objective_values, trial_statistics
+from netsim.tune.outputs import objective_columns, write_outputs, write_validation
 from netsim.tune.space import suggest_params
 from netsim.tune.storage import (
     OWNER_ATTR,
@@ -37,8 +37,10 @@ STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a ti
 DESCRIPTION = """\
 Tune CADIC's k0, k1 and sub-band thresholds z1 < z2 < ... with Optuna's multi-objective TPE
 (paper: "CADIC parameter tuning"; defaults: its 400 trials, 100 start-up trials, 24 candidates,
-20 episodes). Two objectives, both minimised, over all plants of episodes 0..E-1 of the scenario's
-seed (the same episodes for every trial): the mean and the maximum finite-horizon cost.
+20 episodes). The objectives, all minimised, are over all plants of episodes 0..E-1 of the scenario's
+seed (the same episodes for every trial): by default the paper's two, the mean and the maximum
+finite-horizon cost (--objectives chooses others). With --validate E2, the Pareto set is re-run on E2
+fresh episodes of another seed and the pick is made on those.
 Search space: k0 in [0,1], k1 in (0,100], z1 in (k1,200], z_i in (z_{i-1},100(i+1)].
 Re-running the same command resumes the study (Ctrl-C keeps every finished trial)."""
 EPILOG = """\
@@ -53,9 +55,21 @@ EPILOG = """\
   In doubt, look at max_cost in trials.csv: if many trials reach 1e6 and the Pareto set is one
   or two points, tune again with --objective log (another --study or --out).
 
+--objectives NAME[,NAME...]  (instead of --objective; default mean,max, the paper's)
+  mean, max: the mean and the maximum cost over the trial's plants; p99: their 99th percentile;
+  failed: the fraction of plants that failed; log_mean, log_max: of log10(cost) (= --objective log).
+
+--validate E2 [--validate-top K] [--validate-seed S]
+  Re-run the Pareto set (or its K trials of smallest normalised objectives) on episodes 0..E2-1 of
+  seed S (default: the scenario's seed + 1), pick on the validated objectives with the same rule,
+  and write both picks: best.yaml (validated) and best_train.yaml (training episodes only), with
+  validation.csv. A pick made on the training episodes alone is tuned to them; the validated one is
+  what holds on fresh episodes. Validated trials are kept (validation-cache.json): a re-run resumes.
+
 outputs in --out DIR (default runs/tune-NAME): trials.csv, pareto.csv, pareto.png, best.yaml
 (for `netsim run SCENARIO --set-file DIR/best.yaml`), tune.json, scenario.yaml, and the study
-journal study.journal unless --storage is given.
+journal study.journal unless --storage is given; with --validate also validation.csv and
+best_train.yaml.
 
 example:
   netsim tune scenarios/paper-n15.yaml --trials 400 --episodes 20 --workers 2
@@ -111,6 +125,30 @@ def add_parser(sub, scenario_args) -> None:
         default="raw",
         help="statistics of the cost (raw, the paper's) or of log10(cost); see below",
     )
+    sp.add_argument(
+        "--objectives",
+        type=_objective_list,
+        metavar="NAMES",
+        help=f"objectives by name, comma-separated ({', '.join(OBJECTIVES)}; default mean,max); see below",
+    )
+    sp.add_argument(
+        "--validate",
+        type=_positive_int,
+        metavar="E2",
+        help="re-run the Pareto set on E2 episodes of another seed and pick on those (see below)",
+    )
+    sp.add_argument(
+        "--validate-top",
+        type=_positive_int,
+        metavar="K",
+        help="validate only the K Pareto trials of smallest normalised objectives (default: all)",
+    )
+    sp.add_argument(
+        "--validate-seed",
+        type=_nonnegative_int,
+        metavar="S",
+        help="seed of the validation episodes (default: the scenario's seed + 1)",
+    )
     sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
     sp.add_argument(
         "--trial-batch",
@@ -135,11 +173,48 @@ def _overrides(args) -> dict:
     return config.command_line_overrides(getattr(args, "set", None), getattr(args, "set_file", None))
 
 
+def _objective_list(text: str) -> tuple[str, ...]:
+    """--objectives: names of :data:`OBJECTIVES`, comma-separated, at least one, none twice."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("give at least one objective")
+    for n in names:
+        if n not in OBJECTIVES:
+            raise argparse.ArgumentTypeError(f"unknown objective {n!r} (known: {', '.join(OBJECTIVES)})")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"an objective is given twice in {text!r}")
+    return names
+
+
+def objectives_of(args) -> tuple[str, ...]:
+    """The study's objectives: --objectives, else the pair --objective names (raw: mean, max; log:
+    log_mean, log_max)."""
+    if getattr(args, "objectives", None):
+        if args.objective != "raw":
+            raise UserError("--objectives and --objective: give one of them")
+        return tuple(args.objectives)
+    return ("log_mean", "log_max") if args.objective == "log" else ("mean", "max")
+
+
+def objective_label(objectives: tuple[str, ...]) -> str:
+    """How the study's setup names its objectives (``raw`` and ``log`` for the two pairs of --objective,
+    so studies made before --objectives resume)."""
+    pairs: dict[tuple[str, ...], str] = {("mean", "max"): "raw", ("log_mean", "log_max"): "log"}
+    return pairs.get(objectives, ",".join(objectives))
+
+
 def cmd_tune(args) -> int:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, _overrides(args))
+    objectives_of(args)  # refuse a conflict before anything is made
+    if args.validate_seed is not None and args.validate_seed == sc.seed:
+        raise UserError(
+            f"--validate-seed {args.validate_seed}: the validation episodes need another seed than the scenario's"
+        )
+    if (args.validate_top is not None or args.validate_seed is not None) and args.validate is None:
+        raise UserError("--validate-top and --validate-seed need --validate E2")
     memory.check(
         sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol]
     )  # refuse before any output
@@ -158,16 +233,23 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
 
     out = made.path
     L1 = sc.radio.n_subbands - 1
-    protocol, objective, E = args.protocol, args.objective, args.episodes
+    protocol, E = args.protocol, args.episodes
+    objectives = objectives_of(args)
+    objective = objective_label(objectives)
     storage, storage_desc = open_storage(args.storage, out)
     try:
         study = optuna.create_study(
-            study_name=study_name, storage=storage, load_if_exists=True, directions=["minimize", "minimize"]
+            study_name=study_name, storage=storage, load_if_exists=True, directions=["minimize"] * len(objectives)
         )
     except Exception as exc:
         raise UserError(f"--storage {storage_desc}: cannot open study {study_name} ({_one_line(exc)})") from None
-    if len(study.directions) != 2 or any(d != optuna.study.StudyDirection.MINIMIZE for d in study.directions):
-        raise UserError(f"study {study_name} in {storage_desc} is not a two-objective minimisation study")
+    if len(study.directions) != len(objectives) or any(
+        d != optuna.study.StudyDirection.MINIMIZE for d in study.directions
+    ):
+        raise UserError(
+            f"study {study_name} in {storage_desc} is not a {len(objectives)}-objective minimisation study "
+            f"(objectives {', '.join(objectives)}); use another --study / --out"
+        )
     setup = setup_fingerprint(sc, E, protocol, objective)
     old = study.user_attrs.get(SETUP_ATTR)
     if old is None:
@@ -197,6 +279,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         "n_subnets": sc.deployment.n_subnets,
         "protocol": protocol,
         "objective": objective,
+        "objectives": list(objectives),
         "trials_target": args.trials,
         "sampler": {
             "name": "TPESampler",
@@ -220,7 +303,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         if not vals:
             return {}
         v = np.array(vals, float)
-        return {"mean": f"{v[:, 0].min():.4g}", "max": f"{v[:, 1].min():.4g}"}
+        return {name: f"{v[:, i].min():.4g}" for i, name in enumerate(objectives)}
 
     resumed = n_complete()
     evaluator = Evaluator(sc, protocol, E, workers, args.engine)
@@ -260,7 +343,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
                 stats = trial_statistics(cost[b], failed[b])
                 for k, v in stats.items():
                     trial.set_user_attr(k, v)
-                study.tell(trial, objective_values(stats, objective))
+                study.tell(trial, objective_values(stats, objectives))
             made.keep()
             evaluated += len(pending)
             pending = []
@@ -294,7 +377,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
             }
         )
         log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
-        chosen = write_outputs(out, study, sc, L1, objective, protocol, meta, log)
+        chosen = write_outputs(out, study, sc, L1, objectives, protocol, meta, log)
 
     total = n_complete()
     print(f"{study_name}: {total} finished trials ({resumed} resumed, {evaluated} run now) -> {out}")
@@ -304,7 +387,12 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         cols = (
             ["number", "k0", "k1"]
             + [f"z{i}" for i in range(1, L1 + 1)]
-            + ["objective_mean", "objective_max", "mean_cost", "max_cost", "failed_fraction"]
+            + objective_columns(objectives)
+            + [
+                c
+                for c in ("mean_cost", "max_cost", "failed_fraction")
+                if f"objective_{c}" not in objective_columns(objectives)
+            ]
         )
         print(f"Pareto set ({len(chosen['pareto_rows'])} trials, objective {objective}):")
         print(render(chosen["pareto_rows"], cols), end="")
@@ -326,4 +414,73 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         )
     else:
         print("speed: no trial run in this invocation (the study already holds --trials finished trials)")
+    if chosen is not None and args.validate:
+        _validate(args, sc, out, objectives, chosen, meta, workers, study_name)
     return 0
+
+
+def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, meta: dict, workers: int, name: str):
+    """Re-run the Pareto trials (or the best --validate-top of them) on --validate episodes of the
+    validation seed, and pick on the validated objectives (write_validation)."""
+    import json
+
+    from tqdm import tqdm
+
+    from analysis.tables import render
+    from netsim.tune.outputs import _params_of_row
+
+    seed = sc.seed + 1 if args.validate_seed is None else args.validate_seed
+    E2 = args.validate
+    cols = objective_columns(objectives)
+    rows = _ranked_pareto(chosen["pareto_rows"], cols)[: args.validate_top or None]
+    cache_path = out / "validation-cache.json"
+    key = f"seed {seed}, episodes {E2}"
+    cache: dict = {}
+    if cache_path.exists():
+        cache = json.loads(cache_path.read_text()).get(key, {})
+
+    def cache_key(r: dict) -> str:
+        return json.dumps(_params_of_row(r), sort_keys=True)
+
+    todo = [r for r in rows if cache_key(r) not in cache]
+    vsc = sc.model_copy(update={"seed": seed})
+    evaluator = Evaluator(vsc, args.protocol, E2, workers, args.engine)
+    bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit="trial", desc=f"validate {name}",
+               disable=args.quiet, dynamic_ncols=True, file=sys.stderr)  # fmt: skip
+    try:
+        for i in range(0, len(todo), args.trial_batch):
+            batch = todo[i : i + args.trial_batch]
+            cost, failed = evaluator([_params_of_row(r) for r in batch])
+            for b, r in enumerate(batch):
+                st = trial_statistics(cost[b], failed[b])
+                cache[cache_key(r)] = {**st, **dict(zip(cols, objective_values(st, objectives)))}
+            files.atomic_write(cache_path, json.dumps({key: cache}, indent=1))  # finished work is kept
+            bar.update(len(batch))
+    finally:
+        bar.close()
+        evaluator.close()
+    validated = [cache[cache_key(r)] for r in rows]
+    settings = {"episodes": E2, "seed": seed, "candidates": len(rows), "pareto_trials": len(chosen["pareto_rows"])}
+    pick = write_validation(out, rows, validated, objectives, chosen, meta, settings)
+    show = ["number", *[f"train_{c}" for c in cols], *[f"validated_{c}" for c in cols]]
+    show += ["validated_failed_fraction", "validated_p99_cost", "validated_pareto"]
+    print(f"validation: {len(rows)} Pareto trials on {E2} episodes of seed {seed}:")
+    print(render(pick["rows"], show), end="")
+    p = _params_of_row(pick)
+    thr = ", ".join(f"{z:.4g}" for z in p["thresholds"])
+    print(
+        f"validated pick: trial {pick['number']} ({pick['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
+        f"thresholds = [{thr}] -> {out / 'best.yaml'} (the training pick, trial {chosen['number']}: "
+        f"{out / 'best_train.yaml'})"
+    )
+
+
+def _ranked_pareto(rows: list[dict], cols: list[str]) -> list[dict]:
+    """Pareto rows by the sum of their objectives min-max normalised over the set (the pick rule's
+    score), smallest first; ties by trial number."""
+    f = np.array([[r[c] for c in cols] for r in rows], float)
+    lo, hi = f.min(axis=0), f.max(axis=0)
+    with np.errstate(invalid="ignore"):
+        score = np.nan_to_num(((f - lo) / np.where(hi > lo, hi - lo, 1.0)).sum(axis=1), nan=np.inf)
+    order = sorted(range(len(rows)), key=lambda i: (score[i], rows[i]["number"]))
+    return [rows[i] for i in order]

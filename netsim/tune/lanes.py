@@ -13,7 +13,16 @@ import numpy as np
 from netsim import config
 from netsim.tune.space import overrides_of
 
-STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction")
+STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction", "p99_cost")
+# objective name (``--objectives``) -> the trial statistic it minimises
+OBJECTIVES = {
+    "mean": "mean_cost",
+    "max": "max_cost",
+    "failed": "failed_fraction",
+    "p99": "p99_cost",
+    "log_mean": "mean_log10_cost",
+    "log_max": "max_log10_cost",
+}
 MAX_LANES_PER_TASK = 1024  # trials x episodes of one worker task (memory ~ 1 MB per lane at N = 15)
 
 
@@ -74,7 +83,8 @@ def episode_chunks(n_episodes: int, n_trials: int, workers: int) -> list[list[in
 
 
 def trial_statistics(cost: np.ndarray, failed: np.ndarray) -> dict:
-    """Statistics of one trial's (E, N) finite-horizon costs (NaN, a diverged plant, as +inf)."""
+    """Statistics of one trial's (E, N) finite-horizon costs (NaN, a diverged plant, as +inf): the mean,
+    max and 99th percentile (over all plants) of the cost and of log10(cost), and the failure fraction."""
     c = np.where(np.isnan(cost), np.inf, np.asarray(cost, float))
     with np.errstate(divide="ignore"):
         lg = np.log10(np.maximum(c, np.finfo(float).tiny))
@@ -84,13 +94,13 @@ def trial_statistics(cost: np.ndarray, failed: np.ndarray) -> dict:
         "mean_log10_cost": float(lg.mean()),
         "max_log10_cost": float(lg.max()),
         "failed_fraction": float(np.mean(failed)),
+        "p99_cost": float(np.percentile(np.nan_to_num(c, posinf=np.finfo(float).max), 99.0)),
     }
 
 
-def objective_values(stats: dict, objective: str) -> tuple[float, float]:
-    if objective == "log":
-        return stats["mean_log10_cost"], stats["max_log10_cost"]
-    return stats["mean_cost"], stats["max_cost"]
+def objective_values(stats: dict, objectives: Sequence[str]) -> tuple[float, ...]:
+    """The values of ``objectives`` (names in :data:`OBJECTIVES`) of a trial's statistics."""
+    return tuple(float(stats[OBJECTIVES[name]]) for name in objectives)
 
 
 class Evaluator:
