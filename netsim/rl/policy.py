@@ -1,0 +1,85 @@
+"""Agents as protocols: :class:`AgentProtocol` senses, observes and applies actions through the AP's
+context (nothing else); :class:`PolicyProtocol` lets a ``policy(obs) -> actions`` callable decide, so
+a trained or scripted policy runs under ``netsim run`` against every baseline with common random
+numbers, on the spaces of the PettingZoo env (``netsim.rl.spaces``).
+
+One frame of AP n (docs/MODEL.md §14): frame 0 keeps the engine's initial allocation (P_max on every
+sub-band: nothing has been sensed yet); from frame 1 on, ``decide`` builds the observation (the RSSI
+sensed after the previous UL slot, χ̂ now) and allocates the chosen sub-bands at the chosen power
+level; ``after_ul`` senses the RSSI of the slot (L operations per frame, counted by the trace).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from netsim.rl.spaces import SpaceParams, batched_observation, check_actions
+from protocols.base import Protocol
+
+if TYPE_CHECKING:
+    from netsim.config import Scenario
+    from netsim.engine.context import APContext
+
+
+class AgentProtocol(Protocol):
+    """Base of the env's protocol and of policy protocols. ``space``: the spaces' settings (a
+    subclass may override it, or declare ``section`` and a ``Params`` derived from
+    :class:`SpaceParams` to read them from ``protocol.<section>`` of the scenario)."""
+
+    space: ClassVar[SpaceParams] = SpaceParams()
+
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """L sensing operations per subnetwork per frame, no signalling."""
+        return (L, 0)
+
+    def __init__(
+        self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None, space: SpaceParams | None = None
+    ):
+        super().__init__(scenario, lane_params)
+        if space is None:
+            section = self.resolved_params(scenario)
+            space = section if isinstance(section, SpaceParams) else self.space
+        where = f"protocol.{self.section}" if self.section else self.name or "rl"
+        space.check_scenario(scenario, where)
+        self.space_params = space
+        self.chi_mode = space.chi_mode(scenario)
+        self.needs_prediction = self.chi_mode == "predicted"
+        self.levels_w = space.levels_w()
+
+    def after_ul(self, ctx: APContext) -> None:
+        ctx.state["rssi_w"] = ctx.sense_rssi()
+
+    def observe(self, ctx: APContext) -> dict[str, np.ndarray]:
+        """The batched observation of AP ctx.n (``netsim.rl.spaces``); call it from frame 1 on."""
+        return batched_observation(ctx.state["rssi_w"], ctx.estimated_cost(self.chi_mode), self.space_params)
+
+    def apply(self, ctx: APContext, actions: Mapping[str, Any]) -> None:
+        """Allocate batched actions (``subbands`` (R, L), ``power`` (R,) level indices)."""
+        sub, level = check_actions(dict(actions), ctx.R, ctx.L, len(self.levels_w), f"{self.name} {ctx.name}")
+        ctx.allocate(self.levels_w[level], sub)
+
+
+class PolicyProtocol(AgentProtocol):
+    """A protocol whose decisions come from :meth:`policy`. Subclass it in a plugin file, register it
+    (``@PROTOCOLS.register("my_policy")``, ``name = "my_policy"``; ``in_paper`` stays False) and
+    override ``policy(obs)`` (one policy for every AP) or ``act(obs, agent)`` (per agent).
+
+    ``obs``: the batched observation of one AP (``interference_dbm`` (R, L), ``chi_hat`` (R, 1));
+    returns its batched actions (``subbands`` (R, L) {0, 1}, ``power`` (R,) level indices).
+    """
+
+    def policy(self, obs: dict[str, np.ndarray]) -> Mapping[str, Any]:
+        raise NotImplementedError(f"{type(self).__name__}: override policy(obs) or act(obs, agent)")
+
+    def act(self, obs: dict[str, np.ndarray], agent: str) -> Mapping[str, Any]:
+        """The actions of ``agent`` ("ap<n>"); default: :meth:`policy`."""
+        return self.policy(obs)
+
+    def decide(self, ctx: APContext) -> None:
+        if ctx.frame == 0:
+            return  # the engine's initial allocation: P_max on every sub-band
+        self.apply(ctx, self.act(self.observe(ctx), ctx.name))
