@@ -197,7 +197,7 @@ class NetsimParallelEnv(ParallelEnv):
             r, self._cost_seen = -(total - self._cost_seen), total.copy()
         else:
             aps = net.aps
-            power = np.array([ap.ctx.power_w[0] for ap in aps]) / net.p_max_w
+            power = np.array([ap.ctx.power_w[0] * ap.ctx.active[0] for ap in aps]) / net.p_max_w  # 0: silent
             bands = np.array([ap.ctx.subbands[0].sum() for ap in aps]) / self.scenario.radio.n_subbands
             now_failed = net.failed[0] & ~self._failed_before
             r = -(p.mix_chi * chi + p.mix_power * power + p.mix_subbands * bands + p.mix_failure * now_failed)

@@ -85,7 +85,7 @@ class EnvParams(SpaceParams):
       χ̃ = (1/T) Σ_t χ(t) (C: the running sum); the first step's increment includes frame 0 (run by
       ``reset``), so an episode's return is exactly -χ̃, the plant's ``cost`` in plants.parquet.
     - ``mix``: -(mix_chi χ_n(t) + mix_power p_n/P_max + mix_subbands |S_n|/L + mix_failure F_n(t)),
-      with p_n, S_n the frame's power and sub-bands and F_n(t) = 1 at the step the plant fails.
+      with p_n, S_n the frame's power (0 if the AP is silent) and sub-bands and F_n(t) = 1 at the step the plant fails.
     """
 
     reward: Literal["chi", "cost_increment", "mix"] = Field("chi", description="the agents' reward")

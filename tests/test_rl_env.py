@@ -1,0 +1,270 @@
+"""The PettingZoo env (netsim.rl): PettingZoo's own API and seed tests, the same episode as
+``netsim run`` (same world, same trace, same costs), rewards against their closed forms,
+terminations on failure, policies as protocols, and bad input."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import pytest
+
+pytest.importorskip("pettingzoo")
+
+from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
+
+from netsim import config  # noqa: E402
+from netsim.cli import main  # noqa: E402
+from netsim.engine.message import Kind  # noqa: E402
+from netsim.errors import UserError  # noqa: E402
+from netsim.rl import PolicyProtocol, parallel_env  # noqa: E402
+from netsim.world.world import World  # noqa: E402
+from protocols import PROTOCOLS  # noqa: E402
+
+ROOT = Path(__file__).parents[1]
+TINY = {"name": "rl", "episodes": 1, "frames": 12, "batch": 1, "deployment": {"n_subnets": 3}}
+
+
+def tiny(**changes) -> config.Scenario:
+    return config.build({**TINY, **changes})
+
+
+def test_pettingzoo_parallel_api_test():
+    parallel_api_test(parallel_env(tiny()), num_cycles=40)
+
+
+def test_pettingzoo_parallel_seed_test():
+    parallel_seed_test(lambda: parallel_env(tiny()), num_cycles=40)
+
+
+def test_spaces_and_one_episode():
+    env = parallel_env(tiny(), **{"rl.power_levels_dbm": [-10, 0]})
+    obs, infos = env.reset(seed=3)
+    assert env.agents == env.possible_agents == ["ap0", "ap1", "ap2"]
+    space = env.observation_space("ap1")
+    assert space is env.observation_space("ap1") and space["interference_dbm"].shape == (3,)
+    assert env.action_space("ap0")["power"].n == 2 and env.action_space("ap0")["subbands"].n == 3
+    assert all(space.contains(o) for o in obs.values())
+    steps = 0
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        steps += 1
+    assert steps == TINY["frames"] - 1 and all(truncs.values()) and not any(terms.values())
+    # the sensing is real: L RSSI operations per AP and frame, counted by the trace
+    np.testing.assert_array_equal(env.result.count[Kind.RSSI_SENSE], np.full((1, 3), 3 * TINY["frames"]))
+
+
+def test_reset_seeds_pick_netsim_episodes():
+    env = parallel_env(tiny())
+    env.reset()
+    assert (env.seed, env.episode) == (1, 0)  # the scenario's seed, episode 0
+    env.reset()
+    assert (env.seed, env.episode) == (1, 1)  # then the next episode
+    env.reset(seed=7)
+    assert (env.seed, env.episode) == (7, 0)
+    env.reset(seed=7, options={"episode": 4})
+    assert env.sim.world.episodes == [4]
+    world = World(tiny(seed=7, episodes=5), [4])
+    world.advance()
+    world.advance()  # reset ran frame 0 and stopped at frame 1's decision
+    np.testing.assert_array_equal(env.sim.world.gain_ul, world.gain_ul)
+
+
+# ---- the same episode as netsim run --------------------------------------------------------------
+@pytest.fixture
+def replay():
+    """A policy protocol that replays recorded actions (``Replay.actions[agent]``: one per frame)."""
+
+    class Replay(PolicyProtocol):
+        name = "replay_rl"
+        display_name = short_name = "Replay"
+        actions: dict = {}
+
+        def __init__(self, scenario, lane_params=None):
+            super().__init__(scenario, lane_params)
+            self.calls: dict[str, int] = {}
+
+        def act(self, obs, agent):
+            i = self.calls[agent] = self.calls.get(agent, -1) + 1
+            a = self.actions[agent][i]
+            return {"subbands": np.asarray(a["subbands"])[None], "power": np.asarray([a["power"]])}
+
+    PROTOCOLS.register("replay_rl")(Replay)
+    try:
+        yield Replay
+    finally:
+        PROTOCOLS.unregister("replay_rl")
+
+
+def _random_episode(env, seed: int):
+    """A random-agent episode: (actions per agent, world UL gains per frame (T, N, N, L, K))."""
+    env.reset(seed=seed)
+    for i, a in enumerate(env.possible_agents):
+        env.action_space(a).seed(100 + i)
+    actions: dict = {a: [] for a in env.possible_agents}
+    gains = [env.sim.world.gain_ul[0].copy()]  # frame 1's: the world has advanced to it
+    while env.agents:
+        step = {a: env.action_space(a).sample() for a in env.agents}
+        for a, act in step.items():
+            actions[a].append(act)
+        env.step(step)
+        gains.append(env.sim.world.gain_ul[0].copy())
+    return actions, np.stack(gains[:-1])
+
+
+def test_a_random_agent_sees_the_world_and_the_trace_of_netsim_run(replay, tmp_path):
+    sc = tiny(frames=10)
+    env = parallel_env(sc, **{"rl.trace": True})
+    replay.actions, gains = _random_episode(env, seed=5)
+    world = World(tiny(frames=10, seed=5), [0])  # netsim run's world of seed 5, episode 0
+    for frame in range(10):
+        world.advance()
+        if frame >= 1:
+            np.testing.assert_array_equal(gains[frame - 1], world.gain_ul[0])
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    out = tmp_path / "run"
+    argv = ["run", str(path), "--out", str(out), "--seed", "5", "--protocols", "replay_rl,fp", "--trace"]
+    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    cols = ["frame", "event", "kind", "src", "subnet", "subbands", "power_dbm", "sinr_db", "ok"]
+    trace = pq.read_table(out / "trace.parquet")
+    mine = trace.filter(pc.equal(trace["protocol"], "replay_rl"))
+    rows = env.result.rows.sort_by([(k, "ascending") for k in ("lane", "tick", "msg_id")])  # as runner sorts
+    assert mine.num_rows > 0 and mine.select(cols).to_pylist() == rows.select(cols).to_pylist()
+    plants = pq.read_table(out / "plants.parquet").to_pylist()
+    cost = [r["cost"] for r in plants if r["protocol"] == "replay_rl"]
+    np.testing.assert_array_equal(cost, env.result.cost[0])  # same numbers, not close ones
+
+
+def _example():
+    """The example plugin examples/rl/scripted_policy.py, loaded as a plugin file would be."""
+    spec = importlib.util.spec_from_file_location("scripted_policy", ROOT / "examples/rl/scripted_policy.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def scripted():
+    module = _example()
+    try:
+        yield module
+    finally:
+        PROTOCOLS.unregister("scripted_rl")
+
+
+def test_the_scripted_policy_as_protocol_is_the_env_episode(scripted, tmp_path):
+    sc = tiny(frames=30, episodes=3, batch=3)
+    env = parallel_env(sc, **{"rl.reward": "cost_increment"})
+    obs, _ = env.reset(seed=2, options={"episode": 1})
+    ret = np.zeros(3)
+    while env.agents:
+        acts = {}
+        for a in env.agents:
+            batched = scripted.scripted({k: v[None] for k, v in obs[a].items()}, 4)
+            acts[a] = {k: v[0] for k, v in batched.items()}
+        obs, rewards, *_ = env.step(acts)
+        ret += [rewards[a] for a in env.possible_agents]
+    np.testing.assert_allclose(ret, -env.result.cost[0], rtol=1e-12)  # the return is -χ̃
+    out = tmp_path / "run"
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    argv = ["run", str(path), "--out", str(out), "--seed", "2", "--protocols", "scripted_rl,fp,cadic"]
+    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    plants = pq.read_table(out / "plants.parquet").to_pylist()
+    cost = [r["cost"] for r in plants if r["protocol"] == "scripted_rl" and r["episode"] == 1]
+    np.testing.assert_array_equal(cost, env.result.cost[0])  # lane 1 of a 3-lane batch = the env's episode
+    costs = pq.read_table(out / "costs.parquet").to_pylist()
+    sensed = [r["count"] for r in costs if r["protocol"] == "scripted_rl" and r["kind"] == "RSSI_SENSE"]
+    assert sensed == [3 * 3 * 30] * 3  # L sensing operations per AP and frame: the paper_cost formula
+    assert scripted.ScriptedPolicy.paper_cost(3, 3) == (3, 0)
+
+
+# ---- rewards, terminations ------------------------------------------------------------------------
+def _silent(env):
+    return {a: {"subbands": np.zeros(3, np.int8), "power": 0} for a in env.agents}
+
+
+def test_terminations_when_a_plant_fails(tmp_path):
+    overrides = {"rl.reward": "mix", "rl.mix_failure": 50.0, "rl.mix_power": 3.0, "rl.trace": True}
+    env = parallel_env(tiny(frames=120), **overrides)
+    env.reset(seed=1)
+    ended: dict[str, int] = {}
+    while env.agents:  # silent APs: no state reaches the controllers, the poles fall
+        live = list(env.agents)
+        _, rewards, terms, truncs, infos = env.step(_silent(env))
+        assert set(rewards) == set(terms) == set(live)
+        for a in live:
+            chi = infos[a]["chi"]
+            assert rewards[a] == pytest.approx(-(chi + 50.0 * terms[a]), rel=1e-12)  # mix: no power, no band
+            if terms[a]:
+                ended[a] = infos[a]["frame"]
+                assert a not in env.agents
+    assert sorted(ended) == ["ap0", "ap1", "ap2"] and max(ended.values()) < 119
+    # the failure rule of docs/MODEL.md §6.1 on the plants' per-frame states: |θ| > 20° or |x| > 3 m
+    rows = np.array([(frame, n, x, theta) for _, _, frame, n, _, _, x, theta in env.net.plant_rows])
+    bad = (np.abs(rows[:, 3]) > np.radians(20)) | (np.abs(rows[:, 2]) > 3)
+    first = {f"ap{int(n)}": int(rows[bad & (rows[:, 1] == n), 0].min()) for n in range(3)}
+    assert ended == first
+
+
+def test_reward_chi_is_minus_the_plants_cost():
+    env = parallel_env(tiny())
+    env.reset(seed=4)
+    _, rewards, *_ = env.step(_silent(env))
+    np.testing.assert_array_equal([rewards[a] for a in env.possible_agents], -env.net.true_cost[0])
+
+
+def test_policy_protocol_is_batched_over_lanes(scripted):
+    from netsim.engine.simulation import Simulation
+
+    sc = tiny(frames=15, episodes=4, batch=4)
+    together = Simulation(sc, [0, 1, 2, 3], ["scripted_rl"]).run()[0].cost
+    alone = np.concatenate([Simulation(sc, [e], ["scripted_rl"]).run()[0].cost for e in range(4)])
+    np.testing.assert_array_equal(together, alone)
+
+
+# ---- bad input ------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "overrides, words",
+    [
+        ({"rl.reward": "speed"}, "rl.reward: "),
+        ({"rl.power_levels_dbm": [-10, 5]}, "rl.power_levels_dbm: 5.0 dBm exceeds radio.p_max_dbm"),
+        ({"rl.chi": "psychic"}, "rl.chi: unknown estimator"),
+        ({"rl.colour": 1}, "rl.colour: unknown key"),
+        ({"frames": 1}, "frames: the env needs at least 2 frames"),
+        ({"deployment.n_subnets": 0}, "deployment.n_subnets"),
+    ],
+)
+def test_bad_env_input_is_one_line(overrides, words):
+    with pytest.raises(UserError) as err:
+        parallel_env(tiny(), **overrides)
+    assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_unknown_scenario_is_one_line():
+    with pytest.raises(UserError, match="scenario no-such: no such file"):
+        parallel_env("no-such")
+
+
+def test_a_policy_protocol_with_levels_above_p_max_exits_2(scripted, tmp_path, capsys, monkeypatch):
+    from netsim.rl.spaces import SpaceParams
+
+    monkeypatch.setattr(scripted.ScriptedPolicy, "space", SpaceParams(power_levels_dbm=(3.0,)))
+    path = tmp_path / "rl.yaml"
+    path.write_text(tiny().to_yaml())
+    argv = ["run", str(path), "--out", str(tmp_path / "run"), "--protocols", "scripted_rl", "--workers", "1"]
+    assert main([*argv, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "scripted_rl.power_levels_dbm: 3.0 dBm exceeds radio.p_max_dbm" in err and "\n" not in err
+
+
+def test_scenario_by_name():
+    env = parallel_env("quickstart", **{"deployment.n_subnets": 2, "frames": 3})
+    assert env.possible_agents == ["ap0", "ap1"] and env.scenario.name == "quickstart"
+    assert sys.modules["netsim.rl.env"].SCENARIOS == ROOT / "scenarios"
