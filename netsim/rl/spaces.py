@@ -150,7 +150,7 @@ def check_actions(actions: dict[str, Any], R: int, L: int, levels: int, who: str
     power = np.asarray(actions["power"])
     if sub.shape != (R, L) or power.shape != (R,):
         raise ValueError(f"{who}: actions subbands {sub.shape}, power {power.shape}; expected ({R}, {L}), ({R},)")
-    if not np.isin(sub, (0, 1)).all():
+    if not ((sub == 0) | (sub == 1)).all():
         raise ValueError(f"{who}: subbands must be 0 or 1")
     if not np.issubdtype(power.dtype, np.integer) or (power < 0).any() or (power >= levels).any():
         raise ValueError(f"{who}: power must be an integer level index in 0 .. {levels - 1}")
