@@ -268,3 +268,31 @@ def test_scenario_by_name():
     env = parallel_env("quickstart", **{"deployment.n_subnets": 2, "frames": 3})
     assert env.possible_agents == ["ap0", "ap1"] and env.scenario.name == "quickstart"
     assert sys.modules["netsim.rl.env"].SCENARIOS == ROOT / "scenarios"
+
+
+def test_a_policy_section_sets_its_levels(tmp_path, capsys):
+    from netsim.rl import PolicyParams
+
+    class Quiet(PolicyProtocol):
+        name = "quiet_rl"
+        display_name = short_name = "Quiet"
+        section = "quiet_rl"
+        Params = PolicyParams
+
+        def policy(self, obs):
+            R, L = obs["interference_dbm"].shape
+            return {"subbands": np.eye(L, dtype=np.int8)[np.zeros(R, int)], "power": np.zeros(R, np.int64)}
+
+    PROTOCOLS.register("quiet_rl")(Quiet)
+    try:
+        sc = config.build({**TINY, "protocol": {"quiet_rl": {"power_levels_dbm": [-30]}}})
+        assert Quiet(sc).levels_w.tolist() == [1e-6]  # -30 dBm
+        assert Quiet(config.build(TINY)).levels_w.size == 4  # the section's defaults
+        path = tmp_path / "rl.yaml"
+        path.write_text(config.build(TINY).to_yaml())
+        argv = ["run", str(path), "--out", str(tmp_path / "run"), "--protocols", "quiet_rl", "--quiet"]
+        assert main([*argv, "--set", "protocol.quiet_rl.power_levels_dbm=[-3, 2]"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "protocol.quiet_rl.power_levels_dbm: 2.0 dBm exceeds radio.p_max_dbm" in err and "\n" not in err
+    finally:
+        PROTOCOLS.unregister("quiet_rl")

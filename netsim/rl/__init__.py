@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from netsim.errors import UserError
-from netsim.rl.policy import AgentProtocol, PolicyProtocol
+from netsim.rl.policy import AgentProtocol, PolicyParams, PolicyProtocol
 from netsim.rl.spaces import EnvParams, SpaceParams
 
 
@@ -26,4 +26,4 @@ def parallel_env(scenario: Any, **overrides: Any):
     return NetsimParallelEnv(sc, params)
 
 
-__all__ = ["AgentProtocol", "EnvParams", "PolicyProtocol", "SpaceParams", "parallel_env"]
+__all__ = ["AgentProtocol", "EnvParams", "PolicyParams", "PolicyProtocol", "SpaceParams", "parallel_env"]

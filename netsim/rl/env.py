@@ -42,7 +42,7 @@ def load_scenario(scenario: Any, overrides: Mapping[str, Any]) -> tuple[config.S
             raise UserError(f"scenario {scenario}: no such file, nor a scenario in {SCENARIOS}")
         sc = config.load(path, rest)
     params = env_params(rl)
-    params.check_scenario(sc, "rl")
+    params.check_levels(sc, "rl")
     if sc.frames < 2:
         raise UserError(f"frames: the env needs at least 2 frames per episode, got {sc.frames}")
     return sc, params

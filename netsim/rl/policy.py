@@ -17,17 +17,28 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from netsim.rl.spaces import SpaceParams, batched_observation, check_actions
-from protocols.base import Protocol
+from netsim.schema import field_error
+from protocols.base import Protocol, ProtocolParams
 
 if TYPE_CHECKING:
     from netsim.config import Scenario
     from netsim.engine.context import APContext
 
 
+class PolicyParams(SpaceParams, ProtocolParams):
+    """A policy protocol's section (``section = "my_policy"``, ``Params = PolicyParams``): its spaces'
+    settings read from ``protocol.my_policy`` (``--set protocol.my_policy.power_levels_dbm=[-10,0]``)."""
+
+    def check_scenario(self, scenario: Scenario, where: str) -> None:
+        msg = self.level_error(scenario)
+        if msg is not None:
+            raise field_error(f"{where}.power_levels_dbm", msg)
+
+
 class AgentProtocol(Protocol):
     """Base of the env's protocol and of policy protocols. ``space``: the spaces' settings (a
-    subclass may override it, or declare ``section`` and a ``Params`` derived from
-    :class:`SpaceParams` to read them from ``protocol.<section>`` of the scenario)."""
+    subclass may override it, or declare ``section`` and ``Params = PolicyParams`` to read them from
+    ``protocol.<section>`` of the scenario)."""
 
     space: ClassVar[SpaceParams] = SpaceParams()
 
@@ -44,7 +55,7 @@ class AgentProtocol(Protocol):
             section = self.resolved_params(scenario)
             space = section if isinstance(section, SpaceParams) else self.space
         where = f"protocol.{self.section}" if self.section else self.name or "rl"
-        space.check_scenario(scenario, where)
+        space.check_levels(scenario, where)
         self.space_params = space
         self.chi_mode = space.chi_mode(scenario)
         self.needs_prediction = self.chi_mode == "predicted"

@@ -60,12 +60,17 @@ class SpaceParams(Section):
             raise ValueError(f"unknown estimator {v!r} (known: {', '.join(chi_modes())})")
         return v
 
-    def check_scenario(self, scenario: Scenario, where: str = "rl") -> None:
-        """UserError naming ``where.power_levels_dbm`` if a level exceeds ``radio.p_max_dbm``."""
+    def level_error(self, scenario: Scenario) -> str | None:
+        """Why ``power_levels_dbm`` does not fit ``scenario`` (a level above ``radio.p_max_dbm``), or None."""
         p_max = scenario.radio.p_max_dbm
         high = [p for p in self.power_levels_dbm if p > p_max]
-        if high:
-            raise UserError(f"{where}.power_levels_dbm: {high[0]} dBm exceeds radio.p_max_dbm {p_max}")
+        return f"{high[0]} dBm exceeds radio.p_max_dbm {p_max}" if high else None
+
+    def check_levels(self, scenario: Scenario, where: str = "rl") -> None:
+        """UserError naming ``where.power_levels_dbm`` if a level does not fit ``scenario``."""
+        msg = self.level_error(scenario)
+        if msg is not None:
+            raise UserError(f"{where}.power_levels_dbm: {msg}")
 
     def chi_mode(self, scenario: Scenario) -> str:
         """The estimator in force: ``chi``, or the scenario's ``protocol.cadic.chi``."""
