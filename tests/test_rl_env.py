@@ -12,18 +12,15 @@ import numpy as np
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test  # the test extra installs pettingzoo
 
-pytest.importorskip("pettingzoo")
-
-from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
-
-from netsim import config  # noqa: E402
-from netsim.cli import main  # noqa: E402
-from netsim.engine.message import Kind  # noqa: E402
-from netsim.errors import UserError  # noqa: E402
-from netsim.rl import PolicyProtocol, parallel_env  # noqa: E402
-from netsim.world.world import World  # noqa: E402
-from protocols import PROTOCOLS  # noqa: E402
+from netsim import config
+from netsim.cli import main
+from netsim.engine.message import Kind
+from netsim.errors import UserError
+from netsim.rl import PolicyProtocol, parallel_env
+from netsim.world.world import World
+from protocols import PROTOCOLS
 
 ROOT = Path(__file__).parents[1]
 TINY = {"name": "rl", "episodes": 1, "frames": 12, "batch": 1, "deployment": {"n_subnets": 3}}
@@ -245,6 +242,26 @@ def test_bad_env_input_is_one_line(overrides, words):
     with pytest.raises(UserError) as err:
         parallel_env(tiny(), **overrides)
     assert words in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "action, words",
+    [
+        ({"subbands": [1, 0, 2], "power": 0}, "subbands must be 0 or 1"),
+        ({"subbands": [1, 0, 1], "power": 4}, "power must be an integer level index in 0 .. 3"),
+        ({"subbands": [1, 0], "power": 0}, "expected (1, 3), (1,)"),
+        ({"power": 0}, "without 'subbands'"),
+    ],
+)
+def test_a_bad_action_is_refused_before_the_frame_runs(action, words):
+    env = parallel_env(tiny())
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="step: agent ap1: ") as err:
+        env.step({"ap0": env.action_space("ap0").sample(), "ap1": action})
+    assert words in str(err.value)
+    assert env.sim.env.now == 1000 and env.agents == env.possible_agents  # still at frame 1's decision
+    env.step({a: env.action_space(a).sample() for a in env.agents})
+    assert env.sim.env.now == 2000
 
 
 def test_unknown_scenario_is_one_line():

@@ -21,7 +21,7 @@ from pettingzoo import ParallelEnv
 from netsim import config
 from netsim.errors import UserError
 from netsim.rl.policy import AgentProtocol
-from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, env_params, lane, observation_space
+from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, lane, observation_space
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -88,9 +88,9 @@ class EnvProtocol(AgentProtocol):
         bridge = self.bridge
         bridge.post(ctx.n, self.observe(ctx))
         yield bridge.acted
-        action = bridge.actions.get(ctx.name)
+        action = bridge.actions.get(ctx.name)  # batched over the env's one lane, checked by the env
         if action is not None:
-            self.apply(ctx, {k: np.asarray(action[k])[None] for k in ACTION_KEYS})
+            self.apply(ctx, action)
 
 
 class NetsimParallelEnv(ParallelEnv):
@@ -158,7 +158,14 @@ class NetsimParallelEnv(ParallelEnv):
         if self.sim is None or not self.agents:
             raise RuntimeError("step: call reset() first (the episode is over or has not started)")
         live = list(self.agents)
-        self._bridge.actions = {a: actions[a] for a in live if a in actions}
+        L, levels = self.scenario.radio.n_subbands, len(self.params.power_levels_dbm)
+        chosen: dict[str, Mapping[str, Any]] = {}
+        for a in live:  # checked here, before the frame runs: a bad action leaves the episode as it was
+            if a in actions:
+                batched = {k: np.asarray(actions[a][k])[None] for k in ACTION_KEYS if k in actions[a]}
+                sub, power = check_actions(batched, 1, L, levels, f"step: agent {a}")
+                chosen[a] = {"subbands": sub, "power": power}
+        self._bridge.actions = chosen
         acted = self._bridge.acted
         self._bridge.arm(self.sim.env)
         acted.succeed()
