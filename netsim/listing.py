@@ -28,6 +28,7 @@ KIND_DESCRIPTIONS = {
     "CHANNEL_REPORT": "one measured link gain on one sub-band, AP -> parent controller",
     "ALLOCATION": "parent controller -> AP: sub-band and power",
     "PARAMS": "tuned policy parameters, sent once to each AP",
+    "ACK": "actuator -> own AP, the control it holds, after the UL data in the UL slot (radio, intra-subnetwork)",
 }
 
 

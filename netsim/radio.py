@@ -76,6 +76,14 @@ class RadioParams(Section):
     dl_interference: Literal["delivered_ul", "ul_active"] = Field(
         "delivered_ul", description="DL transmitters: the APs whose UL was delivered, or every UL-active subnetwork"
     )
+    ack: bool = Field(
+        False,
+        description="actuators acknowledge each delivered DL with an ACK in the next UL slot (on automatically for a "
+        "protocol that needs it, e.g. chi: predicted_ack)",
+    )
+    ack_slot_s: float = Field(
+        1e-5, gt=0, description="air time of the ACK, after the UL data in the UL slot", json_schema_extra={"unit": "s"}
+    )
 
     @field_validator("success")
     @classmethod
@@ -116,6 +124,11 @@ class RadioParams(Section):
     def channel_uses(self) -> float:
         """Pi = 2 B_block tau channel uses per block and slot (1152)."""
         return 2.0 * self.block_bandwidth_hz * self.slot_s
+
+    @property
+    def ack_channel_uses(self) -> float:
+        """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (115.2)."""
+        return 2.0 * self.block_bandwidth_hz * self.ack_slot_s
 
     def bits_per_block(self, packet_bits: float, n_used_subbands: np.ndarray | int) -> np.ndarray | float:
         """b = D / (R_c * L_bar * K): coded bits carried by each used block.

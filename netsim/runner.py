@@ -19,7 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from netsim import config, files
-from netsim.engine.message import Kind
+from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
 
 PLANTS_SCHEMA = pa.schema(
@@ -137,14 +137,14 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
     """costs.parquet's delivery columns, (R * kinds,) lane-major (docs/MODEL.md §8). Transported kinds
     (CHANNEL_REPORT, ALLOCATION, PARAMS): lane-deliveries, lanes lost, delay from posting to the
     delivering frame start (mean and maximum, NaN where nothing was delivered) and airtime (0 off the
-    air). Radio kinds (UL_DATA, DL_CONTROL): delivered = count - failures, lost = failures, delay NaN,
+    air). Radio kinds (UL_DATA, DL_CONTROL, ACK): delivered = count - failures, lost = failures, delay NaN,
     airtime 0. Other kinds: whatever the trace was told (0, NaN delays) unless a transport counts them."""
     cols: dict[str, list[np.ndarray]] = {c: [] for c in ("delivered", "lost", "delay_us_mean", "delay_us_max")}
     cols["airtime_us"] = []
     for k in kinds:
         t = res.transport[k]
         dlv, lost = t["delivered"].astype(np.int64), t["lost"].astype(np.int64)
-        if k in (Kind.UL_DATA, Kind.DL_CONTROL):
+        if k in RADIO:
             fail = res.fail[k].sum(axis=1)
             dlv, lost = res.count[k].sum(axis=1) - fail, fail
         with np.errstate(invalid="ignore", divide="ignore"):

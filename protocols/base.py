@@ -20,7 +20,8 @@ read it only where :func:`received` (its ``delivered`` mask) is set.
 ``APContext`` (AP ``n``): ``allocate(power_w (R,) W, subbands (R, L) bool)`` this frame's
 allocation (zero power or no sub-band: no transmission); ``power_w``, ``subbands``, ``active`` the
 current one; ``state`` (dict, the protocol's per-AP memory); ``estimated_cost(mode) -> (R,)`` χ̂
-("true", "predicted", "received"); ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
+("true", "predicted", "predicted_ack", "received"); with ACKs on, ``last_ack() -> (R,) bool`` and
+``held_force() -> (R,) N``; ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
 slot); ``sense_links(db_mean=False) -> (R, N, L)`` linear UL gains into this AP (L (N - 1)
 operations); ``sense_references(wideband=False) -> (R, L) W``; ``send_reference(subbands (R, L),
 power_w (R,))``; ``reference_heard(m) -> event``; ``report(kind, payload, lanes=None)`` to the
@@ -70,8 +71,9 @@ class Protocol:
     whether subnetworks coordinate (sense, signal or get allocations) rather than transmit blindly.
     colour: plot colour (None: automatic). perfect_channel: every transmission succeeds (Ideal).
     centralised: runs a parent-controller process. needs_prediction: the APs keep a model-based
-    prediction of their plant's state. lane_param_shapes: names of the parameters that may be given per
-    lane (see ``__init__``) -> their shape, in "R" and "L-1".
+    prediction of their plant's state. needs_ack: the actuators acknowledge each DL (as ``radio.ack``).
+    lane_param_shapes: names of the parameters that may be given per lane (see ``__init__``) -> their
+    shape, in "R" and "L-1".
     """
 
     name: ClassVar[str] = ""
@@ -84,6 +86,7 @@ class Protocol:
     perfect_channel: ClassVar[bool] = False
     centralised: ClassVar[bool] = False
     needs_prediction: bool = False
+    needs_ack: bool = False
     lane_param_shapes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     in_paper: ClassVar[bool] = False
 

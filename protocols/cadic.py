@@ -3,8 +3,8 @@
 Paper: "Dynamic Interference Coordination" (eqs. logistic, gL, rank, subband_dec) and "CADIC
 execution"; docs/MODEL.md §7.5. Every frame, AP n of every lane independently:
 
-1. estimates its plant's instantaneous cost χ̂ (``scenario.protocol.cadic.chi``: true, predicted or
-   received; +inf until the first state is delivered);
+1. estimates its plant's instantaneous cost χ̂ (``scenario.protocol.cadic.chi``: true, predicted,
+   predicted_ack or received; +inf until the first state is delivered);
 2. takes the total power p = g_p(χ̂) = P_max / (1 + exp(-k0 (χ̂ - k1)));
 3. takes the number of sub-bands L̄ = g_L̄(χ̂) = 1 + #{thresholds z_i <= χ̂};
 4. takes the L̄ sub-bands with the lowest running mean (since the episode started) of the interference
@@ -49,8 +49,10 @@ class CadicParams(ProtocolParams):
     thresholds: tuple[float, ...] = Field(
         (100.0, 186.0), description="increasing cost thresholds z_1 .. z_{L-1} of the sub-band count g_L"
     )
-    chi: Literal["true", "predicted", "received"] = Field(
-        "predicted", description="cost estimate the AP uses: true (idealised), predicted or received"
+    chi: Literal["true", "predicted", "predicted_ack", "received"] = Field(
+        "predicted",
+        description="cost estimate the AP uses: true (idealised), predicted, predicted_ack (with the force the "
+        "actuator's ACKs report; turns ACKs on) or received",
     )
     min_power_dbm: float = Field(
         -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
@@ -139,7 +141,8 @@ class Cadic(Protocol):
         super().__init__(scenario, lane_params)
         cfg = self.resolved_params(scenario)
         self.chi_mode = cfg.chi
-        self.needs_prediction = cfg.chi == "predicted"
+        self.needs_prediction = cfg.chi in ("predicted", "predicted_ack")
+        self.needs_ack = cfg.chi == "predicted_ack"
         self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
         self.params.update(self.lane_values)
         self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000

@@ -75,9 +75,28 @@ class APContext(_Base):
 
     # ---- the plant, as the AP knows it --------------------------------------------------------
     def estimated_cost(self, mode: str) -> np.ndarray:
-        """(R,) χ̂ of the AP's plant: ``true`` (idealised), ``predicted`` or ``received``; +inf until the
-        first state is delivered (for the two estimates)."""
+        """(R,) χ̂ of the AP's plant: ``true`` (idealised), ``predicted``, ``predicted_ack`` (the prediction
+        with the force the actuator holds, learnt from its ACKs; needs ACKs) or ``received``; +inf until
+        the first state is delivered (for the estimates)."""
         return self.net.aps[self.n].estimated_cost(mode)
+
+    # ---- the actuator's ACKs (docs/MODEL.md §8.2; on with radio.ack or a protocol's needs_ack) -----
+    def last_ack(self) -> np.ndarray:
+        """(R,) bool: the AP has received the ACK of the last DL it sent (False from sending a DL until
+        its ACK arrives in the next UL slot, and where the ACK was lost or the DL itself was). Known
+        after the UL slot (in ``after_ul``); at the frame start it is the last UL slot's news."""
+        return self._ap_acks().ack_rx.copy()
+
+    def held_force(self) -> np.ndarray:
+        """(R,) N: the force the AP believes its actuator holds, learnt from the ACKs (0 N before the
+        first DL; the rules of docs/MODEL.md §8.2 where no ACK came)."""
+        return self._ap_acks().u_held.copy()
+
+    def _ap_acks(self):
+        ap = self.net.aps[self.n]
+        if not ap.acks_on:
+            raise RuntimeError("the actuators send no ACKs: set radio.ack: true (or a protocol's needs_ack)")
+        return ap
 
     # ---- sensing ------------------------------------------------------------------------------
     def sense_rssi(self) -> np.ndarray:

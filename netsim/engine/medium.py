@@ -14,8 +14,9 @@ from typing import cast
 import numpy as np
 
 from netsim import radio
-from netsim.engine.message import TRANSPORTED, Kind, Message
+from netsim.engine.message import BITS, TRANSPORTED, Kind, Message
 from netsim.engine.transport import Transport, registry
+from netsim.rng import lane_streams
 
 
 class Medium:
@@ -37,6 +38,15 @@ class Medium:
         # reference signals are heard where their SINR exceeds this (dB; -inf: always, as before)
         self.ref_detection_db = float(net.scenario.signalling.ref_detection_db)
         self._ref_missed: dict[int, np.ndarray] = {}  # m -> (R,) lanes where a listener missed m's signal
+        # actuators' ACKs (docs/MODEL.md §8.2): on with radio.ack or for a protocol that needs them
+        self.ack = bool(self.params.ack or getattr(net.protocol, "needs_ack", False))
+        if self.ack:
+            self.ack_channel_uses = self.params.ack_channel_uses
+            self._ack_rngs = lane_streams(net.scenario.seed, w.episodes, "ack_draws")
+            self._ack_u = np.empty((R, N, L, K))
+            self._ack_frame = -1
+            self._acks_done: list[Message | None] = [None] * N
+            self._new_ack_slot()
 
     # ---- radio slots -------------------------------------------------------------------------
     def _new_slot(self) -> None:
@@ -45,12 +55,17 @@ class Medium:
         self.msgs: list[Message | None] = [None] * self.N
 
     def transmit(self, msg: Message) -> None:
-        """Queue a UL_DATA or DL_CONTROL message for the running slot (one per subnetwork)."""
+        """Queue a UL_DATA or DL_CONTROL message for the running slot, or an ACK for the UL slot's ACK
+        part (one of each per subnetwork)."""
         n = msg.subnet
+        if msg.kind is Kind.ACK:
+            power_w, subbands, msgs = self.ack_power_w, self.ack_subbands, self.acks
+        else:
+            power_w, subbands, msgs = self.power_w, self.subbands, self.msgs
         # radio messages carry power_w and subbands
-        np.copyto(self.power_w[:, n], cast(np.ndarray, msg.power_w), where=msg.lanes)
-        np.copyto(self.subbands[:, n], cast(np.ndarray, msg.subbands), where=msg.lanes[:, None])
-        self.msgs[n] = msg
+        np.copyto(power_w[:, n], cast(np.ndarray, msg.power_w), where=msg.lanes)
+        np.copyto(subbands[:, n], cast(np.ndarray, msg.subbands), where=msg.lanes[:, None])
+        msgs[n] = msg
         self.net.trace.sent(msg)
 
     def resolve(self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
@@ -60,9 +75,30 @@ class Medium:
         own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws. Works in the
         block-major layout (R, L, K, N) and returns the interference plus noise per block in it.
         """
+        ipn = self._resolve(self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses)
+        for msg in self.msgs:
+            if msg is not None:
+                self.net.deliver(msg)
+        self._new_slot()
+        return ipn
+
+    def _resolve(
+        self,
+        power_w: np.ndarray,
+        subbands: np.ndarray,
+        msgs: list[Message | None],
+        gain_t: np.ndarray,
+        own_t: np.ndarray,
+        u: np.ndarray,
+        packet_bits: int,
+        channel_uses: float,
+    ) -> np.ndarray:
+        """SINR, BLER and success draws of one slot's transmitters (power_w (R, N) W, subbands (R, N, L));
+        sets each message's ``delivered`` (and ``sinr_db`` when recording) and tells the trace. Returns the
+        interference plus noise (R, L, K, N) W."""
         R, L, K, N = self.R, self.L, self.K, self.N
-        sub = self.subbands  # (R, N, L)
-        p_sub, n_used = radio.subband_power(self.power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
+        sub = subbands  # (R, N, L)
+        p_sub, n_used = radio.subband_power(power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
         ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         active = n_used > 0
         record = self.net.trace.recording
@@ -71,22 +107,60 @@ class Medium:
             ok = active
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
+            eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
             ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
         if record:
             with np.errstate(divide="ignore"):
                 sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))  # (R, N)
                 sinr_db = 10 * np.log10(sinr)
-        for n, msg in enumerate(self.msgs):
+        for n, msg in enumerate(msgs):
             if msg is None:
                 continue
             msg.delivered = msg.lanes & ok[:, n]
             if record:
                 msg.sinr_db = sinr_db[:, n]
             self.net.trace.received(msg)
-            self.net.deliver(msg)
-        self._new_slot()
         return ipn
+
+    # ---- the actuators' ACKs ------------------------------------------------------------------
+    def _new_ack_slot(self) -> None:
+        self.ack_power_w = np.zeros((self.R, self.N))
+        self.ack_subbands = np.zeros((self.R, self.N, self.L), bool)
+        self.acks: list[Message | None] = [None] * self.N
+
+    def resolve_acks(self) -> list[Message | None]:
+        """The UL slot's ACK part, resolved once per frame (the first AP to ask after the UL slot does
+        it; later calls of the frame return the same). Per subnetwork n, its ACK (``delivered`` (R,)
+        set) or None.
+
+        Actuator m -> AP n over the DL link's gain, reversed (TDD reciprocity: ``gain_dl[r, m, n]``,
+        AP n -> actuator m, this frame); interference from the other actuators' ACKs on the same blocks
+        only (the ACK part follows the UL data, so ACKs and UL data do not overlap); BITS[ACK] bits
+        over ``radio.ack_channel_uses`` channel uses per block; success draws from the stream
+        ``ack_draws``, drawn every frame (docs/MODEL.md §8.2)."""
+        frame = self.net.clock.frame
+        if frame == self._ack_frame:
+            return self._acks_done
+        self._ack_frame = frame
+        for r, g in enumerate(self._ack_rngs):
+            g.random(out=self._ack_u[r])
+        acks = self.acks
+        if any(m is not None for m in acks):
+            w = self.net.world
+            gain_t = w.gain_dl_t.swapaxes(3, 4)  # (R, L, K, N_rx = AP, N_tx = actuator), zero diagonal
+            self._resolve(
+                self.ack_power_w,
+                self.ack_subbands,
+                acks,
+                gain_t,
+                w.own_dl_t,
+                self._ack_u,
+                BITS[Kind.ACK],
+                self.ack_channel_uses,
+            )
+        self._acks_done = acks
+        self._new_ack_slot()
+        return acks
 
     # ---- sensing -----------------------------------------------------------------------------
     @property

@@ -19,12 +19,14 @@ class Kind(str, Enum):
     CHANNEL_REPORT = "CHANNEL_REPORT"  # one measured link gain on one sub-band, AP -> parent
     ALLOCATION = "ALLOCATION"  # parent -> AP: sub-band and power
     PARAMS = "PARAMS"  # tuned policy parameters, sent once to each AP
+    ACK = "ACK"  # actuator -> own AP, radio (UL slot, after UL_DATA): the control it holds (intra-subnetwork)
 
 
 SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)
 SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)
 TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)  # carried by a signalling transport
 DATA = (Kind.UL_DATA, Kind.DL_CONTROL)
+RADIO = (Kind.UL_DATA, Kind.DL_CONTROL, Kind.ACK)  # resolved by the medium per slot (SINR, BLER)
 
 # Payload sizes in bits of the control-plane messages (data sizes come from the scenario).
 BITS = {
@@ -33,6 +35,7 @@ BITS = {
     Kind.CHANNEL_REPORT: 32,  # link id + quantised gain
     Kind.ALLOCATION: 16,  # sub-band bitmap + power index
     Kind.PARAMS: 32 * 4,  # k0, k1, z1, z2 as float32
+    Kind.ACK: 16,  # sequence number of the DL control the actuator holds
 }
 
 

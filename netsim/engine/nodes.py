@@ -15,7 +15,11 @@ class AccessPoint:
     """AP n: hosts the controller and the AP side of the protocol.
 
     Keeps the controller's view of its plant: the last received state x̂ (R, 4), the last control sent
-    u (R,), and the state predicted frame by frame through the linearised model.
+    u (R,), and the state predicted frame by frame through the linearised model. With ACKs on
+    (``Medium.ack``, docs/MODEL.md §8.2) also: ``ack_rx`` (R,) bool, the ACK of its last DL has come
+    (False from the DL's sending until its ACK arrives); ``u_held`` (R,) N, the force it believes the
+    actuator holds; and, when it predicts, a second prediction ``x_ack`` (R, 4) made with the force
+    ``u_model`` (R,) N the actuator held (``predicted_ack``).
     """
 
     def __init__(self, net, n: int):
@@ -29,22 +33,79 @@ class AccessPoint:
         self.gain = net.world.plants.gain[:, n]  # (R, 4)
         self.half_length = net.world.plants.half_length[:, n]
         self.ul_msg: Message | None = None
-        self.ack = np.zeros(R, bool)
+        self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
+        self.acks_on = net.medium.ack
+        if self.acks_on:
+            self.ack_rx = np.zeros(R, bool)
+            self.u_held = np.zeros(R)  # the actuator holds 0 N until its first DL
+            self._dl_sent = np.zeros(R, bool)  # a DL went out last frame: its ACK is due in this UL slot
+            self._dl_u = np.zeros(R)
+            self._dl_valid = np.zeros(R, bool)
+            self.x_ack = np.zeros((R, 4))
+            self._x_ack_before = np.zeros((R, 4))  # x_ack before the frame-start step
+            self.u_model = np.zeros(R)  # the force of the last step of x_ack
 
     def estimated_cost(self, mode: str) -> np.ndarray:
         if mode == "true":
             return self.net.true_cost[:, self.n]
-        x = self.x_pred if mode == "predicted" else self.x_recv
+        u = self.u_sent
+        if mode == "predicted":
+            x = self.x_pred
+        elif mode == "predicted_ack":
+            if not (self.acks_on and self.net.track_prediction):
+                raise RuntimeError("estimated_cost('predicted_ack') needs ACKs (radio.ack) and a predicting protocol")
+            x, u = self.x_ack, self.u_model
+        else:
+            x = self.x_recv
         q = self.net.q_diag
-        chi = (x * x * q).sum(axis=1) + self.net.r_weight * self.u_sent**2
+        chi = (x * x * q).sum(axis=1) + self.net.r_weight * u**2
         return np.where(self.known, chi, np.inf)
 
     def _predict(self) -> None:
-        """Advance the predicted state by the frame that just ended (the control held is u_sent)."""
+        """Advance the predicted state by the frame that just ended (the control held is u_sent). With
+        ACKs, ``x_ack`` too, with the force the actuator held: the DL of that frame's control if one went
+        out (its ACK comes only in the next UL slot: until then the DL is taken as delivered, as
+        ``predicted`` does), else the force learnt from the ACKs."""
         if self.known.any():
             p = self.net.world.control_params
             xp = control.predict(self.x_pred[:, None], self.u_sent[:, None], self.half_length[:, None], p)[:, 0]
             self.x_pred = np.where(self.known[:, None], xp, self.x_pred)
+            if self.acks_on:
+                u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
+                xa = control.predict(self.x_ack[:, None], u[:, None], self.half_length[:, None], p)[:, 0]
+                self._x_ack_before = self.x_ack
+                self.x_ack = np.where(self.known[:, None], xa, self.x_ack)
+                self.u_model = u
+
+    def _on_ack(self) -> None:
+        """After the UL slot: what the ACK of the last DL says (``ack_rx``, ``u_held``), and x_ack's last
+        step redone where the force the actuator held differs from the one assumed at the frame start.
+
+        Where a DL went out last frame: its ACK delivered -> the actuator holds the force the ACK names;
+        no ACK although the actuator had this frame's resources to send it -> the DL is taken as lost
+        (the actuator holds what it held before; an ACK lost after a delivered DL is mistaken for this);
+        no ACK because the AP's allocation left no resources (zero power or no sub-band) -> no news:
+        the DL is taken as delivered (``predicted``'s assumption)."""
+        msg = self.net.medium.resolve_acks()[self.n]
+        got = np.zeros(self.net.world.R, bool) if msg is None else cast(np.ndarray, msg.delivered)
+        self.ack_rx = self.ack_rx | got
+        due = self._dl_sent
+        if not due.any():
+            return
+        no_news = due & ~got & ~self.ctx.active
+        u_old = self.u_held
+        u = np.where(no_news & self._dl_valid, self._dl_u, u_old)
+        if msg is not None:
+            u = np.where(got, msg.payload[1], u)
+        self.u_held = u
+        if self.net.track_prediction:
+            redo = due & self.known & (u != self.u_model)
+            if redo.any():
+                p = self.net.world.control_params
+                xa = control.predict(self._x_ack_before[:, None], u[:, None], self.half_length[:, None], p)[:, 0]
+                self.x_ack = np.where(redo[:, None], xa, self.x_ack)
+                self.u_model = np.where(redo, u, self.u_model)
+        self._dl_sent = np.zeros(self.net.world.R, bool)
 
     def run(self):
         net, ctx, proto = self.net, self.ctx, self.net.protocol
@@ -57,7 +118,11 @@ class AccessPoint:
             if out is not None:
                 yield from out
             net.sensors[self.n].grant(ctx.power_w, ctx.subbands, self.ack, ctx.active)
+            if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
+                net.actuators[self.n].grant(ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
+            if self.acks_on:
+                self._on_ack()
             proto.after_ul(ctx)
             self._on_uplink()
             yield clock.cur.dl_start
@@ -77,12 +142,20 @@ class AccessPoint:
             self.x_pred = np.where(ok[:, None], x, self.x_pred)
             u = control.control_force(self.x_recv[:, None], self.gain[:, None], self.net.world.control_params)[:, 0]
             self.u_sent = np.where(ok, u, self.u_sent)
+            if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
+                self.x_ack = np.where(ok[:, None], x, self.x_ack)
+                self.u_model = np.where(ok, u, self.u_model)
             self.known |= ok
         self._valid = ok
         self._dl_lanes = msg.lanes if self.net.dl_from_ul_active else ok
 
     def _send_downlink(self) -> None:
         lanes = self._dl_lanes
+        if self.acks_on:
+            self._dl_sent = lanes.copy()
+            if lanes.any():
+                self._dl_u, self._dl_valid = self.u_sent.copy(), self._valid & lanes
+                self.ack_rx = self.ack_rx & ~lanes  # a new DL: not acknowledged yet
         if not lanes.any():
             return
         ctx = self.ctx
@@ -162,21 +235,56 @@ class Sensor:
 
 
 class Actuator:
-    """Actuator n: applies the newest received control (zero-order hold)."""
+    """Actuator n: applies the newest received control (zero-order hold). With ACKs on, it acknowledges
+    every delivered DL in the next UL slot with an ACK naming the control it holds (``held_seq`` (R,):
+    the frame of that control's DL, -1 before the first), on the frame's resources from the GRANT."""
 
     def __init__(self, net, n: int):
         self.net, self.n = net, n
         self.dl_msg: Message | None = None
+        R = net.world.R
+        self.held_seq = np.full(R, -1, np.int64)
+        self.ack_due = np.zeros(R, bool)  # a DL was delivered in the last DL slot
+        self._grant: tuple | None = None
+
+    def grant(self, power_w: np.ndarray, subbands: np.ndarray, active: np.ndarray) -> None:
+        """This frame's resources of the subnetwork (heard from the AP's GRANT): power_w (R,) W,
+        subbands (R, L) bool, active (R,) bool."""
+        self._grant = (power_w, subbands, active)
+
+    def _send_ack(self) -> None:
+        """The ACK of the last delivered DL, in the lanes where this frame's allocation lets the
+        subnetwork transmit (elsewhere it is not sent; the next delivered DL is acknowledged anew)."""
+        due, self.ack_due = self.ack_due, np.zeros_like(self.ack_due)
+        if self._grant is None or not due.any():
+            return
+        power_w, subbands, active = self._grant
+        lanes = due & active
+        if not lanes.any():
+            return
+        n, net = self.n, self.net
+        payload = (self.held_seq.copy(), net.force[:, n].copy())  # the AP maps the number to its force
+        msg = Message(Kind.ACK, f"act{n}", f"ap{n}", n, lanes, payload, BITS[Kind.ACK], subbands, power_w)
+        net.medium.transmit(msg)
 
     def run(self):
         net, clock, n = self.net, self.net.clock, self.n
+        acks = net.medium.ack
         while True:
-            yield clock.next.dl_end
+            if acks:
+                yield clock.next.ul_start
+                self._send_ack()
+                yield clock.cur.dl_end
+            else:
+                yield clock.next.dl_end
             msg, self.dl_msg = self.dl_msg, None
             if msg is not None:
                 u, valid = msg.payload
                 use = msg.delivered & valid
                 net.force[:, n] = np.where(use, u, net.force[:, n])
+                if acks:
+                    self.held_seq = np.where(use, clock.frame, self.held_seq)
+                    self.ack_due = cast(np.ndarray, msg.delivered).copy()
 
 
 class ParentController:
