@@ -55,6 +55,30 @@ def test_spaces_and_one_episode():
     np.testing.assert_array_equal(env.result.count[Kind.RSSI_SENSE], np.full((1, 3), 3 * TINY["frames"]))
 
 
+def test_the_ack_observation_follows_the_traced_acks():
+    """obs["ack"] at frame k's decision: the ACK of the AP's last DL before frame k-1 arrived in the
+    UL slot after it (by frame k-1), from the trace's DL_CONTROL tx and ACK rx rows."""
+    env = parallel_env(tiny(frames=40), **{"rl.trace": True})
+    obs, _ = env.reset(seed=3)
+    for i, a in enumerate(env.possible_agents):
+        env.action_space(a).seed(i)
+    seen = [[int(obs[a]["ack"][0]) for a in env.possible_agents]]
+    while env.agents:
+        obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
+        seen.append([int(obs[a]["ack"][0]) for a in env.possible_agents])
+    rows = env.result.rows.to_pylist()
+    dl = {(r["frame"], r["subnet"]) for r in rows if r["kind"] == "DL_CONTROL" and r["event"] == "tx"}
+    ack = {(r["frame"], r["subnet"]) for r in rows if r["kind"] == "ACK" and r["event"] == "rx" and r["ok"]}
+    want = []
+    for k in range(1, 41):
+        row = []
+        for n in range(3):
+            sent = [f for f in range(k - 1) if (f, n) in dl]
+            row.append(int(bool(sent) and (sent[-1] + 1, n) in ack))
+        want.append(row)
+    assert seen == want and {0, 1} <= {v for row in seen for v in row}
+
+
 def test_reset_seeds_pick_netsim_episodes():
     env = parallel_env(tiny())
     env.reset()

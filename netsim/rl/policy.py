@@ -5,7 +5,7 @@ numbers, on the spaces of the PettingZoo env (``netsim.rl.spaces``).
 
 One frame of AP n (docs/MODEL.md §14): frame 0 keeps the engine's initial allocation (P_max on every
 sub-band: nothing has been sensed yet); from frame 1 on, ``decide`` builds the observation (the RSSI
-sensed after the previous UL slot, χ̂ now) and allocates the chosen sub-bands at the chosen power
+sensed after the previous UL slot, χ̂ now, the last ACK) and allocates the chosen sub-bands at the chosen power
 level; ``after_ul`` senses the RSSI of the slot (L operations per frame, counted by the trace).
 """
 
@@ -41,6 +41,7 @@ class AgentProtocol(Protocol):
     ``protocol.<section>`` of the scenario)."""
 
     space: ClassVar[SpaceParams] = SpaceParams()
+    needs_ack = True  # the observation holds the last ACK: the actuators send them
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
@@ -58,15 +59,18 @@ class AgentProtocol(Protocol):
         space.check_levels(scenario, where)
         self.space_params = space
         self.chi_mode = space.chi_mode(scenario)
-        self.needs_prediction = self.chi_mode == "predicted"
+        self.needs_prediction = self.chi_mode in ("predicted", "predicted_ack")
         self.levels_w = space.levels_w()
 
     def after_ul(self, ctx: APContext) -> None:
+        """The slot's RSSI (L sensing operations) and the ACK news it brought (``last_ack``)."""
         ctx.state["rssi_w"] = ctx.sense_rssi()
+        ctx.state["ack"] = ctx.last_ack()
 
     def observe(self, ctx: APContext) -> dict[str, np.ndarray]:
         """The batched observation of AP ctx.n (``netsim.rl.spaces``); call it from frame 1 on."""
-        return batched_observation(ctx.state["rssi_w"], ctx.estimated_cost(self.chi_mode), self.space_params)
+        chi = ctx.estimated_cost(self.chi_mode)
+        return batched_observation(ctx.state["rssi_w"], chi, ctx.state["ack"], self.space_params)
 
     def apply(self, ctx: APContext, actions: Mapping[str, Any]) -> None:
         """Allocate batched actions (``subbands`` (R, L), ``power`` (R,) level indices)."""
@@ -79,7 +83,8 @@ class PolicyProtocol(AgentProtocol):
     (``@PROTOCOLS.register("my_policy")``, ``name = "my_policy"``; ``in_paper`` stays False) and
     override ``policy(obs)`` (one policy for every AP) or ``act(obs, agent)`` (per agent).
 
-    ``obs``: the batched observation of one AP (``interference_dbm`` (R, L), ``chi_hat`` (R, 1));
+    ``obs``: the batched observation of one AP (``interference_dbm`` (R, L), ``chi_hat`` (R, 1), ``ack``
+    (R, 1));
     returns its batched actions (``subbands`` (R, L) {0, 1}, ``power`` (R,) level indices).
     """
 

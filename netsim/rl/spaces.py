@@ -8,13 +8,16 @@ Observation of AP n (a gymnasium ``Dict``; docs/MODEL.md §14):
 - ``chi_hat``: ``Box(0, chi_cap, (1,), float32)``, the AP's estimate χ̂ of its plant's instantaneous
   cost (``APContext.estimated_cost``, estimator ``chi``), capped at ``chi_cap`` (χ̂ is +inf until
   the first state is delivered).
+- ``ack``: ``MultiBinary(1)``, 1 if, after the last UL slot, the AP had received the actuator's ACK of
+  the last DL it had sent (``APContext.last_ack`` read in ``after_ul``: the ACK of a DL comes in the
+  next UL slot; the actuators send ACKs for these protocols, docs/MODEL.md §8.2).
 
 Action of AP n (a gymnasium ``Dict``): ``subbands``: ``MultiBinary(L)`` (1: transmit on the
 sub-band; none: the AP is silent this frame) and ``power``: ``Discrete(len(power_levels_dbm))``,
 the index of the total transmit power in ``power_levels_dbm``.
 
 Batched (lanes R, a policy protocol): observations ``interference_dbm`` (R, L) float32, ``chi_hat``
-(R, 1) float32; actions ``subbands`` (R, L) {0, 1}, ``power`` (R,) int.
+(R, 1) float32, ``ack`` (R, 1) int8; actions ``subbands`` (R, L) {0, 1}, ``power`` (R,) int.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from netsim.schema import Section, first_error
 if TYPE_CHECKING:
     from netsim.config import Scenario
 
-OBS_KEYS = ("interference_dbm", "chi_hat")
+OBS_KEYS = ("interference_dbm", "chi_hat", "ack")
 ACTION_KEYS = ("subbands", "power")
 
 
@@ -120,6 +123,7 @@ def observation_space(L: int, params: SpaceParams):
         {
             "interference_dbm": spaces.Box(-np.inf, np.inf, (L,), np.float32),
             "chi_hat": spaces.Box(0.0, np.float32(params.chi_cap), (1,), np.float32),
+            "ack": spaces.MultiBinary(1),
         }
     )
 
@@ -132,16 +136,22 @@ def action_space(L: int, params: SpaceParams):
 
 
 # ---- batched <-> one agent ------------------------------------------------------------------------
-def batched_observation(rssi_w: np.ndarray, chi: np.ndarray, params: SpaceParams) -> dict[str, np.ndarray]:
-    """rssi_w (R, L) W and χ̂ (R,) -> the batched observation (``interference_dbm`` (R, L) dBm,
-    ``chi_hat`` (R, 1)), float32."""
+def batched_observation(
+    rssi_w: np.ndarray, chi: np.ndarray, ack: np.ndarray, params: SpaceParams
+) -> dict[str, np.ndarray]:
+    """rssi_w (R, L) W, χ̂ (R,) and the last ACK (R,) bool -> the batched observation
+    (``interference_dbm`` (R, L) dBm and ``chi_hat`` (R, 1) float32, ``ack`` (R, 1) int8)."""
     dbm = 10 * np.log10(np.asarray(rssi_w, float) * 1000)
     cap = np.minimum(np.asarray(chi, float), params.chi_cap)
-    return {"interference_dbm": dbm.astype(np.float32), "chi_hat": cap[:, None].astype(np.float32)}
+    return {
+        "interference_dbm": dbm.astype(np.float32),
+        "chi_hat": cap[:, None].astype(np.float32),
+        "ack": np.asarray(ack, bool)[:, None].astype(np.int8),
+    }
 
 
 def lane(obs: dict[str, np.ndarray], r: int) -> dict[str, np.ndarray]:
-    """One lane's observation of a batched one (``interference_dbm`` (L,), ``chi_hat`` (1,))."""
+    """One lane's observation of a batched one (``interference_dbm`` (L,), ``chi_hat`` (1,), ``ack`` (1,))."""
     return {key: obs[key][r].copy() for key in OBS_KEYS}
 
 
