@@ -90,7 +90,7 @@ class EnvProtocol(AgentProtocol):
         yield bridge.acted
         action = bridge.actions.get(ctx.name)  # batched over the env's one lane, checked by the env
         if action is not None:
-            self.apply(ctx, action)
+            ctx.allocate(self.levels_w[action["power"]], action["subbands"])
 
 
 class NetsimParallelEnv(ParallelEnv):
