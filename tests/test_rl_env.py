@@ -241,6 +241,16 @@ def test_reward_chi_is_minus_the_plants_cost():
     np.testing.assert_array_equal([rewards[a] for a in env.possible_agents], -env.net.true_cost[0])
 
 
+def test_the_mix_reward_weighs_power_and_subbands():
+    env = parallel_env(tiny(), **{"rl.reward": "mix", "rl.mix_chi": 0.5, "rl.mix_power": 2.0, "rl.mix_subbands": 3.0})
+    env.reset(seed=4)
+    act = {"subbands": np.array([1, 1, 0], np.int8), "power": 2}  # -5 dBm of P_max = 0 dBm, 2 of L = 3
+    _, rewards, _, _, infos = env.step(dict.fromkeys(env.agents, act))
+    for a in env.possible_agents:
+        want = -(0.5 * infos[a]["chi"] + 2.0 * 10**-0.5 + 3.0 * 2 / 3)
+        assert rewards[a] == pytest.approx(want, rel=1e-12)
+
+
 def test_policy_protocol_is_batched_over_lanes(scripted):
     from netsim.engine.simulation import Simulation
 
