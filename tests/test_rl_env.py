@@ -232,6 +232,8 @@ def test_terminations_when_a_plant_fails(tmp_path):
     bad = (np.abs(rows[:, 3]) > np.radians(20)) | (np.abs(rows[:, 2]) > 3)
     first = {f"ap{int(n)}": int(rows[bad & (rows[:, 1] == n), 0].min()) for n in range(3)}
     assert ended == first
+    assert env.result.failed.all() and env.sim.env.now == 120 * 1000 + 1  # run to the episode's end
+    assert env.net.plant_rows[-1][2] == 119
 
 
 def test_reward_chi_is_minus_the_plants_cost():

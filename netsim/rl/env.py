@@ -56,6 +56,7 @@ class _Bridge:
         self.N = N
         self.obs: dict[int, dict[str, np.ndarray]] = {}
         self.actions: dict[str, Mapping[str, Any]] = {}
+        self.free = False  # no agent is left: the APs keep their allocations to the episode's end
 
     def arm(self, env) -> None:
         self.obs = {}
@@ -80,7 +81,7 @@ class EnvProtocol(AgentProtocol):
         self.bridge = bridge
 
     def decide(self, ctx):
-        if ctx.frame == 0:
+        if ctx.frame == 0 or self.bridge.free:
             return None
         return self._agent(ctx)
 
@@ -95,8 +96,9 @@ class EnvProtocol(AgentProtocol):
 
 class NetsimParallelEnv(ParallelEnv):
     """See the module docstring and :func:`netsim.rl.parallel_env`. After an episode, ``result`` is its
-    :class:`netsim.engine.simulation.NetworkResult` (costs, counters, trace rows) and ``sim`` the
-    simulation (``sim.world``: its world)."""
+    :class:`netsim.engine.simulation.NetworkResult` (costs, counters, trace rows; an episode whose
+    agents all terminated early is first run to its end, the APs keeping their allocations) and
+    ``sim`` the simulation (``sim.world``: its world)."""
 
     metadata = {"name": "netsim_v0", "render_modes": []}
 
@@ -109,7 +111,7 @@ class NetsimParallelEnv(ParallelEnv):
         self._act_spaces = {a: action_space(L, params) for a in self.possible_agents}
         self.seed, self.episode = scenario.seed, -1
         self.sim: Any = None
-        self.result: Any = None
+        self._result: Any = None
         self.render_mode = None
 
     def observation_space(self, agent):
@@ -133,7 +135,7 @@ class NetsimParallelEnv(ParallelEnv):
         if self.seed < 0 or self.episode < 0:
             raise ValueError(f"reset: seed {self.seed} and episode {self.episode} must be >= 0")
         sc = self._episode_scenario()
-        self.sim, self.result = None, None
+        self.sim, self._result = None, None
         self._bridge = _Bridge(len(self.possible_agents))
         protocol = EnvProtocol(sc, self.params, self._bridge)
         sim = Simulation(sc, [self.episode], protocols=[], trace=self.params.trace, variants=[("rl_env", protocol, sc)])
@@ -171,7 +173,7 @@ class NetsimParallelEnv(ParallelEnv):
         acted.succeed()
         last = self._frame == self.scenario.frames - 1
         if last:
-            self.result = self.sim.run()[0]  # the last frame, to the episode's end
+            self._result = self.sim.run()[0]  # the last frame, to the episode's end
         else:
             self.sim.env.run(until=self._bridge.ready)
         frame, self._frame = self._frame, self._frame + 1
@@ -184,6 +186,15 @@ class NetsimParallelEnv(ParallelEnv):
         infos = {a: {"frame": frame, "chi": float(chi[int(a[2:])])} for a in live}
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]
         return obs, rewards, terminations, truncations, infos
+
+    @property
+    def result(self):
+        """The episode's NetworkResult once no agent is left (None before)."""
+        if self._result is None and self.sim is not None and not self.agents:
+            self._bridge.free, self._bridge.actions = True, {}
+            self._bridge.acted.succeed()  # the APs waiting at the next decision keep their allocations
+            self._result = self.sim.run()[0]
+        return self._result
 
     # ---- what the agents get ------------------------------------------------------------------
     def _observations(self, agents: list[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
