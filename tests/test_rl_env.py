@@ -317,6 +317,22 @@ def test_a_policy_protocol_with_levels_above_p_max_exits_2(scripted, tmp_path, c
     assert "scripted_rl.power_levels_dbm: 3.0 dBm exceeds radio.p_max_dbm" in err and "\n" not in err
 
 
+@pytest.mark.parametrize("script", ["random_agent.py", "scripted_agent.py"])
+def test_the_example_agents_run(script, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "examples/rl"))
+    spec = importlib.util.spec_from_file_location(script[:-3], ROOT / "examples/rl" / script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+        module.main("quickstart", 2, frames=6)
+    finally:
+        if "scripted_rl" in PROTOCOLS:  # scripted_agent imports the plugin, which registers it
+            PROTOCOLS.unregister("scripted_rl")
+        sys.modules.pop("scripted_policy", None)
+    assert ("5 steps" if script == "random_agent.py" else "plants' cost") in capsys.readouterr().out
+
+
 def test_scenario_by_name():
     env = parallel_env("quickstart", **{"deployment.n_subnets": 2, "frames": 3})
     assert env.possible_agents == ["ap0", "ap1"] and env.scenario.name == "quickstart"

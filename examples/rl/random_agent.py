@@ -10,8 +10,8 @@ import sys
 from netsim.rl import parallel_env
 
 
-def main(scenario: str = "quickstart", seed: int = 1) -> None:
-    env = parallel_env(scenario, **{"deployment.n_subnets": 5, "frames": 200})
+def main(scenario: str = "quickstart", seed: int = 1, frames: int = 200) -> None:
+    env = parallel_env(scenario, **{"deployment.n_subnets": 5, "frames": frames})
     obs, _ = env.reset(seed=seed)
     for i, agent in enumerate(env.possible_agents):
         env.action_space(agent).seed(seed + i)

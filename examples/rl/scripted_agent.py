@@ -18,8 +18,8 @@ from scripted_policy import scripted  # noqa: E402
 from netsim.rl import parallel_env  # noqa: E402
 
 
-def main(scenario: str = "quickstart", seed: int = 1) -> None:
-    env = parallel_env(scenario, **{"deployment.n_subnets": 5, "frames": 200, "rl.reward": "cost_increment"})
+def main(scenario: str = "quickstart", seed: int = 1, frames: int = 200) -> None:
+    env = parallel_env(scenario, **{"deployment.n_subnets": 5, "frames": frames, "rl.reward": "cost_increment"})
     obs, _ = env.reset(seed=seed)
     levels = len(env.params.power_levels_dbm)
     returns = dict.fromkeys(env.possible_agents, 0.0)
