@@ -45,6 +45,17 @@ def protocol_list(text: str) -> str:
     return ",".join(names)
 
 
+def subnet_list(text: str) -> list[int]:
+    """``--subnet n[,m...]``: subnetwork indices (>= 0), at least one."""
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of subnetwork indices (e.g. 0,3)") from None
+    if not out or min(out) < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of subnetwork indices (e.g. 0,3)")
+    return out
+
+
 def executor(text: str) -> str:
     """``--executor``: 'local' or dask://HOST:PORT (checked before a run directory is made)."""
     if text == "local" or (text.split("://", 1)[0] in ("dask", "tcp") and text.split("://", 1)[-1] and "://" in text):

@@ -17,6 +17,7 @@ from netsim.argtypes import executor as _executor
 from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.argtypes import protocol_list as _protocol_list
+from netsim.argtypes import subnet_list as _subnet_list
 from netsim.errors import UserError
 
 EXIT_USER = 2
@@ -93,6 +94,11 @@ def cmd_report(args) -> int:
 def cmd_trace(args) -> int:
     from netsim.report import print_trace
 
+    if args.chart:
+        from netsim import view
+
+        print(view.write_trace_chart(Path(args.dir), args.chart, args.frames, args.subnet, args.lane, args.protocol))
+        return 0
     print_trace(
         Path(args.dir),
         lane=args.lane,
@@ -103,6 +109,21 @@ def cmd_trace(args) -> int:
         fmt=args.format,
         limit=args.limit,
     )
+    return 0
+
+
+def cmd_map(args) -> int:
+    from netsim import view
+
+    d = Path(args.dir)
+    print(view.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
+    return 0
+
+
+def cmd_view(args) -> int:
+    from netsim import view
+
+    print(view.write_page(Path(args.dir), args.out))
     return 0
 
 
@@ -194,13 +215,29 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("trace", help="show the per-message trace of a run (run it with --trace)")
     sp.add_argument("dir", help="run directory")
     sp.add_argument("--lane", type=_nonnegative_int, help="episode index of the lane")
-    sp.add_argument("--subnet", type=_nonnegative_int, help="subnetwork index")
+    sp.add_argument("--subnet", type=_subnet_list, help="subnetwork index (comma-separated for several)")
     sp.add_argument("--kind", help="message kind, e.g. UL_DATA or ul_data (comma-separated for several)")
     sp.add_argument("--protocol", help="protocol name")
     sp.add_argument("--frames", help="frame range A:B (B excluded)")
     sp.add_argument("--limit", type=_positive_int, default=None, help="at most this many rows")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    sp.add_argument("--chart", metavar="FILE", help="draw the message sequence chart (.svg, .png, .pdf) instead")
     sp.set_defaults(fn=cmd_trace)
+
+    sp = sub.add_parser("map", help="draw the deployment map and interference graph of a traced episode")
+    sp.add_argument("dir", help="run directory (run with --trace)")
+    sp.add_argument("--frame", type=_nonnegative_int, help="frame to draw (default: the trace's first)")
+    sp.add_argument("--frames", help="frame range A:B (B excluded): an animation (.gif or .html)")
+    sp.add_argument("--lane", type=_nonnegative_int, help="episode index of a traced lane")
+    sp.add_argument("--protocol", help="protocol whose sub-bands are drawn")
+    sp.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
+    sp.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
+    sp.set_defaults(fn=cmd_map)
+
+    sp = sub.add_parser("view", help="write RUN/report.html: one self-contained page of a run")
+    sp.add_argument("dir", help="run directory")
+    sp.add_argument("--out", help="page file (default RUN/report.html)")
+    sp.set_defaults(fn=cmd_view)
 
     sp = sub.add_parser("list", help="list the protocols, models, message kinds or scenario keys")
     sp.add_argument("what", choices=("protocols", "models", "kinds", "keys"))

@@ -176,7 +176,9 @@ def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> lis
             )
         out.append((f"--lane {lane}", lambda t: pc.equal(t["lane"], lane)))
     if subnet is not None:
-        out.append((f"--subnet {subnet}", lambda t: pc.equal(t["subnet"], subnet)))
+        subs = pa.array([subnet] if isinstance(subnet, int) else list(subnet), pa.int32())
+        shown = ",".join(map(str, subs.to_pylist()))
+        out.append((f"--subnet {shown}", lambda t: pc.is_in(t["subnet"], value_set=subs)))
     if kind is not None:
         known = [k.value for k in Kind]
         kinds = [k.strip().upper() for k in kind.split(",") if k.strip()]

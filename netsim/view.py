@@ -1,0 +1,389 @@
+"""Seeing a run: the message sequence chart of its trace (``netsim trace RUN --chart FILE``), the
+deployment map of a traced episode (``netsim map RUN``) and one self-contained HTML page
+(``netsim view RUN`` -> RUN/report.html).
+
+The map's positions and gains are not in the trace: the episode's world is rebuilt from the run's
+stored scenario and seed (each episode draws from its own streams, netsim/rng.py, so
+``World(scenario, [episode])`` is the world that episode had in its batch); its sub-bands are the
+trace's UL_DATA (else DL_CONTROL) tx rows of the frame.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from netsim.errors import UserError
+
+PAGE = "report.html"
+FIGURE_SUFFIXES = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".jpg": "image/jpeg"}
+
+
+# ---- argument types and checks ------------------------------------------------------------------
+def frame_range(text: str) -> tuple[int, int]:
+    """``--frames A:B`` (B excluded) as (A, B); UserError if it is not one."""
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise UserError(f"--frames {text}: expected A:B (frame numbers, B excluded)") from None
+    if not 0 <= a < b:
+        raise UserError(f"--frames {text}: expected 0 <= A < B")
+    return a, b
+
+
+def output_file(path: str | Path, flag: str, suffixes: tuple[str, ...]) -> Path:
+    """``path`` if a file of one of ``suffixes`` can be written there (its directory exists and is
+    writable); else a one-line UserError naming ``flag``."""
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise UserError(f"{flag} {p}: expected a file name ending in {', '.join(suffixes)}")
+    if p.is_dir():
+        raise UserError(f"{flag} {p}: is a directory")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UserError(f"{flag} {p}: no such directory {parent}")
+    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UserError(f"{flag} {p}: not writable")
+    return p
+
+
+# ---- the trace ------------------------------------------------------------------------------------
+def read_trace(directory: Path) -> pa.Table:
+    """The run's trace.parquet; UserError for a missing run, a run without a trace or a bad file."""
+    from netsim.report import _no_trace_advice
+
+    if not directory.is_dir():
+        raise UserError(f"{directory}: no such run directory")
+    path = directory / "trace.parquet"
+    if not path.exists():
+        raise UserError(f"{directory}: no trace.parquet ({_no_trace_advice(directory)})")
+    try:
+        return pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise UserError(f"{path}: cannot read ({' '.join(str(exc).split())})") from None
+
+
+def _n_subnets(directory: Path) -> int:
+    import json
+
+    try:
+        return int(json.loads((directory / "run.json").read_text())["n_subnets"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UserError(f"{directory}: no readable run.json (not a finished run directory)") from None
+
+
+def _run_protocols(directory: Path, table: pa.Table) -> list[str]:
+    """The traced protocols in the run's order."""
+    import json
+
+    traced = set(table["protocol"].to_pylist())
+    try:
+        order = list(json.loads((directory / "run.json").read_text()).get("protocols") or [])
+    except (OSError, ValueError):
+        order = []
+    return [p for p in order if p in traced] + sorted(traced - set(order))
+
+
+def _centralised(name: str) -> bool:
+    from analysis.protocol_info import protocol_class
+
+    cls = protocol_class(name)
+    return bool(cls is not None and cls.centralised)
+
+
+def select(
+    directory: Path,
+    table: pa.Table,
+    protocol: str | None = None,
+    lane: int | None = None,
+    subnets: list[int] | None = None,
+    frames: tuple[int, int] | None = None,
+) -> dict:
+    """Check and resolve a chart's choices against the trace: ``{"rows", "protocol", "lane",
+    "subnets", "frames"}`` with the rows of that protocol, lane and subnetworks (all frames).
+    Defaults: the first traced protocol (a centralised one if any), the first traced lane,
+    subnetworks 0 and 1, the trace's first frame. UserError names the flag of a bad choice."""
+    import pyarrow.compute as pc
+
+    protocols = _run_protocols(directory, table)
+    if not protocols:
+        raise UserError(f"{directory}: trace.parquet holds no rows (run with --trace)")
+    if protocol is None:
+        protocol = next((p for p in protocols if _centralised(p)), protocols[0])
+    elif protocol not in protocols:
+        raise UserError(f"--protocol {protocol}: not in the trace (traced protocols: {', '.join(protocols)})")
+    table = table.filter(pc.equal(table["protocol"], protocol))
+    lanes = sorted(set(table["lane"].to_pylist()))
+    if lane is None:
+        lane = lanes[0]
+    elif lane not in lanes:
+        raise UserError(f"--lane {lane}: not a traced lane (traced lanes: {', '.join(map(str, lanes))})")
+    table = table.filter(pc.equal(table["lane"], lane))
+    n = _n_subnets(directory)
+    if subnets is None:
+        subnets = list(range(min(n, 2)))
+    bad = [s for s in subnets if s >= n]
+    if bad:
+        raise UserError(f"--subnet {bad[0]}: no such subnetwork (the run has N = {n}: 0..{n - 1})")
+    first, last = int(pc.min(table["frame"]).as_py()), int(pc.max(table["frame"]).as_py())
+    if frames is None:
+        frames = (first, first + 1)
+    if frames[0] < first or frames[1] - 1 > last:
+        raise UserError(f"--frames {frames[0]}:{frames[1]}: outside the trace (frames {first}..{last})")
+    table = table.filter(pc.is_in(table["subnet"], value_set=pa.array(subnets, pa.int32())))
+    return {"rows": table.to_pylist(), "protocol": protocol, "lane": lane, "subnets": subnets, "frames": frames}
+
+
+def _chart_title(directory: Path, sel: dict) -> str:
+    a, b = sel["frames"]
+    subs = ",".join(map(str, sel["subnets"]))
+    return f"{directory.name}: {sel['protocol']}, episode {sel['lane']}, frames {a}:{b}, subnetworks {subs}"
+
+
+def chart_figure(directory: Path, sel: dict):
+    """The message sequence chart of a :func:`select` result (a matplotlib Figure)."""
+    from analysis import msc
+
+    return msc.draw_chart(
+        sel["rows"], sel["subnets"], sel["frames"], _chart_title(directory, sel), parent=_centralised(sel["protocol"])
+    )
+
+
+def write_trace_chart(
+    directory: Path, out: str, frames: str | None = None, subnets=None, lane=None, protocol=None
+) -> Path:
+    """``netsim trace RUN --chart FILE``: the message sequence chart (.svg, .png or .pdf)."""
+    from analysis import msc
+
+    path = output_file(out, "--chart", (".svg", ".png", ".pdf"))
+    table = read_trace(directory)
+    sel = select(directory, table, protocol, lane, subnets, frame_range(frames) if frames else None)
+    title = _chart_title(directory, sel)
+    return msc.write_chart(
+        sel["rows"], path, sel["subnets"], sel["frames"], title, parent=_centralised(sel["protocol"])
+    )
+
+
+# ---- the deployment map -------------------------------------------------------------------------
+def _scenario(directory: Path):
+    import yaml
+
+    from netsim import config
+
+    try:
+        data = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
+    return config.build(data, str(directory / "scenario.yaml"))
+
+
+def map_frames(directory: Path, table: pa.Table, protocol: str, episode: int, frames: list[int]) -> list:
+    """The :class:`analysis.deployment_map.MapFrame` of ``episode`` at each of ``frames``: positions
+    and UL gains (mean over sub-bands and blocks) of the rebuilt world, sub-bands of ``protocol``'s
+    tx rows of that frame in the trace."""
+    import pyarrow.compute as pc
+
+    from analysis.deployment_map import MapFrame
+    from netsim.world.world import World
+
+    sc = _scenario(directory)
+    rows = table.filter(
+        pc.and_(
+            pc.and_(pc.equal(table["protocol"], protocol), pc.equal(table["lane"], episode)),
+            pc.and_(
+                pc.equal(table["event"], "tx"), pc.is_in(table["kind"], value_set=pa.array(["UL_DATA", "DL_CONTROL"]))
+            ),
+        )
+    ).to_pylist()
+    n, n_sub = sc.deployment.n_subnets, sc.radio.n_subbands
+    world = World(sc, [episode])
+    wanted, out = set(frames), []
+    for f in range(max(frames) + 1):
+        world.advance()
+        if f not in wanted:
+            continue
+        sub = np.zeros((n, n_sub), bool)
+        for kind in ("DL_CONTROL", "UL_DATA"):  # UL_DATA last: it wins where both exist
+            for r in rows:
+                if r["frame"] == f and r["kind"] == kind and r["subbands"]:
+                    sub[r["subnet"]] = [c == "1" for c in r["subbands"]]
+        gain = world.gain_ul[0].mean(axis=(2, 3))
+        out.append(MapFrame(world.ap[0].copy(), world.sensor[0].copy(), world.actuator[0].copy(), gain, sub, f))
+    return out
+
+
+def write_run_map(
+    directory: Path,
+    out: str | None = None,
+    frame: int | None = None,
+    frames: str | None = None,
+    lane=None,
+    protocol=None,
+    threshold_db: float = -10.0,
+) -> Path:
+    """``netsim map RUN``: the map of one frame (.svg, .png, .pdf; default RUN/map.svg) or, with
+    ``--frames A:B``, an animation over those frames (.gif or .html; default RUN/map.gif)."""
+    from analysis import deployment_map
+
+    animate = frames is not None
+    if animate and frame is not None:
+        raise UserError("--frame and --frames: give one of them")
+    default = "map.gif" if animate else "map.svg"
+    suffixes = (".gif", ".html") if animate else (".svg", ".png", ".pdf")
+    path = output_file(out or directory / default, "--out", suffixes)
+    table = read_trace(directory)
+    span = frame_range(frames) if frames else None
+    if frame is not None:
+        span = (frame, frame + 1)
+    sel = select(directory, table, protocol, lane, None, span)
+    wanted = list(range(*sel["frames"]))
+    hall = _scenario(directory).deployment.factory_size_m
+    maps = map_frames(directory, table, sel["protocol"], sel["lane"], wanted)
+    if animate:
+        return deployment_map.write_animation(path, maps, threshold_db, hall)
+    return deployment_map.write_map(path, maps[0], threshold_db, hall)
+
+
+# ---- the page ----------------------------------------------------------------------------------
+def _data_uri(data: bytes, mime: str) -> str:
+    return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def _figure_uri(fig, fmt: str = "svg") -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=110)
+    return _data_uri(buf.getvalue(), FIGURE_SUFFIXES[f".{fmt}"])
+
+
+def _html_table(rows: list[dict], columns) -> str:
+    from analysis.tables import format_value
+
+    cols = [(c, c) if isinstance(c, str) else (c[0], c[1]) for c in columns]
+    head = "".join(f"<th>{html.escape(h)}</th>" for _, h in cols)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(format_value(r.get(k)))}</td>" for k, _ in cols) + "</tr>" for r in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def run_figures(directory: Path, page: Path) -> list[Path]:
+    """Every figure of the run: RUN/figures/** and the images at the run's top level (not the page)."""
+    found = sorted(p for p in (directory / "figures").rglob("*") if p.suffix.lower() in FIGURE_SUFFIXES)
+    found += sorted(p for p in directory.glob("*") if p.suffix.lower() in FIGURE_SUFFIXES and p != page)
+    return [p for p in found if p.is_file()]
+
+
+def _figure_block(title: str, uri: str, kind: str) -> str:
+    return (
+        f'<figure class="fig" data-kind="{kind}"><img src="{uri}" alt="{html.escape(title)}">'
+        f"<figcaption>{html.escape(title)}</figcaption></figure>"
+    )
+
+
+def _trace_section(directory: Path) -> str:
+    """The MSC and the map of the first traced episode, or why there are none."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from analysis import deployment_map
+
+    if not (directory / "trace.parquet").exists():
+        return (
+            '<p class="note" id="no-trace">This run has no trace (run it with <code>--trace</code>): '
+            "no message sequence chart and no deployment map.</p>"
+        )
+    table = read_trace(directory)
+    first = int(min(table["frame"].to_pylist()))
+    last = int(max(table["frame"].to_pylist()))
+    sel = select(directory, table, frames=(first, min(first + 2, last + 1)))
+    parts = [_figure_block(_chart_title(directory, sel), _figure_uri(chart_figure(directory, sel)), "msc")]
+    hall = _scenario(directory).deployment.factory_size_m
+    frame = map_frames(directory, table, sel["protocol"], sel["lane"], [first])[0]
+    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    deployment_map.draw_map(fig.add_subplot(), frame, hall_m=hall)
+    title = f"deployment map: episode {sel['lane']}, frame {first}, sub-bands of {sel['protocol']}"
+    parts.append(_figure_block(title, _figure_uri(fig), "map"))
+    cmd = f"netsim trace {directory} --chart msc.svg --frames A:B --subnet 0,1 --protocol {sel['protocol']}"
+    parts.append(
+        f"<p>Other frames, subnetworks or protocols: <code>{html.escape(cmd)}</code>, "
+        f"<code>netsim map {html.escape(str(directory))} --frame F</code>.</p>"
+    )
+    return "\n".join(parts)
+
+
+_STYLE = """
+body { font-family: sans-serif; margin: 1.5em; max-width: 1200px; }
+table { border-collapse: collapse; font-size: 0.8em; margin-bottom: 1em; }
+td, th { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
+th { background: #eee; }
+pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
+figure.fig img { max-width: 100%; border: 1px solid #ddd; }
+.note { color: #844; }
+"""
+
+
+def write_page(directory: Path, out: str | None = None) -> Path:
+    """``netsim view RUN``: RUN/report.html (or ``out``), one file with everything inlined."""
+    from netsim import files
+    from netsim.report import COLUMNS, report_rows
+
+    if not directory.is_dir():
+        raise UserError(f"{directory}: no such run directory")
+    page = output_file(out or directory / PAGE, "--out", (".html", ".htm"))
+    rows = report_rows(directory)  # UserError for a directory that is not a finished run
+    try:
+        scenario = (directory / "scenario.yaml").read_text()
+    except (OSError, UnicodeDecodeError):
+        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
+    figures = [
+        _figure_block(
+            str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
+        )
+        for p in run_figures(directory, page)
+    ]
+    here = page.parent
+    parquet = sorted(directory.glob("*.parquet"))
+    links = "".join(
+        f'<li><a href="{html.escape(Path(os.path.relpath(p, here)).as_posix())}">{html.escape(p.name)}</a></li>'
+        for p in parquet
+    )
+    plants = Path(os.path.relpath(directory / "plants.parquet", Path.cwd())).as_posix()
+    snippet = (
+        "import pyarrow.parquet as pq\nimport pyarrow.compute as pc\n\n"
+        f'plants = pq.read_table("{plants}")  # protocol, episode, subnet, cost, ...\n'
+        'cadic = plants.filter(pc.equal(plants["protocol"], "cadic"))\n'
+        'print(pc.quantile(cadic["cost"], q=[0.5, 0.99, 0.999]))\n'
+    )
+    no_figs = (
+        "" if figures else '<p class="note" id="no-figures">No figures in figures/ (netsim plot RUN draws them).</p>'
+    )
+    body = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>netsim run {html.escape(directory.name)}</title>
+<link rel="icon" href="data:,"><style>{_STYLE}</style></head>
+<body>
+<h1>netsim run {html.escape(directory.name)}</h1>
+<h2>Control cost and packet error rates</h2>
+{_html_table(rows["control"], COLUMNS["control"])}
+<h2>Execution overhead (counted from the message trace)</h2>
+{_html_table(rows["overhead"], COLUMNS["overhead"])}
+<h2>Figures</h2>
+{no_figs}{"".join(figures)}
+<h2>Message sequence chart and deployment map</h2>
+{_trace_section(directory)}
+<h2>Scenario</h2>
+<pre id="scenario">{html.escape(scenario)}</pre>
+<h2>Data</h2>
+<ul>{links}</ul>
+<p>Loading them (pyarrow is installed with netsim):</p>
+<pre id="snippet">{html.escape(snippet)}</pre>
+</body></html>
+"""
+    return files.atomic_write(page, body)
