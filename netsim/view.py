@@ -319,6 +319,13 @@ def _trace_section(directory: Path) -> str:
     return "\n".join(parts)
 
 
+def _trace_or_why(directory: Path) -> str:
+    try:
+        return _trace_section(directory)
+    except UserError as exc:  # e.g. a trace without rows: the page says why instead of failing
+        return f'<p class="note" id="no-trace">No chart: {html.escape(str(exc))}</p>'
+
+
 _STYLE = """
 body { font-family: sans-serif; margin: 1.5em; max-width: 1200px; }
 table { border-collapse: collapse; font-size: 0.8em; margin-bottom: 1em; }
@@ -355,7 +362,7 @@ def write_page(directory: Path, out: str | None = None) -> Path:
         f'<li><a href="{html.escape(Path(os.path.relpath(p, here)).as_posix())}">{html.escape(p.name)}</a></li>'
         for p in parquet
     )
-    plants = Path(os.path.relpath(directory / "plants.parquet", Path.cwd())).as_posix()
+    plants = (directory / "plants.parquet").as_posix()  # as the run was named on the command line
     snippet = (
         "import pyarrow.parquet as pq\nimport pyarrow.compute as pc\n\n"
         f'plants = pq.read_table("{plants}")  # protocol, episode, subnet, cost, ...\n'
@@ -377,7 +384,7 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <h2>Figures</h2>
 {no_figs}{"".join(figures)}
 <h2>Message sequence chart and deployment map</h2>
-{_trace_section(directory)}
+{_trace_or_why(directory)}
 <h2>Scenario</h2>
 <pre id="scenario">{html.escape(scenario)}</pre>
 <h2>Data</h2>
