@@ -114,6 +114,7 @@ def draw_map(ax, frame: MapFrame, threshold_db: float = -10.0, hall_m: float | N
         ax.plot(
             [], [], marker="o", linestyle="", color=_SUBBAND_COLOURS[l % len(_SUBBAND_COLOURS)], label=f"sub-band {l}"
         )
+    ax.plot([], [], marker="o", linestyle="", markerfacecolor="white", color="black", label="no tx this frame")
     ax.plot([], [], color="tab:red", label=f"ISR > {threshold_db:g} dB")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     ax.set_xlim(-0.02 * size, size * 1.02)

@@ -138,3 +138,18 @@ def test_printing_several_subnetworks(run, capsys):
     n = len(trace_rows(run, "sisa", (0, 1), (0, 1), ("tx", "rx", "drop", "sense")))
     n += len(trace_rows(run, "cadic", (0, 1), (0, 1), ("tx", "rx", "drop", "sense")))
     assert len(lines) - 1 == n
+
+
+def test_arrow_geometry_and_time_axis():
+    import numpy as np
+
+    rows = [_row("tx", 1, 1050), _row("drop", 1, 1150), _row("sense", -1, 1150, "RSSI_SENSE", "ap0", "")]
+    ax = msc.draw_chart(rows, [0], (1, 2)).axes[0]
+    (arrow,) = [p for p in ax.patches if p.get_gid() == "msg-1"]
+    assert arrow._posA_posB == [(0, 1050.0), (1, 1150.0)]  # sensor0 at tx -> ap0 at the loss
+    (cross,) = [ln for ln in ax.lines if ln.get_gid() == "lost-1"]
+    assert list(cross.get_xdata()) == [1] and list(cross.get_ydata()) == [1150.0]
+    assert [ln.get_gid() for ln in ax.lines].count("sense-0") == 1
+    t = np.array([0, 25, 50, 149, 150, 851, 999, 1000, 2500])
+    np.testing.assert_allclose(msc._time(msc._drawn(t)), t)
+    assert np.all(np.diff(msc._drawn(np.arange(0, 3001))) > 0)  # time keeps running downward
