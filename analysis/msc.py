@@ -4,7 +4,8 @@ Time runs downward (µs), one lifeline per node (``sensor<n>``, ``ap<n>``, ``act
 subnetwork, then ``parent`` and any other node a message names). Each message of the trace rows
 (docs/MODEL.md §8: ``tx``, ``rx``, ``drop`` rows sharing a ``msg_id``) is one arrow from its source at
 its ``tx`` tick to its destination at its ``rx`` tick, labelled with its kind; a lost one (``drop``)
-ends in a cross (at the destination for a radio loss, half-way for a transport link's loss); a
+ends in a cross (at the destination for a radio loss; for a transport link's loss half a lifeline
+from the destination when the link reaches it, else from the source); a
 message that is never resolved (GRANT, a reference signal) is drawn dashed at its send tick (a
 broadcast, ``dst`` ``*``, across the chart); one still on its way when the run ended runs to the
 chart's bottom. Sensing operations (``sense`` rows) are marks on the AP's lifeline; frame boundaries
@@ -48,7 +49,7 @@ _KIND_COLOUR = {
 @dataclass
 class Arrow:
     """One message: ``t0``/``t1`` µs (send, arrival or loss), ``outcome`` one of delivered, lost,
-    instant, pending; ``on_link`` True when it was lost on a transport link (not on the air)."""
+    instant, pending; ``link`` the transport link it was lost on ("" on the air or when not lost)."""
 
     msg_id: int
     kind: str
@@ -57,7 +58,7 @@ class Arrow:
     t0: int
     t1: int
     outcome: str
-    on_link: bool = False
+    link: str = ""
 
 
 def arrows(rows: Iterable[Mapping]) -> list[Arrow]:
@@ -80,8 +81,8 @@ def arrows(rows: Iterable[Mapping]) -> list[Arrow]:
         else:
             outcome = "instant" if tx["kind"] in _INSTANT or tx["dst"] == "*" else "pending"
             t1 = int(tx["tick"])
-        on_link = "drop" in ev and bool(ev["drop"].get("link"))
-        out.append(Arrow(mid, tx["kind"], tx["src"], tx["dst"], int(tx["tick"]), t1, outcome, on_link))
+        link = (ev["drop"].get("link") or "") if "drop" in ev else ""
+        out.append(Arrow(mid, tx["kind"], tx["src"], tx["dst"], int(tx["tick"]), t1, outcome, link))
     out.sort(key=lambda a: (a.t0, a.msg_id))
     return out
 
@@ -120,6 +121,8 @@ def _time(d):
 
 def _staggered(t: float, k: int, n: int) -> float:
     """The time drawn for the k-th of n items at tick ``t``: spread downwards, within t's phase."""
+    if k == 0:
+        return float(t)
     r = t % FRAME_US
     nxt = t - r + _KNOTS_US[np.searchsorted(_KNOTS_US, r, side="right")]
     room = float(_drawn(nxt) - _drawn(t)) * 0.8
@@ -210,13 +213,16 @@ def draw_chart(
             xd: float = x[m.dst]
         else:  # a broadcast ("*"): across the chart, away from its source
             xd = len(names) - 1 if xs < (len(names) - 1) / 2 else 0
-        if m.outcome == "lost" and m.on_link:
-            xd = (xs + xd) / 2
+        if m.outcome == "lost" and m.link and xd != xs:  # between two lifelines: near the link's end
+            side = 1.0 if xd > xs else -1.0
+            xd = xd - side / 2 if m.dst in m.link.split("-") else xs + side / 2
         if m.outcome == "instant":
             y_end = float(_time(_drawn(y_start) + _STAGGER))
         elif m.outcome == "pending":
             y_end = bottom
         else:
+            if m.t1 > m.t0:  # a spread start stays in the first quarter of the arrow (it leaves before it arrives)
+                y_start = min(y_start, float(_time(_drawn(m.t0) + 0.25 * (_drawn(m.t1) - _drawn(m.t0)))))
             y_end = max(_staggered(m.t1, min(k, n_at.get(m.t1, 1)), n_at.get(m.t1, 1)), y_start)
         x0, y0, x1, y1 = _clip(xs, y_start, xd, y_end, top, bottom)
         colour = _KIND_COLOUR.get(m.kind, "black")

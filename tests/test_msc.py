@@ -89,13 +89,13 @@ def test_arrows_from_rows():
         _row("drop", 5, 700, "CHANNEL_REPORT", "ap0", "parent", link="ap0-parent"),
         _row("rx", 6, 1000, "CHANNEL_REPORT", "ap0", "parent"),  # sent before the rows: no arrow
     ]
-    got = {a.msg_id: (a.t0, a.t1, a.outcome, a.on_link) for a in msc.arrows(rows)}
+    got = {a.msg_id: (a.t0, a.t1, a.outcome, a.link) for a in msc.arrows(rows)}
     assert got == {
-        1: (50, 150, "delivered", False),
-        2: (50, 150, "lost", False),
-        3: (0, 0, "instant", False),
-        4: (1000, 1000, "pending", False),
-        5: (150, 700, "lost", True),
+        1: (50, 150, "delivered", ""),
+        2: (50, 150, "lost", ""),
+        3: (0, 0, "instant", ""),
+        4: (1000, 1000, "pending", ""),
+        5: (150, 700, "lost", "ap0-parent"),
     }
     assert msc.lifelines([0], ["ap0", "*", "sw1", "parent"]) == ["sensor0", "ap0", "act0", "parent", "sw1"]
 
@@ -150,6 +150,11 @@ def test_arrow_geometry_and_time_axis():
     (cross,) = [ln for ln in ax.lines if ln.get_gid() == "lost-1"]
     assert list(cross.get_xdata()) == [1] and list(cross.get_ydata()) == [1150.0]
     assert [ln.get_gid() for ln in ax.lines].count("sense-0") == 1
+    link = [_row("tx", 2, 150, "CHANNEL_REPORT", "ap0", "parent"), _row("drop", 2, 500, "CHANNEL_REPORT", "ap0",
+            "parent", link="sw0-parent")]  # fmt: skip
+    ax = msc.draw_chart(link, [0], (0, 1), parent=True).axes[0]  # lifelines sensor0 ap0 act0 parent
+    (cross,) = [ln for ln in ax.lines if ln.get_gid() == "lost-2"]
+    assert list(cross.get_xdata()) == [2.5] and list(cross.get_ydata()) == [500.0]
     t = np.array([0, 25, 50, 149, 150, 851, 999, 1000, 2500])
     np.testing.assert_allclose(msc._time(msc._drawn(t)), t)
     assert np.all(np.diff(msc._drawn(np.arange(0, 3001))) > 0)  # time keeps running downward
