@@ -11,9 +11,11 @@ trace's UL_DATA (else DL_CONTROL) tx rows of the frame.
 from __future__ import annotations
 
 import base64
+import contextlib
 import html
 import io
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +54,15 @@ def output_file(path: str | Path, flag: str, suffixes: tuple[str, ...]) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise UserError(f"{flag} {p}: not writable")
     return p
+
+
+@contextlib.contextmanager
+def _writing(path: Path, flag: str) -> Iterator[None]:
+    """An OSError while the body writes ``path`` becomes a one-line UserError naming ``flag``."""
+    try:
+        yield
+    except OSError as exc:
+        raise UserError(f"{flag} {path}: cannot write ({exc.strerror or exc})") from None
 
 
 # ---- the trace ------------------------------------------------------------------------------------
@@ -166,9 +177,10 @@ def write_trace_chart(
     table = read_trace(directory)
     sel = select(directory, table, protocol, lane, subnets, frame_range(frames) if frames else None)
     title = _chart_title(directory, sel)
-    return msc.write_chart(
-        sel["rows"], path, sel["subnets"], sel["frames"], title, parent=_centralised(sel["protocol"])
-    )
+    with _writing(path, "--chart"):
+        return msc.write_chart(
+            sel["rows"], path, sel["subnets"], sel["frames"], title, parent=_centralised(sel["protocol"])
+        )
 
 
 # ---- the deployment map -------------------------------------------------------------------------
@@ -246,9 +258,10 @@ def write_run_map(
     wanted = list(range(*sel["frames"]))
     hall = _scenario(directory).deployment.factory_size_m
     maps = map_frames(directory, table, sel["protocol"], sel["lane"], wanted)
-    if animate:
-        return deployment_map.write_animation(path, maps, threshold_db, hall)
-    return deployment_map.write_map(path, maps[0], threshold_db, hall)
+    with _writing(path, "--out"):
+        if animate:
+            return deployment_map.write_animation(path, maps, threshold_db, hall)
+        return deployment_map.write_map(path, maps[0], threshold_db, hall)
 
 
 # ---- the page ----------------------------------------------------------------------------------
@@ -393,4 +406,5 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <pre id="snippet">{html.escape(snippet)}</pre>
 </body></html>
 """
-    return files.atomic_write(page, body)
+    with _writing(page, "--out"):
+        return files.atomic_write(page, body)

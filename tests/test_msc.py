@@ -123,6 +123,7 @@ def test_bad_input_is_one_line_and_exit_2(run, tmp_path, capsys):
     _fails(["trace", str(run), "--chart", str(tmp_path / "no" / "c.svg")], capsys, "--chart")
     _fails(["trace", str(run), "--chart", str(tmp_path)], capsys, "--chart")
     _fails(["trace", str(run), "--chart", str(tmp_path / "c.txt")], capsys, "--chart")
+    _fails(["trace", str(run), "--chart", "/proc/msc.svg"], capsys, "--chart /proc/msc.svg")  # unwritable, even as root
     bare = tmp_path / "bare"
     bare.mkdir()
     for name in ("run.json", "scenario.yaml", "plants.parquet"):

@@ -98,6 +98,7 @@ def test_view_bad_input(runs, tmp_path, capsys):
         ([str(tmp_path)], "not a finished run directory"),
         ([str(runs / "plain"), "--out", str(tmp_path / "no" / "r.html")], "--out"),
         ([str(runs / "plain"), "--out", str(tmp_path / "r.txt")], "--out"),
+        ([str(runs / "plain"), "--out", "/proc/r.html"], "--out /proc/r.html"),
     ):
         assert main(["view", *argv]) == 2
         err = capsys.readouterr().err.strip()
