@@ -95,9 +95,9 @@ def cmd_trace(args) -> int:
     from netsim.report import print_trace
 
     if args.chart:
-        from netsim import view
+        from netsim import charts
 
-        print(view.write_trace_chart(Path(args.dir), args.chart, args.frames, args.subnet, args.lane, args.protocol))
+        print(charts.write_trace_chart(Path(args.dir), args.chart, args.frames, args.subnet, args.lane, args.protocol))
         return 0
     print_trace(
         Path(args.dir),
@@ -113,10 +113,10 @@ def cmd_trace(args) -> int:
 
 
 def cmd_map(args) -> int:
-    from netsim import view
+    from netsim import charts
 
     d = Path(args.dir)
-    print(view.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
+    print(charts.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
     return 0
 
 

@@ -1,267 +1,23 @@
-"""Seeing a run: the message sequence chart of its trace (``netsim trace RUN --chart FILE``), the
-deployment map of a traced episode (``netsim map RUN``) and one self-contained HTML page
-(``netsim view RUN`` -> RUN/report.html).
-
-The map's positions and gains are not in the trace: the episode's world is rebuilt from the run's
-stored scenario and seed (each episode draws from its own streams, netsim/rng.py, so
-``World(scenario, [episode])`` is the world that episode had in its batch); its sub-bands are the
-trace's UL_DATA (else DL_CONTROL) tx rows of the frame.
+"""``netsim view RUN`` -> RUN/report.html: one self-contained page of a run (images inlined as data
+URIs, no network): the summary and overhead tables (netsim/report.py's builders), every figure of the
+run, the message sequence chart and the deployment map of its first traced episode
+(netsim/charts.py), the scenario, relative links to its Parquet files and a loading snippet.
 """
 
 from __future__ import annotations
 
 import base64
-import contextlib
 import html
 import io
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
-
+from netsim.charts import chart_figure, map_frames, output_file, read_trace, scenario_of, select, writing
+from netsim.charts import chart_title as _chart_title
 from netsim.errors import UserError
 
 PAGE = "report.html"
 FIGURE_SUFFIXES = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".jpg": "image/jpeg"}
-
-
-# ---- argument types and checks ------------------------------------------------------------------
-def frame_range(text: str) -> tuple[int, int]:
-    """``--frames A:B`` (B excluded) as (A, B); UserError if it is not one."""
-    try:
-        a, b = (int(x) for x in text.split(":"))
-    except ValueError:
-        raise UserError(f"--frames {text}: expected A:B (frame numbers, B excluded)") from None
-    if not 0 <= a < b:
-        raise UserError(f"--frames {text}: expected 0 <= A < B")
-    return a, b
-
-
-def output_file(path: str | Path, flag: str, suffixes: tuple[str, ...]) -> Path:
-    """``path`` if a file of one of ``suffixes`` can be written there (its directory exists and is
-    writable); else a one-line UserError naming ``flag``."""
-    p = Path(path)
-    if p.suffix.lower() not in suffixes:
-        raise UserError(f"{flag} {p}: expected a file name ending in {', '.join(suffixes)}")
-    if p.is_dir():
-        raise UserError(f"{flag} {p}: is a directory")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"{flag} {p}: no such directory {parent}")
-    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise UserError(f"{flag} {p}: not writable")
-    return p
-
-
-@contextlib.contextmanager
-def _writing(path: Path, flag: str) -> Iterator[None]:
-    """An OSError while the body writes ``path`` becomes a one-line UserError naming ``flag``."""
-    try:
-        yield
-    except OSError as exc:
-        raise UserError(f"{flag} {path}: cannot write ({exc.strerror or exc})") from None
-
-
-# ---- the trace ------------------------------------------------------------------------------------
-def read_trace(directory: Path) -> pa.Table:
-    """The run's trace.parquet; UserError for a missing run, a run without a trace or a bad file."""
-    from netsim.report import _no_trace_advice
-
-    if not directory.is_dir():
-        raise UserError(f"{directory}: no such run directory")
-    path = directory / "trace.parquet"
-    if not path.exists():
-        raise UserError(f"{directory}: no trace.parquet ({_no_trace_advice(directory)})")
-    try:
-        return pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise UserError(f"{path}: cannot read ({' '.join(str(exc).split())})") from None
-
-
-def _n_subnets(directory: Path) -> int:
-    import json
-
-    try:
-        return int(json.loads((directory / "run.json").read_text())["n_subnets"])
-    except (OSError, ValueError, KeyError, TypeError):
-        raise UserError(f"{directory}: no readable run.json (not a finished run directory)") from None
-
-
-def _run_protocols(directory: Path, table: pa.Table) -> list[str]:
-    """The traced protocols in the run's order."""
-    import json
-
-    traced = set(table["protocol"].to_pylist())
-    try:
-        order = list(json.loads((directory / "run.json").read_text()).get("protocols") or [])
-    except (OSError, ValueError):
-        order = []
-    return [p for p in order if p in traced] + sorted(traced - set(order))
-
-
-def _centralised(name: str) -> bool:
-    from analysis.protocol_info import protocol_class
-
-    cls = protocol_class(name)
-    return bool(cls is not None and cls.centralised)
-
-
-def select(
-    directory: Path,
-    table: pa.Table,
-    protocol: str | None = None,
-    lane: int | None = None,
-    subnets: list[int] | None = None,
-    frames: tuple[int, int] | None = None,
-) -> dict:
-    """Check and resolve a chart's choices against the trace: ``{"rows", "protocol", "lane",
-    "subnets", "frames"}`` with the rows of that protocol, lane and subnetworks (all frames).
-    Defaults: the first traced protocol (a centralised one if any), the first traced lane,
-    subnetworks 0 and 1, the trace's first frame. UserError names the flag of a bad choice."""
-    import pyarrow.compute as pc
-
-    protocols = _run_protocols(directory, table)
-    if not protocols:
-        raise UserError(f"{directory}: trace.parquet holds no rows (run with --trace)")
-    if protocol is None:
-        protocol = next((p for p in protocols if _centralised(p)), protocols[0])
-    elif protocol not in protocols:
-        raise UserError(f"--protocol {protocol}: not in the trace (traced protocols: {', '.join(protocols)})")
-    table = table.filter(pc.equal(table["protocol"], protocol))
-    lanes = sorted(set(table["lane"].to_pylist()))
-    if lane is None:
-        lane = lanes[0]
-    elif lane not in lanes:
-        raise UserError(f"--lane {lane}: not a traced lane (traced lanes: {', '.join(map(str, lanes))})")
-    table = table.filter(pc.equal(table["lane"], lane))
-    n = _n_subnets(directory)
-    if subnets is None:
-        subnets = list(range(min(n, 2)))
-    bad = [s for s in subnets if s >= n]
-    if bad:
-        raise UserError(f"--subnet {bad[0]}: no such subnetwork (the run has N = {n}: 0..{n - 1})")
-    first, last = int(pc.min(table["frame"]).as_py()), int(pc.max(table["frame"]).as_py())
-    if frames is None:
-        frames = (first, first + 1)
-    if frames[0] < first or frames[1] - 1 > last:
-        raise UserError(f"--frames {frames[0]}:{frames[1]}: outside the trace (frames {first}..{last})")
-    table = table.filter(pc.is_in(table["subnet"], value_set=pa.array(subnets, pa.int32())))
-    return {"rows": table.to_pylist(), "protocol": protocol, "lane": lane, "subnets": subnets, "frames": frames}
-
-
-def _chart_title(directory: Path, sel: dict) -> str:
-    a, b = sel["frames"]
-    subs = ",".join(map(str, sel["subnets"]))
-    return f"{directory.name}: {sel['protocol']}, episode {sel['lane']}, frames {a}:{b}, subnetworks {subs}"
-
-
-def chart_figure(directory: Path, sel: dict):
-    """The message sequence chart of a :func:`select` result (a matplotlib Figure)."""
-    from analysis import msc
-
-    return msc.draw_chart(
-        sel["rows"], sel["subnets"], sel["frames"], _chart_title(directory, sel), parent=_centralised(sel["protocol"])
-    )
-
-
-def write_trace_chart(
-    directory: Path, out: str, frames: str | None = None, subnets=None, lane=None, protocol=None
-) -> Path:
-    """``netsim trace RUN --chart FILE``: the message sequence chart (.svg, .png or .pdf)."""
-    from analysis import msc
-
-    path = output_file(out, "--chart", (".svg", ".png", ".pdf"))
-    table = read_trace(directory)
-    sel = select(directory, table, protocol, lane, subnets, frame_range(frames) if frames else None)
-    title = _chart_title(directory, sel)
-    with _writing(path, "--chart"):
-        return msc.write_chart(
-            sel["rows"], path, sel["subnets"], sel["frames"], title, parent=_centralised(sel["protocol"])
-        )
-
-
-# ---- the deployment map -------------------------------------------------------------------------
-def _scenario(directory: Path):
-    import yaml
-
-    from netsim import config
-
-    try:
-        data = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError, UnicodeDecodeError):
-        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
-    return config.build(data, str(directory / "scenario.yaml"))
-
-
-def map_frames(directory: Path, table: pa.Table, protocol: str, episode: int, frames: list[int]) -> list:
-    """The :class:`analysis.deployment_map.MapFrame` of ``episode`` at each of ``frames``: positions
-    and UL gains (mean over sub-bands and blocks) of the rebuilt world, sub-bands of ``protocol``'s
-    tx rows of that frame in the trace."""
-    import pyarrow.compute as pc
-
-    from analysis.deployment_map import MapFrame
-    from netsim.world.world import World
-
-    sc = _scenario(directory)
-    rows = table.filter(
-        pc.and_(
-            pc.and_(pc.equal(table["protocol"], protocol), pc.equal(table["lane"], episode)),
-            pc.and_(
-                pc.equal(table["event"], "tx"), pc.is_in(table["kind"], value_set=pa.array(["UL_DATA", "DL_CONTROL"]))
-            ),
-        )
-    ).to_pylist()
-    n, n_sub = sc.deployment.n_subnets, sc.radio.n_subbands
-    world = World(sc, [episode])
-    wanted, out = set(frames), []
-    for f in range(max(frames) + 1):
-        world.advance()
-        if f not in wanted:
-            continue
-        sub = np.zeros((n, n_sub), bool)
-        for kind in ("DL_CONTROL", "UL_DATA"):  # UL_DATA last: it wins where both exist
-            for r in rows:
-                if r["frame"] == f and r["kind"] == kind and r["subbands"]:
-                    sub[r["subnet"]] = [c == "1" for c in r["subbands"]]
-        gain = world.gain_ul[0].mean(axis=(2, 3))
-        out.append(MapFrame(world.ap[0].copy(), world.sensor[0].copy(), world.actuator[0].copy(), gain, sub, f))
-    return out
-
-
-def write_run_map(
-    directory: Path,
-    out: str | None = None,
-    frame: int | None = None,
-    frames: str | None = None,
-    lane=None,
-    protocol=None,
-    threshold_db: float = -10.0,
-) -> Path:
-    """``netsim map RUN``: the map of one frame (.svg, .png, .pdf; default RUN/map.svg) or, with
-    ``--frames A:B``, an animation over those frames (.gif or .html; default RUN/map.gif)."""
-    from analysis import deployment_map
-
-    animate = frames is not None
-    if animate and frame is not None:
-        raise UserError("--frame and --frames: give one of them")
-    default = "map.gif" if animate else "map.svg"
-    suffixes = (".gif", ".html") if animate else (".svg", ".png", ".pdf")
-    path = output_file(out or directory / default, "--out", suffixes)
-    table = read_trace(directory)
-    span = frame_range(frames) if frames else None
-    if frame is not None:
-        span = (frame, frame + 1)
-    sel = select(directory, table, protocol, lane, None, span)
-    wanted = list(range(*sel["frames"]))
-    hall = _scenario(directory).deployment.factory_size_m
-    maps = map_frames(directory, table, sel["protocol"], sel["lane"], wanted)
-    with _writing(path, "--out"):
-        if animate:
-            return deployment_map.write_animation(path, maps, threshold_db, hall)
-        return deployment_map.write_map(path, maps[0], threshold_db, hall)
 
 
 # ---- the page ----------------------------------------------------------------------------------
@@ -317,7 +73,7 @@ def _trace_section(directory: Path) -> str:
     last = int(max(table["frame"].to_pylist()))
     sel = select(directory, table, frames=(first, min(first + 2, last + 1)))
     parts = [_figure_block(_chart_title(directory, sel), _figure_uri(chart_figure(directory, sel)), "msc")]
-    hall = _scenario(directory).deployment.factory_size_m
+    hall = scenario_of(directory).deployment.factory_size_m
     frame = map_frames(directory, table, sel["protocol"], sel["lane"], [first])[0]
     fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
@@ -406,5 +162,5 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <pre id="snippet">{html.escape(snippet)}</pre>
 </body></html>
 """
-    with _writing(page, "--out"):
+    with writing(page, "--out"):
         return files.atomic_write(page, body)

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Wedge
 
 from analysis import deployment_map as dm
-from netsim import config, view
+from netsim import charts, config
 from netsim.cli import main
 from netsim.world.world import World
 
@@ -112,8 +112,8 @@ def run(tmp_path_factory):
 
 
 def test_rebuilt_world_is_the_episodes_world_and_subbands_come_from_the_trace(run):
-    table = view.read_trace(run)
-    maps = view.map_frames(run, table, "random", 1, [0, 2])
+    table = charts.read_trace(run)
+    maps = charts.map_frames(run, table, "random", 1, [0, 2])
     sc = config.load(run / "scenario.yaml")
     batch = World(sc, [0, 1])
     for f in range(3):
