@@ -221,6 +221,12 @@ def build_parser() -> argparse.ArgumentParser:
         verb_parser.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an internal error"
         )
+        verb_parser.add_argument(  # every verb, loaded before a scenario is read (netsim/plugins.py)
+            "--plugin",
+            action="append",
+            metavar="PATH",
+            help="a Python file that registers protocols (repeatable; docs/PROTOCOLS.md)",
+        )
     return p
 
 
@@ -235,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         debug = debug or getattr(args, "debug", False)
+        from netsim import plugins
+
+        plugins.load(getattr(args, "plugin", None) or ())  # installed entry points, then --plugin files
         return args.fn(args)
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)

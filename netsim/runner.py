@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config, files
+from netsim import config, files, plugins
 from netsim.engine.message import Kind
 from netsim.errors import UserError
 
@@ -158,12 +158,19 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
 
 
 def run_batch(
-    scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None, trace: bool = False
+    scenario_data: dict,
+    episodes: list[int],
+    protocols: Sequence[str] | None = None,
+    trace: bool = False,
+    plugin_files: Sequence[str] = (),
 ) -> tuple[list[int], dict[str, bytes]]:
     """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
-    (cheap to send between processes and machines)."""
+    (cheap to send between processes and machines). ``plugin_files``: the plugin files the command
+    loaded (netsim.plugins), loaded here first with the installed entry points (a no-op where they are
+    loaded already)."""
     from netsim.engine.simulation import Simulation
 
+    plugins.load(plugin_files)
     sc = config.build(scenario_data)
     sim = Simulation(sc, episodes, protocols, trace=trace)
     return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
@@ -296,6 +303,7 @@ def run(
         resumed = sc.episodes - len(remaining)
         workers = workers or os.cpu_count() or 1
         data = sc.model_dump(mode="json")
+        plugin = (plugins.loaded_files(),) if plugins.loaded_files() else ()  # workers load them first
         mapper = _executor(executor, min(workers, max(len(todo), 1)))
         bar = tqdm(
             total=sc.episodes,
@@ -307,7 +315,7 @@ def run(
             smoothing=0.1,
         )
         try:
-            for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+            for episodes, tables in mapper(run_batch, [(data, b, None, trace, *plugin) for b in todo]):
                 _commit(out, episodes, tables)
                 made.keep()
                 bar.update(len(episodes))

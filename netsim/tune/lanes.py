@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from netsim import config
+from netsim import config, plugins
 from netsim.tune.space import overrides_of
 
 STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction")
@@ -36,12 +36,18 @@ def _with_params(data: dict, params: dict):
 
 
 def evaluate_chunk(
-    scenario_data: dict, protocol: str, episodes: list[int], params: list[dict], engine: str = "lanes"
+    scenario_data: dict,
+    protocol: str,
+    episodes: list[int],
+    params: list[dict],
+    engine: str = "lanes",
+    plugin_files: Sequence[str] = (),
 ) -> tuple[list[int], np.ndarray, np.ndarray]:
     """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, N),
-    failed (B, e, N))."""
+    failed (B, e, N)). ``plugin_files``: loaded first, with the installed entry points (netsim.plugins)."""
     from netsim.engine.simulation import Simulation
 
+    plugins.load(plugin_files)
     sc = config.build(scenario_data)
     B, e, N = len(params), len(episodes), sc.deployment.n_subnets
     if engine == "lanes":
@@ -102,6 +108,7 @@ class Evaluator:
         self.workers = max(1, min(int(workers), self.episodes))
         self.N = sc.deployment.n_subnets
         self.cpu_seconds = 0.0  # summed over the worker tasks
+        self.plugin_files = plugins.loaded_files()  # loaded by each worker task before the protocol is looked up
         self._pool = None
 
     def _get_pool(self):
@@ -117,7 +124,7 @@ class Evaluator:
         cost = np.full((B, E, self.N), np.nan)
         failed = np.zeros((B, E, self.N), bool)
         chunks = episode_chunks(E, B, self.workers)
-        args = [(self.data, self.protocol, chunk, params, self.engine) for chunk in chunks]
+        args = [(self.data, self.protocol, chunk, params, self.engine, self.plugin_files) for chunk in chunks]
         pool = self._get_pool()
         if pool is None:
             outs = (_timed_chunk(*a) for a in args)

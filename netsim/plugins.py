@@ -1,0 +1,145 @@
+"""Protocols from outside the repository (docs/PROTOCOLS.md): the entry points of installed packages
+(group ``netsim.protocols``) and the files named by ``--plugin PATH``.
+
+Each must register at least one protocol in ``protocols.PROTOCOLS`` (the registry is compared before
+and after it is loaded). Loading is idempotent per process: the entry points are loaded once, a file
+once per resolved path. A command loads them before it validates a scenario; the runner's and the
+tuner's worker tasks carry :func:`loaded_files` and call :func:`load` before they look a protocol up
+(a forked worker finds them loaded already; a spawned process or a Dask worker loads them, and finds
+the entry points of the packages installed where it runs).
+
+A bad ``--plugin`` file (missing, not ``.py``, raising on import, registering nothing) is a
+:class:`~netsim.errors.UserError` naming the file; a broken installed entry point is one warning line
+on stderr and is skipped, so that one broken package does not stop every command.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import re
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from netsim.errors import UserError
+
+GROUP = "netsim.protocols"
+
+_files: dict[Path, list[str]] = {}  # resolved path -> the protocol names it registered
+_entry_points: dict[str, list[str]] | None = None  # entry point "name = value" -> names; None: not loaded
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _registry():
+    from protocols import PROTOCOLS
+
+    return PROTOCOLS
+
+
+def _warn(message: str) -> None:
+    print(f"netsim: warning: {message}", file=sys.stderr)
+
+
+def load(paths: Iterable[str | Path] = (), entry_points: bool = True) -> list[str]:
+    """Load the installed entry points (once per process, unless ``entry_points`` is False), then each
+    plugin file of ``paths``. Returns the protocol names registered by this call, in order."""
+    new = load_entry_points() if entry_points else []
+    for p in paths:
+        new += load_file(p)
+    return new
+
+
+def loaded_files() -> list[str]:
+    """The absolute paths of the plugin files loaded in this process, in loading order (what a worker
+    task passes to :func:`load`)."""
+    return [str(p) for p in _files]
+
+
+def load_file(path: str | Path) -> list[str]:
+    """Import the Python file ``path`` as a module of its own; it must register a protocol. Returns the
+    names it registered (empty if that file was loaded already). UserError naming the file otherwise."""
+    p = Path(path).expanduser()
+    flag = f"--plugin {path}"
+    if not p.exists():
+        raise UserError(f"{flag}: no such file")
+    if not p.is_file():
+        raise UserError(f"{flag}: not a file")
+    if p.suffix != ".py":
+        raise UserError(f"{flag}: not a Python file (.py)")
+    key = p.resolve()
+    if key in _files:
+        return []
+    digest = hashlib.sha1(str(key).encode()).hexdigest()[:10]
+    stem = re.sub(r"\W", "_", key.stem)
+    module_name = f"netsim_plugin_{stem}_{digest}"
+    spec = importlib.util.spec_from_file_location(module_name, key)
+    if spec is None or spec.loader is None:  # pragma: no cover - a .py file always has a loader
+        raise UserError(f"{flag}: cannot be imported")
+    module = importlib.util.module_from_spec(spec)
+    loader = spec.loader
+    names = _registering(lambda: loader.exec_module(module), f"{flag}: import failed", module_name, module)
+    if not names:
+        sys.modules.pop(module_name, None)
+        raise UserError(
+            f"{flag}: registers no protocol (decorate a Protocol subclass with @PROTOCOLS.register(NAME); "
+            "see docs/PROTOCOLS.md)"
+        )
+    _files[key] = names
+    return names
+
+
+def _registering(action: Callable[[], object], what: str, module_name: str | None = None, module=None) -> list[str]:
+    """Run ``action`` (an import) and return the protocol names it registered; on an exception undo its
+    registrations and raise UserError(``what: Type: message``)."""
+    registry = _registry()
+    before = set(registry)
+    if module_name is not None:
+        sys.modules[module_name] = module  # dataclasses, pickling and relative lookups need it
+    try:
+        action()
+    except Exception as exc:
+        for name in [n for n in registry.ordered() if n not in before]:
+            registry.unregister(name)
+        if module_name is not None:
+            sys.modules.pop(module_name, None)
+        raise UserError(f"{what}: {type(exc).__name__}: {_one_line(exc)}") from None
+    return [n for n in registry.ordered() if n not in before]
+
+
+def load_entry_points() -> list[str]:
+    """Load every entry point of group ``netsim.protocols`` (once per process). An entry point names a
+    module or an object in one (``lbt = "netsim_lbt"`` or ``"netsim_lbt:Lbt"``); importing it must
+    register a protocol, or its name must be a registered protocol. A broken one is a warning line and
+    is skipped. Returns the names registered now."""
+    global _entry_points
+    if _entry_points is not None:
+        return []
+    _entry_points = {}
+    from importlib.metadata import entry_points
+
+    registry = _registry()
+    new: list[str] = []
+    for ep in entry_points(group=GROUP):
+        dist = getattr(ep, "dist", None)
+        origin = f"{dist.name} {dist.version}" if dist is not None else "an installed package"
+        label = f"entry point {ep.name} = {ep.value} ({origin}, group {GROUP})"
+        try:
+            names = _registering(ep.load, label)
+        except UserError as exc:
+            _warn(f"{exc}; skipped (fix or uninstall that package)")
+            continue
+        if not names and ep.name not in registry:
+            _warn(f"{label} registers no protocol; skipped")
+            continue
+        _entry_points[f"{ep.name} = {ep.value}"] = names
+        new += names
+    return new
+
+
+def loaded_entry_points() -> dict[str, list[str]]:
+    """Entry point ("name = value") -> the protocols it registered, of the entry points loaded so far."""
+    return dict(_entry_points or {})
