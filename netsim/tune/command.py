@@ -30,7 +30,8 @@ from netsim.tune.storage import (
     setup_fingerprint,
 )
 
-PROTOCOL_CHOICES = ("cadic", "cadic_m")
+PROTOCOL_CHOICES = ("cadic", "cadic_m")  # the repository's tunable protocols (a plugin may add a variant)
+TUNED_PARAMS = ("k0", "k1", "thresholds")  # the search space (netsim.tune.space), per lane
 STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a time
 
 
@@ -111,7 +112,12 @@ def add_parser(sub, scenario_args) -> None:
         default="raw",
         help="statistics of the cost (raw, the paper's) or of log10(cost); see below",
     )
-    sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
+    sp.add_argument(
+        "--protocol",
+        default="cadic",
+        help="the policy tuned: cadic (default), cadic_m, or a plugin's protocol that reads protocol.cadic "
+        "and takes k0, k1 and thresholds per lane",
+    )
     sp.add_argument(
         "--trial-batch",
         type=_positive_int,
@@ -135,10 +141,31 @@ def _overrides(args) -> dict:
     return config.command_line_overrides(getattr(args, "set", None), getattr(args, "set_file", None))
 
 
+def check_tunable(name: str) -> str:
+    """``name`` if netsim tune can tune it: a registered protocol that reads ``protocol.cadic`` and takes
+    k0, k1 and thresholds per lane (``lane_param_shapes``: CADIC, CADIC (Modified), a plugin's variant of
+    them); a one-line UserError saying why not otherwise."""
+    from protocols import PROTOCOLS
+
+    if name not in PROTOCOLS:
+        known = ", ".join(PROTOCOLS.names())
+        raise UserError(f"--protocol {name}: unknown protocol (known: {known}; a plugin's needs --plugin FILE)")
+    cls = PROTOCOLS.get(name)
+    if cls.section != "cadic" or any(k not in cls.lane_param_shapes for k in TUNED_PARAMS):
+        reads = f"protocol.{cls.section}" if cls.section else "no parameter section"
+        per_lane = ", ".join(cls.lane_param_shapes) or "none"
+        raise UserError(
+            f"--protocol {name}: nothing to tune: netsim tune searches CADIC's k0, k1 and thresholds "
+            f"(protocol.cadic, given per lane); {name} reads {reads} and takes per lane: {per_lane}"
+        )
+    return name
+
+
 def cmd_tune(args) -> int:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    check_tunable(args.protocol)
     sc = config.load(args.scenario, _overrides(args))
     memory.check(
         sc, args.workers, args.force, lanes=args.episodes, protocols=[args.protocol]
