@@ -157,6 +157,18 @@ def test_spawned_workers_load_the_plugin_files_they_are_given(isolated, lbt_copy
     assert eps == [0, 1] and cost.shape == failed.shape == (1, 2, 3)
 
 
+@pytest.mark.slow  # about 15 s for the cluster; the spawned-pool test above checks the same mechanism
+def test_dask_workers_load_the_plugin(isolated, lbt_copy, tmp_path):
+    """Dask's worker processes are spawned (they inherit no registry): the batches carry the file
+    (without it they fail on the unknown protocol)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        address = cl.scheduler_address.replace("tcp://", "dask://")
+        argv = ["run", str(SCENARIO), "--plugin", str(lbt_copy), "--protocols", "lbt", "--executor", address]
+        assert main([*argv, *TINY, "--out", str(tmp_path / "run")]) == 0
+    assert len(pq.read_table(tmp_path / "run" / "plants.parquet")) == 4 * 4
+
+
 # ------------------------------------------------------------------------------- bad plugin files
 @pytest.mark.parametrize(
     "name, text, words",
