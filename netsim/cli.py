@@ -137,6 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"netsim {_version()}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    p.add_argument("--plugin", action="append", dest="plugin_top", metavar="PATH", help="as VERB --plugin PATH")
     sub = p.add_subparsers(dest="verb", required=True, metavar="VERB", parser_class=_Parser)
 
     def scenario_args(sp, with_run_flags: bool = True) -> None:
@@ -243,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
         debug = debug or getattr(args, "debug", False)
         from netsim import plugins
 
-        plugins.load(getattr(args, "plugin", None) or ())  # installed entry points, then --plugin files
+        files = [*(getattr(args, "plugin_top", None) or ()), *(getattr(args, "plugin", None) or ())]
+        plugins.load(files)  # the installed entry points, then the --plugin files
         return args.fn(args)
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)

@@ -106,7 +106,10 @@ def _registering(action: Callable[[], object], what: str, module_name: str | Non
             registry.unregister(name)
         if module_name is not None:
             sys.modules.pop(module_name, None)
-        raise UserError(f"{what}: {type(exc).__name__}: {_one_line(exc)}") from None
+        reason = f"{type(exc).__name__}: {_one_line(exc)}"
+        if isinstance(exc, ValueError) and str(exc).endswith("registered twice"):
+            reason += " (the name is taken: by netsim, an installed package's entry point or another --plugin)"
+        raise UserError(f"{what}: {reason}") from None
     return [n for n in registry.ordered() if n not in before]
 
 

@@ -194,6 +194,17 @@ def test_a_bad_plugin_file_is_one_line_and_exit_2(isolated, tmp_path, capsys, na
     assert line.startswith(f"netsim: error: --plugin {path}: ") and words in line, line
 
 
+def test_plugin_before_the_verb_and_a_name_taken_twice(isolated, lbt_copy, tmp_path, capsys):
+    assert main(["--plugin", str(lbt_copy), "list", "protocols", "--format", "csv"]) == 0
+    assert "\nlbt,LBT (example)," in capsys.readouterr().out
+    twin = tmp_path / "twin.py"
+    shutil.copy(lbt_copy, twin)
+    assert main(["list", "protocols", "--plugin", str(twin)]) == 2  # lbt_copy is loaded already
+    line = _one_error_line(capsys)
+    assert f"--plugin {twin}: import failed: ValueError: protocol 'lbt' registered twice (the name is taken" in line
+    assert main(["list", "protocols", "--plugin", str(lbt_copy)]) == 0  # the same file again: a no-op
+
+
 def test_a_file_that_raises_after_registering_leaves_nothing_registered(isolated, tmp_path):
     path = tmp_path / "half.py"
     path.write_text(CADIC_VARIANT + "\nraise RuntimeError('half way')\n")
