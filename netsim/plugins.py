@@ -15,12 +15,15 @@ on stderr and is skipped, so that one broken package does not stop every command
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import re
 import sys
+import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import ParamSpec, TypeVar
 
 from netsim.errors import UserError
 
@@ -28,6 +31,9 @@ GROUP = "netsim.protocols"
 
 _files: dict[Path, list[str]] = {}  # resolved path -> the protocol names it registered
 _entry_points: dict[str, list[str]] | None = None  # entry point "name = value" -> names; None: not loaded
+_lock = threading.RLock()
+P = ParamSpec("P")
+T = TypeVar("T")
 
 
 def _one_line(text: object) -> str:
@@ -44,9 +50,22 @@ def _warn(message: str) -> None:
     print(f"netsim: warning: {message}", file=sys.stderr)
 
 
+def _locked(fn: Callable[P, T]) -> Callable[P, T]:
+    """``fn`` under the module's lock (a Dask worker may run several tasks in threads)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> T:
+        with _lock:
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_locked
 def load(paths: Iterable[str | Path] = (), entry_points: bool = True) -> list[str]:
     """Load the installed entry points (once per process, unless ``entry_points`` is False), then each
-    plugin file of ``paths``. Returns the protocol names registered by this call, in order."""
+    plugin file of ``paths``. Returns the protocol names registered by this call, in order. Safe to
+    call from several threads (a Dask worker runs tasks in threads)."""
     new = load_entry_points() if entry_points else []
     for p in paths:
         new += load_file(p)
@@ -59,6 +78,7 @@ def loaded_files() -> list[str]:
     return [str(p) for p in _files]
 
 
+@_locked
 def load_file(path: str | Path) -> list[str]:
     """Import the Python file ``path`` as a module of its own; it must register a protocol. Returns the
     names it registered (empty if that file was loaded already). UserError naming the file otherwise."""
@@ -113,6 +133,7 @@ def _registering(action: Callable[[], object], what: str, module_name: str | Non
     return [n for n in registry.ordered() if n not in before]
 
 
+@_locked
 def load_entry_points() -> list[str]:
     """Load every entry point of group ``netsim.protocols`` (once per process). An entry point names a
     module or an object in one (``lbt = "netsim_lbt"`` or ``"netsim_lbt:Lbt"``); importing it must

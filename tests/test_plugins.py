@@ -260,11 +260,13 @@ def test_the_example_installed_in_a_fresh_environment_runs_through_its_entry_poi
     pip = [str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--no-index", str(src)]
     done = subprocess.run(pip, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    listed = _netsim(python, "list", "protocols", "--format", "csv")
-    assert listed.returncode == 0 and "lbt,LBT (example)," in listed.stdout, listed.stderr
     out = tmp_path / "run"
-    ran = _netsim(python, "run", str(SCENARIO), "--protocols", "lbt", "--out", str(out), "--workers", "1", *TINY)
-    assert ran.returncode == 0, ran.stderr
+    run = ["run", str(SCENARIO), "--protocols", "lbt", "--out", str(out), "--workers", "1", *TINY]
+    # `netsim list protocols` then `netsim run`, in one interpreter of the new environment (one start-up)
+    listing = ["list", "protocols", "--format", "csv"]
+    script = f"from netsim.cli import main; assert main({listing!r}) == 0; raise SystemExit(main({run!r}))"
+    done = subprocess.run([str(python), "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0 and "\nlbt,LBT (example)," in done.stdout, done.stderr
     assert {r["protocol"] for r in pq.read_table(out / "plants.parquet").to_pylist()} == {"lbt"}
 
 
