@@ -351,6 +351,8 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         "versions": versions(),
         "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
+    if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
+        info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 

@@ -82,6 +82,7 @@ def test_run_report_and_list_a_plugin_outside_the_repository(isolated, lbt_copy,
     # L = 3 sensing operations per AP per period of 5 frames: 30 // 5 periods x N = 4 APs, no signalling
     assert {r["count"] for r in costs if r["kind"] == "RSSI_SENSE"} == {3 * (30 // 5) * 4}
     assert all(r["count"] == 0 for r in costs if r["kind"] in ("CHANNEL_REPORT", "ALLOCATION", "PARAMS"))
+    assert json.loads((out / "run.json").read_text())["plugins"]["files"] == [str(lbt_copy.resolve())]
     capsys.readouterr()
 
     assert main(["report", str(out), "--plugin", str(lbt_copy), "--format", "json", "--table", "overhead"]) == 0
@@ -268,6 +269,7 @@ def test_the_example_installed_in_a_fresh_environment_runs_through_its_entry_poi
     done = subprocess.run([str(python), "-c", script], capture_output=True, text=True)
     assert done.returncode == 0 and "\nlbt,LBT (example)," in done.stdout, done.stderr
     assert {r["protocol"] for r in pq.read_table(out / "plants.parquet").to_pylist()} == {"lbt"}
+    assert json.loads((out / "run.json").read_text())["plugins"]["entry_points"] == {"lbt = netsim_lbt": ["lbt"]}
 
 
 def test_a_broken_entry_point_is_one_warning_line(tmp_path):
