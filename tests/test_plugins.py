@@ -97,6 +97,17 @@ def test_run_report_and_list_a_plugin_outside_the_repository(isolated, lbt_copy,
     assert "protocol.lbt.period_frames" in _one_error_line(capsys)
 
 
+def test_every_verb_takes_plugin():
+    import argparse
+
+    from netsim.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert {"run", "validate", "report", "trace", "list", "tune", "ablate", "sweep", "reproduce"} <= set(sub.choices)
+    for verb, parser in sub.choices.items():
+        assert any("--plugin" in a.option_strings for a in parser._actions), verb
+
+
 def test_without_the_plugin_the_protocol_is_unknown(tmp_path, capsys):
     assert main(["validate", str(SCENARIO), "--protocols", "lbt"]) == 2
     assert "unknown protocol 'lbt'" in _one_error_line(capsys)
