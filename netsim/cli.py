@@ -164,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"netsim {_version()}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    p.add_argument("--plugin", action="append", dest="plugin_top", metavar="PATH", help="as VERB --plugin PATH")
     sub = p.add_subparsers(dest="verb", required=True, metavar="VERB", parser_class=_Parser)
 
     def scenario_args(sp, with_run_flags: bool = True) -> None:
@@ -269,6 +270,12 @@ def build_parser() -> argparse.ArgumentParser:
         verb_parser.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an internal error"
         )
+        verb_parser.add_argument(  # every verb, loaded before a scenario is read (netsim/plugins.py)
+            "--plugin",
+            action="append",
+            metavar="PATH",
+            help="a Python file that registers protocols (repeatable; docs/PROTOCOLS.md)",
+        )
     return p
 
 
@@ -283,6 +290,10 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         debug = debug or getattr(args, "debug", False)
+        from netsim import plugins
+
+        files = [*(getattr(args, "plugin_top", None) or ()), *(getattr(args, "plugin", None) or ())]
+        plugins.load(files)  # the installed entry points, then the --plugin files
         return args.fn(args)
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)

@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config, files
+from netsim import config, files, plugins
 from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
 
@@ -163,12 +163,16 @@ def run_batch(
     protocols: Sequence[str] | None = None,
     trace: bool = False,
     export_gains: str | None = None,
+    plugin_files: Sequence[str] = (),
 ) -> tuple[list[int], dict[str, bytes]]:
     """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
     (cheap to send between processes and machines). ``export_gains``: a directory prepared by
-    :func:`netsim.gains_export.prepare` that gets the batch's gains (one file per episode)."""
+    :func:`netsim.gains_export.prepare` that gets the batch's gains (one file per episode).
+    ``plugin_files``: the plugin files the command loaded (netsim.plugins), loaded here first with the
+    installed entry points (a no-op where they are loaded already)."""
     from netsim.engine.simulation import Simulation
 
+    plugins.load(plugin_files)
     sc = config.build(scenario_data)
     if export_gains is None:
         sim = Simulation(sc, episodes, protocols, trace=trace)
@@ -320,6 +324,7 @@ def run(
         resumed = sc.episodes - len(remaining)
         workers = workers or os.cpu_count() or 1
         data = sc.model_dump(mode="json")
+        plugin = (plugins.loaded_files(),) if plugins.loaded_files() else ()  # workers load them first
         mapper = _executor(executor, min(workers, max(len(todo), 1)))
         args: list[tuple] = [(data, b, None, trace) for b in todo]
         if export_gains is not None:
@@ -327,6 +332,8 @@ def run(
 
             gains_export.prepare(export_gains, sc)
             args = [(*a, str(export_gains)) for a in args]
+        if plugin:  # after export_gains (None when there is none): the sixth argument
+            args = [(*a, None, *plugin) if len(a) == 4 else (*a, *plugin) for a in args]
         bar = tqdm(
             total=sc.episodes,
             initial=resumed,
@@ -373,6 +380,8 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         "versions": versions(),
         "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
+    if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
+        info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 

@@ -30,7 +30,8 @@ from netsim.tune.storage import (
     setup_fingerprint,
 )
 
-PROTOCOL_CHOICES = ("cadic", "cadic_m")
+PROTOCOL_CHOICES = ("cadic", "cadic_m")  # the repository's tunable protocols (a plugin may add a variant)
+TUNED_PARAMS = ("k0", "k1", "thresholds")  # the search space (netsim.tune.space), per lane
 STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a time
 
 
@@ -149,7 +150,12 @@ def add_parser(sub, scenario_args) -> None:
         metavar="S",
         help="seed of the validation episodes (default: the scenario's seed + 1)",
     )
-    sp.add_argument("--protocol", choices=PROTOCOL_CHOICES, default="cadic", help="the policy tuned")
+    sp.add_argument(
+        "--protocol",
+        default="cadic",
+        help="the policy tuned: cadic (default), cadic_m, or a plugin's protocol that reads protocol.cadic "
+        "and takes k0, k1 and thresholds per lane",
+    )
     sp.add_argument(
         "--trial-batch",
         type=_positive_int,
@@ -203,10 +209,31 @@ def objective_label(objectives: tuple[str, ...]) -> str:
     return pairs.get(objectives, ",".join(objectives))
 
 
+def check_tunable(name: str) -> str:
+    """``name`` if netsim tune can tune it: a registered protocol that reads ``protocol.cadic`` and takes
+    k0, k1 and thresholds per lane (``lane_param_shapes``: CADIC, CADIC (Modified), a plugin's variant of
+    them); a one-line UserError saying why not otherwise."""
+    from protocols import PROTOCOLS
+
+    if name not in PROTOCOLS:
+        known = ", ".join(PROTOCOLS.names())
+        raise UserError(f"--protocol {name}: unknown protocol (known: {known}; a plugin's needs --plugin FILE)")
+    cls = PROTOCOLS.get(name)
+    if cls.section != "cadic" or any(k not in cls.lane_param_shapes for k in TUNED_PARAMS):
+        reads = f"protocol.{cls.section}" if cls.section else "no parameter section"
+        per_lane = ", ".join(cls.lane_param_shapes) or "none"
+        raise UserError(
+            f"--protocol {name}: nothing to tune: netsim tune searches CADIC's k0, k1 and thresholds "
+            f"(protocol.cadic, given per lane); {name} reads {reads} and takes per lane: {per_lane}"
+        )
+    return name
+
+
 def cmd_tune(args) -> int:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    check_tunable(args.protocol)
     sc = config.load(args.scenario, _overrides(args))
     objectives_of(args)  # refuse a conflict before anything is made
     if args.validate_seed is not None and args.validate_seed == sc.seed:
