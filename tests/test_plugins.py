@@ -160,10 +160,10 @@ def test_spawned_workers_load_the_plugin_files_they_are_given(isolated, lbt_copy
     params = [{"k0": 0.5, "k1": 10.0, "thresholds": [100.0, 186.0]}]
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        bare = pool.submit(runner.run_batch, data, [0, 1], None, False, [])
+        bare = pool.submit(runner.run_batch, data, [0, 1], None, False, None, [])
         with pytest.raises(Exception, match="lbt"):
             bare.result()
-        episodes, tables = pool.submit(runner.run_batch, data, [0, 1], None, False, files).result()
+        episodes, tables = pool.submit(runner.run_batch, data, [0, 1], None, False, None, files).result()
         eps, cost, failed = pool.submit(evaluate_chunk, tune_data, "cadic_x", [0, 1], params, "lanes", files).result()
     assert episodes == [0, 1] and set(tables) >= {"plants", "costs"}
     assert eps == [0, 1] and cost.shape == failed.shape == (1, 2, 3)
