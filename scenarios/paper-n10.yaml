@@ -1,6 +1,7 @@
 # The paper's settings (Table "Simulation parameters") on the physics of the paper's text
 # (docs/MODEL.md §1–§6): stochastic LOS, LOS/NLOS shadowing, Rayleigh fading, per-block success draws,
-# CADIC's chi predicted by the AP from the last received state. CADIC parameters tuned at N = 15.
+# CADIC evaluates the true plant cost chi, as the paper's Algorithm 1 does (deployable estimators are
+# their own axis: --set protocol.cadic.chi=predicted or predicted_ack). CADIC parameters tuned at N = 15.
 name: paper-n10
 seed: 2024
 episodes: 9000
@@ -20,6 +21,6 @@ radio:
   retransmission: false
   dl_interference: delivered_ul
 protocol:
-  cadic: {k0: 0.49, k1: 16, thresholds: [100, 186], chi: predicted, min_power_dbm: -25}
+  cadic: {k0: 0.49, k1: 16, thresholds: [100, 186], chi: "true", min_power_dbm: -25}
   sisa: {period_frames: 10, sweeps: 10, ratio: victim, power_control_frames: period}
   seq_greedy: {period_frames: 10, interference: per_subband}

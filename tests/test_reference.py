@@ -54,7 +54,7 @@ def test_run_gives_the_stored_numbers(case, tmp_path):
 
 def test_tuner_lanes_give_the_stored_costs():
     trials = json.loads((REFERENCE / "tune_trials.json").read_text())
-    sc = config.load(Path(__file__).parents[1] / "scenarios/paper-n15.yaml", {"deployment.n_subnets": 5, "frames": 150})
+    sc = config.load(Path(__file__).parents[1] / "scenarios/paper-n15.yaml", {"deployment.n_subnets": 5, "frames": 150, "protocol.cadic.chi": "predicted"})
     _, cost, failed = tune.evaluate_chunk(sc.model_dump(mode="json"), "cadic", [0, 1, 2], trials)
     ref = np.load(REFERENCE / "tune_lanes.npz")
     np.testing.assert_allclose(cost, ref["cost"], rtol=1e-9, atol=0)
