@@ -17,8 +17,10 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
@@ -37,6 +39,8 @@ __all__ = [
     "plot_policy",
     "plot_plant_trace",
     "plot_pareto",
+    "legend_outside",
+    "figure_legend",
 ]
 
 _LEVELS = ((1e-2, "99%"), (1e-3, "99.9%"))
@@ -54,6 +58,35 @@ def new_figure(nrows=1, ncols=1, size=(6.4, 4.8), **kw):
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     return fig, axes
+
+
+def legend_outside(ax, where: str = "right", **kw):
+    """A legend of ``ax`` outside its axes, so that it covers no data: ``"right"`` (one column, level
+    with the top of the axes) or ``"top"`` (``ncols`` columns, default 3, above the axes). Constrained
+    layout (:func:`new_figure`) makes room for it. Extra keywords go to ``Axes.legend``."""
+    kw.setdefault("fontsize", 8)
+    if where == "right":
+        return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
+    if where == "top":
+        kw.setdefault("ncols", 3)
+        return ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.02, 1.0, 0.1), borderaxespad=0.0, **kw)
+    raise ValueError(f"where must be 'right' or 'top', not {where!r}")
+
+
+def figure_legend(fig: Figure, axes=None, where: str = "right", **kw: Any):
+    """One legend for all of ``fig``'s axes (or ``axes``), outside them (``"right"`` or ``"top"``),
+    each label once, in the order first drawn. Extra keywords go to ``Figure.legend``."""
+    handles: dict[str, Artist] = {}
+    for ax in axes if axes is not None else fig.axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    kw.setdefault("fontsize", 8)
+    if where == "top":
+        kw.setdefault("ncols", min(4, max(1, len(handles))))
+        return fig.legend(list(handles.values()), list(handles), loc="outside upper center", **kw)
+    if where != "right":
+        raise ValueError(f"where must be 'right' or 'top', not {where!r}")
+    return fig.legend(list(handles.values()), list(handles), loc="outside right upper", **kw)
 
 
 def save(fig: Figure, path) -> Path:
@@ -134,9 +167,10 @@ def plot_cost_ccdf(
     logx: bool | None = None,
     xlabel: str = "Finite-horizon control cost",
 ) -> Path:
-    """CCDF of the finite-horizon control cost, one curve per protocol (``{name: costs}``).
-    ``logx`` defaults to a log x axis when the positive values span more than a factor 50."""
-    fig, axes = new_figure()
+    """CCDF of the finite-horizon control cost, one curve per protocol (``{name: costs}``), the legend
+    to the right of the axes. ``logx`` defaults to a log x axis when the positive values span more
+    than a factor 50."""
+    fig, axes = new_figure(size=(8.6, 4.8))
     ax = axes[0, 0]
     logx = _auto_logx(series) if logx is None else logx
     n_max = 0
@@ -147,7 +181,7 @@ def plot_cost_ccdf(
     if logx:
         ax.set_xscale("log")
     _finish_ccdf_axes(ax, n_max, xlabel)
-    ax.legend(fontsize=8, loc="lower left")
+    legend_outside(ax, "right")  # inside, it hid where the curves cross 99% (issue #17)
     if title:
         ax.set_title(title, fontsize=10)
     return save(fig, path)
@@ -162,8 +196,8 @@ def plot_bler_ccdf(
     logx: bool = True,
 ) -> Path:
     """CCDF of the per-plant BLER, UL and DL side by side (shared y), one curve per protocol.
-    Plants with BLER 0 are counted in n but not drawn on the log x axis."""
-    fig, axes = new_figure(1, 2, size=(11, 4.5), sharey=True)
+    Plants with BLER 0 are counted in n but not drawn on the log x axis. One legend, right of the panels."""
+    fig, axes = new_figure(1, 2, size=(13, 4.5), sharey=True)
     names = list(dict.fromkeys(list(series_ul) + list(series_dl)))
     for ax, series, link in ((axes[0, 0], series_ul, "UL"), (axes[0, 1], series_dl, "DL")):
         n_max = 0
@@ -177,7 +211,7 @@ def plot_bler_ccdf(
         _finish_ccdf_axes(ax, n_max, f"{link} BLER (packet error rate per plant)")
         ax.set_title(f"{link}")
     axes[0, 1].set_ylabel("")
-    axes[0, 0].legend(fontsize=8, loc="lower left")
+    figure_legend(fig, where="right")
     if title:
         fig.suptitle(title)
     return save(fig, path)
@@ -345,12 +379,12 @@ def plot_pareto(
     obj_mean, obj_max, pareto_mask, chosen_index: int | None, path, title: str | None = None, *, log: bool | None = None
 ) -> Path:
     """Tuning trials in the (mean cost, max cost) plane: all trials, the Pareto front (as a
-    staircase) and the chosen trial (star).  ``log`` defaults to log axes when a coordinate
-    spans more than a factor 50."""
+    staircase) and the chosen trial (a hollow star, drawn over the front); the legend right of the
+    axes.  ``log`` defaults to log axes when a coordinate spans more than a factor 50."""
     xm = np.asarray(obj_mean, dtype=float)
     xM = np.asarray(obj_max, dtype=float)
     pm = np.asarray(pareto_mask, dtype=bool)
-    fig, axes = new_figure()
+    fig, axes = new_figure(size=(8.4, 4.8))
     ax = axes[0, 0]
     ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
     order = np.argsort(xm[pm])
@@ -370,8 +404,11 @@ def plot_pareto(
             [xM[chosen_index]],
             marker="*",
             markersize=16,
-            color="tab:red",
+            markerfacecolor="none",  # hollow: the front's point under it stays visible (issue #17)
+            markeredgecolor="tab:red",
+            markeredgewidth=1.6,
             linestyle="none",
+            zorder=5,
             label=f"chosen (trial {chosen_index})",
         )
     if log is None:
@@ -383,7 +420,7 @@ def plot_pareto(
     ax.set_xlabel("Mean finite-horizon cost over plants")
     ax.set_ylabel("Max finite-horizon cost over plants")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    legend_outside(ax, "right")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return save(fig, path)

@@ -16,6 +16,79 @@ def _close(measured: float, formula: float) -> bool:
     return abs(measured - formula) <= 1e-6 * max(1.0, abs(formula))
 
 
+PROFILE_STYLE = {  # measured: profile -> (marker, filled, line), drawn under the formula
+    "authors": ("o", True, "-"),
+    "paper": ("s", False, "none"),
+}
+
+
+def execution_cost_figure(rows, path) -> Path:
+    """Sensing operations and signalling messages per allocation period vs N (two panels, symlog y):
+    the counts of ``rows`` (as written to execution_cost.csv: ``profile``, ``n_subnets``,
+    ``protocol``, ``sensing_total``, ``paper_sensing_total``, ``signalling_total``,
+    ``paper_signalling_total``) per protocol colour and profile marker, and the paper's formula as a
+    dotted line with black crosses drawn above them (they coincide where the counts match); one
+    legend right of the panels."""
+    from matplotlib.lines import Line2D
+
+    fig, axes = plots.new_figure(1, 2, size=(12.5, 4.4))
+    panels = (
+        (axes[0, 0], "sensing_total", "paper_sensing_total", "Sensing operations per period (all subnetworks)"),
+        (axes[0, 1], "signalling_total", "paper_signalling_total", "Signalling messages per period"),
+    )
+    shown = protocol_info.coordinating(list(dict.fromkeys(r["protocol"] for r in rows)))
+    colours = {proto: plots.protocol_color(display(proto), i) for i, proto in enumerate(shown)}
+    for ax, key, pkey, title in panels:
+        for i, proto in enumerate(shown):
+            c = colours[proto]
+            # a small offset per protocol so that equal counts (CADIC and Seq Greedy sense L) all show
+            dx = 0.25 * (i - (len(shown) - 1) / 2)
+            formula: dict[int, float] = {}
+            for prof, (marker, filled, line) in PROFILE_STYLE.items():
+                pr = sorted(
+                    (r for r in rows if r["protocol"] == proto and r["profile"] == prof), key=lambda r: r["n_subnets"]
+                )
+                formula |= {int(r["n_subnets"]): float(r[pkey]) for r in pr}
+                ax.plot(
+                    [r["n_subnets"] + dx for r in pr],
+                    [r[key] for r in pr],
+                    marker=marker,
+                    linestyle=line,
+                    color=c,
+                    markerfacecolor=c if filled else "none",
+                    markersize=8 if filled else 10,
+                    markeredgewidth=1.4,
+                    linewidth=1.2,
+                    zorder=2 if filled else 3,
+                )
+            ns = sorted(formula)
+            ax.plot(
+                [n + dx for n in ns],
+                [formula[n] for n in ns],
+                linestyle=":",
+                color=c,
+                linewidth=1.6,
+                marker="x",
+                markersize=6,
+                markeredgecolor="black",
+                zorder=4,
+            )
+        ax.set_yscale("symlog", linthresh=1)
+        ax.set_xticks(sorted({r["n_subnets"] for r in rows}))
+        ax.set_xlabel("Number of subnetworks N")
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0, 0].set_ylabel("Count per allocation period")
+    handles = [Line2D([], [], color=colours[p], linewidth=3, label=display(p)) for p in shown]
+    handles += [
+        Line2D([], [], color="0.3", marker="o", linestyle="-", label="counted, authors' profile"),
+        Line2D([], [], color="0.3", marker="s", mfc="none", linestyle="none", label="counted, paper profile"),
+        Line2D([], [], color="0.3", linestyle=":", marker="x", markeredgecolor="black", label="paper's formula"),
+    ]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    return plots.save(fig, path)
+
+
 def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "") -> Item:
     """Sensing operations, signalling messages and bits per allocation period, per subnetwork and
     in total, counted from the message trace, beside the paper's formulas."""
@@ -76,42 +149,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
         ("matches_paper", "Counts = paper"),
     ]
     md = write_table(item, "execution_cost", rows, cols)
-    fig, axes = plots.new_figure(1, 2, size=(11, 4.4))
-    panels = (
-        (axes[0, 0], "sensing_total", "paper_sensing_total", "Sensing operations per period (all subnetworks)"),
-        (axes[0, 1], "signalling_total", "paper_signalling_total", "Signalling messages per period"),
-    )
-    shown = protocol_info.coordinating(list(dict.fromkeys(r["protocol"] for r in rows)))
-    for ax, key, pkey, title in panels:
-        for i, proto in enumerate(shown):
-            for prof, ls in (("authors", "-"), ("paper", "--")):
-                pr = sorted(
-                    (r for r in rows if r["protocol"] == proto and r["profile"] == prof), key=lambda r: r["n_subnets"]
-                )
-                if not pr:
-                    continue
-                c = plots.protocol_color(display(proto), i)
-                # a small offset per protocol so that equal counts (CADIC and Seq Greedy sense L) all show
-                x = [r["n_subnets"] + 0.25 * (i - 2) for r in pr]
-                ax.plot(
-                    x,
-                    [r[key] for r in pr],
-                    marker="o",
-                    linestyle="none" if prof == "paper" else ls,
-                    color=c,
-                    markersize=7 if prof == "authors" else 4,
-                    label=f"{display(proto)} ({prof})" if prof == "authors" else None,
-                )
-                if prof == "authors":
-                    ax.plot(x, [r[pkey] for r in pr], linestyle=":", color=c, linewidth=1.2)
-        ax.set_yscale("symlog", linthresh=1)
-        ax.set_xticks(sorted({r["n_subnets"] for r in rows}))
-        ax.set_xlabel("Number of subnetworks N")
-        ax.set_title(title, fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0, 0].set_ylabel("Count per allocation period")
-    axes[0, 0].legend(fontsize=7, title="markers: measured; dotted: paper formula", title_fontsize=7)
-    item.add(plots.save(fig, out / "execution_cost.png"))
+    item.add(execution_cost_figure(rows, out / "execution_cost.png"))
     item.markdown = "\n".join(
         [
             "## Item 6: execution cost counted from the message trace",
@@ -125,7 +163,8 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
             _fig(
                 f"{rel}execution_cost.png",
                 "Sensing operations and signalling messages per allocation period vs N "
-                "(markers: counted; dotted: the paper's formulas; symlog axis).",
+                "(circles and squares: counted on the authors' and the paper profile; dotted with crosses, drawn "
+                "on top: the paper's formulas; symlog axis).",
             ),
             md,
         ]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +50,66 @@ def share_spread_ci(
     boot = spread(c[idx])
     a = (1 - confidence) / 2
     return est, float(np.quantile(boot, a)), float(np.quantile(boot, 1 - a))
+
+
+def usage_figure(
+    share_plot: Mapping[tuple[str, str], np.ndarray], tx_rows: Sequence[Mapping], path, n_usage: str = ""
+) -> Path:
+    """Left: each sub-band's share (%) of the UL sub-band transmissions, ``share_plot[(profile,
+    protocol)]`` (L,), one group of bars per key; right: the UL transmission frames relative to SISA
+    (``tx_rows``: ``profile``, ``n_subnets``, ``protocol``, ``tx_rel``) vs N. ``n_usage`` names the
+    N of the usage runs in the title. Both legends right of their panels (they cover no bar)."""
+    L = max((len(s) for s in share_plot.values()), default=0)
+    fig, axes = plots.new_figure(1, 2, size=(14.5, 4.8), gridspec_kw={"width_ratios": [1.6, 1]})
+    ax = axes[0, 0]
+    keys = [k for k in share_plot if k[1] in ("cadic", "cadic_m", "random", "seq_greedy", "sisa", "sisa_pc")]
+    width = 0.8 / max(L, 1)
+    for k in range(L):
+        ax.bar(
+            np.arange(len(keys)) + (k - (L - 1) / 2) * width,
+            [100 * share_plot[key][k] for key in keys],
+            width,
+            label=f"sub-band {k}",
+        )
+    if L:
+        ax.axhline(100 / L, color="0.3", linestyle="--", linewidth=1, label=f"equal share {100 / L:.1f}%")
+    ax.set_xticks(range(len(keys)), [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys], fontsize=8)
+    ax.set_ylabel("Share of UL sub-band transmissions (%)")
+    ax.set_title("Sub-band usage" + (f" at N = {n_usage}" if n_usage else ""), fontsize=10)
+    plots.legend_outside(ax, "right", fontsize=7)  # inside, it hid the last bars (issue #17)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax = axes[0, 1]
+    combos = sorted({(r["profile"], r["protocol"]) for r in tx_rows if r["protocol"] != "sisa"})
+    for i, (prof, proto) in enumerate(combos):
+        pr = sorted(
+            (r for r in tx_rows if (r["profile"], r["protocol"]) == (prof, proto)), key=lambda r: r["n_subnets"]
+        )
+        ax.plot(
+            [r["n_subnets"] for r in pr],
+            [100 * r["tx_rel"] for r in pr],
+            marker="o",
+            linestyle="-" if prof == "authors" else "--",
+            color=plots.protocol_color(display(proto), i),
+            label=f"{display(proto)} ({prof})",
+        )
+    tx_paper = 100 * PAPER_TX_REL_CADIC_M
+    ax.axhline(tx_paper, color="0.3", linestyle=":", linewidth=1)
+    ax.annotate(
+        f"paper: CADIC (Modified) ≈ {tx_paper:.0f}%",
+        xy=(0.02, tx_paper),
+        xycoords=("axes fraction", "data"),
+        xytext=(0, 3),
+        textcoords="offset points",
+        fontsize=8,
+        color="0.3",
+    )
+    ax.set_xticks(sorted({r["n_subnets"] for r in tx_rows}))
+    ax.set_xlabel("Number of subnetworks N")
+    ax.set_ylabel("UL transmissions relative to SISA (%)")
+    ax.set_title("Transmission frames relative to SISA", fontsize=10)
+    plots.legend_outside(ax, "right", fontsize=7)
+    ax.grid(True, alpha=0.3)
+    return plots.save(fig, path)
 
 
 def item7_usage(
@@ -99,57 +159,9 @@ def item7_usage(
                     }
                 )
     L = max((len(s) for s in share_plot.values()), default=0)
-    fig, axes = plots.new_figure(1, 2, size=(13, 4.8), gridspec_kw={"width_ratios": [1.6, 1]})
-    ax = axes[0, 0]
-    keys = [k for k in share_plot if k[1] in ("cadic", "cadic_m", "random", "seq_greedy", "sisa", "sisa_pc")]
-    width = 0.8 / max(L, 1)
-    for k in range(L):
-        ax.bar(
-            np.arange(len(keys)) + (k - (L - 1) / 2) * width,
-            [100 * share_plot[key][k] for key in keys],
-            width,
-            label=f"sub-band {k}",
-        )
-    if L:
-        ax.axhline(100 / L, color="0.3", linestyle="--", linewidth=1, label=f"equal share {100 / L:.1f}%")
-    ax.set_xticks(range(len(keys)), [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys], fontsize=8)
-    ax.set_ylabel("Share of UL sub-band transmissions (%)")
-    n20 = sorted({r["n_subnets"] for r in usage_rows})
-    ax.set_title(f"Sub-band usage at N = {', '.join(map(str, n20))}", fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
-    ax.grid(True, axis="y", alpha=0.3)
-    ax = axes[0, 1]
-    combos = sorted({(r["profile"], r["protocol"]) for r in tx_rows if r["protocol"] != "sisa"})
-    for i, (prof, proto) in enumerate(combos):
-        pr = sorted(
-            (r for r in tx_rows if (r["profile"], r["protocol"]) == (prof, proto)), key=lambda r: r["n_subnets"]
-        )
-        ax.plot(
-            [r["n_subnets"] for r in pr],
-            [100 * r["tx_rel"] for r in pr],
-            marker="o",
-            linestyle="-" if prof == "authors" else "--",
-            color=plots.protocol_color(display(proto), i),
-            label=f"{display(proto)} ({prof})",
-        )
     tx_paper = 100 * PAPER_TX_REL_CADIC_M
-    ax.axhline(tx_paper, color="0.3", linestyle=":", linewidth=1)
-    ax.annotate(
-        f"paper: CADIC (Modified) ≈ {tx_paper:.0f}%",
-        xy=(0.02, tx_paper),
-        xycoords=("axes fraction", "data"),
-        xytext=(0, 3),
-        textcoords="offset points",
-        fontsize=8,
-        color="0.3",
-    )
-    ax.set_xticks(sorted({r["n_subnets"] for r in tx_rows}))
-    ax.set_xlabel("Number of subnetworks N")
-    ax.set_ylabel("UL transmissions relative to SISA (%)")
-    ax.set_title("Transmission frames relative to SISA", fontsize=10)
-    ax.legend(fontsize=7)
-    ax.grid(True, alpha=0.3)
-    item.add(plots.save(fig, out / "usage.png"))
+    n_usage = ", ".join(map(str, sorted({r["n_subnets"] for r in usage_rows})))
+    item.add(usage_figure(share_plot, tx_rows, out / "usage.png", n_usage))
     ucols = (
         [("profile", "Profile"), ("n_subnets", "N"), ("protocol", "Protocol"), ("episodes", "Episodes")]
         + [(f"share_{k}", f"Sub-band {k}") for k in range(L)]

@@ -29,6 +29,58 @@ def trial_rows(trials, n_thresholds: int) -> list[dict]:
     return rows
 
 
+def draw_pareto(
+    path: Path,
+    numbers: np.ndarray,
+    f: np.ndarray,
+    mask: np.ndarray,
+    chosen: int,
+    objective: str,
+    study: str,
+    log: Callable[[str], None],
+) -> None:
+    """pareto.png: the trials ``numbers`` (T,) with objectives ``f`` (T, 2) (mean, max; log10 costs
+    when ``objective`` is "log"), the Pareto ``mask`` (T,) and the ``chosen`` trial number (hollow
+    star). A failure is a one-line warning through ``log``: a plot must not lose the tables."""
+    try:
+        from analysis.plots import plot_pareto
+
+        # indexed by trial number (NaN for unfinished ones), so the legend names the trial
+        xm, xM = np.full((2, numbers.max() + 1), np.nan)
+        xm[numbers], xM[numbers] = f[:, 0], f[:, 1]
+        pm = np.zeros(numbers.max() + 1, bool)
+        pm[numbers] = mask
+        if objective == "log":  # plot costs: 10**mean log10 is the geometric mean
+            xm, xM = 10.0**xm, 10.0**xM
+        title = f"{study}: {len(numbers)} trials, objective {objective}" + (
+            " (x: geometric mean cost)" if objective == "log" else ""
+        )
+        with files.atomic_path(path) as tmp:  # plots.save writes PNG whatever the suffix
+            plot_pareto(xm, xM, pm, chosen, tmp, title=title, log=True if objective == "log" else None)
+    except Exception as exc:
+        log(f"warning: {path.name} not written ({_one_line(exc)})")
+
+
+def redraw_pareto(directory: Path, log: Callable[[str], None] = print) -> Path:
+    """Redraw ``directory/pareto.png`` from the tuning directory's trials.csv and best.yaml (its
+    header names the study, the objective and the chosen trial), e.g. for a published study."""
+    import csv
+    import re
+
+    rows = list(csv.DictReader((directory / "trials.csv").open(encoding="utf-8")))
+    head = (directory / "best.yaml").read_text(encoding="utf-8")
+    study = re.search(r"# netsim tune: study (\S+)", head)
+    chosen = re.search(r"# chosen trial (\d+)", head)
+    if study is None or chosen is None:
+        raise ValueError(f"{directory / 'best.yaml'}: no netsim tune header")
+    objective = "log" if "objectives: mean and max log10 cost" in head else "raw"
+    numbers = np.array([int(r["number"]) for r in rows])
+    f = np.array([[float(r["objective_mean"]), float(r["objective_max"])] for r in rows])
+    mask = np.array([r["pareto"] == "True" for r in rows])
+    draw_pareto(directory / "pareto.png", numbers, f, mask, int(chosen.group(1)), objective, study.group(1), log)
+    return directory / "pareto.png"
+
+
 def write_outputs(
     out: Path, study, sc, n_thresholds: int, objective: str, protocol: str, meta: dict, log: Callable[[str], None]
 ) -> dict | None:
@@ -67,24 +119,8 @@ def write_outputs(
     body = yaml.safe_dump(overrides_of(params), sort_keys=False, default_flow_style=None)
     files.atomic_write(out / "best.yaml", "\n".join(head) + "\n" + body)
 
-    try:
-        from analysis.plots import plot_pareto
-
-        # indexed by trial number (NaN for unfinished ones), so the legend names the trial
-        numbers = np.array([r["number"] for r in rows])
-        xm, xM = np.full((2, numbers.max() + 1), np.nan)
-        xm[numbers], xM[numbers] = f[:, 0], f[:, 1]
-        pm = np.zeros(numbers.max() + 1, bool)
-        pm[numbers] = mask
-        if objective == "log":  # plot costs: 10**mean log10 is the geometric mean
-            xm, xM = 10.0**xm, 10.0**xM
-        title = f"{meta['study']}: {len(rows)} trials, objective {objective}" + (
-            " (x: geometric mean cost)" if objective == "log" else ""
-        )
-        with files.atomic_path(out / "pareto.png") as tmp:  # plots.save writes PNG whatever the suffix
-            plot_pareto(xm, xM, pm, int(chosen["number"]), tmp, title=title, log=True if objective == "log" else None)
-    except Exception as exc:  # a plot must not lose the tables
-        log(f"warning: pareto.png not written ({_one_line(exc)})")
+    numbers = np.array([r["number"] for r in rows])
+    draw_pareto(out / "pareto.png", numbers, f, mask, int(chosen["number"]), objective, meta["study"], log)
 
     meta["chosen"] = {
         "trial": chosen["number"],

@@ -1,0 +1,200 @@
+"""No legend covers the data a reader needs (issue #17 item 5).
+
+Each figure is built from small synthetic inputs through the real plotting function; ``plots.save`` is
+replaced to draw (``fig.canvas.draw()``) and keep the figure. Every legend's bounding box (display
+coordinates) must lie inside the figure and must not overlap: for a CCDF, the curve's points (step
+vertices, and points along each step) with CCDF between 1e-1 and 1e-3 (the 90-99.9% band); for bars,
+the bar rectangles; for the Pareto plot, the front's points and the chosen trial; for item 6, every
+measured and formula point."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.cbook import STEP_LOOKUP_MAP
+from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
+
+from analysis import plots
+
+PROTOCOLS = ("ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m")
+
+
+@pytest.fixture
+def captured(monkeypatch) -> list[Figure]:
+    """The figures the plotting functions save (plots.save replaced: drawn, so that the layout is final,
+    and kept, not written)."""
+    figs: list[Figure] = []
+
+    def keep(fig, path):
+        fig.canvas.draw()
+        figs.append(fig)
+        return Path(path)
+
+    monkeypatch.setattr(plots, "save", keep)
+    return figs
+
+
+def legend_boxes(fig: Figure) -> list[Bbox]:
+    """Display boxes of every legend of ``fig`` (axes and figure legends; ``fig`` drawn)."""
+    legends = [ax.get_legend() for ax in fig.axes] + list(fig.legends)
+    return [leg.get_window_extent() for leg in legends if leg is not None]
+
+
+def line_points(ax, labels=None, dense: int = 12) -> np.ndarray:
+    """(P, 2) display coordinates of the data lines of ``ax`` (not the reference rules drawn in axes
+    coordinates): their vertices as drawn (steps expanded) and ``dense`` points along each segment."""
+    out = []
+    for line in ax.get_lines():
+        if line.get_transform() is not ax.transData:
+            continue
+        if labels is not None and line.get_label() not in labels:
+            continue
+        x, y = (np.asarray(v, float) for v in line.get_data())
+        ok = np.isfinite(x) & np.isfinite(y)
+        x, y = x[ok], y[ok]
+        if x.size == 0:
+            continue
+        style = line.get_drawstyle()
+        if style in STEP_LOOKUP_MAP and style != "default":
+            x, y = STEP_LOOKUP_MAP[style](x, y)
+        xy = ax.transData.transform(np.column_stack([x, y]))
+        if len(xy) > 1 and line.get_linestyle() not in ("None", "none", ""):
+            t = np.linspace(0, 1, dense)[:, None, None]
+            xy = (xy[:-1] + t * (xy[1:] - xy[:-1])).reshape(-1, 2)
+        out.append(xy)
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def ccdf_band_points(ax, hi: float = 1e-1, lo: float = 1e-3) -> np.ndarray:
+    """The curve points of a CCDF axes with P(X >= x) in [lo, hi] (the 90-99.9% band)."""
+    pts = line_points(ax)
+    y_hi = ax.transData.transform((1.0, hi))[1]
+    y_lo = ax.transData.transform((1.0, lo))[1]
+    keep = (pts[:, 1] >= y_lo - 0.5) & (pts[:, 1] <= y_hi + 0.5)
+    return pts[keep]
+
+
+def bar_boxes(ax) -> list[Bbox]:
+    """Display boxes of the bars (non-empty rectangles) of ``ax``."""
+    boxes = []
+    for container in ax.containers:
+        for patch in getattr(container, "patches", []):
+            box = patch.get_window_extent()
+            if box.width > 0.5 and box.height > 0.5:
+                boxes.append(box)
+    return boxes
+
+
+def assert_clear(fig: Figure, points: np.ndarray | None = None, boxes: list[Bbox] | None = None) -> None:
+    """Every legend of ``fig`` inside the figure, covering none of ``points`` and no box of ``boxes``."""
+    legends = legend_boxes(fig)
+    assert legends, "the figure has no legend"
+    frame = fig.bbox
+    for leg in legends:
+        assert leg.x0 >= frame.x0 - 1 and leg.x1 <= frame.x1 + 1, f"legend {leg} leaves the figure {frame}"
+        assert leg.y0 >= frame.y0 - 1 and leg.y1 <= frame.y1 + 1, f"legend {leg} leaves the figure {frame}"
+        if points is not None and len(points):
+            inside = (
+                (points[:, 0] >= leg.x0)
+                & (points[:, 0] <= leg.x1)
+                & (points[:, 1] >= leg.y0)
+                & (points[:, 1] <= leg.y1)
+            )
+            assert not inside.any(), (
+                f"the legend {leg} covers {int(inside.sum())} data points, e.g. {points[inside][0]}"
+            )
+        for box in boxes or []:
+            assert not leg.overlaps(box), f"the legend {leg} covers the bar {box}"
+
+
+def n15_costs(seed: int = 3) -> dict[str, np.ndarray]:
+    """Synthetic N = 15 costs of 100 episodes per protocol, shaped as item 2's: Ideal and CADIC tight,
+    SISA heavier, Seq Greedy breaking down (names as item 2 labels them)."""
+    from analysis.paper.common import display
+
+    rng = np.random.default_rng(seed)
+    scale = {"ideal": 0.1, "fp": 1.2, "random": 1.5, "seq_greedy": 3.0, "sisa": 0.8}
+    scale |= {"sisa_pc": 0.9, "cadic": 0.2, "cadic_m": 0.3}
+    return {display(p): np.exp(2.6 + scale[p] * np.abs(rng.standard_normal(1500))) for p in PROTOCOLS}
+
+
+def test_item2_cost_ccdf_legend_leaves_the_tail_band_free(captured, tmp_path: Path):
+    plots.plot_cost_ccdf(n15_costs(), tmp_path / "cost_ccdf_paper.png", title="CCDF, N = 15, paper profile")
+    (fig,) = captured
+    ax = fig.axes[0]
+    band = ccdf_band_points(ax)
+    assert len(band) > 100  # the band is there to be covered
+    assert_clear(fig, points=band)
+
+
+def test_item2_bler_ccdf_legend_is_outside_both_panels(captured, tmp_path: Path):
+    rng = np.random.default_rng(4)
+    ul = {p: rng.beta(1, 10 + 10 * i, 600) for i, p in enumerate(PROTOCOLS)}
+    dl = {p: rng.beta(1, 20 + 10 * i, 600) for i, p in enumerate(PROTOCOLS)}
+    plots.plot_bler_ccdf(ul, dl, tmp_path / "bler.png")
+    (fig,) = captured
+    assert_clear(fig, points=np.concatenate([ccdf_band_points(ax) for ax in fig.axes]))
+
+
+def test_item7_usage_legends_leave_every_bar_free(captured, tmp_path: Path):
+    from analysis.paper.item7_usage import usage_figure
+
+    rng = np.random.default_rng(5)
+    shares = {}
+    for prof in ("authors", "paper"):
+        for p in ("random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m"):
+            s = 1 / 3 + rng.uniform(-0.02, 0.02, 3)
+            shares[(prof, p)] = s / s.sum()
+    tx = [
+        {"profile": prof, "n_subnets": n, "protocol": p, "tx_rel": rel + n / 100}
+        for prof in ("authors", "paper")
+        for p, rel in (("sisa", 1.0), ("cadic", 1.1), ("cadic_m", 0.6))
+        for n in (10, 15, 20)
+    ]
+    usage_figure(shares, tx, tmp_path / "usage.png", "20")
+    (fig,) = captured
+    bars, lines = fig.axes[0], fig.axes[1]
+    assert len(bar_boxes(bars)) == 3 * len(shares)
+    assert_clear(fig, points=line_points(lines), boxes=bar_boxes(bars))
+
+
+def test_item6_formula_lines_are_drawn_above_the_counts_and_the_legend_covers_none(captured, tmp_path: Path):
+    from analysis.paper.item6_execution_cost import execution_cost_figure
+
+    rows = []
+    L = 3
+    for prof in ("authors", "paper"):
+        for n in (10, 15, 20):
+            for p, sens, sig in (("seq_greedy", L, n), ("sisa", L * (n - 1), L * n * n + n), ("cadic", L, 0)):
+                row = {"profile": prof, "n_subnets": n, "protocol": p}
+                row |= {"sensing_total": sens * n, "paper_sensing_total": sens * n}
+                rows.append(row | {"signalling_total": sig, "paper_signalling_total": sig})
+    execution_cost_figure(rows, tmp_path / "execution_cost.png")
+    (fig,) = captured
+    for ax in fig.axes:
+        lines = [ln for ln in ax.get_lines() if ln.get_transform() is ax.transData]
+        formula = [ln for ln in lines if ln.get_linestyle() == ":"]
+        measured = [ln for ln in lines if ln.get_linestyle() != ":"]
+        assert len(formula) == 3 and len(measured) == 6
+        # equal counts: the formula's dotted line lies on the measured points, so it must be drawn above them
+        assert min(ln.get_zorder() for ln in formula) > max(ln.get_zorder() for ln in measured)
+    assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))
+
+
+def test_pareto_star_is_hollow_and_the_legend_leaves_the_front_free(captured, tmp_path: Path):
+    rng = np.random.default_rng(6)
+    m = rng.uniform(10, 30, 80)
+    mx = 1000 / m + rng.uniform(0, 40, 80)
+    from netsim.tune.pareto import pareto_mask
+
+    mask = pareto_mask(np.column_stack([m, mx]))
+    chosen = int(np.flatnonzero(mask)[0])
+    plots.plot_pareto(m, mx, mask, chosen, tmp_path / "pareto.png")
+    (fig,) = captured
+    ax = fig.axes[0]
+    (star,) = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
+    assert star.get_markerfacecolor() == "none"
+    assert_clear(fig, points=line_points(ax, labels={"Pareto front", star.get_label()}))
