@@ -67,6 +67,10 @@ def cmd_run(args) -> int:
     )
     write_summaries(out)
     print_report(out, "table")
+    if not args.no_figures:
+        from netsim import plot
+
+        plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
     return 0
 
 
@@ -178,6 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
     sp.add_argument("--trace", action="store_true", help="also write per-event rows of the trace lanes")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--no-figures", action="store_true", help="do not draw RUN/figures/ (netsim plot draws them later)")
     sp.set_defaults(fn=cmd_run)
 
     sp = sub.add_parser("report", help="print the control-cost and overhead tables of a finished run")
@@ -209,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import importlib
 
-    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep"):
+    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep", "netsim.plot"):
         try:
             module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:

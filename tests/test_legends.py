@@ -198,3 +198,60 @@ def test_pareto_star_is_hollow_and_the_legend_leaves_the_front_free(captured, tm
     (star,) = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
     assert star.get_markerfacecolor() == "none"
     assert_clear(fig, points=line_points(ax, labels={"Pareto front", star.get_label()}))
+
+
+def synthetic_run(label: str, seed: int, episodes: int = 10, n: int = 10, transport: str = "ideal"):
+    """A run of the eight protocols made of columns (no simulation): lognormal costs, failures,
+    attempts, and a costs table with every counted kind."""
+    from analysis.run_figures import Run
+    from analysis.tables import SENSING_KINDS, SIGNALLING_KINDS
+
+    rng = np.random.default_rng(seed)
+    plants: dict[str, list] = {k: [] for k in ("protocol", "episode", "subnet", "cost", "failed")}
+    plants |= {k: [] for k in ("ul_attempts", "ul_failures", "dl_attempts", "dl_failures", "tx_frames")}
+    costs: dict[str, list] = {k: [] for k in ("protocol", "episode", "kind", "count", "bits", "delivered", "lost")}
+    costs |= {"delay_us_mean": [], "delay_us_max": [], "airtime_us": []}
+    for i, p in enumerate(PROTOCOLS):
+        for e in range(episodes):
+            for s in range(n):
+                att = 1000
+                fail = 0 if p == "ideal" else int(rng.integers(0, 100 * (i + 1)))
+                row = {"protocol": p, "episode": e, "subnet": s, "cost": float(np.exp(2.6 + 0.3 * i * rng.random()))}
+                row |= {"failed": bool(rng.random() < 0.02 * i), "ul_attempts": att, "ul_failures": fail}
+                row |= {"dl_attempts": att, "dl_failures": fail // 3, "tx_frames": att}
+                for k, v in row.items():
+                    plants[k].append(v)
+            for kind in SENSING_KINDS + SIGNALLING_KINDS:
+                c = int(rng.integers(0, 10**i)) if i else 0
+                row = {"protocol": p, "episode": e, "kind": kind, "count": c, "bits": 32 * c, "delivered": c}
+                row |= {"lost": c // 10, "delay_us_mean": 900.0, "delay_us_max": 1800.0, "airtime_us": 5.0 * c}
+                for k, v in row.items():
+                    costs[k].append(v)
+    info = {"scenario": label, "episodes": episodes, "frames": 1000, "n_subnets": n, "protocols": list(PROTOCOLS)}
+    scenario = {"signalling": {"transport": transport}}
+    cols = {k: np.asarray(v) for k, v in plants.items()}
+    return Run(label, Path(label), info, scenario, cols, {k: np.asarray(v) for k, v in costs.items()}, list(PROTOCOLS))
+
+
+def test_run_cost_ccdf_legend_leaves_the_tail_band_free(captured, tmp_path: Path):
+    from analysis import run_figures
+
+    run_figures.cost_ccdf([synthetic_run("a", 1)], tmp_path / "cost_ccdf.png")
+    run_figures.cost_ccdf([synthetic_run("a", 1), synthetic_run("b", 2)], tmp_path / "overlay.png")
+    one, overlay = captured
+    assert_clear(one, points=ccdf_band_points(one.axes[0]))
+    panels = [ax for ax in overlay.axes if ax.get_visible()]
+    assert len(panels) == len(PROTOCOLS) - 1  # one per protocol, Ideal drawn in each as the reference
+    assert_clear(overlay, points=np.concatenate([ccdf_band_points(ax) for ax in panels]))
+
+
+@pytest.mark.parametrize("name", ["failures", "per", "overhead"])
+def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name):
+    from analysis import run_figures
+
+    runs = [synthetic_run("a", 1, transport="backhaul"), synthetic_run("b", 2)]
+    getattr(run_figures, name)(runs, tmp_path / f"{name}.png")
+    (fig,) = captured
+    boxes = [b for ax in fig.axes if ax.get_visible() for b in bar_boxes(ax)]
+    assert boxes
+    assert_clear(fig, boxes=boxes)
