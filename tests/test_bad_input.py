@@ -163,7 +163,9 @@ def _validate(path: Path, capsys) -> tuple[int, list[str]]:
 def _check_file(path: Path, capsys) -> None:
     code, err = _validate(path, capsys)
     out = path.parent / "run"
-    run_code, run_err = _verb(["run", str(path), *SHORT, "--out", str(out), "--workers", "1", "--quiet"], capsys)
+    run_code, run_err = _verb(
+        ["run", str(path), *SHORT, "--out", str(out), "--workers", "1", "--quiet", "--no-figures"], capsys
+    )
     if code == 0:
         assert run_code == 0, run_err
         assert (out / "plants.parquet").is_file()
