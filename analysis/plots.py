@@ -375,52 +375,85 @@ def plot_plant_trace(
     return save(fig, path)
 
 
+def _front_window(x: np.ndarray, y: np.ndarray, log: bool, margin: float = 0.15) -> tuple[tuple, tuple]:
+    """x and y limits around the points (x, y) with a ``margin`` of their span (in decades on log axes)."""
+
+    def lim(v: np.ndarray) -> tuple[float, float]:
+        v = v[np.isfinite(v) & ((v > 0) if log else True)]
+        if log:
+            lo, hi = np.log10(v.min()), np.log10(v.max())
+            pad = max(margin * (hi - lo), 0.02)
+            return 10 ** (lo - pad), 10 ** (hi + pad)
+        lo, hi = float(v.min()), float(v.max())
+        pad = max(margin * (hi - lo), 0.02 * max(abs(hi), 1e-12))
+        return lo - pad, hi + pad
+
+    return lim(x), lim(y)
+
+
+def _span(v: np.ndarray, log: bool) -> float:
+    v = v[np.isfinite(v) & ((v > 0) if log else True)]
+    if v.size == 0:
+        return 0.0
+    return float(np.log10(v.max()) - np.log10(v.min())) if log else float(v.max() - v.min())
+
+
 def plot_pareto(
     obj_mean, obj_max, pareto_mask, chosen_index: int | None, path, title: str | None = None, *, log: bool | None = None
 ) -> Path:
     """Tuning trials in the (mean cost, max cost) plane: all trials, the Pareto front (as a
-    staircase) and the chosen trial (a hollow star, drawn over the front); the legend right of the
-    axes.  ``log`` defaults to log axes when a coordinate spans more than a factor 50."""
+    staircase) and the chosen trial (a hollow star, drawn over the front); one legend right of the
+    axes.  When the front spans less than a quarter of the trials' range on both axes, a second
+    panel zooms in on it.  ``log`` defaults to log axes when a coordinate spans more than a factor 50."""
     xm = np.asarray(obj_mean, dtype=float)
     xM = np.asarray(obj_max, dtype=float)
     pm = np.asarray(pareto_mask, dtype=bool)
-    fig, axes = new_figure(size=(8.4, 4.8))
-    ax = axes[0, 0]
-    ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
-    order = np.argsort(xm[pm])
-    ax.plot(
-        xm[pm][order],
-        xM[pm][order],
-        drawstyle="steps-post",
-        color="tab:blue",
-        marker="o",
-        markersize=5,
-        linewidth=1.2,
-        label="Pareto front",
-    )
-    if chosen_index is not None:
-        ax.plot(
-            [xm[chosen_index]],
-            [xM[chosen_index]],
-            marker="*",
-            markersize=16,
-            markerfacecolor="none",  # hollow: the front's point under it stays visible (issue #17)
-            markeredgecolor="tab:red",
-            markeredgewidth=1.6,
-            linestyle="none",
-            zorder=5,
-            label=f"chosen (trial {chosen_index})",
-        )
     if log is None:
         fin = np.isfinite(xm) & np.isfinite(xM) & (xm > 0) & (xM > 0)
         log = bool(fin.any()) and (xm[fin].max() / xm[fin].min() > 50 or xM[fin].max() / xM[fin].min() > 50)
-    if log:
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-    ax.set_xlabel("Mean finite-horizon cost over plants")
-    ax.set_ylabel("Max finite-horizon cost over plants")
-    ax.grid(True, which="both", alpha=0.3)
-    legend_outside(ax, "right")
+    zoom = bool(pm.any()) and all(_span(v[pm], log) < 0.25 * _span(v, log) for v in (xm, xM) if _span(v, log) > 0)
+    fig, axes = new_figure(1, 2 if zoom else 1, size=(13.5, 4.8) if zoom else (8.4, 4.8))
+    order = np.argsort(xm[pm])
+    for ax in axes[0]:
+        ax.scatter(xm[~pm], xM[~pm], s=12, color="0.6", alpha=0.7, label="trials")
+        ax.plot(
+            xm[pm][order],
+            xM[pm][order],
+            drawstyle="steps-post",
+            color="tab:blue",
+            marker="o",
+            markersize=5,
+            linewidth=1.2,
+            label="Pareto front",
+        )
+        if chosen_index is not None:
+            ax.plot(
+                [xm[chosen_index]],
+                [xM[chosen_index]],
+                marker="*",
+                markersize=16,
+                markerfacecolor="none",  # hollow: the front's point under it stays visible (issue #17)
+                markeredgecolor="tab:red",
+                markeredgewidth=1.6,
+                linestyle="none",
+                zorder=5,
+                label=f"chosen (trial {chosen_index})",
+            )
+        if log:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel("Mean finite-horizon cost over plants")
+        ax.set_ylabel("Max finite-horizon cost over plants")
+        ax.grid(True, which="both", alpha=0.3)
+    if zoom:  # on linear axes: the front spans a small range
+        ax = axes[0, 1]
+        ax.set_xscale("linear")
+        ax.set_yscale("linear")
+        xlim, ylim = _front_window(xm[pm], xM[pm], False)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_title(f"The Pareto front ({int(pm.sum())} trials), zoomed in", fontsize=10)
+    legend_outside(axes[0, -1], "right")
     if title:
-        ax.set_title(title, fontsize=10)
+        axes[0, 0].set_title(title, fontsize=10)
     return save(fig, path)

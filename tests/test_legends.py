@@ -25,12 +25,14 @@ PROTOCOLS = ("ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", 
 @pytest.fixture
 def captured(monkeypatch) -> list[Figure]:
     """The figures the plotting functions save (plots.save replaced: drawn, so that the layout is final,
-    and kept, not written)."""
+    and kept; an empty file is written in its place)."""
     figs: list[Figure] = []
 
     def keep(fig, path):
         fig.canvas.draw()
         figs.append(fig)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).touch()  # an empty file where the PNG would be (callers may rename it)
         return Path(path)
 
     monkeypatch.setattr(plots, "save", keep)
@@ -184,20 +186,53 @@ def test_item6_formula_lines_are_drawn_above_the_counts_and_the_legend_covers_no
     assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))
 
 
-def test_pareto_star_is_hollow_and_the_legend_leaves_the_front_free(captured, tmp_path: Path):
+@pytest.mark.parametrize("far", [False, True])
+def test_pareto_star_is_hollow_and_the_legend_leaves_the_front_free(captured, tmp_path: Path, far):
+    from netsim.tune.pareto import pareto_mask
+
     rng = np.random.default_rng(6)
     m = rng.uniform(10, 30, 80)
     mx = 1000 / m + rng.uniform(0, 40, 80)
-    from netsim.tune.pareto import pareto_mask
-
+    if far:  # most trials diverge, far from a small front: a second panel zooms in on it
+        m[10:] *= 10 ** rng.uniform(2, 5, 70)
+        mx[10:] *= 10 ** rng.uniform(3, 6, 70)
     mask = pareto_mask(np.column_stack([m, mx]))
     chosen = int(np.flatnonzero(mask)[0])
     plots.plot_pareto(m, mx, mask, chosen, tmp_path / "pareto.png")
     (fig,) = captured
-    ax = fig.axes[0]
-    (star,) = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
-    assert star.get_markerfacecolor() == "none"
-    assert_clear(fig, points=line_points(ax, labels={"Pareto front", star.get_label()}))
+    assert len(fig.axes) == (2 if far else 1)
+    for ax in fig.axes:
+        (star,) = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
+        assert star.get_markerfacecolor() == "none"
+    front = [line_points(ax, labels={"Pareto front", star.get_label()}) for ax in fig.axes]
+    assert_clear(fig, points=np.concatenate(front))
+    if far:  # the zoom shows every front point
+        zoom = fig.axes[1]
+        (x0, x1), (y0, y1) = zoom.get_xlim(), zoom.get_ylim()
+        assert np.all((m[mask] > x0) & (m[mask] < x1) & (mx[mask] > y0) & (mx[mask] < y1))
+
+
+PUBLISHED = Path(__file__).parents[1] / "docs" / "reproduction"
+
+
+def test_published_figures_redraw_from_their_committed_tables_with_clear_legends(captured, tmp_path: Path):
+    import importlib
+    import shutil
+
+    from netsim.tune.outputs import redraw_pareto
+
+    item6 = importlib.import_module("analysis.paper.item6_execution_cost")
+    item7 = importlib.import_module("analysis.paper.item7_usage")
+    for name in ("item6-execution-cost", "item7-usage", "tune/paper-n15"):
+        shutil.copytree(PUBLISHED / name, tmp_path / name, ignore=shutil.ignore_patterns("*.png"))
+    item6.redraw(tmp_path / "item6-execution-cost")
+    item7.redraw(tmp_path / "item7-usage")
+    redraw_pareto(tmp_path / "tune/paper-n15", log=pytest.fail)
+    cost, usage, pareto = captured
+    assert_clear(cost, points=np.concatenate([line_points(ax) for ax in cost.axes]))
+    assert_clear(usage, points=line_points(usage.axes[1]), boxes=bar_boxes(usage.axes[0]))
+    assert len(bar_boxes(usage.axes[0])) == 3 * 12  # three sub-bands of six protocols on two profiles
+    assert_clear(pareto, points=np.concatenate([line_points(ax, {"Pareto front"}) for ax in pareto.axes]))
 
 
 def synthetic_run(label: str, seed: int, episodes: int = 10, n: int = 10, transport: str = "ideal"):

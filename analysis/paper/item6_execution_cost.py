@@ -16,6 +16,25 @@ def _close(measured: float, formula: float) -> bool:
     return abs(measured - formula) <= 1e-6 * max(1.0, abs(formula))
 
 
+COLUMNS = [  # of execution_cost.csv/.md, in order (the headers repeat "Paper")
+    ("profile", "Profile"),
+    ("n_subnets", "N"),
+    ("protocol", "Protocol"),
+    ("period", "Period (frames)"),
+    ("sensing_per_subnet", "Sensing/subnet"),
+    ("paper_sensing_per_subnet", "Paper"),
+    ("sensing_total", "Sensing total"),
+    ("paper_sensing_total", "Paper"),
+    ("signalling_per_subnet", "Signalling/subnet"),
+    ("signalling_total", "Signalling total"),
+    ("paper_signalling_total", "Paper"),
+    ("bits_per_subnet", "Signalling bits/subnet"),
+    ("bits_total", "Signalling bits total"),
+    ("params_msgs_per_episode", "One-off PARAMS msgs/episode"),
+    ("compute", "Paper: compute"),
+    ("matches_paper", "Counts = paper"),
+]
+
 PROFILE_STYLE = {  # measured: profile -> (marker, filled, line), drawn under the formula
     "authors": ("o", True, "-"),
     "paper": ("s", False, "none"),
@@ -56,7 +75,7 @@ def execution_cost_figure(rows, path) -> Path:
                     linestyle=line,
                     color=c,
                     markerfacecolor=c if filled else "none",
-                    markersize=8 if filled else 10,
+                    markersize=6 if filled else 8,
                     markeredgewidth=1.4,
                     linewidth=1.2,
                     zorder=2 if filled else 3,
@@ -87,6 +106,22 @@ def execution_cost_figure(rows, path) -> Path:
     ]
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
     return plots.save(fig, path)
+
+
+def redraw(directory) -> Path:
+    """Redraw ``directory/execution_cost.png`` from its execution_cost.csv (e.g. the published item in
+    docs/reproduction/, whose runs are not kept): columns by position, as :data:`COLUMNS`."""
+    import csv
+
+    path = Path(directory) / "execution_cost.csv"
+    with path.open(encoding="utf-8") as fh:
+        lines = list(csv.reader(fh))[1:]
+    keys = [k for k, _ in COLUMNS]
+    numeric = {"n_subnets", "sensing_total", "paper_sensing_total", "signalling_total", "paper_signalling_total"}
+    rows = [{k: (float(v) if k in numeric else v) for k, v in zip(keys, line)} for line in lines]
+    for r in rows:
+        r["n_subnets"] = int(r["n_subnets"])
+    return execution_cost_figure(rows, Path(directory) / "execution_cost.png")
 
 
 def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "") -> Item:
@@ -130,25 +165,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
                     ),
                 }
             )
-    cols = [
-        ("profile", "Profile"),
-        ("n_subnets", "N"),
-        ("protocol", "Protocol"),
-        ("period", "Period (frames)"),
-        ("sensing_per_subnet", "Sensing/subnet"),
-        ("paper_sensing_per_subnet", "Paper"),
-        ("sensing_total", "Sensing total"),
-        ("paper_sensing_total", "Paper"),
-        ("signalling_per_subnet", "Signalling/subnet"),
-        ("signalling_total", "Signalling total"),
-        ("paper_signalling_total", "Paper"),
-        ("bits_per_subnet", "Signalling bits/subnet"),
-        ("bits_total", "Signalling bits total"),
-        ("params_msgs_per_episode", "One-off PARAMS msgs/episode"),
-        ("compute", "Paper: compute"),
-        ("matches_paper", "Counts = paper"),
-    ]
-    md = write_table(item, "execution_cost", rows, cols)
+    md = write_table(item, "execution_cost", rows, COLUMNS)
     item.add(execution_cost_figure(rows, out / "execution_cost.png"))
     item.markdown = "\n".join(
         [

@@ -73,7 +73,8 @@ def usage_figure(
         )
     if L:
         ax.axhline(100 / L, color="0.3", linestyle="--", linewidth=1, label=f"equal share {100 / L:.1f}%")
-    ax.set_xticks(range(len(keys)), [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys], fontsize=8)
+    labels = [f"{protocol_info.short_name(p)}\n{prof}" for prof, p in keys]
+    ax.set_xticks(range(len(keys)), labels, fontsize=8, rotation=35, ha="right", rotation_mode="anchor")
     ax.set_ylabel("Share of UL sub-band transmissions (%)")
     ax.set_title("Sub-band usage" + (f" at N = {n_usage}" if n_usage else ""), fontsize=10)
     plots.legend_outside(ax, "right", fontsize=7)  # inside, it hid the last bars (issue #17)
@@ -96,10 +97,12 @@ def usage_figure(
     ax.axhline(tx_paper, color="0.3", linestyle=":", linewidth=1)
     ax.annotate(
         f"paper: CADIC (Modified) ≈ {tx_paper:.0f}%",
-        xy=(0.02, tx_paper),
+        xy=(0.5, tx_paper),
         xycoords=("axes fraction", "data"),
-        xytext=(0, 3),
+        xytext=(0, -3),
         textcoords="offset points",
+        ha="center",
+        va="top",
         fontsize=8,
         color="0.3",
     )
@@ -110,6 +113,31 @@ def usage_figure(
     plots.legend_outside(ax, "right", fontsize=7)
     ax.grid(True, alpha=0.3)
     return plots.save(fig, path)
+
+
+def redraw(directory) -> Path:
+    """Redraw ``directory/usage.png`` from its subband_usage.csv and tx_relative.csv (e.g. the
+    published item in docs/reproduction/, whose runs are not kept)."""
+    import csv
+
+    d = Path(directory)
+    with (d / "subband_usage.csv").open(encoding="utf-8") as fh:
+        usage = list(csv.DictReader(fh))
+    with (d / "tx_relative.csv").open(encoding="utf-8") as fh:
+        tx = list(csv.DictReader(fh))
+    bands = [k for k in usage[0] if k.startswith("Sub-band ")] if usage else []
+    shares = {(r["Profile"], r["Protocol"]): np.array([float(r[b]) for b in bands]) for r in usage}
+    tx_rows = [
+        {
+            "profile": r["Profile"],
+            "n_subnets": int(r["N"]),
+            "protocol": r["Protocol"],
+            "tx_rel": float(r["Relative to SISA"]),
+        }
+        for r in tx
+    ]
+    n_usage = ", ".join(sorted({r["N"] for r in usage}, key=int))
+    return usage_figure(shares, tx_rows, d / "usage.png", n_usage)
 
 
 def item7_usage(
