@@ -149,3 +149,16 @@ def test_overhead_shows_the_transports_columns_only_when_one_ran(runs, tmp_path,
     titles = [[ax.get_title() for ax in f.axes if ax.get_visible()] for f in figs]
     assert len(titles[0]) == 3 and len(titles[1]) == 7
     assert "Mean signalling delay (µs)" in titles[1] and "Mean signalling delay (µs)" not in titles[0]
+
+
+def test_figures_that_cannot_be_drawn_after_a_run_are_one_warning(runs, monkeypatch, capsys):
+    from netsim import plot
+
+    def broken(directory, label=None):
+        raise OSError("disk\nfull")
+
+    monkeypatch.setattr(run_figures, "load", broken)
+    plot.after_run(runs[1])  # returns: the run has succeeded whatever happens here
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "warning: figures not written" in err[0] and "disk full" in err[0]
+    assert not (runs[1] / "figures").exists()
