@@ -256,8 +256,9 @@ def _bars(
                 )
     if log:
         ax.set_yscale("log")
-        lo = min(positive)
-        ax.set_ylim(bottom=lo / 3)
+        ax.set_ylim(bottom=min(positive) / 3)
+    elif not positive:  # nothing but zeros (an airtime the transport does not spend): a plain 0..1 axis
+        ax.set_ylim(0, 1)
     ax.set_xticks(x0, [protocol_info.short_name(p) for p in protocols], fontsize=8, rotation=30, ha="right")
     ax.grid(True, axis="y", which="both", alpha=0.3)
 
