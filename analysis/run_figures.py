@@ -257,7 +257,7 @@ def _bars(
     if log:
         ax.set_yscale("log")
         ax.set_ylim(bottom=min(positive) / 3)
-    elif not positive:  # nothing but zeros (an airtime the transport does not spend): a plain 0..1 axis
+    elif not positive and ax.get_yscale() == "linear":  # only zeros (e.g. an airtime not spent): a 0..1 axis
         ax.set_ylim(0, 1)
     ax.set_xticks(x0, [protocol_info.short_name(p) for p in protocols], fontsize=8, rotation=30, ha="right")
     ax.grid(True, axis="y", which="both", alpha=0.3)
