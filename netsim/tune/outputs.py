@@ -34,6 +34,60 @@ def trial_rows(trials, n_thresholds: int, objectives: Sequence[str]) -> list[dic
     return rows
 
 
+def draw_pareto(
+    path: Path,
+    numbers: np.ndarray,
+    f: np.ndarray,
+    mask: np.ndarray,
+    chosen: int,
+    objective: str,
+    study: str,
+    log: Callable[[str], None],
+) -> None:
+    """pareto.png: the trials ``numbers`` (T,) with objectives ``f`` (T, 2) (mean, max; log10 costs
+    when ``objective`` is "log"), the Pareto ``mask`` (T,) and the ``chosen`` trial number (hollow
+    star). A failure is a one-line warning through ``log``: a plot must not lose the tables."""
+    try:
+        from analysis.plots import plot_pareto
+
+        # indexed by trial number (NaN for unfinished ones), so the legend names the trial
+        xm, xM = np.full((2, numbers.max() + 1), np.nan)
+        xm[numbers], xM[numbers] = f[:, 0], f[:, 1]
+        pm = np.zeros(numbers.max() + 1, bool)
+        pm[numbers] = mask
+        if objective == "log":  # plot costs: 10**mean log10 is the geometric mean
+            xm, xM = 10.0**xm, 10.0**xM
+        title = f"{study}: {len(numbers)} trials, objective {objective}" + (
+            " (x: geometric mean cost)" if objective == "log" else ""
+        )
+        with files.atomic_path(path) as tmp:  # plots.save writes PNG whatever the suffix
+            plot_pareto(xm, xM, pm, chosen, tmp, title=title, log=True if objective == "log" else None)
+    except Exception as exc:
+        log(f"warning: {path.name} not written ({_one_line(exc)})")
+
+
+def redraw_pareto(directory: Path, log: Callable[[str], None] = print) -> Path:
+    """Redraw ``directory/pareto.png`` from the tuning directory's trials.csv and best.yaml (its
+    header names the study, the objective and the chosen trial), e.g. for a published study."""
+    import csv
+    import re
+
+    rows = list(csv.DictReader((directory / "trials.csv").open(encoding="utf-8")))
+    head = (directory / "best.yaml").read_text(encoding="utf-8")
+    study = re.search(r"# netsim tune: study (\S+)", head)
+    chosen = re.search(r"# chosen trial (\d+)", head)
+    if study is None or chosen is None:
+        raise ValueError(f"{directory / 'best.yaml'}: no netsim tune header")
+    log_pair = ("objectives: mean and max log10 cost" in head) or ("objectives: log_mean, log_max" in head)
+    objective = "log" if log_pair else "raw"
+    keys = ("mean_log10_cost", "max_log10_cost") if log_pair else ("mean_cost", "max_cost")
+    numbers = np.array([int(r["number"]) for r in rows])
+    f = np.array([[float(r[k]) for k in keys] for r in rows])
+    mask = np.array([r["pareto"] == "True" for r in rows])
+    draw_pareto(directory / "pareto.png", numbers, f, mask, int(chosen.group(1)), objective, study.group(1), log)
+    return directory / "pareto.png"
+
+
 def best_yaml(params: dict, head: Sequence[str]) -> str:
     """best.yaml's text: comment lines ``head`` and the flat dotted keys of ``params``."""
     import yaml
@@ -86,27 +140,13 @@ def write_outputs(
     ]
     files.atomic_write(out / "best.yaml", best_yaml(params, head))
 
-    try:
-        from analysis.plots import plot_pareto
-
-        # indexed by trial number (NaN for unfinished ones), so the legend names the trial; the plot shows
-        # the mean and max cost over the trials' episodes whatever the objectives
-        numbers = np.array([r["number"] for r in rows])
-        xm, xM = np.full((2, numbers.max() + 1), np.nan)
-        xm[numbers] = [r["mean_cost"] for r in rows]
-        xM[numbers] = [r["max_cost"] for r in rows]
-        pm = np.zeros(numbers.max() + 1, bool)
-        pm[numbers] = mask
-        log_scale = objectives == ("log_mean", "log_max")
-        if log_scale:  # plot costs: 10**mean log10 is the geometric mean
-            xm[numbers] = 10.0 ** f[:, 0]
-        title = f"{meta['study']}: {len(rows)} trials, objectives {', '.join(objectives)}" + (
-            " (x: geometric mean cost)" if log_scale else ""
-        )
-        with files.atomic_path(out / "pareto.png") as tmp:  # plots.save writes PNG whatever the suffix
-            plot_pareto(xm, xM, pm, int(chosen["number"]), tmp, title=title, log=True if log_scale else None)
-    except Exception as exc:  # a plot must not lose the tables
-        log(f"warning: pareto.png not written ({_one_line(exc)})")
+    numbers = np.array([r["number"] for r in rows])
+    log_scale = tuple(objectives) == ("log_mean", "log_max")
+    # drawn on the mean and max cost (log10 for the log pair) whatever the objectives; the mask is theirs
+    keys = ("mean_log10_cost", "max_log10_cost") if log_scale else ("mean_cost", "max_cost")
+    shown = np.array([[r[k] for k in keys] for r in rows], float)
+    label = "log" if log_scale else ",".join(objectives)
+    draw_pareto(out / "pareto.png", numbers, shown, mask, int(chosen["number"]), label, meta["study"], log)
 
     meta["chosen"] = {
         "trial": chosen["number"],
