@@ -82,7 +82,10 @@ class RadioParams(Section):
         "protocol that needs it, e.g. chi: predicted_ack)",
     )
     ack_slot_s: float = Field(
-        1e-5, gt=0, description="air time of the ACK, after the UL data in the UL slot", json_schema_extra={"unit": "s"}
+        3.125e-5,
+        gt=0,
+        description="air time of the ACK, after the UL data in the UL slot (default: one 14-symbol slot at 480 kHz)",
+        json_schema_extra={"unit": "s"},
     )
 
     @field_validator("success")
@@ -127,7 +130,7 @@ class RadioParams(Section):
 
     @property
     def ack_channel_uses(self) -> float:
-        """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (115.2)."""
+        """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (360)."""
         return 2.0 * self.block_bandwidth_hz * self.ack_slot_s
 
     def bits_per_block(self, packet_bits: float, n_used_subbands: np.ndarray | int) -> np.ndarray | float:

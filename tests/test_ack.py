@@ -171,7 +171,19 @@ def test_predicted_ack_equals_predicted_when_every_dl_is_delivered():
         np.testing.assert_array_equal(ap.x_ack, ap.x_pred)
 
 
-def _lost_dl_run(drop_ack: bool = False):
+class _MutedCadic(_PerfectCadic):
+    """As _PerfectCadic, but subnetwork 0 gets no resources in the frames ``mute[r]`` (R,) (test only)."""
+
+    mute = np.array([-1])
+
+    def decide(self, ctx):
+        super().decide(ctx)
+        if ctx.n == 0:
+            off = self.mute == ctx.frame
+            ctx.allocate(np.where(off, 0.0, ctx.power_w), ctx.subbands)
+
+
+def _lost_dl_run(drop_ack: bool = False, mute_next: bool = False):
     """Plant 2 everywhere (a sample every third frame), a perfect channel; subnetwork 0's DL of its
     second sampling frame f0 is lost (or, with ``drop_ack``, delivered but its ACK lost). Returns the
     network, f0 (R,) and per frame end (x_ack, x_pred, x_recv, u_sent, force held, χ̂ predicted_ack,
@@ -185,9 +197,12 @@ def _lost_dl_run(drop_ack: bool = False):
             "protocol.cadic.chi": "predicted_ack",
         }
     )
-    sim = Simulation(sc, [0, 1], variants=[("cadic", _PerfectCadic(sc), sc)])
+    proto = _MutedCadic(sc)
+    sim = Simulation(sc, [0, 1], variants=[("cadic", proto, sc)])
     net = sim.networks[0]
     f0 = net.world.plants.offset[:, 0] + 3  # (R,)
+    if mute_next:  # no resources in the frame after f0: its ACK cannot be sent
+        proto.mute = f0 + 1
     deliver = net.deliver
 
     def lossy(msg):
@@ -254,6 +269,17 @@ def test_a_lost_ack_is_taken_as_a_lost_dl():
         assert not acked
         assert held == u_sent[()]  # the DL was delivered
         assert not np.allclose(x_ack, x_pred)  # but the AP believes the old force
+
+
+def test_without_resources_for_the_ack_the_dl_is_taken_as_delivered():
+    """No ACK could be sent (the allocation left subnetwork 0 no power): no news, so the AP falls back
+    to ``predicted``'s assumption, here wrongly (its DL was lost)."""
+    net, f0, log = _lost_dl_run(mute_next=True)
+    for r in range(net.world.R):
+        f = int(f0[r])
+        x_ack, x_pred, x_recv, u_sent, held, _, acked = (v[r] for v in log[f + 1])
+        assert held != u_sent[()] and not acked
+        np.testing.assert_array_equal(x_ack, x_pred)
 
 
 # ------------------------------------------------------------------------------------ bad input
