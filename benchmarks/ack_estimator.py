@@ -5,9 +5,11 @@
    each AP's χ̂ true, predicted and predicted_ack on the same trajectory: mean and 99th percentile of
    |χ̂ - χ| over the plants that did not fail; and who is behind a missing ACK (the DL lost, or the DL
    delivered and its ACK lost), split by the same slot's UL.
+   The open loop again with ``radio.ack_nack`` (the actuator answers every DL on the air).
 2. Closed loop, on ``--episodes`` episodes (batches of 16, every estimator on the same worlds): the
-   failed fraction with its episode-bootstrap 95% interval, the paired difference predicted_ack -
-   predicted, the 99% cost over the plants that did not fail, the ACK and DL loss rates.
+   failed fraction with its episode-bootstrap 95% interval, the paired difference to predicted of
+   predicted_ack and predicted_ack with NACKs, the 99% cost over the plants that did not fail, the
+   ACK and DL loss rates.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from protocols.cadic import Cadic
 
 SCENARIO = Path(__file__).parents[1] / "scenarios" / "paper-n15.yaml"
 ESTIMATES = ("true", "predicted", "predicted_ack")
+NACK = "predicted_ack+nack"  # predicted_ack with radio.ack_nack
 
 
 class _Probe(Cadic):
@@ -40,8 +43,8 @@ class _Probe(Cadic):
         return super().decide(ctx)
 
 
-def open_loop(episodes: list[int]) -> None:
-    sc = config.load(SCENARIO, {"protocols": ["cadic"], "radio.ack": True})
+def open_loop(episodes: list[int], nack: bool) -> None:
+    sc = config.load(SCENARIO, {"protocols": ["cadic"], "radio.ack": True, "radio.ack_nack": nack})
     probe = _Probe(sc)
     sim = Simulation(sc, episodes, variants=[("cadic", probe, sc)])
     net = sim.networks[0]
@@ -69,12 +72,15 @@ def open_loop(episodes: list[int]) -> None:
     chi = np.array(probe.log)  # (T, N, 3, R)
     ok = ~res.failed.T[None]  # (1, N, R)
     true = chi[:, :, 0]
-    print(f"open loop, {len(episodes)} episodes: |chi_hat - chi| over the plants that did not fail")
+    mode = "ACK and NACK" if nack else "ACK"
+    print(f"open loop ({mode}), {len(episodes)} episodes: |chi_hat - chi| over the plants that did not fail")
     for i, name in enumerate(ESTIMATES[1:], start=1):
         m = np.isfinite(chi[:, :, i]) & ok
         err = np.abs(chi[:, :, i] - true)[m]
         print(f"  {name:14s} mean {err.mean():.4g}  p99 {np.percentile(err, 99):.4g}")
     total = sum(missing.values())
+    if nack:
+        return
     print(f"  missing ACKs: {total}")
     for ul in ("UL ok", "UL lost", "no UL"):
         lost, dlv = missing.get((ul, "DL lost"), 0), missing.get((ul, "DL delivered"), 0)
@@ -84,7 +90,8 @@ def open_loop(episodes: list[int]) -> None:
 
 
 def closed_loop(n_episodes: int, batch: int = 16) -> None:
-    out: dict[str, dict[str, list]] = {chi: {"failed": [], "cost": [], "dl": [], "ack": []} for chi in ESTIMATES}
+    names = (*ESTIMATES, NACK)
+    out: dict[str, dict[str, list]] = {chi: {"failed": [], "cost": [], "dl": [], "ack": []} for chi in names}
     for a in range(0, n_episodes, batch):
         episodes = list(range(a, min(a + batch, n_episodes)))
         base = config.load(SCENARIO, {"protocols": ["cadic"]})
@@ -92,7 +99,13 @@ def closed_loop(n_episodes: int, batch: int = 16) -> None:
         for chi in ESTIMATES:
             sc = config.load(SCENARIO, {"protocols": ["cadic"], "protocol.cadic.chi": chi})
             variants.append((chi, Cadic(sc), sc))
-        for r in Simulation(base, episodes, variants=variants).run():
+        results = Simulation(base, episodes, variants=variants).run()
+        # NACKs are a radio setting: their own simulation, on the same worlds (every stream is per episode)
+        sc = config.load(
+            SCENARIO, {"protocols": ["cadic"], "protocol.cadic.chi": "predicted_ack", "radio.ack_nack": True}
+        )
+        results += Simulation(sc, episodes, variants=[(NACK, Cadic(sc), sc)]).run()
+        for r in results:
             o = out[r.protocol]
             o["failed"].append(r.failed)
             o["cost"].append(r.cost)
@@ -107,12 +120,13 @@ def closed_loop(n_episodes: int, batch: int = 16) -> None:
         lo, hi = np.percentile(fe[idx].mean(axis=1), [2.5, 97.5])
         p99 = np.percentile(cost[~failed], 99)
         print(f"  {chi:14s} {fe.mean():.4f} [{lo:.4f}, {hi:.4f}]  p99 of the plants that did not fail {p99:.4g}")
-    d = per_episode["predicted_ack"] - per_episode["predicted"]
-    lo, hi = np.percentile(d[idx].mean(axis=1), [2.5, 97.5])
-    print(f"  paired predicted_ack - predicted: {d.mean():+.4f} [{lo:+.4f}, {hi:+.4f}]")
-    n, f = np.sum(out["predicted_ack"]["ack"], axis=0)
-    dn, df = np.sum(out["predicted_ack"]["dl"], axis=0)
-    print(f"  predicted_ack: ACKs lost {f / n:.2%}, DLs lost {df / dn:.2%}")
+    for name in ("predicted_ack", NACK):
+        d = per_episode[name] - per_episode["predicted"]
+        lo, hi = np.percentile(d[idx].mean(axis=1), [2.5, 97.5])
+        print(f"  paired {name} - predicted: {d.mean():+.4f} [{lo:+.4f}, {hi:+.4f}]")
+        n, f = np.sum(out[name]["ack"], axis=0)
+        dn, df = np.sum(out[name]["dl"], axis=0)
+        print(f"  {name}: ACKs lost {f / n:.2%}, DLs lost {df / dn:.2%}")
 
 
 def main() -> None:
@@ -121,7 +135,8 @@ def main() -> None:
     ap.add_argument("--open-loop", type=int, default=16, help="open-loop episodes (0: skip)")
     args = ap.parse_args()
     if args.open_loop:
-        open_loop(list(range(args.open_loop)))
+        for nack in (False, True):
+            open_loop(list(range(args.open_loop)), nack)
     if args.episodes:
         closed_loop(args.episodes)
 

@@ -81,6 +81,11 @@ class RadioParams(Section):
         description="actuators acknowledge each delivered DL with an ACK in the next UL slot (on automatically for a "
         "protocol that needs it, e.g. chi: predicted_ack)",
     )
+    ack_nack: bool = Field(
+        False,
+        description="with ACKs: the actuator also answers a DL it detected but could not decode (a NACK naming the "
+        "control it still holds), so a missing answer means the answer was lost",
+    )
     ack_slot_s: float = Field(
         3.125e-5,
         gt=0,

@@ -183,7 +183,7 @@ class _MutedCadic(_PerfectCadic):
             ctx.allocate(np.where(off, 0.0, ctx.power_w), ctx.subbands)
 
 
-def _lost_dl_run(drop_ack: bool = False, mute_next: bool = False):
+def _lost_dl_run(drop_ack: bool = False, mute_next: bool = False, nack: bool = False):
     """Plant 2 everywhere (a sample every third frame), a perfect channel; subnetwork 0's DL of its
     second sampling frame f0 is lost (or, with ``drop_ack``, delivered but its ACK lost). Returns the
     network, f0 (R,) and per frame end (x_ack, x_pred, x_recv, u_sent, force held, χ̂ predicted_ack,
@@ -195,6 +195,7 @@ def _lost_dl_run(drop_ack: bool = False, mute_next: bool = False):
             "deployment.n_subnets": 2,
             "control.plant1_probability": 0.0,
             "protocol.cadic.chi": "predicted_ack",
+            "radio.ack_nack": nack,
         }
     )
     proto = _MutedCadic(sc)
@@ -242,8 +243,9 @@ def _lost_dl_run(drop_ack: bool = False, mute_next: bool = False):
     return net, f0, log
 
 
-def test_after_a_lost_dl_predicted_ack_predicts_with_the_force_held():
-    net, f0, log = _lost_dl_run()
+@pytest.mark.parametrize("nack", [False, True])
+def test_after_a_lost_dl_predicted_ack_predicts_with_the_force_held(nack):
+    net, f0, log = _lost_dl_run(nack=nack)
     p, half = net.world.control_params, net.aps[0].half_length
     for r in range(net.world.R):
         f = int(f0[r])
@@ -282,6 +284,35 @@ def test_without_resources_for_the_ack_the_dl_is_taken_as_delivered():
         np.testing.assert_array_equal(x_ack, x_pred)
 
 
+def test_with_nacks_a_lost_answer_is_no_news():
+    """radio.ack_nack: the DL is answered even undecoded, so a lost answer means nothing about the DL:
+    the AP takes it as delivered (here rightly)."""
+    net, f0, log = _lost_dl_run(drop_ack=True, nack=True)
+    for r in range(net.world.R):
+        x_ack, x_pred, x_recv, u_sent, held, _, acked = (v[r] for v in log[int(f0[r]) + 1])
+        assert held == u_sent[()] and not acked
+        np.testing.assert_array_equal(x_ack, x_pred)
+
+
+def test_with_nacks_every_dl_on_the_air_is_answered():
+    over = {"episodes": 3, "frames": 60, "deployment.n_subnets": 6, "protocol.cadic.chi": "predicted_ack"}
+    sc = _scenario(**over, **{"radio.ack_nack": True})
+    sim = Simulation(sc, [0, 1, 2])
+    net, sent = sim.networks[0], {}
+    sim.observers.append(
+        lambda s: (
+            sent.setdefault("dl", net.trace.count[Kind.DL_CONTROL].sum(axis=1))
+            if s.clock.frame == sc.frames - 2
+            else None
+        )
+    )
+    res = sim.run()[0]
+    acks = res.count[Kind.ACK].sum(axis=1)
+    np.testing.assert_array_equal(acks, sent["dl"])
+    lost_dl = res.fail[Kind.DL_CONTROL].sum()
+    assert lost_dl > 0 and acks.sum() > Simulation(_scenario(**over), [0, 1, 2]).run()[0].count[Kind.ACK].sum()
+
+
 # ------------------------------------------------------------------------------------ bad input
 @pytest.mark.parametrize(
     ("text", "needle"),
@@ -289,6 +320,7 @@ def test_without_resources_for_the_ack_the_dl_is_taken_as_delivered():
         ("protocol: {cadic: {chi: predicted_acks}}\n", "protocol.cadic.chi"),
         ("radio: {ack_slot_s: 0}\n", "radio.ack_slot_s"),
         ("radio: {ack: maybe}\n", "radio.ack"),
+        ("radio: {ack_nack: 3}\n", "radio.ack_nack"),
     ],
 )
 def test_bad_ack_settings_give_one_line(text, needle, tmp_path, capsys):

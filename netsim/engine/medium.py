@@ -40,6 +40,7 @@ class Medium:
         self._ref_missed: dict[int, np.ndarray] = {}  # m -> (R,) lanes where a listener missed m's signal
         # actuators' ACKs (docs/MODEL.md §8.2): on with radio.ack or for a protocol that needs them
         self.ack = bool(self.params.ack or getattr(net.protocol, "needs_ack", False))
+        self.ack_nack = self.ack and self.params.ack_nack  # the actuators also answer undecoded DLs
         if self.ack:
             self.ack_channel_uses = self.params.ack_channel_uses
             self._ack_rngs = lane_streams(net.scenario.seed, w.episodes, "ack_draws")

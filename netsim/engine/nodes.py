@@ -85,14 +85,20 @@ class AccessPoint:
         no ACK although the actuator had this frame's resources to send it -> the DL is taken as lost
         (the actuator holds what it held before; an ACK lost after a delivered DL is mistaken for this);
         no ACK because the AP's allocation left no resources (zero power or no sub-band) -> no news:
-        the DL is taken as delivered (``predicted``'s assumption)."""
+        the DL is taken as delivered (``predicted``'s assumption). With ``radio.ack_nack`` every DL is
+        answered, so no answer is always no news."""
         msg = self.net.medium.resolve_acks()[self.n]
         got = np.zeros(self.net.world.R, bool) if msg is None else cast(np.ndarray, msg.delivered)
-        self.ack_rx = self.ack_rx | got
+        nack = self.net.medium.ack_nack
+        if nack and msg is not None:  # an answer naming an older control is a NACK
+            self.ack_rx = self.ack_rx | (got & (msg.payload[0] == self.net.clock.frame - 1))
+        else:
+            self.ack_rx = self.ack_rx | got
         due = self._dl_sent
         if not due.any():
             return
-        no_news = due & ~got & ~self.ctx.active
+        # no answer: with NACKs the answer was lost; without, the DL too may have been
+        no_news = due & ~got & (self.net.medium.ack_nack | ~self.ctx.active)
         u_old = self.u_held
         u = np.where(no_news & self._dl_valid, self._dl_u, u_old)
         if msg is not None:
@@ -237,7 +243,8 @@ class Sensor:
 class Actuator:
     """Actuator n: applies the newest received control (zero-order hold). With ACKs on, it acknowledges
     every delivered DL in the next UL slot with an ACK naming the control it holds (``held_seq`` (R,):
-    the frame of that control's DL, -1 before the first), on the frame's resources from the GRANT."""
+    the frame of that control's DL, -1 before the first), on the frame's resources from the GRANT; with
+    ``radio.ack_nack`` every DL on the air, decoded or not (an undecoded one: a NACK, the older control)."""
 
     def __init__(self, net, n: int):
         self.net, self.n = net, n
@@ -284,7 +291,8 @@ class Actuator:
                 net.force[:, n] = np.where(use, u, net.force[:, n])
                 if acks:
                     self.held_seq = np.where(use, clock.frame, self.held_seq)
-                    self.ack_due = cast(np.ndarray, msg.delivered).copy()
+                    # the DLs to answer: the delivered ones, or with NACKs every one on the air
+                    self.ack_due = (msg.lanes if net.medium.ack_nack else cast(np.ndarray, msg.delivered)).copy()
 
 
 class ParentController:
