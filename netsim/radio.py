@@ -81,8 +81,16 @@ class RadioParams(Section):
         description="actuators acknowledge each delivered DL with an ACK in the next UL slot (on automatically for a "
         "protocol that needs it, e.g. chi: predicted_ack)",
     )
+    ack_nack: bool = Field(
+        False,
+        description="with ACKs: the actuator also answers a DL it detected but could not decode (a NACK naming the "
+        "control it still holds), so a missing answer means the answer was lost",
+    )
     ack_slot_s: float = Field(
-        1e-5, gt=0, description="air time of the ACK, after the UL data in the UL slot", json_schema_extra={"unit": "s"}
+        3.125e-5,
+        gt=0,
+        description="air time of the ACK, after the UL data in the UL slot (default: one 14-symbol slot at 480 kHz)",
+        json_schema_extra={"unit": "s"},
     )
 
     @field_validator("success")
@@ -127,7 +135,7 @@ class RadioParams(Section):
 
     @property
     def ack_channel_uses(self) -> float:
-        """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (115.2)."""
+        """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (360)."""
         return 2.0 * self.block_bandwidth_hz * self.ack_slot_s
 
     def bits_per_block(self, packet_bits: float, n_used_subbands: np.ndarray | int) -> np.ndarray | float:
