@@ -71,7 +71,7 @@ def failure_fraction(
             [rows], ratio, confidence=confidence, n_resamples=n_resamples, seed=seed, method="percentile", batch=None
         )
     alpha = 1.0 - confidence
-    share = float(np.mean(lost[lost > 0] / plants[lost > 0])) if k else 1.0
+    share = float(np.mean(lost[lost > 0] / plants[lost > 0])) if k else float(1.0 / plants.mean())
     cp_lo = float(_sps.beta.ppf(alpha / 2, k, E - k + 1)) if k > 0 else 0.0
     cp_hi = float(_sps.beta.ppf(1 - alpha / 2, k + 1, E - k)) if k < E else 1.0
     per = float(lost[lost > 0].mean()) if k else math.nan

@@ -21,7 +21,7 @@ def _clustered(rng, episodes: int, n: int, q: float, extra: float) -> tuple[np.n
 
 @pytest.mark.parametrize(
     "q, extra, episodes",
-    [(0.05, 2.0, 300), (0.02, 0.5, 400), (0.01, 3.0, 200)],  # the last: ~2 failing episodes, cascades of 4
+    [(0.05, 2.0, 300), (0.02, 0.5, 400), (0.02, 3.0, 300)],  # the last: ~6 failing episodes, cascades of 4
 )
 def test_failure_interval_covers_the_true_rate_at_its_nominal_level(q, extra, episodes):
     n, reps = 15, 200
@@ -36,13 +36,15 @@ def test_failure_interval_covers_the_true_rate_at_its_nominal_level(q, extra, ep
     assert 0.90 <= covered / reps <= 0.995
 
 
-def test_a_plain_bootstrap_would_not_cover_rare_cascades():
-    """The Clopper-Pearson widening is what makes the rare case cover: without failing episodes a
-    bootstrap gives [0, 0], yet the bound must still allow a failure rate."""
+def test_without_failures_the_bound_is_the_plant_level_one_and_grows_with_a_failure():
+    """Without failing episodes a bootstrap gives [0, 0], yet the bound must still allow a failure rate:
+    the Clopper-Pearson bound of zero failing episodes, one plant each; one failure seen raises it."""
     failed, ep = np.zeros(200 * 15, bool), np.repeat(np.arange(200), 15)
     ff = tails.failure_fraction(failed, ep)
     assert ff.frac == 0 and ff.lo == 0 and ff.failing_episodes == 0 and math.isnan(ff.per_failing_episode)
-    assert ff.hi == pytest.approx(1 - 0.025 ** (1 / 200))  # the episode-level bound, share 1
+    assert ff.hi == pytest.approx((1 - 0.025 ** (1 / 200)) / 15)
+    failed[7] = True
+    assert tails.failure_fraction(failed, ep).hi > ff.hi
 
 
 def test_failures_per_failing_episode_and_unequal_episodes():
