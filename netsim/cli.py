@@ -258,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import importlib
 
-    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep"):
+    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep", "netsim.capacity"):
         try:
             module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:
