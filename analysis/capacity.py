@@ -419,9 +419,15 @@ def plot(result, rows: Sequence[Mapping], path) -> Path:
         if vals.size and vals.max() / vals.min() > 50:
             ax.set_yscale("log")
         label = next(v[1] for v in METRICS.values() if v[0] == c)
+        ns = sorted(result.metrics)
+        if len(ns) <= 20:
+            ax.set_xticks(ns, [str(n) for n in ns])
         ax.set_xlabel("N (subnetworks)")
         ax.set_ylabel(label)
-        ax.set_title(f"{label} (dotted: capacity)")
+        ax.set_title(
+            f"{label.capitalize()}: bars {100 * result.confidence:g}% interval (its top counts), dotted capacity",
+            fontsize=9,
+        )
         ax.grid(True, which="both", alpha=0.25)
         ax.legend(fontsize=7)
     fig.suptitle(f"Density capacity of {result.name}")

@@ -134,10 +134,13 @@ def search(
     confidence: float = 0.95,
     n_resamples: int = 2000,
     say: Callable[[str], Any] | None = None,
+    stop_at_failure: bool = False,
 ) -> CapacityResult:
     """Grid, then bisection (module docstring) of every protocol in ``protocols`` against ``targets``
     (:class:`analysis.capacity.Target`), calling ``evaluate`` once per new (N, protocols) and never for
-    a protocol already known at N. ``say``: where the per-point lines and warnings go."""
+    a protocol already known at N. ``say``: where the per-point lines and warnings go.
+    ``stop_at_failure``: a protocol is not run at grid N above its first failing one, and the grid stops
+    once every protocol has failed (fewer runs; a protocol passing again up there is not seen)."""
     from analysis import capacity as cap
 
     say = say or (lambda s: None)
@@ -163,18 +166,22 @@ def search(
         return verdicts
 
     for i, n in enumerate(grid, 1):
-        ensure(n, protocols, f"grid {i}/{len(grid)}")
+        active = [p for p in protocols if not (stop_at_failure and not all(ok for _, ok in res.searches[p].trail))]
+        if not active:
+            say(f"grid: every protocol failed below N={n}; the grid stops (--stop-at-failure)\n")
+            break
+        ensure(n, active, f"grid {i}/{len(grid)}")
     for p in protocols:
         s = res.searches[p]
         passed = dict(s.trail)
-        fails = [n for n in grid if not passed[n]]
+        fails = [n for n in grid if n in passed and not passed[n]]
         if not fails:
             s.last_pass = grid[-1]
             continue
         s.first_fail = fails[0]
         below = [n for n in grid if n < fails[0]]
         s.last_pass = below[-1] if below else None
-        s.non_monotone = [n for n in grid if n > fails[0] and passed[n]]
+        s.non_monotone = [n for n in grid if n > fails[0] and passed.get(n, False)]
         if s.non_monotone:
             w = (
                 f"warning: {p} passes at N={','.join(map(str, s.non_monotone))} after failing at N={fails[0]}; "
@@ -252,9 +259,12 @@ class PointRunner:
         return label, read_columns(d / "plants.parquet")
 
 
-def _manifest(base, name: str, grid, protocols, targets, confidence: float, n_resamples: int) -> dict:
+def _manifest(
+    base, name: str, grid, protocols, targets, confidence: float, n_resamples: int, stop_at_failure: bool
+) -> dict:
     return {
         "scenario": name,
+        "stop_at_failure": stop_at_failure,
         "targets": [t.text for t in targets],
         "episodes": base.episodes,
         "protocols": list(protocols),
@@ -296,6 +306,7 @@ def run(
     force: bool = False,
     confidence: float = 0.95,
     n_resamples: int = 2000,
+    stop_at_failure: bool = False,
     log=None,
 ) -> CapacityResult:
     """Search (or resume the search of) the capacity of ``protocols`` (default: the scenario's) over the
@@ -325,12 +336,12 @@ def run(
                 f"{zero:.3g} (analysis/tails.py), so a point passes only once failures are seen in few episodes; "
                 "more episodes lower it\n"
             )
-    doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples)
+    doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)
     with files.output_dir(out) as made:
         _check_manifest(out, doc)
         files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc}, sort_keys=False))
         made.keep()
-        res = search(grid, protocols, targets, runner_, confidence, n_resamples, say)
+        res = search(grid, protocols, targets, runner_, confidence, n_resamples, say, stop_at_failure)
         res.name, res.episodes, res.seed, res.out = base.name, base.episodes, base.seed, out
         points = [{"n": n, "dir": label, "protocols": ps} for n, label, ps in runner_.points]
         files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc, "points": points}, sort_keys=False))
@@ -375,6 +386,7 @@ def cmd_capacity(args) -> int:
         force=args.force,
         confidence=args.confidence,
         n_resamples=args.resamples,
+        stop_at_failure=args.stop_at_failure,
     )
     rows = cap.capacity_rows(res)
     print(render(rows, ["protocol", "capacity", "status", "last_pass", "first_fail", "non_monotone"]), end="")
@@ -408,6 +420,12 @@ def add_parser(sub, scenario_args) -> None:
     )
     sp.add_argument(
         "--ratio", action="append", metavar="A/B", help="also print capacity(A)/capacity(B) and its bracket"
+    )
+    sp.add_argument(
+        "--stop-at-failure",
+        action="store_true",
+        help="in the grid, run a protocol no more above its first failing N (fewer runs; a protocol that "
+        "would pass again there is not seen)",
     )
     sp.add_argument("--out", help="directory of the point runs and tables (default runs/capacity-NAME)")
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")

@@ -168,6 +168,15 @@ def test_a_protocol_passing_again_above_its_first_failure_is_warned_about_and_ig
     assert len(res.warnings) == 1 and "passes at N=30,40 after failing at N=25" in res.warnings[0]
 
 
+def test_stop_at_failure_drops_a_protocol_from_the_grid_above_its_first_failure():
+    model = Model({"a": 17, "b": 27}, passes_again={"a": {30}})
+    ts = [cap.parse_target("p99<=100", NAMES)]
+    res = capacity.search(GRID, ["a", "b"], ts, model, n_resamples=200, stop_at_failure=True)
+    grid = [(10, ["a", "b"]), (15, ["a", "b"]), (20, ["a", "b"]), (25, ["b"]), (30, ["b"])]  # 35, 40: none left
+    assert model.calls == grid + [(17, ["a"]), (27, ["b"]), (18, ["a"]), (28, ["b"])]
+    assert [r["capacity"] for r in cap.capacity_rows(res)] == [17, 27] and not res.warnings  # 30 was not run
+
+
 def test_passing_everywhere_is_at_least_the_top_failing_everywhere_is_below_the_grid_and_the_ratio():
     res = _search(Model({"a": 99, "b": 5, "c": 30}), ["a", "b", "c"])
     rows = cap.capacity_rows(res)
