@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import importlib
 
-    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep", "netsim.plot"):
+    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep", "netsim.capacity", "netsim.plot"):
         try:
             module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:
