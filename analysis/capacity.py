@@ -195,12 +195,12 @@ def verdict(metrics: Mapping[str, Mapping[str, Any]], protocol: str, targets: Se
     return out
 
 
-def zero_failure_bound(episodes: int, confidence: float = 0.95) -> float:
+def zero_failure_bound(episodes: int, n_subnets: int, confidence: float = 0.95) -> float:
     """The upper bound :func:`analysis.tails.failure_fraction` gives when no plant of ``episodes``
-    episodes failed (its Clopper-Pearson bound on failing episodes, 0 of E, times a share of 1): a
-    ``failed`` target below it cannot pass at a point without failures."""
-    e = np.arange(episodes)
-    return tails.failure_fraction(np.zeros(episodes, dtype=bool), e, confidence, n_resamples=10).hi
+    episodes of ``n_subnets`` failed (its Clopper-Pearson bound on failing episodes, 0 of E, times one
+    plant in N): a ``failed`` target below it cannot pass at a point without failures."""
+    e = np.repeat(np.arange(episodes), n_subnets)
+    return tails.failure_fraction(np.zeros(e.size, dtype=bool), e, confidence, n_resamples=10).hi
 
 
 # ---------------------------------------------------------------------------------------------

@@ -329,12 +329,12 @@ def run(
         sc = runner_.scenario(n, everyone)
     memory.check(sc, workers=workers, force=force)
     for t in targets:
-        zero = cap.zero_failure_bound(base.episodes, confidence)
+        zero = cap.zero_failure_bound(base.episodes, max(grid), confidence)
         if t.metric == "failed" and t.ref is None and not t.meets(zero, float(t.value)):
             say(
                 f"warning: --target {t.text}: with {base.episodes} episodes and no failure the upper bound is "
-                f"{zero:.3g} (analysis/tails.py), so a point passes only once failures are seen in few episodes; "
-                "more episodes lower it\n"
+                f"{zero:.3g} even at N = {max(grid)} (analysis/tails.py), so no point can pass; more episodes "
+                "lower it\n"
             )
     doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)
     with files.output_dir(out) as made:

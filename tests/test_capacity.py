@@ -120,7 +120,7 @@ def test_a_point_whose_estimate_passes_but_whose_upper_bound_fails_does_not_coun
 
 def test_the_zero_failure_bound_is_the_clopper_pearson_bound_on_failing_episodes():
     # 0 of E episodes failed: 1 - (alpha/2)^(1/E) (closed form of the Beta quantile)
-    assert cap.zero_failure_bound(500) == pytest.approx(1 - 0.025 ** (1 / 500))
+    assert cap.zero_failure_bound(500, 15) == pytest.approx((1 - 0.025 ** (1 / 500)) / 15)
 
 
 # ---------------------------------------------------------------------------------------------
