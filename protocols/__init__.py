@@ -1,7 +1,9 @@
 """RRM protocols, registered by name (``PROTOCOLS.get(name)``), in the default order of a scenario's
-``protocols``: ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m (import order below)."""
+``protocols``: ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m (import order below), then the
+baselines outside the paper: cgc, greedy, nnca, wmmse (``in_paper = False``)."""
 
 from protocols import baseline, seq_greedy, sisa, cadic  # noqa: I001  (each module registers its protocols, in this order)
+from protocols import cgc, greedy, nnca, wmmse  # noqa: I001  (after the paper's eight)
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams
 
 
@@ -17,4 +19,18 @@ def names() -> list[str]:
     return PROTOCOLS.ordered()
 
 
-__all__ = ["PROTOCOLS", "Protocol", "ProtocolParams", "baseline", "cadic", "info", "names", "seq_greedy", "sisa"]
+__all__ = [
+    "PROTOCOLS",
+    "Protocol",
+    "ProtocolParams",
+    "baseline",
+    "cadic",
+    "cgc",
+    "greedy",
+    "info",
+    "names",
+    "nnca",
+    "seq_greedy",
+    "sisa",
+    "wmmse",
+]

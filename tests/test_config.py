@@ -222,7 +222,7 @@ def test_bad_values_are_rejected_naming_the_field(data, field):
 
 def test_unknown_protocol_section_lists_the_known_ones():
     msg = rejected({"protocol": {"levy": {}}})
-    assert msg.endswith("(known: signalling_delay_frames, seq_greedy, sisa, cadic)")
+    assert msg.endswith("(known: signalling_delay_frames, seq_greedy, sisa, cadic, cgc, greedy, nnca, wmmse)")
 
 
 def test_good_intervals_and_lanes_pass():
@@ -261,6 +261,10 @@ def test_protocol_declarations():
         "sisa_pc": ("SISA+PC", "SISA+PC", True, 5, (27, 310), "tab:cyan"),
         "cadic": ("CADIC (Proposed)", "CADIC-P", True, 1, (3, 0), "tab:green"),
         "cadic_m": ("CADIC (Modified)", "CADIC-M", True, 1, (3, 0), "tab:purple"),
+        "cgc": ("CGC", "CGC", True, 10, (27, 310), "tab:olive"),
+        "greedy": ("Greedy", "Greedy", True, 1, (3, 0), "tab:gray"),
+        "nnca": ("NNCA", "NNCA", True, 1, (27, 0), "teal"),
+        "wmmse": ("WMMSE", "WMMSE", True, 10, (27, 310), "tab:pink"),
     }
     assert names() == list(want)
     for name, (display, short, coord, period, cost, colour) in want.items():

@@ -95,6 +95,13 @@ class APContext(_Base):
             return np.exp(np.log(self.net.world.gain_ul[:, self.n]).mean(axis=3))
         return self.net.medium.link_gains(self.n)
 
+    def sense_received(self) -> np.ndarray:
+        """(R, N, L) W received from every other subnetwork's UL device at this AP on each sub-band in
+        the last UL slot (0 where it was silent; its own 0); L (N - 1) CHANNEL_SENSE operations.
+        Call it after the UL slot (in ``after_ul``)."""
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        return self.net.medium.received_power(self.n)
+
     def sense_references(self, wideband: bool = False) -> np.ndarray:
         """(R, L) W received from the active reference signals that this AP hears (their SINR above
         ``signalling.ref_detection_db``; all by default), plus noise unless ``wideband``; L sensing

@@ -63,6 +63,7 @@ class Medium:
         R, L, K, N = self.R, self.L, self.K, self.N
         sub = self.subbands  # (R, N, L)
         p_sub, n_used = radio.subband_power(self.power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
+        self.slot_power_t = p_sub  # kept until the next slot resolves (received_power)
         ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         active = n_used > 0
         record = self.net.trace.recording
@@ -97,6 +98,13 @@ class Medium:
     def rssi(self, n: int) -> np.ndarray:
         """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
         return cast(np.ndarray, self.ul_ipn_t)[:, :, :, n].sum(axis=2)
+
+    def received_power(self, n: int) -> np.ndarray:
+        """(R, N_tx, L) W received at AP n from every UL device in the last resolved slot, summed over
+        each sub-band's blocks (0 from silent devices and from n's own)."""
+        rx = self.net.world.gain_ul[:, n].sum(axis=3) * self.slot_power_t.transpose(0, 2, 1)
+        rx[:, n] = 0.0
+        return rx
 
     def link_gains(self, n: int) -> np.ndarray:
         """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""

@@ -1,0 +1,109 @@
+"""The centralised report-allocate cycle shared by CGC and WMMSE (docs/MODEL.md §7.6, §7.9).
+
+It is SISA's cycle (``protocols.sisa``, docs/MODEL.md §7.3) with a sub-band mask in the ALLOCATION:
+every ``period_frames`` frames (frames 0, P, 2P, ...; period k = frame // P), after the UL slot, each
+AP senses the UL gain of every link into it on every sub-band (``ctx.sense_links``: L (N - 1)
+CHANNEL_SENSE operations) and sends the L N gains to the parent in one CHANNEL_REPORT each (payload
+``(k, m, l, gain (R,))``). The parent keeps them in a :class:`protocols.sisa.ReportStore` and, at each
+frame start where a lane's newest period is due (complete, or its reports stopped arriving), calls
+:meth:`ReportingProtocol.assign` for those lanes on the gains it holds (a missing gain is the last one
+received; a lane that never held every gain waits) and sends every AP one ALLOCATION in those lanes
+(payload ``(k (R,) int, subbands (R, L) bool, power (R,) W)``). Per period: N L (N - 1) sensing
+operations and L N^2 + N signalling messages with every message delivered; a transport that spreads
+one period's reports over several frames makes the parent allocate again (and the trace counts it).
+
+An AP applies an ALLOCATION in the lanes where it is delivered and that hold no newer period, and
+keeps it until the next one; where one is lost it keeps its previous allocation. Before the first
+allocation it uses a random sub-band (drawn in :meth:`setup`) at P_max.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from netsim.engine.message import Kind
+from protocols.base import Protocol, one_hot, received
+from protocols.sisa import ReportStore
+
+
+class ReportingProtocol(Protocol):
+    """Base of a centralised protocol on SISA's report cycle; subclasses set ``period`` in
+    ``__init__`` and implement :meth:`assign`."""
+
+    centralised = True
+    period: int = 10
+
+    @staticmethod
+    def paper_cost(n: int, L: int) -> tuple[float, float]:
+        """L (N - 1) sensing operations per subnetwork, L N^2 reports plus N allocations per period."""
+        return (L * (n - 1), L * n * n + n)
+
+    def setup(self, rngs, R, N, L, frames):
+        self._check_lanes(R)
+        self._draws = self.parent_draws(rngs, R, N, L, frames)
+        init = np.stack([g.integers(0, L, size=N) for g in rngs]) if R else np.zeros((0, N), np.intp)
+        return {"init_subband": init}
+
+    def parent_draws(self, rngs, R, N, L, frames) -> dict[str, np.ndarray]:
+        """Randomness the parent's :meth:`assign` reads (drawn before the APs' initial sub-bands)."""
+        return {}
+
+    def assign(self, G: np.ndarray, lanes: np.ndarray, k: np.ndarray, p_max_w: float):
+        """The allocation of the lanes ``lanes`` (R',) int answering periods ``k`` (R',) int from
+        their held gains G (R', N_rx, N_tx, L) linear: (sub-bands (R', N, L) bool, powers (R', N) W)."""
+        raise NotImplementedError
+
+    # ---- AP side ------------------------------------------------------------------------------
+    def decide(self, ctx):
+        st = ctx.state
+        R = ctx.R
+        if ctx.frame == 0:
+            st["period"] = np.full(R, -1)  # (R,) period of the allocation held (-1: the initial one)
+            ctx.allocate(np.full(R, ctx.p_max_w), one_hot(ctx.draws("init_subband")[:, ctx.n], ctx.L))
+        if not ctx.inbox:
+            return
+        power, bands, applied = ctx.power_w, ctx.subbands, False
+        for msg in ctx.take(Kind.ALLOCATION):  # in arrival order: a later one of the same period wins
+            k, sub, p = msg.payload
+            use = received(msg) & (k >= st["period"])
+            if use.any():
+                power = np.where(use, p, power)
+                bands = np.where(use[:, None], sub, bands)
+                st["period"] = np.where(use, k, st["period"])
+                applied = True
+        if applied:
+            ctx.allocate(power, bands)
+
+    def after_ul(self, ctx):
+        if ctx.frame % self.period:
+            return
+        k = ctx.frame // self.period
+        g = ctx.sense_links()  # (R, N_tx, L), a fresh array: the payloads may view it
+        for m in range(ctx.N):
+            for l in range(ctx.L):
+                ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), ctx.all_lanes)
+
+    # ---- parent side --------------------------------------------------------------------------
+    def parent(self, pctx):
+        R, N, L = pctx.R, pctx.N, pctx.L
+        periods = -(-pctx.frames // self.period)
+        store = ReportStore(R, N, L)
+        while True:
+            yield pctx.wait_frame()
+            reports = pctx.take(Kind.CHANNEL_REPORT)
+            if reports:
+                store.update(reports, pctx.frame)
+            run = store.due(pctx.frame)
+            if not run.any():
+                continue
+            store.allocated = np.where(run, store.newest, store.allocated)
+            k = np.minimum(store.newest, periods - 1)
+            idx = np.flatnonzero(run)
+            sub_run, pow_run = self.assign(store.G[idx], idx, k[idx], pctx.p_max_w)
+            bands = np.zeros((R, N, L), bool)
+            power = np.full((R, N), pctx.p_max_w)
+            bands[idx], power[idx] = sub_run, pow_run
+            period = np.where(run, k, -1)
+            lanes = pctx.all_lanes if run.all() else run
+            for n in range(N):
+                pctx.send(Kind.ALLOCATION, n, (period, bands[:, n].copy(), power[:, n].copy()), lanes)
