@@ -95,17 +95,18 @@ def wmmse(
     v_max = np.sqrt(x_max)
     v = v_max.copy() if x0 is None else np.sqrt(np.clip(x0, 0.0, x_max))
     f = sum_rate(v * v, G, A, noise, a)
+    run = np.ones(len(v), bool)  # (R,) lanes still iterating: each stops on its own, whatever the batch
     for _ in range(iterations):
         D = np.einsum("rnml,rml->rnl", G, Af * (v * v)[:, :, None]) + noise  # (R, N, L)
         u = h * v[:, :, None] / D
         w = Af * D / np.maximum(D - gnn * (v * v)[:, :, None], 1e-300)
         num = a * np.einsum("rnl,rnl,rnl->rn", Af, w * u, h)
         den = np.einsum("rjl,rjnl,rnl->rn", a[:, :, None] * Af * w * u * u, G, Af)
-        v = np.clip(num / np.maximum(den, 1e-300), 0.0, v_max)
+        v = np.where(run[:, None], np.clip(num / np.maximum(den, 1e-300), 0.0, v_max), v)
         f_new = sum_rate(v * v, G, A, noise, a)
-        done = np.all(np.abs(f_new - f) <= tolerance * np.maximum(np.abs(f_new), 1e-300))
+        run &= np.abs(f_new - f) > tolerance * np.maximum(np.abs(f_new), 1e-300)
         f = f_new
-        if done:
+        if not run.any():
             break
     return v * v
 
