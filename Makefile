@@ -26,6 +26,7 @@ test: lint
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 	$(PY) benchmarks/transport_overhead.py
+	$(PY) benchmarks/baselines.py
 
 clean:
 	rm -rf $(VENV) runs
