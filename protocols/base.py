@@ -22,7 +22,8 @@ allocation (zero power or no sub-band: no transmission); ``power_w``, ``subbands
 current one; ``state`` (dict, the protocol's per-AP memory); ``estimated_cost(mode) -> (R,)`` χ̂
 ("true", "predicted", "received"); ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
 slot); ``sense_links(db_mean=False) -> (R, N, L)`` linear UL gains into this AP (L (N - 1)
-operations); ``sense_references(wideband=False) -> (R, L) W``; ``send_reference(subbands (R, L),
+operations); ``sense_received() -> (R, N, L) W`` received from every other UL device in the last UL
+slot (L (N - 1) operations); ``sense_references(wideband=False) -> (R, L) W``; ``send_reference(subbands (R, L),
 power_w (R,))``; ``reference_heard(m) -> event``; ``report(kind, payload, lanes=None)`` to the
 parent over the backhaul; ``draws(key) -> array`` from :meth:`Protocol.setup`.
 

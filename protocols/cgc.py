@@ -57,7 +57,7 @@ class CgcParams(ProtocolParams):
         "threshold", description="interference graph: mutual ISR above threshold_db, or each AP's k strongest"
     )
     threshold_db: float = Field(
-        -20.0, description="edge where the mutual ISR exceeds this (graph: threshold)", json_schema_extra={"unit": "dB"}
+        -10.0, description="edge where the mutual ISR exceeds this (graph: threshold)", json_schema_extra={"unit": "dB"}
     )
     k: int = Field(2, gt=0, description="strongest interferers each AP keeps (graph: knn)")
     strategy: Literal[
