@@ -31,7 +31,8 @@ from netsim.errors import UserError
 INTERPRETER = 205 * 2**20  # bytes: Python with numpy, scipy, simpy, pydantic and the protocols imported
 FIXED = 20 * 2**20  # bytes per batch, independent of N and R
 PER_ELEMENT = 88  # bytes per link-block element of the world (gains, copies, fading state, temporaries)
-PER_PROTOCOL = {"sisa": 12, "sisa_pc": 12}  # bytes per element a protocol's network adds
+PER_PROTOCOL = {"sisa": 12, "sisa_pc": 12, "cgc": 12}  # bytes per element a protocol's network adds
+PER_PROTOCOL["wmmse"] = 36  # its 8 starts' gain copies (measured at N = 120, R = 16, L = K = 3: +36 B)
 PER_PROTOCOL_DEFAULT = 0.5
 SHARED = 137  # bytes per N²·L·K element, not per lane
 EMBEDDING = 48  # bytes per element of the m x m circulant embedding of the shadowing grid

@@ -120,9 +120,9 @@ def wmmse_multistart(G, A, x_max, noise, starts, iterations: int, tolerance: flo
     def rep(a):
         return None if a is None else np.repeat(a, S + 1, axis=0)
 
-    xm = rep(x_max)
-    x = wmmse(rep(G), rep(A), xm, noise, iterations, tolerance, rep(weights), frac * xm)
-    f = sum_rate(x, rep(G), rep(A), noise, rep(weights)).reshape(R, S + 1)
+    xm, Gs, As, ws = rep(x_max), rep(G), rep(A), rep(weights)
+    x = wmmse(Gs, As, xm, noise, iterations, tolerance, ws, frac * xm)
+    f = sum_rate(x, Gs, As, noise, ws).reshape(R, S + 1)
     best = np.argmax(f, axis=1)  # first maximum: full power on ties
     return x.reshape(R, S + 1, N)[np.arange(R), best]
 

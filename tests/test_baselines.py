@@ -279,6 +279,29 @@ def test_lossy_backhaul_runs_and_counts_its_losses(protocol):
     assert res.count[Kind.ALLOCATION].sum() > 0 and (res.count[Kind.ALLOCATION] <= 5).all()
 
 
+@pytest.mark.parametrize("protocol", ["cgc", "wmmse"])
+def test_air_transport_runs(protocol):
+    sc = _scenario([protocol], N=4, frames=12, protocol={protocol: {"period_frames": 4}})
+    sc = config.build({**sc.model_dump(mode="json"), "signalling": {"transport": "air"}})
+    _, (res,) = _run(sc)
+    assert (res.count[Kind.CHANNEL_REPORT] == 3 * 3 * 4).all() and np.isfinite(res.cost).all()
+    assert res.count[Kind.ALLOCATION].sum() > 0
+    assert res.transport[Kind.CHANNEL_REPORT]["airtime_us"].sum() > 0  # carried over the parent cell
+
+
+def test_a_lanes_numbers_do_not_depend_on_its_batch():
+    sc = _scenario(
+        NEW, N=5, frames=12, episodes=3, protocol={"cgc": {"period_frames": 4}, "wmmse": {"period_frames": 4}}
+    )
+    _, whole = _run(sc)
+    for e in range(3):
+        single = Simulation(sc, [e]).run()
+        for a, b in zip(whole, single):
+            np.testing.assert_array_equal(a.cost[e], b.cost[0])
+            for kind in (Kind.CHANNEL_SENSE, Kind.RSSI_SENSE, Kind.ALLOCATION):
+                np.testing.assert_array_equal(a.count[kind][e], b.count[kind][0])
+
+
 # ---- the command line ---------------------------------------------------------------------------
 TINY = "name: tiny\nepisodes: 2\nframes: 12\nbatch: 2\ndeployment: {n_subnets: 4}\n"
 
