@@ -1,5 +1,5 @@
-"""WMMSE (protocols/wmmse.py, docs/MODEL.md §7.9): the iteration against a reference solver (scipy
-L-BFGS-B from every on/off vertex and random starts) on small instances, its monotone objective,
+"""WMMSE (protocols/wmmse.py, docs/MODEL.md §7.9): the iteration against a reference solver (an
+exhaustive grid polished by scipy's L-BFGS-B) on small instances, its monotone objective,
 closed forms without interference, and batching (a lane's result does not depend on its batch)."""
 
 from __future__ import annotations
@@ -25,19 +25,21 @@ def _gains(rng, R, N, L, cross_db):
     return 10 ** (db / 10)
 
 
-def _reference(G, A, x_max, rng, random_starts=8):
-    """max F over the box [0, x_max] by L-BFGS-B from every on/off vertex and random starts (one lane)."""
+def _reference(G, A, x_max, polish=2, points=41):
+    """max F over the box [0, x_max] (one lane): an exhaustive grid of ``points`` per AP, then
+    scipy's L-BFGS-B from the ``polish`` best grid points."""
     N = G.shape[0]
+    axis = np.linspace(0.0, 1.0, points)
+    Y = np.stack(np.meshgrid(*[axis] * N, indexing="ij"), axis=-1).reshape(-1, N)
+    fy = sum_rate(Y * x_max, np.broadcast_to(G, (len(Y), *G.shape)), np.broadcast_to(A, (len(Y), *A.shape)), NOISE)
 
     def neg(y):
         return -sum_rate((y * x_max)[None], G[None], A[None], NOISE)[0]
 
-    starts = [np.array(c, float) for c in itertools.product([0.0, 1.0], repeat=N) if any(c)]
-    starts += list(rng.random((random_starts, N)))
-    best = -np.inf
-    for y0 in starts:
+    best = fy.max()
+    for y0 in Y[np.argsort(-fy)[:polish]]:
         res = minimize(neg, y0, bounds=[(0.0, 1.0)] * N, method="L-BFGS-B")
-        best = max(best, -res.fun, -neg(y0))
+        best = max(best, -res.fun)
     return best
 
 
@@ -54,7 +56,7 @@ def test_objective_within_one_percent_of_the_reference(N, mode, cross_db):
     x = wmmse_multistart(G, A, x_max, NOISE, np.broadcast_to(vertices, (R, *vertices.shape)), 200, 1e-6)
     assert ((x >= 0) & (x <= x_max * (1 + 1e-12))).all()
     got = sum_rate(x, G, A, NOISE)
-    ref = np.array([_reference(G[r], A[r], x_max[r], rng) for r in range(R)])
+    ref = np.array([_reference(G[r], A[r], x_max[r]) for r in range(R)])
     assert (got >= 0.99 * ref).all(), got / ref
     assert (got <= ref * (1 + 1e-6)).all()  # the reference is a true maximum: a check on the check
 
