@@ -42,8 +42,6 @@ class Switching(Protocol):
     """Decentralised one-sub-band protocol: senses in ``after_ul`` of frames kP (:meth:`sense`), and
     at frame kP + 1 moves to :meth:`choose`'s sub-band with probability ``switch_probability``."""
 
-    coordinates = True
-
     def __init__(self, scenario, lane_params=None):
         super().__init__(scenario, lane_params)
         cfg = self.resolved_params(scenario)

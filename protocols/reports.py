@@ -41,8 +41,7 @@ class ReportingProtocol(Protocol):
     def setup(self, rngs, R, N, L, frames):
         self._check_lanes(R)
         self._draws = self.parent_draws(rngs, R, N, L, frames)
-        init = np.stack([g.integers(0, L, size=N) for g in rngs]) if R else np.zeros((0, N), np.intp)
-        return {"init_subband": init}
+        return {"init_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
     def parent_draws(self, rngs, R, N, L, frames) -> dict[str, np.ndarray]:
         """Randomness the parent's :meth:`assign` reads (drawn before the APs' initial sub-bands)."""
