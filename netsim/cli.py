@@ -17,6 +17,7 @@ from netsim.argtypes import executor as _executor
 from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.argtypes import protocol_list as _protocol_list
+from netsim.argtypes import subnet_list as _subnet_list
 from netsim.errors import UserError
 
 EXIT_USER = 2
@@ -57,7 +58,13 @@ def cmd_run(args) -> int:
     existed = out.exists()
     try:
         info = runner.run(
-            sc, out, workers=args.workers, executor=args.executor, trace=args.trace, progress=not args.quiet
+            sc,
+            out,
+            workers=args.workers,
+            executor=args.executor,
+            trace=args.trace,
+            progress=not args.quiet,
+            export_gains=args.export_gains,
         )
     except Exception:
         _remove_if_empty_run(out, existed)
@@ -67,6 +74,10 @@ def cmd_run(args) -> int:
     )
     write_summaries(out)
     print_report(out, "table")
+    if not args.no_figures:
+        from netsim import plot
+
+        plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
     return 0
 
 
@@ -93,6 +104,11 @@ def cmd_report(args) -> int:
 def cmd_trace(args) -> int:
     from netsim.report import print_trace
 
+    if args.chart:
+        from netsim import charts
+
+        print(charts.write_trace_chart(Path(args.dir), args.chart, args.frames, args.subnet, args.lane, args.protocol))
+        return 0
     print_trace(
         Path(args.dir),
         lane=args.lane,
@@ -103,6 +119,21 @@ def cmd_trace(args) -> int:
         fmt=args.format,
         limit=args.limit,
     )
+    return 0
+
+
+def cmd_map(args) -> int:
+    from netsim import charts
+
+    d = Path(args.dir)
+    print(charts.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
+    return 0
+
+
+def cmd_view(args) -> int:
+    from netsim import view
+
+    print(view.write_page(Path(args.dir), args.out))
     return 0
 
 
@@ -137,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"netsim {_version()}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    p.add_argument("--plugin", action="append", dest="plugin_top", metavar="PATH", help="as VERB --plugin PATH")
     sub = p.add_subparsers(dest="verb", required=True, metavar="VERB", parser_class=_Parser)
 
     def scenario_args(sp, with_run_flags: bool = True) -> None:
@@ -178,6 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
     sp.add_argument("--trace", action="store_true", help="also write per-event rows of the trace lanes")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument(
+        "--export-gains",
+        metavar="DIR",
+        help="also write the run's UL and DL gains there (replay them with channel.source: tensor)",
+    )
+    sp.add_argument("--no-figures", action="store_true", help="do not draw RUN/figures/ (netsim plot draws them later)")
     sp.set_defaults(fn=cmd_run)
 
     sp = sub.add_parser("report", help="print the control-cost and overhead tables of a finished run")
@@ -194,13 +232,29 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("trace", help="show the per-message trace of a run (run it with --trace)")
     sp.add_argument("dir", help="run directory")
     sp.add_argument("--lane", type=_nonnegative_int, help="episode index of the lane")
-    sp.add_argument("--subnet", type=_nonnegative_int, help="subnetwork index")
+    sp.add_argument("--subnet", type=_subnet_list, help="subnetwork index (comma-separated for several)")
     sp.add_argument("--kind", help="message kind, e.g. UL_DATA or ul_data (comma-separated for several)")
     sp.add_argument("--protocol", help="protocol name")
     sp.add_argument("--frames", help="frame range A:B (B excluded)")
     sp.add_argument("--limit", type=_positive_int, default=None, help="at most this many rows")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    sp.add_argument("--chart", metavar="FILE", help="draw the message sequence chart (.svg, .png, .pdf) instead")
     sp.set_defaults(fn=cmd_trace)
+
+    sp = sub.add_parser("map", help="draw the deployment map and interference graph of a traced episode")
+    sp.add_argument("dir", help="run directory (run with --trace)")
+    sp.add_argument("--frame", type=_nonnegative_int, help="frame to draw (default: the trace's first)")
+    sp.add_argument("--frames", help="frame range A:B (B excluded): an animation (.gif or .html)")
+    sp.add_argument("--lane", type=_nonnegative_int, help="episode index of a traced lane")
+    sp.add_argument("--protocol", help="protocol whose sub-bands are drawn")
+    sp.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
+    sp.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
+    sp.set_defaults(fn=cmd_map)
+
+    sp = sub.add_parser("view", help="write RUN/report.html: one self-contained page of a run")
+    sp.add_argument("dir", help="run directory")
+    sp.add_argument("--out", help="page file (default RUN/report.html)")
+    sp.set_defaults(fn=cmd_view)
 
     sp = sub.add_parser("list", help="list the protocols, models, message kinds or scenario keys")
     sp.add_argument("what", choices=("protocols", "models", "kinds", "keys"))
@@ -209,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import importlib
 
-    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep"):
+    for extra in ("netsim.tune", "netsim.ablate", "netsim.reproduce", "netsim.sweep", "netsim.plot"):
         try:
             module = importlib.import_module(extra)
         except ModuleNotFoundError as exc:
@@ -220,6 +274,12 @@ def build_parser() -> argparse.ArgumentParser:
     for verb_parser in sub.choices.values():  # `netsim VERB ... --debug` works too
         verb_parser.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an internal error"
+        )
+        verb_parser.add_argument(  # every verb, loaded before a scenario is read (netsim/plugins.py)
+            "--plugin",
+            action="append",
+            metavar="PATH",
+            help="a Python file that registers protocols (repeatable; docs/PROTOCOLS.md)",
         )
     return p
 
@@ -235,6 +295,10 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         debug = debug or getattr(args, "debug", False)
+        from netsim import plugins
+
+        files = [*(getattr(args, "plugin_top", None) or ()), *(getattr(args, "plugin", None) or ())]
+        plugins.load(files)  # the installed entry points, then the --plugin files
         return args.fn(args)
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)

@@ -18,8 +18,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config, files
-from netsim.engine.message import Kind
+from netsim import config, files, plugins
+from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
 
 PLANTS_SCHEMA = pa.schema(
@@ -137,14 +137,14 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
     """costs.parquet's delivery columns, (R * kinds,) lane-major (docs/MODEL.md §8). Transported kinds
     (CHANNEL_REPORT, ALLOCATION, PARAMS): lane-deliveries, lanes lost, delay from posting to the
     delivering frame start (mean and maximum, NaN where nothing was delivered) and airtime (0 off the
-    air). Radio kinds (UL_DATA, DL_CONTROL): delivered = count - failures, lost = failures, delay NaN,
+    air). Radio kinds (UL_DATA, DL_CONTROL, ACK): delivered = count - failures, lost = failures, delay NaN,
     airtime 0. Other kinds: whatever the trace was told (0, NaN delays) unless a transport counts them."""
     cols: dict[str, list[np.ndarray]] = {c: [] for c in ("delivered", "lost", "delay_us_mean", "delay_us_max")}
     cols["airtime_us"] = []
     for k in kinds:
         t = res.transport[k]
         dlv, lost = t["delivered"].astype(np.int64), t["lost"].astype(np.int64)
-        if k in (Kind.UL_DATA, Kind.DL_CONTROL):
+        if k in RADIO:
             fail = res.fail[k].sum(axis=1)
             dlv, lost = res.count[k].sum(axis=1) - fail, fail
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -158,15 +158,36 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
 
 
 def run_batch(
-    scenario_data: dict, episodes: list[int], protocols: Sequence[str] | None = None, trace: bool = False
+    scenario_data: dict,
+    episodes: list[int],
+    protocols: Sequence[str] | None = None,
+    trace: bool = False,
+    export_gains: str | None = None,
+    plugin_files: Sequence[str] = (),
 ) -> tuple[list[int], dict[str, bytes]]:
     """Simulate one batch in this process. Returns the episodes and the tables as Arrow IPC bytes
-    (cheap to send between processes and machines)."""
+    (cheap to send between processes and machines). ``export_gains``: a directory prepared by
+    :func:`netsim.gains_export.prepare` that gets the batch's gains (one file per episode).
+    ``plugin_files``: the plugin files the command loaded (netsim.plugins), loaded here first with the
+    installed entry points (a no-op where they are loaded already)."""
     from netsim.engine.simulation import Simulation
 
+    plugins.load(plugin_files)
     sc = config.build(scenario_data)
-    sim = Simulation(sc, episodes, protocols, trace=trace)
-    return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
+    if export_gains is None:
+        sim = Simulation(sc, episodes, protocols, trace=trace)
+        return episodes, {name: _to_ipc(t) for name, t in results_to_tables(sim.run()).items()}
+    from netsim.gains_export import GainWriter
+
+    writer = GainWriter(export_gains, sc, episodes)
+    try:
+        sim = Simulation(sc, episodes, protocols, trace=trace, observers=[writer])
+        results = sim.run()
+    except BaseException:
+        writer.abort()
+        raise
+    writer.close()
+    return episodes, {name: _to_ipc(t) for name, t in results_to_tables(results).items()}
 
 
 def _to_ipc(table: pa.Table) -> bytes:
@@ -281,9 +302,16 @@ def _executor(kind: str, workers: int) -> Callable:
 
 
 def run(
-    sc, out: str | Path, workers: int | None = None, executor: str = "local", trace: bool = False, progress: bool = True
+    sc,
+    out: str | Path,
+    workers: int | None = None,
+    executor: str = "local",
+    trace: bool = False,
+    progress: bool = True,
+    export_gains: str | Path | None = None,
 ) -> RunInfo:
-    """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory."""
+    """Run (or resume) every protocol of ``sc`` over its episodes, writing the run directory; with
+    ``export_gains`` also the gains of the episodes it simulates (netsim/gains_export.py)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -296,7 +324,16 @@ def run(
         resumed = sc.episodes - len(remaining)
         workers = workers or os.cpu_count() or 1
         data = sc.model_dump(mode="json")
+        plugin = (plugins.loaded_files(),) if plugins.loaded_files() else ()  # workers load them first
         mapper = _executor(executor, min(workers, max(len(todo), 1)))
+        args: list[tuple] = [(data, b, None, trace) for b in todo]
+        if export_gains is not None:
+            from netsim import gains_export
+
+            gains_export.prepare(export_gains, sc)
+            args = [(*a, str(export_gains)) for a in args]
+        if plugin:  # after export_gains (None when there is none): the sixth argument
+            args = [(*a, None, *plugin) if len(a) == 4 else (*a, *plugin) for a in args]
         bar = tqdm(
             total=sc.episodes,
             initial=resumed,
@@ -307,7 +344,7 @@ def run(
             smoothing=0.1,
         )
         try:
-            for episodes, tables in mapper(run_batch, [(data, b, None, trace) for b in todo]):
+            for episodes, tables in mapper(run_batch, args):
                 _commit(out, episodes, tables)
                 made.keep()
                 bar.update(len(episodes))
@@ -343,6 +380,8 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         "versions": versions(),
         "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
     }
+    if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
+        info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
 
 

@@ -10,7 +10,7 @@ From the held gains g (R, N_rx, N_tx, L), per lane:
 1. weights: the interference-to-signal ratio w[n, m] = mean_l g[n, m, l] / g[n, n, l] that
    transmitter m causes at receiver n, and the mutual ratio s[n, m] = w[n, m] + w[m, n];
 2. graph (networkx, nodes 0..N-1): ``graph: threshold`` joins n and m where 10 log10 s[n, m] exceeds
-   ``threshold_db``; ``graph: knn`` joins n to its ``k`` strongest interferers (largest w[n, m]) and
+   ``isr_threshold_db``; ``graph: knn`` joins n to its ``k`` strongest interferers (largest w[n, m]) and
    keeps the union of those edges;
 3. colouring: ``networkx.greedy_color(graph, strategy)`` (``DSATUR`` is networkx's
    ``saturation_largest_first``);
@@ -54,9 +54,9 @@ class CgcParams(ProtocolParams):
 
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
     graph: Literal["threshold", "knn"] = Field(
-        "threshold", description="interference graph: mutual ISR above threshold_db, or each AP's k strongest"
+        "threshold", description="interference graph: mutual ISR above isr_threshold_db, or each AP's k strongest"
     )
-    threshold_db: float = Field(
+    isr_threshold_db: float = Field(
         -10.0, description="edge where the mutual ISR exceeds this (graph: threshold)", json_schema_extra={"unit": "dB"}
     )
     k: int = Field(2, gt=0, description="strongest interferers each AP keeps (graph: knn)")
@@ -74,7 +74,7 @@ class CgcParams(ProtocolParams):
         return self.period_frames
 
 
-def interference_graph(G: np.ndarray, graph: str, threshold_db: float, k: int) -> tuple[nx.Graph, np.ndarray]:
+def interference_graph(G: np.ndarray, graph: str, isr_threshold_db: float, k: int) -> tuple[nx.Graph, np.ndarray]:
     """One lane's graph from gains G (N_rx, N_tx, L) linear, and its mutual ratios s (N, N)."""
     N = G.shape[0]
     own = np.diagonal(G, axis1=0, axis2=1).T  # (N, L)
@@ -85,7 +85,7 @@ def interference_graph(G: np.ndarray, graph: str, threshold_db: float, k: int) -
     g.add_nodes_from(range(N))
     if graph == "threshold":
         with np.errstate(divide="ignore"):
-            strong = 10 * np.log10(s) > threshold_db
+            strong = 10 * np.log10(s) > isr_threshold_db
         g.add_edges_from((int(n), int(m)) for n, m in zip(*np.nonzero(np.triu(strong, 1))))
     elif graph == "knn":
         order = np.argsort(-w, axis=1, kind="stable")  # strongest first; n itself (w = 0) last
@@ -122,12 +122,12 @@ def classes_to_subbands(labels: np.ndarray, G: np.ndarray) -> np.ndarray:
     return band[labels]
 
 
-def colour_subbands(G: np.ndarray, graph: str, threshold_db: float, k: int, strategy: str) -> np.ndarray:
+def colour_subbands(G: np.ndarray, graph: str, isr_threshold_db: float, k: int, strategy: str) -> np.ndarray:
     """CGC for all lanes: gains G (R, N_rx, N_tx, L) -> sub-bands (R, N) int."""
     R, N, _, L = G.shape
     out = np.empty((R, N), np.intp)
     for r in range(R):  # graph colouring is sequential per graph
-        g, s = interference_graph(G[r], graph, threshold_db, k)
+        g, s = interference_graph(G[r], graph, isr_threshold_db, k)
         col = nx.greedy_color(g, strategy=STRATEGIES[strategy])
         colour = np.array([col[n] for n in range(N)])
         out[r] = classes_to_subbands(merge_classes(colour, s, L), G[r])
@@ -150,10 +150,15 @@ class Cgc(ReportingProtocol):
         cfg = self.resolved_params(scenario)
         self.period = cfg.period_frames
         self.cfg = cfg
-        self.params = {"graph": cfg.graph, "threshold_db": cfg.threshold_db, "k": cfg.k, "strategy": cfg.strategy}
+        self.params = {
+            "graph": cfg.graph,
+            "isr_threshold_db": cfg.isr_threshold_db,
+            "k": cfg.k,
+            "strategy": cfg.strategy,
+        }
 
     def assign(self, G, lanes, k, p_max_w):
         c = self.cfg
-        band = colour_subbands(G, c.graph, c.threshold_db, c.k, c.strategy)
+        band = colour_subbands(G, c.graph, c.isr_threshold_db, c.k, c.strategy)
         L = G.shape[3]
         return band[:, :, None] == np.arange(L), np.full(band.shape, p_max_w)
