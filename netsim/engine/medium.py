@@ -80,6 +80,7 @@ class Medium:
         for msg in self.msgs:
             if msg is not None:
                 self.net.deliver(msg)
+        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # kept for received_power
         self._new_slot()
         return ipn
 
@@ -172,6 +173,14 @@ class Medium:
     def rssi(self, n: int) -> np.ndarray:
         """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
         return cast(np.ndarray, self.ul_ipn_t)[:, :, :, n].sum(axis=2)
+
+    def received_power(self, n: int) -> np.ndarray:
+        """(R, N_tx, L) W received at AP n from every UL device in the last resolved slot, summed over
+        each sub-band's blocks (0 from silent devices and from n's own)."""
+        p_sub, _ = radio.subband_power(self.slot_power_w, self.slot_subbands, self.K)  # (R, L, N) W per block
+        rx = self.net.world.gain_ul[:, n].sum(axis=3) * p_sub.transpose(0, 2, 1)
+        rx[:, n] = 0.0
+        return rx
 
     def link_gains(self, n: int) -> np.ndarray:
         """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""
