@@ -63,14 +63,16 @@ def test_components_group_the_differing_keys():
         "success",
         "retransmission",
         "dl_interference",
-        "chi",
         "sisa_ratio",
         "sisa_pc_frames",
         "sisa_pc_noise",
         "seq_greedy_interference",
     ]
     assert set(comps["los"].changes) == {"channel.los", "channel.clutter_density", "channel.pl_floor_los_1m"}
-    assert comps["chi"].changes == {"protocol.cadic.chi": ("predicted", "true")}
+    assert "chi" not in comps  # both profiles run the paper's algorithm: the estimator is its own axis
+    predicted = config.load("scenarios/paper-n15.yaml", {"protocol.cadic.chi": "predicted"})
+    with_chi = {c.name: c for c in ablate.components(predicted, authors)}
+    assert with_chi["chi"].changes == {"protocol.cadic.chi": ("predicted", "true")}
     # run settings are ignored; an unlisted modelled key is a component of its own
     other = config.build(
         dict(
