@@ -84,6 +84,30 @@ class RadioParams(Section):
     ack_slot_s: float = Field(
         1e-5, gt=0, description="air time of the ACK, after the UL data in the UL slot", json_schema_extra={"unit": "s"}
     )
+    interference_floor_db: Literal["off"] | float = Field(
+        "off",
+        description="sparse interference (docs/MODEL.md §5.7): a link whose mean received power at P_max (path loss "
+        "plus shadowing, no fading) lies this far below the noise is left out; off: every link (exact)",
+        json_schema_extra={"unit": "dB"},
+    )
+    neighbour_refresh_frames: int = Field(
+        10,
+        gt=0,
+        description="sparse interference: the kept links are chosen again every this many frames",
+        json_schema_extra={"unit": "frames"},
+    )
+
+    @field_validator("interference_floor_db")
+    @classmethod
+    def _floor_not_above_noise(cls, v: Literal["off"] | float) -> Literal["off"] | float:
+        if v != "off" and not float(v) <= 0.0:
+            raise ValueError(f"must be off or a number <= 0 (dB relative to the noise), not {v}")
+        return v
+
+    @property
+    def sparse(self) -> bool:
+        """True when interference_floor_db is a number (the sparse interference of docs/MODEL.md §5.7)."""
+        return self.interference_floor_db != "off"
 
     @field_validator("success")
     @classmethod

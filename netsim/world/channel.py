@@ -435,23 +435,53 @@ class _Fading:
     uniforms have 24-bit resolution, which caps an innovation's E = -ln(1 - u) at 24 ln 2 = 16.6
     (a probability of 6e-8); the AR(1) sum smooths this out. The state is
     kept as real and imaginary parts, ``self._h`` (2, R, M), so every pass is contiguous.
+
+    Flat form (``lane_sizes`` given, the sparse channel): ``shape`` = (M, L, K) links of all lanes in
+    lane order, lane r owning ``lane_sizes[r]`` consecutive links and drawing their uniforms from
+    ``rngs[r]``; ``self._h`` is (2, M L K). ``init=False`` leaves the state for the caller to set.
     """
 
-    def __init__(self, params: ChannelParams | ChannelSetting, shape, rngs: Sequence[np.random.Generator]):
+    def __init__(
+        self,
+        params: ChannelParams | ChannelSetting,
+        shape,
+        rngs: Sequence[np.random.Generator],
+        lane_sizes: Sequence[int] | None = None,
+        init: bool = True,
+    ):
         self.params = params = setting(params)
         self.shape = tuple(int(s) for s in shape)
-        if len(rngs) != self.shape[0]:
-            raise ValueError(f"{len(rngs)} generators for {self.shape[0]} lanes")
         self.dtype = np.dtype(params.dtype)
-        n_lanes, m = self.shape[0], math.prod(self.shape[1:])
         self.rho = params.rho
         self.innovation = math.sqrt(1.0 - self.rho**2)
-        self._u = np.empty((2, n_lanes, m), self.dtype)
-        self._lane_draws = [(g.random, self._u[0, r], self._u[1, r]) for r, g in enumerate(rngs)]
-        self._h = np.empty((2, n_lanes, m), self.dtype)
-        self._tmp = np.empty((n_lanes, m), self.dtype)
+        if lane_sizes is None:
+            if len(rngs) != self.shape[0]:
+                raise ValueError(f"{len(rngs)} generators for {self.shape[0]} lanes")
+            n_lanes, m = self.shape[0], math.prod(self.shape[1:])
+            self._u = np.empty((2, n_lanes, m), self.dtype)
+            self._lane_draws = [(g.random, self._u[0, r], self._u[1, r]) for r, g in enumerate(rngs)]
+            self._h = np.empty((2, n_lanes, m), self.dtype)
+            self._tmp = np.empty((n_lanes, m), self.dtype)
+        else:  # flat: shape (M, ...) links of all lanes in lane order, lane r owning lane_sizes[r] of them
+            if len(rngs) != len(lane_sizes) or sum(lane_sizes) != self.shape[0]:
+                raise ValueError(f"lane_sizes {list(lane_sizes)} do not match {len(rngs)} lanes of {self.shape[0]}")
+            per_link, total = math.prod(self.shape[1:]), math.prod(self.shape)
+            self._u = np.empty((2, total), self.dtype)
+            ends = np.cumsum([0, *lane_sizes]) * per_link
+            self._lane_draws = [
+                (g.random, self._u[0, a:b], self._u[1, a:b]) for g, a, b in zip(rngs, ends[:-1], ends[1:], strict=True)
+            ]
+            self._h = np.empty((2, total), self.dtype)
+            self._tmp = np.empty(total, self.dtype)
         self._fresh = True
-        self._init_state()
+        self._buffers()
+        if init:
+            self._init_state()
+        else:
+            self._fresh = False  # the caller sets the state (self._h); the next step advances it
+
+    def _buffers(self) -> None:
+        """Allocate a model's extra work buffers (before the first state)."""
 
     @property
     def h(self) -> np.ndarray:
@@ -514,8 +544,10 @@ class RayleighAR1(_Fading):
         out[0] *= a
         out[1] *= a
 
-    def _init_state(self) -> None:
+    def _buffers(self) -> None:
         self._w = np.empty_like(self._h)
+
+    def _init_state(self) -> None:
         self._innovation(1.0, self._h)
 
     def _advance(self) -> None:
@@ -591,12 +623,18 @@ def make_channel(
 ) -> Channel:
     """The channel of ``channel.source``: :class:`Channel` (the models, ``model``) or
     :class:`netsim.world.tensor.TensorChannel` (``tensor``: the gains of ``episodes`` replayed from
-    ``channel.tensor_path``). Same interface: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
+    ``channel.tensor_path``), or with ``radio.interference_floor_db`` set, the models on the kept links only
+    (:class:`netsim.world.sparse.SparseChannel`). Same interface:
+    ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
     params = setting(params)
     if params.channel.source == "tensor":
         from netsim.world.tensor import TensorChannel
 
         return TensorChannel(params, n_subnets, rngs, episodes)
+    if params.radio.sparse:
+        from netsim.world.sparse import SparseChannel
+
+        return SparseChannel(params, n_subnets, rngs)
     return Channel(params, n_subnets, rngs)
 
 
@@ -638,10 +676,13 @@ class Channel:
         self.gain_shape = (n_lanes, n, n, *params.subband_shape)
         self.los_model = LOS.get(los)(params, self.link_shape, rngs["los"])
         self.shadowing_model = SHADOWING.get(shadowing)(params, n_lanes, rngs["shadowing"])
-        fading_cls = FADING.get(fading)
-        self.fading_ul = fading_cls(params, self.gain_shape, rngs["fading_ul"])
-        self.fading_dl = fading_cls(params, self.gain_shape, rngs["fading_dl"])
         self._pl_floor = float(pathloss_los_db(1.0, params.fc_ghz, 1.0))
+        self._make_fading(FADING.get(fading), rngs)
+
+    def _make_fading(self, fading_cls, rngs: Mapping[str, Sequence[np.random.Generator]]) -> None:
+        """The UL and DL fading of every link, (R, N, N, L, K) each."""
+        self.fading_ul = fading_cls(self.params, self.gain_shape, rngs["fading_ul"])
+        self.fading_dl = fading_cls(self.params, self.gain_shape, rngs["fading_dl"])
 
     def pathloss_db(self, d: np.ndarray, los: np.ndarray) -> np.ndarray:
         """Path loss (R, Nrx, Ntx) dB: PL_LOS on LOS links, PL_NLOS elsewhere (one log10)."""
