@@ -73,12 +73,13 @@ def peak_rss(n: int, lanes: int, frames: int, floor: str | float) -> dict:
     """Peak RSS (bytes) of a subprocess running one batch of all protocols, and memory.py's estimate."""
     root = str(Path(__file__).resolve().parents[1])
     code = (
-        f"import json, resource, sys; sys.path.insert(0, {root!r})\n"
+        f"import sys; sys.path.insert(0, {root!r})\n"
         "from benchmarks.scale import scenario\n"
         "from netsim.engine.simulation import Simulation\n"
         f"sc = scenario({n}, {lanes}, {frames}, {floor!r})\n"
         f"Simulation(sc, list(range({lanes})), protocols=list(sc.protocols)).run()\n"
-        "print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024))\n"
+        # VmHWM, this process image's peak RSS (ru_maxrss would survive the exec: the parent's peak)
+        "print([int(x.split()[1]) * 1024 for x in open('/proc/self/status') if x.startswith('VmHWM')][0])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     sc = scenario(n, lanes, frames, floor)

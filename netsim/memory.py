@@ -18,6 +18,12 @@ simulation arrays the estimate is within 12 % of the measured peak (typically 2 
 overestimates by up to 60 % (a few MB: allocator and SimPy overheads). The authors' dB-domain
 fading needs about 15 % less than estimated. The shadowing terms were measured on a 300 m hall
 with a 0.5 m grid (n = 601) at R = 4 and 32: within 15 %.
+
+The sparse interference (``radio.interference_floor_db``, docs/MODEL.md §5.7) keeps the dense gains
+(R, N, N, L, K) that the medium and the protocols read, and the fading state only of the kept links:
+how many are kept is known only once the shadowing is drawn, so the estimate takes all of them (at the
+paper's density and -20 dB nearly every link is kept up to N = 200) and adds SPARSE_REFRESH per element
+for a refresh (the kept states copied while the new list is built, the N x N selection arrays).
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ PER_PROTOCOL = {"sisa": 12, "sisa_pc": 12}  # bytes per element a protocol's net
 PER_PROTOCOL_DEFAULT = 0.5
 SHARED = 137  # bytes per N²·L·K element, not per lane
 EMBEDDING = 48  # bytes per element of the m x m circulant embedding of the shadowing grid
+SPARSE_REFRESH = 8  # bytes per element a refresh of the sparse interference adds at its peak
 
 
 @dataclass(frozen=True)
@@ -47,11 +54,20 @@ class Estimate:
     workers: int
 
 
-def batch_bytes(n_subnets: int, n_subbands: int, blocks: int, lanes: int, protocols, grid_points: int = 31) -> int:
+def batch_bytes(
+    n_subnets: int,
+    n_subbands: int,
+    blocks: int,
+    lanes: int,
+    protocols,
+    grid_points: int = 31,
+    sparse: bool = False,
+) -> int:
     """Simulation arrays of one batch of ``lanes`` lanes, in bytes (without the interpreter);
-    ``grid_points``: n of the n x n shadowing grid."""
+    ``grid_points``: n of the n x n shadowing grid; ``sparse``: the sparse interference is on."""
     nn = n_subnets * n_subnets * n_subbands * blocks
     per_element = PER_ELEMENT + sum(PER_PROTOCOL.get(p, PER_PROTOCOL_DEFAULT) for p in protocols)
+    per_element += SPARSE_REFRESH if sparse else 0
     m = 2 * max(grid_points - 1, 1)
     shadowing = lanes * grid_points * grid_points * 8 + m * m * EMBEDDING
     return int(FIXED + lanes * nn * per_element + nn * SHARED + shadowing)
@@ -76,6 +92,7 @@ def estimate(sc, workers: int | None = None, lanes: int | None = None, protocols
         lanes,
         sc.protocols if protocols is None else protocols,
         grid_points(sc),
+        sc.radio.sparse,
     )
     main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches
     return Estimate(main + workers * per_worker, per_worker, lanes, workers)

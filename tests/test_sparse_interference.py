@@ -140,12 +140,13 @@ def test_a_floor_above_0_db_is_refused_in_one_line(tmp_path, capsys):
 
 
 def test_memory_estimate_of_the_sparse_path():
-    """The sparse path's estimate is no larger than the exact one's, and an N that cannot fit is refused
-    before anything is allocated."""
+    """The sparse path's estimate is the exact one's plus the refresh, under 4 GB at N = 200 with 64 lanes
+    (measured peak: docs/MODEL.md §5.7), and an N that cannot fit is refused before anything is allocated."""
     sc = factory(n=200, lanes=64)
     exact = sc.model_copy(update={"radio": sc.radio.model_copy(update={"interference_floor_db": "off"})})
-    assert memory.estimate(sc, workers=1).bytes <= memory.estimate(exact, workers=1).bytes
-    assert memory.estimate(sc, workers=1).bytes < 4 * 2**30
+    e_sparse, e_exact = memory.estimate(sc, workers=1).bytes, memory.estimate(exact, workers=1).bytes
+    assert e_sparse - e_exact == 64 * 200 * 200 * 9 * memory.SPARSE_REFRESH
+    assert e_sparse < 4 * 2**30
     huge = factory(n=100_000, lanes=1)
     with pytest.raises(UserError, match="n_subnets = 100000"):
         memory.check(huge, workers=1, available=16 * 2**30)

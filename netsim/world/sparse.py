@@ -171,12 +171,14 @@ class SparseChannel(Channel):
         else:
             st.model._advance()  # this frame's innovations of the links kept so far
             lk = math.prod(shape[1:])
-            old_h = st.model._h.reshape(2, -1, lk)
             pos = np.minimum(np.searchsorted(st.flat, flat), max(len(st.flat) - 1, 0))
             stay = st.flat[pos] == flat
+            kept_h = st.model._h.reshape(2, -1, lk)[:, pos[stay]]  # a copy: the old model is freed first
+            st.model = None
             model = cls(self.params, shape, st.rngs, lane_sizes=counts, init=False)
             h = model._h.reshape(2, -1, lk)
-            h[:, stay] = old_h[:, pos[stay]]
+            h[:, stay] = kept_h
+            del kept_h
             enter = ~stay
             if enter.any():
                 fresh = cls(self.params, (int(enter.sum()), *shape[1:]), st.rngs, np.bincount(lane[enter], minlength=R))
