@@ -49,9 +49,6 @@ class _Direction:
     rngs: Sequence[np.random.Generator]
     model: Any = None  # flat fading model (netsim.world.channel._Fading) of the kept links
     flat: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (M,) lane N² + rx N + tx
-    lane: np.ndarray = field(default_factory=lambda: np.zeros(0, np.intp))  # (M,)
-    rx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.intp))  # (M,)
-    tx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.intp))  # (M,)
     kept: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), bool))  # (R, N, N), last refresh
     margin_db: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) dB, X of the last refresh
 
@@ -160,7 +157,7 @@ class SparseChannel(Channel):
         st.margin_db = margin = self.margin_db(d_out)
         kept = (loss < self.threshold_db + margin[:, None, None]) | own
         flat = np.flatnonzero(kept)
-        lane, rest = np.divmod(flat, N * N)
+        lane = flat // (N * N)
         counts = np.bincount(lane, minlength=R)
         cls, shape = self._fading_cls, (len(flat), *self.params.subband_shape)
         if st.model is None:
@@ -183,8 +180,7 @@ class SparseChannel(Channel):
             if enter.any():
                 fresh = cls(self.params, (int(enter.sum()), *shape[1:]), st.rngs, np.bincount(lane[enter], minlength=R))
                 h[:, enter] = fresh._h.reshape(2, -1, lk)
-        st.model, st.flat, st.lane, st.kept = model, flat, lane, kept
-        st.rx, st.tx = np.divmod(rest, N)
+        st.model, st.flat, st.kept = model, flat, kept
 
     # ---- one frame ------------------------------------------------------------------------------
     def _direction(self, st: _Direction, rx, tx, f_rx, f_tx, refresh: bool) -> tuple[np.ndarray, ...]:
