@@ -97,6 +97,16 @@ class RadioParams(Section):
         json_schema_extra={"unit": "frames"},
     )
 
+    @field_validator("interference_floor_db", mode="before")
+    @classmethod
+    def _yaml_off(cls, v):
+        """YAML 1.1 reads a bare ``off`` as false: that is ``off``, not 0 dB; a bare ``on`` is refused."""
+        if isinstance(v, bool):
+            if v:
+                raise ValueError("must be off or a number <= 0 (dB relative to the noise), not on")
+            return "off"
+        return v
+
     @field_validator("interference_floor_db")
     @classmethod
     def _floor_not_above_noise(cls, v: Literal["off"] | float) -> Literal["off"] | float:

@@ -150,3 +150,12 @@ def test_memory_estimate_of_the_sparse_path():
     huge = factory(n=100_000, lanes=1)
     with pytest.raises(UserError, match="n_subnets = 100000"):
         memory.check(huge, workers=1, available=16 * 2**30)
+
+
+def test_a_bare_yaml_off_is_off_not_0_db(tmp_path):
+    """YAML 1.1 reads ``off`` as false: the floor must then be off (the exact path), not 0 dB."""
+    p = tmp_path / "s.yaml"
+    p.write_text("name: s\nepisodes: 1\nframes: 2\ndeployment: {n_subnets: 3}\nradio: {interference_floor_db: off}\n")
+    sc = config.load(p)
+    assert sc.radio.interference_floor_db == "off" and not sc.radio.sparse
+    assert config.load(p, {"radio.interference_floor_db": -20}).radio.sparse
