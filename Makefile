@@ -27,7 +27,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 	$(PY) benchmarks/transport_overhead.py
 	$(PY) benchmarks/rl_env.py
-	$(PY) benchmarks/scale.py
+	$(PY) benchmarks/scale.py --memory
 
 clean:
 	rm -rf $(VENV) runs

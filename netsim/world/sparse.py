@@ -1,8 +1,8 @@
 """Sparse interference (docs/MODEL.md §5.7): the channel computed on the kept links only.
 
 With ``radio.interference_floor_db`` = F (dB, <= 0) a link is *left out* when its mean received power
-at P_max (path loss plus shadowing, no fading) lies at least F below the noise per block, in either LOS
-state: its gain is 0 and no fading is drawn for it. The kept links of each lane are chosen again every
+at P_max (path loss plus shadowing, no fading) lies at least |F| below the noise per block in every LOS
+state it can take before the next refresh: its gain is 0 and no fading is drawn for it. The kept links of each lane are chosen again every
 ``radio.neighbour_refresh_frames`` = T frames, with a safety margin X (dB, per lane and direction) that
 bounds how much any link's mean loss can fall in T frames at the deployment speed, so a link left out at
 a refresh stays at least F below the noise until the next one.
@@ -93,7 +93,7 @@ class SparseChannel(Channel):
 
     # ---- the kept links -----------------------------------------------------------------------
     def margin_db(self, d_out: np.ndarray) -> np.ndarray:
-        """X (R,) dB: the most a link's mean loss (its smaller value over the two LOS states) can fall in
+        """X (R,) dB: the most a link's mean loss (its smallest over the LOS states it can take) can fall in
         T frames when its distance is at least ``d_out`` (R,) m at the refresh: both ends move at most
         v T_frame per frame, so the distance changes by at most dd = 2 v T T_frame and each end's field
         value by at most |grad f| v T T_frame; path loss falls by at most 25.5 log10(d / (d - dd)) and the
