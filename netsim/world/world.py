@@ -20,7 +20,8 @@ class World:
     """State of R lanes for the current frame.
 
     ap, sensor, actuator: (R, N, 2) m. gain_ul[r, i, j]: sensor j -> AP i, gain_dl[r, i, j]: AP j ->
-    actuator i, both (R, N, N, L, K) linear. noise_u: (R, N, 4) sensor noise of this frame's samples.
+    actuator i, both (R, N, N, L, K) linear (0 on the links left out by radio.interference_floor_db,
+    docs/MODEL.md §5.7). noise_u: (R, N, 4) sensor noise of this frame's samples.
     u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws. plants: PlantSet (types, x0, ...).
     own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
     copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium).
