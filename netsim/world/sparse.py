@@ -2,10 +2,10 @@
 
 With ``radio.interference_floor_db`` = F (dB, <= 0) a link is *left out* when its mean received power
 at P_max (path loss plus shadowing, no fading) lies at least |F| below the noise per block in every LOS
-state it can take before the next refresh: its gain is 0 and no fading is drawn for it. The kept links of each lane are chosen again every
-``radio.neighbour_refresh_frames`` = T frames, with a safety margin X (dB, per lane and direction) that
-bounds how much any link's mean loss can fall in T frames at the deployment speed, so a link left out at
-a refresh stays at least F below the noise until the next one.
+state it can take before the next refresh: its gain is 0 and no fading is drawn for it. The kept links
+of each lane are chosen again every ``radio.neighbour_refresh_frames`` = T frames, with a safety margin
+X (dB, per lane and direction) that bounds how much any link's mean loss can fall in T frames at the
+deployment speed, so a link left out at a refresh stays at least |F| below the noise until the next one.
 
 Layout: per direction the kept links of all lanes form one flat list, lane-major and (rx, tx)-sorted
 within a lane (``flat`` = lane N² + rx N + tx); the fading state is the flat form of the scenario's
