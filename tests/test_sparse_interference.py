@@ -159,3 +159,19 @@ def test_a_bare_yaml_off_is_off_not_0_db(tmp_path):
     sc = config.load(p)
     assert sc.radio.interference_floor_db == "off" and not sc.radio.sparse
     assert config.load(p, {"radio.interference_floor_db": -20}).radio.sparse
+
+
+def test_margin_is_the_closed_form():
+    """X = 25.5 log10(d / (d - dd)) + sigma_max (sqrt 2 G s + 2 F_max (0.5 / dc) dd), s = v T T_frame, dd = 2 s."""
+    sc = factory(n=15, floor=-20.0)
+    ch = World(sc, [0, 1]).channel
+    assert isinstance(ch, SparseChannel)
+    s = 3.0 * 10 * 1e-3
+    d = np.array([20.0, np.inf])
+    shadow = 5.7 * (math.sqrt(2) * ch.field_gradient * s + 2 * ch.field_max * 0.5 / 10.0 * 2 * s)
+    want = np.array([25.5 * math.log10(20.0 / (20.0 - 2 * s)), 0.0]) + shadow
+    np.testing.assert_allclose(ch.margin_db(d), want, rtol=1e-12)
+    grid = ch.shadowing_model.field[0].reshape(ch.shadowing_model.n, -1)
+    assert ch.field_gradient[0] == pytest.approx(
+        np.hypot(np.abs(np.diff(grid, axis=0)).max(), np.abs(np.diff(grid, axis=1)).max())
+    )
