@@ -175,3 +175,20 @@ def test_margin_is_the_closed_form():
     assert ch.field_gradient[0] == pytest.approx(
         np.hypot(np.abs(np.diff(grid, axis=0)).max(), np.abs(np.diff(grid, axis=1)).max())
     )
+
+
+def test_block_copies_and_row_scatter_give_the_same_gains(monkeypatch):
+    """A lane's kept links go into the dense gains by block copies of their runs (few gaps) or by a row
+    scatter (many): both give the same arrays."""
+    from netsim.world import sparse
+
+    sc = factory(floor=0.0, lanes=2)
+    out = []
+    for max_runs in (10**9, 0):
+        monkeypatch.setattr(sparse, "MAX_RUNS", max_runs)
+        w = World(sc, [0, 1])
+        for _ in range(12):
+            w.advance()
+        out.append((w.gain_ul, w.gain_dl))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])

@@ -49,8 +49,39 @@ class _Direction:
     rngs: Sequence[np.random.Generator]
     model: Any = None  # flat fading model (netsim.world.channel._Fading) of the kept links
     flat: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (M,) lane N² + rx N + tx
+    runs: list = field(default_factory=list)  # per lane: (kept runs, gaps) or None (many gaps), see _runs
+    ends: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))  # (R + 1,) lane r: flat[ends[r]:ends[r+1]]
     kept: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), bool))  # (R, N, N), last refresh
     margin_db: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) dB, X of the last refresh
+
+
+MAX_RUNS = 64  # a lane whose kept links form more runs than this is scattered row by row
+
+
+def _runs(local: np.ndarray, nn: int, offset: int):
+    """The kept links ``local`` (sorted indices into a lane's nn links) as ``(kept runs, gaps)``: kept runs
+    (dst, src, n) copy n rows from the flat list at offset + src to dst, gaps (dst, n) are zeroed; None
+    when there are more than MAX_RUNS runs."""
+    breaks = np.flatnonzero(np.diff(local) != 1) + 1
+    if len(breaks) + 1 > MAX_RUNS:
+        return None
+    starts = np.concatenate([[0], breaks])
+    stops = np.concatenate([breaks, [len(local)]])
+    kept = [(int(local[i]), offset + int(i), int(j - i)) for i, j in zip(starts, stops)]
+    gaps, pos = [], 0
+    for dst, _, n in kept:
+        if dst > pos:
+            gaps.append((pos, dst - pos))
+        pos = dst + n
+    if pos < nn:
+        gaps.append((pos, nn - pos))
+    return kept, gaps
+
+
+def _rows_view(a: np.ndarray) -> np.ndarray:
+    """(M, L, K) float rows as (M,) opaque items of L K floats (a fast path for whole-row scatters)."""
+    m = a.shape[0]
+    return a.reshape(m, -1).view(np.dtype((np.void, a.itemsize * a[0].size))).reshape(m)
 
 
 class SparseChannel(Channel):
@@ -181,6 +212,8 @@ class SparseChannel(Channel):
                 fresh = cls(self.params, (int(enter.sum()), *shape[1:]), st.rngs, np.bincount(lane[enter], minlength=R))
                 h[:, enter] = fresh._h.reshape(2, -1, lk)
         st.model, st.flat, st.kept = model, flat, kept
+        st.ends = np.concatenate([[0], np.cumsum(counts)])
+        st.runs = [_runs(flat[a:b] - r * N * N, N * N, a) for r, (a, b) in enumerate(zip(st.ends[:-1], st.ends[1:]))]
 
     # ---- one frame ------------------------------------------------------------------------------
     def _direction(self, st: _Direction, rx, tx, f_rx, f_tx, refresh: bool) -> tuple[np.ndarray, ...]:
@@ -200,11 +233,24 @@ class SparseChannel(Channel):
             st.model._factor(gain.reshape(st.model._tmp.shape))
             gain *= g[..., None, None]
             return gain, d, los, loss
+        R, nn = self.n_lanes, self.n_subnets**2
         factor = np.empty((len(st.flat), *self.params.subband_shape), self.dtype)
         st.model._factor(factor.reshape(st.model._tmp.shape))
-        factor *= g.reshape(-1)[st.flat][:, None, None]
-        gain = np.zeros(self.gain_shape, self.dtype)
-        gain.reshape(-1, *self.params.subband_shape)[st.flat] = factor
+        gain = np.empty(self.gain_shape, self.dtype)
+        rows = gain.reshape(R, nn, *self.params.subband_shape)
+        for r in range(R):
+            a, b = st.ends[r], st.ends[r + 1]
+            runs = st.runs[r]
+            if runs is None:  # many gaps: one scatter of whole (L, K) rows
+                rows[r] = 0.0
+                np.put(_rows_view(rows[r]), st.flat[a:b] - r * nn, _rows_view(factor[a:b]))
+                continue
+            kept_runs, gaps = runs  # few gaps (every link kept: one block copy)
+            for dst, src, n in kept_runs:
+                rows[r, dst : dst + n] = factor[src : src + n]
+            for dst, n in gaps:
+                rows[r, dst : dst + n] = 0.0
+        gain *= g[..., None, None]
         return gain, d, los, loss
 
     def step(self, ap: np.ndarray, sensor: np.ndarray, actuator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
