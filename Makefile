@@ -28,6 +28,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/transport_overhead.py
 	$(PY) benchmarks/rl_env.py
 	$(PY) benchmarks/baselines.py
+	$(PY) benchmarks/scale.py --memory
 
 clean:
 	rm -rf $(VENV) runs
