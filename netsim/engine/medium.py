@@ -19,6 +19,32 @@ from netsim.engine.transport import Transport, registry
 from netsim.rng import lane_streams
 
 
+def per_block_ok(
+    own_t: np.ndarray,
+    p_sub: np.ndarray,
+    ipn_t: np.ndarray,
+    used_t: np.ndarray,
+    bits: np.ndarray,
+    channel_uses: float,
+    u: np.ndarray,
+) -> np.ndarray:
+    """:func:`netsim.radio.success_per_block` of :func:`netsim.radio.bler_fast`, evaluated on the used
+    blocks only (the same float operations on them, so the same booleans): (R, N) bool, a packet is
+    received iff every used block's draw is below 1 - eps and it used a block.
+
+    own_t, ipn_t, used_t (bool): (R, L, K, N); p_sub: (R, L, N) W; bits: (R, N); u: (R, N, L, K) draws.
+    """
+    R, L, K, N = used_t.shape
+    idx = np.flatnonzero(used_t)  # flat (r, l, k, n) of the used blocks
+    bits_t = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()  # copies: (R, L, K, N)
+    eps = radio.bler(radio.sinr_fast(own_t, p_sub, ipn_t, idx), bits_t[idx], channel_uses)
+    u_t = u.transpose(0, 2, 3, 1).ravel()  # a block-major copy
+    lost = np.zeros(R * L * K * N, bool)
+    lost[idx] = ~(u_t[idx] < 1.0 - eps)
+    failed = lost.reshape(R, L * K, N).any(axis=1)
+    return used_t.any(axis=(1, 2)) & ~failed
+
+
 class Medium:
     def __init__(self, net):
         self.net = net
@@ -105,6 +131,9 @@ class Medium:
         used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
         if self.perfect:
             ok = active
+        elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)

@@ -1,0 +1,29 @@
+"""The engine's fast paths give exactly what the reference functions give (speed only, same numbers)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from netsim import radio
+from netsim.engine.medium import per_block_ok
+
+
+def test_per_block_ok_is_success_per_block_of_bler_fast():
+    rng = np.random.default_rng(3)
+    R, L, K, N = 7, 3, 2, 5
+    gain_t = rng.exponential(1e-9, (R, L, K, N, N))
+    gain_t[..., np.arange(N), np.arange(N)] = 0.0
+    own_t = rng.exponential(1e-7, (R, L, K, N))
+    sub = rng.random((R, N, L)) < 0.5
+    sub[0, 0] = False  # a silent transmitter
+    power_w = rng.uniform(0, 1e-3, (R, N))
+    p_sub, n_used = radio.subband_power(power_w, sub, K)
+    ipn = radio.interference_plus_noise_fast(gain_t, p_sub, 1e-13)
+    used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+    bits = np.asarray(radio.bits_per_block(512, n_used))
+    u = rng.random((R, 2, N, L, K))[:, 0]  # a strided view, as the world's draws
+    eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, 1152.0)
+    want = radio.success_per_block(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u)
+    got = per_block_ok(own_t, p_sub, ipn, used_t, bits, 1152.0, u)
+    assert want.any() and not want.all()  # the case decides something
+    assert (got == want).all()
