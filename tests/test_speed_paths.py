@@ -24,6 +24,6 @@ def test_per_block_ok_is_success_per_block_of_bler_fast():
     u = rng.random((R, 2, N, L, K))[:, 0]  # a strided view, as the world's draws
     eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, 1152.0)
     want = radio.success_per_block(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u)
-    got = per_block_ok(own_t, p_sub, ipn, used_t, bits, 1152.0, u)
+    got = per_block_ok(own_t, p_sub, ipn, used_t, bits, 1152.0, u) & (n_used > 0)
     assert want.any() and not want.all()  # the case decides something
     assert (got == want).all()

@@ -28,21 +28,22 @@ def per_block_ok(
     channel_uses: float,
     u: np.ndarray,
 ) -> np.ndarray:
-    """:func:`netsim.radio.success_per_block` of :func:`netsim.radio.bler_fast`, evaluated on the used
-    blocks only (the same float operations on them, so the same booleans): (R, N) bool, a packet is
-    received iff every used block's draw is below 1 - eps and it used a block.
+    """(R, N) bool: no used block of the packet is lost, by :func:`netsim.radio.success_per_block`'s
+    rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.radio.bler_fast`),
+    evaluated on the used blocks only with the same float operations (so the same booleans). AND it
+    with "a block is used" to get ``success_per_block``.
 
     own_t, ipn_t, used_t (bool): (R, L, K, N); p_sub: (R, L, N) W; bits: (R, N); u: (R, N, L, K) draws.
     """
     R, L, K, N = used_t.shape
     idx = np.flatnonzero(used_t)  # flat (r, l, k, n) of the used blocks
-    bits_t = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()  # copies: (R, L, K, N)
+    bits_t = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()  # a copy, (R, L, K, N)
     eps = radio.bler(radio.sinr_fast(own_t, p_sub, ipn_t, idx), bits_t[idx], channel_uses)
     u_t = u.transpose(0, 2, 3, 1).ravel()  # a block-major copy
-    lost = np.zeros(R * L * K * N, bool)
-    lost[idx] = ~(u_t[idx] < 1.0 - eps)
-    failed = lost.reshape(R, L * K, N).any(axis=1)
-    return used_t.any(axis=(1, 2)) & ~failed
+    lost = idx[~(u_t[idx] < 1.0 - eps)]  # the few lost blocks
+    ok = np.ones((R, N), bool)
+    ok[lost // (L * K * N), lost % N] = False
+    return ok
 
 
 class Medium:
@@ -76,8 +77,12 @@ class Medium:
 
     # ---- radio slots -------------------------------------------------------------------------
     def _new_slot(self) -> None:
-        self.power_w = np.zeros((self.R, self.N))
-        self.subbands = np.zeros((self.R, self.N, self.L), bool)
+        # transmitter-major buffers (N, R), (N, R, L), so that each message fills one contiguous row;
+        # power_w (R, N) and subbands (R, N, L) are their views
+        self._power_nr = np.zeros((self.N, self.R))
+        self._subbands_nr = np.zeros((self.N, self.R, self.L), bool)
+        self.power_w = self._power_nr.T
+        self.subbands = self._subbands_nr.transpose(1, 0, 2)
         self.msgs: list[Message | None] = [None] * self.N
 
     def transmit(self, msg: Message) -> None:
@@ -85,12 +90,17 @@ class Medium:
         part (one of each per subnetwork)."""
         n = msg.subnet
         if msg.kind is Kind.ACK:
-            power_w, subbands, msgs = self.ack_power_w, self.ack_subbands, self.acks
+            power_w, subbands, msgs = self._ack_power_nr, self._ack_subbands_nr, self.acks
         else:
-            power_w, subbands, msgs = self.power_w, self.subbands, self.msgs
-        # radio messages carry power_w and subbands
-        np.copyto(power_w[:, n], cast(np.ndarray, msg.power_w), where=msg.lanes)
-        np.copyto(subbands[:, n], cast(np.ndarray, msg.subbands), where=msg.lanes[:, None])
+            power_w, subbands, msgs = self._power_nr, self._subbands_nr, self.msgs
+        # radio messages carry power_w and subbands; the slot's row n is zero before
+        lanes = msg.lanes
+        if lanes is self.net.all_lanes:
+            power_w[n] = cast(np.ndarray, msg.power_w)
+            subbands[n] = cast(np.ndarray, msg.subbands)
+        else:
+            np.copyto(power_w[n], cast(np.ndarray, msg.power_w), where=lanes)
+            np.copyto(subbands[n], cast(np.ndarray, msg.subbands), where=lanes[:, None])
         msgs[n] = msg
         self.net.trace.sent(msg)
 
@@ -133,7 +143,7 @@ class Medium:
             ok = active
         elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active  # active: a block is used
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
@@ -153,8 +163,10 @@ class Medium:
 
     # ---- the actuators' ACKs ------------------------------------------------------------------
     def _new_ack_slot(self) -> None:
-        self.ack_power_w = np.zeros((self.R, self.N))
-        self.ack_subbands = np.zeros((self.R, self.N, self.L), bool)
+        self._ack_power_nr = np.zeros((self.N, self.R))
+        self._ack_subbands_nr = np.zeros((self.N, self.R, self.L), bool)
+        self.ack_power_w = self._ack_power_nr.T
+        self.ack_subbands = self._ack_subbands_nr.transpose(1, 0, 2)
         self.acks: list[Message | None] = [None] * self.N
 
     def resolve_acks(self) -> list[Message | None]:

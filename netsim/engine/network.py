@@ -7,7 +7,7 @@ import numpy as np
 from netsim import control
 from netsim.engine.medium import Medium
 from netsim.engine.message import Message
-from netsim.engine.nodes import AccessPoint, Actuator, ParentController, Sensor
+from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
 from netsim.engine.trace import Trace
 from netsim.rng import lane_streams
 
@@ -59,14 +59,14 @@ class Network:
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
         self.medium = Medium(self)
         self.aps = [AccessPoint(self, n) for n in range(N)]
-        self.sensors = [Sensor(self, n) for n in range(N)]
-        self.actuators = [Actuator(self, n) for n in range(N)]
+        self.sensors = Sensors(self)  # all N sensors in one process, as all N actuators
+        self.actuators = Actuators(self)
         self.parent = ParentController(self)
-        nodes: list[ParentController | AccessPoint | Sensor | Actuator] = [
+        nodes: list[ParentController | AccessPoint | Sensors | Actuators] = [
             self.parent,
             *self.aps,
-            *self.sensors,
-            *self.actuators,
+            self.sensors,
+            self.actuators,
         ]
         for node in nodes:
             env.process(node.run())
@@ -83,7 +83,7 @@ class Network:
             else:
                 ap.ctx.inbox.append(msg)
         elif dst.startswith("act"):
-            self.actuators[msg.subnet].dl_msg = msg
+            self.actuators.dl_msgs[msg.subnet] = msg
         else:
             raise ValueError(f"no node {dst!r}")
 

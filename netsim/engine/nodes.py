@@ -117,9 +117,9 @@ class AccessPoint:
             out = proto.decide(ctx)
             if out is not None:
                 yield from out
-            net.sensors[self.n].grant(ctx.power_w, ctx.subbands, self.ack, ctx.active)
+            net.sensors.grant(self.n, ctx.power_w, ctx.subbands, self.ack, ctx.active)
             if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
-                net.actuators[self.n].grant(ctx.power_w, ctx.subbands, ctx.active)
+                net.actuators.grant(self.n, ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
             if self.acks_on:
                 self._on_ack()
@@ -174,117 +174,135 @@ class AccessPoint:
         self.net.medium.transmit(msg)
 
 
-class Sensor:
-    """Sensor n: samples its plant every ``period`` frames (from ``offset``) and sends UL_DATA when
-    its AP grants a transmission. With retransmission on, an undelivered sample is sent again in each
-    following frame until it is delivered or replaced."""
+class Sensors:
+    """The N sensors of a network, in one process: sensor n samples its plant every ``period`` frames
+    (from ``offset``) and sends UL_DATA when its AP grants a transmission. With retransmission on, an
+    undelivered sample is sent again in each following frame until it is delivered or replaced.
 
-    def __init__(self, net, n: int):
-        self.net, self.n = net, n
-        R = net.world.R
-        self.buffer = np.zeros((R, 4))
-        self.pending = np.zeros(R, bool)
-        self._grant = None
+    One process for all N (the sensors act at the same instant, one after the other in the order
+    0 .. N-1, and nothing else runs between them): the per-lane work is done on (R, N) arrays, the
+    messages are still one per subnetwork, sent in the order of n. ``buffer`` (R, N, 4) the last
+    sample, ``pending`` (R, N) bool a sample waits to be sent.
+    """
+
+    def __init__(self, net):
+        self.net = net
+        R, N = net.world.R, net.world.N
+        self.buffer = np.zeros((R, N, 4))
+        self.pending = np.zeros((R, N), bool)
+        self._grants: list[tuple | None] = [None] * N
+        self._ack = np.zeros((R, N), bool)
+        self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
 
-    def grant(self, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray, active: np.ndarray) -> None:
-        """The AP's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
+    def grant(self, n: int, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray, active: np.ndarray) -> None:
+        """AP n's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
         ``active``: (R,) lanes where the grant allows a transmission."""
         msg = Message(
             Kind.GRANT,
-            f"ap{self.n}",
-            f"sensor{self.n}",
-            self.n,
+            f"ap{n}",
+            f"sensor{n}",
+            n,
             self.net.all_lanes,
             (power_w, subbands, ack, active),
             BITS[Kind.GRANT],
         )
         self.net.trace.sent(msg)
-        self._grant = msg.payload
+        self._grants[n] = msg.payload
+        self._ack[:, n] = ack
+        self._active[:, n] = active
 
     def run(self):
-        net, clock, n = self.net, self.net.clock, self.n
+        net, clock = self.net, self.net.clock
+        world, medium = net.world, net.medium
+        bits = net.radio_params.ul_bits
         while True:
             yield clock.next.ul_start
-            power_w, subbands, ack, active = self._grant
             if self.retransmit:
-                self.pending &= ~ack
+                self.pending &= ~self._ack
             else:
                 self.pending[:] = False
-            due = net.world.due[:, n]
+            due = world.due  # (R, N)
             if due.any():
-                reading = control.sensor_reading(net.x[:, n], net.world.noise_u[:, n])
-                np.copyto(self.buffer, reading, where=due[:, None])
+                reading = control.sensor_reading(net.x, world.noise_u)
+                np.copyto(self.buffer, reading, where=due[:, :, None])
                 self.pending |= due
-            lanes = self.pending & active
-            if lanes.any():
-                msg = Message(
-                    Kind.UL_DATA,
-                    f"sensor{n}",
-                    f"ap{n}",
-                    n,
-                    lanes,
-                    self.buffer.copy(),
-                    net.radio_params.ul_bits,
-                    subbands,
-                    power_w,
-                )
-                net.tx_frames[:, n] += lanes
-                net.subband_tx += subbands & lanes[:, None]
-                net.medium.transmit(msg)
+            lanes = self.pending & self._active  # (R, N)
+            send = np.flatnonzero(lanes.any(axis=0))
+            if not len(send):
+                continue
+            lanes_n = lanes.T.copy()  # (N, R): each message's lanes contiguous
+            samples = self.buffer.transpose(1, 0, 2).copy()  # (N, R, 4)
+            for n in send.tolist():
+                power_w, subbands, _, _ = cast(tuple, self._grants[n])
+                msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes_n[n], samples[n], bits, subbands, power_w)
+                medium.transmit(msg)
+            net.tx_frames += lanes
+            net.subband_tx += medium.subbands.sum(axis=1)  # (R, L): the slot holds the UL data just sent
 
 
-class Actuator:
-    """Actuator n: applies the newest received control (zero-order hold). With ACKs on, it acknowledges
-    every delivered DL in the next UL slot with an ACK naming the control it holds (``held_seq`` (R,):
-    the frame of that control's DL, -1 before the first), on the frame's resources from the GRANT."""
+class Actuators:
+    """The N actuators of a network, in one process: actuator n applies the newest received control
+    (zero-order hold). With ACKs on, it acknowledges every delivered DL in the next UL slot with an ACK
+    naming the control it holds (``held_seq`` (R, N): the frame of that control's DL, -1 before the
+    first), on the frame's resources from the GRANT. As :class:`Sensors`, the N act in the order of n."""
 
-    def __init__(self, net, n: int):
-        self.net, self.n = net, n
-        self.dl_msg: Message | None = None
-        R = net.world.R
-        self.held_seq = np.full(R, -1, np.int64)
-        self.ack_due = np.zeros(R, bool)  # a DL was delivered in the last DL slot
-        self._grant: tuple | None = None
+    def __init__(self, net):
+        self.net = net
+        R, N = net.world.R, net.world.N
+        self.dl_msgs: list[Message | None] = [None] * N
+        self.held_seq = np.full((R, N), -1, np.int64)
+        self.ack_due = np.zeros((R, N), bool)  # a DL was delivered in the last DL slot
+        self._grants: list[tuple | None] = [None] * N
 
-    def grant(self, power_w: np.ndarray, subbands: np.ndarray, active: np.ndarray) -> None:
-        """This frame's resources of the subnetwork (heard from the AP's GRANT): power_w (R,) W,
+    def grant(self, n: int, power_w: np.ndarray, subbands: np.ndarray, active: np.ndarray) -> None:
+        """This frame's resources of subnetwork n (heard from the AP's GRANT): power_w (R,) W,
         subbands (R, L) bool, active (R,) bool."""
-        self._grant = (power_w, subbands, active)
+        self._grants[n] = (power_w, subbands, active)
 
-    def _send_ack(self) -> None:
-        """The ACK of the last delivered DL, in the lanes where this frame's allocation lets the
-        subnetwork transmit (elsewhere it is not sent; the next delivered DL is acknowledged anew)."""
-        due, self.ack_due = self.ack_due, np.zeros_like(self.ack_due)
-        if self._grant is None or not due.any():
+    def _send_acks(self) -> None:
+        """The ACK of each actuator's last delivered DL, in the lanes where this frame's allocation
+        lets the subnetwork transmit (elsewhere it is not sent; the next delivered DL is acknowledged
+        anew)."""
+        due_all, self.ack_due = self.ack_due, np.zeros_like(self.ack_due)
+        if not due_all.any():
             return
-        power_w, subbands, active = self._grant
-        lanes = due & active
-        if not lanes.any():
-            return
-        n, net = self.n, self.net
-        payload = (self.held_seq.copy(), net.force[:, n].copy())  # the AP maps the number to its force
-        msg = Message(Kind.ACK, f"act{n}", f"ap{n}", n, lanes, payload, BITS[Kind.ACK], subbands, power_w)
-        net.medium.transmit(msg)
+        net = self.net
+        for n, grant in enumerate(self._grants):
+            due = due_all[:, n]
+            if grant is None or not due.any():
+                continue
+            power_w, subbands, active = grant
+            lanes = due & active
+            if not lanes.any():
+                continue
+            payload = (self.held_seq[:, n].copy(), net.force[:, n].copy())  # the AP maps the number to its force
+            msg = Message(Kind.ACK, f"act{n}", f"ap{n}", n, lanes, payload, BITS[Kind.ACK], subbands, power_w)
+            net.medium.transmit(msg)
 
     def run(self):
-        net, clock, n = self.net, self.net.clock, self.n
+        net, clock = self.net, self.net.clock
         acks = net.medium.ack
+        msgs = self.dl_msgs
         while True:
             if acks:
                 yield clock.next.ul_start
-                self._send_ack()
+                self._send_acks()
                 yield clock.cur.dl_end
             else:
                 yield clock.next.dl_end
-            msg, self.dl_msg = self.dl_msg, None
-            if msg is not None:
+            for n, msg in enumerate(msgs):
+                if msg is None:
+                    continue
+                msgs[n] = None
                 u, valid = msg.payload
-                use = msg.delivered & valid
-                net.force[:, n] = np.where(use, u, net.force[:, n])
+                delivered = cast(np.ndarray, msg.delivered)
+                use = delivered & valid
+                if use.any():
+                    net.force[:, n] = np.where(use, u, net.force[:, n])
                 if acks:
-                    self.held_seq = np.where(use, clock.frame, self.held_seq)
-                    self.ack_due = cast(np.ndarray, msg.delivered).copy()
+                    self.held_seq[:, n] = np.where(use, clock.frame, self.held_seq[:, n])
+                    self.ack_due[:, n] = delivered
 
 
 class ParentController:
