@@ -272,6 +272,8 @@ class ReportStore:
         """Store CHANNEL_REPORTs (payload ``(k, m, l, gain (R,))``, receiver ``msg.subnet``) delivered
         at the start of ``frame``, in the lanes where each was delivered, unless a newer gain of that
         link is held."""
+        if self._update_at_once(reports, frame):
+            return
         newest = self.newest.copy()
         arrived = [(msg.payload[0], received(msg)) for msg in reports]
         for msg in reports:
@@ -289,6 +291,27 @@ class ReportStore:
         self.newest = newest
         for k, lanes in arrived:
             self.last_frame = np.where(lanes & (newest == k), frame, self.last_frame)
+
+    def _update_at_once(self, reports, frame: int) -> bool:
+        """:meth:`update` on arrays, when no link is reported twice (then the order of the reports does
+        not matter); False (nothing done) otherwise."""
+        R, N, _, L = self.G.shape
+        n = np.array([msg.subnet for msg in reports], np.intp)
+        k, m, l = (np.array(v, np.int64) for v in zip(*[msg.payload[:3] for msg in reports]))
+        key = (n * N + m) * L + l
+        if len(np.unique(key)) < len(key):
+            return False
+        lanes = np.stack([received(msg) for msg in reports], axis=1)  # (R, B)
+        g = np.stack([msg.payload[3] for msg in reports], axis=1)  # (R, B)
+        held = self.period[:, n, m, l]  # (R, B)
+        use = lanes & (held <= k)
+        self.G[:, n, m, l] = np.where(use, g, self.G[:, n, m, l])
+        self.period[:, n, m, l] = np.where(use, k, held)
+        newest = np.maximum(self.newest, np.where(lanes, k, -1).max(axis=1))
+        self.newest = newest
+        hit = (lanes & (k == newest[:, None])).any(axis=1)
+        self.last_frame = np.where(hit, frame, self.last_frame)
+        return True
 
     def due(self, frame: int) -> np.ndarray:
         """(R,) bool: the lanes whose newest period is to be allocated at the start of ``frame``."""
