@@ -4,7 +4,8 @@ For N = 10, 15, 20 it prints, on one core: the world's cost per episode-frame (m
 fading, draws, shared by all protocols), each protocol's extra cost per episode-frame, the full
 8-protocol episode time, the floor (drawing the fading normals of one episode) and their ratio. Then
 it runs the N = 15 paper scenario on all cores through the runner and projects the paper's
-9000-episode evaluation.
+9000-episode evaluation. Last, the end-to-end figure (benchmarks/end_to_end.py): `netsim run` of one
+full batch of the paper scenario on one worker, against the same floor. Times are process CPU time.
 """
 
 from __future__ import annotations
@@ -14,30 +15,19 @@ import os
 import tempfile
 import time
 
-import numpy as np
+from end_to_end import fading_floor_s
+from end_to_end import report as end_to_end_report
 
 from netsim import config, runner
 from netsim.engine.simulation import Simulation
 
 
-def fading_floor_s(n: int, L: int = 3, K: int = 3, frames: int = 1000, reps: int = 3) -> float:
-    """Seconds to draw one episode's fading normals: 2 directions x N^2 L K complex per frame."""
-    g = np.random.default_rng(0)
-    buf = np.empty(2 * 2 * n * n * L * K)
-    best = np.inf
-    for _ in range(reps):
-        t = time.perf_counter()
-        for _ in range(frames):
-            g.standard_normal(out=buf)
-        best = min(best, time.perf_counter() - t)
-    return best
-
-
 def timed(sc, lanes: int, protocols) -> float:
+    """CPU seconds of one batch's simulation (set-up excluded)."""
     sim = Simulation(sc, list(range(lanes)), protocols=protocols)
-    t = time.perf_counter()
+    t = time.process_time()
     sim.run()
-    return time.perf_counter() - t
+    return time.process_time() - t
 
 
 def main() -> None:
@@ -46,6 +36,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=200, help="frames simulated per measurement")
     ap.add_argument("--densities", default="10,15,20")
     ap.add_argument("--run-episodes", type=int, default=512, help="episodes of the all-core runner measurement")
+    ap.add_argument("--e2e-episodes", type=int, default=128, help="episodes of the end-to-end batch (0: skip)")
+    ap.add_argument("--e2e-frames", type=int, default=1000, help="frames per episode of the end-to-end batch")
     args = ap.parse_args()
     R, T = args.lanes, args.frames
     print(f"one core, R = {R} lanes, {T} frames per measurement; figures per episode-frame (us)\n")
@@ -77,6 +69,8 @@ def main() -> None:
         f"runner, paper-n15 (8 protocols, 1000 frames), {workers} workers: {rate:.2f} episodes/s; "
         f"projected 9000 episodes: {9000 / rate / 60:.1f} min"
     )
+    if args.e2e_episodes:
+        end_to_end_report(args.e2e_episodes, args.e2e_frames)
 
 
 if __name__ == "__main__":
