@@ -265,7 +265,8 @@ def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = C
     """
     f = (np.asarray(x_hat, dtype=float) * np.asarray(gain, dtype=float)).sum(axis=-1)
     np.negative(f, out=f)
-    return np.clip(f, -params.max_force, params.max_force, out=f)
+    np.maximum(f, -params.max_force, out=f)  # np.clip's values (NaN stays NaN), without its wrappers
+    return np.minimum(f, params.max_force, out=f)
 
 
 def predict(

@@ -136,11 +136,19 @@ class AccessPoint:
             return
         ok = cast(np.ndarray, msg.delivered)  # set by the medium before delivery
         self.ack = ok
-        if ok.any():
+        if ok.all():  # the states are only ever replaced, never written into: they may share the payload
+            x = msg.payload
+            self.x_recv = self.x_pred = x
+            u = control.control_force(x, self.gain, self.net.world.control_params)
+            self.u_sent = u
+            if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
+                self.x_ack, self.u_model = x, u
+            self.known = ok.copy()
+        elif ok.any():
             x = msg.payload
             self.x_recv = np.where(ok[:, None], x, self.x_recv)
             self.x_pred = np.where(ok[:, None], x, self.x_pred)
-            u = control.control_force(self.x_recv[:, None], self.gain[:, None], self.net.world.control_params)[:, 0]
+            u = control.control_force(self.x_recv, self.gain, self.net.world.control_params)
             self.u_sent = np.where(ok, u, self.u_sent)
             if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
                 self.x_ack = np.where(ok[:, None], x, self.x_ack)
