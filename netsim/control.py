@@ -270,17 +270,22 @@ def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = C
 
 
 def predict(
-    x_hat: np.ndarray, force: np.ndarray, half_length: np.ndarray | float, params: ControlParams = ControlParams()
+    x_hat: np.ndarray,
+    force: np.ndarray,
+    half_length: np.ndarray | float,
+    params: ControlParams = ControlParams(),
+    coefficients: tuple | None = None,
 ) -> np.ndarray:
     """One frame of the linearised model by Euler: x + tau (A x + B F).
 
     x_hat : (R, N, 4); force : (R, N) newtons (used as given, no clipping); half_length : (R, N)
     metres (or broadcastable). Returns (R, N, 4). Used by an AP to propagate its last received
-    state with the controls sent since.
+    state with the controls sent since. ``coefficients``: ``linear_coefficients(half_length,
+    params)`` when the caller keeps them (they are computed here otherwise).
     """
     x = np.asarray(x_hat, dtype=float)
     f = np.asarray(force, dtype=float)
-    a12, a32, b1, b3 = linear_coefficients(half_length, params)
+    a12, a32, b1, b3 = linear_coefficients(half_length, params) if coefficients is None else coefficients
     tau = params.frame_s
     out = np.empty(np.broadcast_shapes(x.shape, f.shape + (4,)))
     out[..., 0] = x[..., 0] + tau * x[..., 1]

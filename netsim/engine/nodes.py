@@ -32,6 +32,7 @@ class AccessPoint:
         self.known = np.zeros(R, bool)
         self.gain = net.world.plants.gain[:, n]  # (R, 4)
         self.half_length = net.world.plants.half_length[:, n]
+        self._coefficients: tuple | None = None  # control.linear_coefficients of half_length
         self.ul_msg: Message | None = None
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
@@ -66,15 +67,20 @@ class AccessPoint:
         ACKs, ``x_ack`` too, with the force the actuator held: the DL of that frame's control if one went
         out (its ACK comes only in the next UL slot: until then the DL is taken as delivered, as
         ``predicted`` does), else the force learnt from the ACKs."""
-        if self.known.any():
+        known = self.known
+        if known.any():
             p = self.net.world.control_params
-            xp = control.predict(self.x_pred[:, None], self.u_sent[:, None], self.half_length[:, None], p)[:, 0]
-            self.x_pred = np.where(self.known[:, None], xp, self.x_pred)
+            if self._coefficients is None:  # the AP's linearisation, (R,) each: fixed for the episode
+                self._coefficients = control.linear_coefficients(self.half_length, p)
+            coef = self._coefficients
+            every = known.all()
+            xp = control.predict(self.x_pred, self.u_sent, self.half_length, p, coef)
+            self.x_pred = xp if every else np.where(known[:, None], xp, self.x_pred)
             if self.acks_on:
                 u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
-                xa = control.predict(self.x_ack[:, None], u[:, None], self.half_length[:, None], p)[:, 0]
+                xa = control.predict(self.x_ack, u, self.half_length, p, coef)
                 self._x_ack_before = self.x_ack
-                self.x_ack = np.where(self.known[:, None], xa, self.x_ack)
+                self.x_ack = xa if every else np.where(known[:, None], xa, self.x_ack)
                 self.u_model = u
 
     def _on_ack(self) -> None:
@@ -102,7 +108,7 @@ class AccessPoint:
             redo = due & self.known & (u != self.u_model)
             if redo.any():
                 p = self.net.world.control_params
-                xa = control.predict(self._x_ack_before[:, None], u[:, None], self.half_length[:, None], p)[:, 0]
+                xa = control.predict(self._x_ack_before, u, self.half_length, p, self._coefficients)
                 self.x_ack = np.where(redo[:, None], xa, self.x_ack)
                 self.u_model = np.where(redo, u, self.u_model)
         self._dl_sent = np.zeros(self.net.world.R, bool)
