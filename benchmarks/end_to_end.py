@@ -2,7 +2,10 @@
 scenarios/paper-n15.yaml on one worker (scenario loading, world set-up, the 8 protocols, plants,
 result writing, the merged tables and the printed report all included), against the fading floor.
 
-Usage: python benchmarks/end_to_end.py [--episodes 128] [--frames 1000]
+Usage: python benchmarks/end_to_end.py [--episodes 256] [--frames 1000]
+
+One full batch is the scenario's own ``batch`` (256 lanes) by default; ``--episodes 128`` gives the
+figure of issue #16 (128 episodes in one batch).
 
 Times are this process's CPU time (``time.process_time``: with one worker everything runs in this
 process), so that other jobs on a shared machine disturb them less than wall time would; the floor
@@ -41,7 +44,14 @@ def fading_floor_s(n: int, L: int = 3, K: int = 3, frames: int = 1000, reps: int
     return best
 
 
-def end_to_end_s(episodes: int = 128, frames: int = 1000) -> float:
+def scenario_batch() -> int:
+    """The paper scenario's own batch size (lanes per batch)."""
+    from netsim import config
+
+    return int(config.load_mapping(str(SCENARIO)).get("batch", 256))
+
+
+def end_to_end_s(episodes: int = 256, frames: int = 1000) -> float:
     """CPU seconds of ``netsim run scenarios/paper-n15.yaml`` with ``episodes`` episodes of ``frames``
     frames in one batch on one worker, its output written to a temporary directory (stdout muted)."""
     from netsim import cli
@@ -57,8 +67,10 @@ def end_to_end_s(episodes: int = 128, frames: int = 1000) -> float:
     return seconds
 
 
-def report(episodes: int = 128, frames: int = 1000) -> tuple[float, float]:
-    """Print the end-to-end figure and its ratio to the floor; returns (seconds per episode, floor)."""
+def report(episodes: int | None = None, frames: int = 1000) -> tuple[float, float]:
+    """Print the end-to-end figure and its ratio to the floor; returns (seconds per episode, floor).
+    ``episodes``: in one batch (default: the scenario's batch)."""
+    episodes = episodes or scenario_batch()
     floor = fading_floor_s(15)
     total = end_to_end_s(episodes, frames)
     per_episode = total / episodes * 1000 / frames  # scaled to the paper's 1000-frame episode
@@ -72,7 +84,7 @@ def report(episodes: int = 128, frames: int = 1000) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=128, help="episodes, all in one batch")
+    ap.add_argument("--episodes", type=int, default=None, help="episodes, all in one batch (default: its batch)")
     ap.add_argument("--frames", type=int, default=1000, help="frames per episode")
     args = ap.parse_args()
     report(args.episodes, args.frames)

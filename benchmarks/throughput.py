@@ -36,7 +36,12 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=200, help="frames simulated per measurement")
     ap.add_argument("--densities", default="10,15,20")
     ap.add_argument("--run-episodes", type=int, default=512, help="episodes of the all-core runner measurement")
-    ap.add_argument("--e2e-episodes", type=int, default=128, help="episodes of the end-to-end batch (0: skip)")
+    ap.add_argument(
+        "--e2e-episodes",
+        type=int,
+        default=None,
+        help="episodes of the end-to-end batch (default: the scenario's batch; 0: skip)",
+    )
     ap.add_argument("--e2e-frames", type=int, default=1000, help="frames per episode of the end-to-end batch")
     args = ap.parse_args()
     R, T = args.lanes, args.frames
@@ -69,7 +74,7 @@ def main() -> None:
         f"runner, paper-n15 (8 protocols, 1000 frames), {workers} workers: {rate:.2f} episodes/s; "
         f"projected 9000 episodes: {9000 / rate / 60:.1f} min"
     )
-    if args.e2e_episodes:
+    if args.e2e_episodes != 0:
         end_to_end_report(args.e2e_episodes, args.e2e_frames)
 
 
