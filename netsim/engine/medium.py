@@ -104,14 +104,20 @@ class Medium:
         msgs[n] = msg
         self.net.trace.sent(msg)
 
-    def resolve(self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+    def resolve(
+        self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int, keep_ipn: bool = True
+    ) -> np.ndarray | None:
         """Resolve the running slot and deliver every queued message.
 
         gain_t: (R, L, K, N_rx, N_tx) gains with a zero diagonal (radio.interference_layout);
         own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws. Works in the
         block-major layout (R, L, K, N) and returns the interference plus noise per block in it.
+        ``keep_ipn`` False: the caller does not use it (the DL slot), so a network with a perfect
+        channel that records nothing skips it (and returns None).
         """
-        ipn = self._resolve(self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses)
+        ipn = self._resolve(
+            self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses, keep_ipn
+        )
         for msg in self.msgs:
             if msg is not None:
                 self.net.deliver(msg)
@@ -128,16 +134,24 @@ class Medium:
         u: np.ndarray,
         packet_bits: int,
         channel_uses: float,
-    ) -> np.ndarray:
+        keep_ipn: bool = True,
+    ) -> np.ndarray | None:
         """SINR, BLER and success draws of one slot's transmitters (power_w (R, N) W, subbands (R, N, L));
         sets each message's ``delivered`` (and ``sinr_db`` when recording) and tells the trace. Returns the
-        interference plus noise (R, L, K, N) W."""
+        interference plus noise (R, L, K, N) W (None when not kept and not needed: see :meth:`resolve`)."""
         R, L, K, N = self.R, self.L, self.K, self.N
         sub = subbands  # (R, N, L)
         p_sub, n_used = radio.subband_power(power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
-        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         active = n_used > 0
         record = self.net.trace.recording
+        if self.perfect and not keep_ipn and not record:
+            ok = active
+            for n, msg in enumerate(msgs):
+                if msg is not None:
+                    msg.delivered = msg.lanes & ok[:, n]
+                    self.net.trace.received(msg)
+            return None
+        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
         if self.perfect:
             ok = active

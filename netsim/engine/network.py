@@ -6,7 +6,7 @@ import numpy as np
 
 from netsim import control
 from netsim.engine.medium import Medium
-from netsim.engine.message import Message
+from netsim.engine.message import Kind, Message
 from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
 from netsim.engine.trace import Trace
 from netsim.rng import lane_streams
@@ -73,6 +73,13 @@ class Network:
 
     def deliver(self, msg: Message) -> None:
         """Hand a resolved message to its destination node."""
+        kind = msg.kind
+        if kind is Kind.UL_DATA:  # sensor n -> AP n
+            self.aps[msg.subnet].ul_msg = msg
+            return
+        if kind is Kind.DL_CONTROL:  # AP n -> actuator n
+            self.actuators.dl_msgs[msg.subnet] = msg
+            return
         dst = msg.dst
         if dst == "parent":
             self.parent.ctx.inbox.append(msg)

@@ -99,7 +99,9 @@ class Simulation:
             ph.dl_start.succeed()
             yield env.timeout(DL_END_US - DL_START_US)
             for net in nets:
-                net.medium.resolve(world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits)
+                net.medium.resolve(
+                    world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits, keep_ipn=False
+                )
             ph.dl_end.succeed()
             yield env.timeout(FRAME_US - DL_END_US)
             for net in nets:
