@@ -27,3 +27,32 @@ def test_per_block_ok_is_success_per_block_of_bler_fast():
     got = per_block_ok(own_t, p_sub, ipn, used_t, bits, 1152.0, u) & (n_used > 0)
     assert want.any() and not want.all()  # the case decides something
     assert (got == want).all()
+
+
+def test_report_store_at_once_equals_the_sequential_update():
+    from types import SimpleNamespace
+
+    from protocols.sisa import ReportStore
+
+    rng = np.random.default_rng(5)
+    R, N, L = 6, 3, 2
+
+    def reports(k, lossy):
+        out = []
+        for n in range(N):
+            for m in range(N):
+                for l in range(L):
+                    lanes = rng.random(R) < 0.7 if lossy else np.ones(R, bool)
+                    out.append(SimpleNamespace(subnet=n, payload=(k, m, l, rng.random(R)), lanes=lanes, delivered=None))
+        return out
+
+    fast, slow = ReportStore(R, N, L), ReportStore(R, N, L)
+    slow._update_at_once = lambda reports, frame: False  # always the sequential loop
+    for frame, (k, lossy) in enumerate([(0, False), (2, True), (1, True), (3, True)]):  # a late period 1
+        batch = reports(k, lossy)
+        for store in (fast, slow):
+            store.update(batch, frame)
+    assert fast._update_at_once(reports(4, True) + reports(4, True), 9) is False  # a link twice: not at once
+    for key in ("G", "period", "newest", "last_frame"):
+        np.testing.assert_array_equal(getattr(fast, key), getattr(slow, key))
+    assert (fast.period == 3).any() and (fast.period == 2).any()  # the lossy periods left older gains
