@@ -19,6 +19,33 @@ from netsim.engine.transport import Transport, registry
 from netsim.rng import lane_streams
 
 
+def per_block_ok(
+    own_t: np.ndarray,
+    p_sub: np.ndarray,
+    ipn_t: np.ndarray,
+    used_t: np.ndarray,
+    bits: np.ndarray,
+    channel_uses: float,
+    u: np.ndarray,
+) -> np.ndarray:
+    """(R, N) bool: no used block of the packet is lost, by :func:`netsim.radio.success_per_block`'s
+    rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.radio.bler_fast`),
+    evaluated on the used blocks only with the same float operations (so the same booleans). AND it
+    with "a block is used" to get ``success_per_block``.
+
+    own_t, ipn_t, used_t (bool): (R, L, K, N); p_sub: (R, L, N) W; bits: (R, N); u: (R, N, L, K) draws.
+    """
+    R, L, K, N = used_t.shape
+    idx = np.flatnonzero(used_t)  # flat (r, l, k, n) of the used blocks
+    bits_t = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()  # a copy, (R, L, K, N)
+    eps = radio.bler(radio.sinr_fast(own_t, p_sub, ipn_t, idx), bits_t[idx], channel_uses)
+    u_t = u.transpose(0, 2, 3, 1).ravel()  # a block-major copy
+    lost = idx[~(u_t[idx] < 1.0 - eps)]  # the few lost blocks
+    ok = np.ones((R, N), bool)
+    ok[lost // (L * K * N), lost % N] = False
+    return ok
+
+
 class Medium:
     def __init__(self, net):
         self.net = net
@@ -51,8 +78,12 @@ class Medium:
 
     # ---- radio slots -------------------------------------------------------------------------
     def _new_slot(self) -> None:
-        self.power_w = np.zeros((self.R, self.N))
-        self.subbands = np.zeros((self.R, self.N, self.L), bool)
+        # transmitter-major buffers (N, R), (N, R, L), so that each message fills one contiguous row;
+        # power_w (R, N) and subbands (R, N, L) are their views
+        self._power_nr = np.zeros((self.N, self.R))
+        self._subbands_nr = np.zeros((self.N, self.R, self.L), bool)
+        self.power_w = self._power_nr.T
+        self.subbands = self._subbands_nr.transpose(1, 0, 2)
         self.msgs: list[Message | None] = [None] * self.N
 
     def transmit(self, msg: Message) -> None:
@@ -60,23 +91,34 @@ class Medium:
         part (one of each per subnetwork)."""
         n = msg.subnet
         if msg.kind is Kind.ACK:
-            power_w, subbands, msgs = self.ack_power_w, self.ack_subbands, self.acks
+            power_w, subbands, msgs = self._ack_power_nr, self._ack_subbands_nr, self.acks
         else:
-            power_w, subbands, msgs = self.power_w, self.subbands, self.msgs
-        # radio messages carry power_w and subbands
-        np.copyto(power_w[:, n], cast(np.ndarray, msg.power_w), where=msg.lanes)
-        np.copyto(subbands[:, n], cast(np.ndarray, msg.subbands), where=msg.lanes[:, None])
+            power_w, subbands, msgs = self._power_nr, self._subbands_nr, self.msgs
+        # radio messages carry power_w and subbands; the slot's row n is zero before
+        lanes = msg.lanes
+        if lanes is self.net.all_lanes:
+            power_w[n] = cast(np.ndarray, msg.power_w)
+            subbands[n] = cast(np.ndarray, msg.subbands)
+        else:
+            np.copyto(power_w[n], cast(np.ndarray, msg.power_w), where=lanes)
+            np.copyto(subbands[n], cast(np.ndarray, msg.subbands), where=lanes[:, None])
         msgs[n] = msg
         self.net.trace.sent(msg)
 
-    def resolve(self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int) -> np.ndarray:
+    def resolve(
+        self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int, keep_ipn: bool = True
+    ) -> np.ndarray | None:
         """Resolve the running slot and deliver every queued message.
 
         gain_t: (R, L, K, N_rx, N_tx) gains with a zero diagonal (radio.interference_layout);
         own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws. Works in the
         block-major layout (R, L, K, N) and returns the interference plus noise per block in it.
+        ``keep_ipn`` False: the caller does not use it (the DL slot), so a network with a perfect
+        channel that records nothing skips it (and returns None).
         """
-        ipn = self._resolve(self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses)
+        ipn = self._resolve(
+            self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses, keep_ipn
+        )
         for msg in self.msgs:
             if msg is not None:
                 self.net.deliver(msg)
@@ -94,19 +136,30 @@ class Medium:
         u: np.ndarray,
         packet_bits: int,
         channel_uses: float,
-    ) -> np.ndarray:
+        keep_ipn: bool = True,
+    ) -> np.ndarray | None:
         """SINR, BLER and success draws of one slot's transmitters (power_w (R, N) W, subbands (R, N, L));
         sets each message's ``delivered`` (and ``sinr_db`` when recording) and tells the trace. Returns the
-        interference plus noise (R, L, K, N) W."""
+        interference plus noise (R, L, K, N) W (None when not kept and not needed: see :meth:`resolve`)."""
         R, L, K, N = self.R, self.L, self.K, self.N
         sub = subbands  # (R, N, L)
         p_sub, n_used = radio.subband_power(power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
-        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         active = n_used > 0
         record = self.net.trace.recording
+        if self.perfect and not keep_ipn and not record:
+            ok = active
+            for n, msg in enumerate(msgs):
+                if msg is not None:
+                    msg.delivered = msg.lanes & ok[:, n]
+                    self.net.trace.received(msg)
+            return None
+        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
         used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
         if self.perfect:
             ok = active
+        elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active  # active: a block is used
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
@@ -126,8 +179,10 @@ class Medium:
 
     # ---- the actuators' ACKs ------------------------------------------------------------------
     def _new_ack_slot(self) -> None:
-        self.ack_power_w = np.zeros((self.R, self.N))
-        self.ack_subbands = np.zeros((self.R, self.N, self.L), bool)
+        self._ack_power_nr = np.zeros((self.N, self.R))
+        self._ack_subbands_nr = np.zeros((self.N, self.R, self.L), bool)
+        self.ack_power_w = self._ack_power_nr.T
+        self.ack_subbands = self._ack_subbands_nr.transpose(1, 0, 2)
         self.acks: list[Message | None] = [None] * self.N
 
     def resolve_acks(self) -> list[Message | None]:

@@ -6,8 +6,8 @@ import numpy as np
 
 from netsim import control
 from netsim.engine.medium import Medium
-from netsim.engine.message import Message
-from netsim.engine.nodes import AccessPoint, Actuator, ParentController, Sensor
+from netsim.engine.message import Kind, Message
+from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
 from netsim.engine.trace import Trace
 from netsim.rng import lane_streams
 
@@ -59,20 +59,27 @@ class Network:
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
         self.medium = Medium(self)
         self.aps = [AccessPoint(self, n) for n in range(N)]
-        self.sensors = [Sensor(self, n) for n in range(N)]
-        self.actuators = [Actuator(self, n) for n in range(N)]
+        self.sensors = Sensors(self)  # all N sensors in one process, as all N actuators
+        self.actuators = Actuators(self)
         self.parent = ParentController(self)
-        nodes: list[ParentController | AccessPoint | Sensor | Actuator] = [
+        nodes: list[ParentController | AccessPoint | Sensors | Actuators] = [
             self.parent,
             *self.aps,
-            *self.sensors,
-            *self.actuators,
+            self.sensors,
+            self.actuators,
         ]
         for node in nodes:
             env.process(node.run())
 
     def deliver(self, msg: Message) -> None:
         """Hand a resolved message to its destination node."""
+        kind = msg.kind
+        if kind is Kind.UL_DATA:  # sensor n -> AP n
+            self.aps[msg.subnet].ul_msg = msg
+            return
+        if kind is Kind.DL_CONTROL:  # AP n -> actuator n
+            self.actuators.dl_msgs[msg.subnet] = msg
+            return
         dst = msg.dst
         if dst == "parent":
             self.parent.ctx.inbox.append(msg)
@@ -83,7 +90,7 @@ class Network:
             else:
                 ap.ctx.inbox.append(msg)
         elif dst.startswith("act"):
-            self.actuators[msg.subnet].dl_msg = msg
+            self.actuators.dl_msgs[msg.subnet] = msg
         else:
             raise ValueError(f"no node {dst!r}")
 
