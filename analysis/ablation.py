@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis import tails
 from netsim import files
 from netsim.errors import UserError
 
@@ -98,19 +99,7 @@ def cost_rows(
     return rows
 
 
-TAIL_KEYS = (
-    "failed_frac",
-    "failed_lo",
-    "failed_hi",
-    "failing_episodes",
-    "failed_per_failing_episode",
-    "p99_above",
-    "p99.9_above",
-    "p99_ok",
-    "p99_ok_above",
-    "p99.9_ok",
-    "p99.9_ok_above",
-)
+TAIL_KEYS = ("failed_frac", "failed_lo", "failed_hi", *tails.CLUSTER_AND_OK_KEYS)
 
 
 def _order(a: str, b: str, d: float) -> str:

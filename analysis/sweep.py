@@ -32,17 +32,7 @@ __all__ = ["STATS", "point_rows", "rows", "render", "markdown", "write_csv", "pl
 # (column, percentile or None for the failure fraction) of every statistic with an interval
 STATS: tuple[tuple[str, float | None], ...] = (("failed_frac", None), ("median", 50.0), ("p99", 99.0), ("p99.9", 99.9))
 _LABELS = {"failed_frac": "Failed", "median": "Median", "p99": "99%", "p99.9": "99.9%"}
-# columns without an interval, after the ones with
-TAIL_KEYS = (
-    "failing_episodes",
-    "failed_per_failing_episode",
-    "p99_above",
-    "p99.9_above",
-    "p99_ok",
-    "p99_ok_above",
-    "p99.9_ok",
-    "p99.9_ok_above",
-)
+TAIL_KEYS = tails.CLUSTER_AND_OK_KEYS  # columns without an interval, after the ones with
 
 
 def point_rows(

@@ -19,9 +19,21 @@ from scipy import stats as _sps
 
 from analysis import stats
 
-__all__ = ["THIN", "FailureFraction", "failure_fraction", "tail_stats", "thin_mark"]
+__all__ = ["CLUSTER_AND_OK_KEYS", "THIN", "FailureFraction", "failure_fraction", "tail_stats", "thin_mark"]
 
 THIN = 10  # a percentile with fewer plants above it than this is marked as thin
+# the keys of :func:`tail_stats` beside the failure fraction, its interval and the two percentiles
+# over all plants: how failures cluster, and the percentiles over the plants that did not fail
+CLUSTER_AND_OK_KEYS = (
+    "failing_episodes",
+    "failed_per_failing_episode",
+    "p99_above",
+    "p99.9_above",
+    "p99_ok",
+    "p99_ok_above",
+    "p99.9_ok",
+    "p99.9_ok_above",
+)
 
 
 class FailureFraction(NamedTuple):
