@@ -109,7 +109,8 @@ figure.fig img { max-width: 100%; border: 1px solid #ddd; }
 def write_page(directory: Path, out: str | None = None) -> Path:
     """``netsim view RUN``: RUN/report.html (or ``out``), one file with everything inlined."""
     from netsim import files
-    from netsim.report import COLUMNS, report_rows
+    from analysis.tables import THIN_NOTE, headline_cells
+    from netsim.report import HUMAN_COLUMNS, report_rows
 
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
@@ -146,10 +147,11 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <link rel="icon" href="data:,"><style>{_STYLE}</style></head>
 <body>
 <h1>netsim run {html.escape(directory.name)}</h1>
-<h2>Control cost and packet error rates</h2>
-{_html_table(rows["control"], COLUMNS["control"])}
+<h2>Failed plants, control cost and packet error rates</h2>
+{_html_table(headline_cells(rows["control"]), HUMAN_COLUMNS["control"])}
+<p class="note">{html.escape(THIN_NOTE)}</p>
 <h2>Execution overhead (counted from the message trace)</h2>
-{_html_table(rows["overhead"], COLUMNS["overhead"])}
+{_html_table(rows["overhead"], HUMAN_COLUMNS["overhead"])}
 <h2>Figures</h2>
 {no_figs}{"".join(figures)}
 <h2>Message sequence chart and deployment map</h2>

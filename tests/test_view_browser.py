@@ -84,6 +84,7 @@ def test_the_page_is_self_contained_and_holds_the_run(runs):
         for row in rows[table]:
             assert f"<td>{row['protocol']}</td>" in page
     assert f"<td>{format_value(rows['control'][0]['mean'])}</td>" in page
+    assert "<th>Failed [95% CI]</th>" in page  # the human table, failure fraction first
 
 
 def test_a_run_without_trace_says_so(runs):
