@@ -4,6 +4,8 @@ an interrupted run resumes where it stopped and gives the same results as an uni
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import os
 import platform
@@ -172,6 +174,7 @@ def run_batch(
     installed entry points (a no-op where they are loaded already)."""
     from netsim.engine.simulation import Simulation
 
+    gc.collect()  # the last batch's simulation (reference cycles, its arrays) goes before this one allocates
     plugins.load(plugin_files)
     sc = config.build(scenario_data)
     if export_gains is None:
@@ -234,7 +237,7 @@ def _identity(sc) -> dict:
 
 def _prepare_dir(out: Path, sc) -> None:
     """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
-    scenario; remove the parts a killed process left half-written."""
+    scenario; remove the parts and tables a killed process left half-written (under temporary names)."""
     import yaml
 
     files.prepare_dir(out / PARTS)
@@ -244,8 +247,11 @@ def _prepare_dir(out: Path, sc) -> None:
         if _identity(old) != _identity(sc):
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
     files.atomic_write(existing, sc.to_yaml())
-    for stale in (out / PARTS).glob(f"*{files.TMP_MARK}*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    for stale in [*(out / PARTS).glob(f"*{files.TMP_MARK}*"), *out.glob(f"*{files.TMP_MARK}*")]:
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
 
 
 def _committed(out: Path) -> list[tuple[int, int]]:
@@ -288,7 +294,7 @@ def _executor(kind: str, workers: int) -> Callable:
         return lambda fn, arglist: (fn(*args) for args in arglist)
 
     def pool_map(fn, arglist) -> Iterator:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(fn, *args) for args in arglist]
             try:
                 for fut in as_completed(futures):
@@ -299,6 +305,24 @@ def _executor(kind: str, workers: int) -> Callable:
                 raise
 
     return pool_map
+
+
+def _exit_with(parent: int, period_s: float = 1.0) -> None:
+    """Pool worker initializer: a daemon thread ends this worker within ``period_s`` of the death of
+    ``parent`` (the runner), which would otherwise leave it waiting for work forever (a SIGKILLed
+    ``netsim run``). Watches its own parent too (the runner, or a fork server that dies with it)."""
+    import threading
+
+    first = os.getppid()
+
+    def watch() -> None:
+        with contextlib.suppress(ProcessLookupError):
+            while os.getppid() == first:
+                os.kill(parent, 0)  # raises once the runner is gone
+                time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="netsim-exit-with-parent", daemon=True).start()
 
 
 def run(

@@ -1,0 +1,268 @@
+"""Faults of a distributed run: a Dask worker SIGKILLed mid-run (its batches rerun on the other worker),
+the client process itself SIGKILLed (the same command resumes, running only the missing batches), a
+kill in the middle of writing a part or a final table (nothing half-written is trusted). Every run
+must end with plants and costs equal to a clean local run, each batch committed exactly once."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from netsim import files, runner
+from netsim.cli import main
+
+SCENARIO = """\
+name: faults
+episodes: 8
+frames: 20
+batch: 1
+protocols: [ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m]
+deployment: {n_subnets: 4}
+"""
+EPISODES, BATCHES = 8, [[e] for e in range(8)]
+DEADLINE_S = 180  # a stuck run fails the test instead of hanging the suite
+
+
+def _tables(out: Path) -> dict:
+    """plants and costs as sorted rows (NaN delays made comparable)."""
+    rows = {}
+    for name in ("plants", "costs"):
+        t = pq.read_table(out / f"{name}.parquet").to_pylist()
+        rows[name] = sorted(tuple("nan" if v != v else v for v in r.values()) for r in t)
+    return rows
+
+
+def _parts(out: Path) -> tuple[list[Path], list[Path]]:
+    """(committed part directories, temporary ones) of run directory ``out``."""
+    found = sorted((out / runner.PARTS).glob("episodes-*")) if (out / runner.PARTS).exists() else []
+    return [p for p in found if files.TMP_MARK not in p.name], [p for p in found if files.TMP_MARK in p.name]
+
+
+def _check_committed(out: Path) -> list[int]:
+    """Every committed part is whole: its plants, costs and usage tables read back and hold exactly the
+    episodes its name says, for every protocol. Returns the episodes committed."""
+    episodes: list[int] = []
+    for part in _parts(out)[0]:
+        _, a, b = part.name.split("-")
+        want = set(range(int(a), int(b) + 1))
+        for name in ("plants", "costs", "usage"):
+            t = pq.read_table(part / f"{name}.parquet")
+            assert set(t.column("episode").to_pylist()) == want, part
+            assert len(set(t.column("protocol").to_pylist())) == 8, part
+        episodes += sorted(want)
+    return episodes
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("faults") / "faults.yaml"
+    p.write_text(SCENARIO)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(scenario, tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("faults-ref") / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    return _tables(out)
+
+
+@pytest.fixture
+def commits(monkeypatch) -> list[list[int]]:
+    """The batches this process commits, in order (runner._commit counted)."""
+    seen: list[list[int]] = []
+    commit = runner._commit
+
+    def counted(out, episodes, tables):
+        commit(out, episodes, tables)
+        seen.append(list(episodes))
+
+    monkeypatch.setattr(runner, "_commit", counted)
+    return seen
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two Dask worker processes of one thread each; the last test of this file kills one of them."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+def _wait_for(condition, what: str, timeout_s: float = DEADLINE_S) -> None:
+    deadline = time.time() + timeout_s
+    while not condition():
+        assert time.time() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
+def _start(scenario: Path, out: Path, flags: list[str]) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "netsim.cli", "run", str(scenario), "--out", str(out), "--quiet", *flags]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        kids += [int(c) for c in (task / "children").read_text().split()]
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")  # a zombie has ended (only its parent has not reaped it yet)
+
+
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_a_killed_client_resumes_with_only_the_missing_batches(
+    scenario, reference, commits, request, tmp_path, executor
+):
+    """SIGKILL ``netsim run`` itself (two local worker processes, or a Dask client) after two batches
+    were committed: what it leaves is whole or temporary, its local workers end with it, and the same
+    command resumes, running only the missing batches, to the clean run's numbers."""
+    out = tmp_path / "run"
+    flags = ["--workers", "2"]
+    if executor == "dask":
+        address = request.getfixturevalue("cluster").scheduler_address
+        flags = ["--executor", address.replace("tcp://", "dask://")]
+    proc = _start(scenario, out, flags)
+    workers: list[int] = []
+    try:
+        _wait_for(lambda: len(_parts(out)[0]) >= 2 or proc.poll() is not None, "two committed batches")
+        workers = _children(proc.pid) if executor == "local" else []
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        assert not (out / "plants.parquet").exists(), "the run finished before it could be killed"
+        assert len(workers) >= 2 or executor == "dask", workers
+        _wait_for(lambda: not any(_alive(w) for w in workers), "the killed runner's workers to end", 20)
+    finally:
+        proc.kill()
+        proc.wait()
+        for w in filter(_alive, workers):  # a failed test leaves no worker behind
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(w, signal.SIGKILL)
+
+    done = _check_committed(out)
+    assert 2 <= len(done) < EPISODES
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert sorted(commits) == [b for b in BATCHES if b[0] not in done], "the resume reran a committed batch"
+    assert json.loads((out / "run.json").read_text())["episodes_resumed"] == len(done)
+    assert _parts(out)[1] == [] and _check_committed(out) == list(range(EPISODES))
+    assert _tables(out) == reference
+
+
+KILL_WHILE_WRITING = """\
+import os, signal, sys
+import pyarrow.parquet as pq
+from netsim.cli import main
+
+target, nth = sys.argv[1], int(sys.argv[2])  # die writing the nth file named target
+write, seen = pq.write_table, []
+
+def write_then_die(table, where, *args, **kwargs):
+    if os.path.basename(str(where)).startswith(target):
+        seen.append(where)
+        if len(seen) == nth:
+            with open(where, "wb") as f:
+                f.write(b"PAR1" + b"half a file")
+            os.kill(os.getpid(), signal.SIGKILL)
+    return write(table, where, *args, **kwargs)
+
+pq.write_table = write_then_die
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+def test_kills_while_writing_leave_nothing_a_resume_trusts(scenario, reference, commits, tmp_path):
+    """SIGKILL in the middle of writing the third batch's costs table, then, resuming, in the middle of
+    writing the merged costs.parquet: each half-written file is under a temporary name (never trusted),
+    the next resume removes it and ends with the clean run's numbers."""
+    out = tmp_path / "run"
+    script = tmp_path / "kill_while_writing.py"
+    script.write_text(KILL_WHILE_WRITING)
+
+    def killed_writing(nth: int) -> None:  # the nth costs table written by this command
+        cmd = [
+            sys.executable,
+            str(script),
+            "costs",
+            str(nth),
+            "run",
+            str(scenario),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ]
+        assert subprocess.run(cmd, capture_output=True, timeout=DEADLINE_S).returncode == -signal.SIGKILL
+
+    killed_writing(3)  # batch 3's part
+    committed, temporary = _parts(out)
+    assert len(committed) == 2 and len(temporary) == 1 and not (out / "plants.parquet").exists()
+    assert (temporary[0] / "plants.parquet").exists() and (temporary[0] / "costs.parquet").exists()
+    assert _check_committed(out) == [0, 1]
+
+    killed_writing(EPISODES - 2 + 1)  # resumed: six batches, then the merged table
+    committed, temporary = _parts(out)
+    assert len(committed) == EPISODES and not temporary and not (out / "run.json").exists()
+    assert list(out.glob(f"costs.parquet{files.TMP_MARK}*")), "no half-written costs.parquet"
+    assert _check_committed(out) == list(range(EPISODES))
+
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    assert commits == [], "the resume reran a committed batch"
+    assert json.loads((out / "run.json").read_text())["episodes_resumed"] == EPISODES
+    assert not list(out.glob(f"*{files.TMP_MARK}*")) and not list((out / runner.PARTS).glob(f"*{files.TMP_MARK}*"))
+    assert _tables(out) == reference
+
+
+def test_a_worker_killed_mid_run_is_replaced_by_the_other(scenario, reference, commits, cluster, tmp_path):
+    """SIGKILL one of two worker processes after a batch was committed while it runs one: the
+    scheduler reruns its batches on the survivor; each batch is committed once; numbers unchanged."""
+    from distributed import Client
+
+    out = tmp_path / "run"
+    killed: dict = {}
+
+    with Client(cluster) as client:
+        pids = client.run(os.getpid)  # worker address -> pid
+
+        def kill_a_busy_worker() -> None:
+            deadline = time.time() + DEADLINE_S
+            while time.time() < deadline:
+                busy = [w for w, keys in client.processing().items() if keys]
+                if _parts(out)[0] and busy:
+                    victim = busy[0]
+                    nanny = next(n for n in cluster.workers.values() if n.worker_address == victim)
+                    nanny.close_gracefully()  # no restart: the run must finish on the other worker
+                    killed["victim"], killed["committed"] = victim, len(_parts(out)[0])
+                    killed["processing"] = len(client.processing()[victim])
+                    os.kill(pids[victim], signal.SIGKILL)
+                    return
+                time.sleep(0.02)
+
+        killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
+        killer.start()
+        address = cluster.scheduler_address.replace("tcp://", "dask://")
+        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+        killer.join(5)
+        survivors = list(client.scheduler_info()["workers"])
+
+    assert killed, "no worker was killed"
+    assert 1 <= killed["committed"] < EPISODES and killed["processing"] >= 1, killed
+    assert len(survivors) == 1 and survivors[0] in pids and survivors[0] != killed["victim"]
+    assert sorted(commits) == BATCHES, "a batch committed twice, or not at all"
+    assert _parts(out)[1] == [] and _check_committed(out) == list(range(EPISODES))
+    assert _tables(out) == reference
