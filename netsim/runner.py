@@ -387,10 +387,12 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         parts = [p for p in parts if p.exists()]
         if not parts:
             continue
-        table = pa.concat_tables([pq.read_table(p) for p in parts])
-        table = table.sort_by([(k, "ascending") for k in SORT_KEYS[name]])
         with files.atomic_path(out / f"{name}.parquet") as tmp:
-            pq.write_table(table, tmp)
+            if SORT_KEYS[name][:2] == ["protocol", "episode"]:
+                _merge_by_protocol(parts, SORT_KEYS[name], tmp)
+            else:  # the trace tables, sorted by lane (which every batch has)
+                table = pa.concat_tables([pq.read_table(p) for p in parts])
+                pq.write_table(table.sort_by([(k, "ascending") for k in SORT_KEYS[name]]), tmp)
     info = {
         "scenario": sc.name,
         "seed": sc.seed,
@@ -407,6 +409,20 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
     if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
         info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
+
+
+def _merge_by_protocol(parts: list[Path], keys: list[str], dest: Path) -> None:
+    """Write the rows of ``parts`` (consecutive episode ranges, in order) to ``dest`` sorted by ``keys``
+    (protocol, episode, ...) with one part's rows of one protocol in memory at a time: protocol by
+    protocol, each part's rows of it, sorted, in part order (bounded however many episodes)."""
+    names: set[str] = set()
+    for p in parts:
+        names.update(pq.read_table(p, columns=["protocol"]).column(0).unique().to_pylist())
+    order = [(k, "ascending") for k in keys]
+    with pq.ParquetWriter(dest, pq.read_schema(parts[0])) as writer:
+        for protocol in sorted(names):  # code-point order: Arrow's order of UTF-8 strings
+            for p in parts:
+                writer.write_table(pq.read_table(p, filters=[("protocol", "==", protocol)]).sort_by(order))
 
 
 VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic", "pyyaml")
