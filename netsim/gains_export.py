@@ -52,7 +52,8 @@ def manifest(sc) -> dict:
 
 def prepare(directory: str | Path, sc) -> None:
     """Create ``directory`` (UserError naming --export-gains if it cannot be) and write its manifest;
-    a directory holding another run's export (a different manifest) is refused."""
+    a directory holding another run's export (a different manifest) is refused; the temporary files a
+    killed batch left are removed."""
     directory = Path(directory)
     files.prepare_dir(directory, FLAG)
     want = manifest(sc)
@@ -64,8 +65,10 @@ def prepare(directory: str | Path, sc) -> None:
             old = None
         if old != want:
             raise UserError(f"{FLAG} {directory}: holds other gains (its {MANIFEST} differs); choose another directory")
-        return
-    files.atomic_write(p, json.dumps(want, indent=2))
+    else:
+        files.atomic_write(p, json.dumps(want, indent=2))
+    for stale in directory.glob(f"episode-*{files.TMP_MARK}*"):  # a killed batch's (its episodes run again)
+        stale.unlink(missing_ok=True)
 
 
 class GainWriter:

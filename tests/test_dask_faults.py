@@ -167,64 +167,80 @@ def test_a_killed_client_resumes_with_only_the_missing_batches(
 KILL_WHILE_WRITING = """\
 import os, signal, sys
 import pyarrow.parquet as pq
+from netsim import gains_export
 from netsim.cli import main
 
-target, nth = sys.argv[1], int(sys.argv[2])  # die writing the nth file named target
-write, seen = pq.write_table, []
+target, nth = sys.argv[1], int(sys.argv[2])  # die at the nth frame of gains, or in the nth costs table
+write, observe, seen = pq.write_table, gains_export.GainWriter.__call__, {"costs": 0, "frame": 0}
 
 def write_then_die(table, where, *args, **kwargs):
-    if os.path.basename(str(where)).startswith(target):
-        seen.append(where)
-        if len(seen) == nth:
+    if target == "costs" and os.path.basename(str(where)).startswith("costs"):
+        seen["costs"] += 1
+        if seen["costs"] == nth:
             with open(where, "wb") as f:
                 f.write(b"PAR1" + b"half a file")
             os.kill(os.getpid(), signal.SIGKILL)
     return write(table, where, *args, **kwargs)
 
-pq.write_table = write_then_die
+def observe_then_die(writer, sim):
+    observe(writer, sim)
+    seen["frame"] += 1
+    if target == "frame" and seen["frame"] == nth:
+        os.kill(os.getpid(), signal.SIGKILL)
+
+class DieWriting(pq.ParquetWriter):  # the merged tables: die after the first row group
+    def __init__(self, where, *args, **kwargs):
+        super().__init__(where, *args, **kwargs)
+        self.die = False
+        if os.path.basename(str(where)).startswith("costs"):
+            seen["costs"] += 1
+            self.die = target == "costs" and seen["costs"] == nth
+
+    def write_table(self, *args, **kwargs):
+        super().write_table(*args, **kwargs)
+        if self.die:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+pq.write_table, pq.ParquetWriter, gains_export.GainWriter.__call__ = write_then_die, DieWriting, observe_then_die
 sys.exit(main(sys.argv[3:]))
 """
 
 
 def test_kills_while_writing_leave_nothing_a_resume_trusts(scenario, reference, commits, tmp_path):
-    """SIGKILL in the middle of writing the third batch's costs table, then, resuming, in the middle of
-    writing the merged costs.parquet: each half-written file is under a temporary name (never trusted),
-    the next resume removes it and ends with the clean run's numbers."""
-    out = tmp_path / "run"
+    """With --export-gains, SIGKILL in the middle of the third batch (its gains half-written), then,
+    resuming, while writing the fourth batch's costs table, then, resuming again, while writing the
+    merged costs.parquet: each half-written file has a temporary name (never trusted), the next resume
+    removes it, and the last one ends with the clean run's numbers and every episode's gains."""
+    out, gains = tmp_path / "run", tmp_path / "gains"
     script = tmp_path / "kill_while_writing.py"
     script.write_text(KILL_WHILE_WRITING)
+    run = ["run", str(scenario), "--out", str(out), "--workers", "1", "--export-gains", str(gains)]
 
-    def killed_writing(nth: int) -> None:  # the nth costs table written by this command
-        cmd = [
-            sys.executable,
-            str(script),
-            "costs",
-            str(nth),
-            "run",
-            str(scenario),
-            "--out",
-            str(out),
-            "--workers",
-            "1",
-        ]
+    def killed(target: str, nth: int) -> list[Path]:
+        """Run until the kill; the temporary files left in --out and in the gains directory."""
+        cmd = [sys.executable, str(script), target, str(nth), *run]
         assert subprocess.run(cmd, capture_output=True, timeout=DEADLINE_S).returncode == -signal.SIGKILL
+        return sorted(out.rglob(f"*{files.TMP_MARK}*")) + sorted(gains.glob(f"*{files.TMP_MARK}*"))
 
-    killed_writing(3)  # batch 3's part
-    committed, temporary = _parts(out)
-    assert len(committed) == 2 and len(temporary) == 1 and not (out / "plants.parquet").exists()
-    assert (temporary[0] / "plants.parquet").exists() and (temporary[0] / "costs.parquet").exists()
-    assert _check_committed(out) == [0, 1]
+    frames = 20
+    left = killed("frame", 2 * frames + 5)  # batch 3 (episode 2), frame 5
+    assert [p.name.split(files.TMP_MARK)[0] for p in left] == ["episode-0000002.npy"]
+    assert _check_committed(out) == [0, 1] and len(list(gains.glob("episode-*.npy"))) == 2
 
-    killed_writing(EPISODES - 2 + 1)  # resumed: six batches, then the merged table
-    committed, temporary = _parts(out)
-    assert len(committed) == EPISODES and not temporary and not (out / "run.json").exists()
-    assert list(out.glob(f"costs.parquet{files.TMP_MARK}*")), "no half-written costs.parquet"
-    assert _check_committed(out) == list(range(EPISODES))
+    left = killed("costs", 2)  # resumed: batch 3 again, then batch 4 dies committing
+    assert [p.name for p in left] == [_parts(out)[1][0].name], "the gains of the killed batch are not removed"
+    assert (left[0] / "plants.parquet").exists() and (left[0] / "costs.parquet").exists()
+    assert _check_committed(out) == [0, 1, 2] and not (out / "plants.parquet").exists()
 
-    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    left = killed("costs", EPISODES - 3 + 1)  # resumed: five batches, then the merged table
+    assert [p.name.split(files.TMP_MARK)[0] for p in left] == ["costs.parquet"]
+    assert _check_committed(out) == list(range(EPISODES)) and not (out / "run.json").exists()
+
+    assert main([*run, "--quiet"]) == 0
     assert commits == [], "the resume reran a committed batch"
     assert json.loads((out / "run.json").read_text())["episodes_resumed"] == EPISODES
-    assert not list(out.glob(f"*{files.TMP_MARK}*")) and not list((out / runner.PARTS).glob(f"*{files.TMP_MARK}*"))
+    assert not list(out.rglob(f"*{files.TMP_MARK}*")) and not list(gains.glob(f"*{files.TMP_MARK}*"))
+    assert sorted(p.name for p in gains.glob("episode-*.npy")) == [f"episode-{e:07d}.npy" for e in range(EPISODES)]
     assert _tables(out) == reference
 
 
