@@ -258,13 +258,14 @@ def test_a_worker_killed_mid_run_is_replaced_by_the_other(scenario, reference, c
         def kill_a_busy_worker() -> None:
             deadline = time.time() + DEADLINE_S
             while time.time() < deadline:
-                busy = [w for w, keys in client.processing().items() if keys]
+                processing = client.processing()  # worker address -> the keys of the tasks it runs
+                busy = [w for w, keys in processing.items() if keys]
                 if _parts(out)[0] and busy:
                     victim = busy[0]
                     nanny = next(n for n in cluster.workers.values() if n.worker_address == victim)
                     nanny.close_gracefully()  # no restart: the run must finish on the other worker
                     killed["victim"], killed["committed"] = victim, len(_parts(out)[0])
-                    killed["processing"] = len(client.processing()[victim])
+                    killed["processing"] = len(processing[victim])
                     os.kill(pids[victim], signal.SIGKILL)
                     return
                 time.sleep(0.02)
