@@ -375,6 +375,7 @@ def run(
         finally:
             bar.close()
         seconds = time.perf_counter() - t0
+        gc.collect()  # the last batch's simulation, if it ran in this process
         _finalise(out, sc, seconds, resumed)
     return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
 
