@@ -11,7 +11,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -244,42 +243,39 @@ def test_kills_while_writing_leave_nothing_a_resume_trusts(scenario, reference, 
     assert _tables(out) == reference
 
 
-def test_a_worker_killed_mid_run_is_replaced_by_the_other(scenario, reference, commits, cluster, tmp_path):
-    """SIGKILL one of two worker processes after a batch was committed while it runs one: the
-    scheduler reruns its batches on the survivor; each batch is committed once; numbers unchanged."""
+def test_a_worker_killed_mid_run_is_replaced_by_the_other(scenario, reference, cluster, tmp_path):
+    """SIGKILL one of two worker processes after a batch was committed while it has batches to run:
+    the scheduler runs them on the survivor, and ``netsim run`` (its own process, as on a real
+    cluster) ends with the local numbers, each batch committed once (a second commit of a batch
+    fails the run: its part exists)."""
     from distributed import Client
 
     out = tmp_path / "run"
-    killed: dict = {}
-
     with Client(cluster) as client:
         pids = client.run(os.getpid)  # worker address -> pid
-
-        def kill_a_busy_worker() -> None:
+        proc = _start(scenario, out, ["--executor", cluster.scheduler_address.replace("tcp://", "dask://")])
+        try:
             deadline = time.time() + DEADLINE_S
-            while time.time() < deadline:
-                processing = client.processing()  # worker address -> the keys of the tasks it runs
+            while True:
+                assert time.time() < deadline and proc.poll() is None, "the run ended before a worker was killed"
+                processing = client.processing()  # worker address -> the keys of the tasks it has
                 busy = [w for w, keys in processing.items() if keys]
-                if _parts(out)[0] and busy:
-                    victim = busy[0]
-                    nanny = next(n for n in cluster.workers.values() if n.worker_address == victim)
-                    nanny.close_gracefully()  # no restart: the run must finish on the other worker
-                    killed["victim"], killed["committed"] = victim, len(_parts(out)[0])
-                    killed["processing"] = len(processing[victim])
-                    os.kill(pids[victim], signal.SIGKILL)
-                    return
+                committed = len(_parts(out)[0])
+                if committed and busy:
+                    break
                 time.sleep(0.02)
-
-        killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
-        killer.start()
-        address = cluster.scheduler_address.replace("tcp://", "dask://")
-        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
-        killer.join(5)
+            victim = busy[0]
+            nanny = next(n for n in cluster.workers.values() if n.worker_address == victim)
+            nanny.close_gracefully()  # no restart: the run must finish on the other worker
+            os.kill(pids[victim], signal.SIGKILL)
+            assert proc.wait(DEADLINE_S) == 0
+        finally:
+            proc.kill()
+            proc.wait()
+        _wait_for(lambda: list(client.scheduler_info()["workers"]) != list(pids), "the scheduler to drop the victim")
         survivors = list(client.scheduler_info()["workers"])
 
-    assert killed, "no worker was killed"
-    assert 1 <= killed["committed"] < EPISODES and killed["processing"] >= 1, killed
-    assert len(survivors) == 1 and survivors[0] in pids and survivors[0] != killed["victim"]
-    assert sorted(commits) == BATCHES, "a batch committed twice, or not at all"
+    assert 1 <= committed < EPISODES and len(processing[victim]) >= 1
+    assert survivors == [w for w in pids if w != victim]
     assert _parts(out)[1] == [] and _check_committed(out) == list(range(EPISODES))
-    assert _tables(out) == reference
+    assert _tables(out) == reference  # no batch lost or doubled
