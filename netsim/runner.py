@@ -281,8 +281,9 @@ def _executor(kind: str, workers: int) -> Callable:
             except OSError as exc:
                 raise UserError(f"--executor {kind}: cannot reach the Dask scheduler ({exc})") from None
             try:
-                futures = [client.submit(fn, *args, pure=False) for args in arglist]
+                futures = {client.submit(fn, *args, pure=False) for args in arglist}
                 for fut in dask_completed(futures):
+                    futures.discard(fut)  # released once committed: a worker holds no finished batch
                     yield fut.result()
             finally:
                 client.close()
@@ -295,9 +296,10 @@ def _executor(kind: str, workers: int) -> Callable:
 
     def pool_map(fn, arglist) -> Iterator:
         with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
-            futures = [pool.submit(fn, *args) for args in arglist]
+            futures = {pool.submit(fn, *args) for args in arglist}
             try:
                 for fut in as_completed(futures):
+                    futures.discard(fut)  # its result is freed once committed (no finished batch kept)
                     yield fut.result()
             except BaseException:
                 for fut in futures:

@@ -74,3 +74,19 @@ def test_the_streamed_merge_is_the_in_memory_sort(tmp_path):
         got = pq.read_table(out / f"{name}.parquet")
         assert got.schema.equals(want.schema) and _rows(got) == _rows(want), name
         assert [r[0] for r in _rows(got)][:: len(_rows(got)) // 3] == ["cadic", "fp", "sisa"]
+
+
+def test_the_worker_pool_keeps_no_finished_batch():
+    """The local executor frees each batch's result once the runner has taken it (its future is
+    dropped): over a long run the runner holds one batch, not all of them."""
+    import gc
+    import weakref
+
+    import numpy as np
+
+    refs = []
+    for result in runner._executor("local", 2)(np.ones, [((2**16,),)] * 5):
+        refs.append(weakref.ref(result))
+        del result
+        gc.collect()
+        assert [r() is None for r in refs[:-2]] == [True] * len(refs[:-2]), "a finished batch is still held"
