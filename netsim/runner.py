@@ -4,6 +4,8 @@ an interrupted run resumes where it stopped and gives the same results as an uni
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import os
 import platform
@@ -172,6 +174,7 @@ def run_batch(
     installed entry points (a no-op where they are loaded already)."""
     from netsim.engine.simulation import Simulation
 
+    gc.collect()  # the last batch's simulation (reference cycles, its arrays) goes before this one allocates
     plugins.load(plugin_files)
     sc = config.build(scenario_data)
     if export_gains is None:
@@ -234,7 +237,7 @@ def _identity(sc) -> dict:
 
 def _prepare_dir(out: Path, sc) -> None:
     """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
-    scenario; remove the parts a killed process left half-written."""
+    scenario; remove the parts and tables a killed process left half-written (under temporary names)."""
     import yaml
 
     files.prepare_dir(out / PARTS)
@@ -244,8 +247,11 @@ def _prepare_dir(out: Path, sc) -> None:
         if _identity(old) != _identity(sc):
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
     files.atomic_write(existing, sc.to_yaml())
-    for stale in (out / PARTS).glob(f"*{files.TMP_MARK}*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    for stale in [*(out / PARTS).glob(f"*{files.TMP_MARK}*"), *out.glob(f"*{files.TMP_MARK}*")]:
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
 
 
 def _committed(out: Path) -> list[tuple[int, int]]:
@@ -275,8 +281,9 @@ def _executor(kind: str, workers: int) -> Callable:
             except OSError as exc:
                 raise UserError(f"--executor {kind}: cannot reach the Dask scheduler ({exc})") from None
             try:
-                futures = [client.submit(fn, *args, pure=False) for args in arglist]
+                futures = {client.submit(fn, *args, pure=False) for args in arglist}
                 for fut in dask_completed(futures):
+                    futures.discard(fut)  # released once committed: a worker holds no finished batch
                     yield fut.result()
             finally:
                 client.close()
@@ -288,10 +295,11 @@ def _executor(kind: str, workers: int) -> Callable:
         return lambda fn, arglist: (fn(*args) for args in arglist)
 
     def pool_map(fn, arglist) -> Iterator:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(fn, *args) for args in arglist]
+        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+            futures = {pool.submit(fn, *args) for args in arglist}
             try:
                 for fut in as_completed(futures):
+                    futures.discard(fut)  # its result is freed once committed (no finished batch kept)
                     yield fut.result()
             except BaseException:
                 for fut in futures:
@@ -299,6 +307,24 @@ def _executor(kind: str, workers: int) -> Callable:
                 raise
 
     return pool_map
+
+
+def _exit_with(parent: int, period_s: float = 1.0) -> None:
+    """Pool worker initializer: a daemon thread ends this worker within ``period_s`` of the death of
+    ``parent`` (the runner), which would otherwise leave it waiting for work forever (a SIGKILLed
+    ``netsim run``). Watches its own parent too (the runner, or a fork server that dies with it)."""
+    import threading
+
+    first = os.getppid()
+
+    def watch() -> None:
+        with contextlib.suppress(ProcessLookupError):
+            while os.getppid() == first:
+                os.kill(parent, 0)  # raises once the runner is gone
+                time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="netsim-exit-with-parent", daemon=True).start()
 
 
 def run(
@@ -351,6 +377,7 @@ def run(
         finally:
             bar.close()
         seconds = time.perf_counter() - t0
+        gc.collect()  # the last batch's simulation, if it ran in this process
         _finalise(out, sc, seconds, resumed)
     return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
 
@@ -363,10 +390,12 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
         parts = [p for p in parts if p.exists()]
         if not parts:
             continue
-        table = pa.concat_tables([pq.read_table(p) for p in parts])
-        table = table.sort_by([(k, "ascending") for k in SORT_KEYS[name]])
         with files.atomic_path(out / f"{name}.parquet") as tmp:
-            pq.write_table(table, tmp)
+            if SORT_KEYS[name][:2] == ["protocol", "episode"]:
+                _merge_by_protocol(parts, SORT_KEYS[name], tmp)
+            else:  # the trace tables, sorted by lane (which every batch has)
+                table = pa.concat_tables([pq.read_table(p) for p in parts])
+                pq.write_table(table.sort_by([(k, "ascending") for k in SORT_KEYS[name]]), tmp)
     info = {
         "scenario": sc.name,
         "seed": sc.seed,
@@ -383,6 +412,20 @@ def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
     if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
         info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
     files.atomic_write(out / "run.json", json.dumps(info, indent=2))
+
+
+def _merge_by_protocol(parts: list[Path], keys: list[str], dest: Path) -> None:
+    """Write the rows of ``parts`` (consecutive episode ranges, in order) to ``dest`` sorted by ``keys``
+    (protocol, episode, ...) with one part's rows of one protocol in memory at a time: protocol by
+    protocol, each part's rows of it, sorted, in part order (bounded however many episodes)."""
+    names: set[str] = set()
+    for p in parts:
+        names.update(pq.read_table(p, columns=["protocol"]).column(0).unique().to_pylist())
+    order = [(k, "ascending") for k in keys]
+    with pq.ParquetWriter(dest, pq.read_schema(parts[0])) as writer:
+        for protocol in sorted(names):  # code-point order: Arrow's order of UTF-8 strings
+            for p in parts:
+                writer.write_table(pq.read_table(p, filters=[("protocol", "==", protocol)]).sort_by(order))
 
 
 VERSIONED = ("netsim", "numpy", "scipy", "simpy", "control", "pyarrow", "optuna", "matplotlib", "pydantic", "pyyaml")
