@@ -108,8 +108,8 @@ figure.fig img { max-width: 100%; border: 1px solid #ddd; }
 
 def write_page(directory: Path, out: str | None = None) -> Path:
     """``netsim view RUN``: RUN/report.html (or ``out``), one file with everything inlined."""
-    from netsim import files
     from analysis.tables import THIN_NOTE, headline_cells
+    from netsim import files
     from netsim.report import HUMAN_COLUMNS, report_rows
 
     if not directory.is_dir():

@@ -5,6 +5,7 @@ network per trial (``engine="variants"``), in a persistent pool of worker proces
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Sequence
 
@@ -125,7 +126,9 @@ class Evaluator:
         if self._pool is None and self.workers > 1:
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, initializer=_worker_init, initargs=(os.getpid(),)
+            )
         return self._pool
 
     def __call__(self, params: list[dict]) -> tuple[np.ndarray, np.ndarray]:
@@ -157,7 +160,12 @@ class Evaluator:
         pool.shutdown(wait=not abort, cancel_futures=True)
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle, and the worker ends with the parent (a
+    SIGKILLed ``netsim tune`` leaves no worker behind: netsim.runner._exit_with)."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    from netsim.runner import _exit_with
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with(parent)
