@@ -505,9 +505,8 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
 def _ranked_pareto(rows: list[dict], cols: list[str]) -> list[dict]:
     """Pareto rows by the sum of their objectives min-max normalised over the set (the pick rule's
     score), smallest first; ties by trial number."""
-    f = np.array([[r[c] for c in cols] for r in rows], float)
-    lo, hi = f.min(axis=0), f.max(axis=0)
-    with np.errstate(invalid="ignore"):
-        score = np.nan_to_num(((f - lo) / np.where(hi > lo, hi - lo, 1.0)).sum(axis=1), nan=np.inf)
+    from netsim.tune.pareto import normalised_scores
+
+    score = normalised_scores(np.array([[r[c] for c in cols] for r in rows], float))
     order = sorted(range(len(rows)), key=lambda i: (score[i], rows[i]["number"]))
     return [rows[i] for i in order]

@@ -19,6 +19,16 @@ def pareto_mask(f: np.ndarray) -> np.ndarray:
     return mask
 
 
+def normalised_scores(p: np.ndarray) -> np.ndarray:
+    """(n,) the sum of each row's objectives of ``p`` (n, m) min-max normalised over the rows (an
+    objective equal in every row counts 0; NaN scores +inf): the pick rule's score."""
+    p = np.asarray(p, float)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    with np.errstate(invalid="ignore"):
+        return np.nan_to_num(((p - lo) / span).sum(axis=1), nan=np.inf)
+
+
 def choose(f: np.ndarray, mask: np.ndarray) -> tuple[int, str]:
     """Index of the chosen row and the rule that applied (a trial that minimises both objectives;
     else netsim's smallest sum of objectives min-max normalised over the Pareto set). Ties: first row."""
@@ -27,11 +37,7 @@ def choose(f: np.ndarray, mask: np.ndarray) -> tuple[int, str]:
     if best.any():
         return int(np.flatnonzero(best)[0]), "minimises both objectives"
     idx = np.flatnonzero(mask)
-    p = f[idx]
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    with np.errstate(invalid="ignore"):
-        score = np.nan_to_num(((p - lo) / span).sum(axis=1), nan=np.inf)
+    score = normalised_scores(f[idx])
     k = int(np.argmin(score))
     return int(idx[k]), (
         f"no trial minimises both objectives; smallest sum of min-max-normalised "
