@@ -143,12 +143,12 @@ def render(table: Sequence[dict], keys: Sequence[str], fmt: str = "table", confi
         d = {k: _cell(r[k]) if not isinstance(r[k], (int, float)) or isinstance(r[k], bool) else r[k] for k in keys}
         d.update({c: r[c] for c in ("protocol", "episodes", "ul_per")})
         for key, _ in STATS:
-            d[key] = tables.Cell(tables.format_value(r[key]) + tails.thin_mark(r, key))
+            d[key] = tables.marked_cell(r, key)
             d[f"{key}_ci"] = _ci(r[f"{key}_lo"], r[f"{key}_hi"])
         d["failing"] = tables.Cell(f"{r['failing_episodes']} of {r['episodes']}")
         d["per_failing"] = r["failed_per_failing_episode"] if r["failing_episodes"] else None
         for key in ("p99_ok", "p99.9_ok"):
-            d[key] = tables.Cell(tables.format_value(r[key]) + tails.thin_mark(r, key))
+            d[key] = tables.marked_cell(r, key)
         shown.append(d)
     return _render(shown, cols, fmt)
 

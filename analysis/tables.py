@@ -41,6 +41,7 @@ __all__ = [
     "CONTROL_CI_COLUMNS",
     "Cell",
     "headline_cells",
+    "marked_cell",
     "OVERHEAD_COLUMNS",
 ]
 
@@ -543,6 +544,12 @@ class Cell(str):
     :func:`render` like a number."""
 
 
+def marked_cell(row: Mapping, key: str) -> Cell:
+    """``row[key]`` formatted, with a "*" when fewer than :data:`analysis.tails.THIN` plants lie above
+    that percentile (``row[key + "_above"]``)."""
+    return Cell(format_value(row[key]) + tails.thin_mark(row, key))
+
+
 def _percent(x: float) -> str:
     return "nan" if x is None or math.isnan(x) else f"{format_value(100.0 * x, 3)}%"
 
@@ -561,7 +568,7 @@ def headline_cells(rows: Sequence[Mapping]) -> list[dict]:
         c["failing_cell"] = Cell(f"{r['failing_episodes']} of {r['episodes']}")
         c["per_failing_cell"] = Cell(format_value(r["failed_per_failing_episode"]) if r["failing_episodes"] else "-")
         for key in ("p99", "p99.9", "p99_ok", "p99.9_ok"):
-            c[f"{key}_cell"] = Cell(format_value(r[key]) + tails.thin_mark(r, key))
+            c[f"{key}_cell"] = marked_cell(r, key)
         out.append(c)
     return out
 
