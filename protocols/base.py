@@ -74,7 +74,9 @@ class Protocol:
     centralised: runs a parent-controller process. needs_prediction: the APs keep a model-based
     prediction of their plant's state. needs_ack: the actuators acknowledge each DL (as ``radio.ack``).
     lane_param_shapes: names of the parameters that may be given per lane (see ``__init__``) -> their
-    shape, in "R" and "L-1".
+    shape, in "R" and "L-1". stream_name: the name its random streams are drawn under (None: ``name``);
+    a variant of another protocol that names it draws what that protocol draws, so the two differ only
+    in their parameters.
     """
 
     name: ClassVar[str] = ""
@@ -90,6 +92,7 @@ class Protocol:
     needs_ack: bool = False
     lane_param_shapes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     in_paper: ClassVar[bool] = False
+    stream_name: ClassVar[str | None] = None
 
     def __init__(self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None):
         """``lane_params``: per-lane values of some of the protocol's parameters (names in the class's

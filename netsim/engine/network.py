@@ -55,7 +55,7 @@ class Network:
         self.tx_frames = np.zeros((R, N), np.int64)
         self.subband_tx = np.zeros((R, world.L), np.int64)  # UL transmissions per sub-band
         self.plant_rows: list[tuple] = []  # per-frame plant state of the traced lanes
-        rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.name)
+        rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.stream_name or protocol.name)
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
         self.medium = Medium(self)
         self.aps = [AccessPoint(self, n) for n in range(N)]

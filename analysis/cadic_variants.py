@@ -1,0 +1,46 @@
+"""CADIC under several parameter sets in one run: a netsim plugin (``--plugin analysis/cadic_variants.py``).
+
+Every variant is CADIC itself (``protocols.cadic.Cadic``) under its own name and its own scenario
+section ``protocol.<name>``, and draws its random streams as ``cadic`` does (``stream_name``). So one
+run compares CADIC's cost estimators and parameter sets on the same worlds and the same initial
+sub-bands, and each variant's numbers equal, bit for bit, those of a run of ``cadic`` with the
+variant's section as ``protocol.cadic`` (tests/test_cadic_variants.py). The world is computed once
+for all of them, which is what makes REPRODUCTION's estimator columns affordable at 9 000 episodes.
+
+A variant's section defaults to the paper's N = 15 parameters with ``chi: predicted``; the run sets
+what differs, e.g. ``--set protocol.cadic_ack.chi=predicted_ack`` (docs/reproduction/estimators/).
+"""
+
+from __future__ import annotations
+
+from protocols.base import PROTOCOLS
+from protocols.cadic import Cadic, CadicParams
+
+#: name -> (display name, short label, colour)
+VARIANTS: dict[str, tuple[str, str, str]] = {
+    "cadic_rt": ("CADIC re-tuned", "CADIC-rt", "tab:olive"),
+    "cadic_pred": ("CADIC, χ̂ predicted", "CADIC-pred", "tab:cyan"),
+    "cadic_pred_rt": ("CADIC re-tuned, χ̂ predicted", "CADIC-pred-rt", "tab:blue"),
+    "cadic_ack": ("CADIC, χ̂ predicted_ack", "CADIC-ack", "tab:pink"),
+    "cadic_ack_rt": ("CADIC re-tuned, χ̂ predicted_ack", "CADIC-ack-rt", "tab:red"),
+}
+
+
+def _variant(name: str, display: str, short: str, colour: str) -> type[Cadic]:
+    attrs = {
+        "name": name,
+        "display_name": display,
+        "short_name": short,
+        "colour": colour,
+        "section": name,
+        "Params": CadicParams,
+        "in_paper": False,
+        "stream_name": Cadic.name,
+        "__doc__": f"CADIC under section protocol.{name}.",
+    }
+    return PROTOCOLS.register(name)(type(f"Cadic_{name}", (Cadic,), attrs))
+
+
+for _name, _labels in VARIANTS.items():
+    if _name not in PROTOCOLS:  # a process that loads the file twice keeps the first
+        _variant(_name, *_labels)

@@ -1,0 +1,52 @@
+"""analysis/cadic_variants.py: CADIC under other names and sections in one run equals, bit for bit,
+runs of ``cadic`` with each variant's section, because the variants draw ``cadic``'s streams."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from netsim import plugins
+from netsim.cli import main
+from protocols import PROTOCOLS
+
+ROOT = Path(__file__).parents[1]
+SCENARIO = ROOT / "scenarios" / "paper-n15.yaml"
+VARIANTS = ROOT / "analysis" / "cadic_variants.py"
+TINY = ["--episodes", "4", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
+TINY += ["--no-figures"]
+
+
+@pytest.fixture
+def restore_registry():
+    names, files = PROTOCOLS.ordered(), dict(plugins._files)
+    yield
+    for name in PROTOCOLS.ordered():
+        if name not in names:
+            PROTOCOLS.unregister(name)
+    plugins._files.clear()
+    plugins._files.update(files)
+
+
+def costs(run: Path, protocol: str) -> dict[str, list]:
+    """Every column of ``protocol``'s plant rows but the protocol's name, in the file's order."""
+    table = pq.read_table(run / "plants.parquet").to_pydict()
+    keep = [i for i, p in enumerate(table["protocol"]) if p == protocol]
+    assert keep, protocol
+    return {k: [v[i] for i in keep] for k, v in table.items() if k != "protocol"}
+
+
+def test_variants_equal_cadic_with_their_section(tmp_path, restore_registry):
+    sets = {"cadic_ack": ["chi=predicted_ack"], "cadic_rt": ["chi=true", "k0=0.2", "k1=30"]}
+    one = tmp_path / "variants"
+    args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "cadic,cadic_ack,cadic_rt"]
+    args += [f"--set=protocol.{name}.{kv}" for name, kvs in sets.items() for kv in kvs]
+    assert main([*args, *TINY, "--out", str(one)]) == 0
+    for name, kvs in sets.items():
+        alone = tmp_path / name
+        single = ["run", str(SCENARIO), "--protocols", "cadic", *[f"--set=protocol.cadic.{kv}" for kv in kvs]]
+        assert main([*single, *TINY, "--out", str(alone)]) == 0
+        assert costs(one, name) == costs(alone, "cadic"), name
+    assert costs(one, "cadic_ack") != costs(one, "cadic")  # the sections do change the result
