@@ -42,5 +42,4 @@ def _variant(name: str, display: str, short: str, colour: str) -> type[Cadic]:
 
 
 for _name, _labels in VARIANTS.items():
-    if _name not in PROTOCOLS:  # a process that loads the file twice keeps the first
-        _variant(_name, *_labels)
+    _variant(_name, *_labels)

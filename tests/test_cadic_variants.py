@@ -41,7 +41,7 @@ def costs(run: Path, protocol: str) -> dict[str, list]:
 def test_variants_equal_cadic_with_their_section(tmp_path, restore_registry):
     sets = {"cadic_ack": ["chi=predicted_ack"], "cadic_rt": ["chi=true", "k0=0.2", "k1=30"]}
     one = tmp_path / "variants"
-    args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "cadic,cadic_ack,cadic_rt"]
+    args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "sisa,cadic,cadic_ack,cadic_rt"]
     args += [f"--set=protocol.{name}.{kv}" for name, kvs in sets.items() for kv in kvs]
     assert main([*args, *TINY, "--out", str(one)]) == 0
     for name, kvs in sets.items():
@@ -50,3 +50,26 @@ def test_variants_equal_cadic_with_their_section(tmp_path, restore_registry):
         assert main([*single, *TINY, "--out", str(alone)]) == 0
         assert costs(one, name) == costs(alone, "cadic"), name
     assert costs(one, "cadic_ack") != costs(one, "cadic")  # the sections do change the result
+
+
+def test_estimator_summary_counts_what_the_runs_hold(tmp_path, restore_registry):
+    """analysis/paper/estimators.py: each cell's failure fraction and its paired difference to SISA
+    are those of the run's plants; the table, its figure and the CCDF are written."""
+    import numpy as np
+
+    from analysis.paper import estimators
+
+    run = tmp_path / "paper"
+    args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "sisa,cadic,cadic_ack"]
+    args += ["--set=protocol.cadic_ack.chi=predicted_ack", "--set=radio.p_max_dbm=-10"]  # weak links: failures
+    assert main([*args, *TINY, "--out", str(run)]) == 0
+    item = estimators.build({"paper": run}, tmp_path / "out", n_resamples=50)
+    rows = {r["protocol"]: r for r in estimators.summary_rows({"paper": estimators.tables.load_run(run)}, 50)}
+    assert [c[3] for c in estimators.CELLS if c[0] == "paper" and c[3] in rows] == ["cadic", "cadic_ack"]
+    plants = pq.read_table(run / "plants.parquet").to_pydict()
+    failed = {p: np.mean([f for f, q in zip(plants["failed"], plants["protocol"]) if q == p]) for p in rows}
+    for p, row in rows.items():
+        assert row["failed_frac"] == pytest.approx(failed[p])
+        if p != "sisa":
+            assert row["d_failed"] == pytest.approx(failed[p] - failed["sisa"])
+    assert {"summary.csv", "summary.md", "failures.png", "cost_ccdf_paper.png"} <= set(item.files)
