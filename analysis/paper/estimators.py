@@ -129,9 +129,9 @@ def human_rows(rows: Sequence[Mapping]) -> list[dict]:
     out = []
     for r in tables.headline_cells(rows):
         r["d_failed_cell"] = _interval(
-            r.get("d_failed", math.nan), r.get("d_failed_lo"), r.get("d_failed_hi"), 100, " pt"
+            r.get("d_failed", math.nan), r.get("d_failed_lo", math.nan), r.get("d_failed_hi", math.nan), 100, " pt"
         )
-        r["d_p99_cell"] = _interval(r.get("d_p99", math.nan), r.get("d_p99_lo"), r.get("d_p99_hi"))
+        r["d_p99_cell"] = _interval(r.get("d_p99", math.nan), r.get("d_p99_lo", math.nan), r.get("d_p99_hi", math.nan))
         out.append(r)
     return out
 
