@@ -19,6 +19,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from analysis import plots, stats, tables
 from analysis.paper.common import Item, display, write_table
@@ -38,6 +39,7 @@ CELLS: tuple[tuple[str, str, str, str], ...] = (
     ("paper", "paper-text, χ̂ predicted_ack", "re-tuned", "cadic_ack_rt"),
 )
 REFERENCE = "sisa"
+FLOOR_PERCENT = 0.01  # the failure-fraction axis starts here (log scale); a 0 is drawn on it
 
 COLUMNS = [
     ("column", "Column"),
@@ -144,8 +146,8 @@ def plot_failures(rows: Sequence[Mapping], path: Path) -> Path:
     x = np.arange(len(cells))
     for params, marker, colour in (("paper's", "o", "tab:green"), ("re-tuned", "s", "tab:olive")):
         idx = [i for i, r in enumerate(cells) if r["params"] == params]
-        y = np.array([100 * cells[i]["failed_frac"] for i in idx])
-        lo = np.array([100 * cells[i]["failed_lo"] for i in idx])
+        y = np.maximum([100 * cells[i]["failed_frac"] for i in idx], FLOOR_PERCENT)  # 0 drawn at the floor
+        lo = np.minimum(np.maximum([100 * cells[i]["failed_lo"] for i in idx], FLOOR_PERCENT), y)
         hi = np.array([100 * cells[i]["failed_hi"] for i in idx])
         ax.errorbar(
             x[idx], y, yerr=[y - lo, hi - y], fmt=marker, color=colour, capsize=4, label=f"CADIC, {params} parameters"
@@ -155,12 +157,15 @@ def plot_failures(rows: Sequence[Mapping], path: Path) -> Path:
             span = [i for i, c in enumerate(cells) if c["profile"] == r["profile"]]
             if span:
                 xs = [min(span) - 0.4, max(span) + 0.4]
-                ax.fill_between(xs, 100 * r["failed_lo"], 100 * r["failed_hi"], color="tab:red", alpha=0.15, lw=0)
-                ax.plot(xs, [100 * r["failed_frac"]] * 2, "--", color="tab:red")
+                band = [max(100 * r["failed_lo"], FLOOR_PERCENT), max(100 * r["failed_hi"], FLOOR_PERCENT)]
+                ax.fill_between(xs, *band, color="tab:red", alpha=0.15, lw=0)
+                ax.plot(xs, [max(100 * r["failed_frac"], FLOOR_PERCENT)] * 2, "--", color="tab:red")
     ax.plot([], [], "--", color="tab:red", label="SISA (band: its 95% interval)")
-    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}%"))
     ax.set_xticks(x, [f"{r['column']}\n{r['params']}" for r in cells], rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("failed plants (%)")
+    ax.set_ylim(bottom=FLOOR_PERCENT / 1.5)
+    ax.set_ylabel(f"failed plants (log; 0 drawn at {FLOOR_PERCENT:g}%)")
     ax.set_title(f"Failure fraction at N = 15 ({cells[0]['episodes'] if cells else 0} episodes per cell)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     return save(fig, path)
