@@ -8,26 +8,13 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import plugins
 from netsim.cli import main
-from protocols import PROTOCOLS
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "paper-n15.yaml"
 VARIANTS = ROOT / "analysis" / "cadic_variants.py"
 TINY = ["--episodes", "4", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
 TINY += ["--no-figures"]
-
-
-@pytest.fixture
-def restore_registry():
-    names, files = PROTOCOLS.ordered(), dict(plugins._files)
-    yield
-    for name in PROTOCOLS.ordered():
-        if name not in names:
-            PROTOCOLS.unregister(name)
-    plugins._files.clear()
-    plugins._files.update(files)
 
 
 def costs(run: Path, protocol: str) -> dict[str, list]:
@@ -38,7 +25,7 @@ def costs(run: Path, protocol: str) -> dict[str, list]:
     return {k: [v[i] for i in keep] for k, v in table.items() if k != "protocol"}
 
 
-def test_variants_equal_cadic_with_their_section(tmp_path, restore_registry):
+def test_variants_equal_cadic_with_their_section(tmp_path, isolated):
     sets = {"cadic_ack": ["chi=predicted_ack"], "cadic_rt": ["chi=true", "k0=0.2", "k1=30"]}
     one = tmp_path / "variants"
     args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "sisa,cadic,cadic_ack,cadic_rt"]
@@ -52,7 +39,7 @@ def test_variants_equal_cadic_with_their_section(tmp_path, restore_registry):
     assert costs(one, "cadic_ack") != costs(one, "cadic")  # the sections do change the result
 
 
-def test_estimator_summary_counts_what_the_runs_hold(tmp_path, restore_registry):
+def test_estimator_summary_counts_what_the_runs_hold(tmp_path, isolated):
     """analysis/paper/estimators.py: each cell's failure fraction and its paired difference to SISA
     are those of the run's plants; the table, its figure and the CCDF are written."""
     import numpy as np
