@@ -60,7 +60,10 @@ ITEM_FILES = {
     "item6-execution-cost": ["execution_cost.png", "execution_cost.csv", "execution_cost.md"],
     "item7-usage": ["usage.png", "subband_usage.csv", "subband_usage.md", "tx_relative.csv", "tx_relative.md"],
     "ablation": ["ablation.csv", "ablation.md", "ablation_ranking.csv"],
-    "tune/paper-n15": ["best.yaml", "trials.csv", "pareto.csv", "pareto.png"],
+    "tune/paper-n15": ["best.yaml", "best_train.yaml", "validation.csv", "trials.csv", "pareto.csv", "pareto.png"],
+    "tune/paper-n15-predicted": ["best.yaml", "best_train.yaml", "validation.csv"],
+    "tune/paper-n15-predicted-ack": ["best.yaml", "best_train.yaml", "validation.csv"],
+    "estimators": ["summary.csv", "summary.md", "failures.png", "cost_ccdf_authors.png", "cost_ccdf_paper.png"],
 }
 
 
@@ -108,8 +111,25 @@ def test_end_to_end_writes_every_file(quick):
     labels = {(r["Profile"], r["Protocol"]) for r in control}
     assert ("paper", "cadic (re-tuned)") in labels and ("authors", "cadic_m") in labels
     assert len({r["Protocol"] for r in control if r["Profile"] == "authors"}) == 8
-    # every execution-cost count equals the paper's formula
+    assert len({r["Protocol"] for r in control if r["Profile"] == "paper"}) == 9
+    assert not any(r["Protocol"].startswith("cadic_") and r["Protocol"] != "cadic_m" for r in control)
+    # the re-tuned CADIC of item 2 is the paper run's cadic_rt, and the summary holds every cell
+    from analysis.paper import estimators
+
+    summary = list(csv.DictReader((out / "estimators" / "summary.csv").open()))
+    cells = {(c[0], c[3]) for c in estimators.CELLS} | {(p, q) for p in reproduce.PROFILES for q in ("sisa", "ideal")}
+    assert {(r["profile"], r["protocol"]) for r in summary} == cells
+    (rt,) = [r for r in summary if (r["profile"], r["protocol"]) == ("paper", "cadic_rt")]
+    (it2,) = [r for r in control if (r["Profile"], r["Protocol"]) == ("paper", "cadic (re-tuned)")]
+    assert int(rt["episodes"]) == int(it2["Episodes"]) == reproduce.QUICK.n15_episodes
+    assert float(rt["p99"]) == pytest.approx(float(it2["99%"]), rel=1e-8)
+    assert "## Summary: the plant-cost estimate apart from the physics (issue #14)" in report
+    # the variants do not leak into items 4 and 6 (they read runs/{profile}-n15 too)
+    density = list(csv.DictReader((out / "item4-density" / "density.csv").open()))
     cost = list(csv.DictReader((out / "item6-execution-cost" / "execution_cost.csv").open()))
+    assert {r["Protocol"] for r in density} == set(reproduce.paper_protocols())
+    assert {r["Protocol"] for r in cost} <= set(reproduce.paper_protocols())
+    # every execution-cost count equals the paper's formula
     assert cost and all(r["Counts = paper"] == "yes" for r in cost)
     assert {int(r["N"]) for r in cost} == {10, 15, 20}
 
@@ -394,6 +414,12 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
     from netsim.cli import build_parser
 
     repro = reproduce.Reproduction(tmp_path / "full", reproduce.FULL, scenarios=reproduce._default_scenarios())
+    tuned = {}  # the tunings' best.yaml, which the N = 15 runs' overlays read
+    for i, key in enumerate(["tune/authors-n15", *reproduce.PAPER_TUNINGS]):
+        tuned[key] = {"k0": 0.1 + i, "k1": 20.0 + i, "thresholds": [150.0 + i, 190.0 + i]}
+        f = tmp_path / "full" / key / "best.yaml"
+        f.parent.mkdir(parents=True)
+        f.write_text("".join(f"protocol.cadic.{k}: {v}\n" for k, v in tuned[key].items()))
     seen = []
     monkeypatch.setattr(repro, "netsim", lambda step, argv, out: seen.append(argv))
     monkeypatch.setattr(paper, "item1_interarrival", lambda *a, **k: None)
@@ -408,8 +434,35 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
     runs = {Path(a.out).relative_to(tmp_path / "full").as_posix(): a for a in by_verb["run"]}
     assert runs["runs/authors-n15"].episodes == 9000 and runs["runs/paper-n15"].episodes == 9000
     assert all(runs[f"runs/{p}-n{n}"].episodes >= 2000 for p in ("authors", "paper") for n in (10, 20))
-    assert runs["runs/paper-n15-retuned"].protocols == "cadic,cadic_m"
-    assert runs["runs/paper-n15-retuned"].set_file[0].endswith("tune/paper-n15/best.yaml")
+    assert "runs/paper-n15-retuned" not in runs  # its re-tuned CADIC is cadic_rt of runs/paper-n15
+    eight = reproduce.paper_protocols()
+    assert len(eight) == 8 and "cadic_m" in eight
+    for prof, variants in (("authors", ["cadic_rt"]), ("paper", ["cadic_rt", "cadic_pred", "cadic_pred_rt"])):
+        a = runs[f"runs/{prof}-n15"]
+        assert a.plugin == [str(Path(paper.__file__).parents[1] / "cadic_variants.py")]
+        assert a.protocols.split(",")[:8] == eight and a.protocols.split(",")[8:][: len(variants)] == variants
+        assert a.set_file == [str(tmp_path / "full" / "runs" / f"{prof}-n15.variants.yaml")]
+    assert runs["runs/paper-n15"].protocols.endswith(",cadic_ack,cadic_ack_rt")
+    # the overlays: each variant's chi, the scenario's section, the tuned values of its tuning
+    import yaml
+
+    over = {
+        p: yaml.safe_load((tmp_path / "full" / "runs" / f"{p}-n15.variants.yaml").read_text())
+        for p in ("authors", "paper")
+    }
+    for prof, variants in reproduce.VARIANTS.items():
+        for name, (chi, tuning) in variants.items():
+            assert over[prof][f"protocol.{name}.chi"] == chi and over[prof][f"protocol.{name}.min_power_dbm"] == -25
+            want = tuned[tuning] if tuning else {"k0": 0.49, "k1": 16, "thresholds": [100, 186]}
+            for k, v in want.items():
+                assert over[prof][f"protocol.{name}.{k}"] == v, (prof, name, k)
+    assert reproduce.VARIANTS["authors"]["cadic_rt"] == ("true", "tune/authors-n15")
+    assert over["paper"]["protocol.cadic_ack_rt.k0"] == tuned["tune/paper-n15-predicted-ack"]["k0"]
+    # written once: a second call leaves the file as it is
+    before = (tmp_path / "full" / "runs" / "paper-n15.variants.yaml").read_text()
+    (tmp_path / "full" / "tune/paper-n15/best.yaml").write_text("protocol.cadic.k0: 0.9\n")
+    repro.write_variants("paper")
+    assert (tmp_path / "full" / "runs" / "paper-n15.variants.yaml").read_text() == before
     trace = runs["runs/trace-cadic"]
     assert trace.trace and trace.episodes == 1 and "frames=200" in trace.set and "authors-n15" in trace.scenario
     assert all(
@@ -423,9 +476,22 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
         "control.plant1_probability=1",
         "control.plant1_probability=0",
     }
-    assert len(by_verb["tune"]) == 4
-    for t in by_verb["tune"]:
+    tunes = {Path(a.out).relative_to(tmp_path / "full").as_posix(): a for a in by_verb["tune"]}
+    assert sorted(tunes) == sorted(
+        ["tune/authors-n10", "tune/authors-n15", "tune/authors-n20", *reproduce.PAPER_TUNINGS]
+    )
+    for key, t in tunes.items():
         assert (t.trials, t.startup, t.candidates, t.episodes) == (400, 100, 24, 20)
+        assert t.validate == (200 if key.startswith("tune/paper") else None), key
+        assert ("paper-n15" in t.scenario) == key.startswith("tune/paper")
+    assert tunes["tune/paper-n15"].set is None
+    assert tunes["tune/paper-n15-predicted"].set == ["protocol.cadic.chi=predicted"]
+    assert tunes["tune/paper-n15-predicted-ack"].set == ["protocol.cadic.chi=predicted_ack"]
+    # the tunings the N = 15 runs read come before them
+    keys = [st.key for st in repro.build_steps()]
+    assert max(keys.index(k) for k in ["tune/authors-n15", *reproduce.PAPER_TUNINGS]) < keys.index("runs/authors-n15")
+    assert keys.index("item2-n15") < keys.index("estimators") < keys.index("runs/trace-cadic")
+    assert keys.count("tune/authors-n15") == 1
     (ab,) = by_verb["ablate"]
     assert ab.episodes == 500 and "authors-n15" in ab.scenario_a and "paper-n15" in ab.scenario_b
 

@@ -39,15 +39,18 @@ N15_PAIRS = (
     ("cadic_m", "cadic"),
     ("cadic (re-tuned)", "cadic"),
     ("cadic (re-tuned)", "sisa"),
-    ("cadic_m (re-tuned)", "cadic_m"),
 )
 
 
 def _profile_plants(profile: Mapping) -> tuple[dict, list[str], int]:
-    """Merge a profile's runs: ``profile = {"run": dir, "extra": [(dir, {old: new})]}``."""
+    """Merge a profile's runs: ``profile = {"run": dir, "protocols": [...], "extra": [(dir, {old: new})]}``
+    (``protocols``, optional: only these of the base run; an extra run keeps only the protocols it renames)."""
     base = tables.load_run(profile["run"])
     order = list(base["run"].get("protocols") or tables.protocols_in(base["plants"]))
-    parts = [(base["plants"], None)]
+    keep = profile.get("protocols")
+    if keep is not None:
+        order = [p for p in order if p in keep]
+    parts = [(base["plants"], None if keep is None else {p: p for p in order})]
     for d, rename in profile.get("extra", ()):
         parts.append((tables.load_run(d)["plants"], rename))
         order += [v for v in rename.values() if v not in order]
@@ -95,17 +98,17 @@ def item2_n15(
     lines = ["## Item 2: CCDF of the finite-horizon cost and of the BLER at N = 15", ""]
     if retuned:
         lines += [
-            f"`cadic (re-tuned)` / `cadic_m (re-tuned)`: CADIC and CADIC (Modified) on the paper "
-            f"profile with the parameters `netsim tune` chose on paper-n15 ({_fmt_params(retuned)} "
-            "for k0, k1, z1, z2); the others use the paper's 0.49, 16, 100, 186.",
+            "`cadic (re-tuned)`: CADIC on the paper profile with the parameters `netsim tune` chose on "
+            f"paper-n15 ({_fmt_params(retuned)} for k0, k1, z1, z2); the others use the paper's 0.49, 16, "
+            "100, 186. CADIC (Modified) is not re-tuned.",
             "",
         ]
         floor_dbm = lowest_power_dbm(retuned["k0"], retuned["k1"])
         if floor_dbm >= MIN_POWER_DBM:
             lines += [
                 f"With these parameters the policy's lowest power (at χ = 0) is {floor_dbm:.1f} dBm, "
-                f"above CADIC (Modified)'s {MIN_POWER_DBM:g} dBm no-transmission level, so the two "
-                "re-tuned protocols coincide.",
+                f"above CADIC (Modified)'s {MIN_POWER_DBM:g} dBm no-transmission level, so CADIC "
+                "(Modified) re-tuned would coincide with CADIC re-tuned.",
                 "",
             ]
         if pareto:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from analysis import plots, tables
@@ -17,9 +17,16 @@ DENSITY_PAIRS = (
 )
 
 
-def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 2000, rel: str = "") -> Item:
+def item4_density(
+    runs: Mapping[tuple[str, int], Path],
+    out,
+    n_resamples: int = 2000,
+    rel: str = "",
+    protocols: Sequence[str] | None = None,
+) -> Item:
     """``runs[(profile, N)]``: all protocols at N subnetworks. 99% and 99.9% cost with bootstrap
-    intervals per protocol, figure per profile, paired CADIC comparisons per N."""
+    intervals per protocol, figure per profile, paired CADIC comparisons per N. ``protocols``: only
+    these (e.g. the paper's eight of a run that also holds CADIC variants; default: the run's)."""
     item = Item.start(out)
     out = item.out
     rows, paired, figs = [], [], []
@@ -29,7 +36,10 @@ def item4_density(runs: Mapping[tuple[str, int], Path], out, n_resamples: int = 
             if p != prof:
                 continue
             run = tables.load_run(d)
-            ctrl = tables.control_table(run, ci=True, n_resamples=n_resamples)
+            if protocols is not None:  # only these: a filter of the plants (the protocol list orders only)
+                ctrl = tables.control_table(run, ci=True, n_resamples=n_resamples, protocol=list(protocols))
+            else:
+                ctrl = tables.control_table(run, ci=True, n_resamples=n_resamples)
             by_n[n] = [dict(r, protocol=display(r["protocol"])) for r in ctrl]
             rows += [{"profile": prof, "n_subnets": n, **r} for r in ctrl]
             paired += paired_rows(run["plants"], DENSITY_PAIRS, n_resamples, profile=prof, n_subnets=n)

@@ -3,7 +3,7 @@ from the message trace, beside the paper's formulas."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from analysis import plots, protocol_info, tables
@@ -126,9 +126,12 @@ def redraw(directory) -> Path:
     return execution_cost_figure(rows, Path(directory) / "execution_cost.png")
 
 
-def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "") -> Item:
+def item6_execution_cost(
+    runs: Mapping[tuple[str, int], Path], out, rel: str = "", protocols: Sequence[str] | None = None
+) -> Item:
     """Sensing operations, signalling messages and bits per allocation period, per subnetwork and
-    in total, counted from the message trace, beside the paper's formulas."""
+    in total, counted from the message trace, beside the paper's formulas. ``protocols``: only these
+    (e.g. the paper's eight of a run that also holds CADIC variants; default: every one of a run)."""
     import yaml
 
     item = Item.start(out)
@@ -138,7 +141,7 @@ def item6_execution_cost(runs: Mapping[tuple[str, int], Path], out, rel: str = "
         run = tables.load_run(d)
         scenario = yaml.safe_load((Path(d) / "scenario.yaml").read_text()) or {}
         for r in overhead_rows(run, scenario):
-            if not protocol_info.coordinating([r["protocol"]]):
+            if not protocol_info.coordinating([r["protocol"]]) or (protocols and r["protocol"] not in protocols):
                 continue
             period = r["period"]
             frames = run["run"]["frames"]

@@ -11,15 +11,25 @@ Layout of ``--out DIR`` (every step has its own subdirectory; a finished step ho
 ``netsim run``, ``tune`` and ``ablate`` resume on the same ``--out``)::
 
     item1-interarrival/          item 1: runs/plant{1,2}-{k}ms (Ideal), interarrival.png/.csv/.md
-    runs/{authors,paper}-n15/    items 2, 4, 6, 7: all eight protocols at N = 15
-    tune/paper-n15/              item 2: CADIC re-tuned on the paper profile
-    runs/paper-n15-retuned/      item 2: cadic, cadic_m with tune/paper-n15/best.yaml
+    tune/authors-n15/            items 2, 5: CADIC re-tuned on the authors' profile
+    tune/paper-n15{,-predicted,-predicted-ack}/
+                                 item 2: CADIC re-tuned on the paper profile with χ true, predicted,
+                                 predicted_ack (--validate: best.yaml is the validated pick)
+    runs/{authors,paper}-n15.variants.yaml
+                                 the sections of the CADIC variants (analysis/cadic_variants.py)
+                                 from those best.yaml files (fixed once written)
+    runs/{authors,paper}-n15/    items 2, 4, 6, 7: the paper's eight protocols at N = 15 and the
+                                 variants (authors: cadic_rt; paper: cadic_rt, cadic_pred,
+                                 cadic_pred_rt, cadic_ack, cadic_ack_rt); items 4, 6, 7 read the eight
     item2-n15/                   item 2: cost and BLER CCDFs, control and paired tables
+                                 ("cadic (re-tuned)": the paper run's cadic_rt)
+    estimators/                  summary (issue #14): CADIC per profile and cost estimate, paper's and
+                                 re-tuned parameters, against SISA (analysis.paper.estimators)
     runs/trace-cadic/            item 3: one traced episode of CADIC, authors profile
     item3-cadic/                 item 3: policy curves, one plant's trace
     runs/{authors,paper}-n{10,20}/  items 4, 6, 7
     item4-density/               item 4: 99% and 99.9% cost vs N
-    tune/authors-n{10,15,20}/    item 5: tuning at each density
+    tune/authors-n{10,20}/       item 5: tuning at the other densities
     item5-sensitivity/           item 5: runs/train-nA-test-nB (cadic), the train x test table
     item6-execution-cost/        item 6: sensing / signalling counters beside the paper's formulas
     item7-usage/                 item 7: sub-band balance at N = 20, transmissions relative to SISA
@@ -41,12 +51,16 @@ from netsim.reproduce.plan import (
     FULL,
     MAX_BATCH,
     MIN_BATCH,
+    PAPER_TUNINGS,
     PROFILES,
     QUICK,
     SIZES,
     TINY,
+    VARIANTS,
     Reproduction,
     Sizes,
+    paper_protocols,
+    variants_file,
 )
 from netsim.reproduce.report import ITEM_DIRS, write_report
 from netsim.reproduce.steps import CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner, now
@@ -61,12 +75,16 @@ __all__ = [
     "FULL",
     "MAX_BATCH",
     "MIN_BATCH",
+    "PAPER_TUNINGS",
     "PROFILES",
     "QUICK",
     "SIZES",
     "TINY",
+    "VARIANTS",
     "Reproduction",
     "Sizes",
+    "paper_protocols",
+    "variants_file",
     "ITEM_DIRS",
     "write_report",
     "CMD_FILE",

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -20,6 +21,38 @@ PROFILES = ("authors", "paper")
 DENSITIES = (10, 15, 20)
 MAX_BATCH = 64
 MIN_BATCH = 8
+#: the tunings on paper-n15, one per cost estimate χ of CADIC (None: the scenario's, the paper's true cost)
+PAPER_TUNINGS: dict[str, str | None] = {
+    "tune/paper-n15": None,
+    "tune/paper-n15-predicted": "predicted",
+    "tune/paper-n15-predicted-ack": "predicted_ack",
+}
+#: the CADIC variants (analysis/cadic_variants.py) of the N = 15 runs: profile -> {protocol: (chi,
+#: the tuning whose best.yaml gives k0, k1 and the thresholds, or None for the paper's parameters)}
+VARIANTS: dict[str, dict[str, tuple[str, str | None]]] = {
+    "authors": {"cadic_rt": ("true", "tune/authors-n15")},
+    "paper": {
+        "cadic_rt": ("true", "tune/paper-n15"),
+        "cadic_pred": ("predicted", None),
+        "cadic_pred_rt": ("predicted", "tune/paper-n15-predicted"),
+        "cadic_ack": ("predicted_ack", None),
+        "cadic_ack_rt": ("predicted_ack", "tune/paper-n15-predicted-ack"),
+    },
+}
+
+
+def paper_protocols() -> list[str]:
+    """The paper's eight protocols (``Protocol.in_paper``), in registration order."""
+    from netsim.config import registered_protocols
+
+    return list(registered_protocols())
+
+
+def variants_file() -> Path:
+    """The plugin registering the CADIC variants: the repository's analysis/cadic_variants.py."""
+    import analysis
+
+    return Path(analysis.__file__).resolve().parent / "cadic_variants.py"
 
 
 @dataclass(frozen=True)
@@ -38,6 +71,7 @@ class Sizes:
     tune_episodes: int
     ablation_episodes: int
     ablation_frames: int | None
+    tune_validate: int = 4  # episodes (another seed) re-running the Pareto set of the paper-n15 tunings
     trace_frames: int = 200  # item 3: the paper's first 200 ms
     resamples: int = 2000  # bootstrap resamples of every interval
     interarrival_ms: tuple[int, ...] = tuple(range(1, 11))
@@ -56,6 +90,7 @@ FULL = Sizes(
     tune_episodes=20,
     ablation_episodes=500,
     ablation_frames=None,
+    tune_validate=200,
 )
 QUICK = Sizes(
     "quick",
@@ -86,6 +121,7 @@ TINY = Sizes(
     tune_episodes=2,
     ablation_episodes=2,
     ablation_frames=40,
+    tune_validate=2,
     trace_frames=60,
     resamples=50,
     interarrival_ms=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
@@ -173,7 +209,7 @@ class Reproduction(StepRunner):
         ]
         self.netsim(step, argv, out)
 
-    def tune(self, step: str, scenario: str, out: Path) -> None:
+    def tune(self, step: str, scenario: str, out: Path, *extra: str) -> None:
         s = self.sizes
         argv = [
             "tune",
@@ -190,6 +226,7 @@ class Reproduction(StepRunner):
             str(s.tune_episodes),
             "--quiet",
             *self.frames_set(s.frames),
+            *extra,
             *self.common(),
         ]
         self.netsim(step, argv, out)
@@ -207,6 +244,10 @@ class Reproduction(StepRunner):
     def density_runs(self) -> dict:
         return {(p, n): self.run_dir(p, n) for p in PROFILES for n in DENSITIES}
 
+    def variants_overlay(self, profile: str) -> Path:
+        """The ``--set-file`` of the CADIC variants of runs/{profile}-n15."""
+        return self.out / "runs" / f"{profile}-n15.variants.yaml"
+
     # ---- the steps --------------------------------------------------------------------------
     def build_steps(self) -> list[Step]:
         s = self.sizes
@@ -219,29 +260,40 @@ class Reproduction(StepRunner):
                 "1",
             )
         ]
+        steps.append(
+            Step(
+                "tune/authors-n15",
+                "Tune CADIC on authors-n15",
+                self._tune_step("tune/authors-n15", "authors", 15),
+                "2, 5",
+            )
+        )
+        for key, chi in PAPER_TUNINGS.items():
+            steps.append(
+                Step(
+                    key,
+                    f"Tune CADIC on paper-n15 (χ {chi or 'true'}), validated on {s.tune_validate} episodes",
+                    self._paper_tune_step(key, chi),
+                    "2",
+                )
+            )
         for p in PROFILES:
             steps.append(
                 Step(
                     f"runs/{p}-n15",
-                    f"All protocols, {p} profile, N = 15",
-                    self._run_step(p, 15, s.n15_episodes),
+                    f"All protocols and the CADIC variants ({', '.join(VARIANTS[p])}), {p} profile, N = 15",
+                    self._n15_step(p),
                     "2, 4, 6, 7",
                 )
             )
         steps += [
-            Step(
-                "tune/paper-n15",
-                "Tune CADIC on paper-n15",
-                lambda: self.tune("tune/paper-n15", self.scenario("paper", 15), self.out / "tune/paper-n15"),
-                "2",
-            ),
-            Step(
-                "runs/paper-n15-retuned",
-                "CADIC, CADIC (Modified) re-tuned, paper profile, N = 15",
-                self.step_retuned,
-                "2",
-            ),
             Step("item2-n15", "Item 2: cost and BLER CCDFs at N = 15", self.step_item2, "2"),
+            Step(
+                "estimators",
+                "Summary: CADIC per profile and cost estimate, paper's and re-tuned parameters, against SISA",
+                self.step_estimators,
+                "2",
+            ),
             Step("runs/trace-cadic", "One traced episode of CADIC, authors profile", self.step_trace, "3"),
             Step("item3-cadic", "Item 3: CADIC policy and one plant's trace", self.step_item3, "3"),
         ]
@@ -256,7 +308,7 @@ class Reproduction(StepRunner):
                     )
                 )
         steps.append(Step("item4-density", "Item 4: 99% and 99.9% cost vs N", self.step_item4, "4"))
-        for n in DENSITIES:
+        for n in (10, 20):
             key = f"tune/authors-n{n}"
             steps.append(
                 Step(
@@ -282,6 +334,62 @@ class Reproduction(StepRunner):
     def _tune_step(self, key: str, profile: str, n: int) -> Callable[[], None]:
         return lambda: self.tune(key, self.scenario(profile, n), self.out / key)
 
+    def _paper_tune_step(self, key: str, chi: str | None) -> Callable[[], None]:
+        """A paper-n15 tuning with χ ``chi`` (None: the scenario's), its best.yaml the validated pick."""
+        extra = ["--validate", str(self.sizes.tune_validate)]
+        if chi is not None:
+            extra += ["--set", f"protocol.cadic.chi={chi}"]
+        return lambda: self.tune(key, self.scenario("paper", 15), self.out / key, *extra)
+
+    def _n15_step(self, profile: str) -> Callable[[], None]:
+        key = f"runs/{profile}-n15"
+
+        def step() -> None:
+            self.run(
+                key,
+                self.scenario(profile, 15),
+                self.out / key,
+                self.sizes.n15_episodes,
+                "--plugin",
+                str(variants_file()),
+                "--protocols",
+                ",".join(paper_protocols() + list(VARIANTS[profile])),
+                "--set-file",
+                str(self.write_variants(profile)),
+                frames=self.sizes.frames,
+            )
+
+        return step
+
+    def write_variants(self, profile: str) -> Path:
+        """OUT/runs/{profile}-n15.variants.yaml: every variant's section ``protocol.<name>``, the
+        scenario's ``protocol.cadic`` with the variant's χ and, for a re-tuned one, k0, k1 and the
+        thresholds of its tuning's best.yaml. Fixed once written (the run depends on it)."""
+        import yaml
+
+        from analysis import paper
+        from netsim import config
+
+        f = self.variants_overlay(profile)
+        if f.exists():
+            return f
+        scenario = self.scenario(profile, 15)
+        base = dict((config.load_mapping(scenario).get("protocol") or {}).get("cadic") or {})
+        lines = [f"# CADIC variants of runs/{profile}-n15 (analysis/cadic_variants.py): {Path(scenario).name}'s"]
+        lines.append("# protocol.cadic with each variant's chi and, re-tuned, its tuning's best.yaml")
+        flat: dict[str, object] = {}
+        for name, (chi, tuning) in VARIANTS[profile].items():
+            section = dict(copy.deepcopy(base), chi=chi)  # a copy: no YAML aliases between sections
+            if tuning is not None:
+                section.update(paper.read_params(self.out / tuning / "best.yaml"))
+                lines.append(f"# {name}: chi {chi}, {tuning}/best.yaml")
+            else:
+                lines.append(f"# {name}: chi {chi}, the scenario's parameters")
+            flat.update({f"protocol.{name}.{k}": v for k, v in section.items()})
+        f.parent.mkdir(parents=True, exist_ok=True)
+        files.atomic_write(f, "\n".join(lines) + "\n" + yaml.safe_dump(flat, sort_keys=False, default_flow_style=None))
+        return f
+
     def step_interarrival(self) -> None:
         from analysis import paper
 
@@ -306,34 +414,16 @@ class Reproduction(StepRunner):
                 runs[(plant, k)] = d
         paper.item1_interarrival(runs, self.out / "item1-interarrival", s.resamples, rel="item1-interarrival/")
 
-    def step_retuned(self) -> None:
-        key = "runs/paper-n15-retuned"
-        best = self.out / "tune/paper-n15/best.yaml"
-        self.run(
-            key,
-            self.scenario("paper", 15),
-            self.out / key,
-            self.sizes.n15_episodes,
-            "--protocols",
-            "cadic,cadic_m",
-            "--set-file",
-            str(best),
-            frames=self.sizes.frames,
-        )
-
     def step_item2(self) -> None:
         from analysis import paper
 
+        eight = paper_protocols()
         profiles: dict[str, dict[str, object]] = {
-            "authors": {"run": self.run_dir("authors", 15)},
+            "authors": {"run": self.run_dir("authors", 15), "protocols": eight},
             "paper": {
                 "run": self.run_dir("paper", 15),
-                "extra": [
-                    (
-                        self.out / "runs/paper-n15-retuned",
-                        {"cadic": "cadic (re-tuned)", "cadic_m": "cadic_m (re-tuned)"},
-                    )
-                ],
+                "protocols": eight,
+                "extra": [(self.run_dir("paper", 15), {"cadic_rt": "cadic (re-tuned)"})],
             },
         }
         retuned = paper.read_params(self.out / "tune/paper-n15/best.yaml")
@@ -341,6 +431,12 @@ class Reproduction(StepRunner):
         paper.item2_n15(
             profiles, self.out / "item2-n15", self.sizes.resamples, rel="item2-n15/", retuned=retuned, pareto=pareto
         )
+
+    def step_estimators(self) -> None:
+        from analysis.paper import estimators
+
+        runs = {p: self.run_dir(p, 15) for p in PROFILES}
+        estimators.build(runs, self.out / "estimators", self.sizes.resamples)
 
     def step_trace(self) -> None:
         key = "runs/trace-cadic"
@@ -377,7 +473,13 @@ class Reproduction(StepRunner):
     def step_item4(self) -> None:
         from analysis import paper
 
-        paper.item4_density(self.density_runs(), self.out / "item4-density", self.sizes.resamples, rel="item4-density/")
+        paper.item4_density(
+            self.density_runs(),
+            self.out / "item4-density",
+            self.sizes.resamples,
+            rel="item4-density/",
+            protocols=paper_protocols(),
+        )
 
     def step_item5(self) -> None:
         import yaml
@@ -435,7 +537,12 @@ class Reproduction(StepRunner):
     def step_item6(self) -> None:
         from analysis import paper
 
-        paper.item6_execution_cost(self.density_runs(), self.out / "item6-execution-cost", rel="item6-execution-cost/")
+        paper.item6_execution_cost(
+            self.density_runs(),
+            self.out / "item6-execution-cost",
+            rel="item6-execution-cost/",
+            protocols=paper_protocols(),
+        )
 
     def step_item7(self) -> None:
         from analysis import paper

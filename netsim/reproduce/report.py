@@ -24,6 +24,9 @@ ITEM_DIRS = (
     "item7-usage",
 )
 
+ESTIMATORS_DIR = "estimators"
+ESTIMATORS_TITLE = "Summary: the plant-cost estimate apart from the physics (issue #14)"
+
 
 def _versions() -> dict:
     from netsim.runner import versions
@@ -101,6 +104,7 @@ def _scenario_rows(out: Path) -> list[dict]:
 
 def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wall: float) -> Path:
     from analysis import paper, tables
+    from analysis.paper.common import _fig
 
     out, s = repro.out, repro.sizes
     state = json.loads((out / STATE_FILE).read_text())
@@ -118,6 +122,7 @@ def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wal
         '"paper".',
         "",
         "Contents: "
+        + f"[summary](#{_anchor(ESTIMATORS_TITLE)}), "
         + ", ".join(f"[item {i}](#{_anchor(t)})" for i, t in enumerate(_ITEM_TITLES, 1))
         + ", [ablation](#ablation), [run details](#run-details).",
         "",
@@ -154,7 +159,26 @@ def write_report(repro: Reproduction, statuses: list[dict], argv: list[str], wal
             "reproduce --full` for the paper's sizes.",
             "",
         ]
-    # items
+    # the summary, then the items
+    lines += [f"## {ESTIMATORS_TITLE}", ""]
+    f = out / ESTIMATORS_DIR / "section.md"
+    if f.exists():
+        lines += [
+            "CADIC at N = 15 on the authors' profile and on the paper-text physics with the paper's χ (the true "
+            "cost) and with each deployable estimate of it (χ̂ `predicted`, `predicted_ack`), with the paper's "
+            "parameters and re-tuned (validated picks of `tune/paper-n15*`), against SISA on the same episodes: "
+            "one run per profile with the CADIC variants of `analysis/cadic_variants.py` (sections in "
+            "`runs/{authors,paper}-n15.variants.yaml`). Files in `estimators/` (summary.csv, failures.png, "
+            "cost_ccdf_{authors,paper}.png).",
+            "",
+            f.read_text(),
+            "",
+            _fig("estimators/failures.png", "Failure fraction per cell with its 95% interval; SISA's band."),
+            _fig("estimators/cost_ccdf_authors.png", "CCDF of the finite-horizon cost, authors' profile."),
+            _fig("estimators/cost_ccdf_paper.png", "CCDF of the finite-horizon cost, paper-text physics."),
+        ]
+    else:
+        lines += ["(not built)", ""]
     for d in ITEM_DIRS:
         f = out / d / "section.md"
         lines += [f.read_text() if f.exists() else f"## {d}\n\n(not built)\n", ""]
