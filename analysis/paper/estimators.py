@@ -39,6 +39,7 @@ CELLS: tuple[tuple[str, str, str, str], ...] = (
     ("paper", "paper-text, χ̂ predicted_ack", "re-tuned", "cadic_ack_rt"),
 )
 REFERENCE = "sisa"
+PROFILE_LABEL = {"authors": "authors' profile", "paper": "paper-text (χ not used)"}  # the reference rows
 FLOOR_PERCENT = 0.01  # the failure-fraction axis starts here (log scale); a 0 is drawn on it
 
 COLUMNS = [
@@ -104,7 +105,7 @@ def summary_rows(runs: Mapping[str, Mapping], n_resamples: int = stats.DEFAULT_R
         plants, frames = run["plants"], int(run["run"].get("frames", tables.DEFAULT_FRAMES))
         have = set(np.asarray(plants["protocol"]).tolist())
         cells = [c for c in CELLS if c[0] == profile and c[3] in have]
-        extra = [(profile, cells[0][1] if cells else profile, "-", p) for p in (REFERENCE, "ideal") if p in have]
+        extra = [(profile, PROFILE_LABEL.get(profile, profile), "-", p) for p in (REFERENCE, "ideal") if p in have]
         by_name = {
             r["protocol"]: r
             for r in tables.control_table(
