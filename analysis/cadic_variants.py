@@ -16,13 +16,13 @@ from __future__ import annotations
 from protocols.base import PROTOCOLS
 from protocols.cadic import Cadic, CadicParams
 
-#: name -> (display name, short label, colour)
+#: name -> (display name, short label, colour: none of the registered protocols' colours)
 VARIANTS: dict[str, tuple[str, str, str]] = {
-    "cadic_rt": ("CADIC re-tuned", "CADIC-rt", "tab:olive"),
-    "cadic_pred": ("CADIC, χ̂ predicted", "CADIC-pred", "tab:cyan"),
-    "cadic_pred_rt": ("CADIC re-tuned, χ̂ predicted", "CADIC-pred-rt", "tab:blue"),
-    "cadic_ack": ("CADIC, χ̂ predicted_ack", "CADIC-ack", "tab:pink"),
-    "cadic_ack_rt": ("CADIC re-tuned, χ̂ predicted_ack", "CADIC-ack-rt", "tab:red"),
+    "cadic_rt": ("CADIC re-tuned", "CADIC-rt", "darkgoldenrod"),
+    "cadic_pred": ("CADIC, χ̂ predicted", "CADIC-pred", "orchid"),
+    "cadic_pred_rt": ("CADIC re-tuned, χ̂ predicted", "CADIC-pred-rt", "navy"),
+    "cadic_ack": ("CADIC, χ̂ predicted_ack", "CADIC-ack", "salmon"),
+    "cadic_ack_rt": ("CADIC re-tuned, χ̂ predicted_ack", "CADIC-ack-rt", "maroon"),
 }
 
 
