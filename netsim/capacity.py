@@ -329,11 +329,15 @@ def run(
         sc = runner_.scenario(n, everyone)
     memory.check(sc, workers=workers, force=force)
     for t in targets:
-        zero = cap.zero_failure_bound(base.episodes, max(grid), confidence)
-        if t.metric == "failed" and t.ref is None and not t.meets(zero, float(t.value)):
+        if t.metric != "failed" or t.ref is not None:
+            continue
+        zero = {n: cap.zero_failure_bound(base.episodes, n, confidence) for n in grid}
+        blind = [n for n in grid if not t.meets(zero[n], float(t.value))]
+        if blind:
+            which = "even at N = " + str(max(grid)) if blind[-1] == max(grid) else f"at N <= {blind[-1]}"
             say(
                 f"warning: --target {t.text}: with {base.episodes} episodes and no failure the upper bound is "
-                f"{zero:.3g} even at N = {max(grid)} (analysis/tails.py), so no point can pass; more episodes "
+                f"{zero[blind[-1]]:.3g} {which} (analysis/tails.py), so no such point can pass; more episodes "
                 "lower it\n"
             )
     doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)

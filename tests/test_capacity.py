@@ -284,6 +284,18 @@ def test_rerunning_reuses_finished_points_and_resumes_a_partial_one(done, tmp_pa
     assert (copy / "capacity.csv").read_text() == before
 
 
+def test_a_failed_target_below_the_resolution_of_small_points_is_warned(done, tmp_path):
+    """3 episodes without a failure bound the fraction by 0.71/N: failed<=0.3 is out of reach at N = 2
+    (0.35), within reach at N = 4 (0.18); the warning names the points that cannot pass."""
+    sc, _ = done
+    base = config.build(config.load_mapping(sc), str(sc))
+    log = io.StringIO()
+    target = [cap.parse_target("failed<=0.3", config.registered_protocols())]
+    capacity.run(base, [2, 4], target, tmp_path / "out", workers=1, progress=True, n_resamples=50, log=log)
+    warned = [line for line in log.getvalue().splitlines() if line.startswith("warning: --target failed<=0.3")]
+    assert len(warned) == 1 and "at N <= 2 " in warned[0], log.getvalue()
+
+
 def _err(capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
