@@ -41,5 +41,14 @@ def _variant(name: str, display: str, short: str, colour: str) -> type[Cadic]:
     return PROTOCOLS.register(name)(type(f"Cadic_{name}", (Cadic,), attrs))
 
 
-for _name, _labels in VARIANTS.items():
-    _variant(_name, *_labels)
+def register() -> list[str]:
+    """Register every variant, replacing one registered before (this file imported as
+    ``analysis.cadic_variants`` and loaded as a plugin, in either order); returns their names."""
+    for name, labels in VARIANTS.items():
+        if name in PROTOCOLS:
+            PROTOCOLS.unregister(name)
+        _variant(name, *labels)
+    return list(VARIANTS)
+
+
+register()

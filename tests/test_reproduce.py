@@ -68,7 +68,7 @@ ITEM_FILES = {
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
+def quick(tmp_path_factory, isolated_module):  # the N = 15 runs load the CADIC variants as a plugin
     """One ``netsim reproduce --quick`` shared by the tests below (the slow part of the suite)."""
     out = tmp_path_factory.mktemp("repro") / "out"
     t0 = time.perf_counter()

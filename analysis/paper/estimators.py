@@ -24,9 +24,8 @@ from matplotlib.ticker import FuncFormatter
 from analysis import plots, stats, tables
 from analysis.paper.common import Item, display, write_table
 from analysis.plots import new_figure, save
-from netsim import files, plugins
+from netsim import files
 
-VARIANTS_FILE = Path(__file__).parents[1] / "cadic_variants.py"
 #: (profile, column of the summary, CADIC's parameters, protocol in the profile's run)
 CELLS: tuple[tuple[str, str, str, str], ...] = (
     ("authors", "authors' profile", "paper's", "cadic"),
@@ -174,7 +173,9 @@ def plot_failures(rows: Sequence[Mapping], path: Path) -> Path:
 
 def build(runs: Mapping[str, Path], out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> Item:
     """Write the summary table, its figure and one cost CCDF per profile into ``out``."""
-    plugins.load_file(VARIANTS_FILE)  # the variants' names for the labels (as `--plugin` loads it)
+    from analysis import cadic_variants  # registers the variants only when a summary is built
+
+    cadic_variants.register()  # again after a test unregistered them: their labels and colours
     item = Item.start(out)
     loaded = {prof: tables.load_run(d) for prof, d in runs.items()}
     rows = summary_rows(loaded, n_resamples)
