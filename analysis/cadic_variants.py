@@ -9,6 +9,8 @@ for all of them, which is what makes REPRODUCTION's estimator columns affordable
 
 A variant's section defaults to the paper's N = 15 parameters with ``chi: predicted``; the run sets
 what differs, e.g. ``--set protocol.cadic_ack.chi=predicted_ack`` (docs/reproduction/estimators/).
+While the file is loaded every scenario carries these sections, run or not: one with other than 3
+sub-bands must give each variant its thresholds (n_subbands - 1 of them), as it gives CADIC's.
 """
 
 from __future__ import annotations
