@@ -15,14 +15,9 @@ from protocols.cadic import Cadic
 
 
 def _scenario(**over):
-    data: dict = {"episodes": 2, "frames": 40, "protocols": ["cadic"], "deployment": {"n_subnets": 4}}
-    for key, value in over.items():
-        node = data
-        *path, last = key.split(".")
-        for part in path:
-            node = node.setdefault(part, {})
-        node[last] = value
-    return config.build(data)
+    """A 4-subnetwork, 2-episode, 40-frame CADIC scenario with dotted-key overrides."""
+    base = {"episodes": 2, "frames": 40, "protocols": ["cadic"], "deployment": {"n_subnets": 4}}
+    return config.build(config.apply_overrides(base, over))
 
 
 class _PerfectCadic(Cadic):

@@ -26,14 +26,9 @@ P_MAX = 1e-3
 
 
 def _scenario(**over):
-    data = {"episodes": 2, "frames": 40, "protocols": ["cadic"], "deployment": {"n_subnets": 4}}
-    for key, value in over.items():
-        node = data
-        *path, last = key.split(".")
-        for part in path:
-            node = node.setdefault(part, {})
-        node[last] = value
-    return config.build(data)
+    """A 4-subnetwork, 2-episode, 40-frame CADIC scenario with dotted-key overrides."""
+    base = {"episodes": 2, "frames": 40, "protocols": ["cadic"], "deployment": {"n_subnets": 4}}
+    return config.build(config.apply_overrides(base, over))
 
 
 # ------------------------------------------------------------------------------- policy functions
