@@ -9,7 +9,7 @@ deployment speed, so a link left out at a refresh stays at least |F| below the n
 
 Layout: per direction the kept links of all lanes form one flat list, lane-major and (rx, tx)-sorted
 within a lane (``flat`` = lane N² + rx N + tx); the fading state is the flat form of the scenario's
-fading model (netsim/world/channel.py), lane r drawing its links' uniforms from its own "fading_ul" /
+fading model (netsim/world/channel/fading.py), lane r drawing its links' uniforms from its own "fading_ul" /
 "fading_dl" stream. Outputs stay dense, (R, N, N, L, K) with zeros on left-out links, so the engine
 and every protocol read them as before.
 """
@@ -47,7 +47,7 @@ class _Direction:
 
     index: int  # 0 UL, 1 DL (the LOS model's axis)
     rngs: Sequence[np.random.Generator]
-    model: Any = None  # flat fading model (netsim.world.channel._Fading) of the kept links
+    model: Any = None  # flat fading model (netsim.world.channel.fading._Fading) of the kept links
     flat: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (M,) lane N² + rx N + tx
     runs: list = field(default_factory=list)  # per lane: (kept runs, gaps) or None (many gaps), see _runs
     ends: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))  # (R + 1,) lane r: flat[ends[r]:ends[r+1]]

@@ -1,0 +1,160 @@
+"""The scenario section ``channel`` (:class:`ChannelParams`) and what the channel models read
+(:class:`ChannelSetting`: the section plus the fields of other sections the channel needs)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from netsim.radio import RadioParams
+from netsim.schema import Section, field_error
+from netsim.timing import FRAME_S
+from netsim.world.channel.closed_forms import ar1_coefficient
+from netsim.world.channel.registries import FADING, LOS, SHADOWING
+from netsim.world.deployment import DeploymentParams
+
+SPEED_OF_LIGHT_MPS = 299_792_458.0
+
+
+class ChannelParams(Section):
+    """Scenario section ``channel``: InF-SL path loss, LOS state, shadowing and fading (paper's Table
+    "Simulation parameters"; docs/MODEL.md §4). ``los``, ``shadowing``, ``fading`` name models in
+    ``LOS``, ``SHADOWING``, ``FADING``. The quantities of other sections the channel needs (speed,
+    hall size, L, K) come with :class:`ChannelSetting`."""
+
+    fc_ghz: float = Field(10.0, gt=0, description="carrier frequency", json_schema_extra={"unit": "GHz"})
+    clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
+    clutter_size_m: float = Field(
+        10.0, gt=0, description="InF-SL clutter size d_clutter (LOS probability)", json_schema_extra={"unit": "m"}
+    )
+    min_distance_m: float = Field(
+        1.0,
+        gt=0,
+        description="distances are clamped to at least this in the path loss",
+        json_schema_extra={"unit": "m"},
+    )
+    pl_floor_los_1m: bool = Field(False, description="authors' floor: path loss >= PL_LOS(1 m)")
+    los: str = Field("stochastic", description="LOS-state model (a name in LOS)")
+    shadowing: str = Field("correlated", description="shadowing model (a name in SHADOWING)")
+    sigma_los_db: float = Field(4.0, ge=0, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"})
+    sigma_nlos_db: float = Field(5.7, ge=0, description="shadowing std on NLOS links", json_schema_extra={"unit": "dB"})
+    sigma_shared_db: float = Field(
+        3.38, ge=0, description="shadowing std of the authors' shared model", json_schema_extra={"unit": "dB"}
+    )
+    decorrelation_m: float = Field(
+        10.0, gt=0, description="shadowing decorrelation distance", json_schema_extra={"unit": "m"}
+    )
+    grid_step_m: float = Field(
+        1.0, gt=0, description="grid step of the shadowing field", json_schema_extra={"unit": "m"}
+    )
+    fading: str = Field("rayleigh_ar1", description="fading model (a name in FADING)")
+    dtype: Literal["float32", "float64"] = Field(
+        "float32", description="float type of the fading state and the gains (float32: about 2x faster)"
+    )
+    source: Literal["model", "tensor"] = Field(
+        "model",
+        description="where the subnetworks' gains come from: the models above, or a gain tensor replayed from "
+        "tensor_path (docs/MODEL.md §4.6)",
+    )
+    tensor_path: str | None = Field(
+        None, description="gain tensor to replay (channel.source: tensor): a directory or a .npy/.npz file"
+    )
+    tensor_layout: Literal["netsim", "itu"] = Field(
+        "netsim",
+        description="netsim: a directory written by `netsim run --export-gains`; itu: (T, K, N, N) snapshots of "
+        "the ITU AI/ML challenge",
+    )
+    tensor_hold_frames: int = Field(
+        1,
+        gt=0,
+        description="frames each row (snapshot) of the tensor is used for: frame f replays row f // hold",
+        json_schema_extra={"unit": "frames"},
+    )
+
+    def check_scenario(self, scenario, where: str) -> None:
+        """Cross-section checks: with ``source: tensor``, the tensor exists and matches the scenario's
+        N, L, K and frames, its gains are finite and >= 0 (netsim.world.tensor.check)."""
+        if self.source != "tensor":
+            return
+        from netsim.world import tensor
+
+        try:
+            tensor.check(self, scenario)
+        except tensor.TensorError as exc:
+            raise field_error(f"{where}.tensor_path", str(exc)) from None
+
+    @field_validator("los")
+    @classmethod
+    def _known_los(cls, v: str) -> str:
+        return LOS.check(v)
+
+    @field_validator("shadowing")
+    @classmethod
+    def _known_shadowing(cls, v: str) -> str:
+        return SHADOWING.check(v)
+
+    @field_validator("fading")
+    @classmethod
+    def _known_fading(cls, v: str) -> str:
+        return FADING.check(v)
+
+
+@dataclass(frozen=True)
+class ChannelSetting:
+    """What the channel models read: the ``channel`` section, plus the fields of other sections the
+    channel needs (``deployment.speed_mps``, ``deployment.factory_size_m``, ``radio.n_subbands``,
+    ``radio.blocks_per_subband``), each still defined once, in its own section. The channel section's
+    fields read through (``setting.fc_ghz``)."""
+
+    channel: ChannelParams = ChannelParams()
+    deployment: DeploymentParams = DeploymentParams()
+    radio: RadioParams = RadioParams()
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.channel, name)
+
+    @property
+    def speed_mps(self) -> float:
+        return self.deployment.speed_mps
+
+    @property
+    def factory_size_m(self) -> float:
+        return self.deployment.factory_size_m
+
+    @property
+    def n_subbands(self) -> int:
+        return self.radio.n_subbands
+
+    @property
+    def blocks_per_subband(self) -> int:
+        return self.radio.blocks_per_subband
+
+    @property
+    def frame_s(self) -> float:
+        """Fading update period (s): one frame."""
+        return FRAME_S
+
+    @property
+    def doppler_hz(self) -> float:
+        """Maximum Doppler shift f_D = v f / c (Hz): 100 Hz at 3 m/s, 10 GHz."""
+        return self.speed_mps * self.fc_ghz * 1e9 / SPEED_OF_LIGHT_MPS
+
+    @property
+    def rho(self) -> float:
+        """Frame-to-frame AR(1) fading coefficient J0(2 pi f_D T) (about 0.904)."""
+        return ar1_coefficient(self.doppler_hz, self.frame_s)
+
+    @property
+    def subband_shape(self) -> tuple[int, int]:
+        """(L, K)."""
+        return (self.n_subbands, self.blocks_per_subband)
+
+
+def setting(params: ChannelParams | ChannelSetting) -> ChannelSetting:
+    """``params`` as a :class:`ChannelSetting` (a bare channel section gets the other sections'
+    defaults)."""
+    return params if isinstance(params, ChannelSetting) else ChannelSetting(params)
