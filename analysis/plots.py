@@ -14,7 +14,6 @@ starts at the share of positive values.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
 from netsim import files
+from protocols import cadic
 
 from . import protocol_info, stats
 
@@ -287,9 +287,11 @@ def plot_policy(
     if chi_max is None:
         chi_max = max(300.0, 1.5 * (z[-1] if z else 0.0), 3.0 * float(k1))
     chi = np.linspace(0.0, chi_max, 2001)
-    # 10 log10(1 + e^{-a}) computed stably
-    p_dbm = p_max_dbm - 10.0 / math.log(10.0) * np.logaddexp(0.0, -k0 * (chi - k1))
-    n_sb = 1 + np.searchsorted(np.asarray(z), chi, side="right")
+    # the protocol's own policy functions, so the figure draws what CADIC decides
+    p_w = cadic.power_policy(chi, 10.0 ** (p_max_dbm / 10.0) * 1e-3, k0, k1)
+    with np.errstate(divide="ignore"):
+        p_dbm = 10.0 * np.log10(p_w) + 30.0  # an underflowed power is not drawn
+    n_sb = cadic.n_subbands_policy(chi, z)
     fig, axes = new_figure(1, 2, size=(11, 4.2))
     ax = axes[0, 0]
     ax.plot(chi, p_dbm, color="tab:blue", linewidth=2)

@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from analysis import plots, stats, tables
+from protocols import cadic
 
 # ---------------------------------------------------------------------------------------------
 # stats: CCDF and percentiles
@@ -481,10 +482,10 @@ def test_plots_write_png(tmp_path):
 
 
 def test_policy_curve_values():
-    # the power formula used by plot_policy: at chi = k1 the power is P_max - 3.01 dB
+    # the power policy plot_policy draws (CADIC's own): at chi = k1 the power is P_max - 3.01 dB
     k0, k1 = 0.49, 16.0
     chi = np.array([k1])
-    p = 0.0 - 10.0 / np.log(10.0) * np.logaddexp(0.0, -k0 * (chi - k1))
+    p = 10.0 * np.log10(cadic.power_policy(chi, 1e-3, k0, k1)) + 30.0  # P_max = 0 dBm
     assert p[0] == pytest.approx(-10 * np.log10(2))
     assert plots.protocol_color("CADIC") != plots.protocol_color("SISA")
 
