@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis import tails
-from netsim import files
+from netsim import files, results
 from netsim.errors import UserError
 
 # CADIC variants compared with SISA in the ranking table (those that were run).
@@ -39,8 +39,8 @@ def fmt_value(v) -> str:
 def _load(directory: Path) -> dict:
     from analysis import tables
 
-    if not (directory / "plants.parquet").exists():
-        raise UserError(f"{directory}: no plants.parquet (the variant's run did not finish)")
+    if not (directory / results.PLANTS).exists():
+        raise UserError(f"{directory}: no {results.PLANTS} (the variant's run did not finish)")
     return tables.load_run(directory)
 
 

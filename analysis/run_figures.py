@@ -1,7 +1,7 @@
 """The figures of one run, and the overlay of several (``netsim run`` and ``netsim plot``).
 
-Read only from run directories (``plants.parquet``, ``costs.parquet``, ``run.json``,
-``scenario.yaml``), so any finished run can be redrawn. Four PNG files, named by :data:`FIGURES`:
+Read only from run directories (their run.json, scenario.yaml, plants and costs; netsim/results.py),
+so any finished run can be redrawn. Four PNG files, named by :data:`FIGURES`:
 
 - ``cost_ccdf.png``: CCDF P(X >= x) of the finite-horizon cost per protocol on log axes, Ideal as the
   reference (black, dashed). Several runs: one panel per protocol, one curve per run, with the Ideal
@@ -20,18 +20,17 @@ its bar (it has no height on a log axis), a value that does not exist (no attemp
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from matplotlib import colormaps
 
 from analysis import plots, protocol_info, stats, tables
 from analysis.overhead import overhead_rows
+from netsim import results
 
 FIGURES = ("cost_ccdf.png", "failures.png", "per.png", "overhead.png")
 FAILURE_RESAMPLES = 2000  # as the tables' intervals (stats.DEFAULT_RESAMPLES)
@@ -58,13 +57,13 @@ class Run:
 
 
 def load(directory, label: str | None = None) -> Run:
-    """Read the run in ``directory`` (a finished run: run.json, scenario.yaml, plants.parquet and
-    costs.parquet). ``label`` defaults to the directory's name."""
+    """Read the run in ``directory`` (a finished run: :data:`netsim.results.REQUIRED`). ``label``
+    defaults to the directory's name."""
     d = Path(directory)
-    info = json.loads((d / "run.json").read_text(encoding="utf-8"))
-    scenario = yaml.safe_load((d / "scenario.yaml").read_text(encoding="utf-8")) or {}
-    plants = tables.read_columns(d / "plants.parquet")
-    costs = tables.read_columns(d / "costs.parquet")
+    info = results.read_info(d)
+    scenario = results.read_scenario(d)
+    plants = tables.read_columns(d / results.PLANTS)
+    costs = tables.read_columns(d / results.COSTS)
     order = list(info.get("protocols") or tables.protocols_in(plants))
     return Run(label or d.name, d, info, scenario, plants, costs, tables.protocols_in(plants, order))
 

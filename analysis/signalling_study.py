@@ -20,7 +20,7 @@ import yaml
 
 from analysis import stats, tables
 from analysis.signalling import resource_share
-from netsim import files
+from netsim import files, results
 
 CENTRALISED = ("sisa", "sisa_pc", "seq_greedy")
 SWEEPS = ("backhaul-latency", "backhaul-loss", "air")
@@ -34,7 +34,7 @@ def _points(sweep_dir: Path) -> list[tuple[dict, Path]]:
 def paired_rows(point: Path, values: dict, n_resamples: int = 2000) -> list[dict]:
     """CADIC − each centralised scheme at one sweep point: failure fraction and 99% cost, with the
     paired 95% bootstrap interval over whole episodes (the common random numbers cancel)."""
-    plants = tables.read_columns(point / "plants.parquet")
+    plants = tables.read_columns(point / results.PLANTS)
     rows = []
     for other in CENTRALISED:
         if other not in set(plants["protocol"].tolist()):
@@ -53,7 +53,7 @@ def paired_rows(point: Path, values: dict, n_resamples: int = 2000) -> list[dict
 def share_rows(point: Path, values: dict) -> list[dict]:
     """The parent cell's pool occupied per protocol and kind at one air point."""
     run = tables.load_run(point)
-    scenario = yaml.safe_load((point / "scenario.yaml").read_text())
+    scenario = results.read_scenario(point)
     return [dict(values, **r) for r in resource_share(run["costs"], scenario, run["run"]["frames"])]
 
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from analysis import tables, tails
-from netsim import files
+from netsim import files, results
 from netsim.errors import UserError
 
 __all__ = ["STATS", "point_rows", "rows", "render", "markdown", "write_csv", "plot", "write"]
@@ -87,9 +87,9 @@ def rows(out: Path, points: Sequence, protocols: Sequence[str], confidence: floa
     keys' values, then :func:`point_rows`'s columns."""
     table = []
     for pt in points:
-        path = Path(out) / pt.label / "plants.parquet"
+        path = Path(out) / pt.label / results.PLANTS
         if not path.exists():
-            raise UserError(f"{path.parent}: no plants.parquet (the point's run did not finish)")
+            raise UserError(f"{path.parent}: no {results.PLANTS} (the point's run did not finish)")
         plants = tables.read_columns(path)
         for r in point_rows(plants, protocols, confidence, n_resamples):
             table.append({"point": pt.label, **pt.values, **r})

@@ -1,7 +1,7 @@
 """Tables from netsim run directories: control performance, execution overhead, rendering.
 
 A *column table* here is a ``dict[str, numpy.ndarray]`` of equal-length columns (what
-:func:`load_run` gives for ``plants.parquet`` and ``costs.parquet``); string columns are numpy
+:func:`load_run` gives for a run's plants and costs, netsim/results.py); string columns are numpy
 ``str`` arrays.  A *row list* is a ``list[dict]``, one dict per table row, which
 :func:`render` prints as aligned text, CSV or Markdown.  No pandas: pyarrow + numpy only.
 """
@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
+
+from netsim import results
+from netsim.results import DELIVERY_COLUMNS, SENSING_KINDS, SIGNALLING_KINDS, read_columns
 
 from . import stats, tails
 
@@ -45,10 +46,6 @@ __all__ = [
     "OVERHEAD_COLUMNS",
 ]
 
-SENSING_KINDS = ("RSSI_SENSE", "CHANNEL_SENSE")
-# Inter-subnetwork signalling.  UL_DATA / DL_CONTROL are the control loop's own traffic and
-# GRANT the intra-subnetwork AP->sensor grant: none of them is coordination overhead.
-SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS")
 DEFAULT_FRAMES = 1000  # T of the design (1000 frames of 1 ms), used when no run.json is at hand
 
 
@@ -57,34 +54,21 @@ DEFAULT_FRAMES = 1000  # T of the design (1000 frames of 1 ms), used when no run
 # ---------------------------------------------------------------------------------------------
 
 
-def read_columns(path) -> dict[str, np.ndarray]:
-    """Read a Parquet file into ``{column: numpy array}`` (strings as numpy ``str`` arrays)."""
-    table = pq.read_table(path)
-    out: dict[str, np.ndarray] = {}
-    for name in table.column_names:
-        arr = table.column(name).to_numpy()  # joins row-group chunks; copies if needed
-        if arr.dtype == object:
-            arr = np.asarray(arr, dtype=str)
-        out[name] = arr
-    return out
-
-
 def load_run(directory) -> dict:
     """Load a run directory.
 
     Returns ``{"dir": Path, "run": dict from run.json (or {}), "plants": columns or None,
-    "costs": columns or None}``.  ``trace.parquet`` is not loaded (it can be large); its path
+    "costs": columns or None}`` (netsim/results.py).  The trace is not loaded (it can be large); its path
     is given as ``"trace_path"`` when present.
     """
     d = Path(directory)
     if not d.is_dir():
         raise FileNotFoundError(f"no run directory {d}")
-    run_json = d / "run.json"
-    out: dict = {"dir": d, "run": json.loads(run_json.read_text()) if run_json.exists() else {}}
+    out: dict = {"dir": d, "run": results.read_info(d)}
     for name in ("plants", "costs"):
-        f = d / f"{name}.parquet"
+        f = d / results.table_file(name)
         out[name] = read_columns(f) if f.exists() else None
-    trace = d / "trace.parquet"
+    trace = d / results.TRACE
     out["trace_path"] = trace if trace.exists() else None
     return out
 
@@ -434,9 +418,6 @@ def overhead_table(
                 row[f"{k}_per_episode"] = int(count[m & (kind == k)].sum()) / e if e else math.nan
         rows.append(row)
     return rows
-
-
-DELIVERY_COLUMNS = ("delivered", "lost", "delay_us_mean", "delay_us_max", "airtime_us")
 
 
 def _delivery_columns(costs, n: int) -> dict[str, np.ndarray]:

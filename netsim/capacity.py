@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from netsim import config, files
+from netsim import config, files, results
 from netsim.argtypes import add_interval_args
 from netsim.argtypes import executor as _executor
 from netsim.argtypes import positive_int as _positive_int
@@ -42,7 +42,7 @@ from netsim.errors import UserError
 __all__ = ["parse_range", "parse_ratio", "ProtocolSearch", "CapacityResult", "search", "PointRunner", "run"]
 
 MANIFEST = "capacity.yaml"
-# evaluate(N, protocols) -> (directory label, plants.parquet columns of those protocols at N)
+# evaluate(N, protocols) -> (directory label, the plants columns of those protocols at N)
 Evaluate = Callable[[int, Sequence[str]], tuple[str, Mapping[str, np.ndarray]]]
 
 
@@ -233,9 +233,7 @@ class PointRunner:
         return config.build(data, f"N={n}")
 
     def __call__(self, n: int, protocols: Sequence[str]) -> tuple[str, Mapping[str, np.ndarray]]:
-        from analysis.tables import read_columns
         from netsim import runner
-        from netsim.sweep import _finished
 
         k = 1 + sum(1 for m, _, _ in self.points if m == n)
         label = f"n={n}" if k == 1 else f"n={n}-{k}"
@@ -243,12 +241,12 @@ class PointRunner:
         sc = self.scenario(n, protocols, label)
         d = self.out / label
         head = f"N={n} ({label}: {','.join(protocols)})"
-        existing = d / "scenario.yaml"
+        existing = d / results.SCENARIO_YAML
         if existing.exists():
             old = config.build(yaml.safe_load(existing.read_text(encoding="utf-8")) or {}, str(existing))
             if _identity(old) != _identity(sc):
                 raise UserError(f"--out {self.out}: {label} holds a different run (its scenario.yaml differs)")
-        if _finished(d, sc):
+        if results.is_finished(d, sc.episodes):
             self.say(f"{head}: finished, reused\n")
         else:
             self.say(f"{head}: running {sc.episodes} episodes\n")
@@ -256,7 +254,7 @@ class PointRunner:
             self.say(
                 f"{head}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s\n"
             )
-        return label, read_columns(d / "plants.parquet")
+        return label, results.read_columns(d / results.PLANTS)
 
 
 def _manifest(

@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from netsim import results
 from netsim.errors import UserError
 
 
@@ -61,14 +62,14 @@ def writing(path: Path, flag: str) -> Iterator[None]:
 
 # ---- the trace ------------------------------------------------------------------------------------
 def read_trace(directory: Path) -> pa.Table:
-    """The run's trace.parquet; UserError for a missing run, a run without a trace or a bad file."""
+    """The run's trace table; UserError for a missing run, a run without a trace or a bad file."""
     from netsim.report import _no_trace_advice
 
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
-    path = directory / "trace.parquet"
+    path = directory / results.TRACE
     if not path.exists():
-        raise UserError(f"{directory}: no trace.parquet ({_no_trace_advice(directory)})")
+        raise UserError(f"{directory}: no {results.TRACE} ({_no_trace_advice(directory)})")
     try:
         return pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:
@@ -76,22 +77,18 @@ def read_trace(directory: Path) -> pa.Table:
 
 
 def _n_subnets(directory: Path) -> int:
-    import json
-
     try:
-        return int(json.loads((directory / "run.json").read_text())["n_subnets"])
-    except (OSError, ValueError, KeyError, TypeError):
-        raise UserError(f"{directory}: no readable run.json (not a finished run directory)") from None
+        return int(results.read_info(directory)["n_subnets"])
+    except (UserError, ValueError, KeyError, TypeError):
+        raise UserError(f"{directory}: no readable {results.RUN_JSON} (not a finished run directory)") from None
 
 
 def _run_protocols(directory: Path, table: pa.Table) -> list[str]:
     """The traced protocols in the run's order."""
-    import json
-
     traced = set(table["protocol"].to_pylist())
     try:
-        order = list(json.loads((directory / "run.json").read_text()).get("protocols") or [])
-    except (OSError, ValueError):
+        order = list(results.read_info(directory).get("protocols") or [])
+    except UserError:
         order = []
     return [p for p in order if p in traced] + sorted(traced - set(order))
 
@@ -119,7 +116,7 @@ def select(
 
     protocols = _run_protocols(directory, table)
     if not protocols:
-        raise UserError(f"{directory}: trace.parquet holds no rows (run with --trace)")
+        raise UserError(f"{directory}: {results.TRACE} holds no rows (run with --trace)")
     if protocol is None:
         protocol = next((p for p in protocols if _centralised(p)), protocols[0])
     elif protocol not in protocols:
@@ -179,15 +176,9 @@ def write_trace_chart(
 
 # ---- the deployment map -------------------------------------------------------------------------
 def scenario_of(directory: Path):
-    import yaml
-
     from netsim import config
 
-    try:
-        data = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError, UnicodeDecodeError):
-        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
-    return config.build(data, str(directory / "scenario.yaml"))
+    return config.build(results.read_scenario(directory), str(directory / results.SCENARIO_YAML))
 
 
 def map_frames(directory: Path, table: pa.Table, protocol: str, episode: int, frames: list[int]) -> list:

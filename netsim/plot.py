@@ -15,12 +15,10 @@ from pathlib import Path
 
 import yaml
 
-from netsim import files
+from netsim import files, results
 from netsim.errors import UserError
 
 COMPARE_DIR = "figures-compare"
-FIGURES_DIR = "figures"
-REQUIRED = ("run.json", "scenario.yaml", "plants.parquet", "costs.parquet")
 
 
 def _warn(message: str) -> None:
@@ -29,11 +27,7 @@ def _warn(message: str) -> None:
 
 def check_run(directory: Path) -> None:
     """Refuse (UserError) a directory that is not a finished run, naming what is missing."""
-    if not directory.is_dir():
-        raise UserError(f"{directory}: no such run directory")
-    missing = [name for name in REQUIRED if not (directory / name).is_file()]
-    if missing:
-        raise UserError(f"{directory}: not a finished run directory (no {', '.join(missing)})")
+    results.require(directory)
 
 
 def sweep_points(directory: Path) -> list[Path] | None:
@@ -41,7 +35,7 @@ def sweep_points(directory: Path) -> list[Path] | None:
     from netsim.sweep import MANIFEST
 
     manifest = directory / MANIFEST
-    if not manifest.is_file() or (directory / "plants.parquet").exists():
+    if not manifest.is_file() or (directory / results.PLANTS).exists():
         return None
     try:
         doc = yaml.safe_load(manifest.read_text(encoding="utf-8")) or {}
@@ -87,9 +81,9 @@ def draw(directories: list[Path], out: Path | None = None) -> list[Path]:
     dirs, one_sweep = expand(directories)
     if out is None:
         if len(dirs) == 1:
-            out = dirs[0] / FIGURES_DIR
+            out = dirs[0] / results.FIGURES_DIR
         elif one_sweep:
-            out = directories[0] / FIGURES_DIR
+            out = directories[0] / results.FIGURES_DIR
         else:
             out = Path(COMPARE_DIR)
     runs = load_runs(dirs)
@@ -103,7 +97,7 @@ def after_run(directory: Path) -> None:
     try:
         from analysis import run_figures
 
-        run_figures.write_figures(load_runs([directory]), directory / FIGURES_DIR, _warn)
+        run_figures.write_figures(load_runs([directory]), directory / results.FIGURES_DIR, _warn)
     except Exception as exc:
         _warn(f"warning: figures not written ({type(exc).__name__}: {' '.join(str(exc).split())})")
 

@@ -15,24 +15,20 @@ import pyarrow.parquet as pq
 
 from analysis import tables
 from analysis.overhead import OVERHEAD_COLUMNS, overhead_rows
+from netsim import results
 from netsim.errors import UserError
 
 
 def _load(directory: Path) -> dict:
-    if not (directory / "plants.parquet").exists():
-        raise UserError(f"{directory}: not a finished run directory (no plants.parquet)")
+    if results.missing(directory, [results.PLANTS]):
+        raise UserError(f"{directory}: not a finished run directory (no {results.PLANTS})")
     return tables.load_run(directory)
 
 
 def report_rows(directory: Path) -> dict[str, list[dict]]:
     """The control-cost and overhead tables of a run as rows (full precision), by table name."""
-    import yaml
-
     run = _load(directory)
-    try:
-        scenario = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError, UnicodeDecodeError):
-        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
+    scenario = results.read_scenario(directory)
     protocols = run["run"].get("protocols")
     return {"control": tables.control_table(run, protocols=protocols), "overhead": overhead_rows(run, scenario)}
 
@@ -87,16 +83,16 @@ def json_text(tables_rows: dict[str, list[dict]]) -> str:
 def write_summaries(directory: Path) -> None:
     """summary.md (both tables), control.csv and overhead.csv (full precision) in the run directory."""
     control, overhead = report_tables(directory, "markdown")
-    info = json.loads((directory / "run.json").read_text())
+    info = results.read_info(directory)
     text = (
         f"# {info['scenario']}\n\n{info['episodes']} episodes x {info['frames']} frames, "
         f"N = {info['n_subnets']}, seed {info['seed']}\n\n## Failed plants and control cost\n\n{control}\n\n"
         f"## Execution overhead (counted from the message trace)\n\n{overhead}\n"
     )
-    (directory / "summary.md").write_text(text)
+    (directory / results.SUMMARY_MD).write_text(text)
     rows = report_rows(directory)
-    for name in ("control", "overhead"):
-        (directory / f"{name}.csv").write_text(csv_text(rows[name], COLUMNS[name]))
+    for name in results.REPORT_TABLES:
+        (directory / results.csv_file(name)).write_text(csv_text(rows[name], COLUMNS[name]))
 
 
 def print_report(directory: Path, fmt: str = "table", table: str | None = None) -> None:
@@ -131,23 +127,7 @@ def print_report(directory: Path, fmt: str = "table", table: str | None = None) 
         print(texts[name])
 
 
-TRACE_COLUMNS = (
-    "protocol",
-    "tick",
-    "frame",
-    "lane",
-    "event",
-    "kind",
-    "msg_id",
-    "src",
-    "dst",
-    "subnet",
-    "subbands",
-    "bits",
-    "power_dbm",
-    "sinr_db",
-    "ok",
-)
+TRACE_COLUMNS = tuple(c for c in results.TRACE_SCHEMA.names if c not in results.TRACE_DETAIL_COLUMNS)  # printed
 
 
 def _frames(text: str) -> tuple[int, int]:
@@ -196,13 +176,11 @@ def _trace_filters(table: pa.Table, lane, subnet, kind, frames, protocol) -> lis
 
 def _no_trace_advice(directory: Path) -> str:
     """Why a run may have no trace: not run with --trace, or trace.lanes outside its episodes."""
-    import yaml
-
     try:
-        sc: Any = yaml.safe_load((directory / "scenario.yaml").read_text()) or {}
+        sc: Any = results.read_scenario(directory)
         lanes = list((sc.get("trace") or {}).get("lanes", [0]))
         episodes = int(sc.get("episodes"))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError, TypeError, ValueError, AttributeError):
+    except (UserError, TypeError, ValueError, AttributeError):
         return "run with --trace"
     outside = [lane for lane in lanes if not 0 <= int(lane) < episodes]
     if outside and len(outside) == len(lanes):
@@ -217,11 +195,11 @@ def print_trace(
 ) -> None:
     """Print the trace rows of a run that match every filter given. A filter that leaves no row
     is named on stderr; an unknown kind, protocol or untraced lane is refused (UserError)."""
-    path = directory / "trace.parquet"
+    path = directory / results.TRACE
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
     if not path.exists():
-        raise UserError(f"{directory}: no trace.parquet ({_no_trace_advice(directory)})")
+        raise UserError(f"{directory}: no {results.TRACE} ({_no_trace_advice(directory)})")
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:

@@ -20,56 +20,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config, files, plugins
+from netsim import config, files, plugins, results
 from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
 
-PLANTS_SCHEMA = pa.schema(
-    [
-        ("protocol", pa.string()),
-        ("episode", pa.int64()),
-        ("subnet", pa.int32()),
-        ("plant_type", pa.int8()),
-        ("cost", pa.float64()),
-        ("ul_attempts", pa.int64()),
-        ("ul_failures", pa.int64()),
-        ("dl_attempts", pa.int64()),
-        ("dl_failures", pa.int64()),
-        ("failed", pa.bool_()),
-        ("tx_frames", pa.int64()),
-    ]
-)
-COSTS_SCHEMA = pa.schema(
-    [
-        ("protocol", pa.string()),
-        ("episode", pa.int64()),
-        ("kind", pa.string()),
-        ("count", pa.int64()),
-        ("bits", pa.int64()),
-        ("delivered", pa.int64()),
-        ("lost", pa.int64()),
-        ("delay_us_mean", pa.float64()),
-        ("delay_us_max", pa.float64()),
-        ("airtime_us", pa.float64()),
-    ]
-)
-USAGE_SCHEMA = pa.schema(
-    [
-        ("protocol", pa.string()),
-        ("episode", pa.int64()),
-        ("subband", pa.int32()),
-        ("ul_tx", pa.int64()),
-    ]
-)
-PARTS = "parts"
-TABLES = ("plants", "costs", "usage", "trace", "plant_trace")  # the last two only with --trace
-SORT_KEYS = {
-    "plants": ["protocol", "episode", "subnet"],
-    "costs": ["protocol", "episode", "kind"],
-    "usage": ["protocol", "episode", "subband"],
-    "trace": ["protocol", "lane", "tick", "msg_id"],
-    "plant_trace": ["protocol", "lane", "frame", "subnet"],
-}
+# the run directory's files and schemas are defined in netsim/results.py (named here for the tests' use)
+PLANTS_SCHEMA, COSTS_SCHEMA, USAGE_SCHEMA = results.PLANTS_SCHEMA, results.COSTS_SCHEMA, results.USAGE_SCHEMA
+PARTS, TABLES, SORT_KEYS = results.PARTS, results.TABLES, results.SORT_KEYS
 
 
 def plan_batches(episodes: Sequence[int], batch: int) -> list[list[int]]:
@@ -136,7 +93,7 @@ def results_to_tables(results) -> dict[str, pa.Table]:
 
 
 def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
-    """costs.parquet's delivery columns, (R * kinds,) lane-major (docs/MODEL.md §8). Transported kinds
+    """costs' delivery columns, (R * kinds,) lane-major (docs/MODEL.md §8). Transported kinds
     (CHANNEL_REPORT, ALLOCATION, PARAMS): lane-deliveries, lanes lost, delay from posting to the
     delivering frame start (mean and maximum, NaN where nothing was delivered) and airtime (0 off the
     air). Radio kinds (UL_DATA, DL_CONTROL, ACK): delivered = count - failures, lost = failures, delay NaN,
@@ -223,9 +180,9 @@ def _commit(out: Path, episodes: list[int], tables: dict[str, bytes]) -> None:
         tmp.mkdir(parents=True)
         for name, data in tables.items():
             table = _from_ipc(data)
-            if name in ("trace", "plant_trace") and table.num_rows == 0:
+            if name in results.TRACE_TABLES and table.num_rows == 0:
                 continue
-            pq.write_table(table, tmp / f"{name}.parquet")
+            pq.write_table(table, tmp / results.table_file(name))
 
 
 def _identity(sc) -> dict:
@@ -241,7 +198,7 @@ def _prepare_dir(out: Path, sc) -> None:
     import yaml
 
     files.prepare_dir(out / PARTS)
-    existing = out / "scenario.yaml"
+    existing = out / results.SCENARIO_YAML
     if existing.exists():
         old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
         if _identity(old) != _identity(sc):
@@ -383,35 +340,23 @@ def run(
 
 
 def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:
-    """Merge the committed batches into plants.parquet, costs.parquet (and trace.parquet)."""
+    """Merge the committed batches into the run's tables (results.TABLES), then write run.json."""
     ranges = [r for r in _committed(out) if r[0] < sc.episodes]
     for name in TABLES:
-        parts = [out / PARTS / f"episodes-{a:07d}-{b:07d}" / f"{name}.parquet" for a, b in ranges]
+        parts = [_part_dir(out, list(r)) / results.table_file(name) for r in ranges]
         parts = [p for p in parts if p.exists()]
         if not parts:
             continue
-        with files.atomic_path(out / f"{name}.parquet") as tmp:
+        with files.atomic_path(out / results.table_file(name)) as tmp:
             if SORT_KEYS[name][:2] == ["protocol", "episode"]:
                 _merge_by_protocol(parts, SORT_KEYS[name], tmp)
             else:  # the trace tables, sorted by lane (which every batch has)
                 table = pa.concat_tables([pq.read_table(p) for p in parts])
                 pq.write_table(table.sort_by([(k, "ascending") for k in SORT_KEYS[name]]), tmp)
-    info = {
-        "scenario": sc.name,
-        "seed": sc.seed,
-        "episodes": sc.episodes,
-        "frames": sc.frames,
-        "n_subnets": sc.deployment.n_subnets,
-        "protocols": list(sc.protocols),
-        "batch": sc.batch,
-        "seconds_last_invocation": round(seconds, 3),
-        "episodes_resumed": resumed,
-        "versions": versions(),
-        "spawn_key": "SeedSequence(seed, spawn_key=(episode, purpose))",
-    }
-    if plugins.loaded_files() or plugins.loaded_entry_points():  # where the protocols from outside came from
-        info["plugins"] = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()}
-    files.atomic_write(out / "run.json", json.dumps(info, indent=2))
+    used = plugins.loaded_files() or plugins.loaded_entry_points()  # where the protocols from outside came from
+    extra = {"files": plugins.loaded_files(), "entry_points": plugins.loaded_entry_points()} if used else None
+    info = results.info_record(sc, seconds, resumed, versions(), extra)
+    files.atomic_write(out / results.RUN_JSON, json.dumps(info, indent=2))
 
 
 def _merge_by_protocol(parts: list[Path], keys: list[str], dest: Path) -> None:

@@ -29,7 +29,7 @@ from typing import Any
 
 import yaml
 
-from netsim import config, files
+from netsim import config, files, results
 from netsim.argtypes import add_interval_args
 from netsim.argtypes import executor as _executor
 from netsim.argtypes import positive_int as _positive_int
@@ -230,22 +230,11 @@ def _check_existing(out: Path, doc: dict, pts: Sequence[Point]) -> None:
                 f"--out {out}: holds a sweep over another grid (its {MANIFEST} differs); choose another --out"
             )
     for p in pts:
-        existing = out / p.label / "scenario.yaml"
+        existing = out / p.label / results.SCENARIO_YAML
         if existing.exists():
             old_sc = config.build(yaml.safe_load(existing.read_text(encoding="utf-8")) or {}, str(existing))
             if _identity(old_sc) != _identity(p.scenario):
                 raise UserError(f"--out {out}: {p.label} holds a different run (its scenario.yaml differs)")
-
-
-def _finished(directory: Path, sc) -> bool:
-    """A point whose runner finished: run.json (written only after the last batch) for all episodes."""
-    info = directory / "run.json"
-    if not (info.exists() and (directory / "plants.parquet").exists()):
-        return False
-    try:
-        return int(json.loads(info.read_text(encoding="utf-8")).get("episodes", -1)) == sc.episodes
-    except (OSError, ValueError):
-        return False
 
 
 def run(
@@ -285,7 +274,7 @@ def run(
         files.atomic_write(out / MANIFEST, yaml.safe_dump(doc, sort_keys=False))
         for p in pts:
             head = f"point {p.index}/{len(pts)} {p.description}"
-            if _finished(out / p.label, p.scenario):
+            if results.is_finished(out / p.label, p.scenario.episodes):
                 say(f"{head}: finished, skipped\n")
                 made.keep()
                 continue

@@ -12,11 +12,12 @@ import io
 import os
 from pathlib import Path
 
+from netsim import results
 from netsim.charts import chart_figure, map_frames, output_file, read_trace, scenario_of, select, writing
 from netsim.charts import chart_title as _chart_title
 from netsim.errors import UserError
 
-PAGE = "report.html"
+PAGE = results.PAGE
 FIGURE_SUFFIXES = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".jpg": "image/jpeg"}
 
 
@@ -44,7 +45,7 @@ def _html_table(rows: list[dict], columns) -> str:
 
 def run_figures(directory: Path, page: Path) -> list[Path]:
     """Every figure of the run: RUN/figures/** and the images at the run's top level (not the page)."""
-    found = sorted(p for p in (directory / "figures").rglob("*") if p.suffix.lower() in FIGURE_SUFFIXES)
+    found = sorted(p for p in (directory / results.FIGURES_DIR).rglob("*") if p.suffix.lower() in FIGURE_SUFFIXES)
     found += sorted(p for p in directory.glob("*") if p.suffix.lower() in FIGURE_SUFFIXES and p != page)
     return [p for p in found if p.is_file()]
 
@@ -63,7 +64,7 @@ def _trace_section(directory: Path) -> str:
 
     from analysis import deployment_map
 
-    if not (directory / "trace.parquet").exists():
+    if not (directory / results.TRACE).exists():
         return (
             '<p class="note" id="no-trace">This run has no trace (run it with <code>--trace</code>): '
             "no message sequence chart and no deployment map.</p>"
@@ -117,9 +118,9 @@ def write_page(directory: Path, out: str | None = None) -> Path:
     page = output_file(out or directory / PAGE, "--out", (".html", ".htm"))
     rows = report_rows(directory)  # UserError for a directory that is not a finished run
     try:
-        scenario = (directory / "scenario.yaml").read_text()
+        scenario = (directory / results.SCENARIO_YAML).read_text()
     except (OSError, UnicodeDecodeError):
-        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
+        raise UserError(f"{directory / results.SCENARIO_YAML}: missing or unreadable") from None
     figures = [
         _figure_block(
             str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
@@ -127,12 +128,12 @@ def write_page(directory: Path, out: str | None = None) -> Path:
         for p in run_figures(directory, page)
     ]
     here = page.parent
-    parquet = sorted(directory.glob("*.parquet"))
+    parquet = sorted(p for p in map(directory.joinpath, map(results.table_file, results.TABLES)) if p.is_file())
     links = "".join(
         f'<li><a href="{html.escape(Path(os.path.relpath(p, here)).as_posix())}">{html.escape(p.name)}</a></li>'
         for p in parquet
     )
-    plants = (directory / "plants.parquet").as_posix()  # as the run was named on the command line
+    plants = (directory / results.PLANTS).as_posix()  # as the run was named on the command line
     snippet = (
         "import pyarrow.parquet as pq\nimport pyarrow.compute as pc\n\n"
         f'plants = pq.read_table("{plants}")  # protocol, episode, subnet, cost, ...\n'

@@ -10,7 +10,8 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
-# the physics and the foundations everything may use (schema base, registries, errors, files, time)
+# the physics and the foundations everything may use (schema base, registries, errors, files, time,
+# the run directory's contract)
 PHYSICS = (
     "netsim.world",
     "netsim.radio",
@@ -21,6 +22,7 @@ PHYSICS = (
     "netsim.schema",
     "netsim.files",
     "netsim.timing",
+    "netsim.results",
 )
 LEVEL = {"physics": 0, "engine": 1, "protocols": 2, "analysis": 3, "orchestration": 4}
 ALLOWED_UP = {("netsim.engine.simulation", "protocols")}  # the protocol registry, by name

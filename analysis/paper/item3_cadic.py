@@ -11,6 +11,7 @@ import numpy as np
 from analysis import plots, tables
 from analysis.paper.common import Item, _fig, write_table
 from analysis.paper.reference import MIN_POWER_DBM, P_MAX_DBM, PAPER_PARAMS
+from netsim import results
 
 
 def plant_frames(
@@ -119,8 +120,8 @@ def item3_cadic(
     run = tables.load_run(d)
     frames = int(run["run"]["frames"])
     n = int(run["run"]["n_subnets"])
-    trace = tables.read_columns(d / "trace.parquet")
-    ptrace = tables.read_columns(d / "plant_trace.parquet")
+    trace = tables.read_columns(d / results.TRACE)
+    ptrace = tables.read_columns(d / results.PLANT_TRACE)
     subnet = pick_trace_subnet(trace, ptrace, n, frames)
     s = plant_frames(trace, ptrace, subnet, frames)
     ptypes = tables.select(run["plants"], protocol="cadic", subnet=subnet, episode=0)["plant_type"]

@@ -10,6 +10,7 @@ from analysis import plots, protocol_info, tables
 from analysis.overhead import overhead_rows
 from analysis.paper.common import Item, _fig, display, write_table
 from analysis.paper.reference import COMPUTE
+from netsim import results
 
 
 def _close(measured: float, formula: float) -> bool:
@@ -132,14 +133,12 @@ def item6_execution_cost(
     """Sensing operations, signalling messages and bits per allocation period, per subnetwork and
     in total, counted from the message trace, beside the paper's formulas. ``protocols``: only these
     (e.g. the paper's eight of a run that also holds CADIC variants; default: every one of a run)."""
-    import yaml
-
     item = Item.start(out)
     out = item.out
     rows = []
     for (prof, n), d in sorted(runs.items()):
         run = tables.load_run(d)
-        scenario = yaml.safe_load((Path(d) / "scenario.yaml").read_text()) or {}
+        scenario = results.read_scenario(d)
         for r in overhead_rows(run, scenario):
             if not protocol_info.coordinating([r["protocol"]]) or (protocols and r["protocol"] not in protocols):
                 continue

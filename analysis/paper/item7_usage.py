@@ -11,6 +11,7 @@ import numpy as np
 from analysis import plots, protocol_info, tables
 from analysis.paper.common import Item, _fig, display, write_table
 from analysis.paper.reference import PAPER_SPREAD_MAX, PAPER_TX_REL_CADIC_M
+from netsim import results
 
 
 def subband_shares(usage: Mapping[str, np.ndarray], protocol: str) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +151,7 @@ def item7_usage(
     usage_rows = []
     share_plot = {}
     for prof, d in usage_runs.items():
-        usage = tables.read_columns(Path(d) / "usage.parquet")
+        usage = tables.read_columns(Path(d) / results.USAGE)
         n = int(tables.load_run(d)["run"]["n_subnets"])
         for proto in tables.protocols_in(usage):
             shares, mat = subband_shares(usage, proto)

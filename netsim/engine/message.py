@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from netsim import results
+
 
 class Kind(str, Enum):
     UL_DATA = "UL_DATA"  # sensor -> own AP, radio (UL slot)
@@ -22,8 +24,9 @@ class Kind(str, Enum):
     ACK = "ACK"  # actuator -> own AP, radio (UL slot, after UL_DATA): the control it holds (intra-subnetwork)
 
 
-SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)
-SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)
+# the groups the overhead tables count, as costs.parquet names them (netsim/results.py)
+SENSING = tuple(Kind(k) for k in results.SENSING_KINDS)
+SIGNALLING = tuple(Kind(k) for k in results.SIGNALLING_KINDS)
 TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)  # carried by a signalling transport
 DATA = (Kind.UL_DATA, Kind.DL_CONTROL)
 RADIO = (Kind.UL_DATA, Kind.DL_CONTROL, Kind.ACK)  # resolved by the medium per slot (SINR, BLER)

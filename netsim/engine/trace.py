@@ -2,11 +2,10 @@
 per-event rows for selected lanes (only when asked).
 
 The counters are filled by the engine from what was actually sent and sensed; protocols never
-report their own costs. Row schema (docs/MODEL.md §8):
-``tick, frame, lane, event, kind, msg_id, src, dst, subnet, subbands, bits, power_dbm, sinr_db, ok,
-reason, link`` where ``lane`` is the episode index of the lane, ``event`` one of tx, rx, drop, sense,
-hop, queue, ``reason`` (drop and queue rows) one of loss, sinr, capacity, and ``link`` the
-transport link ("parent-ap3") of hop, queue and drop rows of a transport.
+report their own costs. The rows' schema is :data:`netsim.results.TRACE_SCHEMA` (docs/MODEL.md §8):
+``lane`` is the episode index of the lane, ``event`` one of tx, rx, drop, sense, hop, queue,
+``reason`` (drop and queue rows) one of loss, sinr, capacity, and ``link`` the transport link
+("parent-ap3") of hop, queue and drop rows of a transport.
 
 Signalling transports also count, per kind and lane, the deliveries and their delay (µs from the
 posting tick to the delivering frame start), the lanes lost and the airtime (:meth:`Trace.delivered`,
@@ -23,43 +22,13 @@ import pyarrow as pa
 
 from netsim.engine.clock import FRAME_US
 from netsim.engine.message import Kind, Message
+from netsim.results import PLANT_TRACE_SCHEMA, TRACE_SCHEMA
 
-ROW_SCHEMA = pa.schema(
-    [
-        ("protocol", pa.string()),
-        ("tick", pa.int64()),
-        ("frame", pa.int32()),
-        ("lane", pa.int32()),
-        ("event", pa.string()),
-        ("kind", pa.string()),
-        ("msg_id", pa.int64()),
-        ("src", pa.string()),
-        ("dst", pa.string()),
-        ("subnet", pa.int32()),
-        ("subbands", pa.string()),
-        ("bits", pa.int32()),
-        ("power_dbm", pa.float64()),
-        ("sinr_db", pa.float64()),
-        ("ok", pa.bool_()),
-        ("reason", pa.string()),
-        ("link", pa.string()),
-    ]
-)
+ROW_SCHEMA = TRACE_SCHEMA  # trace.parquet's columns (netsim/results.py)
 REASONS = ("loss", "sinr", "capacity")
 
 
-PLANT_SCHEMA = pa.schema(
-    [
-        ("protocol", pa.string()),
-        ("lane", pa.int32()),
-        ("frame", pa.int32()),
-        ("subnet", pa.int32()),
-        ("cost", pa.float64()),
-        ("force", pa.float64()),
-        ("x", pa.float64()),
-        ("theta", pa.float64()),
-    ]
-)
+PLANT_SCHEMA = PLANT_TRACE_SCHEMA  # plant_trace.parquet's columns (netsim/results.py)
 
 
 def plant_table(rows: list[tuple]) -> pa.Table:

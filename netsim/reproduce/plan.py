@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from netsim import files
+from netsim import files, results
 from netsim.errors import UserError
 from netsim.reproduce.steps import Step, StepRunner
 
@@ -454,11 +454,9 @@ class Reproduction(StepRunner):
         )
 
     def step_item3(self) -> None:
-        import yaml
-
         from analysis import paper
 
-        sc = yaml.safe_load((self.out / "runs/trace-cadic/scenario.yaml").read_text())
+        sc = results.read_scenario(self.out / "runs/trace-cadic")
         c = sc["protocol"]["cadic"]
         params = {"k0": c["k0"], "k1": c["k1"], "thresholds": c["thresholds"]}
         paper.item3_cadic(

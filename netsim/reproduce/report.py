@@ -10,7 +10,7 @@ import shlex
 import subprocess
 from pathlib import Path
 
-from netsim import files
+from netsim import files, results
 from netsim.reproduce.plan import Reproduction
 from netsim.reproduce.steps import STATE_FILE, now
 
@@ -52,15 +52,14 @@ def _versions() -> dict:
 
 def _scenario_rows(out: Path) -> list[dict]:
     """One row per run and tuning directory under ``out``: what was simulated."""
-    import yaml
 
     rows = []
-    for run_json in sorted(out.rglob("run.json")):
+    for run_json in sorted(out.rglob(results.RUN_JSON)):
         d = run_json.parent
         if (out / "ablation") in d.parents:
             continue
-        info = json.loads(run_json.read_text())
-        sc = yaml.safe_load((d / "scenario.yaml").read_text()) or {}
+        info = results.read_info(d)
+        sc = results.read_scenario(d)
         ctrl, cadic = sc.get("control", {}), sc.get("protocol", {}).get("cadic", {})
         settings = f"periods {ctrl.get('sample_periods_frames')}, P(plant 1) {ctrl.get('plant1_probability')}"
         if any(p.startswith("cadic") for p in info["protocols"]):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from netsim import config, files, memory, runner
+from netsim import config, files, memory, results, runner
 from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
@@ -289,7 +289,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
             f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
             f"use the same ones, or another --study / --out"
         )
-    files.atomic_write(out / "scenario.yaml", sc.to_yaml())
+    files.atomic_write(out / results.SCENARIO_YAML, sc.to_yaml())
     stale = fail_stale_trials(study, storage)
 
     seed = sc.seed if args.seed is None else args.seed
