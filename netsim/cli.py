@@ -50,29 +50,29 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from netsim import runner
-    from netsim.report import print_report, write_summaries
+    from netsim import api
+    from netsim.report import print_report
 
     sc = _scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
     existed = out.exists()
-    try:
-        info = runner.run(
+    try:  # the run and its summaries, as netsim.run() makes them
+        info = api.run(
             sc,
-            out,
+            out=out,
             workers=args.workers,
             executor=args.executor,
             trace=args.trace,
             progress=not args.quiet,
             export_gains=args.export_gains,
-        )
+            force=args.force,
+        ).last
     except Exception:
         _remove_if_empty_run(out, existed)
         raise
     print(
         f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
     )
-    write_summaries(out)
     print_report(out, "table")
     if not args.no_figures:
         from netsim import plot

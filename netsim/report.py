@@ -54,6 +54,11 @@ def _keys(columns) -> list[str]:
     return [c if isinstance(c, str) else c[0] for c in columns]
 
 
+def column_keys(table: str) -> list[str]:
+    """The columns of ``table`` ("control" or "overhead") in CSV and JSON, in order."""
+    return _keys(COLUMNS[table])
+
+
 def csv_text(rows: list[dict], columns, table: str | None = None) -> str:
     """Rows as CSV with the column keys as header and floats at full precision (repr), optionally
     with a first column ``table`` naming the table of each row."""
