@@ -98,8 +98,7 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
     delivering frame start (mean and maximum, NaN where nothing was delivered) and airtime (0 off the
     air). Radio kinds (UL_DATA, DL_CONTROL, ACK): delivered = count - failures, lost = failures, delay NaN,
     airtime 0. Other kinds: whatever the trace was told (0, NaN delays) unless a transport counts them."""
-    cols: dict[str, list[np.ndarray]] = {c: [] for c in ("delivered", "lost", "delay_us_mean", "delay_us_max")}
-    cols["airtime_us"] = []
+    cols: dict[str, list[np.ndarray]] = {c: [] for c in results.DELIVERY_COLUMNS}
     for k in kinds:
         t = res.transport[k]
         dlv, lost = t["delivered"].astype(np.int64), t["lost"].astype(np.int64)
