@@ -1,9 +1,11 @@
 """RRM protocols, registered by name (``PROTOCOLS.get(name)``), in the default order of a scenario's
 ``protocols``: ideal, fp, random, seq_greedy, sisa, sisa_pc, cadic, cadic_m (import order below), then the
-baselines outside the paper: cgc, greedy, nnca, wmmse (``in_paper = False``)."""
+baselines outside the paper: cgc, greedy, nnca, wmmse, and the deployable CADIC arms cadic_dchi and
+pair_guard (``in_paper = False``)."""
 
 from protocols import baseline, seq_greedy, sisa, cadic  # noqa: I001  (each module registers its protocols, in this order)
 from protocols import cgc, greedy, nnca, wmmse  # noqa: I001  (after the paper's eight)
+from protocols import cadic_dchi, pair_guard  # noqa: I001  (the deployable CADIC arms, issue #22)
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams
 
 
@@ -25,11 +27,13 @@ __all__ = [
     "ProtocolParams",
     "baseline",
     "cadic",
+    "cadic_dchi",
     "cgc",
     "greedy",
     "info",
     "names",
     "nnca",
+    "pair_guard",
     "seq_greedy",
     "sisa",
     "wmmse",

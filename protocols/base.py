@@ -44,7 +44,7 @@ from netsim.schema import Section
 
 if TYPE_CHECKING:
     from netsim.config import Scenario
-    from netsim.engine.context import APContext, ParentContext
+    from netsim.engine.context import APContext, DeviceContext, ParentContext
     from netsim.engine.message import Message
 
 PROTOCOLS = Registry("protocol")
@@ -61,6 +61,12 @@ class ProtocolParams(Section):
         """Cross-section checks against the whole scenario; raise ``netsim.schema.field_error``
         naming ``where`` + the field. Default: none."""
 
+    @classmethod
+    def search_space(cls, scenario: Scenario) -> tuple:
+        """The fields ``netsim tune --protocol`` searches under ``scenario``: a tuple of
+        :class:`protocols.space.Dim` in sampling order (docs/TUNING.md). Default: none (not tunable)."""
+        return ()
+
 
 class Protocol:
     """Base class of every protocol. Class attributes (override them):
@@ -76,7 +82,8 @@ class Protocol:
     lane_param_shapes: names of the parameters that may be given per lane (see ``__init__``) -> their
     shape, in "R" and "L-1". stream_name: the name its random streams are drawn under (None: ``name``);
     a variant of another protocol that names it draws what that protocol draws, so the two differ only
-    in their parameters.
+    in their parameters. device_decides: the sensor makes its own UL decision (:meth:`device_decide`,
+    through a ``DeviceContext``); ul_extra_bytes: what it adds to every UL packet.
     """
 
     name: ClassVar[str] = ""
@@ -93,6 +100,8 @@ class Protocol:
     lane_param_shapes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     in_paper: ClassVar[bool] = False
     stream_name: ClassVar[str | None] = None
+    device_decides: ClassVar[bool] = False
+    ul_extra_bytes: int = 0
 
     def __init__(self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None):
         """``lane_params``: per-lane values of some of the protocol's parameters (names in the class's
@@ -171,6 +180,11 @@ class Protocol:
     def parent(self, pctx: ParentContext) -> Generator | None:
         """Generator body of the parent-controller process (centralised protocols only)."""
         return None
+
+    def device_decide(self, dctx: DeviceContext) -> None:
+        """At the UL slot's start, for sensor dctx.n in all lanes (only with ``device_decides``): the
+        device's own UL decision (``dctx.allocate``; default: the GRANT's) and what it puts in its
+        packet (``dctx.put_in_packet``, ``ul_extra_bytes`` long)."""
 
 
 def received(msg: Message) -> np.ndarray:

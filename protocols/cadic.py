@@ -38,6 +38,7 @@ from pydantic import Field, field_validator
 from netsim.engine.message import Kind
 from netsim.schema import field_error, increasing
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, received
+from protocols.space import cadic_dims
 
 
 class CadicParams(ProtocolParams):
@@ -72,6 +73,11 @@ class CadicParams(ProtocolParams):
         n_thr, L = len(self.thresholds), scenario.radio.n_subbands
         if n_thr != L - 1:
             raise field_error(f"{where}.thresholds", f"{n_thr} given, n_subbands - 1 = {L - 1} needed")
+
+    @classmethod
+    def search_space(cls, scenario) -> tuple:
+        """k0, k1 and the L - 1 thresholds (protocols.space.cadic_dims), all per lane."""
+        return cadic_dims(scenario.radio.n_subbands - 1)
 
 
 # ---- the policy functions (pure, vectorised) -----------------------------------------------------
@@ -161,6 +167,14 @@ class Cadic(Protocol):
     def _gate(self, power_w: np.ndarray) -> np.ndarray:
         return power_w
 
+    def _chi(self, ctx) -> np.ndarray:
+        """(R,) the χ̂ the AP's policy reads this frame (a variant may read another)."""
+        return ctx.estimated_cost(self.chi_mode)
+
+    def _bands(self, ctx, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
+        """(R, L) bool the sub-bands taken from the rank ``positions`` (R, L) and counts ``n_bands`` (R,)."""
+        return subband_policy(positions, n_bands)
+
     def decide(self, ctx):
         st = ctx.state
         if ctx.inbox:
@@ -170,7 +184,7 @@ class Cadic(Protocol):
         if prm is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
             ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
             return
-        chi = ctx.estimated_cost(self.chi_mode)
+        chi = self._chi(ctx)
         power = power_policy(chi, ctx.p_max_w, prm["k0"], prm["k1"])
         n_bands = n_subbands_policy(chi, prm["thresholds"])
         ipn_sum = st.get("ipn_sum")
@@ -178,7 +192,7 @@ class Cadic(Protocol):
             pos = initial_positions(ctx.draws("initial_subband")[:, ctx.n], ctx.L)
         else:  # the running mean orders as the running sum: every lane senses every frame
             pos = rank_positions(ipn_sum)
-        power, bands = self._gate(power), subband_policy(pos, n_bands)
+        power, bands = self._gate(power), self._bands(ctx, pos, n_bands)
         have = st.get("have")  # None: parameters in every lane
         if have is not None:  # lanes still without parameters: the χ̂ = +inf allocation
             power = np.where(have, power, ctx.p_max_w)

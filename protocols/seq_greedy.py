@@ -30,6 +30,7 @@ import numpy as np
 from pydantic import Field
 
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+from protocols.space import period_dim
 
 
 class SeqGreedyParams(ProtocolParams):
@@ -42,6 +43,11 @@ class SeqGreedyParams(ProtocolParams):
 
     def period(self) -> int:
         return self.period_frames
+
+    @classmethod
+    def search_space(cls, scenario) -> tuple:
+        """The period (1 .. 40 frames), fixed per network."""
+        return (period_dim(),)
 
 
 @PROTOCOLS.register("seq_greedy")

@@ -55,6 +55,7 @@ from pydantic import Field
 from netsim.engine.message import Kind
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot, received
 from protocols.power_control import subband_powers
+from protocols.space import Dim, period_dim
 
 
 class SisaParams(ProtocolParams):
@@ -75,6 +76,12 @@ class SisaParams(ProtocolParams):
 
     def period(self) -> int:
         return self.period_frames
+
+    @classmethod
+    def search_space(cls, scenario) -> tuple:
+        """The period (1 .. 40 frames), the sweeps (1 .. 20) and the ISR normalisation; fixed per network."""
+        sweeps = Dim("sweeps", "sweeps", kind="int", low=1, high=20)
+        return (period_dim(), sweeps, Dim("ratio", "ratio", kind="choice", choices=("victim", "transmitter")))
 
 
 def isr_weights(G: np.ndarray, ratio: str) -> np.ndarray:

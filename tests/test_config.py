@@ -222,7 +222,9 @@ def test_bad_values_are_rejected_naming_the_field(data, field):
 
 def test_unknown_protocol_section_lists_the_known_ones():
     msg = rejected({"protocol": {"levy": {}}})
-    assert msg.endswith("(known: signalling_delay_frames, seq_greedy, sisa, cadic, cgc, greedy, nnca, wmmse)")
+    assert msg.endswith(
+        "(known: signalling_delay_frames, seq_greedy, sisa, cadic, cgc, greedy, nnca, wmmse, cadic_dchi, pair_guard)"
+    )
 
 
 def test_good_intervals_and_lanes_pass():
@@ -265,6 +267,8 @@ def test_protocol_declarations():
         "greedy": ("Greedy", "Greedy", True, 1, (3, 0), "tab:gray"),
         "nnca": ("NNCA", "NNCA", True, 1, (27, 0), "teal"),
         "wmmse": ("WMMSE", "WMMSE", True, 10, (27, 310), "tab:pink"),
+        "cadic_dchi": ("CADIC (device χ)", "CADIC-D", True, 1, (3, 0), "darkgreen"),
+        "pair_guard": ("CADIC + pair guard", "CADIC-G", True, 1, (3, 0), "goldenrod"),
     }
     assert names() == list(want)
     for name, (display, short, coord, period, cost, colour) in want.items():

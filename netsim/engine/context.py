@@ -62,6 +62,7 @@ class APContext(_Base):
         self.name = f"ap{n}"
         self.allocate(np.full(self.R, self.p_max_w), np.ones((self.R, self.L), bool))
         self.state: dict = {}  # the protocol's own per-AP memory
+        self.device_note: tuple[Any, int] | None = None  # this frame's tell_device (payload, bits)
 
     # ---- decisions ----------------------------------------------------------------------------
     def allocate(self, power_w: np.ndarray, subbands: np.ndarray) -> None:
@@ -160,6 +161,58 @@ class APContext(_Base):
     def draws(self, key: str) -> np.ndarray:
         """Pre-drawn protocol randomness of this AP (see Protocol.setup)."""
         return self.net.protocol_draws[key]
+
+    # ---- the AP's own device (a protocol with ``device_decides``; docs/MODEL.md §7.10) ------------
+    def tell_device(self, payload: Any, bits: int) -> None:
+        """Carry ``payload`` to this subnetwork's sensor in this frame's GRANT (intra-subnetwork, delivered
+        with it); ``bits`` are added to the GRANT's count in the trace. Call it in ``decide``."""
+        self.device_note = (payload, int(bits))
+
+    def uplink(self) -> tuple[np.ndarray, Any]:
+        """This frame's UL packet as the AP received it: (delivered (R,) bool, the ``extra`` its sensor
+        put in it, or None where it sent none). Call it after the UL slot (in ``after_ul``)."""
+        msg = self.net.aps[self.n].ul_msg
+        if msg is None:
+            return np.zeros(self.R, bool), None
+        return np.asarray(msg.delivered, bool), msg.extra
+
+
+class DeviceContext(_Base):
+    """What the protocol at sensor n (the device) sees and can do, in every lane at once, when the
+    protocol decides on the device (``Protocol.device_decides``): ``n``, ``name`` ("sensor<n>"),
+    ``state`` (the device's own memory); :meth:`own_cost`, :meth:`note` (what its AP told it in this
+    frame's GRANT), :meth:`allocate` its UL transmission and :meth:`put_in_packet`."""
+
+    def __init__(self, net: Network, n: int):
+        super().__init__(net)
+        self.n = n
+        self.name = f"sensor{n}"
+        self.state: dict = {}
+        self._note: Any = None
+        self.power_w: np.ndarray | None = None
+        self.subbands: np.ndarray | None = None
+        self.extra: Any = None
+
+    def own_cost(self) -> np.ndarray:
+        """(R,) the instantaneous cost χ of this device's plant at the frame start: the device measures
+        its plant's state (docs/MODEL.md §7.10), whether or not its UL gets through. No radio cost."""
+        return self.net.true_cost[:, self.n]
+
+    def note(self) -> Any:
+        """What the AP put in this frame's GRANT with ``APContext.tell_device`` (None if nothing)."""
+        return self._note
+
+    def allocate(self, power_w: np.ndarray, subbands: np.ndarray) -> None:
+        """This frame's UL transmission of the device: total power (R,) W and sub-bands (R, L) bool (in
+        place of the GRANT's); zero power or no sub-band: no UL in that lane."""
+        self.power_w = np.asarray(power_w, float)
+        self.subbands = np.asarray(subbands, bool)
+
+    def put_in_packet(self, payload: Any) -> None:
+        """Carry ``payload`` in this frame's UL packet (``Message.extra``; the AP reads it with
+        ``APContext.uplink`` where the packet is delivered). Its size is the protocol's
+        ``ul_extra_bytes``, added to every UL packet of the network (so the BLER pays for it)."""
+        self.extra = payload
 
 
 class ParentContext(_Base):

@@ -63,3 +63,4 @@ class Message:
     sinr_db: np.ndarray | None = None
     msg_id: int = -1  # assigned by the trace, in send order within a network
     sent_us: int = -1  # set by Medium.post
+    extra: Any = None  # UL_DATA: what a device-side protocol put in the packet beside the sample (DeviceContext)

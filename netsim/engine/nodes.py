@@ -7,7 +7,7 @@ from typing import cast
 import numpy as np
 
 from netsim import control
-from netsim.engine.context import APContext, ParentContext
+from netsim.engine.context import APContext, DeviceContext, ParentContext
 from netsim.engine.message import BITS, Kind, Message
 
 
@@ -126,10 +126,11 @@ class AccessPoint:
             yield clock.next.frame_start
             if clock.frame > 0 and net.track_prediction:
                 self._predict()
+            ctx.device_note = None
             out = proto.decide(ctx)
             if out is not None:
                 yield from out
-            net.sensors.grant(self.n, ctx.power_w, ctx.subbands, self.ack, ctx.active)
+            net.sensors.grant(self.n, ctx.power_w, ctx.subbands, self.ack, ctx.active, ctx.device_note)
             if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
                 net.actuators.grant(self.n, ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
@@ -214,21 +215,27 @@ class Sensors:
         self._ack = np.zeros((R, N), bool)
         self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
+        # a protocol that decides on the device: one DeviceContext per sensor (docs/MODEL.md §7.10)
+        self.devices = [DeviceContext(net, n) for n in range(N)] if net.protocol.device_decides else None
 
-    def grant(self, n: int, power_w: np.ndarray, subbands: np.ndarray, ack: np.ndarray, active: np.ndarray) -> None:
+    def grant(
+        self,
+        n: int,
+        power_w: np.ndarray,
+        subbands: np.ndarray,
+        ack: np.ndarray,
+        active: np.ndarray,
+        note: tuple | None = None,
+    ) -> None:
         """AP n's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
-        ``active``: (R,) lanes where the grant allows a transmission."""
-        msg = Message(
-            Kind.GRANT,
-            f"ap{n}",
-            f"sensor{n}",
-            n,
-            self.net.all_lanes,
-            (power_w, subbands, ack, active),
-            BITS[Kind.GRANT],
-        )
+        ``active``: (R,) lanes where the grant allows a transmission; ``note``: (payload, bits) the AP
+        tells its device in it (``APContext.tell_device``), its bits counted with the GRANT's."""
+        bits = BITS[Kind.GRANT] + (0 if note is None else note[1])
+        msg = Message(Kind.GRANT, f"ap{n}", f"sensor{n}", n, self.net.all_lanes, (power_w, subbands, ack, active), bits)
         self.net.trace.sent(msg)
         self._grants[n] = msg.payload
+        if self.devices is not None:
+            self.devices[n]._note = None if note is None else note[0]
         self._ack[:, n] = ack
         self._active[:, n] = active
 
@@ -248,6 +255,8 @@ class Sensors:
                 np.copyto(self.buffer, reading, where=due[:, :, None])
                 self.pending |= due
             lanes = self.pending & self._active  # (R, N)
+            if self.devices is not None:
+                lanes = lanes & self._device_decisions()
             send = np.flatnonzero(lanes.any(axis=0))
             if not len(send):
                 continue
@@ -255,10 +264,27 @@ class Sensors:
             samples = self.buffer.transpose(1, 0, 2).copy()  # (N, R, 4)
             for n in send.tolist():
                 power_w, subbands, _, _ = cast(tuple, self._grants[n])
+                extra = None
+                if self.devices is not None:
+                    dev = self.devices[n]
+                    power_w, subbands, extra = dev.power_w, dev.subbands, dev.extra
                 msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes_n[n], samples[n], bits, subbands, power_w)
+                msg.extra = extra
                 medium.transmit(msg)
             net.tx_frames += lanes
             net.subband_tx += medium.subbands.sum(axis=1)  # (R, L): the slot holds the UL data just sent
+
+    def _device_decisions(self) -> np.ndarray:
+        """Each device's own UL decision of this frame (``Protocol.device_decide``, from the GRANT's
+        power and sub-bands unless it allocates); (R, N) bool: the lanes where it transmits."""
+        proto = self.net.protocol
+        can = np.zeros_like(self._active)
+        for n, dev in enumerate(cast(list, self.devices)):
+            power_w, subbands, _, _ = cast(tuple, self._grants[n])
+            dev.power_w, dev.subbands, dev.extra = power_w, subbands, None
+            proto.device_decide(dev)
+            can[:, n] = (np.asarray(dev.power_w) > 0) & np.asarray(dev.subbands).any(axis=1)
+        return can
 
 
 class Actuators:

@@ -1,4 +1,5 @@
-"""``netsim tune``: CADIC parameter tuning with the multi-objective tree-structured Parzen estimator.
+"""``netsim tune``: CADIC parameter tuning with the multi-objective tree-structured Parzen estimator,
+and (``--protocol NAME``) any protocol whose ``Params`` declare a search space (docs/TUNING.md).
 
 Paper: "Proposed Solution using Bayesian Optimization" (the two objectives, the tree-structured
 search space), "CADIC parameter tuning" (Algorithm "CADIC Parameter Tuning using MOTPE BO", the
@@ -81,7 +82,19 @@ from netsim.tune.lanes import (
 )
 from netsim.tune.outputs import trial_rows, write_outputs
 from netsim.tune.pareto import choose, pareto_mask
-from netsim.tune.space import K0_RANGE, K1_HIGH, open_low, overrides_of, params_of, suggest_params, threshold_high
+from netsim.tune.space import (
+    K0_RANGE,
+    K1_HIGH,
+    open_low,
+    overrides,
+    overrides_of,
+    params_from,
+    params_of,
+    protocol_space,
+    suggest,
+    suggest_params,
+    threshold_high,
+)
 from netsim.tune.storage import OWNER_ATTR, SETUP_ATTR, fail_stale_trials, make_sampler, open_storage, setup_fingerprint
 
 __all__ = [
@@ -105,7 +118,11 @@ __all__ = [
     "K0_RANGE",
     "K1_HIGH",
     "open_low",
+    "overrides",
     "overrides_of",
+    "params_from",
+    "protocol_space",
+    "suggest",
     "params_of",
     "suggest_params",
     "threshold_high",

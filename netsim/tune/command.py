@@ -17,8 +17,8 @@ from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 from netsim.tune.lanes import OBJECTIVES, Evaluator, objective_values, trial_statistics
-from netsim.tune.outputs import objective_columns, write_outputs, write_validation
-from netsim.tune.space import suggest_params
+from netsim.tune.outputs import _params_of_row, objective_columns, write_outputs, write_validation
+from netsim.tune.space import describe, describe_space, per_lane_fields, protocol_space, suggest
 from netsim.tune.storage import (
     OWNER_ATTR,
     SETUP_ATTR,
@@ -27,11 +27,13 @@ from netsim.tune.storage import (
     fail_stale_trials,
     make_sampler,
     open_storage,
+    relevant_setup,
     setup_fingerprint,
 )
 
-PROTOCOL_CHOICES = ("cadic", "cadic_m")  # the repository's tunable protocols (a plugin may add a variant)
-TUNED_PARAMS = ("k0", "k1", "thresholds")  # the search space (netsim.tune.space), per lane
+# the repository's tunable protocols (their Params declare a search space; a plugin's may too)
+PROTOCOL_CHOICES = ("cadic", "cadic_m", "sisa", "sisa_pc", "seq_greedy", "cadic_dchi", "pair_guard")
+TUNED_PARAMS = ("k0", "k1", "thresholds")  # CADIC's search space (netsim.tune.space), per lane
 STARTUP_BATCH = 64  # start-up (random) trials are asked up to this many at a time
 
 
@@ -43,6 +45,8 @@ seed (the same episodes for every trial): by default the paper's two, the mean a
 finite-horizon cost (--objectives chooses others). With --validate E2, the Pareto set is re-run on E2
 fresh episodes of another seed and the pick is made on those.
 Search space: k0 in [0,1], k1 in (0,100], z1 in (k1,200], z_i in (z_{i-1},100(i+1)].
+--protocol NAME tunes any protocol whose parameters declare a search space (docs/TUNING.md):
+sisa, sisa_pc (period, sweeps, ratio), seq_greedy (period), cadic_m, cadic_dchi, pair_guard.
 Re-running the same command resumes the study (Ctrl-C keeps every finished trial)."""
 EPILOG = """\
 --objective raw | log
@@ -80,7 +84,7 @@ example:
 def add_parser(sub, scenario_args) -> None:
     sp = sub.add_parser(
         "tune",
-        help="tune CADIC's parameters with multi-objective TPE (Optuna)",
+        help="tune a protocol's parameters (default CADIC's) with multi-objective TPE (Optuna)",
         description=DESCRIPTION,
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -153,8 +157,8 @@ def add_parser(sub, scenario_args) -> None:
     sp.add_argument(
         "--protocol",
         default="cadic",
-        help="the policy tuned: cadic (default), cadic_m, or a plugin's protocol that reads protocol.cadic "
-        "and takes k0, k1 and thresholds per lane",
+        help="the protocol tuned: cadic (default) or any protocol whose Params declare a search space "
+        "(sisa, sisa_pc, seq_greedy, cadic_m, cadic_dchi, pair_guard, a plugin's)",
     )
     sp.add_argument(
         "--trial-batch",
@@ -209,22 +213,23 @@ def objective_label(objectives: tuple[str, ...]) -> str:
     return pairs.get(objectives, ",".join(objectives))
 
 
-def check_tunable(name: str) -> str:
-    """``name`` if netsim tune can tune it: a registered protocol that reads ``protocol.cadic`` and takes
-    k0, k1 and thresholds per lane (``lane_param_shapes``: CADIC, CADIC (Modified), a plugin's variant of
-    them); a one-line UserError saying why not otherwise."""
+def check_tunable(name: str, scenario=None) -> str:
+    """``name`` if netsim tune can tune it: a registered protocol whose ``Params`` declare a search space
+    (``search_space(scenario)``, protocols.space; under the default scenario when none is given); a
+    one-line UserError saying why not otherwise."""
     from protocols import PROTOCOLS
 
     if name not in PROTOCOLS:
         known = ", ".join(PROTOCOLS.names())
         raise UserError(f"--protocol {name}: unknown protocol (known: {known}; a plugin's needs --plugin FILE)")
     cls = PROTOCOLS.get(name)
-    if cls.section != "cadic" or any(k not in cls.lane_param_shapes for k in TUNED_PARAMS):
+    if scenario is None:
+        scenario = config.build({"protocols": [name]})
+    if not protocol_space(name, scenario):
         reads = f"protocol.{cls.section}" if cls.section else "no parameter section"
-        per_lane = ", ".join(cls.lane_param_shapes) or "none"
         raise UserError(
-            f"--protocol {name}: nothing to tune: netsim tune searches CADIC's k0, k1 and thresholds "
-            f"(protocol.cadic, given per lane); {name} reads {reads} and takes per lane: {per_lane}"
+            f"--protocol {name}: nothing to tune: {name} reads {reads}, whose Params declare no search space "
+            f"(a search_space() classmethod returning protocols.space.Dim's; docs/TUNING.md)"
         )
     return name
 
@@ -233,8 +238,8 @@ def cmd_tune(args) -> int:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    check_tunable(args.protocol)
     sc = config.load(args.scenario, _overrides(args))
+    check_tunable(args.protocol, sc)
     objectives_of(args)  # refuse a conflict before anything is made
     if args.validate_seed is not None and args.validate_seed == sc.seed:
         raise UserError(
@@ -259,8 +264,8 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
     from tqdm import tqdm
 
     out = made.path
-    L1 = sc.radio.n_subbands - 1
     protocol, E = args.protocol, args.episodes
+    dims = protocol_space(protocol, sc)
     objectives = objectives_of(args)
     objective = objective_label(objectives)
     storage, storage_desc = open_storage(args.storage, out)
@@ -283,8 +288,8 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         if study.get_trials(deepcopy=False):
             raise UserError(f"study {study_name} in {storage_desc} was not made by netsim tune; use another --study")
         study.set_user_attr(SETUP_ATTR, setup)
-    elif old != setup:
-        keys = ", ".join(_diff_keys(old, setup)[:4])
+    elif relevant_setup(old) != relevant_setup(setup):
+        keys = ", ".join(_diff_keys(relevant_setup(old), relevant_setup(setup))[:4])
         raise UserError(
             f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
             f"use the same ones, or another --study / --out"
@@ -320,6 +325,8 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         "trial_batch": args.trial_batch,
         "workers": workers,
         "engine": args.engine,
+        "search_space": describe_space(dims).splitlines(),
+        "per_lane": list(per_lane_fields(protocol, dims)),
     }
 
     def n_complete() -> int:
@@ -362,7 +369,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
                 trial = study.ask()
                 pending.append(trial)
                 trial.set_user_attr(OWNER_ATTR, owner)
-                params.append(suggest_params(trial, L1))
+                params.append(suggest(trial, dims))
             t1 = time.perf_counter()
             cost, failed = evaluator(params)
             t_eval += time.perf_counter() - t1
@@ -404,7 +411,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
             }
         )
         log = (lambda s: print(s, file=sys.stderr)) if interrupted else print
-        chosen = write_outputs(out, study, sc, L1, objectives, protocol, meta, log)
+        chosen = write_outputs(out, study, sc, dims, objectives, protocol, meta, log)
 
     total = n_complete()
     print(f"{study_name}: {total} finished trials ({resumed} resumed, {evaluated} run now) -> {out}")
@@ -412,8 +419,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         from analysis.tables import render
 
         cols = (
-            ["number", "k0", "k1"]
-            + [f"z{i}" for i in range(1, L1 + 1)]
+            ["number", *(d.name for d in dims)]
             + objective_columns(objectives)
             + [
                 c
@@ -423,12 +429,10 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         )
         print(f"Pareto set ({len(chosen['pareto_rows'])} trials, objective {objective}):")
         print(render(chosen["pareto_rows"], cols), end="")
-        p = {"k0": chosen["k0"], "k1": chosen["k1"], "thresholds": [chosen[f"z{i}"] for i in range(1, L1 + 1)]}
-        thr = ", ".join(f"{z:.4g}" for z in p["thresholds"])
+        p = _params_of_row(chosen, dims)
         print(
-            f"chosen: trial {chosen['number']} ({chosen['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
-            f"thresholds = [{thr}]; mean cost {chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g}"
-            f" -> {out / 'best.yaml'}"
+            f"chosen: trial {chosen['number']} ({chosen['rule']}): {describe(p)}; mean cost "
+            f"{chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g} -> {out / 'best.yaml'}"
         )
     if evaluated:
         print(
@@ -454,8 +458,9 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
     from tqdm import tqdm
 
     from analysis.tables import render
-    from netsim.tune.outputs import _params_of_row
+    from protocols import PROTOCOLS
 
+    dims = protocol_space(args.protocol, sc)
     seed = sc.seed + 1 if args.validate_seed is None else args.validate_seed
     E2 = args.validate
     cols = objective_columns(objectives)
@@ -467,7 +472,7 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
         cache = json.loads(cache_path.read_text()).get(key, {})
 
     def cache_key(r: dict) -> str:
-        return json.dumps(_params_of_row(r), sort_keys=True)
+        return json.dumps(_params_of_row(r, dims), sort_keys=True)
 
     todo = [r for r in rows if cache_key(r) not in cache]
     vsc = sc.model_copy(update={"seed": seed})
@@ -477,7 +482,7 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
     try:
         for i in range(0, len(todo), args.trial_batch):
             batch = todo[i : i + args.trial_batch]
-            cost, failed = evaluator([_params_of_row(r) for r in batch])
+            cost, failed = evaluator([_params_of_row(r, dims) for r in batch])
             for b, r in enumerate(batch):
                 st = trial_statistics(cost[b], failed[b])
                 cache[cache_key(r)] = {**st, **dict(zip(cols, objective_values(st, objectives)))}
@@ -488,17 +493,15 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
         evaluator.close()
     validated = [cache[cache_key(r)] for r in rows]
     settings = {"episodes": E2, "seed": seed, "candidates": len(rows), "pareto_trials": len(chosen["pareto_rows"])}
-    pick = write_validation(out, rows, validated, objectives, chosen, meta, settings)
+    section = PROTOCOLS.get(args.protocol).section
+    pick = write_validation(out, rows, validated, objectives, chosen, meta, settings, dims, section)
     show = ["number", *[f"train_{c}" for c in cols], *[f"validated_{c}" for c in cols]]
     show += ["validated_failed_fraction", "validated_p99_cost", "validated_pareto"]
     print(f"validation: {len(rows)} Pareto trials on {E2} episodes of seed {seed}:")
     print(render(pick["rows"], show), end="")
-    p = _params_of_row(pick)
-    thr = ", ".join(f"{z:.4g}" for z in p["thresholds"])
     print(
-        f"validated pick: trial {pick['number']} ({pick['rule']}): k0 = {p['k0']:.4g}, k1 = {p['k1']:.4g}, "
-        f"thresholds = [{thr}] -> {out / 'best.yaml'} (the training pick, trial {chosen['number']}: "
-        f"{out / 'best_train.yaml'})"
+        f"validated pick: trial {pick['number']} ({pick['rule']}): {describe(_params_of_row(pick, dims))} -> "
+        f"{out / 'best.yaml'} (the training pick, trial {chosen['number']}: {out / 'best_train.yaml'})"
     )
 
 

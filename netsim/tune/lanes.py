@@ -1,6 +1,12 @@
 """Evaluating trials: batches of parameter sets run over one world per episode chunk, either as the
-lanes of one CADIC network (``engine="lanes"``: lane b*e + j = trial b, episode j) or as one
-network per trial (``engine="variants"``), in a persistent pool of worker processes."""
+lanes of one network (``engine="lanes"``: lane b*e + j = trial b, episode j) or as one network per
+trial (``engine="variants"``), in a persistent pool of worker processes.
+
+A parameter set is a dict section field -> value (``netsim.tune.space``). With ``engine="lanes"`` the
+fields the protocol takes per lane (``lane_param_shapes``: CADIC's k0, k1, thresholds) vary within a
+network; the others (a period, SISA's sweeps and ratio) cannot, so the trials are grouped by them: a
+group of trials that differ only in per-lane fields is one tiled network, and a protocol with no
+per-lane field runs one network per distinct trial over the chunk's one world (as ``variants``)."""
 
 from __future__ import annotations
 
@@ -12,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from netsim import config, plugins
-from netsim.tune.space import overrides_of
+from netsim.tune.space import overrides, per_lane_fields, protocol_space
 
 STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction", "p99_cost")
 # objective name (``--objectives``) -> the trial statistic it minimises
@@ -41,8 +47,23 @@ def _lanes_simulation(scenario, episodes: Sequence[int], copies: int, protocol: 
     return Simulation(scenario, world.episodes, protocols=[], variants=[(proto.name, proto, scenario)], world=world)
 
 
-def _with_params(data: dict, params: dict):
-    return config.build(config.apply_overrides(data, overrides_of(params)), "tune trial")
+def _with_params(data: dict, params: dict, section: str):
+    return config.build(config.apply_overrides(data, overrides(section, params)), "tune trial")
+
+
+def _stack_lanes(params: list[dict], fields: Sequence[str], e: int) -> dict:
+    """Per-lane arrays of ``fields``: trial b's value repeated over its e lanes, (B*e,) or (B*e, L-1)."""
+    return {f: np.repeat(np.array([p[f] for p in params], float), e, axis=0) for f in fields}
+
+
+def _groups(params: list[dict], fixed: Sequence[str]) -> list[list[int]]:
+    """Trial indices grouped by their values of the ``fixed`` fields (first-seen order)."""
+    import json
+
+    out: dict[str, list[int]] = {}
+    for i, p in enumerate(params):
+        out.setdefault(json.dumps([p[f] for f in fixed]), []).append(i)
+    return list(out.values())
 
 
 def evaluate_chunk(
@@ -56,22 +77,32 @@ def evaluate_chunk(
     """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, N),
     failed (B, e, N)). ``plugin_files``: loaded first, with the installed entry points (netsim.plugins)."""
     from netsim.engine.simulation import Simulation
+    from protocols import PROTOCOLS
 
     plugins.load(plugin_files)
     sc = config.build(scenario_data)
+    section = PROTOCOLS.get(protocol).section
     B, e, N = len(params), len(episodes), sc.deployment.n_subnets
-    if engine == "lanes":
-        k0 = np.repeat([p["k0"] for p in params], e)
-        k1 = np.repeat([p["k1"] for p in params], e)
-        thr = np.repeat(np.array([p["thresholds"] for p in params], float).reshape(B, -1), e, axis=0)
-        lane_params = {"k0": k0, "k1": k1, "thresholds": thr}
-        res = _lanes_simulation(sc, episodes, B, protocol, lane_params).run()[0]
+    if engine not in ("lanes", "variants"):
+        raise ValueError(f"unknown engine {engine!r}")
+    lane = per_lane_fields(protocol, protocol_space(protocol, sc)) if engine == "lanes" else ()
+    fixed = [f for f in params[0] if f not in lane] if params else []
+    if engine == "lanes" and not fixed:  # every tuned field per lane: one tiled network (CADIC)
+        res = _lanes_simulation(sc, episodes, B, protocol, _stack_lanes(params, lane, e)).run()[0]
         return episodes, res.cost.reshape(B, e, N), res.failed.reshape(B, e, N)
-    if engine == "variants":
-        variants = [(f"trial{i}", protocol, _with_params(scenario_data, p)) for i, p in enumerate(params)]
-        results = Simulation(sc, episodes, variants=variants).run()
-        return episodes, np.stack([r.cost for r in results]), np.stack([r.failed for r in results])
-    raise ValueError(f"unknown engine {engine!r}")
+    cost, failed = np.empty((B, e, N)), np.zeros((B, e, N), bool)
+    if not lane:  # nothing per lane: one network per distinct trial, over the chunk's one world
+        groups = _groups(params, fixed)
+        variants = [(f"trial{g[0]}", protocol, _with_params(scenario_data, params[g[0]], section)) for g in groups]
+        for g, r in zip(groups, Simulation(sc, episodes, variants=variants).run()):
+            cost[g], failed[g] = r.cost, r.failed
+        return episodes, cost, failed
+    for g in _groups(params, fixed):  # a tiled network per setting of the fixed fields
+        gsc = _with_params(scenario_data, {f: params[g[0]][f] for f in fixed}, section)
+        sub = [params[i] for i in g]
+        res = _lanes_simulation(gsc, episodes, len(g), protocol, _stack_lanes(sub, lane, e)).run()[0]
+        cost[g], failed[g] = res.cost.reshape(len(g), e, N), res.failed.reshape(len(g), e, N)
+    return episodes, cost, failed
 
 
 def _timed_chunk(*args) -> tuple[tuple, float]:

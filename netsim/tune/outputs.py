@@ -13,7 +13,7 @@ from analysis.tables import csv_rows
 from netsim import files
 from netsim.tune.lanes import STAT_KEYS
 from netsim.tune.pareto import choose, pareto_mask
-from netsim.tune.space import overrides_of, params_of
+from netsim.tune.space import overrides, params_from, trial_values
 from netsim.tune.storage import _one_line
 
 
@@ -22,12 +22,11 @@ def objective_columns(objectives: Sequence[str]) -> list[str]:
     return [f"objective_{name}" for name in objectives]
 
 
-def trial_rows(trials, n_thresholds: int, objectives: Sequence[str]) -> list[dict]:
+def trial_rows(trials, dims: tuple, objectives: Sequence[str]) -> list[dict]:
+    """trials.csv rows: the number, each dimension's value (by name), the objectives, the statistics."""
     rows = []
     for t in trials:
-        p = params_of(t, n_thresholds)
-        row = {"number": t.number, "k0": p["k0"], "k1": p["k1"]}
-        row.update({f"z{i + 1}": z for i, z in enumerate(p["thresholds"])})
+        row = {"number": t.number, **trial_values(params_from(t.params, dims), dims)}
         row.update({c: float(v) for c, v in zip(objective_columns(objectives), t.values)})
         row.update({k: t.user_attrs.get(k) for k in STAT_KEYS})
         rows.append(row)
@@ -88,11 +87,12 @@ def redraw_pareto(directory: Path, log: Callable[[str], None] = print) -> Path:
     return directory / "pareto.png"
 
 
-def best_yaml(params: dict, head: Sequence[str]) -> str:
-    """best.yaml's text: comment lines ``head`` and the flat dotted keys of ``params``."""
+def best_yaml(params: dict, head: Sequence[str], section: str = "cadic") -> str:
+    """best.yaml's text: comment lines ``head`` and the flat dotted keys of ``params`` in
+    ``protocol.<section>``."""
     import yaml
 
-    body = yaml.safe_dump(overrides_of(params), sort_keys=False, default_flow_style=None)
+    body = yaml.safe_dump(overrides(section, params), sort_keys=False, default_flow_style=None)
     return "\n".join(head) + "\n" + body
 
 
@@ -100,15 +100,20 @@ def write_outputs(
     out: Path,
     study,
     sc,
-    n_thresholds: int,
+    dims: tuple,
     objectives: Sequence[str],
     protocol: str,
     meta: dict,
     log: Callable[[str], None],
 ) -> dict | None:
-    """trials.csv, pareto.csv, pareto.png, best.yaml, tune.json. Returns the chosen row (or None), with
-    ``rule``, ``pareto_rows`` and ``score`` (each Pareto row's normalised sum, by trial number)."""
+    """trials.csv, pareto.csv, pareto.png, best.yaml, tune.json for the study of ``protocol`` over the
+    search space ``dims``. Returns the chosen row (or None), with ``rule``, ``pareto_rows`` and
+    ``score`` (each Pareto row's normalised sum, by trial number)."""
     from optuna.trial import TrialState
+
+    from protocols import PROTOCOLS
+
+    section = PROTOCOLS.get(protocol).section
 
     trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
     meta = {**meta, "complete_trials": len(trials)}
@@ -116,7 +121,7 @@ def write_outputs(
         files.atomic_write(out / "tune.json", json.dumps(meta, indent=2))
         log("no finished trial yet: nothing to choose")
         return None
-    rows = trial_rows(trials, n_thresholds, objectives)
+    rows = trial_rows(trials, dims, objectives)
     cols = objective_columns(objectives)
     f = np.array([[r[c] for c in cols] for r in rows])
     mask = pareto_mask(f)
@@ -129,7 +134,7 @@ def write_outputs(
     files.atomic_write(out / "pareto.csv", csv_rows(pareto_rows, columns))
 
     chosen = rows[ci]
-    params = params_of(trials[ci], n_thresholds)
+    params = params_from(trials[ci].params, dims)
     head = [
         f"# netsim tune: study {meta['study']} ({meta['storage']}), {len(rows)} finished trials,",
         f"# protocol {protocol}, {meta['episodes']} episodes of seed {sc.seed}, objectives: {', '.join(objectives)}",
@@ -138,7 +143,7 @@ def write_outputs(
         f"mean log10 cost {chosen['mean_log10_cost']:.6g}, max log10 cost {chosen['max_log10_cost']:.6g}",
         f"# use: netsim run SCENARIO.yaml --set-file {out / 'best.yaml'}",
     ]
-    files.atomic_write(out / "best.yaml", best_yaml(params, head))
+    files.atomic_write(out / "best.yaml", best_yaml(params, head, section))
 
     numbers = np.array([r["number"] for r in rows])
     log_scale = tuple(objectives) == ("log_mean", "log_max")
@@ -172,15 +177,19 @@ def write_validation(
     chosen_train: dict,
     meta: dict,
     validation: dict,
+    dims: tuple | None = None,
+    section: str = "cadic",
 ) -> dict:
     """validation.csv, best.yaml (the pick on the validated objectives), best_train.yaml (the pick on the
     training episodes) and tune.json's ``validation``. ``rows``: the candidates' trials.csv rows;
     ``validated``: their statistics on the validation episodes (same order); ``validation``: its
-    settings (episodes, seed, candidates). Returns the validated pick's row."""
+    settings (episodes, seed, candidates); ``dims``: the search space (None: CADIC's, from the z columns),
+    its keys in ``protocol.<section>``. Returns the validated pick's row."""
+    names = {"number", *(d.name for d in dims)} if dims is not None else None
     cols = objective_columns(objectives)
     table = []
     for r, v in zip(rows, validated):
-        row = {k: r[k] for k in r if k in ("number", "k0", "k1") or k.startswith("z")}
+        row = {k: r[k] for k in r if (k in names if names else k in ("number", "k0", "k1") or k.startswith("z"))}
         row.update({f"train_{c}": r[c] for c in cols})
         row.update({f"validated_{c}": v[c] for c in cols})
         row.update({f"validated_{k}": v[k] for k in STAT_KEYS})
@@ -192,7 +201,7 @@ def write_validation(
         row["validated_pareto"], row["validated_chosen"] = bool(mask[i]), i == k
     files.atomic_write(out / "validation.csv", csv_rows(table, list(table[0])))
     pick = table[k]
-    params, train_params = _params_of_row(pick), _params_of_row(chosen_train)
+    params, train_params = _params_of_row(pick, dims), _params_of_row(chosen_train, dims)
     seed, E = validation["seed"], validation["episodes"]
     use = "# use: netsim run SCENARIO.yaml --set-file {}"
     files.atomic_write(
@@ -204,6 +213,7 @@ def write_validation(
                 f"# chosen trial {chosen_train['number']}: rule: {chosen_train['rule']}",
                 use.format(out / "best_train.yaml"),
             ],
+            section,
         ),
     )
     files.atomic_write(
@@ -217,6 +227,7 @@ def write_validation(
                 f"# the pick on the training episodes alone (trial {chosen_train['number']}) is in best_train.yaml",
                 use.format(out / "best.yaml"),
             ],
+            section,
         ),
     )
     info = json.loads((out / "tune.json").read_text())  # as write_outputs wrote it
@@ -225,7 +236,10 @@ def write_validation(
     return {**pick, "rule": rule, "rows": table}
 
 
-def _params_of_row(row: dict) -> dict:
-    """CADIC's parameters of a trials.csv or validation.csv row (k0, k1, z1, z2, ...)."""
+def _params_of_row(row: dict, dims: tuple | None = None) -> dict:
+    """The parameters (section field -> value) of a trials.csv or validation.csv row, for the search
+    space ``dims``; None: CADIC's (k0, k1, z1, z2, ...)."""
+    if dims is not None:
+        return params_from(row, dims)
     z = sorted((k for k in row if k[:1] == "z" and k[1:].isdigit()), key=lambda k: int(k[1:]))
     return {"k0": row["k0"], "k1": row["k1"], "thresholds": [row[k] for k in z]}

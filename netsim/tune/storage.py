@@ -51,16 +51,36 @@ def open_storage(url: str | None, out: Path):
 
 
 def setup_fingerprint(sc, episodes: int, protocol: str, objective: str) -> dict:
-    """What defines a study's objectives: the resolved scenario without the tuned keys and the
-    work-splitting ones, plus episodes, protocol and objective."""
+    """What defines a study's objectives: the resolved scenario without the tuned keys (the fields of
+    the protocol's search space in its section) and the work-splitting ones, plus episodes, protocol
+    and objective."""
+    from netsim.tune.space import protocol_space
+    from protocols import PROTOCOLS
+
     data = sc.model_dump(mode="json")
     for key in ("name", "episodes", "batch", "protocols", "trace"):
         data.pop(key, None)
-    cadic = dict(data["protocol"]["cadic"])
-    for key in ("k0", "k1", "thresholds"):
-        cadic.pop(key, None)
-    data["protocol"] = {**data["protocol"], "cadic": cadic}
+    section = PROTOCOLS.get(protocol).section
+    if section is not None and section in data["protocol"]:
+        kept = dict(data["protocol"][section])
+        for d in protocol_space(protocol, sc):
+            kept.pop(d.field, None)
+        data["protocol"] = {**data["protocol"], section: kept}
     return {"scenario": data, "episodes": int(episodes), "protocol": protocol, "objective": objective}
+
+
+def relevant_setup(setup: dict) -> dict:
+    """``setup`` without the parameter sections of protocols other than the tuned one (they cannot move
+    its objectives), so that registering a protocol does not refuse the studies made before it."""
+    from protocols import PROTOCOLS
+
+    name = str(setup.get("protocol", ""))
+    section = PROTOCOLS.get(name).section if name in PROTOCOLS else None
+    scen = dict(setup.get("scenario", {}))
+    proto = scen.get("protocol")
+    if isinstance(proto, dict):
+        scen["protocol"] = {k: v for k, v in proto.items() if k == section or not isinstance(v, dict)}
+    return {**setup, "scenario": scen}
 
 
 def _diff_keys(a, b, prefix="") -> list[str]:

@@ -1,0 +1,37 @@
+"""The section base of CADIC's deployable arms (``cadic_dchi``, ``pair_guard``; docs/MODEL.md §7.10-§7.11):
+CADIC's fields, with the thresholds taken from ``protocol.cadic`` unless given, so that a scenario that
+sets CADIC's L - 1 thresholds for another L needs nothing more for the arms."""
+
+from __future__ import annotations
+
+from pydantic import Field, field_validator
+
+from netsim.schema import increasing
+from protocols.cadic import CadicParams
+
+
+class CadicArmParams(CadicParams):
+    """CADIC's fields; ``thresholds`` None: protocol.cadic.thresholds (:func:`with_cadic_thresholds`)."""
+
+    thresholds: tuple[float, ...] | None = Field(  # type: ignore[assignment]
+        None,
+        description="increasing cost thresholds z_1 .. z_{L-1} of the sub-band count g_L (default: "
+        "protocol.cadic.thresholds)",
+    )
+
+    @field_validator("thresholds")
+    @classmethod
+    def _increasing(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        return None if v is None else increasing(v, "thresholds")
+
+    def check_scenario(self, scenario, where: str) -> None:
+        if self.thresholds is not None:
+            super().check_scenario(scenario, where)
+
+
+def with_cadic_thresholds(cfg: CadicArmParams, scenario) -> CadicArmParams:
+    """``cfg`` with protocol.cadic's thresholds where it gives none."""
+    if cfg.thresholds is not None:
+        return cfg
+    thr = tuple(float(z) for z in scenario.protocol.cadic.thresholds)
+    return cfg.model_copy(update={"thresholds": thr})
