@@ -31,10 +31,7 @@ from typing import Any
 
 import yaml
 
-from analysis.ablation import cost_rows, fmt_value, ranking_rows, render_costs, render_ranking, write_tables
-from netsim import config, files
-from netsim.argtypes import add_interval_args, protocol_list
-from netsim.argtypes import positive_int as _positive_int
+from netsim import files
 from netsim.errors import UserError
 
 __all__ = [
@@ -47,7 +44,7 @@ __all__ = [
     "components",
     "variants",
     "run",
-    "add_parser",
+    "print_tables",
 ]
 
 DEFAULT_EPISODES = 200
@@ -122,6 +119,8 @@ class Component:
 
     def describe(self, side: int = 1) -> str:
         """``key=value, ...`` with the values of A (side 0) or B (side 1)."""
+        from analysis.ablation import fmt_value
+
         return ", ".join(f"{k}={fmt_value(v[side])}" for k, v in self.changes.items())
 
 
@@ -177,6 +176,7 @@ def variants(
     """Baseline A, each component switched to B on its own, and all switched at once (omitted when
     there is only one component: it would repeat the single switch). Every variant scenario has A's
     seed, ``episodes`` episodes and the protocols (default A's)."""
+    from netsim import config
     from protocols import PROTOCOLS
 
     comps = components(a, b) if comps is None else list(comps)
@@ -247,6 +247,7 @@ def run(
 
     ``a``, ``b``: validated scenarios. ``log``: where the per-variant progress lines go (default
     stderr; None output when ``progress`` is False)."""
+    from analysis.ablation import cost_rows, ranking_rows, write_tables
     from netsim import runner
 
     comps = components(a, b)
@@ -289,6 +290,9 @@ def _write_manifest(out: Path, a, b, comps: Sequence[Component], vs: Sequence[Va
 
 
 def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> None:
+    """The tables of ``result`` on stdout (``fmt``: table, csv or markdown)."""
+    from analysis.ablation import fmt_value, render_costs, render_ranking
+
     if fmt == "table":
         print("\nComponents switched from A to B")
         for c in result.components:
@@ -307,75 +311,3 @@ def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> 
             print()
             print(render_ranking(result.ranking_rows, fmt, confidence))
     print(f"-> {result.out}/ablation.csv, ablation.md")
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line
-# ---------------------------------------------------------------------------------------------
-
-
-def _overrides(args) -> dict:
-    return config.command_line_overrides(args.set, args.set_file)
-
-
-def cmd_ablate(args) -> int:
-    overrides = _overrides(args)
-    a = config.load(args.scenario_a, overrides)
-    b = config.load(args.scenario_b, overrides)
-    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()] if args.protocols else None
-    out = Path(args.out or f"runs/ablate-{a.name}-vs-{b.name}")
-    result = run(
-        a,
-        b,
-        out,
-        episodes=args.episodes,
-        protocols=protocols,
-        workers=args.workers,
-        executor=args.executor,
-        progress=not args.quiet,
-        confidence=args.confidence,
-        n_resamples=args.resamples,
-    )
-    print_tables(result, args.format, args.confidence)
-    return 0
-
-
-def add_parser(sub, scenario_args=None) -> None:
-    """Register ``netsim ablate`` (two positional scenarios, so not ``scenario_args``)."""
-    sp = sub.add_parser(
-        "ablate",
-        help="switch the model components of A to B's one at a time and compare",
-        description="Compare two scenarios leaf by leaf, group the differing settings into "
-        "model components, and run A with each component switched to B's values "
-        "(one at a time, then all at once) on paired episodes.",
-    )
-    sp.add_argument("scenario_a", metavar="SCENARIO_A", help="baseline scenario YAML (e.g. scenarios/paper-n15.yaml)")
-    sp.add_argument("scenario_b", metavar="SCENARIO_B", help="target scenario YAML (e.g. scenarios/authors-n15.yaml)")
-    sp.add_argument(
-        "--episodes",
-        type=_positive_int,
-        default=DEFAULT_EPISODES,
-        help=f"paired episodes per variant (default {DEFAULT_EPISODES})",
-    )
-    sp.add_argument(
-        "--out", help="directory of the variant runs and tables (default runs/ablate-A-vs-B); re-running resumes"
-    )
-    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
-    sp.add_argument("--protocols", type=protocol_list, help="comma-separated protocol names (default: A's)")
-    sp.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        help="override a dotted key in both scenarios, e.g. --set frames=200 (repeatable)",
-    )
-    sp.add_argument(
-        "--set-file",
-        action="append",
-        metavar="YAML",
-        help="a flat mapping of dotted keys to values, applied to both scenarios",
-    )
-    sp.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
-    add_interval_args(sp)
-    sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
-    sp.set_defaults(fn=cmd_ablate)

@@ -61,14 +61,3 @@ def executor(text: str) -> str:
     if text == "local" or (text.split("://", 1)[0] in ("dask", "tcp") and text.split("://", 1)[-1] and "://" in text):
         return text
     raise argparse.ArgumentTypeError(f"{text!r}: use 'local' or dask://HOST:PORT")
-
-
-def add_interval_args(parser: argparse.ArgumentParser) -> None:
-    """``--confidence`` and ``--resamples`` of the verbs that report bootstrap intervals."""
-    parser.add_argument(
-        "--confidence",
-        type=open_unit_interval,
-        default=0.95,
-        help="confidence level of the bootstrap intervals (default 0.95)",
-    )
-    parser.add_argument("--resamples", type=positive_int, default=2000, help="bootstrap resamples (default 2000)")

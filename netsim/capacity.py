@@ -34,9 +34,6 @@ import numpy as np
 import yaml
 
 from netsim import config, files
-from netsim.argtypes import add_interval_args
-from netsim.argtypes import executor as _executor
-from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 
 __all__ = ["parse_range", "parse_ratio", "ProtocolSearch", "CapacityResult", "search", "PointRunner", "run"]
@@ -351,89 +348,3 @@ def run(
         files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc, "points": points}, sort_keys=False))
         cap.write(res, ratios)
     return res
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line
-# ---------------------------------------------------------------------------------------------
-
-
-def cmd_capacity(args) -> int:
-    from analysis import capacity as cap
-    from analysis.tables import render
-    from netsim.sweep import _overrides
-
-    grid = parse_range(args.n)
-    known = config.registered_protocols()
-    if not args.target:
-        raise UserError("--target: give at least one, e.g. --target 'failed<=0.001'")
-    targets = [cap.parse_target(t, known) for t in args.target]
-    data = config.load_mapping(args.scenario)
-    overrides = _overrides(args)
-    if overrides:
-        data = config.apply_overrides(data, overrides)
-    base = config.build(data, str(args.scenario))
-    protocols = list(base.protocols)
-    ratios = [parse_ratio(r, protocols) for r in args.ratio or []]
-    out = Path(args.out or f"runs/capacity-{base.name}")
-    res = run(
-        base,
-        grid,
-        targets,
-        out,
-        base_data=data,
-        protocols=protocols,
-        ratios=ratios,
-        workers=args.workers,
-        executor=args.executor,
-        progress=not args.quiet,
-        force=args.force,
-        confidence=args.confidence,
-        n_resamples=args.resamples,
-        stop_at_failure=args.stop_at_failure,
-    )
-    rows = cap.capacity_rows(res)
-    print(render(rows, ["protocol", "capacity", "status", "last_pass", "first_fail", "non_monotone"]), end="")
-    for a, b in ratios:
-        print(cap.ratio_line(rows, a, b))
-    for w in res.warnings:
-        print(w)
-    print(f"-> {out}/capacity.csv, capacity.md, points.csv, capacity.png")
-    return 0
-
-
-def add_parser(sub, scenario_args) -> None:
-    """Register ``netsim capacity`` (the scenario arguments of ``netsim run``, the range and the targets)."""
-    sp = sub.add_parser(
-        "capacity",
-        help="the largest N each protocol supports under targets (grid, then bisection; paired, resumable)",
-        description="For each protocol, the largest number of subnetworks N at which the upper end of every "
-        "target's interval meets it: run the grid --n LO:HI:STEP with every protocol, then bisect between the "
-        "last passing and the first failing N. Every N is a run directory OUT/n=N/ on the scenario's seed "
-        "(paired episodes); re-running the same command resumes. Writes capacity.csv, capacity.md, "
-        "points.csv, capacity.png and capacity.yaml.",
-    )
-    scenario_args(sp)
-    sp.add_argument("--n", required=True, metavar="LO:HI:STEP", help="grid of N, HI included, e.g. 10:40:5")
-    sp.add_argument(
-        "--target",
-        action="append",
-        metavar="METRIC<=BOUND",
-        help="METRIC (failed, p99, p999, median, mean) <= or < a number or K*PROTO (K times PROTO's estimate "
-        "at the same N), e.g. 'failed<=0.001', 'p999<=2*ideal' (repeatable: all must hold)",
-    )
-    sp.add_argument(
-        "--ratio", action="append", metavar="A/B", help="also print capacity(A)/capacity(B) and its bracket"
-    )
-    sp.add_argument(
-        "--stop-at-failure",
-        action="store_true",
-        help="in the grid, run a protocol no more above its first failing N (fewer runs; a protocol that "
-        "would pass again there is not seen)",
-    )
-    sp.add_argument("--out", help="directory of the point runs and tables (default runs/capacity-NAME)")
-    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
-    add_interval_args(sp)
-    sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
-    sp.set_defaults(fn=cmd_capacity)

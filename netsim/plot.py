@@ -106,24 +106,3 @@ def after_run(directory: Path) -> None:
         run_figures.write_figures(load_runs([directory]), directory / FIGURES_DIR, _warn)
     except Exception as exc:
         _warn(f"warning: figures not written ({type(exc).__name__}: {' '.join(str(exc).split())})")
-
-
-def cmd_plot(args) -> int:
-    paths = draw([Path(d) for d in args.runs], Path(args.out) if args.out else None)
-    if paths:
-        print(f"{len(paths)} figures -> {paths[0].parent}")
-    return 0
-
-
-def add_parser(sub, scenario_args) -> None:
-    sp = sub.add_parser(
-        "plot",
-        help="draw the figures of finished runs, or overlay several (two scenarios, a sweep's points)",
-        description="Draw cost_ccdf.png, failures.png, per.png and overhead.png from the files of finished runs. "
-        "One RUN: its figures (default --out RUN/figures). A netsim sweep directory: its points overlaid "
-        f"(default --out SWEEP/figures). Several: overlaid, labelled by directory name (default --out {COMPARE_DIR} "
-        "in the current directory).",
-    )
-    sp.add_argument("runs", nargs="+", metavar="RUN", help="run directory (or a netsim sweep directory)")
-    sp.add_argument("--out", help=f"output directory (default: RUN/figures, SWEEP/figures or ./{COMPARE_DIR})")
-    sp.set_defaults(fn=cmd_plot)

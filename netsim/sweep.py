@@ -30,12 +30,9 @@ from typing import Any
 import yaml
 
 from netsim import config, files
-from netsim.argtypes import add_interval_args
-from netsim.argtypes import executor as _executor
-from netsim.argtypes import positive_int as _positive_int
 from netsim.errors import UserError
 
-__all__ = ["RESERVED", "Point", "SweepResult", "parse_grid", "points", "label", "run", "add_parser"]
+__all__ = ["RESERVED", "Point", "SweepResult", "parse_grid", "points", "label", "run"]
 
 # Top-level keys a grid may not sweep: the sweep sets them itself (name, episodes via --episodes,
 # protocols via --protocols), or sweeping them would break the pairing of episodes (seed).
@@ -300,72 +297,3 @@ def run(
         result = SweepResult(out, base.name, grid, pts, protos, rows)
         tables.write(result, confidence)
     return result
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line
-# ---------------------------------------------------------------------------------------------
-
-
-def _overrides(args) -> dict:
-    out = config.command_line_overrides(args.set, args.set_file)
-    for flag in ("episodes", "seed", "batch"):
-        if getattr(args, flag, None) is not None:
-            out[flag] = getattr(args, flag)
-    if getattr(args, "protocols", None) is not None:
-        out["protocols"] = args.protocols.split(",")
-    return out
-
-
-def cmd_sweep(args) -> int:
-    from analysis import sweep as tables
-
-    grid = parse_grid(args.grid or [])
-    data = config.load_mapping(args.scenario)
-    overrides = _overrides(args)
-    if overrides:
-        data = config.apply_overrides(data, overrides)
-    base = config.build(data, str(args.scenario))
-    out = Path(args.out or f"runs/sweep-{base.name}")
-    result = run(
-        base,
-        grid,
-        out,
-        base_data=data,
-        workers=args.workers,
-        executor=args.executor,
-        progress=not args.quiet,
-        force=args.force,
-        confidence=args.confidence,
-        n_resamples=args.resamples,
-    )
-    print(tables.render(result.rows, list(result.grid), "table", args.confidence))
-    print(f"-> {result.out}/sweep.csv, sweep.md, sweep.png")
-    return 0
-
-
-def add_parser(sub, scenario_args) -> None:
-    """Register ``netsim sweep`` (the scenario arguments of ``netsim run``, plus the grid)."""
-    sp = sub.add_parser(
-        "sweep",
-        help="run a grid of overrides into one directory (paired episodes, resumable) and tabulate it",
-        description="Run the scenario at every point of the grid (the Cartesian product of the --grid "
-        "keys' values) into OUT/<point>/, each with the scenario's seed (paired episodes); write "
-        "sweep.csv, sweep.md, sweep.yaml and sweep.png. Re-running the same command resumes.",
-    )
-    scenario_args(sp)
-    sp.add_argument(
-        "--grid",
-        action="append",
-        metavar="KEY=V1,V2,...",
-        help="a dotted scenario key and its values, read as YAML like --set, e.g. "
-        "--grid protocol.sisa.period_frames=5,10,20 (repeatable: the grid is the product)",
-    )
-    sp.add_argument(
-        "--out", help="directory of the point runs and tables (default runs/sweep-NAME); re-running resumes"
-    )
-    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument("--executor", type=_executor, default="local", help="'local' (default) or dask://HOST:PORT")
-    add_interval_args(sp)
-    sp.add_argument("--quiet", action="store_true", help="no progress lines or bars")
-    sp.set_defaults(fn=cmd_sweep)

@@ -315,6 +315,55 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"netsim {md.version('netsim')}"
 
 
+def test_every_verb_is_one_module_of_the_command_table():
+    """netsim/commands/VERB.py for every verb, each in COMMANDS, each parser running its module's run."""
+    import argparse
+
+    from netsim import commands
+    from netsim.cli import build_parser
+
+    files = {p.stem for p in Path(commands.__file__).parent.glob("*.py")} - {"__init__", "common"}
+    assert files == set(commands.COMMANDS)
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(sub.choices) == list(commands.COMMANDS)
+    for verb, parser in sub.choices.items():
+        module = commands.COMMANDS[verb]
+        assert module.__name__ == f"netsim.commands.{verb}"
+        assert parser.get_default("fn") is module.run and module.HELP
+
+
+def test_a_missing_verb_module_is_an_error_not_a_missing_verb():
+    code = "import sys; sys.modules['netsim.commands.sweep'] = None; import netsim.cli"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode != 0 and "ModuleNotFoundError" in r.stderr and "netsim.commands.sweep" in r.stderr
+
+
+HEAVY = ("numpy", "scipy", "matplotlib", "optuna", "pyarrow", "control", "pandas", "pydantic", "simpy", "dask")
+
+
+def test_help_imports_nothing_heavy_and_takes_under_a_second_of_cpu():
+    """`netsim --help` and every `netsim VERB --help` load none of the simulator's dependencies."""
+    import resource
+
+    from netsim import commands
+
+    code = (
+        "import contextlib, io, sys\n"
+        "from netsim.cli import main\n"
+        f"for argv in [['--help'], *[[verb, '--help'] for verb in {list(commands.COMMANDS)!r}]]:\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        "        main(argv)\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]", r.stdout
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r = subprocess.run([sys.executable, "-m", "netsim.cli", "--help"], capture_output=True, text=True, check=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    assert "VERB" in r.stdout and cpu < 1.0, cpu
+
+
 SCHEMA_CASES = {  # validated by the schema (helper A's part of issue #12)
     "unknown mobility": ("deployment: {mobility: levy}\n", "deployment.mobility", "rrwp"),
     "unknown fading": ("channel: {fading: foo}\n", "channel.fading", "rayleigh_ar1"),

@@ -40,12 +40,11 @@ Layout of ``--out DIR`` (every step has its own subdirectory; a finished step ho
 
 Modules: :mod:`~netsim.reproduce.steps` (the generic resumable step runner),
 :mod:`~netsim.reproduce.plan` (the paper's plan: the sizes and the steps),
-:mod:`~netsim.reproduce.report` (report.md) and :mod:`~netsim.reproduce.command` (the command).
+:mod:`~netsim.reproduce.report` (report.md); the command's arguments are in :mod:`netsim.commands.reproduce`.
 """
 
 from __future__ import annotations
 
-from netsim.reproduce.command import DESCRIPTION, _default_scenarios, add_parser, cmd_reproduce, describe
 from netsim.reproduce.plan import (
     DENSITIES,
     FULL,
@@ -59,6 +58,7 @@ from netsim.reproduce.plan import (
     VARIANTS,
     Reproduction,
     Sizes,
+    _default_scenarios,
     paper_protocols,
     variants_file,
 )
@@ -66,11 +66,7 @@ from netsim.reproduce.report import ITEM_DIRS, write_report
 from netsim.reproduce.steps import CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner, now
 
 __all__ = [
-    "DESCRIPTION",
     "_default_scenarios",
-    "add_parser",
-    "cmd_reproduce",
-    "describe",
     "DENSITIES",
     "FULL",
     "MAX_BATCH",

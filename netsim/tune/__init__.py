@@ -64,55 +64,38 @@ and names no rule for a front without such a trial)
 Modules: :mod:`~netsim.tune.space` (the search space), :mod:`~netsim.tune.lanes` (evaluating
 trials), :mod:`~netsim.tune.pareto` (the Pareto set and the choice rule),
 :mod:`~netsim.tune.storage` (study storage, setup fingerprint, sampler), :mod:`~netsim.tune.outputs`
-(the files of DIR) and :mod:`~netsim.tune.command` (``netsim tune``).
+(the files of DIR), :mod:`~netsim.tune.objectives` (what can be minimised) and :mod:`~netsim.tune.command`
+(the study loop of ``netsim tune``; its arguments: :mod:`netsim.commands.tune`). The names below are
+imported from their modules on first use, so that ``import netsim.tune.objectives`` stays light.
 """
 
 from __future__ import annotations
 
-from netsim.tune.command import DESCRIPTION, EPILOG, PROTOCOL_CHOICES, STARTUP_BATCH, add_parser, cmd_tune
-from netsim.tune.lanes import (
-    MAX_LANES_PER_TASK,
-    STAT_KEYS,
-    Evaluator,
-    episode_chunks,
-    evaluate_chunk,
-    objective_values,
-    trial_statistics,
-)
-from netsim.tune.outputs import trial_rows, write_outputs
-from netsim.tune.pareto import choose, pareto_mask
-from netsim.tune.space import K0_RANGE, K1_HIGH, open_low, overrides_of, params_of, suggest_params, threshold_high
-from netsim.tune.storage import OWNER_ATTR, SETUP_ATTR, fail_stale_trials, make_sampler, open_storage, setup_fingerprint
+import importlib
+from typing import Any
 
-__all__ = [
-    "DESCRIPTION",
-    "EPILOG",
-    "PROTOCOL_CHOICES",
-    "STARTUP_BATCH",
-    "add_parser",
-    "cmd_tune",
-    "MAX_LANES_PER_TASK",
-    "STAT_KEYS",
-    "Evaluator",
-    "episode_chunks",
-    "evaluate_chunk",
-    "objective_values",
-    "trial_statistics",
-    "trial_rows",
-    "write_outputs",
-    "choose",
-    "pareto_mask",
-    "K0_RANGE",
-    "K1_HIGH",
-    "open_low",
-    "overrides_of",
-    "params_of",
-    "suggest_params",
-    "threshold_high",
-    "OWNER_ATTR",
-    "SETUP_ATTR",
-    "fail_stale_trials",
-    "make_sampler",
-    "open_storage",
-    "setup_fingerprint",
-]
+# module of this package -> the names it exports here
+_EXPORTS = {
+    "command": ("PROTOCOL_CHOICES", "STARTUP_BATCH", "cmd_tune"),
+    "lanes": (
+        "MAX_LANES_PER_TASK",
+        "Evaluator",
+        "episode_chunks",
+        "evaluate_chunk",
+        "objective_values",
+        "trial_statistics",
+    ),
+    "objectives": ("OBJECTIVES", "STAT_KEYS"),
+    "outputs": ("trial_rows", "write_outputs"),
+    "pareto": ("choose", "pareto_mask"),
+    "space": ("K0_RANGE", "K1_HIGH", "open_low", "overrides_of", "params_of", "suggest_params", "threshold_high"),
+    "storage": ("OWNER_ATTR", "SETUP_ATTR", "fail_stale_trials", "make_sampler", "open_storage", "setup_fingerprint"),
+}
+_HOME = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = list(_HOME)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)

@@ -12,18 +12,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from netsim import config, plugins
+from netsim.tune.objectives import OBJECTIVES
 from netsim.tune.space import overrides_of
 
-STAT_KEYS = ("mean_cost", "max_cost", "mean_log10_cost", "max_log10_cost", "failed_fraction", "p99_cost")
-# objective name (``--objectives``) -> the trial statistic it minimises
-OBJECTIVES = {
-    "mean": "mean_cost",
-    "max": "max_cost",
-    "failed": "failed_fraction",
-    "p99": "p99_cost",
-    "log_mean": "mean_log10_cost",
-    "log_max": "max_log10_cost",
-}
 MAX_LANES_PER_TASK = 1024  # trials x episodes of one worker task (memory ~ 1 MB per lane at N = 15)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from analysis.tables import csv_rows
 from netsim import files
-from netsim.tune.lanes import STAT_KEYS
+from netsim.tune.objectives import STAT_KEYS
 from netsim.tune.pareto import choose, pareto_mask
 from netsim.tune.space import overrides_of, params_of
 from netsim.tune.storage import _one_line

@@ -1,15 +1,17 @@
-"""``netsim reproduce``: the command line."""
+"""``netsim reproduce``: every result of the paper's Main Results section (netsim/reproduce/)."""
 
 from __future__ import annotations
 
 import argparse
+import textwrap
 import time
 from pathlib import Path
 
-from netsim.argtypes import positive_int as _positive_int
-from netsim.reproduce.plan import FULL, QUICK, SIZES, Reproduction, Sizes
-from netsim.reproduce.report import write_report
+from netsim.argtypes import positive_int
+from netsim.reproduce.plan import FULL, QUICK, SIZES, Sizes
 
+HELP = "run and render every result of the paper's Main Results section"
+FORMATTER = argparse.RawDescriptionHelpFormatter
 DESCRIPTION = """\
 Run and render every result of the paper's Main Results section from scratch: the plants' response
 to the inter-arrival time, the cost and BLER CCDFs at N = 15 (both profiles, plus CADIC re-tuned),
@@ -33,8 +35,6 @@ def describe(s: Sizes) -> str:
 
 
 def _epilog() -> str:
-    import textwrap
-
     def block(flag: str, s: Sizes, extra: str) -> str:
         return textwrap.fill(
             describe(s) + extra,
@@ -55,15 +55,11 @@ def _epilog() -> str:
     )
 
 
-def add_parser(sub, scenario_args=None) -> None:
-    sp = sub.add_parser(
-        "reproduce",
-        help="run and render every result of the paper's Main Results section",
-        description=DESCRIPTION,
-        epilog=_epilog(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    g = sp.add_mutually_exclusive_group()
+EPILOG = _epilog()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_mutually_exclusive_group()
     g.add_argument(
         "--quick",
         dest="sizes",
@@ -73,26 +69,24 @@ def add_parser(sub, scenario_args=None) -> None:
     )
     g.add_argument("--full", dest="sizes", action="store_const", const="full", help="the paper's sizes")
     g.add_argument("--sizes", dest="sizes", choices=sorted(SIZES), help=argparse.SUPPRESS)
-    sp.add_argument(
+    parser.add_argument(
         "--out",
         metavar="DIR",
         help="output directory (default runs/reproduce-quick or runs/reproduce-full); re-running resumes",
     )
-    sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
-    sp.add_argument(
+    parser.add_argument("--workers", type=positive_int, help="local worker processes (default: all cores)")
+    parser.add_argument(
         "--scenarios",
         metavar="DIR",
         help="directory of the paper-n*.yaml and authors-n*.yaml scenarios (default: the repository's scenarios/)",
     )
-    sp.set_defaults(fn=cmd_reproduce, sizes=None)
+    parser.set_defaults(sizes=None)
 
 
-def _default_scenarios() -> Path:
-    here = Path(__file__).resolve().parents[2] / "scenarios"
-    return here if here.is_dir() else Path("scenarios")
+def run(args: argparse.Namespace) -> int:
+    from netsim.reproduce.plan import Reproduction, _default_scenarios
+    from netsim.reproduce.report import write_report
 
-
-def cmd_reproduce(args) -> int:
     sizes = SIZES[args.sizes or "quick"]
     out = Path(args.out or f"runs/reproduce-{sizes.name}")
     scenarios = Path(args.scenarios) if args.scenarios else _default_scenarios()

@@ -1,0 +1,74 @@
+"""``netsim run SCENARIO``: run a scenario into its run directory, print its tables, draw its figures."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+from netsim.argtypes import executor, positive_int
+from netsim.commands.common import add_scenario_arguments, load_scenario
+
+HELP = "run a scenario and print the comparison tables"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    parser.add_argument("--out", help="run directory (default runs/NAME); an existing partial run is resumed")
+    parser.add_argument("--workers", type=positive_int, help="local worker processes (default: all cores)")
+    parser.add_argument("--executor", type=executor, default="local", help="'local' (default) or dask://HOST:PORT")
+    parser.add_argument("--trace", action="store_true", help="also write per-event rows of the trace lanes")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--export-gains",
+        metavar="DIR",
+        help="also write the run's UL and DL gains there (replay them with channel.source: tensor)",
+    )
+    parser.add_argument(
+        "--no-figures", action="store_true", help="do not draw RUN/figures/ (netsim plot draws them later)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from netsim import runner
+    from netsim.report import print_report, write_summaries
+
+    sc = load_scenario(args)
+    out = Path(args.out or f"runs/{sc.name}")
+    existed = out.exists()
+    try:
+        info = runner.run(
+            sc,
+            out,
+            workers=args.workers,
+            executor=args.executor,
+            trace=args.trace,
+            progress=not args.quiet,
+            export_gains=args.export_gains,
+        )
+    except Exception:
+        _remove_if_empty_run(out, existed)
+        raise
+    print(
+        f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
+    )
+    write_summaries(out)
+    print_report(out, "table")
+    if not args.no_figures:
+        from netsim import plot
+
+        plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
+    return 0
+
+
+def _remove_if_empty_run(out: Path, existed: bool) -> None:
+    """Remove a run directory this invocation made if it holds no finished batch (nothing left
+    behind by a run that failed before its first batch was committed)."""
+    from netsim import runner
+
+    if existed or not out.is_dir():
+        return
+    parts = out / runner.PARTS
+    if parts.is_dir() and any(".tmp" not in p.name for p in parts.iterdir()):
+        return
+    shutil.rmtree(out, ignore_errors=True)

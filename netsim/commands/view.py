@@ -1,0 +1,20 @@
+"""``netsim view RUN``: RUN/report.html, one self-contained page of a run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "write RUN/report.html: one self-contained page of a run"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dir", help="run directory")
+    parser.add_argument("--out", help="page file (default RUN/report.html)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from netsim import view
+
+    print(view.write_page(Path(args.dir), args.out))
+    return 0
