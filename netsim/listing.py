@@ -153,10 +153,10 @@ ROWS = {"protocols": protocol_rows, "models": model_rows, "kinds": kind_rows, "k
 
 
 def render(what: str, fmt: str = "table") -> str:
-    """The rows of ``what`` as an aligned table, CSV or JSON lines."""
+    """The rows of ``what`` as an aligned table, CSV or one JSON document (an array of row objects)."""
     rows = ROWS[what]()
     if fmt == "json":
-        return "".join(json.dumps(r) + "\n" for r in rows)
+        return json.dumps(rows, indent=1) + "\n"
     cells = [{k: v if isinstance(v, str) else json.dumps(v) for k, v in r.items()} for r in rows]
     if fmt == "csv":
         buf = io.StringIO()

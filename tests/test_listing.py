@@ -12,7 +12,9 @@ from netsim.cli import main
 def _json_rows(what: str, capsys) -> list[dict]:
     capsys.readouterr()
     assert main(["list", what, "--format", "json"]) == 0
-    return [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    rows = json.loads(capsys.readouterr().out)  # one document
+    assert isinstance(rows, list) and all(isinstance(r, dict) for r in rows)
+    return rows
 
 
 def test_protocols_are_the_registry(capsys):
@@ -85,6 +87,19 @@ def test_keys_read_units_and_descriptions_from_the_fields():
         {"key": "inner.speed", "default": 3.0, "unit": "m/s", "description": "AP speed"},
         {"key": "n", "default": 2, "unit": "", "description": ""},
     ]
+
+
+@pytest.mark.parametrize("what", ["protocols", "models", "kinds", "keys"])
+def test_json_is_one_document_of_the_csv_rows(what, capsys):
+    """``--format json`` is one JSON array (not one object per line) with the rows and columns of the CSV."""
+    import csv
+    import io
+
+    assert main(["list", what, "--format", "csv"]) == 0
+    table = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    rows = _json_rows(what, capsys)
+    assert len(rows) == len(table) > 1 and [list(r) for r in rows] == [list(t) for t in table]
+    assert [{k: v if isinstance(v, str) else json.dumps(v) for k, v in r.items()} for r in rows] == table
 
 
 @pytest.mark.parametrize("what", ["protocols", "models", "kinds", "keys"])
