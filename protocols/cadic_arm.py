@@ -21,7 +21,7 @@ class CadicArmParams(CadicParams):
 
     @field_validator("thresholds")
     @classmethod
-    def _increasing(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+    def _increasing(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:  # type: ignore[override]
         return None if v is None else increasing(v, "thresholds")
 
     def check_scenario(self, scenario, where: str) -> None:

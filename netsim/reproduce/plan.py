@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from netsim import files, results
+from netsim import files
 from netsim.errors import UserError
 from netsim.reproduce.steps import Step, StepRunner
 
@@ -53,6 +53,12 @@ def variants_file() -> Path:
     import analysis
 
     return Path(analysis.__file__).resolve().parent / "cadic_variants.py"
+
+
+def _default_scenarios() -> Path:
+    """The repository's scenarios/ (or ./scenarios outside a checkout)."""
+    here = Path(__file__).resolve().parents[2] / "scenarios"
+    return here if here.is_dir() else Path("scenarios")
 
 
 @dataclass(frozen=True)
@@ -455,6 +461,7 @@ class Reproduction(StepRunner):
 
     def step_item3(self) -> None:
         from analysis import paper
+        from netsim import results  # pyarrow: not at import (netsim --help stays light)
 
         sc = results.read_scenario(self.out / "runs/trace-cadic")
         c = sc["protocol"]["cadic"]

@@ -10,7 +10,7 @@ import shlex
 import subprocess
 from pathlib import Path
 
-from netsim import files, results
+from netsim import files
 from netsim.reproduce.plan import Reproduction
 from netsim.reproduce.steps import STATE_FILE, now
 
@@ -52,6 +52,7 @@ def _versions() -> dict:
 
 def _scenario_rows(out: Path) -> list[dict]:
     """One row per run and tuning directory under ``out``: what was simulated."""
+    from netsim import results  # pyarrow: not at import (netsim --help stays light)
 
     rows = []
     for run_json in sorted(out.rglob(results.RUN_JSON)):
