@@ -6,8 +6,8 @@ Read only from run directories (``plants.parquet``, ``costs.parquet``, ``run.jso
 - ``cost_ccdf.png``: CCDF P(X >= x) of the finite-horizon cost per protocol on log axes, Ideal as the
   reference (black, dashed). Several runs: one panel per protocol, one curve per run, with the Ideal
   of each run dashed in its colour.
-- ``failures.png``: the share of plants that failed, per protocol, with its 95% episode-cluster
-  bootstrap interval (:func:`failure_rows`).
+- ``failures.png``: the share of plants that failed, per protocol, with the 95% interval of the
+  tables (:func:`failure_rows`; an upper bound above 0 when nothing failed).
 - ``per.png``: the pooled UL and DL packet error rates per protocol (failures / attempts).
 - ``overhead.png``: signalling messages, signalling bits and sensing operations per episode, and,
   when a run used a non-ideal signalling transport (docs/MODEL.md §8.1), the delivered and lost
@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 from matplotlib import colormaps
 
-from analysis import plots, protocol_info, stats, tables
+from analysis import plots, protocol_info, stats, tables, tails
 from analysis.overhead import overhead_rows
 
 FIGURES = ("cost_ccdf.png", "failures.png", "per.png", "overhead.png")
@@ -92,25 +92,20 @@ def non_ideal_transport(scenario: Mapping) -> bool:
 
 def failure_rows(run: Run, n_resamples: int = FAILURE_RESAMPLES, seed: int = 0) -> list[dict]:
     """Per protocol: ``protocol``, ``failed_frac`` (share of plants that failed) and ``lo``/``hi``,
-    its 95% percentile-bootstrap interval resampling whole episodes (NaN with one episode).
-
-    Every episode has N plants, so the mean of a resample of episodes is the mean of their
-    per-episode failure fractions: :func:`analysis.stats.bootstrap_ci` of those (E values) gives
-    the interval of the cluster bootstrap over the plants (``groups=episode``) exactly, at the cost
-    of E values instead of E x N."""
+    the 95% interval the tables give (:func:`analysis.tails.failure_fraction`: an episode-cluster
+    bootstrap widened to the Clopper-Pearson bound on failing episodes, so that it has an upper
+    bound above 0 when nothing failed)."""
     rows = []
     proto = np.asarray(run.plants["protocol"])
     for p in run.protocols:
         m = proto == p
-        ep = np.asarray(run.plants["episode"])[m]
-        failed = np.asarray(run.plants["failed"], dtype=float)[m]
-        eps, inverse = np.unique(ep, return_inverse=True)
-        per_episode = np.bincount(inverse, weights=failed) / np.bincount(inverse)
-        est = float(failed.mean()) if failed.size else math.nan
-        lo = hi = math.nan
-        if eps.size >= 2:
-            _, lo, hi = stats.bootstrap_ci(per_episode, np.mean, n_resamples=n_resamples, seed=seed)
-        rows.append({"protocol": p, "failed_frac": est, "lo": lo, "hi": hi})
+        ff = tails.failure_fraction(
+            np.asarray(run.plants["failed"], dtype=bool)[m],
+            np.asarray(run.plants["episode"])[m],
+            n_resamples=n_resamples,
+            seed=seed,
+        )
+        rows.append({"protocol": p, "failed_frac": ff.frac, "lo": ff.lo, "hi": ff.hi})
     return rows
 
 
@@ -206,7 +201,8 @@ def cost_ccdf(runs: Sequence[Run], path) -> Path:
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color=c, linewidth=1.6, label=r.label) for r, c in zip(runs, colours)]
-    handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9, label="Ideal of the same run"))
+    if any("ideal" in c for c in costs) and names != ["ideal"]:  # only what is drawn
+        handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9, label="Ideal of the same run"))
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
     fig.suptitle(f"CCDF of the finite-horizon cost, {_title(runs)}", fontsize=11)
     return plots.save(fig, path)
@@ -288,9 +284,21 @@ def failures(runs: Sequence[Run], path, n_resamples: int = FAILURE_RESAMPLES) ->
     tops = [x for v, e in zip(values, err) for x in np.concatenate([v, v + e[1]]) if np.isfinite(x)]
     ax.set_ylim(0, max(1.0, 1.2 * max(tops, default=0.0)))
     ax.set_ylabel("Failed plants (%)")
-    ax.set_title(f"Failure fraction with 95% episode-bootstrap intervals, {_title(runs)}", fontsize=10)
     _run_legend(fig, runs)
+    _fitted_title(ax, f"Failed plants with the 95% intervals of the tables, {_title(runs)}", fontsize=10)
     return plots.save(fig, path)
+
+
+def _fitted_title(ax, text: str, fontsize: float) -> None:
+    """``text`` as the title of ``ax``, wrapped onto more lines when it is wider than the axes (the
+    figure is drawn once to measure both after the constrained layout)."""
+    import textwrap
+
+    ax.set_title(text, fontsize=fontsize)
+    ax.figure.canvas.draw()
+    width, room = ax.title.get_window_extent().width, ax.get_window_extent().width
+    if width > room:
+        ax.set_title(textwrap.fill(text, max(20, int(len(text) * room / width * 0.95))), fontsize=fontsize)
 
 
 def per(runs: Sequence[Run], path) -> Path:

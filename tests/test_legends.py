@@ -5,7 +5,8 @@ replaced to draw (``fig.canvas.draw()``) and keep the figure. Every legend's bou
 coordinates) must lie inside the figure and must not overlap: for a CCDF, the curve's points (step
 vertices, and points along each step) with CCDF between 1e-1 and 1e-3 (the 90-99.9% band); for bars,
 the bar rectangles; for the Pareto plot, the front's points and the chosen trial; for item 6, every
-measured and formula point."""
+measured and formula point; for the sweep and density figures, every point and error bar. No legend
+covers a title, and every title lies inside the figure (issue #27 item 6)."""
 
 from __future__ import annotations
 
@@ -90,12 +91,28 @@ def bar_boxes(ax) -> list[Bbox]:
     return boxes
 
 
+def title_boxes(fig: Figure) -> list[Bbox]:
+    """Display boxes of the titles of ``fig`` (its suptitle and the titles of its visible axes; drawn)."""
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for ax in fig.axes:
+        if ax.get_visible():
+            texts += [t for t in (ax.title, ax._left_title, ax._right_title) if t.get_text()]
+    return [t.get_window_extent() for t in texts if t.get_text()]
+
+
 def assert_clear(fig: Figure, points: np.ndarray | None = None, boxes: list[Bbox] | None = None) -> None:
-    """Every legend of ``fig`` inside the figure, covering none of ``points`` and no box of ``boxes``."""
+    """Every legend of ``fig`` inside the figure, covering none of ``points``, no box of ``boxes`` and
+    no title; every title inside the figure."""
     legends = legend_boxes(fig)
     assert legends, "the figure has no legend"
     frame = fig.bbox
+    titles = title_boxes(fig)
+    for t in titles:
+        assert t.x0 >= frame.x0 - 1 and t.x1 <= frame.x1 + 1, f"a title {t} leaves the figure {frame}"
+        assert t.y0 >= frame.y0 - 1 and t.y1 <= frame.y1 + 1, f"a title {t} leaves the figure {frame}"
     for leg in legends:
+        for t in titles:
+            assert not leg.overlaps(t), f"the legend {leg} covers the title {t}"
         assert leg.x0 >= frame.x0 - 1 and leg.x1 <= frame.x1 + 1, f"legend {leg} leaves the figure {frame}"
         assert leg.y0 >= frame.y0 - 1 and leg.y1 <= frame.y1 + 1, f"legend {leg} leaves the figure {frame}"
         if points is not None and len(points):
@@ -280,11 +297,49 @@ def test_run_cost_ccdf_legend_leaves_the_tail_band_free(captured, tmp_path: Path
     assert_clear(overlay, points=np.concatenate([ccdf_band_points(ax) for ax in panels]))
 
 
-@pytest.mark.parametrize("name", ["failures", "per", "overhead"])
-def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name):
+def without(run, protocol: str):
+    """``run`` without the plants and costs of ``protocol``."""
+    for table in (run.plants, run.costs):
+        keep = np.asarray(table["protocol"]) != protocol
+        for k in table:
+            table[k] = table[k][keep]
+    run.protocols = [p for p in run.protocols if p != protocol]
+    run.info["protocols"] = list(run.protocols)
+    return run
+
+
+SWEEP_LABELS = ("deployment.n_subnets=4", "deployment.n_subnets=6")  # as netsim plot SWEEP labels points
+
+
+def legend_texts(fig: Figure) -> list[str]:
+    legends = [ax.get_legend() for ax in fig.axes] + list(fig.legends)
+    return [t.get_text() for leg in legends if leg is not None for t in leg.get_texts()]
+
+
+@pytest.mark.parametrize("ideal", [True, False])
+def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_drawn(captured, tmp_path, ideal):
     from analysis import run_figures
 
-    runs = [synthetic_run("a", 1, transport="backhaul"), synthetic_run("b", 2)]
+    runs = [synthetic_run(label, seed) for seed, label in enumerate(SWEEP_LABELS, 1)]
+    if not ideal:
+        runs = [without(r, "ideal") for r in runs]
+    run_figures.cost_ccdf(runs, tmp_path / "overlay.png")
+    (fig,) = captured
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert_clear(fig, points=np.concatenate([ccdf_band_points(ax) for ax in panels]))
+    data = [ln for ax in panels for ln in ax.get_lines() if ln.get_transform() is ax.transData]
+    dashed = [ln for ln in data if ln.get_linestyle() == "--" and len(ln.get_xdata())]
+    texts = legend_texts(fig)
+    assert list(SWEEP_LABELS) == texts[: len(SWEEP_LABELS)]
+    assert any("Ideal" in t for t in texts) == ideal == bool(dashed), texts
+
+
+@pytest.mark.parametrize("labels", [("a", "b"), SWEEP_LABELS])
+@pytest.mark.parametrize("name", ["failures", "per", "overhead"])
+def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name, labels):
+    from analysis import run_figures
+
+    runs = [synthetic_run(labels[0], 1, transport="backhaul"), synthetic_run(labels[1], 2)]
     getattr(run_figures, name)(runs, tmp_path / f"{name}.png")
     (fig,) = captured
     boxes = [b for ax in fig.axes if ax.get_visible() for b in bar_boxes(ax)]

@@ -121,22 +121,37 @@ def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
     assert not (half / "figures").exists()
 
 
-def test_failure_intervals_are_the_tables_episode_cluster_bootstrap(runs):
+@pytest.mark.parametrize("p_fail", [0.3, 0.0])
+def test_failure_intervals_are_the_tables_and_drawn_also_when_nothing_failed(runs, tmp_path, monkeypatch, p_fail):
+    from analysis import tables
+
     run = run_figures.load(runs[0])
     rng = np.random.default_rng(0)
     episodes = np.repeat(np.arange(12), 3)
     run.plants = {
         "protocol": np.array(["ideal"] * 36),
         "episode": episodes,
-        "failed": rng.random(36) < 0.3,
+        "failed": rng.random(36) < p_fail,
+        "cost": rng.random(36),
+        **{k: np.ones(36, int) for k in ("ul_failures", "ul_attempts", "dl_failures", "dl_attempts", "tx_frames")},
     }
     run.protocols = ["ideal"]
     (row,) = run_figures.failure_rows(run, n_resamples=500)
+    (table,) = tables.control_table(run.plants, n_resamples=500)  # what report, summary.md and view show
     failed = run.plants["failed"].astype(float)
-    est, lo, hi = stats.bootstrap_ci(failed, np.mean, n_resamples=500, groups=episodes)
-    assert row["failed_frac"] == pytest.approx(failed.mean()) == pytest.approx(est)
-    assert (row["lo"], row["hi"]) == pytest.approx((lo, hi))
-    assert lo < est < hi
+    assert row["failed_frac"] == pytest.approx(failed.mean()) == pytest.approx(table["failed_frac"])
+    assert (row["lo"], row["hi"]) == pytest.approx((table["failed_lo"], table["failed_hi"]))
+    assert row["lo"] <= row["failed_frac"] < row["hi"]
+    if p_fail:  # the tables' interval is the cluster bootstrap widened, never narrower
+        _, lo, hi = stats.bootstrap_ci(failed, np.mean, n_resamples=500, groups=episodes)
+        assert row["lo"] <= lo < hi <= row["hi"]
+    figs = []
+    monkeypatch.setattr(plots, "save", lambda fig, path: (figs.append(fig), Path(path))[1])
+    run_figures.failures([run], tmp_path / "f.png", n_resamples=500)
+    (bars,) = [c for c in figs[0].axes[0].containers if hasattr(c, "lines") and c.lines[2]]
+    (segments,) = bars.lines[2]
+    (top,) = segments.get_segments()[0][:, 1].max(keepdims=True)
+    assert top == pytest.approx(100 * row["hi"])  # the whisker reaches the upper bound, also above a 0
 
 
 def test_overhead_shows_the_transports_columns_only_when_one_ran(runs, tmp_path, monkeypatch):
