@@ -234,7 +234,7 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
 
     ``table``: ``{N: control_table rows}`` or a flat list of rows each carrying
     ``n_subnets``; rows need ``protocol``, ``p99``, ``p99.9`` and, when present,
-    ``p99_lo/hi``, ``p99.9_lo/hi`` are drawn as error bars.  Two panels, log y.
+    ``p99_lo/hi``, ``p99.9_lo/hi`` are drawn as error bars.  Two panels, log y, one legend right of them.
     """
     pts = _density_points(table)
     fig, axes = new_figure(1, 2, size=(11, 4.5), sharey=True)
@@ -263,7 +263,7 @@ def plot_percentiles_by_density(table, path, title: str | None = None) -> Path:
         axes[0, 0].yaxis.set_major_formatter(plain)
         axes[0, 0].yaxis.set_minor_formatter(plain)
     axes[0, 0].set_ylabel("Finite-horizon control cost")
-    axes[0, 0].legend(fontsize=8)
+    figure_legend(fig, where="right")  # inside the left panel, it covered points (issue #27)
     if title:
         fig.suptitle(title)
     return save(fig, path)

@@ -185,14 +185,19 @@ def _numeric(values: Sequence[Any]) -> bool:
 
 
 _STYLES = ("-", "--", ":", "-.")
+OFFSET_PT = 5.0  # sideways offset (points) between neighbouring lines of sweep.png
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 
 def plot(table: Sequence[dict], grid: dict[str, list[Any]], path, title: str | None = None) -> Path:
     """sweep.png: the failure fraction and the 99% cost (with their intervals as error bars) against the
     first grid key, one line per protocol and per combination of the other keys' values (line style and
-    marker). A numeric first key is a numeric axis, any other a categorical one."""
-    from analysis.plots import new_figure, protocol_color, save
+    marker). A numeric first key is a numeric axis, any other a categorical one. The lines are offset
+    sideways from each other by :data:`OFFSET_PT` points, so that equal values (e.g. protocols that all
+    have no failure) do not hide one another; the legend is right of the panels."""
+    from matplotlib.transforms import ScaledTranslation
+
+    from analysis.plots import figure_legend, new_figure, protocol_color, save
 
     keys = list(grid)
     first, rest = keys[0], keys[1:]
@@ -201,12 +206,14 @@ def plot(table: Sequence[dict], grid: dict[str, list[Any]], path, title: str | N
     pos = {json_key(v): (float(v) if numeric else float(i)) for i, v in enumerate(xs)}
     protocols = list(dict.fromkeys(r["protocol"] for r in table))
     others = list(dict.fromkeys(tuple(json_key(r[k]) for k in rest) for r in table))
-    fig, axes = new_figure(1, 2, size=(11, 4.5))
+    n_lines = len(protocols) * len(others)
+    fig, axes = new_figure(1, 2, size=(12.5, 4.5))
     for ax, key, name in ((axes[0, 0], "failed_frac", "Failure fraction"), (axes[0, 1], "p99", "99% cost")):
         for i, proto in enumerate(protocols):
             for j, other in enumerate(others):
                 sel = [r for r in table if r["protocol"] == proto and tuple(json_key(r[k]) for k in rest) == other]
                 sel.sort(key=lambda r: pos[json_key(r[first])])
+                shift = (i * len(others) + j - (n_lines - 1) / 2) * OFFSET_PT / 72  # inches
                 x = np.array([pos[json_key(r[first])] for r in sel])
                 y = np.array([float(r[key]) for r in sel])
                 lo = np.array([float(r[f"{key}_lo"]) for r in sel])
@@ -220,10 +227,16 @@ def plot(table: Sequence[dict], grid: dict[str, list[Any]], path, title: str | N
                     color=protocol_color(proto, i),
                     linestyle=_STYLES[j % len(_STYLES)],
                     marker=_MARKERS[j % len(_MARKERS)],
-                    capsize=3,
+                    markersize=4.5,
+                    capsize=2,
                     linewidth=1.4,
                     label=f"{proto} ({tag})" if tag else proto,
+                    transform=ax.transData + ScaledTranslation(shift, 0, fig.dpi_scale_trans),
                 )
+                span = np.concatenate([y, y - yerr[0], y + yerr[1]])  # offset lines do not autoscale
+                ax.update_datalim(np.column_stack([np.tile(x, 3), span])[np.isfinite(span)])
+        ax.margins(x=0.08)
+        ax.autoscale_view()
         if key == "p99":
             ys = np.array([float(r[key]) for r in table])
             ys = ys[np.isfinite(ys) & (ys > 0)]
@@ -235,11 +248,11 @@ def plot(table: Sequence[dict], grid: dict[str, list[Any]], path, title: str | N
             ax.set_xticks(range(len(xs)), [_cell(v) for v in xs])
         if key == "failed_frac":
             ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]) if ax.get_ylim()[0] >= -0.05 else 0.0)
-        ax.set_xlabel(first)
+        ax.set_xlabel(f"{first} (lines offset sideways)" if n_lines > 1 else first)
         ax.set_ylabel(name)
         ax.set_title(name)
         ax.grid(True, which="both", alpha=0.25)
-    axes[0, 0].legend(fontsize=7)
+    figure_legend(fig, where="right", fontsize=7)
     if title:
         fig.suptitle(title)
     return save(fig, path)

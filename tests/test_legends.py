@@ -46,12 +46,19 @@ def legend_boxes(fig: Figure) -> list[Bbox]:
     return [leg.get_window_extent() for leg in legends if leg is not None]
 
 
+def data_line(ax, line) -> bool:
+    """Whether ``line`` is drawn in the data coordinates of ``ax`` (possibly offset by a fixed
+    translation, as sweep.png's lines), not a reference rule in axes coordinates."""
+    tr = line.get_transform()
+    return tr is ax.transData or getattr(tr, "_a", None) is ax.transData
+
+
 def line_points(ax, labels=None, dense: int = 12) -> np.ndarray:
     """(P, 2) display coordinates of the data lines of ``ax`` (not the reference rules drawn in axes
     coordinates): their vertices as drawn (steps expanded) and ``dense`` points along each segment."""
     out = []
     for line in ax.get_lines():
-        if line.get_transform() is not ax.transData:
+        if not data_line(ax, line):
             continue
         if labels is not None and line.get_label() not in labels:
             continue
@@ -63,7 +70,7 @@ def line_points(ax, labels=None, dense: int = 12) -> np.ndarray:
         style = line.get_drawstyle()
         if style in STEP_LOOKUP_MAP and style != "default":
             x, y = STEP_LOOKUP_MAP[style](x, y)
-        xy = ax.transData.transform(np.column_stack([x, y]))
+        xy = line.get_transform().transform(np.column_stack([x, y]))
         if len(xy) > 1 and line.get_linestyle() not in ("None", "none", ""):
             t = np.linspace(0, 1, dense)[:, None, None]
             xy = (xy[:-1] + t * (xy[1:] - xy[:-1])).reshape(-1, 2)
@@ -345,3 +352,62 @@ def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name, la
     boxes = [b for ax in fig.axes if ax.get_visible() for b in bar_boxes(ax)]
     assert boxes
     assert_clear(fig, boxes=boxes)
+
+
+def _published_density(profile: str) -> list[dict]:
+    """The committed item 4 table (docs/reproduction/item4-density/density.csv) of one profile, as the
+    rows :func:`analysis.plots.plot_percentiles_by_density` reads."""
+    import csv
+
+    from analysis.paper.common import display
+
+    names = {"Protocol": "protocol", "N": "n_subnets", "99%": "p99", "99% lo": "p99_lo", "99% hi": "p99_hi"}
+    names |= {"99.9%": "p99.9", "99.9% lo": "p99.9_lo", "99.9% hi": "p99.9_hi"}
+    with open(PUBLISHED / "item4-density" / "density.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["Profile"] == profile]
+    out = [{names[k]: v for k, v in r.items() if k in names} for r in rows]
+    return [dict(r, protocol=display(r["protocol"]), n_subnets=int(r["n_subnets"])) for r in out]
+
+
+@pytest.mark.parametrize("profile", ["paper", "authors"])
+def test_density_figure_legend_covers_no_point(captured, tmp_path: Path, profile):
+    rows = _published_density(profile)
+    assert len(rows) == 3 * len(PROTOCOLS)
+    plots.plot_percentiles_by_density(rows, tmp_path / "density.png", title=f"density, {profile} profile")
+    (fig,) = captured
+    assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))  # points, lines, caps
+
+
+def _sweep_rows(numeric: bool) -> tuple[list[dict], dict]:
+    """Rows of a two-key sweep where most protocols have the same values (no failure, equal 99% cost)."""
+    rng = np.random.default_rng(7)
+    grid = {"deployment.n_subnets": [4, 6, 10] if numeric else ["a", "b", "c"], "radio.n_subbands": [2, 3]}
+    rows = []
+    for x in grid["deployment.n_subnets"]:
+        for sb in grid["radio.n_subbands"]:
+            for p in PROTOCOLS:
+                bad = p in ("fp", "random")
+                f = float(rng.uniform(0.01, 0.1)) if bad else 0.0
+                c = float(rng.uniform(1e3, 1e5)) if bad else 30.0
+                row = {"protocol": p, "deployment.n_subnets": x, "radio.n_subbands": sb}
+                row |= {"failed_frac": f, "failed_frac_lo": 0.0, "failed_frac_hi": f + 0.1}
+                rows.append(row | {"p99": c, "p99_lo": 0.8 * c, "p99_hi": 1.2 * c})
+    return rows, grid
+
+
+@pytest.mark.parametrize("numeric", [True, False])
+def test_sweep_png_legend_is_off_the_data_and_equal_lines_are_told_apart(captured, tmp_path: Path, numeric):
+    from analysis import sweep
+
+    rows, grid = _sweep_rows(numeric)
+    sweep.plot(rows, grid, tmp_path / "sweep.png", title="Sweep of quickstart")
+    (fig,) = captured
+    assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))
+    for ax in fig.axes:
+        bars = ax.containers  # one ErrorbarContainer per line, labelled, its data line first
+        assert len(bars) == len(PROTOCOLS) * 2
+        drawn = [c.lines[0].get_transform().transform(np.column_stack(c.lines[0].get_data())) for c in bars]
+        for a in range(len(drawn)):
+            for b in range(a):  # every point of a line at least 3 px from the same point of any other line
+                gap = np.hypot(*(drawn[a] - drawn[b]).T)
+                assert gap.min() > 3, (bars[a].get_label(), bars[b].get_label(), gap.min())
