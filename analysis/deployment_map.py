@@ -73,11 +73,13 @@ def interference_graph(gain: np.ndarray, threshold_db: float) -> nx.Graph:
     return g
 
 
-def draw_map(ax, frame: MapFrame, threshold_db: float = -10.0, hall_m: float | None = None) -> nx.Graph:
+def draw_map(
+    ax, frame: MapFrame, threshold_db: float = -10.0, hall_m: float | None = None, protocol: str | None = None
+) -> nx.Graph:
     """Draw ``frame`` on ``ax``; returns its interference graph. The graph's nodes are drawn at the
     APs (one collection, gid ``map-nodes``), its edges as one collection (gid ``map-edges``); each
     AP's sub-bands are the coloured sectors around it, its sensor (triangle) and actuator (square)
-    joined to it."""
+    joined to it. The title names ``protocol`` (whose sub-bands are drawn) when given."""
     ap = np.asarray(frame.ap, float)
     n = ap.shape[0]
     graph = interference_graph(frame.gain, threshold_db)
@@ -123,7 +125,12 @@ def draw_map(ax, frame: MapFrame, threshold_db: float = -10.0, hall_m: float | N
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.tick_params(left=True, bottom=True, labelleft=True, labelbottom=True)
-    ax.set_title(f"frame {frame.frame}: {n} subnetworks, {graph.number_of_edges()} interference edges", fontsize=9)
+    title = f"frame {frame.frame}: {n} subnetworks, {graph.number_of_edges()} interference edges"
+    if protocol:
+        from analysis.protocol_info import display_name
+
+        title = f"Sub-bands of {display_name(protocol)}, {title}"
+    ax.set_title(title, fontsize=9)
     return graph
 
 
@@ -133,37 +140,59 @@ def _figure() -> tuple[Figure, Any]:
     return fig, fig.add_subplot()
 
 
-def write_map(path: str | Path, frame: MapFrame, threshold_db: float = -10.0, hall_m: float | None = None) -> Path:
+def write_map(
+    path: str | Path,
+    frame: MapFrame,
+    threshold_db: float = -10.0,
+    hall_m: float | None = None,
+    protocol: str | None = None,
+) -> Path:
     """:func:`draw_map` written to ``path`` (format from the suffix: .svg, .png, .pdf), atomically."""
     p = Path(path)
     fig, ax = _figure()
-    draw_map(ax, frame, threshold_db, hall_m)
+    draw_map(ax, frame, threshold_db, hall_m, protocol)
     with files.atomic_path(p) as tmp:
         fig.savefig(tmp, format=p.suffix.lstrip(".").lower() or "svg", dpi=120)
     return p
 
 
 def write_animation(
-    path: str | Path, frames: Sequence[MapFrame], threshold_db: float = -10.0, hall_m: float | None = None, fps=4
+    path: str | Path,
+    frames: Sequence[MapFrame],
+    threshold_db: float = -10.0,
+    hall_m: float | None = None,
+    fps=4,
+    protocol: str | None = None,
+    progress: bool = True,
 ) -> Path:
     """The maps of ``frames`` as an animation: a GIF (matplotlib's PillowWriter) for a .gif path,
-    else a self-contained HTML player (``to_jshtml``)."""
+    else a self-contained HTML player (``to_jshtml``); with ``progress`` a tqdm bar (stderr) over the
+    frames drawn."""
     from matplotlib import animation
+    from tqdm import tqdm
 
     p = Path(path)
     fig, ax = _figure()
+    bar = tqdm(total=len(frames), unit="frame", desc=f"drawing {p.name}", disable=not progress, dynamic_ncols=True)
+    drawn: set[int] = set()
 
     def show(k: int):
         ax.clear()
-        draw_map(ax, frames[k], threshold_db, hall_m)
+        draw_map(ax, frames[k], threshold_db, hall_m, protocol)
+        if k not in drawn:  # matplotlib may draw the first frame more than once
+            drawn.add(k)
+            bar.update(1)
         return []
 
     anim = animation.FuncAnimation(fig, show, frames=len(frames), interval=1000 / fps, blit=False)
-    with files.atomic_path(p) as tmp:
-        if p.suffix.lower() == ".gif":
-            gif = tmp.with_name(tmp.name + ".gif")  # Pillow picks the format from the suffix
-            anim.save(str(gif), writer=animation.PillowWriter(fps=fps), dpi=80)
-            os.replace(gif, tmp)
-        else:
-            tmp.write_text(anim.to_jshtml(fps=fps), encoding="utf-8")
+    try:
+        with files.atomic_path(p) as tmp:
+            if p.suffix.lower() == ".gif":
+                gif = tmp.with_name(tmp.name + ".gif")  # Pillow picks the format from the suffix
+                anim.save(str(gif), writer=animation.PillowWriter(fps=fps), dpi=80)
+                os.replace(gif, tmp)
+            else:
+                tmp.write_text(anim.to_jshtml(fps=fps), encoding="utf-8")
+    finally:
+        bar.close()
     return p

@@ -190,11 +190,14 @@ def scenario_of(directory: Path):
     return config.build(data, str(directory / "scenario.yaml"))
 
 
-def map_frames(directory: Path, table: pa.Table, protocol: str, episode: int, frames: list[int]) -> list:
+def map_frames(
+    directory: Path, table: pa.Table, protocol: str, episode: int, frames: list[int], progress: bool = False
+) -> list:
     """The :class:`analysis.deployment_map.MapFrame` of ``episode`` at each of ``frames``: positions
     and UL gains (mean over sub-bands and blocks) of the rebuilt world, sub-bands of ``protocol``'s
-    tx rows of that frame in the trace."""
+    tx rows of that frame in the trace. ``progress``: a tqdm bar (stderr) over the frames rebuilt."""
     import pyarrow.compute as pc
+    from tqdm import tqdm
 
     from analysis.deployment_map import MapFrame
     from netsim.world.world import World
@@ -211,7 +214,7 @@ def map_frames(directory: Path, table: pa.Table, protocol: str, episode: int, fr
     n, n_sub = sc.deployment.n_subnets, sc.radio.n_subbands
     world = World(sc, [episode])
     wanted, out = set(frames), []
-    for f in range(max(frames) + 1):
+    for f in tqdm(range(max(frames) + 1), desc="rebuilding the world", unit="frame", disable=not progress):
         world.advance()
         if f not in wanted:
             continue
@@ -233,9 +236,12 @@ def write_run_map(
     lane=None,
     protocol=None,
     threshold_db: float = -10.0,
+    progress: bool = True,
 ) -> Path:
     """``netsim map RUN``: the map of one frame (.svg, .png, .pdf; default RUN/map.svg) or, with
-    ``--frames A:B``, an animation over those frames (.gif or .html; default RUN/map.gif)."""
+    ``--frames A:B``, an animation over those frames (.gif or .html; default RUN/map.gif), with
+    progress bars (stderr) over the frames rebuilt and drawn unless not ``progress``. The title names
+    the protocol whose sub-bands are drawn."""
     from analysis import deployment_map
 
     animate = frames is not None
@@ -251,8 +257,10 @@ def write_run_map(
     sel = select(directory, table, protocol, lane, None, span)
     wanted = list(range(*sel["frames"]))
     hall = scenario_of(directory).deployment.factory_size_m
-    maps = map_frames(directory, table, sel["protocol"], sel["lane"], wanted)
+    maps = map_frames(directory, table, sel["protocol"], sel["lane"], wanted, progress=progress and animate)
     with writing(path, "--out"):
         if animate:
-            return deployment_map.write_animation(path, maps, threshold_db, hall)
-        return deployment_map.write_map(path, maps[0], threshold_db, hall)
+            return deployment_map.write_animation(
+                path, maps, threshold_db, hall, protocol=sel["protocol"], progress=progress
+            )
+        return deployment_map.write_map(path, maps[0], threshold_db, hall, protocol=sel["protocol"])

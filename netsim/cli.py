@@ -126,7 +126,11 @@ def cmd_map(args) -> int:
     from netsim import charts
 
     d = Path(args.dir)
-    print(charts.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
+    print(
+        charts.write_run_map(
+            d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db, not args.quiet
+        )
+    )
     return 0
 
 
@@ -249,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--protocol", help="protocol whose sub-bands are drawn")
     sp.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
     sp.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
+    sp.add_argument("--quiet", action="store_true", help="no progress bars (animations)")
     sp.set_defaults(fn=cmd_map)
 
     sp = sub.add_parser("view", help="write RUN/report.html: one self-contained page of a run")

@@ -77,7 +77,7 @@ def _trace_section(directory: Path) -> str:
     frame = map_frames(directory, table, sel["protocol"], sel["lane"], [first])[0]
     fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
-    deployment_map.draw_map(fig.add_subplot(), frame, hall_m=hall)
+    deployment_map.draw_map(fig.add_subplot(), frame, hall_m=hall, protocol=sel["protocol"])
     title = f"deployment map: episode {sel['lane']}, frame {first}, sub-bands of {sel['protocol']}"
     parts.append(_figure_block(title, _figure_uri(fig), "map"))
     cmd = f"netsim trace {directory} --chart msc.svg --frames A:B --subnet 0,1 --protocol {sel['protocol']}"

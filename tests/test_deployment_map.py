@@ -149,3 +149,17 @@ def test_map_verb_and_animation(run, tmp_path, capsys):
         assert main(["map", str(run), *argv]) == 2
         err = capsys.readouterr().err.strip()
         assert "\n" not in err and needle in err, err
+
+
+def test_the_map_names_its_protocol_and_an_animation_shows_progress_unless_quiet(run, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["map", str(run), "--protocol", "random", "--out", str(tmp_path / "m.svg")]) == 0
+    assert "Sub-bands of Random, frame 0" in (tmp_path / "m.svg").read_text()
+    assert main(["map", str(run), "--out", str(tmp_path / "c.svg")]) == 0  # the default: a centralised one
+    assert "Sub-bands of CADIC (Proposed), frame 0" in (tmp_path / "c.svg").read_text()
+    capsys.readouterr()
+    assert main(["map", str(run), "--frames", "0:3", "--out", str(tmp_path / "m.gif")]) == 0
+    err = capsys.readouterr().err
+    assert "rebuilding the world" in err and "drawing m.gif" in err and "3/3" in err, err
+    assert main(["map", str(run), "--frames", "0:3", "--out", str(tmp_path / "q.gif"), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
