@@ -39,7 +39,8 @@ def _html_table(rows: list[dict], columns) -> str:
     body = "".join(
         "<tr>" + "".join(f"<td>{html.escape(format_value(r.get(k)))}</td>" for k, _ in cols) + "</tr>" for r in rows
     )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    # a wide table (the overhead table is about 300 characters) scrolls inside its own box, not the page
+    return f'<div class="table-box"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
 
 
 def run_figures(directory: Path, page: Path) -> list[Path]:
@@ -97,7 +98,8 @@ def _trace_or_why(directory: Path) -> str:
 
 _STYLE = """
 body { font-family: sans-serif; margin: 1.5em; max-width: 1200px; }
-table { border-collapse: collapse; font-size: 0.8em; margin-bottom: 1em; }
+.table-box { max-width: 100%; overflow-x: auto; margin-bottom: 1em; }
+table { border-collapse: collapse; font-size: 0.8em; }
 td, th { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
 th { background: #eee; }
 pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }

@@ -143,8 +143,10 @@ def test_the_pages_render_in_headless_chromium(runs):
 
 
 def _check_page(ctx, page_path: Path, shot: Path) -> None:
-    """No console error or failed request, every figure loaded and laid out, a full-page screenshot."""
+    """No console error or failed request, every figure loaded and laid out, no horizontal overflow of
+    the page at 1 280 px (a wide table scrolls inside its own box), a full-page screenshot."""
     page = ctx.new_page()
+    page.set_viewport_size({"width": 1280, "height": 900})
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
@@ -155,6 +157,10 @@ def _check_page(ctx, page_path: Path, shot: Path) -> None:
         "els => els.map(e => { const b = e.getBoundingClientRect();"
         " return {w: e.naturalWidth ?? b.width, bw: b.width, bh: b.height, done: e.complete ?? true}; })",
     )
+    widths = page.evaluate(
+        "() => ({page: document.documentElement.scrollWidth, view: window.innerWidth,"
+        " tables: [...document.querySelectorAll('table')].map(t => t.scrollWidth)})"
+    )
     page.screenshot(path=str(shot), full_page=True)
     page.close()
     print(f"screenshot: {shot}")
@@ -163,4 +169,6 @@ def _check_page(ctx, page_path: Path, shot: Path) -> None:
     for im in images:
         assert im["done"] and im["w"] > 0 and im["bw"] > 0 and im["bh"] > 0, im
     assert errors == []
+    assert widths["view"] == 1280 and widths["page"] <= 1280, widths
+    assert max(widths["tables"]) > 1280, widths  # the overhead table is wider than the page: in its box
     assert shot.stat().st_size > 10_000
