@@ -80,6 +80,9 @@ def add_parser(sub, scenario_args=None) -> None:
     )
     sp.add_argument("--workers", type=_positive_int, help="local worker processes (default: all cores)")
     sp.add_argument(
+        "--quiet", action="store_true", help="no progress bars or lines of the steps' commands (step lines remain)"
+    )
+    sp.add_argument(
         "--scenarios",
         metavar="DIR",
         help="directory of the paper-n*.yaml and authors-n*.yaml scenarios (default: the repository's scenarios/)",
@@ -99,12 +102,16 @@ def cmd_reproduce(args) -> int:
     argv = ["reproduce", f"--{sizes.name}" if sizes.name != "tiny" else "--sizes=tiny", "--out", str(out)]
     if args.workers:
         argv += ["--workers", str(args.workers)]
+    if args.quiet:
+        argv += ["--quiet"]
 
     def say(text: str) -> None:
         print(text, flush=True)
 
     out = out.resolve()
-    repro = Reproduction(out=out, sizes=sizes, workers=args.workers, scenarios=scenarios.resolve(), say=say)
+    repro = Reproduction(
+        out=out, sizes=sizes, workers=args.workers, scenarios=scenarios.resolve(), say=say, quiet=args.quiet
+    )
     say(f"netsim reproduce --{sizes.name} -> {out}")
     t0 = time.perf_counter()
     statuses = repro.execute()

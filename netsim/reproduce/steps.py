@@ -5,6 +5,10 @@ same ``--out``). A step may run ``netsim`` commands in this process (:meth:`Step
 each skipped once it has succeeded. ``STATE_FILE`` records the plan's identity; another plan in the
 same directory is refused.
 
+Progress: a line when each step starts and when it ends (its wall time), a line when each command
+starts and ends (its wall time), and between them the command's own progress bars and lines on
+stderr, unless ``quiet`` (the commands then run with ``--quiet``).
+
 A plan subclasses :class:`StepRunner` and gives :meth:`~StepRunner.build_steps`,
 :meth:`~StepRunner.identity` and :meth:`~StepRunner.refusal` (the paper's plan:
 :class:`netsim.reproduce.plan.Reproduction`)."""
@@ -49,6 +53,7 @@ class StepRunner:
 
     out: Path
     say: Callable[[str], None] = field(default=print, kw_only=True)
+    quiet: bool = field(default=False, kw_only=True)  # the commands' progress bars and lines off
     steps: list[Step] = field(default_factory=list, kw_only=True)
     _commands: dict = field(default_factory=dict, kw_only=True)
 
@@ -78,6 +83,10 @@ class StepRunner:
         """A command as the logs and markers show it: DIR instead of the output directory."""
         return shlex.join(["netsim"] + [a.replace(str(self.out), "DIR") for a in argv])
 
+    def quiet_flag(self) -> list[str]:
+        """``["--quiet"]`` for the commands when the plan is quiet, else nothing (they show progress)."""
+        return ["--quiet"] if self.quiet else []
+
     # ---- running ----------------------------------------------------------------------------
     def netsim(self, step: str, argv: list[str], out_dir: Path) -> None:
         """Run one netsim command in this process, its stdout into the step's log; skipped when its
@@ -92,9 +101,11 @@ class StepRunner:
         step_dir = self.out / step
         step_dir.mkdir(parents=True, exist_ok=True)
         self.say(f"      {self.shown(argv)}")
+        t0 = time.perf_counter()
         with open(step_dir / LOG_FILE, "a") as log, contextlib.redirect_stdout(log):
             print(f"$ {self.shown(argv)}", flush=True)
             rc = main(argv)
+        self.say(f"      {'finished' if rc == 0 else f'exit {rc}'} in {time.perf_counter() - t0:.1f} s")
         if rc == 130:
             raise KeyboardInterrupt
         if rc != 0:
