@@ -167,3 +167,35 @@ def load_entry_points() -> list[str]:
 def loaded_entry_points() -> dict[str, list[str]]:
     """Entry point ("name = value") -> the protocols it registered, of the entry points loaded so far."""
     return dict(_entry_points or {})
+
+
+def load_recorded(directory: str | Path, info: dict) -> list[str]:
+    """Before a finished run is read (``netsim report``, ``view``): load the plugin files its run.json
+    (``info``) records when some of its protocols are not registered and the files are there. What
+    stays unknown is one warning line naming the protocols and the missing files (its tables then hold
+    placeholders: period 1, no formula). Returns the run's protocols still unknown."""
+    registry = _registry()
+    unknown = [p for p in info.get("protocols") or () if p not in registry]
+    if not unknown:
+        return []
+    recorded = info.get("plugins") or {}
+    gone = []
+    for f in recorded.get("files") or ():
+        if not Path(f).is_file():
+            gone.append(str(f))
+            continue
+        try:
+            load_file(f)
+        except UserError as exc:  # e.g. the file changed since: the run is still readable
+            _warn(f"{directory}: {exc}")
+    unknown = [p for p in unknown if p not in registry]
+    if unknown:
+        packages = sorted(recorded.get("entry_points") or {})
+        why = (f"run.json records {', '.join(gone)}, not found; " if gone else "") + (
+            f"recorded entry points: {', '.join(packages)}; " if packages else ""
+        )
+        _warn(
+            f"{directory}: protocol {', '.join(unknown)} not loaded ({why}give --plugin FILE): "
+            "its period, coordination and formula columns are placeholders"
+        )
+    return unknown

@@ -19,9 +19,13 @@ from netsim.errors import UserError
 
 
 def _load(directory: Path) -> dict:
+    from netsim import plugins
+
     if not (directory / "plants.parquet").exists():
         raise UserError(f"{directory}: not a finished run directory (no plants.parquet)")
-    return tables.load_run(directory)
+    run = tables.load_run(directory)
+    plugins.load_recorded(directory, run["run"])  # its plugins from run.json, or one warning line
+    return run
 
 
 def report_rows(directory: Path) -> dict[str, list[dict]]:

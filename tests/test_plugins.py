@@ -83,6 +83,46 @@ def test_run_report_and_list_a_plugin_outside_the_repository(isolated, lbt_copy,
     assert "protocol.lbt.period_frames" in _one_error_line(capsys)
 
 
+def _forget(name: str) -> None:
+    """As a new process sees it: ``name`` unregistered and no plugin file loaded."""
+    PROTOCOLS.unregister(name)
+    plugins._files.clear()
+    for mod in [m for m in sys.modules if m.startswith("netsim_plugin_")]:
+        del sys.modules[mod]
+
+
+def test_report_and_view_load_the_recorded_plugin_or_warn_in_one_line(isolated, lbt_copy, tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", str(SCENARIO), "--plugin", str(lbt_copy), "--protocols", "lbt,fp", "--out", str(out)]
+    assert main([*argv, *TINY, "--workers", "1", "--no-figures"]) == 0
+    report = ["report", str(out), "--format", "json", "--table", "overhead"]
+
+    def lbt_row() -> tuple[dict, list[str]]:
+        """The overhead row of lbt that ``netsim report`` printed, and its stderr lines."""
+        text, err = capsys.readouterr()
+        return next(r for r in json.loads(text)["overhead"] if r["protocol"] == "lbt"), err.strip().splitlines()
+
+    _forget("lbt")
+    capsys.readouterr()
+    assert main(report) == 0  # the file run.json records is there: loaded, no warning
+    row, err = lbt_row()
+    assert row["period"] == 5 and err == []
+    _forget("lbt")
+    assert main(["view", str(out)]) == 0
+    assert capsys.readouterr().err == "" and "lbt" in PROTOCOLS
+
+    lbt_copy.rename(lbt_copy.with_suffix(".moved"))
+    _forget("lbt")
+    assert main(report) == 0
+    row, err = lbt_row()
+    assert row["period"] == 1  # placeholders, and the user is told so in one line
+    assert len(err) == 1 and "protocol lbt not loaded" in err[0] and f"{lbt_copy.resolve()}, not found" in err[0]
+    assert "--plugin" in err[0] and "placeholders" in err[0], err
+    assert main(["view", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "protocol lbt not loaded" in err[0], err
+
+
 def test_every_verb_takes_plugin():
     import argparse
 
