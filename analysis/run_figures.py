@@ -344,14 +344,20 @@ DRAW: dict[str, Callable[[Sequence[Run], Path], Path]] = {
 }
 
 
-def write_figures(runs: Sequence[Run], out, warn: Callable[[str], None]) -> list[Path]:
+def write_figures(runs: Sequence[Run], out, warn: Callable[[str], None], progress: bool | None = False) -> list[Path]:
     """Write the four figures of ``runs`` (one run, or several overlaid) into ``out`` (created).
     A figure that fails is one line through ``warn`` and is skipped: it never fails the command.
+    ``progress``: a tqdm bar (stderr) over the figures (None: only when stderr is a terminal).
     Returns the paths written."""
+    from tqdm import tqdm
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in FIGURES:
+    disable = None if progress is None else not progress  # tqdm: None is "not a terminal"
+    bar = tqdm(FIGURES, desc=f"figures of {len(runs)} run(s)", unit="figure", disable=disable, leave=False)
+    for name in bar:
+        bar.set_postfix_str(name)
         try:
             written.append(DRAW[name](runs, out / name))
         except Exception as exc:  # a figure must not lose a run

@@ -94,7 +94,7 @@ def draw(directories: list[Path], out: Path | None = None) -> list[Path]:
             out = Path(COMPARE_DIR)
     runs = load_runs(dirs)
     with files.output_dir(out):
-        return run_figures.write_figures(runs, out, _warn)
+        return run_figures.write_figures(runs, out, _warn, progress=None)  # a bar on a terminal
 
 
 def after_run(directory: Path) -> None:

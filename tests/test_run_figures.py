@@ -177,3 +177,15 @@ def test_figures_that_cannot_be_drawn_after_a_run_are_one_warning(runs, monkeypa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "warning: figures not written" in err[0] and "disk full" in err[0]
     assert not (runs[1] / "figures").exists()
+
+
+def test_writing_the_figures_shows_a_bar_when_asked(runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(plots, "save", lambda fig, path: Path(path))
+    run = run_figures.load(runs[0])
+    capsys.readouterr()
+    assert len(run_figures.write_figures([run], tmp_path / "a", pytest.fail, progress=True)) == 4
+    err = capsys.readouterr().err
+    assert "figures of 1 run(s)" in err and "4/4" in err, err
+    for progress in (False, None):  # None: a terminal only (capsys is none)
+        run_figures.write_figures([run], tmp_path / "b", pytest.fail, progress=progress)
+        assert capsys.readouterr().err == ""
