@@ -204,7 +204,7 @@ def cost_ccdf(runs: Sequence[Run], path) -> Path:
     if any("ideal" in c for c in costs) and names != ["ideal"]:  # only what is drawn
         handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9, label="Ideal of the same run"))
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
-    fig.suptitle(f"CCDF of the finite-horizon cost, {_title(runs)}", fontsize=11)
+    _fitted_suptitle(fig, f"CCDF of the finite-horizon cost, {_title(runs)}", fontsize=11)
     return plots.save(fig, path)
 
 
@@ -245,7 +245,9 @@ def _bars(
                     "n/a" if not np.isfinite(vi) else "0",
                     xy=(xi, 0.01),
                     xycoords=("data", "axes fraction"),
-                    ha="center",
+                    xytext=(2, 0) if err is not None else (0, 0),  # beside the interval's whisker
+                    textcoords="offset points",
+                    ha="left" if err is not None else "center",
                     va="bottom",
                     fontsize=7,
                     color="0.3",
@@ -289,6 +291,23 @@ def failures(runs: Sequence[Run], path, n_resamples: int = FAILURE_RESAMPLES) ->
     return plots.save(fig, path)
 
 
+def _fitted_suptitle(fig, text: str, fontsize: float) -> None:
+    """``text`` as the figure's title, centred over the room left of the figure legends and wrapped
+    onto more lines when it is wider than that room (the figure is drawn once to measure)."""
+    import textwrap
+
+    fig.suptitle(text, fontsize=fontsize)
+    fig.canvas.draw()
+    frame = fig.bbox
+    right = min([leg.get_window_extent().x0 for leg in fig.legends] + [frame.x1])
+    room = right - frame.x0
+    fig.suptitle(text, fontsize=fontsize, x=0.5 * room / frame.width)
+    width = fig._suptitle.get_window_extent().width
+    if width > 0.96 * room:
+        wrapped = textwrap.fill(text, max(20, int(len(text) * 0.96 * room / width * 0.95)))
+        fig.suptitle(wrapped, fontsize=fontsize, x=0.5 * room / frame.width)
+
+
 def _fitted_title(ax, text: str, fontsize: float) -> None:
     """``text`` as the title of ``ax``, wrapped onto more lines when it is wider than the axes (the
     figure is drawn once to measure both after the constrained layout)."""
@@ -310,8 +329,8 @@ def per(runs: Sequence[Run], path) -> Path:
         _bars(ax, names, [_by_protocol(rs, names, f"{link.lower()}_per") for rs in rows], runs, log=True)
         ax.set_title(f"{link} packet error rate", fontsize=10)
     axes[0, 0].set_ylabel("Packet error rate (failures / attempts)")
-    fig.suptitle(_title(runs), fontsize=10)
     _run_legend(fig, runs)
+    _fitted_suptitle(fig, _title(runs), fontsize=10)
     return plots.save(fig, path)
 
 
@@ -331,8 +350,8 @@ def overhead(runs: Sequence[Run], path) -> Path:
         ax.set_title(title, fontsize=10)
     for k in range(len(panels), nrows * ncols):
         axes[k // ncols, k % ncols].set_visible(False)
-    fig.suptitle(f"Overhead counted from the message trace, {_title(runs)}", fontsize=10)
     _run_legend(fig, runs)
+    _fitted_suptitle(fig, f"Overhead counted from the message trace, {_title(runs)}", fontsize=10)
     return plots.save(fig, path)
 
 

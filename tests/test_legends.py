@@ -323,11 +323,14 @@ def legend_texts(fig: Figure) -> list[str]:
     return [t.get_text() for leg in legends if leg is not None for t in leg.get_texts()]
 
 
+@pytest.mark.parametrize("few", [False, True])
 @pytest.mark.parametrize("ideal", [True, False])
-def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_drawn(captured, tmp_path, ideal):
+def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_drawn(captured, tmp_path, ideal, few):
     from analysis import run_figures
 
     runs = [synthetic_run(label, seed) for seed, label in enumerate(SWEEP_LABELS, 1)]
+    for p in ("fp", "random", "seq_greedy", "sisa_pc", "cadic_m") if few else ():  # two panels: a narrow figure
+        runs = [without(r, p) for r in runs]
     if not ideal:
         runs = [without(r, "ideal") for r in runs]
     run_figures.cost_ccdf(runs, tmp_path / "overlay.png")

@@ -78,7 +78,7 @@ def test_plot_a_sweep_directory_overlays_its_points(runs, tmp_path, monkeypatch)
         points.append({"index": i + 1, "values": {"deployment.n_subnets": i + 3}, "dir": label})
     (sweep / "sweep.yaml").write_text(yaml.safe_dump({"scenario": "quickstart", "points": points}))
     drawn = []
-    monkeypatch.setattr(run_figures, "write_figures", lambda runs, out, warn: drawn.append((runs, out)) or [])
+    monkeypatch.setattr(run_figures, "write_figures", lambda runs, out, warn, **kw: drawn.append((runs, out)) or [])
     assert main(["plot", str(sweep)]) == 0
     ((got, out),) = drawn
     assert out == sweep / "figures"  # one sweep: its own figures/
