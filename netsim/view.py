@@ -17,6 +17,7 @@ from netsim.charts import chart_title as _chart_title
 from netsim.errors import UserError
 
 PAGE = "report.html"
+PROGRESS: bool | None = None  # a tqdm bar over the page's parts: None, on a terminal only (tqdm's rule)
 FIGURE_SUFFIXES = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".jpg": "image/jpeg"}
 
 
@@ -108,26 +109,45 @@ figure.fig img { max-width: 100%; border: 1px solid #ddd; }
 """
 
 
+def _parts(directory: Path, page: Path) -> tuple[dict[str, list[dict]], str, list[str], str]:
+    """The page's tables (rows), scenario text, figure blocks and trace section, with a bar over them
+    (:data:`PROGRESS`). UserError for a directory that is not a finished run."""
+    from tqdm import tqdm
+
+    from netsim.report import report_rows
+
+    disable = None if PROGRESS is None else not PROGRESS
+    with tqdm(total=3, desc=f"{page.name}: tables", unit="part", disable=disable, leave=False) as bar:
+        rows = report_rows(directory)
+        bar.update()
+        try:
+            scenario = (directory / "scenario.yaml").read_text()
+        except (OSError, UnicodeDecodeError):
+            raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
+        bar.set_description(f"{page.name}: figures")
+        figures = [
+            _figure_block(
+                str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
+            )
+            for p in run_figures(directory, page)
+        ]
+        bar.update()
+        bar.set_description(f"{page.name}: chart and map")
+        trace = _trace_or_why(directory)
+        bar.update()
+    return rows, scenario, figures, trace
+
+
 def write_page(directory: Path, out: str | None = None) -> Path:
     """``netsim view RUN``: RUN/report.html (or ``out``), one file with everything inlined."""
     from analysis.tables import THIN_NOTE, headline_cells
     from netsim import files
-    from netsim.report import HUMAN_COLUMNS, report_rows
+    from netsim.report import HUMAN_COLUMNS
 
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
     page = output_file(out or directory / PAGE, "--out", (".html", ".htm"))
-    rows = report_rows(directory)  # UserError for a directory that is not a finished run
-    try:
-        scenario = (directory / "scenario.yaml").read_text()
-    except (OSError, UnicodeDecodeError):
-        raise UserError(f"{directory / 'scenario.yaml'}: missing or unreadable") from None
-    figures = [
-        _figure_block(
-            str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
-        )
-        for p in run_figures(directory, page)
-    ]
+    rows, scenario, figures, trace = _parts(directory, page)
     here = page.parent
     parquet = sorted(directory.glob("*.parquet"))
     links = "".join(
@@ -157,7 +177,7 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <h2>Figures</h2>
 {no_figs}{"".join(figures)}
 <h2>Message sequence chart and deployment map</h2>
-{_trace_or_why(directory)}
+{trace}
 <h2>Scenario</h2>
 <pre id="scenario">{html.escape(scenario)}</pre>
 <h2>Data</h2>

@@ -106,6 +106,18 @@ def test_view_bad_input(runs, tmp_path, capsys):
         assert "\n" not in err and needle in err, err
 
 
+def test_the_page_shows_a_bar_over_its_parts_on_a_terminal(runs, tmp_path, capsys, monkeypatch):
+    from netsim import view
+
+    capsys.readouterr()
+    assert main(["view", str(runs / "traced"), "--out", str(tmp_path / "quiet.html")]) == 0
+    assert capsys.readouterr().err == ""  # not a terminal: no bar
+    monkeypatch.setattr(view, "PROGRESS", True)
+    assert main(["view", str(runs / "traced"), "--out", str(tmp_path / "p.html")]) == 0
+    err = capsys.readouterr().err
+    assert "p.html: chart and map" in err and "3/3" in err, err
+
+
 def _browser_or_skip():
     missing = [
         what for what, ok in (("/usr/bin/chromium", CHROMIUM.exists()), ("playwright", _has_playwright())) if not ok
