@@ -6,8 +6,8 @@ so any finished run can be redrawn. Four PNG files, named by :data:`FIGURES`:
 - ``cost_ccdf.png``: CCDF P(X >= x) of the finite-horizon cost per protocol on log axes, Ideal as the
   reference (black, dashed). Several runs: one panel per protocol, one curve per run, with the Ideal
   of each run dashed in its colour.
-- ``failures.png``: the share of plants that failed, per protocol, with its 95% episode-cluster
-  bootstrap interval (:func:`failure_rows`).
+- ``failures.png``: the share of plants that failed, per protocol, with the 95% interval of the
+  tables (:func:`failure_rows`; an upper bound above 0 when nothing failed).
 - ``per.png``: the pooled UL and DL packet error rates per protocol (failures / attempts).
 - ``overhead.png``: signalling messages, signalling bits and sensing operations per episode, and,
   when a run used a non-ideal signalling transport (docs/MODEL.md §8.1), the delivered and lost
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colormaps
 
-from analysis import plots, protocol_info, stats, tables
+from analysis import plots, protocol_info, stats, tables, tails
 from analysis.overhead import overhead_rows
 from netsim import results
 
@@ -91,25 +91,20 @@ def non_ideal_transport(scenario: Mapping) -> bool:
 
 def failure_rows(run: Run, n_resamples: int = FAILURE_RESAMPLES, seed: int = 0) -> list[dict]:
     """Per protocol: ``protocol``, ``failed_frac`` (share of plants that failed) and ``lo``/``hi``,
-    its 95% percentile-bootstrap interval resampling whole episodes (NaN with one episode).
-
-    Every episode has N plants, so the mean of a resample of episodes is the mean of their
-    per-episode failure fractions: :func:`analysis.stats.bootstrap_ci` of those (E values) gives
-    the interval of the cluster bootstrap over the plants (``groups=episode``) exactly, at the cost
-    of E values instead of E x N."""
+    the 95% interval the tables give (:func:`analysis.tails.failure_fraction`: an episode-cluster
+    bootstrap widened to the Clopper-Pearson bound on failing episodes, so that it has an upper
+    bound above 0 when nothing failed)."""
     rows = []
     proto = np.asarray(run.plants["protocol"])
     for p in run.protocols:
         m = proto == p
-        ep = np.asarray(run.plants["episode"])[m]
-        failed = np.asarray(run.plants["failed"], dtype=float)[m]
-        eps, inverse = np.unique(ep, return_inverse=True)
-        per_episode = np.bincount(inverse, weights=failed) / np.bincount(inverse)
-        est = float(failed.mean()) if failed.size else math.nan
-        lo = hi = math.nan
-        if eps.size >= 2:
-            _, lo, hi = stats.bootstrap_ci(per_episode, np.mean, n_resamples=n_resamples, seed=seed)
-        rows.append({"protocol": p, "failed_frac": est, "lo": lo, "hi": hi})
+        ff = tails.failure_fraction(
+            np.asarray(run.plants["failed"], dtype=bool)[m],
+            np.asarray(run.plants["episode"])[m],
+            n_resamples=n_resamples,
+            seed=seed,
+        )
+        rows.append({"protocol": p, "failed_frac": ff.frac, "lo": ff.lo, "hi": ff.hi})
     return rows
 
 
@@ -205,9 +200,10 @@ def cost_ccdf(runs: Sequence[Run], path) -> Path:
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color=c, linewidth=1.6, label=r.label) for r, c in zip(runs, colours)]
-    handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9, label="Ideal of the same run"))
+    if any("ideal" in c for c in costs) and names != ["ideal"]:  # only what is drawn
+        handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9, label="Ideal of the same run"))
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
-    fig.suptitle(f"CCDF of the finite-horizon cost, {_title(runs)}", fontsize=11)
+    _fitted_suptitle(fig, f"CCDF of the finite-horizon cost, {_title(runs)}", fontsize=11)
     return plots.save(fig, path)
 
 
@@ -248,7 +244,9 @@ def _bars(
                     "n/a" if not np.isfinite(vi) else "0",
                     xy=(xi, 0.01),
                     xycoords=("data", "axes fraction"),
-                    ha="center",
+                    xytext=(2, 0) if err is not None else (0, 0),  # beside the interval's whisker
+                    textcoords="offset points",
+                    ha="left" if err is not None else "center",
                     va="bottom",
                     fontsize=7,
                     color="0.3",
@@ -287,9 +285,38 @@ def failures(runs: Sequence[Run], path, n_resamples: int = FAILURE_RESAMPLES) ->
     tops = [x for v, e in zip(values, err) for x in np.concatenate([v, v + e[1]]) if np.isfinite(x)]
     ax.set_ylim(0, max(1.0, 1.2 * max(tops, default=0.0)))
     ax.set_ylabel("Failed plants (%)")
-    ax.set_title(f"Failure fraction with 95% episode-bootstrap intervals, {_title(runs)}", fontsize=10)
     _run_legend(fig, runs)
+    _fitted_title(ax, f"Failed plants with the 95% intervals of the tables, {_title(runs)}", fontsize=10)
     return plots.save(fig, path)
+
+
+def _fitted_suptitle(fig, text: str, fontsize: float) -> None:
+    """``text`` as the figure's title, centred over the room left of the figure legends and wrapped
+    onto more lines when it is wider than that room (the figure is drawn once to measure)."""
+    import textwrap
+
+    fig.suptitle(text, fontsize=fontsize)
+    fig.canvas.draw()
+    frame = fig.bbox
+    right = min([leg.get_window_extent().x0 for leg in fig.legends] + [frame.x1])
+    room = right - frame.x0
+    fig.suptitle(text, fontsize=fontsize, x=0.5 * room / frame.width)
+    width = fig._suptitle.get_window_extent().width
+    if width > 0.96 * room:
+        wrapped = textwrap.fill(text, max(20, int(len(text) * 0.96 * room / width * 0.95)))
+        fig.suptitle(wrapped, fontsize=fontsize, x=0.5 * room / frame.width)
+
+
+def _fitted_title(ax, text: str, fontsize: float) -> None:
+    """``text`` as the title of ``ax``, wrapped onto more lines when it is wider than the axes (the
+    figure is drawn once to measure both after the constrained layout)."""
+    import textwrap
+
+    ax.set_title(text, fontsize=fontsize)
+    ax.figure.canvas.draw()
+    width, room = ax.title.get_window_extent().width, ax.get_window_extent().width
+    if width > room:
+        ax.set_title(textwrap.fill(text, max(20, int(len(text) * room / width * 0.95))), fontsize=fontsize)
 
 
 def per(runs: Sequence[Run], path) -> Path:
@@ -301,8 +328,8 @@ def per(runs: Sequence[Run], path) -> Path:
         _bars(ax, names, [_by_protocol(rs, names, f"{link.lower()}_per") for rs in rows], runs, log=True)
         ax.set_title(f"{link} packet error rate", fontsize=10)
     axes[0, 0].set_ylabel("Packet error rate (failures / attempts)")
-    fig.suptitle(_title(runs), fontsize=10)
     _run_legend(fig, runs)
+    _fitted_suptitle(fig, _title(runs), fontsize=10)
     return plots.save(fig, path)
 
 
@@ -322,8 +349,8 @@ def overhead(runs: Sequence[Run], path) -> Path:
         ax.set_title(title, fontsize=10)
     for k in range(len(panels), nrows * ncols):
         axes[k // ncols, k % ncols].set_visible(False)
-    fig.suptitle(f"Overhead counted from the message trace, {_title(runs)}", fontsize=10)
     _run_legend(fig, runs)
+    _fitted_suptitle(fig, f"Overhead counted from the message trace, {_title(runs)}", fontsize=10)
     return plots.save(fig, path)
 
 
@@ -335,14 +362,20 @@ DRAW: dict[str, Callable[[Sequence[Run], Path], Path]] = {
 }
 
 
-def write_figures(runs: Sequence[Run], out, warn: Callable[[str], None]) -> list[Path]:
+def write_figures(runs: Sequence[Run], out, warn: Callable[[str], None], progress: bool | None = False) -> list[Path]:
     """Write the four figures of ``runs`` (one run, or several overlaid) into ``out`` (created).
     A figure that fails is one line through ``warn`` and is skipped: it never fails the command.
+    ``progress``: a tqdm bar (stderr) over the figures (None: only when stderr is a terminal).
     Returns the paths written."""
+    from tqdm import tqdm
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in FIGURES:
+    disable = None if progress is None else not progress  # tqdm: None is "not a terminal"
+    bar = tqdm(FIGURES, desc=f"figures of {len(runs)} run(s)", unit="figure", disable=disable, leave=False)
+    for name in bar:
+        bar.set_postfix_str(name)
         try:
             written.append(DRAW[name](runs, out / name))
         except Exception as exc:  # a figure must not lose a run

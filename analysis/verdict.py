@@ -29,7 +29,7 @@ import numpy as np
 import yaml
 
 from analysis import stats, tables, tails
-from netsim import files
+from netsim import files, results
 
 PLAN_PATH = Path(__file__).resolve().parents[1] / "docs" / "verdict" / "plan.yaml"
 
@@ -197,10 +197,10 @@ def _episode_matrix(plants: Mapping[str, np.ndarray], protocol: str) -> tuple[np
 
 
 def finished_points(plan: Mapping, runs: Path) -> dict[str, Mapping[str, np.ndarray]]:
-    """The plants tables of the points whose run has finished (its plants.parquet exists)."""
+    """The plants tables of the points whose run has finished (its plants table exists)."""
     loaded = {}
     for point in points(plan):
-        path = Path(runs) / point.id / "plants.parquet"
+        path = Path(runs) / point.id / results.PLANTS
         if path.is_file():
             loaded[point.id] = tables.read_columns(path)
     return loaded

@@ -20,9 +20,13 @@ from netsim.errors import UserError
 
 
 def _load(directory: Path) -> dict:
+    from netsim import plugins
+
     if results.missing(directory, [results.PLANTS]):
         raise UserError(f"{directory}: not a finished run directory (no {results.PLANTS})")
-    return tables.load_run(directory)
+    run = tables.load_run(directory)
+    plugins.load_recorded(directory, run["run"])  # its plugins from run.json, or one warning line
+    return run
 
 
 def report_rows(directory: Path) -> dict[str, list[dict]]:

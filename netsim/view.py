@@ -18,6 +18,7 @@ from netsim.charts import chart_title as _chart_title
 from netsim.errors import UserError
 
 PAGE = results.PAGE
+PROGRESS: bool | None = None  # a tqdm bar over the page's parts: None, on a terminal only (tqdm's rule)
 FIGURE_SUFFIXES = {".png": "image/png", ".svg": "image/svg+xml", ".gif": "image/gif", ".jpg": "image/jpeg"}
 
 
@@ -40,7 +41,8 @@ def _html_table(rows: list[dict], columns) -> str:
     body = "".join(
         "<tr>" + "".join(f"<td>{html.escape(format_value(r.get(k)))}</td>" for k, _ in cols) + "</tr>" for r in rows
     )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    # a wide table (the overhead table is about 300 characters) scrolls inside its own box, not the page
+    return f'<div class="table-box"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
 
 
 def run_figures(directory: Path, page: Path) -> list[Path]:
@@ -78,7 +80,7 @@ def _trace_section(directory: Path) -> str:
     frame = map_frames(directory, table, sel["protocol"], sel["lane"], [first])[0]
     fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
-    deployment_map.draw_map(fig.add_subplot(), frame, hall_m=hall)
+    deployment_map.draw_map(fig.add_subplot(), frame, hall_m=hall, protocol=sel["protocol"])
     title = f"deployment map: episode {sel['lane']}, frame {first}, sub-bands of {sel['protocol']}"
     parts.append(_figure_block(title, _figure_uri(fig), "map"))
     cmd = f"netsim trace {directory} --chart msc.svg --frames A:B --subnet 0,1 --protocol {sel['protocol']}"
@@ -98,7 +100,8 @@ def _trace_or_why(directory: Path) -> str:
 
 _STYLE = """
 body { font-family: sans-serif; margin: 1.5em; max-width: 1200px; }
-table { border-collapse: collapse; font-size: 0.8em; margin-bottom: 1em; }
+.table-box { max-width: 100%; overflow-x: auto; margin-bottom: 1em; }
+table { border-collapse: collapse; font-size: 0.8em; }
 td, th { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
 th { background: #eee; }
 pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
@@ -107,26 +110,45 @@ figure.fig img { max-width: 100%; border: 1px solid #ddd; }
 """
 
 
+def _parts(directory: Path, page: Path) -> tuple[dict[str, list[dict]], str, list[str], str]:
+    """The page's tables (rows), scenario text, figure blocks and trace section, with a bar over them
+    (:data:`PROGRESS`). UserError for a directory that is not a finished run."""
+    from tqdm import tqdm
+
+    from netsim.report import report_rows
+
+    disable = None if PROGRESS is None else not PROGRESS
+    with tqdm(total=3, desc=f"{page.name}: tables", unit="part", disable=disable, leave=False) as bar:
+        rows = report_rows(directory)
+        bar.update()
+        try:
+            scenario = (directory / results.SCENARIO_YAML).read_text()
+        except (OSError, UnicodeDecodeError):
+            raise UserError(f"{directory / results.SCENARIO_YAML}: missing or unreadable") from None
+        bar.set_description(f"{page.name}: figures")
+        figures = [
+            _figure_block(
+                str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
+            )
+            for p in run_figures(directory, page)
+        ]
+        bar.update()
+        bar.set_description(f"{page.name}: chart and map")
+        trace = _trace_or_why(directory)
+        bar.update()
+    return rows, scenario, figures, trace
+
+
 def write_page(directory: Path, out: str | None = None) -> Path:
     """``netsim view RUN``: RUN/report.html (or ``out``), one file with everything inlined."""
     from analysis.tables import THIN_NOTE, headline_cells
     from netsim import files
-    from netsim.report import HUMAN_COLUMNS, report_rows
+    from netsim.report import HUMAN_COLUMNS
 
     if not directory.is_dir():
         raise UserError(f"{directory}: no such run directory")
     page = output_file(out or directory / PAGE, "--out", (".html", ".htm"))
-    rows = report_rows(directory)  # UserError for a directory that is not a finished run
-    try:
-        scenario = (directory / results.SCENARIO_YAML).read_text()
-    except (OSError, UnicodeDecodeError):
-        raise UserError(f"{directory / results.SCENARIO_YAML}: missing or unreadable") from None
-    figures = [
-        _figure_block(
-            str(p.relative_to(directory)), _data_uri(p.read_bytes(), FIGURE_SUFFIXES[p.suffix.lower()]), "run"
-        )
-        for p in run_figures(directory, page)
-    ]
+    rows, scenario, figures, trace = _parts(directory, page)
     here = page.parent
     parquet = sorted(p for p in map(directory.joinpath, map(results.table_file, results.TABLES)) if p.is_file())
     links = "".join(
@@ -156,7 +178,7 @@ def write_page(directory: Path, out: str | None = None) -> Path:
 <h2>Figures</h2>
 {no_figs}{"".join(figures)}
 <h2>Message sequence chart and deployment map</h2>
-{_trace_or_why(directory)}
+{trace}
 <h2>Scenario</h2>
 <pre id="scenario">{html.escape(scenario)}</pre>
 <h2>Data</h2>

@@ -5,7 +5,8 @@ replaced to draw (``fig.canvas.draw()``) and keep the figure. Every legend's bou
 coordinates) must lie inside the figure and must not overlap: for a CCDF, the curve's points (step
 vertices, and points along each step) with CCDF between 1e-1 and 1e-3 (the 90-99.9% band); for bars,
 the bar rectangles; for the Pareto plot, the front's points and the chosen trial; for item 6, every
-measured and formula point."""
+measured and formula point; for the sweep and density figures, every point and error bar. No legend
+covers a title, and every title lies inside the figure (issue #27 item 6)."""
 
 from __future__ import annotations
 
@@ -45,12 +46,19 @@ def legend_boxes(fig: Figure) -> list[Bbox]:
     return [leg.get_window_extent() for leg in legends if leg is not None]
 
 
+def data_line(ax, line) -> bool:
+    """Whether ``line`` is drawn in the data coordinates of ``ax`` (possibly offset by a fixed
+    translation, as sweep.png's lines), not a reference rule in axes coordinates."""
+    tr = line.get_transform()
+    return tr is ax.transData or getattr(tr, "_a", None) is ax.transData
+
+
 def line_points(ax, labels=None, dense: int = 12) -> np.ndarray:
     """(P, 2) display coordinates of the data lines of ``ax`` (not the reference rules drawn in axes
     coordinates): their vertices as drawn (steps expanded) and ``dense`` points along each segment."""
     out = []
     for line in ax.get_lines():
-        if line.get_transform() is not ax.transData:
+        if not data_line(ax, line):
             continue
         if labels is not None and line.get_label() not in labels:
             continue
@@ -62,7 +70,7 @@ def line_points(ax, labels=None, dense: int = 12) -> np.ndarray:
         style = line.get_drawstyle()
         if style in STEP_LOOKUP_MAP and style != "default":
             x, y = STEP_LOOKUP_MAP[style](x, y)
-        xy = ax.transData.transform(np.column_stack([x, y]))
+        xy = line.get_transform().transform(np.column_stack([x, y]))
         if len(xy) > 1 and line.get_linestyle() not in ("None", "none", ""):
             t = np.linspace(0, 1, dense)[:, None, None]
             xy = (xy[:-1] + t * (xy[1:] - xy[:-1])).reshape(-1, 2)
@@ -90,12 +98,28 @@ def bar_boxes(ax) -> list[Bbox]:
     return boxes
 
 
+def title_boxes(fig: Figure) -> list[Bbox]:
+    """Display boxes of the titles of ``fig`` (its suptitle and the titles of its visible axes; drawn)."""
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for ax in fig.axes:
+        if ax.get_visible():
+            texts += [t for t in (ax.title, ax._left_title, ax._right_title) if t.get_text()]
+    return [t.get_window_extent() for t in texts if t.get_text()]
+
+
 def assert_clear(fig: Figure, points: np.ndarray | None = None, boxes: list[Bbox] | None = None) -> None:
-    """Every legend of ``fig`` inside the figure, covering none of ``points`` and no box of ``boxes``."""
+    """Every legend of ``fig`` inside the figure, covering none of ``points``, no box of ``boxes`` and
+    no title; every title inside the figure."""
     legends = legend_boxes(fig)
     assert legends, "the figure has no legend"
     frame = fig.bbox
+    titles = title_boxes(fig)
+    for t in titles:
+        assert t.x0 >= frame.x0 - 1 and t.x1 <= frame.x1 + 1, f"a title {t} leaves the figure {frame}"
+        assert t.y0 >= frame.y0 - 1 and t.y1 <= frame.y1 + 1, f"a title {t} leaves the figure {frame}"
     for leg in legends:
+        for t in titles:
+            assert not leg.overlaps(t), f"the legend {leg} covers the title {t}"
         assert leg.x0 >= frame.x0 - 1 and leg.x1 <= frame.x1 + 1, f"legend {leg} leaves the figure {frame}"
         assert leg.y0 >= frame.y0 - 1 and leg.y1 <= frame.y1 + 1, f"legend {leg} leaves the figure {frame}"
         if points is not None and len(points):
@@ -280,13 +304,113 @@ def test_run_cost_ccdf_legend_leaves_the_tail_band_free(captured, tmp_path: Path
     assert_clear(overlay, points=np.concatenate([ccdf_band_points(ax) for ax in panels]))
 
 
-@pytest.mark.parametrize("name", ["failures", "per", "overhead"])
-def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name):
+def without(run, protocol: str):
+    """``run`` without the plants and costs of ``protocol``."""
+    for table in (run.plants, run.costs):
+        keep = np.asarray(table["protocol"]) != protocol
+        for k in table:
+            table[k] = table[k][keep]
+    run.protocols = [p for p in run.protocols if p != protocol]
+    run.info["protocols"] = list(run.protocols)
+    return run
+
+
+SWEEP_LABELS = ("deployment.n_subnets=4", "deployment.n_subnets=6")  # as netsim plot SWEEP labels points
+
+
+def legend_texts(fig: Figure) -> list[str]:
+    legends = [ax.get_legend() for ax in fig.axes] + list(fig.legends)
+    return [t.get_text() for leg in legends if leg is not None for t in leg.get_texts()]
+
+
+@pytest.mark.parametrize("few", [False, True])
+@pytest.mark.parametrize("ideal", [True, False])
+def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_drawn(captured, tmp_path, ideal, few):
     from analysis import run_figures
 
-    runs = [synthetic_run("a", 1, transport="backhaul"), synthetic_run("b", 2)]
+    runs = [synthetic_run(label, seed) for seed, label in enumerate(SWEEP_LABELS, 1)]
+    for p in ("fp", "random", "seq_greedy", "sisa_pc", "cadic_m") if few else ():  # two panels: a narrow figure
+        runs = [without(r, p) for r in runs]
+    if not ideal:
+        runs = [without(r, "ideal") for r in runs]
+    run_figures.cost_ccdf(runs, tmp_path / "overlay.png")
+    (fig,) = captured
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert_clear(fig, points=np.concatenate([ccdf_band_points(ax) for ax in panels]))
+    data = [ln for ax in panels for ln in ax.get_lines() if ln.get_transform() is ax.transData]
+    dashed = [ln for ln in data if ln.get_linestyle() == "--" and len(ln.get_xdata())]
+    texts = legend_texts(fig)
+    assert list(SWEEP_LABELS) == texts[: len(SWEEP_LABELS)]
+    assert any("Ideal" in t for t in texts) == ideal == bool(dashed), texts
+
+
+@pytest.mark.parametrize("labels", [("a", "b"), SWEEP_LABELS])
+@pytest.mark.parametrize("name", ["failures", "per", "overhead"])
+def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name, labels):
+    from analysis import run_figures
+
+    runs = [synthetic_run(labels[0], 1, transport="backhaul"), synthetic_run(labels[1], 2)]
     getattr(run_figures, name)(runs, tmp_path / f"{name}.png")
     (fig,) = captured
     boxes = [b for ax in fig.axes if ax.get_visible() for b in bar_boxes(ax)]
     assert boxes
     assert_clear(fig, boxes=boxes)
+
+
+def _published_density(profile: str) -> list[dict]:
+    """The committed item 4 table (docs/reproduction/item4-density/density.csv) of one profile, as the
+    rows :func:`analysis.plots.plot_percentiles_by_density` reads."""
+    import csv
+
+    from analysis.paper.common import display
+
+    names = {"Protocol": "protocol", "N": "n_subnets", "99%": "p99", "99% lo": "p99_lo", "99% hi": "p99_hi"}
+    names |= {"99.9%": "p99.9", "99.9% lo": "p99.9_lo", "99.9% hi": "p99.9_hi"}
+    with open(PUBLISHED / "item4-density" / "density.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["Profile"] == profile]
+    out = [{names[k]: v for k, v in r.items() if k in names} for r in rows]
+    return [dict(r, protocol=display(r["protocol"]), n_subnets=int(r["n_subnets"])) for r in out]
+
+
+@pytest.mark.parametrize("profile", ["paper", "authors"])
+def test_density_figure_legend_covers_no_point(captured, tmp_path: Path, profile):
+    rows = _published_density(profile)
+    assert len(rows) == 3 * len(PROTOCOLS)
+    plots.plot_percentiles_by_density(rows, tmp_path / "density.png", title=f"density, {profile} profile")
+    (fig,) = captured
+    assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))  # points, lines, caps
+
+
+def _sweep_rows(numeric: bool) -> tuple[list[dict], dict]:
+    """Rows of a two-key sweep where most protocols have the same values (no failure, equal 99% cost)."""
+    rng = np.random.default_rng(7)
+    grid = {"deployment.n_subnets": [4, 6, 10] if numeric else ["a", "b", "c"], "radio.n_subbands": [2, 3]}
+    rows = []
+    for x in grid["deployment.n_subnets"]:
+        for sb in grid["radio.n_subbands"]:
+            for p in PROTOCOLS:
+                bad = p in ("fp", "random")
+                f = float(rng.uniform(0.01, 0.1)) if bad else 0.0
+                c = float(rng.uniform(1e3, 1e5)) if bad else 30.0
+                row = {"protocol": p, "deployment.n_subnets": x, "radio.n_subbands": sb}
+                row |= {"failed_frac": f, "failed_frac_lo": 0.0, "failed_frac_hi": f + 0.1}
+                rows.append(row | {"p99": c, "p99_lo": 0.8 * c, "p99_hi": 1.2 * c})
+    return rows, grid
+
+
+@pytest.mark.parametrize("numeric", [True, False])
+def test_sweep_png_legend_is_off_the_data_and_equal_lines_are_told_apart(captured, tmp_path: Path, numeric):
+    from analysis import sweep
+
+    rows, grid = _sweep_rows(numeric)
+    sweep.plot(rows, grid, tmp_path / "sweep.png", title="Sweep of quickstart")
+    (fig,) = captured
+    assert_clear(fig, points=np.concatenate([line_points(ax) for ax in fig.axes]))
+    for ax in fig.axes:
+        bars = ax.containers  # one ErrorbarContainer per line, labelled, its data line first
+        assert len(bars) == len(PROTOCOLS) * 2
+        drawn = [c.lines[0].get_transform().transform(np.column_stack(c.lines[0].get_data())) for c in bars]
+        for a in range(len(drawn)):
+            for b in range(a):  # every point of a line at least 3 px from the same point of any other line
+                gap = np.hypot(*(drawn[a] - drawn[b]).T)
+                assert gap.min() > 3, (bars[a].get_label(), bars[b].get_label(), gap.min())

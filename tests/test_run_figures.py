@@ -78,7 +78,7 @@ def test_plot_a_sweep_directory_overlays_its_points(runs, tmp_path, monkeypatch)
         points.append({"index": i + 1, "values": {"deployment.n_subnets": i + 3}, "dir": label})
     (sweep / "sweep.yaml").write_text(yaml.safe_dump({"scenario": "quickstart", "points": points}))
     drawn = []
-    monkeypatch.setattr(run_figures, "write_figures", lambda runs, out, warn: drawn.append((runs, out)) or [])
+    monkeypatch.setattr(run_figures, "write_figures", lambda runs, out, warn, **kw: drawn.append((runs, out)) or [])
     assert main(["plot", str(sweep)]) == 0
     ((got, out),) = drawn
     assert out == sweep / "figures"  # one sweep: its own figures/
@@ -121,22 +121,37 @@ def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
     assert not (half / "figures").exists()
 
 
-def test_failure_intervals_are_the_tables_episode_cluster_bootstrap(runs):
+@pytest.mark.parametrize("p_fail", [0.3, 0.0])
+def test_failure_intervals_are_the_tables_and_drawn_also_when_nothing_failed(runs, tmp_path, monkeypatch, p_fail):
+    from analysis import tables
+
     run = run_figures.load(runs[0])
     rng = np.random.default_rng(0)
     episodes = np.repeat(np.arange(12), 3)
     run.plants = {
         "protocol": np.array(["ideal"] * 36),
         "episode": episodes,
-        "failed": rng.random(36) < 0.3,
+        "failed": rng.random(36) < p_fail,
+        "cost": rng.random(36),
+        **{k: np.ones(36, int) for k in ("ul_failures", "ul_attempts", "dl_failures", "dl_attempts", "tx_frames")},
     }
     run.protocols = ["ideal"]
     (row,) = run_figures.failure_rows(run, n_resamples=500)
+    (table,) = tables.control_table(run.plants, n_resamples=500)  # what report, summary.md and view show
     failed = run.plants["failed"].astype(float)
-    est, lo, hi = stats.bootstrap_ci(failed, np.mean, n_resamples=500, groups=episodes)
-    assert row["failed_frac"] == pytest.approx(failed.mean()) == pytest.approx(est)
-    assert (row["lo"], row["hi"]) == pytest.approx((lo, hi))
-    assert lo < est < hi
+    assert row["failed_frac"] == pytest.approx(failed.mean()) == pytest.approx(table["failed_frac"])
+    assert (row["lo"], row["hi"]) == pytest.approx((table["failed_lo"], table["failed_hi"]))
+    assert row["lo"] <= row["failed_frac"] < row["hi"]
+    if p_fail:  # the tables' interval is the cluster bootstrap widened, never narrower
+        _, lo, hi = stats.bootstrap_ci(failed, np.mean, n_resamples=500, groups=episodes)
+        assert row["lo"] <= lo < hi <= row["hi"]
+    figs = []
+    monkeypatch.setattr(plots, "save", lambda fig, path: (figs.append(fig), Path(path))[1])
+    run_figures.failures([run], tmp_path / "f.png", n_resamples=500)
+    (bars,) = [c for c in figs[0].axes[0].containers if hasattr(c, "lines") and c.lines[2]]
+    (segments,) = bars.lines[2]
+    (top,) = segments.get_segments()[0][:, 1].max(keepdims=True)
+    assert top == pytest.approx(100 * row["hi"])  # the whisker reaches the upper bound, also above a 0
 
 
 def test_overhead_shows_the_transports_columns_only_when_one_ran(runs, tmp_path, monkeypatch):
@@ -162,3 +177,15 @@ def test_figures_that_cannot_be_drawn_after_a_run_are_one_warning(runs, monkeypa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "warning: figures not written" in err[0] and "disk full" in err[0]
     assert not (runs[1] / "figures").exists()
+
+
+def test_writing_the_figures_shows_a_bar_when_asked(runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(plots, "save", lambda fig, path: Path(path))
+    run = run_figures.load(runs[0])
+    capsys.readouterr()
+    assert len(run_figures.write_figures([run], tmp_path / "a", pytest.fail, progress=True)) == 4
+    err = capsys.readouterr().err
+    assert "figures of 1 run(s)" in err and "4/4" in err, err
+    for progress in (False, None):  # None: a terminal only (capsys is none)
+        run_figures.write_figures([run], tmp_path / "b", pytest.fail, progress=progress)
+        assert capsys.readouterr().err == ""

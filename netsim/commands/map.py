@@ -18,11 +18,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", help="protocol whose sub-bands are drawn")
     parser.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
     parser.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars (animations)")
 
 
 def run(args: argparse.Namespace) -> int:
     from netsim import charts
 
     d = Path(args.dir)
-    print(charts.write_run_map(d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db))
+    print(
+        charts.write_run_map(
+            d, args.out, args.frame, args.frames, args.lane, args.protocol, args.threshold_db, not args.quiet
+        )
+    )
     return 0

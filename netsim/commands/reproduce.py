@@ -76,6 +76,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=positive_int, help="local worker processes (default: all cores)")
     parser.add_argument(
+        "--quiet", action="store_true", help="no progress bars or lines of the steps' commands (step lines remain)"
+    )
+    parser.add_argument(
         "--scenarios",
         metavar="DIR",
         help="directory of the paper-n*.yaml and authors-n*.yaml scenarios (default: the repository's scenarios/)",
@@ -93,12 +96,16 @@ def run(args: argparse.Namespace) -> int:
     argv = ["reproduce", f"--{sizes.name}" if sizes.name != "tiny" else "--sizes=tiny", "--out", str(out)]
     if args.workers:
         argv += ["--workers", str(args.workers)]
+    if args.quiet:
+        argv += ["--quiet"]
 
     def say(text: str) -> None:
         print(text, flush=True)
 
     out = out.resolve()
-    repro = Reproduction(out=out, sizes=sizes, workers=args.workers, scenarios=scenarios.resolve(), say=say)
+    repro = Reproduction(
+        out=out, sizes=sizes, workers=args.workers, scenarios=scenarios.resolve(), say=say, quiet=args.quiet
+    )
     say(f"netsim reproduce --{sizes.name} -> {out}")
     t0 = time.perf_counter()
     statuses = repro.execute()
