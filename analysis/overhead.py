@@ -15,6 +15,7 @@ OVERHEAD_COLUMNS = [
     ("sensing_per_subnet_period", "Sensing/subnet/period"),
     ("paper_sensing", "Paper: L, L(N-1)"),
     ("signalling_per_period", "Signalling/period"),
+    ("values_per_period", "Values/period (paper's count)"),
     ("paper_signalling", "Paper: 0, LN²+N, N"),
     ("sensing_per_subnet_frame", "Sensing/subnet/frame"),
     ("sensing_per_s", "Sensing/s (all subnets)"),
@@ -33,7 +34,9 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
     the paper's formulas; ``scenario`` is the run's resolved scenario mapping (scenario.yaml).
 
     Periods and formulas come from the protocol classes. Per-period figures exclude one-off
-    messages (CADIC's PARAMS): they are reported per frame and per episode. Delivered and lost
+    messages (CADIC's PARAMS and their PARAMS_ACKs): they are reported per frame and per episode. Values
+    per period: the paper's count of messages (L N^2 + N for SISA), whether its reports are per gain or
+    packed (costs.parquet's ``values``). Delivered and lost
     count lane-messages of the signalling kinds; the mean delay is from posting to the delivering
     frame start (docs/MODEL.md §8), NaN for a protocol that delivered no signalling. Per second: over
     all N subnetworks, so protocols of different periods compare (CADIC senses every frame, SISA
@@ -47,9 +50,11 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
     for r in rows:
         name = r["protocol"]
         r["period"] = periods.get(name, 1)
-        params = r.get("PARAMS_per_episode", 0) or 0
-        per_period = r["signalling_per_episode"] - params
+        once = (r.get("PARAMS_per_episode", 0) or 0) + (r.get("PARAMS_ACK_per_episode", 0) or 0)
+        per_period = r["signalling_per_episode"] - once
         r["signalling_per_period"] = per_period * r["period"] / frames
+        once_v = (r.get("PARAMS_values_per_episode", 0) or 0) + (r.get("PARAMS_ACK_values_per_episode", 0) or 0)
+        r["values_per_period"] = (r["signalling_values_per_episode"] - once_v) * r["period"] / frames
         r["paper_sensing"], r["paper_signalling"] = protocol_info.paper_cost(name, n, L)
         r["sensing_per_s"] = r["sensing_per_subnet_frame"] * n / FRAME_S
         r["signalling_per_s"] = r["signalling_per_subnet_frame"] * n / FRAME_S

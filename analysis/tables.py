@@ -48,7 +48,7 @@ __all__ = [
 SENSING_KINDS = ("RSSI_SENSE", "CHANNEL_SENSE")
 # Inter-subnetwork signalling.  UL_DATA / DL_CONTROL are the control loop's own traffic and
 # GRANT the intra-subnetwork AP->sensor grant: none of them is coordination overhead.
-SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS")
+SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS", "PARAMS_ACK")
 DEFAULT_FRAMES = 1000  # T of the design (1000 frames of 1 ms), used when no run.json is at hand
 
 
@@ -360,7 +360,8 @@ def overhead_table(
     per subnetwork per frame), ``signalling_per_subnet_frame`` (REF_SIGNAL + CHANNEL_REPORT +
     ALLOCATION + PARAMS), ``sensing_per_episode`` / ``signalling_per_episode`` (all subnets,
     mean over episodes), ``sensing_bits_per_episode`` / ``signalling_bits_per_episode``,
-    ``signalling_bits_per_subnet_frame``.
+    ``signalling_bits_per_subnet_frame``, ``signalling_values_per_episode`` (costs.parquet's
+    ``values``: the paper's count of messages, a packed CHANNEL_REPORT counting its L N gains).
     ``period_frames`` (one int, or ``{protocol: frames}``) adds ``sensing_per_subnet_period``,
     ``signalling_per_period`` (all subnets) and ``sensing_per_period`` (all subnets): the
     units of the paper's complexity section (e.g. SISA: L(N-1) sensings per subnetwork and
@@ -393,6 +394,9 @@ def overhead_table(
     if protocols is not None:
         names = list(dict.fromkeys(list(protocols) + names))
     delivery = _delivery_columns(costs, count.size)
+    names_cols = costs.column_names if hasattr(costs, "column_names") else list(costs)
+    # the paper's count of signalling messages (a packed report: its L N gains); runs before it: the count
+    values = np.asarray(costs["values"], dtype=np.int64) if "values" in names_cols else count
     rows = []
     for p in names:
         m = proto == p
@@ -406,6 +410,7 @@ def overhead_table(
             "sig": int(count[sig].sum()),
             "sens_bits": int(bits[sens].sum()),
             "sig_bits": int(bits[sig].sum()),
+            "sig_values": int(values[sig].sum()),
         }
         per_ep = {k: (v / e if e else math.nan) for k, v in tot.items()}
         per_sf = {k: v / (n_subnets * frames) for k, v in per_ep.items()}
@@ -419,6 +424,7 @@ def overhead_table(
             "sensing_bits_per_episode": per_ep["sens_bits"],
             "signalling_bits_per_episode": per_ep["sig_bits"],
             "signalling_bits_per_subnet_frame": per_sf["sig_bits"],
+            "signalling_values_per_episode": per_ep["sig_values"],
         }
         if period_frames is not None:
             pf: float | None = period_frames.get(p) if isinstance(period_frames, Mapping) else period_frames
@@ -432,6 +438,7 @@ def overhead_table(
         if by_kind:
             for k in SENSING_KINDS + SIGNALLING_KINDS:
                 row[f"{k}_per_episode"] = int(count[m & (kind == k)].sum()) / e if e else math.nan
+                row[f"{k}_values_per_episode"] = int(values[m & (kind == k)].sum()) / e if e else math.nan
         rows.append(row)
     return rows
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -141,6 +141,11 @@ class SignallingConfig(BaseModel):
         description="SINR a reference signal needs at a listener to be heard (-inf: always heard)",
         json_schema_extra={"unit": "dB"},
     )
+    ref_missed: Literal["auto", "removed", "sensed"] = Field(
+        "auto",
+        description="a reference signal a listener misses: its power is removed from what it senses, or still "
+        "sensed (detection only tells who sent it); auto: sensed where a signalling kind is not on ideal",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -181,6 +186,15 @@ class SignallingConfig(BaseModel):
     def section(self, name: str) -> BaseModel:
         """The validated transport sub-section ``name`` (e.g. "backhaul")."""
         return getattr(self, name)
+
+    def missed_references_sensed(self) -> bool:
+        """Whether a missed reference signal's power still reaches what the listener senses
+        (``ref_missed``; ``auto``: where any transported kind is not on ``ideal``)."""
+        if self.ref_missed != "auto":
+            return self.ref_missed == "sensed"
+        from netsim.engine.message import TRANSPORTED
+
+        return any(self.transport_for(k.value) != "ideal" for k in TRANSPORTED)
 
     def transport_for(self, kind: str) -> str:
         """The transport that carries messages of ``kind`` (a Kind value)."""

@@ -25,9 +25,10 @@ KIND_DESCRIPTIONS = {
     "RSSI_SENSE": "a sensing operation: interference plus noise on one sub-band",
     "CHANNEL_SENSE": "a sensing operation: one interfering link on one sub-band",
     "REF_SIGNAL": "reference signal on a chosen sub-band (Seq Greedy)",
-    "CHANNEL_REPORT": "one measured link gain on one sub-band, AP -> parent controller",
+    "CHANNEL_REPORT": "measured link gains, AP -> parent controller: one per message, or an AP's L N packed",
     "ALLOCATION": "parent controller -> AP: sub-band and power",
-    "PARAMS": "tuned policy parameters, sent once to each AP",
+    "PARAMS": "tuned policy parameters, parent -> AP: sent once, or resent until acknowledged",
+    "PARAMS_ACK": "AP -> parent controller: the AP holds its PARAMS (CADIC's reliable configuration)",
     "ACK": "actuator -> own AP, the control it holds, after the UL data in the UL slot (radio, intra-subnetwork)",
 }
 

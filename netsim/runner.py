@@ -51,6 +51,9 @@ COSTS_SCHEMA = pa.schema(
         ("delay_us_mean", pa.float64()),
         ("delay_us_max", pa.float64()),
         ("airtime_us", pa.float64()),
+        ("values", pa.int64()),
+        ("gain_age_frames_mean", pa.float64()),
+        ("gain_age_frames_max", pa.float64()),
     ]
 )
 USAGE_SCHEMA = pa.schema(
@@ -113,6 +116,7 @@ def results_to_tables(results) -> dict[str, pa.Table]:
                     "count": np.stack([res.count[k].sum(axis=1) for k in kinds], axis=1).ravel(),
                     "bits": np.stack([res.bits[k].sum(axis=1) for k in kinds], axis=1).ravel(),
                     **_delivery_columns(res, kinds),
+                    **_value_columns(res, kinds),
                 },
                 schema=COSTS_SCHEMA,
             )
@@ -157,6 +161,20 @@ def _delivery_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
         cols["delay_us_max"].append(np.where(t["delay_max_us"] >= 0, t["delay_max_us"], np.nan).astype(float))
         cols["airtime_us"].append(np.asarray(t["airtime_us"], float))
     return {c: np.stack(v, axis=1).ravel() for c, v in cols.items()}
+
+
+def _value_columns(res, kinds: list[Kind]) -> dict[str, np.ndarray]:
+    """costs.parquet's ``values`` (the paper's count of signalling messages: one per message, the L N
+    gains of a packed CHANNEL_REPORT) and, on the ALLOCATION rows, the age in frames of the gains the
+    parent allocated from (mean over its allocations of each one's mean age, and the maximum; NaN on
+    the other rows and where the parent never allocated), (R * kinds,) lane-major."""
+    R = len(res.episodes)
+    values = np.stack([res.count[k].sum(axis=1) + res.transport[k]["extra_values"] for k in kinds], axis=1)
+    age_mean, age_max = res.gain_age if res.gain_age is not None else (np.full(R, np.nan), np.full(R, np.nan))
+    is_alloc = np.array([k is Kind.ALLOCATION for k in kinds])
+    mean = np.where(is_alloc[None, :], np.asarray(age_mean, float)[:, None], np.nan)
+    mx = np.where(is_alloc[None, :], np.asarray(age_max, float)[:, None], np.nan)
+    return {"values": values.ravel(), "gain_age_frames_mean": mean.ravel(), "gain_age_frames_max": mx.ravel()}
 
 
 def run_batch(

@@ -57,6 +57,20 @@ class CadicParams(ProtocolParams):
     min_power_dbm: float = Field(
         -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
     )
+    params_delivery: Literal["auto", "once", "acked"] = Field(
+        "auto",
+        description="PARAMS sent once (paper model), or resent until the AP's PARAMS_ACK arrives (auto: acked "
+        "where PARAMS or PARAMS_ACK is not on the ideal transport)",
+    )
+    params_retry_frames: int = Field(
+        2, ge=1, description="acked: resend PARAMS this long after the last send without an ACK",
+        json_schema_extra={"unit": "frames"},
+    )  # fmt: skip
+    without_params: Literal["auto", "full_power", "paper"] = Field(
+        "auto",
+        description="an AP without PARAMS runs P_max on all sub-bands, or the CADIC policy with the paper's "
+        "parameters (auto: paper where PARAMS or PARAMS_ACK is not on the ideal transport)",
+    )
 
     @field_validator("chi", mode="before")
     @classmethod
@@ -116,6 +130,20 @@ def subband_policy(positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
     return positions < np.asarray(n_bands)[:, None]
 
 
+def paper_defaults(L: int) -> dict:
+    """The parameters an AP runs before (or without) its PARAMS under ``without_params: paper``: the
+    paper's tuned k0 = 0.49, k1 = 16 and, for L - 1 thresholds, z evenly from 100 to 186 (the paper's
+    (100, 186) at L = 3; (100,) at L = 2)."""
+    z = (100.0,) if L == 2 else tuple(float(v) for v in np.linspace(100.0, 186.0, max(L - 1, 0)))
+    return {"k0": 0.49, "k1": 16.0, "thresholds": z}
+
+
+def deployed(scenario) -> bool:
+    """True where PARAMS or PARAMS_ACK travels on a transport other than ``ideal``."""
+    sig = scenario.signalling
+    return any(sig.transport_for(k.value) != "ideal" for k in (Kind.PARAMS, Kind.PARAMS_ACK))
+
+
 # ---- the protocols ------------------------------------------------------------------------------
 @PROTOCOLS.register("cadic")
 class Cadic(Protocol):
@@ -146,13 +174,30 @@ class Cadic(Protocol):
         self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
         self.params.update(self.lane_values)
         self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000
+        dep = deployed(scenario)
+        self.acked = cfg.params_delivery == "acked" or (cfg.params_delivery == "auto" and dep)
+        self.retry = cfg.params_retry_frames
+        paper = cfg.without_params == "paper" or (cfg.without_params == "auto" and dep)
+        self.fallback = paper_defaults(scenario.radio.n_subbands) if paper else None  # None: P_max, all sub-bands
 
-    # parent side: the tuning server signals the parameters once
+    # parent side: the tuning server signals the parameters (once, or until acknowledged)
     def parent(self, pctx):
+        payload = dict(self.params)
         for n in range(pctx.N):
-            pctx.send(Kind.PARAMS, n, dict(self.params))
-        return
-        yield  # a generator body that ends at once
+            pctx.send(Kind.PARAMS, n, payload)
+        if not self.acked:
+            return
+        acked = np.zeros((pctx.R, pctx.N), bool)  # (R, N) the AP's PARAMS_ACK has come
+        sent = np.full((pctx.R, pctx.N), pctx.frame)  # (R, N) the frame PARAMS was last sent in
+        while not acked.all():
+            yield pctx.wait_frame()
+            for msg in pctx.take(Kind.PARAMS_ACK):
+                acked[:, msg.subnet] |= received(msg)
+            due = ~acked & (pctx.frame - sent >= self.retry)
+            for n in np.flatnonzero(due.any(axis=0)):
+                lanes = due[:, n].copy()
+                pctx.send(Kind.PARAMS, int(n), payload, lanes)
+                sent[lanes, n] = pctx.frame
 
     def setup(self, rngs, R, N, L, frames):
         self._check_lanes(R)
@@ -166,10 +211,21 @@ class Cadic(Protocol):
         if ctx.inbox:
             for msg in ctx.take(Kind.PARAMS):
                 self._receive_params(st, msg, ctx.R)
+                if self.acked:  # every delivered copy is acknowledged (an earlier ACK may be lost)
+                    ctx.report(Kind.PARAMS_ACK, None, received(msg))
         prm = st.get("params")
-        if prm is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
-            ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
-            return
+        have = st.get("have")  # None: parameters in every lane (where prm is not None)
+        if prm is None:
+            if self.fallback is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
+                ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
+                return
+            prm = self.fallback  # the paper's parameters in every lane
+        elif have is not None and self.fallback is not None:  # the paper's parameters where none came
+            prm = {
+                key: np.where(have[:, None] if key == "thresholds" else have, v, np.asarray(self.fallback[key]))
+                for key, v in prm.items()
+            }
+            have = None
         chi = ctx.estimated_cost(self.chi_mode)
         power = power_policy(chi, ctx.p_max_w, prm["k0"], prm["k1"])
         n_bands = n_subbands_policy(chi, prm["thresholds"])
@@ -179,7 +235,6 @@ class Cadic(Protocol):
         else:  # the running mean orders as the running sum: every lane senses every frame
             pos = rank_positions(ipn_sum)
         power, bands = self._gate(power), subband_policy(pos, n_bands)
-        have = st.get("have")  # None: parameters in every lane
         if have is not None:  # lanes still without parameters: the χ̂ = +inf allocation
             power = np.where(have, power, ctx.p_max_w)
             bands = bands | ~have[:, None]

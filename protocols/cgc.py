@@ -34,7 +34,8 @@ import numpy as np
 from pydantic import Field
 from scipy.optimize import linear_sum_assignment
 
-from protocols.base import PROTOCOLS, ProtocolParams
+from protocols.base import PROTOCOLS
+from protocols.report_cycle import ReportParams
 from protocols.reports import ReportingProtocol
 from protocols.sisa import isr_weights
 
@@ -49,7 +50,7 @@ STRATEGIES = {
 }
 
 
-class CgcParams(ProtocolParams):
+class CgcParams(ReportParams):
     """Section ``protocol.cgc`` (docs/MODEL.md §7.6)."""
 
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})

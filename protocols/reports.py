@@ -19,11 +19,13 @@ allocation it uses a random sub-band (drawn in :meth:`setup`) at P_max.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from netsim.engine.message import Kind
 from protocols.base import Protocol, one_hot, received
-from protocols.sisa import ReportStore
+from protocols.report_cycle import ReportCycle, ReportParams, ReportStore
 
 
 class ReportingProtocol(Protocol):
@@ -32,6 +34,7 @@ class ReportingProtocol(Protocol):
 
     centralised = True
     period: int = 10
+    cycle: ReportCycle
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
@@ -40,6 +43,8 @@ class ReportingProtocol(Protocol):
 
     def setup(self, rngs, R, N, L, frames):
         self._check_lanes(R)
+        # the resolved report-cycle keys of the protocol's section (protocols.report_cycle)
+        self.cycle = ReportCycle.of(cast(ReportParams, self.resolved_params(self.scenario)), self.scenario, self.period)
         self._draws = self.parent_draws(rngs, R, N, L, frames)
         return {"init_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
@@ -78,9 +83,7 @@ class ReportingProtocol(Protocol):
             return
         k = ctx.frame // self.period
         g = ctx.sense_links()  # (R, N_tx, L), a fresh array: the payloads may view it
-        for m in range(ctx.N):
-            for l in range(ctx.L):
-                ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), ctx.all_lanes)
+        self.cycle.send(ctx, k, g)
 
     # ---- parent side --------------------------------------------------------------------------
     def parent(self, pctx):
@@ -92,13 +95,13 @@ class ReportingProtocol(Protocol):
             reports = pctx.take(Kind.CHANNEL_REPORT)
             if reports:
                 store.update(reports, pctx.frame)
-            run = store.due(pctx.frame)
-            if not run.any():
+            due = self.cycle.due(store, pctx.frame, periods)
+            if due is None:
                 continue
-            store.allocated = np.where(run, store.newest, store.allocated)
-            k = np.minimum(store.newest, periods - 1)
+            run, k = due
+            self.cycle.record_age(pctx, store, run)
             idx = np.flatnonzero(run)
-            sub_run, pow_run = self.assign(store.G[idx], idx, k[idx], pctx.p_max_w)
+            sub_run, pow_run = self.assign(store.gains(run)[idx], idx, k[idx], pctx.p_max_w)
             bands = np.zeros((R, N, L), bool)
             power = np.full((R, N), pctx.p_max_w)
             bands[idx], power[idx] = sub_run, pow_run

@@ -53,12 +53,16 @@ import numpy as np
 from pydantic import Field
 
 from netsim.engine.message import Kind
-from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot, received
+from protocols.base import PROTOCOLS, Protocol, one_hot, received
 from protocols.power_control import subband_powers
+from protocols.report_cycle import ReportCycle, ReportParams, ReportStore
+
+__all__ = ["ReportStore", "Sisa", "SisaPC", "SisaParams", "isr_weights", "sisa", "total_isr"]
 
 
-class SisaParams(ProtocolParams):
-    """Section ``protocol.sisa``, read by SISA and SISA+PC (docs/MODEL.md §7.3, §7.4)."""
+class SisaParams(ReportParams):
+    """Section ``protocol.sisa``, read by SISA and SISA+PC (docs/MODEL.md §7.3, §7.4); the report-cycle
+    keys (reports, gain_bits, allocate, ...) are ``protocols.report_cycle``'s."""
 
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})
     sweeps: int = Field(10, gt=0, description="maximum Gauss-Seidel sweeps of SISA")
@@ -157,6 +161,7 @@ class Sisa(Protocol):
         # noise seen by the total powers: K sigma^2 (power split over K blocks), or the authors' sigma^2
         self.pc_noise_blocks = scenario.radio.blocks_per_subband if cfg.pc_noise == "split" else 1
         self.noise_block_w = scenario.radio.noise_per_block_w
+        self.cycle = ReportCycle.of(cfg, scenario, self.period)
         self._draws: dict = {}
 
     def setup(self, rngs, R, N, L, frames):
@@ -207,10 +212,7 @@ class Sisa(Protocol):
             return
         k = ctx.frame // self.period  # the period these gains belong to
         g = ctx.sense_links(db_mean=self.db_mean)  # (R, N_tx, L), a fresh array: the payloads may view it
-        lanes = ctx.all_lanes  # reports exist in every lane (the transport decides where they arrive)
-        for m in range(ctx.N):
-            for l in range(ctx.L):
-                ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), lanes)
+        self.cycle.send(ctx, k, g)
 
     # ---- parent side --------------------------------------------------------------------------
     def allocate(self, G: np.ndarray, start: np.ndarray, p_max_w: float, K: int):
@@ -231,98 +233,23 @@ class Sisa(Protocol):
             reports = pctx.take(Kind.CHANNEL_REPORT)
             if reports:
                 gain.update(reports, pctx.frame)
-            run = gain.due(pctx.frame)  # (R,) lanes whose newest period is allocated now
-            if not run.any():
+            due = self.cycle.due(gain, pctx.frame, starts.shape[1])
+            if due is None:
                 continue
-            gain.allocated = np.where(run, gain.newest, gain.allocated)
-            k = np.minimum(gain.newest, starts.shape[1] - 1)  # (R,) the period each lane answers
+            run, k = due  # (R,) lanes allocated now, (R,) the period each lane answers
+            G = gain.gains(run)
+            self.cycle.record_age(pctx, gain, run)
             if run.all():
-                subband, power = self.allocate(gain.G, starts[np.arange(R), k], pctx.p_max_w, pctx.K)
+                subband, power = self.allocate(G, starts[np.arange(R), k], pctx.p_max_w, pctx.K)
                 lanes = pctx.all_lanes
             else:
-                sub_run, pow_run = self.allocate(gain.G[run], starts[run, k[run]], pctx.p_max_w, pctx.K)
+                sub_run, pow_run = self.allocate(G[run], starts[run, k[run]], pctx.p_max_w, pctx.K)
                 subband, power = np.zeros((R, N), np.intp), np.full((R, N), pctx.p_max_w)
                 subband[run], power[run] = sub_run, pow_run
                 lanes = run
             period = np.where(run, k, -1)
             for n in range(N):
                 pctx.send(Kind.ALLOCATION, n, (period, subband[:, n].copy(), power[:, n].copy()), lanes)
-
-
-class ReportStore:
-    """The parent's view of the channel, per lane: the last received gain of every (receiver n,
-    transmitter m, sub-band l), ``G`` (R, N_rx, N_tx, L) linear (NaN: never received), the period of
-    each, ``period`` (R, N, N, L) int (-1: never), ``newest`` (R,) the newest period heard of,
-    ``last_frame`` (R,) the last frame a report of it arrived, and ``allocated`` (R,) the newest
-    period allocated (-1: none).
-
-    A lane's newest period is allocated once (:meth:`due`): at the frame start that completes its
-    L N^2 reports, or, when some are lost or still on their way, at the first frame start that brings
-    none of them, on the last gains received (a missing gain is the last one of that link). A lane
-    allocates only once it holds every gain at least once."""
-
-    def __init__(self, R: int, N: int, L: int):
-        self.G = np.full((R, N, N, L), np.nan)
-        self.period = np.full((R, N, N, L), -1)
-        self.newest = np.full(R, -1)
-        self.last_frame = np.full(R, -1)
-        self.allocated = np.full(R, -1)
-
-    def update(self, reports, frame: int) -> None:
-        """Store CHANNEL_REPORTs (payload ``(k, m, l, gain (R,))``, receiver ``msg.subnet``) delivered
-        at the start of ``frame``, in the lanes where each was delivered, unless a newer gain of that
-        link is held."""
-        if self._update_at_once(reports, frame):
-            return
-        newest = self.newest.copy()
-        arrived = [(msg.payload[0], received(msg)) for msg in reports]
-        for msg in reports:
-            k, m, l, g = msg.payload
-            n, lanes = msg.subnet, received(msg)
-            held = self.period[:, n, m, l]
-            if lanes.all() and (held <= k).all():
-                self.G[:, n, m, l] = g
-                self.period[:, n, m, l] = k
-            else:
-                use = lanes & (held <= k)
-                self.G[:, n, m, l] = np.where(use, g, self.G[:, n, m, l])
-                self.period[:, n, m, l] = np.where(use, k, held)
-            newest = np.where(lanes, np.maximum(newest, k), newest)
-        self.newest = newest
-        for k, lanes in arrived:
-            self.last_frame = np.where(lanes & (newest == k), frame, self.last_frame)
-
-    def _update_at_once(self, reports, frame: int) -> bool:
-        """:meth:`update` on arrays, when no link is reported twice (then the order of the reports does
-        not matter); False (nothing done) otherwise."""
-        R, N, _, L = self.G.shape
-        n = np.array([msg.subnet for msg in reports], np.intp)
-        k, m, l = (np.array(v, np.int64) for v in zip(*[msg.payload[:3] for msg in reports]))
-        key = (n * N + m) * L + l
-        if len(np.unique(key)) < len(key):
-            return False
-        lanes = np.stack([received(msg) for msg in reports], axis=1)  # (R, B)
-        g = np.stack([msg.payload[3] for msg in reports], axis=1)  # (R, B)
-        held = self.period[:, n, m, l]  # (R, B)
-        use = lanes & (held <= k)
-        self.G[:, n, m, l] = np.where(use, g, self.G[:, n, m, l])
-        self.period[:, n, m, l] = np.where(use, k, held)
-        newest = np.maximum(self.newest, np.where(lanes, k, -1).max(axis=1))
-        self.newest = newest
-        hit = (lanes & (k == newest[:, None])).any(axis=1)
-        self.last_frame = np.where(hit, frame, self.last_frame)
-        return True
-
-    def due(self, frame: int) -> np.ndarray:
-        """(R,) bool: the lanes whose newest period is to be allocated at the start of ``frame``."""
-        fresh = self.newest > self.allocated
-        if not fresh.any():
-            return fresh
-        R = len(self.newest)
-        held = self.period.reshape(R, -1)
-        complete = (held == self.newest[:, None]).all(axis=1)
-        stopped = frame > self.last_frame  # this frame brought none of its reports
-        return fresh & (held >= 0).all(axis=1) & (complete | stopped)
 
 
 @PROTOCOLS.register("sisa_pc")

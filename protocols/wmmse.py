@@ -43,14 +43,15 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from protocols.base import PROTOCOLS, ProtocolParams
+from protocols.base import PROTOCOLS
+from protocols.report_cycle import ReportParams
 from protocols.reports import ReportingProtocol
 from protocols.sisa import sisa
 
 DIM = 1e-3  # an AP "off" in a random start: this fraction of its power bound (0 would be a fixed point)
 
 
-class WmmseParams(ProtocolParams):
+class WmmseParams(ReportParams):
     """Section ``protocol.wmmse`` (docs/MODEL.md §7.9)."""
 
     period_frames: int = Field(10, gt=0, description="allocation period", json_schema_extra={"unit": "frames"})

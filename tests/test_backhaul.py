@@ -20,6 +20,20 @@ from netsim.engine.transport import LaneUniforms
 from netsim.errors import UserError
 
 SMALL = {"deployment": {"n_subnets": 4}, "frames": 40, "episodes": 3, "batch": 3, "protocols": ["sisa", "cadic"]}
+# the paper's model of the protocols (ideal's default): per-gain reports, a parent that allocates when a
+# period's reports are in, PARAMS sent once; the deployed behaviour is the default off ideal (MODEL.md §7.3)
+PAPER_MODEL = {
+    "protocol.sisa.reports": "per_gain",
+    "protocol.sisa.allocate": "on_reports",
+    "protocol.cadic.params_delivery": "once",
+    "protocol.cadic.without_params": "full_power",
+}
+DEPLOYED = {
+    "protocol.sisa.reports": "packed",
+    "protocol.sisa.allocate": "timer",
+    "protocol.cadic.params_delivery": "acked",
+    "protocol.cadic.without_params": "paper",
+}
 
 
 def _run(tmp_path, name, extra, batch=None):
@@ -31,10 +45,13 @@ def _run(tmp_path, name, extra, batch=None):
     return {t: pq.read_table(tmp_path / name / f"{t}.parquet").to_pydict() for t in ("plants", "costs", "usage")}
 
 
-def test_zero_latency_unlimited_lossless_backhaul_equals_ideal(tmp_path):
-    ideal = _run(tmp_path, "ideal", {})
+@pytest.mark.parametrize("model", ["paper", "deployed"])
+def test_zero_latency_unlimited_lossless_backhaul_equals_ideal(tmp_path, model):
+    keys = PAPER_MODEL if model == "paper" else DEPLOYED
+    ideal = _run(tmp_path, "ideal", {} if model == "paper" else keys)
     for topology in ("star", "line", "tree"):
-        back = _run(tmp_path, topology, {"signalling.transport": "backhaul", "signalling.backhaul.topology": topology})
+        extra = {"signalling.transport": "backhaul", "signalling.backhaul.topology": topology, **keys}
+        back = _run(tmp_path, topology, extra)
         for table in ideal:
             for col, values in ideal[table].items():
                 np.testing.assert_array_equal(back[table][col], values, err_msg=f"{topology}: {table}.{col}")
@@ -230,6 +247,7 @@ def test_star_closed_form_of_an_allocations_application_frame(d):
             "frames": 45,
             "episodes": 1,
             "protocols": ["sisa"],
+            "protocol": {"sisa": {"reports": "per_gain", "allocate": "on_reports"}},
             "signalling": {"transport": "backhaul", "backhaul": {"topology": "star", "latency_us": d}},
         }
     )

@@ -149,13 +149,17 @@ class APContext(_Base):
         every lane, whether or not this AP will hear it (see :meth:`sense_references`)."""
         return self.net.medium.reference_event(m)
 
-    def report(self, kind: Kind, payload: Any, lanes: np.ndarray | None = None) -> None:
+    def report(
+        self, kind: Kind, payload: Any, lanes: np.ndarray | None = None, bits: int | None = None, values: int = 1
+    ) -> None:
         """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
         every lane or in ``lanes`` ((R,) bool). Its kind's transport (docs/MODEL.md §8.1) delivers it,
         maybe late, in some lanes only or in different frames in different lanes: the receiver reads
-        each delivered copy only where its ``delivered`` mask is set."""
+        each delivered copy only where its ``delivered`` mask is set. ``bits``: its size (default the
+        kind's, ``BITS``); ``values``: the paper's messages it carries (a packed report: its L N gains)."""
         lanes = self.all_lanes if lanes is None else lanes
-        self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, BITS[kind]))
+        size = BITS[kind] if bits is None else int(bits)
+        self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, size, values=values))
 
     def draws(self, key: str) -> np.ndarray:
         """Pre-drawn protocol randomness of this AP (see Protocol.setup)."""
@@ -173,6 +177,11 @@ class ParentContext(_Base):
         ``lanes`` ((R,) bool); carried by its kind's transport, per lane (docs/MODEL.md §8.1)."""
         lanes = self.all_lanes if lanes is None else lanes
         self.net.medium.post(Message(kind, self.name, f"ap{n}", n, lanes, payload, BITS[kind]))
+
+    def record_gain_age(self, mean_frames: np.ndarray, max_frames: np.ndarray, lanes: np.ndarray) -> None:
+        """Record that the parent allocated in ``lanes`` (R,) bool from gains ``mean_frames`` (R,) old
+        on average and ``max_frames`` (R,) at most (frames since they were sensed; costs.parquet)."""
+        self.net.trace.gain_age(mean_frames, max_frames, lanes)
 
     def wait_frame(self) -> simpy.Event:
         """An event that fires at the start of the next frame (``yield ctx.wait_frame()``)."""

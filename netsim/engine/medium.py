@@ -65,6 +65,8 @@ class Medium:
         # reference signals are heard where their SINR exceeds this (dB; -inf: always, as before)
         self.ref_detection_db = float(net.scenario.signalling.ref_detection_db)
         self._ref_missed: dict[int, np.ndarray] = {}  # m -> (R,) lanes where a listener missed m's signal
+        # a missed reference signal's power still reaches the listener (signalling.ref_missed)
+        self.ref_missed_sensed = net.scenario.signalling.missed_references_sensed()
         # actuators' ACKs (docs/MODEL.md §8.2): on with radio.ack or for a protocol that needs them
         self.ack = bool(self.params.ack or getattr(net.protocol, "needs_ack", False))
         self.ack_nack = self.ack and self.params.ack_nack  # the actuators also answer undecoded DLs
@@ -313,15 +315,18 @@ class Medium:
         return out
 
     def reference_power(self, n: int, wideband: bool = False) -> np.ndarray:
-        """(R, L) W received at AP n from the active reference signals of other subnetworks that it
+        """(R, L) W received at AP n from the active reference signals of other subnetworks: those it
         hears (all of them with the default ``signalling.ref_detection_db`` = -inf; a missed signal's
-        power is absent).
+        power is absent), or all of them with ``signalling.ref_missed: sensed`` (detection is still
+        resolved, for the trace: it only tells the listener who sent a signal).
 
         Per sub-band (default): power on that sub-band's blocks. ``wideband``: the authors' variant,
         every sub-band's gains from the subnetworks active on it summed, no noise.
         """
         gain = self.net.world.gain_ul[:, n]  # (R, N_tx, L, K)
         heard = None if self.ref_detection_db == float("-inf") else self.references_detected(n)
+        if self.ref_missed_sensed:
+            heard = None  # the energy of every signal on the air is sensed, heard or not
         out = np.zeros((self.R, self.L))
         for m, msg in self._refs.items():
             if m == n:

@@ -18,13 +18,15 @@ class Kind(str, Enum):
     REF_SIGNAL = "REF_SIGNAL"  # reference signal on a chosen sub-band (Seq Greedy)
     CHANNEL_REPORT = "CHANNEL_REPORT"  # one measured link gain on one sub-band, AP -> parent
     ALLOCATION = "ALLOCATION"  # parent -> AP: sub-band and power
-    PARAMS = "PARAMS"  # tuned policy parameters, sent once to each AP
+    PARAMS = "PARAMS"  # tuned policy parameters, parent -> AP (resent until acknowledged where deployed)
+    PARAMS_ACK = "PARAMS_ACK"  # AP -> parent: the PARAMS it now holds (CADIC's reliable configuration)
     ACK = "ACK"  # actuator -> own AP, radio (UL slot, after UL_DATA): the control it holds (intra-subnetwork)
 
 
 SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)
-SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)
-TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS)  # carried by a signalling transport
+SIGNALLING = (Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS, Kind.PARAMS_ACK)
+# carried by a signalling transport
+TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS, Kind.PARAMS_ACK)
 DATA = (Kind.UL_DATA, Kind.DL_CONTROL)
 RADIO = (Kind.UL_DATA, Kind.DL_CONTROL, Kind.ACK)  # resolved by the medium per slot (SINR, BLER)
 
@@ -35,6 +37,7 @@ BITS = {
     Kind.CHANNEL_REPORT: 32,  # link id + quantised gain
     Kind.ALLOCATION: 16,  # sub-band bitmap + power index
     Kind.PARAMS: 32 * 4,  # k0, k1, z1, z2 as float32
+    Kind.PARAMS_ACK: 16,  # sequence number of the PARAMS the AP holds
     Kind.ACK: 16,  # sequence number of the DL control the actuator holds
 }
 
@@ -47,7 +50,7 @@ class Message:
     signalling transport (a transported message may come back in several frames as copies sharing
     the payload, each with the lanes that receive it then). subbands: (R, L) bool, power_w: (R,)
     total transmit power in W (radio messages only). sent_us: the absolute tick (µs) it was posted
-    (signalling messages).
+    (signalling messages). values: how many of the paper's messages (Execution Complexity) it carries.
     """
 
     kind: Kind
@@ -63,3 +66,4 @@ class Message:
     sinr_db: np.ndarray | None = None
     msg_id: int = -1  # assigned by the trace, in send order within a network
     sent_us: int = -1  # set by Medium.post
+    values: int = 1  # the paper's signalling messages it stands for (a packed CHANNEL_REPORT: its L N gains)

@@ -32,6 +32,7 @@ class NetworkResult:
     transport: dict  # Kind -> {delivered, lost, delay_sum_us, delay_max_us, airtime_us}: (R,) arrays (Trace.transport)
     subband_tx: np.ndarray  # (R, L) UL transmissions per sub-band
     plant_rows: object  # pyarrow Table of per-frame plant rows of the traced lanes (possibly empty)
+    gain_age: tuple | None = None  # (R,) mean and (R,) max age in frames of the gains a parent allocated from
 
 
 class Simulation:
@@ -132,6 +133,7 @@ class Simulation:
                     transport=t.transport,
                     subband_tx=net.subband_tx.copy(),
                     plant_rows=plant_table(net.plant_rows),
+                    gain_age=t.ages,
                 )
             )
         return out

@@ -100,6 +100,12 @@ class Trace:
         self._dmax = {k: np.full(n_lanes, -1, np.int64) for k in Kind}
         self._lost = {k: np.zeros(n_lanes, np.int64) for k in Kind}
         self._air = {k: np.zeros(n_lanes) for k in Kind}
+        # values beyond one per message (a packed CHANNEL_REPORT carries L N), per kind and lane
+        self._xval = {k: np.zeros(n_lanes, np.int64) for k in Kind}
+        # age (frames) of the gains a parent allocated from: sum of each allocation's mean, allocations, max
+        self._age_sum = np.zeros(n_lanes)
+        self._age_n = np.zeros(n_lanes, np.int64)
+        self._age_max = np.full(n_lanes, np.nan)
         self._dlv_all = dict.fromkeys(Kind, 0)
         self._dsum_all = dict.fromkeys(Kind, 0)
         self._dmax_all = dict.fromkeys(Kind, -1)
@@ -134,6 +140,8 @@ class Trace:
             self._count[kind][n] += msg.lanes
             if msg.bits:
                 np.add(self._bits[kind][n], msg.bits, out=self._bits[kind][n], where=msg.lanes)
+        if msg.values != 1:
+            self._xval[kind] += (msg.values - 1) * np.asarray(msg.lanes, np.int64)
         if self._row_lanes and self._wants(kind):
             self._rows(msg, "tx", None)
 
@@ -178,6 +186,22 @@ class Trace:
         """``msg`` occupied ``airtime_us`` (R,) µs of resources (summed per lane)."""
         self._air[msg.kind] += airtime_us
 
+    def gain_age(self, mean_frames: np.ndarray, max_frames: np.ndarray, lanes: np.ndarray) -> None:
+        """A parent allocated in the lanes ``lanes`` (R,) bool from gains whose age (frames from the
+        frame they were sensed in to this one) is ``mean_frames`` (R,) on average, ``max_frames`` (R,)
+        at most."""
+        self._age_sum += np.where(lanes, mean_frames, 0.0)
+        self._age_n += lanes
+        self._age_max = np.where(lanes, np.fmax(self._age_max, max_frames), self._age_max)
+
+    @property
+    def ages(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R,) mean over a lane's allocations of the mean age of the gains each used, and (R,) the
+        oldest gain used (frames; NaN where the parent never allocated)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(self._age_n > 0, self._age_sum / np.maximum(self._age_n, 1), np.nan)
+        return mean, self._age_max.copy()
+
     def hop(self, msg: Message, mask: np.ndarray, link: str, tick) -> None:
         """Traced lanes only: ``msg`` crosses ``link``, arriving at its far end at ``tick`` ((R,) µs)."""
         if self._row_lanes and self._wants(msg.kind):
@@ -191,7 +215,8 @@ class Trace:
     @property
     def transport(self) -> dict[Kind, dict[str, np.ndarray]]:
         """Per kind, (R,) arrays: ``delivered`` (lane-deliveries), ``lost``, ``delay_sum_us``,
-        ``delay_max_us`` (-1 where nothing was delivered) and ``airtime_us``."""
+        ``delay_max_us`` (-1 where nothing was delivered), ``airtime_us`` and ``extra_values`` (the
+        values sent beyond one per message: :attr:`Message.values` - 1, summed)."""
         out = {}
         for k in Kind:
             dlv = self._dlv[k] + self._dlv_all[k]
@@ -202,6 +227,7 @@ class Trace:
                 "delay_sum_us": self._dsum[k] + self._dsum_all[k],
                 "delay_max_us": dmax,
                 "airtime_us": self._air[k].copy(),
+                "extra_values": self._xval[k].copy(),
             }
         return out
 
