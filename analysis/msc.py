@@ -43,6 +43,7 @@ _KIND_COLOUR = {
     "CHANNEL_REPORT": "tab:orange",
     "ALLOCATION": "tab:red",
     "PARAMS": "tab:brown",
+    "PARAMS_ACK": "tab:olive",
 }
 
 

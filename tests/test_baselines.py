@@ -263,13 +263,17 @@ def test_lost_allocation_keeps_the_last_one(protocol, monkeypatch):
     assert np.isfinite(res.cost).all()
 
 
+# the paper's report cycle (ideal's default; off ideal the deployed one is, docs/MODEL.md §7.3)
+PAPER_CYCLE = {"reports": "per_gain", "allocate": "on_reports"}
+
+
 @pytest.mark.parametrize("protocol", ["cgc", "wmmse"])
 def test_lossy_backhaul_runs_and_counts_its_losses(protocol):
     sc = _scenario(
         [protocol],
         N=4,
         frames=20,
-        protocol={protocol: {"period_frames": 4}},
+        protocol={protocol: {"period_frames": 4, **PAPER_CYCLE}},
         extra={"signalling": {"transport": "backhaul", "backhaul": {"loss": 0.05, "latency_us": 500}}},
     )
     _, (res,) = _run(sc)
@@ -281,7 +285,7 @@ def test_lossy_backhaul_runs_and_counts_its_losses(protocol):
 
 @pytest.mark.parametrize("protocol", ["cgc", "wmmse"])
 def test_air_transport_runs(protocol):
-    sc = _scenario([protocol], N=4, frames=12, protocol={protocol: {"period_frames": 4}})
+    sc = _scenario([protocol], N=4, frames=12, protocol={protocol: {"period_frames": 4, **PAPER_CYCLE}})
     sc = config.build({**sc.model_dump(mode="json"), "signalling": {"transport": "air"}})
     _, (res,) = _run(sc)
     assert (res.count[Kind.CHANNEL_REPORT] == 3 * 3 * 4).all() and np.isfinite(res.cost).all()

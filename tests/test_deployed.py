@@ -127,13 +127,15 @@ def test_air_pool_share_of_packed_reports_is_its_closed_form(n, gain_bits):
 
 
 # ---- a parent on a timer ------------------------------------------------------------------------
-def test_lossy_backhaul_parent_allocates_every_period(tmp_path):
+@pytest.mark.parametrize("protocol", ["sisa", "sisa_pc", "cgc", "wmmse"])
+def test_lossy_backhaul_parent_allocates_every_period(tmp_path, protocol):
     N, periods = 4, 4
-    sc = _build(SMALL, {"signalling.transport": "backhaul", "signalling.backhaul.loss": 0.3, "episodes": 6, "batch": 6})
-    costs = _costs(tmp_path, "lossy", sc)
-    reports = _rows(costs, "sisa", "CHANNEL_REPORT")
+    lossy = {"signalling.transport": "backhaul", "signalling.backhaul.loss": 0.1, "episodes": 6, "batch": 6}
+    costs = _costs(tmp_path, "lossy", _build(SMALL, {**lossy, "protocols": [protocol]}))
+    reports = _rows(costs, protocol, "CHANNEL_REPORT")
     assert sum(r["lost"] for r in reports) > 0  # some periods lack reports
-    for row in _rows(costs, "sisa", "ALLOCATION"):
+    # (a lane that has received no report at all, here 0.1^4 a lane, would have nothing to allocate from)
+    for row in _rows(costs, protocol, "ALLOCATION"):
         assert row["count"] == N * periods  # the parent allocates in every period
         assert row["delivered"] == N * periods - row["lost"]
         assert row["gain_age_frames_max"] >= row["gain_age_frames_mean"] >= 1
