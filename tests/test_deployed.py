@@ -297,3 +297,22 @@ def test_a_reference_signal_below_the_threshold_changes_the_sensed_energy_by_not
         assert runs[name].fail[Kind.REF_SIGNAL].sum() > 0  # yet the signals were not detected
     assert runs["heard"].fail[Kind.REF_SIGNAL].sum() == 0
     assert any(not np.array_equal(a, b) for a, b in zip(sensed["heard"], sensed["removed"]))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "text"),
+    [
+        ("protocol.sisa.gain_bits", 0, "protocol.sisa.gain_bits"),
+        ("protocol.sisa.gain_bits", "half", "protocol.sisa.gain_bits"),
+        ("protocol.cgc.gain_range_db", [-20.0, -140.0], "protocol.cgc.gain_range_db"),
+        ("protocol.sisa.allocate", "never", "protocol.sisa.allocate"),
+        ("protocol.cadic.params_retry_frames", 0, "protocol.cadic.params_retry_frames"),
+        ("signalling.ref_missed", "vanish", "signalling.ref_missed"),
+    ],
+)
+def test_bad_keys_are_refused_naming_the_field(key, value, text):
+    from netsim.errors import UserError
+
+    with pytest.raises(UserError) as err:
+        config.build(config.apply_overrides(SMALL, {key: value}))
+    assert text in str(err.value) and "\n" not in str(err.value).strip()

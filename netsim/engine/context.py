@@ -122,9 +122,9 @@ class APContext(_Base):
         return self.net.medium.received_power(self.n)
 
     def sense_references(self, wideband: bool = False) -> np.ndarray:
-        """(R, L) W received from the active reference signals that this AP hears (their SINR above
-        ``signalling.ref_detection_db``; all by default), plus noise unless ``wideband``; L sensing
-        operations."""
+        """(R, L) W received from the active reference signals, plus noise unless ``wideband``; L
+        sensing operations. With ``signalling.ref_missed: removed`` only those this AP hears (their SINR
+        above ``signalling.ref_detection_db``; all by default); with ``sensed`` all of them."""
         self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
         return self.net.medium.reference_power(self.n, wideband)
 
