@@ -15,14 +15,17 @@ execution"; docs/MODEL.md §7.5. Every frame, AP n of every lane independently:
 After each UL slot the AP senses the RSSI of all L sub-bands (L sensing operations, whether or not its
 own sensor transmitted) and updates the running mean.
 
-The tuned parameters (k0, k1, thresholds) reach the APs by one PARAMS message each, posted by the
+The tuned parameters (k0, k1, thresholds) reach the APs by a PARAMS message each, posted by the
 parent (the tuning server) when its process starts and delivered at the start of frame 0 with the
 ideal transport's default one-frame delay; another transport may bring it later, in some lanes
-only, or lose it (it is sent once). In a lane where an AP does not hold its parameters yet it runs on
-the default: P_max on all sub-bands, the policy's χ̂ = +inf limit for any parameters (its own
-plant's safety first; the scenario's parameters are not a default, since they are what PARAMS
-carries: an AP that knew them would need no PARAMS, and the tuner sends other values per lane).
-After that CADIC sends no signalling at all.
+only, or lose it. ``params_delivery``: ``once`` (never resent) or ``acked`` (the AP answers every
+PARAMS delivered with a PARAMS_ACK on the same transport; the parent resends, per lane, to every AP
+whose ACK has not come ``params_retry_frames`` frames after the last send). ``without_params``: in a
+lane where an AP does not hold its parameters it runs ``full_power`` (P_max on all sub-bands, the
+policy's χ̂ = +inf limit for any parameters) or ``paper`` (the policy with the paper's parameters,
+:func:`paper_defaults`; not the scenario's, which are what PARAMS carries). Both keys default to
+``auto``: acked and paper where PARAMS or PARAMS_ACK is off the ideal transport, once and full_power
+on it (docs/MODEL.md §7.5). After that CADIC sends no signalling at all.
 
 CADIC (Modified): as CADIC, but a lane whose power p is below ``min_power_dbm`` allocates power 0 and
 so does not transmit in that frame.
@@ -134,7 +137,7 @@ def paper_defaults(L: int) -> dict:
     """The parameters an AP runs before (or without) its PARAMS under ``without_params: paper``: the
     paper's tuned k0 = 0.49, k1 = 16 and, for L - 1 thresholds, z evenly from 100 to 186 (the paper's
     (100, 186) at L = 3; (100,) at L = 2)."""
-    z = (100.0,) if L == 2 else tuple(float(v) for v in np.linspace(100.0, 186.0, max(L - 1, 0)))
+    z = tuple(float(v) for v in np.linspace(100.0, 186.0, max(L - 1, 0)))
     return {"k0": 0.49, "k1": 16.0, "thresholds": z}
 
 

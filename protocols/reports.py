@@ -3,14 +3,13 @@
 It is SISA's cycle (``protocols.sisa``, docs/MODEL.md §7.3) with a sub-band mask in the ALLOCATION:
 every ``period_frames`` frames (frames 0, P, 2P, ...; period k = frame // P), after the UL slot, each
 AP senses the UL gain of every link into it on every sub-band (``ctx.sense_links``: L (N - 1)
-CHANNEL_SENSE operations) and sends the L N gains to the parent in one CHANNEL_REPORT each (payload
-``(k, m, l, gain (R,))``). The parent keeps them in a :class:`protocols.sisa.ReportStore` and, at each
-frame start where a lane's newest period is due (complete, or its reports stopped arriving), calls
-:meth:`ReportingProtocol.assign` for those lanes on the gains it holds (a missing gain is the last one
-received; a lane that never held every gain waits) and sends every AP one ALLOCATION in those lanes
-(payload ``(k (R,) int, subbands (R, L) bool, power (R,) W)``). Per period: N L (N - 1) sensing
-operations and L N^2 + N signalling messages with every message delivered; a transport that spreads
-one period's reports over several frames makes the parent allocate again (and the trace counts it).
+CHANNEL_SENSE operations) and reports its L N gains to the parent, per gain or packed and quantised
+(``protocols.report_cycle``, the keys ``reports``, ``gain_bits``, ``allocate`` of the protocol's
+section). The parent keeps them in a :class:`protocols.report_cycle.ReportStore` and, for the lanes
+due (when a period's reports are in, or on a timer), calls :meth:`ReportingProtocol.assign` on the
+gains it holds and sends every AP one ALLOCATION in those lanes (payload ``(k (R,) int, subbands
+(R, L) bool, power (R,) W)``). Per period: N L (N - 1) sensing operations and L N^2 + N of the
+paper's signalling messages (costs.parquet's ``values``).
 
 An AP applies an ALLOCATION in the lanes where it is delivered and that hold no newer period, and
 keeps it until the next one; where one is lost it keeps its previous allocation. Before the first

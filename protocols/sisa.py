@@ -2,22 +2,20 @@
 
 Every ``period_frames`` frames (frames 0, P, 2P, ...: period k = frame // P), after the UL slot, each
 AP measures the gain of every UL link into it on every sub-band (``ctx.sense_links``: L (N - 1)
-CHANNEL_SENSE operations, its own link is known from the data) and reports each of the L N gains to
-the parent controller in one CHANNEL_REPORT message (payload ``(k, m, l, gain (R,))``: period k,
-transmitter m, sub-band l). Per period: N L (N - 1) sensing operations and L N^2 + N signalling
-messages (Paper: Execution Complexity Analysis).
+CHANNEL_SENSE operations, its own link is known from the data) and reports its L N gains to the
+parent controller: one CHANNEL_REPORT per gain (payload ``(k, m, l, gain (R,))``: period k,
+transmitter m, sub-band l; the paper's L N^2 + N signalling messages per period, Paper: Execution
+Complexity Analysis) or, packed, one per AP (``(k, gains (R, N, L))``), maybe quantised
+(``protocols.report_cycle``: keys ``reports``, ``gain_bits``, ``allocate``; ``auto`` is the paper's
+model on the ideal transport and the deployed one off it).
 
 The parent keeps, per lane, the last gain it received of every (receiver, transmitter, sub-band) and
-the period it belongs to (a late report of an older period never replaces a newer gain). At every
-frame start that brings it, in some lanes, a report of the newest period it has heard of in that
-lane, it runs SISA for those lanes on the gains it holds (a gain missing from this period is the last
-one received), from the SISA start draws of that period, and sends every AP one ALLOCATION in those
-lanes only (payload ``(k (R,) int, subband (R,) int, power (R,) W)``, k the period it answers). A lane
-that has not yet received every gain once does not allocate (its APs keep what they have); it never
-raises on missing reports. With every report delivered in the frame after it was sent (the ideal
-transport) this is one allocation per period at the frame after the sensing, as before; a transport
-that spreads one period's reports over several frames makes the parent re-allocate at each of them
-(and send N ALLOCATIONs each time: the overhead counts them).
+the period it belongs to (a late report of an older period never replaces a newer gain). It runs SISA
+for the lanes due (``allocate: on_reports``: when a period's reports are complete or a frame brings
+none of them, in lanes that hold every gain; ``timer``: every period at frame k P + offset, from the
+gains it holds, whatever has come) from the SISA start draws of that period, and sends every AP one
+ALLOCATION in those lanes only (payload ``(k (R,) int, subband (R,) int, power (R,) W)``, k the period
+it answers); it never raises on missing reports, and tells the trace the age of the gains it used.
 
 An AP applies an ALLOCATION in the lanes where it is delivered and answers a period no older than
 the one it holds, and keeps it until the next one; where one is lost it keeps its previous
