@@ -128,7 +128,8 @@ def transports(tmp_path_factory) -> tuple[Path, dict]:
     assert main(["run", str(p), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
     ref = _tables(out)
     lost = [r for r in ref["costs"] if r[2] in ("CHANNEL_REPORT", "ALLOCATION", "REF_SIGNAL")]
-    assert any(r[-4] > 0 for r in lost if r[2] == "CHANNEL_REPORT"), "the backhaul loses reports"
+    at = pq.read_schema(out / "costs.parquet").names.index("lost")
+    assert any(r[at] > 0 for r in lost if r[2] == "CHANNEL_REPORT"), "the backhaul loses reports"
     return p, ref
 
 

@@ -76,7 +76,9 @@ class Recorder(Transport):
 def test_a_registered_transport_gets_its_section_and_carries_its_kinds():
     TRANSPORTS.register("recorder")(Recorder)
     try:
-        sc = config.build({**BASE, "signalling": {"kinds": {"PARAMS": "recorder"}, "recorder": {"hold_frames": 3}}})
+        once = {"protocol": {"cadic": {"params_delivery": "once"}}}  # the paper's PARAMS, sent once (MODEL.md §7.5)
+        sig = {"kinds": {"PARAMS": "recorder"}, "recorder": {"hold_frames": 3}}
+        sc = config.build({**BASE, **once, "signalling": sig})
         assert sc.signalling.section("recorder").hold_frames == 3
         assert "signalling.recorder" in config.sections()
         sim = Simulation(sc, [0, 1], protocols=["cadic"], trace=True)
@@ -134,6 +136,7 @@ def test_loss_and_hops_reach_the_trace_and_the_costs(tmp_path):
             **BASE,
             "episodes": 1,
             "protocols": ["cadic"],
+            "protocol": {"cadic": {"params_delivery": "once"}},  # the paper's PARAMS, sent once (MODEL.md §7.5)
             "signalling": {"transport": "backhaul", "backhaul": {"topology": "line", "loss": 0.5, "latency_us": 100}},
         }
     )
