@@ -253,14 +253,22 @@ def test_without_params_an_ap_runs_the_cadic_policy_with_the_papers_parameters()
         "lost": {},
         "lost_full_power": {"protocol.cadic.without_params": "full_power"},
     }.items():
-        sim = Simulation(config.build(config.apply_overrides(CADIC, {**paper, **extra})), [0, 1])
+        sim = Simulation(config.build(config.apply_overrides(CADIC, {**paper, **extra})), [0, 1], trace=True)
         if name != "kept":
             _lose_first_params(sim.networks[0], ap=1, lane=0)
         out[name] = sim.run()[0]
     np.testing.assert_array_equal(out["lost"].cost, out["kept"].cost)
     np.testing.assert_array_equal(out["lost"].tx_frames, out["kept"].tx_frames)
-    diff = [not np.array_equal(out["lost_full_power"].count[k], out["kept"].count[k]) for k in out["kept"].count]
-    assert not np.array_equal(out["lost_full_power"].cost[0], out["kept"].cost[0]) or any(diff)
+
+    def ul(res, frame):  # AP 1's UL in episode 0: (sub-bands, power dBm)
+        r = res.rows.to_pydict()
+        rows = zip(r["event"], r["kind"], r["lane"], r["subnet"], r["frame"], r["subbands"], r["power_dbm"])
+        return [(b, p) for e, k, lane, n, f, b, p in rows if (e, k, lane, n, f) == ("tx", "UL_DATA", 0, 1, frame)]
+
+    for f in (0, 1):  # before the resend arrives (frame 2)
+        assert ul(out["lost"], f) == ul(out["kept"], f)  # the same policy as with the PARAMS
+        assert ul(out["lost_full_power"], f) == [("111", pytest.approx(0.0, abs=1e-9))]  # P_max on every sub-band
+        assert ul(out["kept"], f) != [("111", pytest.approx(0.0, abs=1e-9))]
 
 
 def test_ideal_keeps_params_sent_once():
