@@ -63,6 +63,9 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
         "delay_us_mean",
         "delay_us_max",
         "airtime_us",
+        "values",
+        "gain_age_frames_mean",
+        "gain_age_frames_max",
     }
     # FP sends every UL on all three sub-bands: usage counts three per attempt
     usage = pq.read_table(out / "usage.parquet").to_pylist()
