@@ -344,7 +344,8 @@ def overhead_table(
     per subnetwork per frame), ``signalling_per_subnet_frame`` (REF_SIGNAL + CHANNEL_REPORT +
     ALLOCATION + PARAMS), ``sensing_per_episode`` / ``signalling_per_episode`` (all subnets,
     mean over episodes), ``sensing_bits_per_episode`` / ``signalling_bits_per_episode``,
-    ``signalling_bits_per_subnet_frame``.
+    ``signalling_bits_per_subnet_frame``, ``signalling_values_per_episode`` (costs.parquet's
+    ``values``: the paper's count of messages, a packed CHANNEL_REPORT counting its L N gains).
     ``period_frames`` (one int, or ``{protocol: frames}``) adds ``sensing_per_subnet_period``,
     ``signalling_per_period`` (all subnets) and ``sensing_per_period`` (all subnets): the
     units of the paper's complexity section (e.g. SISA: L(N-1) sensings per subnetwork and
@@ -377,6 +378,9 @@ def overhead_table(
     if protocols is not None:
         names = list(dict.fromkeys(list(protocols) + names))
     delivery = _delivery_columns(costs, count.size)
+    names_cols = costs.column_names if hasattr(costs, "column_names") else list(costs)
+    # the paper's count of signalling messages (a packed report: its L N gains); runs before it: the count
+    values = np.asarray(costs["values"], dtype=np.int64) if "values" in names_cols else count
     rows = []
     for p in names:
         m = proto == p
@@ -390,6 +394,7 @@ def overhead_table(
             "sig": int(count[sig].sum()),
             "sens_bits": int(bits[sens].sum()),
             "sig_bits": int(bits[sig].sum()),
+            "sig_values": int(values[sig].sum()),
         }
         per_ep = {k: (v / e if e else math.nan) for k, v in tot.items()}
         per_sf = {k: v / (n_subnets * frames) for k, v in per_ep.items()}
@@ -403,6 +408,7 @@ def overhead_table(
             "sensing_bits_per_episode": per_ep["sens_bits"],
             "signalling_bits_per_episode": per_ep["sig_bits"],
             "signalling_bits_per_subnet_frame": per_sf["sig_bits"],
+            "signalling_values_per_episode": per_ep["sig_values"],
         }
         if period_frames is not None:
             pf: float | None = period_frames.get(p) if isinstance(period_frames, Mapping) else period_frames
@@ -416,6 +422,7 @@ def overhead_table(
         if by_kind:
             for k in SENSING_KINDS + SIGNALLING_KINDS:
                 row[f"{k}_per_episode"] = int(count[m & (kind == k)].sum()) / e if e else math.nan
+                row[f"{k}_values_per_episode"] = int(values[m & (kind == k)].sum()) / e if e else math.nan
         rows.append(row)
     return rows
 

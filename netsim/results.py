@@ -96,6 +96,9 @@ COSTS_SCHEMA = pa.schema(
         ("delay_us_mean", pa.float64()),
         ("delay_us_max", pa.float64()),
         ("airtime_us", pa.float64()),
+        ("values", pa.int64()),
+        ("gain_age_frames_mean", pa.float64()),
+        ("gain_age_frames_max", pa.float64()),
     ]
 )
 # costs' transport columns (docs/MODEL.md §8): absent in runs made before the transports
@@ -157,7 +160,7 @@ SORT_KEYS = {  # the row order of each merged table
 SENSING_KINDS = ("RSSI_SENSE", "CHANNEL_SENSE")
 # Inter-subnetwork signalling. UL_DATA / DL_CONTROL are the control loop's own traffic and GRANT the
 # intra-subnetwork AP->sensor grant: none of them is coordination overhead.
-SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS")
+SIGNALLING_KINDS = ("REF_SIGNAL", "CHANNEL_REPORT", "ALLOCATION", "PARAMS", "PARAMS_ACK")
 
 # what a finished run has (run.json is written last, after the tables)
 REQUIRED = (RUN_JSON, SCENARIO_YAML, PLANTS, COSTS)

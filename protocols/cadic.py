@@ -15,14 +15,17 @@ execution"; docs/MODEL.md §7.5. Every frame, AP n of every lane independently:
 After each UL slot the AP senses the RSSI of all L sub-bands (L sensing operations, whether or not its
 own sensor transmitted) and updates the running mean.
 
-The tuned parameters (k0, k1, thresholds) reach the APs by one PARAMS message each, posted by the
+The tuned parameters (k0, k1, thresholds) reach the APs by a PARAMS message each, posted by the
 parent (the tuning server) when its process starts and delivered at the start of frame 0 with the
 ideal transport's default one-frame delay; another transport may bring it later, in some lanes
-only, or lose it (it is sent once). In a lane where an AP does not hold its parameters yet it runs on
-the default: P_max on all sub-bands, the policy's χ̂ = +inf limit for any parameters (its own
-plant's safety first; the scenario's parameters are not a default, since they are what PARAMS
-carries: an AP that knew them would need no PARAMS, and the tuner sends other values per lane).
-After that CADIC sends no signalling at all.
+only, or lose it. ``params_delivery``: ``once`` (never resent) or ``acked`` (the AP answers every
+PARAMS delivered with a PARAMS_ACK on the same transport; the parent resends, per lane, to every AP
+whose ACK has not come ``params_retry_frames`` frames after the last send). ``without_params``: in a
+lane where an AP does not hold its parameters it runs ``full_power`` (P_max on all sub-bands, the
+policy's χ̂ = +inf limit for any parameters) or ``paper`` (the policy with the paper's parameters,
+:func:`paper_defaults`; not the scenario's, which are what PARAMS carries). Both keys default to
+``auto``: acked and paper where PARAMS or PARAMS_ACK is off the ideal transport, once and full_power
+on it (docs/MODEL.md §7.5). After that CADIC sends no signalling at all.
 
 CADIC (Modified): as CADIC, but a lane whose power p is below ``min_power_dbm`` allocates power 0 and
 so does not transmit in that frame.
@@ -57,6 +60,20 @@ class CadicParams(ProtocolParams):
     )
     min_power_dbm: float = Field(
         -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
+    )
+    params_delivery: Literal["auto", "once", "acked"] = Field(
+        "auto",
+        description="PARAMS sent once (paper model), or resent until the AP's PARAMS_ACK arrives (auto: acked "
+        "where PARAMS or PARAMS_ACK is not on the ideal transport)",
+    )
+    params_retry_frames: int = Field(
+        2, ge=1, description="acked: resend PARAMS this long after the last send without an ACK",
+        json_schema_extra={"unit": "frames"},
+    )  # fmt: skip
+    without_params: Literal["auto", "full_power", "paper"] = Field(
+        "auto",
+        description="an AP without PARAMS runs P_max on all sub-bands, or the CADIC policy with the paper's "
+        "parameters (auto: paper where PARAMS or PARAMS_ACK is not on the ideal transport)",
     )
 
     @field_validator("chi", mode="before")
@@ -122,6 +139,20 @@ def subband_policy(positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
     return positions < np.asarray(n_bands)[:, None]
 
 
+def paper_defaults(L: int) -> dict:
+    """The parameters an AP runs before (or without) its PARAMS under ``without_params: paper``: the
+    paper's tuned k0 = 0.49, k1 = 16 and, for L - 1 thresholds, z evenly from 100 to 186 (the paper's
+    (100, 186) at L = 3; (100,) at L = 2)."""
+    z = tuple(float(v) for v in np.linspace(100.0, 186.0, max(L - 1, 0)))
+    return {"k0": 0.49, "k1": 16.0, "thresholds": z}
+
+
+def deployed(scenario) -> bool:
+    """True where PARAMS or PARAMS_ACK travels on a transport other than ``ideal``."""
+    sig = scenario.signalling
+    return any(sig.transport_for(k.value) != "ideal" for k in (Kind.PARAMS, Kind.PARAMS_ACK))
+
+
 # ---- the protocols ------------------------------------------------------------------------------
 @PROTOCOLS.register("cadic")
 class Cadic(Protocol):
@@ -152,13 +183,30 @@ class Cadic(Protocol):
         self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
         self.params.update(self.lane_values)
         self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000
+        dep = deployed(scenario)
+        self.acked = cfg.params_delivery == "acked" or (cfg.params_delivery == "auto" and dep)
+        self.retry = cfg.params_retry_frames
+        paper = cfg.without_params == "paper" or (cfg.without_params == "auto" and dep)
+        self.fallback = paper_defaults(scenario.radio.n_subbands) if paper else None  # None: P_max, all sub-bands
 
-    # parent side: the tuning server signals the parameters once
+    # parent side: the tuning server signals the parameters (once, or until acknowledged)
     def parent(self, pctx):
+        payload = dict(self.params)
         for n in range(pctx.N):
-            pctx.send(Kind.PARAMS, n, dict(self.params))
-        return
-        yield  # a generator body that ends at once
+            pctx.send(Kind.PARAMS, n, payload)
+        if not self.acked:
+            return
+        acked = np.zeros((pctx.R, pctx.N), bool)  # (R, N) the AP's PARAMS_ACK has come
+        sent = np.full((pctx.R, pctx.N), pctx.frame)  # (R, N) the frame PARAMS was last sent in
+        while not acked.all():
+            yield pctx.wait_frame()
+            for msg in pctx.take(Kind.PARAMS_ACK):
+                acked[:, msg.subnet] |= received(msg)
+            due = ~acked & (pctx.frame - sent >= self.retry)
+            for n in np.flatnonzero(due.any(axis=0)):
+                lanes = due[:, n].copy()
+                pctx.send(Kind.PARAMS, int(n), payload, lanes)
+                sent[lanes, n] = pctx.frame
 
     def setup(self, rngs, R, N, L, frames):
         self._check_lanes(R)
@@ -180,10 +228,21 @@ class Cadic(Protocol):
         if ctx.inbox:
             for msg in ctx.take(Kind.PARAMS):
                 self._receive_params(st, msg, ctx.R)
+                if self.acked:  # every delivered copy is acknowledged (an earlier ACK may be lost)
+                    ctx.report(Kind.PARAMS_ACK, None, received(msg))
         prm = st.get("params")
-        if prm is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
-            ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
-            return
+        have = st.get("have")  # None: parameters in every lane (where prm is not None)
+        if prm is None:
+            if self.fallback is None:  # no parameters in any lane yet: the χ̂ = +inf allocation
+                ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
+                return
+            prm = self.fallback  # the paper's parameters in every lane
+        elif have is not None and self.fallback is not None:  # the paper's parameters where none came
+            prm = {
+                key: np.where(have[:, None] if key == "thresholds" else have, v, np.asarray(self.fallback[key]))
+                for key, v in prm.items()
+            }
+            have = None
         chi = self._chi(ctx)
         power = power_policy(chi, ctx.p_max_w, prm["k0"], prm["k1"])
         n_bands = n_subbands_policy(chi, prm["thresholds"])
@@ -193,7 +252,6 @@ class Cadic(Protocol):
         else:  # the running mean orders as the running sum: every lane senses every frame
             pos = rank_positions(ipn_sum)
         power, bands = self._gate(power), self._bands(ctx, pos, n_bands)
-        have = st.get("have")  # None: parameters in every lane
         if have is not None:  # lanes still without parameters: the χ̂ = +inf allocation
             power = np.where(have, power, ctx.p_max_w)
             bands = bands | ~have[:, None]

@@ -3,14 +3,13 @@
 It is SISA's cycle (``protocols.sisa``, docs/MODEL.md §7.3) with a sub-band mask in the ALLOCATION:
 every ``period_frames`` frames (frames 0, P, 2P, ...; period k = frame // P), after the UL slot, each
 AP senses the UL gain of every link into it on every sub-band (``ctx.sense_links``: L (N - 1)
-CHANNEL_SENSE operations) and sends the L N gains to the parent in one CHANNEL_REPORT each (payload
-``(k, m, l, gain (R,))``). The parent keeps them in a :class:`protocols.sisa.ReportStore` and, at each
-frame start where a lane's newest period is due (complete, or its reports stopped arriving), calls
-:meth:`ReportingProtocol.assign` for those lanes on the gains it holds (a missing gain is the last one
-received; a lane that never held every gain waits) and sends every AP one ALLOCATION in those lanes
-(payload ``(k (R,) int, subbands (R, L) bool, power (R,) W)``). Per period: N L (N - 1) sensing
-operations and L N^2 + N signalling messages with every message delivered; a transport that spreads
-one period's reports over several frames makes the parent allocate again (and the trace counts it).
+CHANNEL_SENSE operations) and reports its L N gains to the parent, per gain or packed and quantised
+(``protocols.report_cycle``, the keys ``reports``, ``gain_bits``, ``allocate`` of the protocol's
+section). The parent keeps them in a :class:`protocols.report_cycle.ReportStore` and, for the lanes
+due (when a period's reports are in, or on a timer), calls :meth:`ReportingProtocol.assign` on the
+gains it holds and sends every AP one ALLOCATION in those lanes (payload ``(k (R,) int, subbands
+(R, L) bool, power (R,) W)``). Per period: N L (N - 1) sensing operations and L N^2 + N of the
+paper's signalling messages (costs.parquet's ``values``).
 
 An AP applies an ALLOCATION in the lanes where it is delivered and that hold no newer period, and
 keeps it until the next one; where one is lost it keeps its previous allocation. Before the first
@@ -19,11 +18,13 @@ allocation it uses a random sub-band (drawn in :meth:`setup`) at P_max.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from netsim.engine.message import Kind
 from protocols.base import Protocol, one_hot, received
-from protocols.sisa import ReportStore
+from protocols.report_cycle import ReportCycle, ReportParams, ReportStore
 
 
 class ReportingProtocol(Protocol):
@@ -32,6 +33,7 @@ class ReportingProtocol(Protocol):
 
     centralised = True
     period: int = 10
+    cycle: ReportCycle
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
@@ -40,6 +42,8 @@ class ReportingProtocol(Protocol):
 
     def setup(self, rngs, R, N, L, frames):
         self._check_lanes(R)
+        # the resolved report-cycle keys of the protocol's section (protocols.report_cycle)
+        self.cycle = ReportCycle.of(cast(ReportParams, self.resolved_params(self.scenario)), self.scenario, self.period)
         self._draws = self.parent_draws(rngs, R, N, L, frames)
         return {"init_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
@@ -78,9 +82,7 @@ class ReportingProtocol(Protocol):
             return
         k = ctx.frame // self.period
         g = ctx.sense_links()  # (R, N_tx, L), a fresh array: the payloads may view it
-        for m in range(ctx.N):
-            for l in range(ctx.L):
-                ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), ctx.all_lanes)
+        self.cycle.send(ctx, k, g)
 
     # ---- parent side --------------------------------------------------------------------------
     def parent(self, pctx):
@@ -92,13 +94,13 @@ class ReportingProtocol(Protocol):
             reports = pctx.take(Kind.CHANNEL_REPORT)
             if reports:
                 store.update(reports, pctx.frame)
-            run = store.due(pctx.frame)
-            if not run.any():
+            due = self.cycle.due(store, pctx.frame, periods)
+            if due is None:
                 continue
-            store.allocated = np.where(run, store.newest, store.allocated)
-            k = np.minimum(store.newest, periods - 1)
+            run, k = due
+            self.cycle.record_age(pctx, store, run)
             idx = np.flatnonzero(run)
-            sub_run, pow_run = self.assign(store.G[idx], idx, k[idx], pctx.p_max_w)
+            sub_run, pow_run = self.assign(store.gains(run)[idx], idx, k[idx], pctx.p_max_w)
             bands = np.zeros((R, N, L), bool)
             power = np.full((R, N), pctx.p_max_w)
             bands[idx], power[idx] = sub_run, pow_run
