@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from netsim.cli import main
 from netsim.config import Scenario
 
+ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--episodes", "1", "--batch", "1", "--set", "frames=2"]  # one short episode, for both verbs
 BASE = Scenario.model_validate(
     {
@@ -212,3 +213,76 @@ def test_every_key_unknown_as_a_nested_key_is_one_line(path, tmp_path, capsys):
     p.write_text(yaml.safe_dump(data))
     code, err = _verb(["validate", str(p)], capsys)
     assert code == 2 and len(err) == 1 and path.split(".")[0] in err[0], err
+
+
+# One process: a first `validate` of the paper's scenario (it imports what the verb needs: imports are
+# not validation), then per transport the timed `validate` of N = 10^8 (its exit code, stderr lines and
+# seconds); last the peak RSS of the whole (VmHWM: this image's, not pytest's).
+HUGE = """
+import contextlib, io, json, sys, time
+from netsim.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(["validate", "scenarios/paper-n15.yaml"]) == 0
+out = []
+for transport, topology in json.loads(sys.argv[1]):
+    edges = ["--set", "signalling.backhaul.edges=[{a: parent, b: ap0}]"] if topology == "edges" else []
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err):
+        code = main(["validate", "scenarios/paper-n15.yaml", "--set", "deployment.n_subnets=100000000",
+                     "--set", "signalling.transport=" + transport, "--set", "signalling.backhaul.topology=" + topology,
+                     *edges])
+    out.append([code, err.getvalue().strip().splitlines(), time.perf_counter() - t0])
+peak = [int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM")][0]
+print(json.dumps([out, peak]))
+"""
+CASES = [("ideal", "star"), ("backhaul", "star"), ("backhaul", "tree"), ("backhaul", "edges"), ("air", "star")]
+
+
+def test_a_huge_n_is_refused_before_anything_is_built():
+    """Validation is O(1) in N until the memory estimate has passed: N = 10^8 is refused in one line
+    within 2 s (generous: it takes milliseconds) and 300 MB peak (the interpreter is about 230 MB),
+    for every transport (an `edges` list is checked in O(its length): here its ap1 is missing)."""
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", HUGE, json.dumps(CASES)], capture_output=True, text=True, timeout=300, cwd=ROOT
+    )
+    assert done.returncode == 0, done.stderr
+    out, peak = json.loads(done.stdout.strip().splitlines()[-1])
+    for (transport, topology), (code, err, seconds) in zip(CASES, out):
+        assert code == 2 and len(err) == 1, (transport, topology, err)
+        assert ("ap1 is not connected" if topology == "edges" else "of memory") in err[0], err
+        assert seconds < 2.0, (transport, topology, seconds)
+    assert peak < 300 * 2**20, peak / 2**20
+
+
+def _refused(tmp_path, capsys, sets: list[str], names: str) -> str:
+    """``validate`` and ``run`` of the paper's N = 3 scenario with ``--set`` items ``sets``: both exit 2
+    with the same one line, naming ``names``; ``run`` leaves no directory. Returns the line."""
+    p = _written({"name": "bad", "deployment": {"n_subnets": 3}, "frames": 2}, str(tmp_path))
+    sets = [a for s in sets for a in ("--set", s)]
+    code, err = _verb(["validate", str(p), *sets], capsys)
+    assert code == 2 and len(err) == 1 and names in err[0], err
+    out = tmp_path / "run"
+    run = _verb(["run", str(p), *sets, *SHORT, "--out", str(out), "--workers", "1", "--quiet", "--no-figures"], capsys)
+    assert run == (code, err) and not out.exists(), run
+    return err[0]
+
+
+@pytest.mark.parametrize(
+    "edges, says",
+    [
+        ("[{a: parent, b: ap0}, {a: parent, b: ap1}, {a: parent, b: ap2}, {a: ap2, b: sw9}]", "sw9 is on one link"),
+        ("[{a: parent, b: ap0}, {a: parent, b: ap1}, {a: parent, b: AP2}]", "'AP2' is not a node name"),
+        ("[{a: parent, b: ap0}, {a: parent, b: ap1}, {a: Parent, b: ap2}]", "'Parent' is not a node name"),
+        ("[{a: parent, b: ap0}, {a: parent, b: ap1}, {a: parent, b: ap02}]", "'ap02' is not a node name"),
+        ("[{a: parent, b: ap0}, {a: parent, b: ap1}, {a: parent, b: ap3}]", "ap3 is not an AP"),
+    ],
+)
+def test_backhaul_edges_name_known_nodes(edges, says, tmp_path, capsys):
+    line = _refused(tmp_path, capsys, ["signalling.backhaul.topology=edges", f"signalling.backhaul.edges={edges}"],
+                    "signalling.backhaul.edges")  # fmt: skip
+    assert says in line, line

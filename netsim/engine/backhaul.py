@@ -62,7 +62,67 @@ class BackhaulParams(TransportParams):
         return self
 
     def check_scenario(self, scenario, where: str) -> None:
-        graph(self, scenario.deployment.n_subnets, where)
+        """The ``edges`` list against the deployment's N APs, in O(len(edges)) (star, line, ring and tree
+        connect every AP by construction: nothing to build, so validation stays O(1) in N)."""
+        if self.topology == "edges":
+            n = scenario.deployment.n_subnets
+            _check_connected(_edge_graph(self, n, f"{where}.edges"), n, f"{where}.edges")
+
+
+def _node_error(name: str, n: int) -> str | None:
+    """Why ``name`` is not a node of a parent network of ``n`` APs (None: it is parent, ap<i> or a switch)."""
+    if name == "parent":
+        return None
+    lower = name.lower()
+    if lower.startswith("ap") and lower[2:].isdigit():
+        i = int(lower[2:])
+        if i >= n:
+            return f"{name} is not an AP of the deployment (ap0 .. ap{n - 1})"
+        return None if name == f"ap{i}" else f"{name!r} is not a node name (write ap{i})"
+    if lower == "parent":
+        return f"{name!r} is not a node name (write parent)"
+    return None
+
+
+def _edge_graph(p: BackhaulParams, n: int, where: str, g: nx.Graph | None = None) -> nx.Graph:
+    """``g`` (default a new graph) with the links of ``p.edges``; a field error naming ``where`` for an
+    unknown node, a self-loop or a switch (a name other than parent and ap<i>) on one link only."""
+    g = nx.Graph() if g is None else g
+    for e in p.edges:
+        for end in (e.a, e.b):
+            why = _node_error(end, n)
+            if why:
+                raise field_error(where, why)
+        if e.a == e.b:
+            raise field_error(where, f"link {e.a}-{e.b} joins a node to itself")
+        g.add_edge(
+            e.a,
+            e.b,
+            latency_us=p.latency_us if e.latency_us is None else e.latency_us,
+            capacity=p.capacity_bits_per_frame if e.capacity_bits_per_frame is None else e.capacity_bits_per_frame,
+            loss=p.loss if e.loss is None else e.loss,
+        )
+    for node, degree in g.degree:
+        if degree == 1 and node != "parent" and not _is_ap(node):
+            raise field_error(
+                where, f"{node} is on one link only, a dead end no message crosses (a misspelt node name?)"
+            )
+    return g
+
+
+def _is_ap(name: str) -> bool:
+    return name.startswith("ap") and name[2:].isdigit()
+
+
+def _check_connected(g: nx.Graph, n: int, where: str) -> None:
+    """A field error naming ``where`` and the first AP of ap0 .. ap{n-1} not connected to the parent
+    (O(nodes of g): the APs beyond g's nodes are not connected)."""
+    reach = nx.node_connected_component(g, "parent") if "parent" in g else set()
+    aps_in = sum(1 for node in reach if _is_ap(node))
+    if aps_in == n:
+        return
+    missing = next(i for i in range(n) if f"ap{i}" not in reach)  # at most aps_in + 1 steps
+    raise field_error(where, f"ap{missing} is not connected to the parent")
 
 
 def graph(p: BackhaulParams, n: int, where: str = "signalling.backhaul") -> nx.Graph:
@@ -70,6 +130,10 @@ def graph(p: BackhaulParams, n: int, where: str = "signalling.backhaul") -> nx.G
     Raises a field error when an AP is not connected to the parent."""
     g = nx.Graph()
     g.add_nodes_from(["parent", *(f"ap{i}" for i in range(n))])
+    if p.topology == "edges":
+        _edge_graph(p, n, f"{where}.edges", g)
+        _check_connected(g, n, f"{where}.edges")
+        return g
     aps = [f"ap{i}" for i in range(n)]
     if p.topology == "star":
         pairs = [("parent", a) for a in aps]
@@ -78,30 +142,11 @@ def graph(p: BackhaulParams, n: int, where: str = "signalling.backhaul") -> nx.G
         pairs = list(zip(chain, chain[1:]))
         if p.topology == "ring" and n > 1:
             pairs.append((aps[-1], "parent"))
-    elif p.topology == "tree":
+    else:  # tree
         pairs = [("parent", f"sw{j}") for j in range(-(-n // p.fanout))]
         pairs += [(f"sw{i // p.fanout}", a) for i, a in enumerate(aps)]
-    else:
-        pairs = []
-        for e in p.edges:
-            for end in (e.a, e.b):
-                if end.startswith("ap") and end[2:].isdigit() and int(end[2:]) >= n:
-                    raise field_error(f"{where}.edges", f"{end} is not an AP of the deployment (ap0 .. ap{n - 1})")
-            if e.a == e.b:
-                raise field_error(f"{where}.edges", f"link {e.a}-{e.b} joins a node to itself")
-            g.add_edge(
-                e.a,
-                e.b,
-                latency_us=p.latency_us if e.latency_us is None else e.latency_us,
-                capacity=p.capacity_bits_per_frame if e.capacity_bits_per_frame is None else e.capacity_bits_per_frame,
-                loss=p.loss if e.loss is None else e.loss,
-            )
     for a, b in pairs:
         g.add_edge(a, b, latency_us=p.latency_us, capacity=p.capacity_bits_per_frame, loss=p.loss)
-    reach = nx.node_connected_component(g, "parent")
-    missing = [a for a in aps if a not in reach]
-    if missing:
-        raise field_error(f"{where}.edges", f"{missing[0]} is not connected to the parent")
     return g
 
 
