@@ -87,7 +87,8 @@ def _itu(T: int, n_subbands: int = L, n: int = N) -> np.ndarray:
 @pytest.mark.parametrize("per_episode", [False, True])
 def test_itu_snapshots_map_to_subbands_blocks_directions_and_held_frames(tmp_path, per_episode):
     hold, T = 3, 4  # 4 snapshots held 3 frames cover the 12 frames
-    itu = _itu(T)
+    unit = 2.0**-20  # power gains are at most 1: the recognisable integers scaled exactly (a power of 2)
+    itu = _itu(T) * np.float32(unit)
     if per_episode:  # a directory of one file per episode (episode 1's gains are 10x episode 0's)
         path = tmp_path / "itu"
         path.mkdir()
@@ -112,7 +113,7 @@ def test_itu_snapshots_map_to_subbands_blocks_directions_and_held_frames(tmp_pat
         }
     )
     ch = TensorChannel(ChannelSetting(sc.channel, sc.deployment, sc.radio), N, {}, [0, 1])
-    scale = np.array([1.0, 10.0 if per_episode else 1.0])
+    scale = np.array([1.0, 10.0 if per_episode else 1.0]) * unit
     for frame in range(FRAMES):
         ul, dl = ch.step(None, None, None)  # type: ignore[arg-type]
         assert ul.shape == dl.shape == (2, N, N, L, K) and ul.dtype == np.float32
@@ -134,13 +135,15 @@ def test_a_run_replays_an_itu_tensor_and_exports_it_in_the_netsim_layout(scenari
     np.testing.assert_array_equal(g[5, 1], np.repeat(itu[2].transpose(2, 1, 0)[..., None], K, axis=-1))
 
 
-def _bad_netsim(tmp_path: Path, shape=(FRAMES, 2, N, N, L, K), dtype="float32", value=None, manifest=True) -> str:
+def _bad_netsim(
+    tmp_path: Path, shape=(FRAMES, 2, N, N, L, K), dtype="float32", value=None, manifest=True, fill=1e-6
+) -> str:
     d = tmp_path / "bad"
     d.mkdir()
     if manifest:
         (d / "manifest.json").write_text(json.dumps({"format": tensor.FORMAT}))
     for e in (0, 1):
-        a = np.full(shape, 1e-6, dtype)
+        a = np.full(shape, fill, dtype)
         if value is not None and e == 1:
             a[3, 1, 0, 2, 1, 0] = value
         np.save(tensor.episode_file(d, e), a)
@@ -175,6 +178,10 @@ BAD = {
     "itu T": (lambda t: _bad_itu(t, _itu(5)), "itu", "5 rows x tensor_hold_frames 1 = 5 frames, frames = 12"),
     "itu npz of two": (lambda t: _bad_itu(t, _itu(FRAMES), "two.npz"), "itu", "holds exactly one array, not 2"),
     "itu negative": (lambda t: _bad_itu(t, -_itu(FRAMES)), "itu", "gain[0, 0, 0, 0] = -1.0"),
+    "above 0 dB": (lambda t: _bad_netsim(t, value=1.5), "netsim", "= 1.5: a power gain is at most 1 (0 dB)"),
+    "itu a loss in dB": (lambda t: _bad_itu(t, _itu(FRAMES)), "itu", "the data look like a loss in dB"),
+    "all zero": (lambda t: _bad_netsim(t, value=None, fill=0.0), "netsim", "every gain of rows 0 .. 11 is 0"),
+    "float16": (lambda t: _bad_netsim(t, dtype="float16"), "netsim", "dtype float16, gains are floats: float32 or"),
 }
 
 

@@ -128,8 +128,10 @@ def _check_shape(path: Path, array: np.ndarray, params: ChannelSetting, n_subnet
         raise TensorError(
             f"{path}: {array.ndim} axes, the {params.tensor_layout} layout has {len(want)} ({', '.join(names)})"
         )
-    if array.dtype.kind != "f":
-        raise TensorError(f"{path}: dtype {array.dtype}, gains are floats (float32 or float64)")
+    if array.dtype not in (np.float32, np.float64):
+        raise TensorError(
+            f"{path}: dtype {array.dtype}, gains are floats: float32 or float64 (convert the file with astype)"
+        )
     for axis, (n, w) in enumerate(zip(array.shape, want)):
         if w is not None and n != w:
             raise TensorError(f"{path}: axis {axis} ({names[axis]}) has {n}, {what[axis]} = {w}")
@@ -144,28 +146,41 @@ def _check_shape(path: Path, array: np.ndarray, params: ChannelSetting, n_subnet
 
 @functools.lru_cache(maxsize=256)
 def _scan(path: str, size: int, mtime_ns: int, rows: int) -> str | None:
-    """The first gain of rows [0, rows) of a file that is negative or not finite, as a message, or
-    None. Cached per file version: a scenario is validated again in every batch's process."""
+    """The first gain of rows [0, rows) of a file that is negative, not finite or above 1 (0 dB), as a
+    message, or None; a message too if every gain of those rows is 0. Cached per file version: a
+    scenario is validated again in every batch's process."""
     array = open_gains(path)
     per_row = max(1, math.prod(array.shape[1:]))
     step = max(1, _SCAN_ELEMENTS // per_row)
+    nonzero = False
     for start in range(0, rows, step):
         chunk = np.asarray(array[start : min(rows, start + step)])
-        if chunk.min() >= 0 and chunk.max() < np.inf:  # min is NaN if a value is
+        low, high = chunk.min(), chunk.max()
+        nonzero = nonzero or bool(high > 0)
+        if low >= 0 and high <= 1:  # min is NaN if a value is
             continue
-        ok = (chunk >= 0) & (chunk < np.inf)  # False for negative, inf and NaN
-        if not ok.all():
-            at = tuple(int(i) for i in np.unravel_index(int(np.argmin(ok)), chunk.shape))
-            where = ", ".join(map(str, (at[0] + start, *at[1:])))
-            return f"{path}: gain[{where}] = {chunk[at]}: gains must be finite and >= 0"
+        for ok, why in (
+            ((chunk >= 0) & (chunk < np.inf), "gains must be finite and >= 0"),  # False for negative, inf and NaN
+            (
+                chunk <= 1,
+                "a power gain is at most 1 (0 dB); the data look like a loss in dB (give 10 ** (-loss_db / 10))",
+            ),
+        ):
+            if not ok.all():
+                at = tuple(int(i) for i in np.unravel_index(int(np.argmin(ok)), chunk.shape))
+                where = ", ".join(map(str, (at[0] + start, *at[1:])))
+                return f"{path}: gain[{where}] = {chunk[at]}: {why}"
+    if not nonzero:
+        return f"{path}: every gain of rows 0 .. {rows - 1} is 0 (no link carries any power)"
     return None
 
 
 def check(params: ChannelParams, scenario) -> None:
     """Check the tensor of ``params`` (a ``channel`` section with ``source: tensor``) against the
     scenario: it exists, each episode's file has the layout's shape with the scenario's N, L (and K in
-    the netsim layout), enough rows for ``scenario.frames``, a float dtype, and finite gains >= 0 on the
-    rows the run replays. TensorError (one line, naming the file and the axis) otherwise."""
+    the netsim layout), enough rows for ``scenario.frames``, dtype float32 or float64, and gains finite,
+    in [0, 1] and not all 0 on the rows the run replays. TensorError (one line, naming the file and the
+    axis) otherwise."""
     s = ChannelSetting(params, scenario.deployment, scenario.radio)
     n, frames = scenario.deployment.n_subnets, scenario.frames
     sources = _sources(params, range(scenario.episodes))
