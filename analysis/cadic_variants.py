@@ -9,8 +9,9 @@ for all of them, which is what makes REPRODUCTION's estimator columns affordable
 
 A variant's section defaults to the paper's N = 15 parameters with ``chi: predicted``; the run sets
 what differs, e.g. ``--set protocol.cadic_ack.chi=predicted_ack`` (docs/reproduction/estimators/).
-While the file is loaded every scenario carries these sections, run or not: one with other than 3
-sub-bands must give each variant its thresholds (n_subbands - 1 of them), as it gives CADIC's.
+While the file is loaded every scenario carries these sections; a variant's section is checked against
+the rest of the scenario only when the variant runs: one that runs with other than 3 sub-bands needs its
+thresholds (n_subbands - 1 of them), as CADIC needs its own.
 """
 
 from __future__ import annotations

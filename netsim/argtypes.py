@@ -26,6 +26,17 @@ def nonnegative_int(text: str) -> int:
     return v
 
 
+def decibels(text: str) -> float:
+    """A level in dB: a finite number in [-300, 300] (NaN, ±inf and overflowing powers refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not -300 <= v <= 300:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number of dB in [-300, 300]")
+    return v
+
+
 def open_unit_interval(text: str) -> float:
     try:
         v = float(text)

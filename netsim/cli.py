@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from netsim import config
+from netsim.argtypes import decibels as _decibels
 from netsim.argtypes import executor as _executor
 from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
@@ -247,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--frames", help="frame range A:B (B excluded): an animation (.gif or .html)")
     sp.add_argument("--lane", type=_nonnegative_int, help="episode index of a traced lane")
     sp.add_argument("--protocol", help="protocol whose sub-bands are drawn")
-    sp.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
+    sp.add_argument("--threshold-db", type=_decibels, default=-10.0, help="ISR above which an edge is drawn (dB)")
     sp.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
     sp.set_defaults(fn=cmd_map)
 

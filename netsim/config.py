@@ -10,6 +10,7 @@ registries when the scenario is read. Unknown keys are rejected; errors name the
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Any
 
@@ -130,7 +131,7 @@ class SignallingConfig(BaseModel):
     ``{ALLOCATION: backhaul}``), ``ref_detection_db``, and one sub-section per registered transport
     (``signalling.ideal``, ``signalling.backhaul``, ...) validated by its ``Params`` (docs/MODEL.md §8)."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     transport: str = Field("ideal", description="transport of every signalling kind (a registered transport)")
     kinds: dict[str, str] = Field(
@@ -138,9 +139,18 @@ class SignallingConfig(BaseModel):
     )
     ref_detection_db: float = Field(
         float("-inf"),
-        description="SINR a reference signal needs at a listener to be heard (-inf: always heard)",
+        allow_inf_nan=True,
+        description="SINR a reference signal needs at a listener to be heard (-inf: always heard, inf: never; "
+        "else in [-300, 300])",
         json_schema_extra={"unit": "dB"},
     )
+
+    @field_validator("ref_detection_db")
+    @classmethod
+    def _detection_range(cls, v: float) -> float:
+        if math.isnan(v) or (math.isfinite(v) and abs(v) > 300):
+            raise ValueError(f"must be -inf, inf or a number in [-300, 300], got {v}")
+        return v
 
     @model_validator(mode="before")
     @classmethod
@@ -288,7 +298,7 @@ class Scenario(Section):
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
         self.channel.check_scenario(self, "channel")  # a replayed gain tensor against N, L, K and frames
-        for name in protocol_sections():
+        for name in self.run_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
                 check(self, f"protocol.{name}")
@@ -302,6 +312,19 @@ class Scenario(Section):
                 "trace.lanes", f"lane {bad[0]} is not among the run's episodes (0 .. {self.episodes - 1})"
             )
         return self
+
+    def run_sections(self) -> list[str]:
+        """The sections under ``protocol.`` that the run's protocols read (each once, in the order of
+        ``protocols``): only these are checked against the rest of the scenario (e.g. CADIC's
+        thresholds against L), so a section of a protocol that does not run blocks nothing."""
+        from protocols import PROTOCOLS
+
+        out: list[str] = []
+        for name in self.protocols:
+            section = getattr(PROTOCOLS.get(name), "section", None)
+            if section is not None and section not in out:
+                out.append(section)
+        return out
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(_plain(self.model_dump(mode="json")), sort_keys=False)

@@ -36,16 +36,19 @@ class ControlParams(Section):
     )
     plant1_probability: float = Field(0.5, ge=0, le=1, description="probability that a subnetwork's plant is Plant 1")
     q_diag: tuple[float, float, float, float] = Field(
-        (1.0, 10.0, 10.0, 100.0), description="diagonal of the LQR state weight Q, state (x, x_dot, theta, theta_dot)"
+        (1.0, 10.0, 10.0, 100.0),
+        description="diagonal of the LQR state weight Q, state (x, x_dot, theta, theta_dot), each in [0, 1e6]",
     )
-    r: float = Field(0.1, gt=0, description="LQR input weight R")
-    init_range: float = Field(0.2, ge=0, description="initial state ~ U(-init_range, init_range)^4")
+    r: float = Field(0.1, ge=1e-6, le=1e6, description="LQR input weight R")
+    init_range: float = Field(0.2, ge=0, le=100, description="initial state ~ U(-init_range, init_range)^4")
     sensor_noise: float = Field(
-        0.05, ge=0, description="sensor reading = state + U(-sensor_noise, sensor_noise) per component"
+        0.05, ge=0, le=100, description="sensor reading = state + U(-sensor_noise, sensor_noise) per component"
     )
-    m_cart: float = Field(0.5, gt=0, description="cart mass", json_schema_extra={"unit": "kg"})
-    m_pole: float = Field(0.1, gt=0, description="pole mass", json_schema_extra={"unit": "kg"})
-    gravity: float = Field(9.8, gt=0, description="gravitational acceleration", json_schema_extra={"unit": "m/s^2"})
+    m_cart: float = Field(0.5, gt=0, le=1e4, description="cart mass", json_schema_extra={"unit": "kg"})
+    m_pole: float = Field(0.1, gt=0, le=1e4, description="pole mass", json_schema_extra={"unit": "kg"})
+    gravity: float = Field(
+        9.8, ge=0.01, le=1000, description="gravitational acceleration", json_schema_extra={"unit": "m/s^2"}
+    )
     max_force: float = Field(1000.0, gt=0, description="|F| clip of the control force", json_schema_extra={"unit": "N"})
     max_x: float = Field(100.0, gt=0, description="|x| clip of the cart position", json_schema_extra={"unit": "m"})
     fail_angle_deg: float = Field(
@@ -65,8 +68,15 @@ class ControlParams(Section):
     @field_validator("half_lengths_m")
     @classmethod
     def _positive_lengths(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if min(v) <= 0:
-            raise ValueError("half-lengths must be positive")
+        if min(v) < 1e-3 or max(v) > 100:
+            raise ValueError(f"half-lengths must be in [0.001, 100] m, got {list(v)}")
+        return v
+
+    @field_validator("q_diag")
+    @classmethod
+    def _q_range(cls, v: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        if min(v) < 0 or max(v) > 1e6:
+            raise ValueError(f"each weight must be in [0, 1e6], got {list(v)}")
         return v
 
     @property

@@ -45,6 +45,14 @@ def w_to_dbm(w: np.ndarray | float) -> np.ndarray | float:
     return float(out) if out.ndim == 0 else out
 
 
+def _number_or_none(v) -> float | None:
+    """``v`` read as a float if it is a string that reads as one (as pydantic would), else None."""
+    try:
+        return float(v) if isinstance(v, str) else None
+    except ValueError:
+        return None
+
+
 class RadioParams(Section):
     """Scenario section ``radio`` (paper's Table "Simulation parameters"; docs/MODEL.md §5).
 
@@ -55,13 +63,21 @@ class RadioParams(Section):
     n_subbands: int = Field(3, gt=0, description="number of sub-bands L")
     blocks_per_subband: int = Field(3, gt=0, description="channel blocks per sub-band K")
     subcarriers_per_block: int = Field(12, gt=0, description="subcarriers in one channel block")
-    scs_hz: float = Field(480e3, gt=0, description="subcarrier spacing", json_schema_extra={"unit": "Hz"})
-    noise_figure_db: float = Field(10.0, description="receiver noise figure", json_schema_extra={"unit": "dB"})
+    scs_hz: float = Field(480e3, ge=1, le=1e9, description="subcarrier spacing", json_schema_extra={"unit": "Hz"})
+    noise_figure_db: float = Field(
+        10.0, ge=0, le=50, description="receiver noise figure", json_schema_extra={"unit": "dB"}
+    )
     noise_psd_dbm_hz: float = Field(
-        -174.0, description="thermal noise power spectral density", json_schema_extra={"unit": "dBm/Hz"}
+        -174.0,
+        ge=-200,
+        le=-100,
+        description="thermal noise power spectral density",
+        json_schema_extra={"unit": "dBm/Hz"},
     )
     p_max_dbm: float = Field(
         0.0,
+        ge=-100,
+        le=60,
         description="maximum transmit power per device, before the split over blocks",
         json_schema_extra={"unit": "dBm"},
     )
@@ -113,6 +129,9 @@ class RadioParams(Section):
             if v:
                 raise ValueError("must be off or a number <= 0 (dB relative to the noise), not on")
             return "off"
+        number = v if isinstance(v, (int, float)) else _number_or_none(v)
+        if number is not None and not math.isfinite(number):
+            raise ValueError(f"must be off or a finite number <= 0 (dB relative to the noise), not {v}")
         return v
 
     @field_validator("interference_floor_db")

@@ -15,9 +15,10 @@ from pydantic_core import PydanticCustomError
 
 
 class Section(BaseModel):
-    """A frozen, strict scenario section (unknown keys rejected)."""
+    """A frozen, strict scenario section (unknown keys rejected; every float finite: NaN and ±inf are
+    refused, in tuples too; a field that means something by ±inf says so with ``allow_inf_nan=True``)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 _T = TypeVar("_T", bound=tuple[float, ...])

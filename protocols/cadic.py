@@ -55,7 +55,11 @@ class CadicParams(ProtocolParams):
         "actuator's ACKs report; turns ACKs on) or received",
     )
     min_power_dbm: float = Field(
-        -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
+        -25.0,
+        ge=-150,
+        le=60,
+        description="CADIC (Modified): no transmission below this power",
+        json_schema_extra={"unit": "dBm"},
     )
 
     @field_validator("chi", mode="before")

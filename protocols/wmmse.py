@@ -57,7 +57,7 @@ class WmmseParams(ProtocolParams):
     subbands: Literal["sisa", "all"] = Field("sisa", description="sub-bands: SISA's one each, or all L")
     sweeps: int = Field(10, gt=0, description="maximum SISA sweeps (subbands: sisa)")
     iterations: int = Field(100, gt=0, description="maximum WMMSE iterations")
-    tolerance: float = Field(1e-6, gt=0, description="stop when the sum rate changes by less (relative)")
+    tolerance: float = Field(1e-6, gt=0, le=1, description="stop when the sum rate changes by less (relative)")
     starts: int = Field(8, gt=0, description="WMMSE starts: full power and starts - 1 random ones, the best kept")
 
     def period(self) -> int:

@@ -82,6 +82,12 @@ VALUES = st.one_of(
             math.nan,
             math.inf,
             -math.inf,
+            "nan",
+            "inf",
+            "-inf",
+            1e308,
+            -1e308,
+            5e-324,
             True,
             False,
             None,
@@ -286,3 +292,174 @@ def test_backhaul_edges_name_known_nodes(edges, says, tmp_path, capsys):
     line = _refused(tmp_path, capsys, ["signalling.backhaul.topology=edges", f"signalling.backhaul.edges={edges}"],
                     "signalling.backhaul.edges")  # fmt: skip
     assert says in line, line
+
+
+def _float_keys() -> list[tuple[str, object]]:
+    """(dotted key, default) of every float key of the schema (tuples of floats included)."""
+    from netsim import config
+
+    out = []
+    for section, model in config.sections().items():
+        for name, f in model.model_fields.items():
+            if "float" in str(f.annotation) and "Literal['float32'" not in str(f.annotation):
+                out.append((f"{section}.{name}", f.default))
+    return out
+
+
+FLOAT_KEYS = _float_keys()
+MEANT_INF = {"signalling.ref_detection_db"}  # -inf: always heard, inf: never
+
+
+@pytest.mark.parametrize("special", [math.nan, math.inf, -math.inf, "nan", "inf", "-inf"], ids=str)
+def test_no_float_key_takes_nan_or_infinity(special):
+    """Every float key (in a tuple: its last entry) refuses NaN and ±inf, as a number or as YAML
+    reads an unquoted `nan`, in one line naming the key."""
+    from netsim import config
+    from netsim.errors import UserError
+
+    assert len(FLOAT_KEYS) > 40  # the survey covers the schema, not a hand-written list
+    for key, default in FLOAT_KEYS:
+        value = (*default[:-1], special) if isinstance(default, tuple) else special
+        if default is None:  # an optional tuple (signalling.air.position_m)
+            value = [1.0, special]
+        data = config.apply_overrides(BASE, {key: value})
+        if key in MEANT_INF and str(special) != "nan":
+            config.build(data)
+            continue
+        with pytest.raises(UserError) as err:
+            config.build(data)
+        line = str(err.value)
+        assert "\n" not in line and key in line, (key, line)
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("deployment.factory_size_m", "1e308"),
+        ("radio.p_max_dbm", "1e308"),
+        ("radio.p_max_dbm", "nan"),
+        ("radio.noise_figure_db", ".nan"),
+        ("deployment.speed_mps", ".inf"),
+        ("deployment.min_ap_distance_m", "1e308"),
+        ("channel.fc_ghz", "1e308"),
+        ("channel.sigma_los_db", "1e308"),
+        ("channel.grid_step_m", "1e-300"),
+        ("channel.decorrelation_m", "100"),
+        ("control.q_diag", "[1, 1, 1, 1e308]"),
+        ("control.init_range", "1e308"),
+        ("protocol.cadic.min_power_dbm", "1e308"),
+        ("signalling.ref_detection_db", "1e308"),
+        ("signalling.ref_detection_db", ".nan"),
+    ],
+)
+def test_non_finite_or_overflowing_values_are_one_line(key, value, tmp_path, capsys):
+    """NaN, ±inf and values whose derived quantities overflow (10^(p/10), grid sizes, an LQR, a
+    circulant embedding): refused by validate and run alike, naming the key (they used to run with
+    numpy warnings or end in an internal error)."""
+    _refused(tmp_path, capsys, [f"{key}={value}"], key)
+
+
+def test_the_bounds_run_without_a_numeric_warning():
+    """The radio at its documented extremes (strongest signal over the weakest noise, and the reverse)
+    and the widest shadowing: runs with every numpy warning turned into an error."""
+    import warnings
+
+    import numpy as np
+
+    from netsim import config
+    from netsim.engine.simulation import Simulation
+
+    base = {"episodes": 1, "batch": 1, "frames": 3, "deployment": {"n_subnets": 3}}
+    strong = {"radio.p_max_dbm": 60, "radio.noise_psd_dbm_hz": -200, "radio.noise_figure_db": 0, "radio.scs_hz": 1}
+    weak = {"radio.p_max_dbm": -100, "radio.noise_psd_dbm_hz": -100, "radio.noise_figure_db": 50, "radio.scs_hz": 1e9}
+    wide = {"channel.sigma_los_db": 30, "channel.sigma_nlos_db": 30, **strong}
+    for over in (strong, weak, wide):
+        sc = config.build(config.apply_overrides(base, over))
+        with warnings.catch_warnings(), np.errstate(all="warn"):
+            warnings.simplefilter("error")
+            Simulation(sc, [0]).run()
+
+
+def test_a_nan_sweep_value_is_one_line(tmp_path, capsys):
+    """Sweep values go through the scenario's validation: a NaN point is one line naming it, nothing made."""
+    p = _written({"name": "bad", "deployment": {"n_subnets": 3}, "frames": 2}, str(tmp_path))
+    out = tmp_path / "sweep"
+    grid = ["--grid", "radio.noise_figure_db=10,.nan"]
+    code, err = _verb(["sweep", str(p), *grid, "--episodes", "1", "--out", str(out)], capsys)
+    assert code == 2 and len(err) == 1 and "radio.noise_figure_db" in err[0] and "point 2/2" in err[0], err
+    assert not out.exists()
+
+
+# every numeric flag of the verbs, with a valid context for the rest of the command line
+NUMERIC_FLAGS = [
+    (["map", "RUN"], "--threshold-db"),
+    (["report", "RUN"], "--confidence"),
+    (["report", "RUN"], "--resamples"),
+    (["run", "S.yaml"], "--episodes"),
+    (["run", "S.yaml"], "--batch"),
+    (["run", "S.yaml"], "--seed"),
+    (["run", "S.yaml"], "--workers"),
+    (["trace", "RUN"], "--lane"),
+    (["sweep", "S.yaml", "--grid", "seed=1"], "--episodes"),
+    (["tune", "S.yaml"], "--trials"),
+]
+FLAG_VALUES = st.one_of(
+    st.sampled_from("nan NaN inf -inf +inf 1e308 -1e308 1e-320 0 -0 1 -1 0.5 1e999 x".split() + ["", "10" * 20]),
+    st.floats().map(repr),
+    st.integers(min_value=-(10**6), max_value=10**6).map(str),
+)
+
+
+@settings(CHECKS, max_examples=80)
+@given(st.sampled_from(NUMERIC_FLAGS), FLAG_VALUES)
+def test_numeric_flags_refuse_specials_in_one_line(capsys, verb_flag, value):
+    """Every numeric flag (parsed as the verb would) takes a finite in-range number or refuses with one
+    line naming the flag, exit 2: NaN, ±inf and overflowing values never get through."""
+    from netsim.cli import build_parser
+
+    verb, flag = verb_flag
+    try:
+        args = build_parser().parse_args([*verb, f"{flag}={value}"])
+    except SystemExit as exc:
+        err = capsys.readouterr().err.strip().splitlines()
+        assert exc.code == 2 and len(err) == 1 and flag in err[0], err
+        return
+    got = getattr(args, flag.lstrip("-").replace("-", "_"))
+    assert isinstance(got, int) or (math.isfinite(got) and abs(got) <= 300), (flag, value, got)
+
+
+def test_a_small_hall_runs_with_rrwp_and_the_clamp_blocks_only_centre_drift(tmp_path, capsys):
+    """Halls under 26 m: the default drift_clamp_m (2, 26) is a centre-drift setting, so rrwp runs and
+    only centre_drift is refused, naming the clamp."""
+    small = ["deployment.factory_size_m=20", "deployment.waypoint_range_m=[2, 18]"]
+    p = _written({"name": "small", "deployment": {"n_subnets": 3}, "frames": 2}, str(tmp_path))
+    code, err = _verb(["validate", str(p), *[a for s in small for a in ("--set", s)]], capsys)
+    assert code == 0, err
+    line = _refused(tmp_path, capsys, [*small, "deployment.mobility=centre_drift"], "deployment.drift_clamp_m")
+    assert "not inside the hall" in line
+
+
+def test_a_protocol_section_is_checked_against_l_only_when_it_runs(tmp_path, capsys, isolated):
+    """With 4 sub-bands CADIC's 2 default thresholds block only a run of CADIC (or of a loaded plugin's
+    variant with its own section), not one of FP."""
+    variants = str(ROOT / "analysis" / "cadic_variants.py")
+    p = _written({"name": "l4", "deployment": {"n_subnets": 3}, "frames": 2}, str(tmp_path))
+    four = ["--set", "radio.n_subbands=4", "--plugin", variants]
+    code, err = _verb(["validate", str(p), *four, "--protocols", "fp"], capsys)
+    assert code == 0, err
+    for protocol in ("cadic", "cadic_m", "cadic_ack"):
+        code, err = _verb(["validate", str(p), *four, "--protocols", f"fp,{protocol}"], capsys)
+        section = "cadic" if protocol == "cadic_m" else protocol
+        assert code == 2 and len(err) == 1 and f"protocol.{section}.thresholds" in err[0], err
+    ok = ["--set", "protocol.cadic_ack.thresholds=[1, 2, 3]"]
+    code, err = _verb(["validate", str(p), *four, *ok, "--protocols", "fp,cadic_ack"], capsys)
+    assert code == 0, err
+
+
+def test_tune_checks_the_section_of_the_protocol_it_tunes(tmp_path, capsys):
+    """`netsim tune` runs CADIC whatever the scenario's protocols: its section is checked against L."""
+    p = _written({"name": "l4", "protocols": ["fp"], "radio": {"n_subbands": 4}}, str(tmp_path))
+    out = tmp_path / "tune"
+    code, err = _verb(["tune", str(p), "--trials", "1", "--out", str(out)], capsys)
+    assert code == 2 and len(err) == 1 and "protocol.cadic.thresholds" in err[0], err
+    assert not out.exists()

@@ -188,7 +188,7 @@ def test_trace_kinds_against_the_message_kinds():
         ({"deployment": {"device_distance_m": [2, 1]}}, "deployment.device_distance_m"),
         ({"deployment": {"device_distance_m": [1, 3]}}, "deployment.device_distance_m"),
         ({"deployment": {"drift_clamp_m": [26, 2]}}, "deployment.drift_clamp_m"),
-        ({"deployment": {"drift_clamp_m": [2, 31]}}, "deployment.drift_clamp_m"),
+        ({"deployment": {"drift_clamp_m": [2, 31], "mobility": "centre_drift"}}, "deployment.drift_clamp_m"),
         ({"deployment": {"drift_clamp_m": [-1, 20]}}, "deployment.drift_clamp_m"),
         ({"deployment": {"n_subnets": 0}}, "deployment.n_subnets"),
         ({"seed": -1}, "seed"),

@@ -67,30 +67,43 @@ class ChannelParams(Section):
     ``LOS``, ``SHADOWING``, ``FADING``. The quantities of other sections the channel needs (speed,
     hall size, L, K) come with :class:`ChannelSetting`."""
 
-    fc_ghz: float = Field(10.0, gt=0, description="carrier frequency", json_schema_extra={"unit": "GHz"})
+    fc_ghz: float = Field(10.0, ge=0.1, le=1000, description="carrier frequency", json_schema_extra={"unit": "GHz"})
     clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
     clutter_size_m: float = Field(
-        10.0, gt=0, description="InF-SL clutter size d_clutter (LOS probability)", json_schema_extra={"unit": "m"}
+        10.0,
+        gt=0,
+        le=10_000,
+        description="InF-SL clutter size d_clutter (LOS probability)",
+        json_schema_extra={"unit": "m"},
     )
     min_distance_m: float = Field(
         1.0,
         gt=0,
+        le=10_000,
         description="distances are clamped to at least this in the path loss",
         json_schema_extra={"unit": "m"},
     )
     pl_floor_los_1m: bool = Field(False, description="authors' floor: path loss >= PL_LOS(1 m)")
     los: str = Field("stochastic", description="LOS-state model (a name in LOS)")
     shadowing: str = Field("correlated", description="shadowing model (a name in SHADOWING)")
-    sigma_los_db: float = Field(4.0, ge=0, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"})
-    sigma_nlos_db: float = Field(5.7, ge=0, description="shadowing std on NLOS links", json_schema_extra={"unit": "dB"})
+    sigma_los_db: float = Field(
+        4.0, ge=0, le=30, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"}
+    )
+    sigma_nlos_db: float = Field(
+        5.7, ge=0, le=30, description="shadowing std on NLOS links", json_schema_extra={"unit": "dB"}
+    )
     sigma_shared_db: float = Field(
-        3.38, ge=0, description="shadowing std of the authors' shared model", json_schema_extra={"unit": "dB"}
+        3.38, ge=0, le=30, description="shadowing std of the authors' shared model", json_schema_extra={"unit": "dB"}
     )
     decorrelation_m: float = Field(
-        10.0, gt=0, description="shadowing decorrelation distance", json_schema_extra={"unit": "m"}
+        10.0,
+        gt=0,
+        le=10_000,
+        description="shadowing decorrelation distance (at most deployment.factory_size_m)",
+        json_schema_extra={"unit": "m"},
     )
     grid_step_m: float = Field(
-        1.0, gt=0, description="grid step of the shadowing field", json_schema_extra={"unit": "m"}
+        1.0, ge=0.001, le=10_000, description="grid step of the shadowing field", json_schema_extra={"unit": "m"}
     )
     fading: str = Field("rayleigh_ar1", description="fading model (a name in FADING)")
     dtype: Literal["float32", "float64"] = Field(
@@ -118,8 +131,16 @@ class ChannelParams(Section):
 
     def check_scenario(self, scenario, where: str) -> None:
         """Cross-section checks: with ``source: tensor``, the tensor exists and matches the scenario's
-        N, L, K and frames, its gains are finite and >= 0 (netsim.world.tensor.check)."""
+        N, L, K and frames, its gains are finite and >= 0 (netsim.world.tensor.check). With a shadowing
+        field (correlated, shared): ``decorrelation_m`` at most the hall's side (beyond it the field is
+        nearly constant over the hall and its circulant embedding may not exist)."""
         if self.source != "tensor":
+            hall = scenario.deployment.factory_size_m
+            if issubclass(SHADOWING.get(self.shadowing), _FieldShadowing) and self.decorrelation_m > hall:
+                raise field_error(
+                    f"{where}.decorrelation_m",
+                    f"{self.decorrelation_m} m is beyond the hall's side (deployment.factory_size_m = {hall} m)",
+                )
             return
         from netsim.world import tensor
 

@@ -37,15 +37,15 @@ class DeploymentParams(Section):
 
     n_subnets: int = Field(15, gt=0, description="number of subnetworks N")
     factory_size_m: float = Field(
-        30.0, gt=0, description="side of the square factory hall", json_schema_extra={"unit": "m"}
+        30.0, gt=0, le=10_000, description="side of the square factory hall", json_schema_extra={"unit": "m"}
     )
     subnet_radius_m: float = Field(
-        2.0, gt=0, description="subnetwork radius; devices lie within it", json_schema_extra={"unit": "m"}
+        2.0, gt=0, le=1000, description="subnetwork radius; devices lie within it", json_schema_extra={"unit": "m"}
     )
     device_distance_m: tuple[float, float] = Field(
         (1.0, 2.0), description="(min, max) AP-device distance, drawn uniformly", json_schema_extra={"unit": "m"}
     )
-    speed_mps: float = Field(3.0, ge=0, description="AP speed", json_schema_extra={"unit": "m/s"})
+    speed_mps: float = Field(3.0, ge=0, le=1e6, description="AP speed", json_schema_extra={"unit": "m/s"})
     waypoint_range_m: tuple[float, float] = Field(
         (2.0, 28.0),
         description="(lo, hi) per coordinate of the waypoints and initial AP positions",
@@ -56,11 +56,15 @@ class DeploymentParams(Section):
         (15.0, 15.0), description="centre-drift mobility: the point the APs head for", json_schema_extra={"unit": "m"}
     )
     drift_clamp_m: tuple[float, float] = Field(
-        (2.0, 26.0), description="centre-drift mobility: per-coordinate clamp interval", json_schema_extra={"unit": "m"}
+        (2.0, 26.0),
+        description="centre-drift mobility: per-coordinate clamp interval (checked against the hall only with "
+        "mobility centre_drift)",
+        json_schema_extra={"unit": "m"},
     )
     min_ap_distance_m: float = Field(
         0.0,
         ge=0,
+        le=10_000,
         description="minimum distance between any two APs, kept by the drop and by mobility (0: none, as in the paper)",
         json_schema_extra={"unit": "m"},
     )
@@ -70,9 +74,18 @@ class DeploymentParams(Section):
     def _known_mobility(cls, v: str) -> str:
         return MOBILITY.check(v)
 
+    @field_validator("drift_target_m")
+    @classmethod
+    def _target_bounded(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if max(abs(c) for c in v) > 10_000:
+            raise ValueError(f"each coordinate must be within ±10000 m, got {list(v)}")
+        return v
+
     @field_validator("drift_clamp_m")
     @classmethod
     def _clamp_increasing(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if v[0] < 0:
+            raise ValueError(f"[{v[0]}, {v[1]}] reaches below 0 (coordinates in the hall are >= 0)")
         return increasing(v, "drift_clamp_m")
 
     @field_validator("device_distance_m")
@@ -102,7 +115,7 @@ class DeploymentParams(Section):
                 f"hi {self.waypoint_range_m[1]} is outside the hall (factory_size_m = {self.factory_size_m})",
             )
         lo, hi = self.drift_clamp_m
-        if lo < 0 or hi > self.factory_size_m:
+        if getattr(MOBILITY.get(self.mobility), "uses_drift_clamp", False) and hi > self.factory_size_m:
             raise field_error("drift_clamp_m", f"[{lo}, {hi}] is not inside the hall [0, {self.factory_size_m}]")
         cover = self.separation_cover()
         if cover > MAX_SEPARATION_COVER:
@@ -313,6 +326,8 @@ class CentreDrift(_Mobility):
     ``velocity``: (R, N, 2) displacement per frame (m). No draws in the constructor (the initial
     heading is deterministic); an AP exactly on the target starts along +x.
     """
+
+    uses_drift_clamp = True  # ``drift_clamp_m`` is checked against the hall only for this model
 
     def __init__(self, params, deployment, rngs):
         super().__init__(params, deployment, rngs)
