@@ -121,10 +121,26 @@ def key_rows(model=None, prefix: str = "") -> list[dict]:
                 "key": key,
                 "default": _plain(default),
                 "unit": extra.get("unit", ""),
-                "description": field.description or "",
+                "description": " ".join(filter(None, (field.description, _range(field)))),
             }
         )
     return rows
+
+
+def _range(field) -> str:
+    """A field's numeric bounds as text, e.g. "(in (0, 10000])", or "" without bounds."""
+    bound = {
+        k: getattr(m, k) for m in field.metadata for k in ("gt", "ge", "lt", "le") if getattr(m, k, None) is not None
+    }
+    lo = f"({bound['gt']:g}" if "gt" in bound else f"[{bound['ge']:g}" if "ge" in bound else None
+    hi = f"{bound['lt']:g})" if "lt" in bound else f"{bound['le']:g}]" if "le" in bound else None
+    if lo and hi:
+        return f"(in {lo}, {hi})"
+    if lo:
+        return f"({'>' if lo[0] == '(' else '>='} {lo[1:]})"
+    if hi:
+        return f"({'<' if hi[-1] == ')' else '<='} {hi[:-1]})"
+    return ""
 
 
 def _plain(v: Any) -> Any:

@@ -100,3 +100,13 @@ def test_unknown_list_is_one_line(capsys):
         main(["list", "colours"])
     assert exc.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_keys_state_their_bounds():
+    """The documented bounds of a key (its pydantic constraints) are part of its description."""
+    from netsim.listing import key_rows
+
+    rows = {r["key"]: r["description"] for r in key_rows()}
+    assert rows["radio.p_max_dbm"].endswith("(in [-100, 60])")
+    assert rows["deployment.factory_size_m"].endswith("(in (0, 10000])")
+    assert rows["deployment.n_subnets"].endswith("(> 0)")
