@@ -59,7 +59,11 @@ class CadicParams(ProtocolParams):
         "actuator's ACKs report; turns ACKs on) or received",
     )
     min_power_dbm: float = Field(
-        -25.0, description="CADIC (Modified): no transmission below this power", json_schema_extra={"unit": "dBm"}
+        -25.0,
+        ge=-150,
+        le=60,
+        description="CADIC (Modified): no transmission below this power",
+        json_schema_extra={"unit": "dBm"},
     )
     params_delivery: Literal["auto", "once", "acked"] = Field(
         "auto",

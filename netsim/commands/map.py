@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import nonnegative_int
+from netsim.argtypes import decibels, nonnegative_int
 
 HELP = "draw the deployment map and interference graph of a traced episode"
 
@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", help="frame range A:B (B excluded): an animation (.gif or .html)")
     parser.add_argument("--lane", type=nonnegative_int, help="episode index of a traced lane")
     parser.add_argument("--protocol", help="protocol whose sub-bands are drawn")
-    parser.add_argument("--threshold-db", type=float, default=-10.0, help="ISR above which an edge is drawn (dB)")
+    parser.add_argument("--threshold-db", type=decibels, default=-10.0, help="ISR above which an edge is drawn (dB)")
     parser.add_argument("--out", help="output file (default RUN/map.svg, or RUN/map.gif with --frames)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars (animations)")
 
