@@ -256,7 +256,7 @@ def run(
         )
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)
-    with files.output_dir(out) as made:  # bad input found before a variant ran leaves nothing made here
+    with files.output_dir(out, verb="ablate") as made:  # stopped before a variant ran: nothing made here is left
         _write_manifest(out, a, b, comps, vs)
         say = (log or sys.stderr).write if progress else (lambda s: None)
         for i, v in enumerate(vs, 1):

@@ -341,10 +341,9 @@ def run(
                 "lower it\n"
             )
     doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)
-    with files.output_dir(out) as made:
+    with files.output_dir(out, verb="capacity"):  # kept from the first committed batch of a point on
         _check_manifest(out, doc)
         files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc}, sort_keys=False))
-        made.keep()
         res = search(grid, protocols, targets, runner_, confidence, n_resamples, say, stop_at_failure)
         res.name, res.episodes, res.seed, res.out = base.name, base.episodes, base.seed, out
         points = [{"n": n, "dir": label, "protocols": ps} for n, label, ps in runner_.points]

@@ -8,7 +8,7 @@ with the traceback only under ``--debug``.
 from __future__ import annotations
 
 import argparse
-import shutil
+import shlex
 import sys
 from pathlib import Path
 
@@ -18,7 +18,7 @@ from netsim.argtypes import nonnegative_int as _nonnegative_int
 from netsim.argtypes import positive_int as _positive_int
 from netsim.argtypes import protocol_list as _protocol_list
 from netsim.argtypes import subnet_list as _subnet_list
-from netsim.errors import UserError
+from netsim.errors import DiskError, UserError
 
 EXIT_USER = 2
 EXIT_INTERNAL = 1
@@ -55,20 +55,15 @@ def cmd_run(args) -> int:
 
     sc = _scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
-    existed = out.exists()
-    try:
-        info = runner.run(
-            sc,
-            out,
-            workers=args.workers,
-            executor=args.executor,
-            trace=args.trace,
-            progress=not args.quiet,
-            export_gains=args.export_gains,
-        )
-    except Exception:
-        _remove_if_empty_run(out, existed)
-        raise
+    info = runner.run(  # a run that fails before its first batch is committed leaves no directory it made
+        sc,
+        out,
+        workers=args.workers,
+        executor=args.executor,
+        trace=args.trace,
+        progress=not args.quiet,
+        export_gains=args.export_gains,
+    )
     print(
         f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
     )
@@ -79,19 +74,6 @@ def cmd_run(args) -> int:
 
         plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
     return 0
-
-
-def _remove_if_empty_run(out: Path, existed: bool) -> None:
-    """Remove a run directory this invocation made if it holds no finished batch (nothing left
-    behind by a run that failed before its first batch was committed)."""
-    from netsim import runner
-
-    if existed or not out.is_dir():
-        return
-    parts = out / runner.PARTS
-    if parts.is_dir() and any(".tmp" not in p.name for p in parts.iterdir()):
-        return
-    shutil.rmtree(out, ignore_errors=True)
 
 
 def cmd_report(args) -> int:
@@ -303,6 +285,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER
+    except DiskError as exc:
+        if debug:
+            raise
+        again = f"run `{shlex.join(['netsim', *argv])}` again" + (" to resume" if exc.kept else "")
+        print(f"netsim: error: {_one_line(exc)}; make room, then {again}", file=sys.stderr)
+        return EXIT_INTERNAL
     except KeyboardInterrupt:
         print("netsim: interrupted; finished batches are kept, run the same command again to resume", file=sys.stderr)
         return 130

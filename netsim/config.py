@@ -271,6 +271,14 @@ class Scenario(Section):
     def _old_keys(cls, data: Any) -> Any:
         return _old_delay_key(data)
 
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        """A name is a file name (runs/NAME, runs/sweep-NAME, ...): never a path out of runs/ or runs/ itself."""
+        if not v.strip() or v in (".", "..") or any(c in v for c in "/\\") or not v.isprintable():
+            raise ValueError(f"{v!r} is not a safe file name (not empty, not . or .., no / \\ or control characters)")
+        return v
+
     @field_validator("protocols")
     @classmethod
     def _known_protocols(cls, v: tuple[str, ...]) -> tuple[str, ...]:

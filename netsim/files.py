@@ -5,12 +5,16 @@ on bad input, removed again (no half-made directory is left behind)."""
 from __future__ import annotations
 
 import contextlib
+import errno
+import hashlib
+import json
 import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-from netsim.errors import UserError
+from netsim import ownership
+from netsim.errors import DiskError, UserError
 
 TMP_MARK = ".tmp"  # temporary names are NAME.tmpPID, beside their final name
 
@@ -46,6 +50,40 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
         else:
             tmp.write_text(data, encoding="utf-8")
     return path
+
+
+SUMS_FILE = "sums.json"  # in a directory committed whole: its files' sizes and SHA-256
+
+
+def record_sums(directory: Path) -> None:
+    """Record the size and SHA-256 of every file of ``directory`` (before it is renamed into place)."""
+    sums = {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in sorted(directory.iterdir())}
+    (directory / SUMS_FILE).write_text(json.dumps(sums, indent=1), encoding="utf-8")
+
+
+def check_sums(directory: Path) -> str | None:
+    """Why ``directory``'s files differ from its recorded sums (None: they match, or none are recorded)."""
+    path = directory / SUMS_FILE
+    if not path.exists():
+        return None
+    try:
+        sums = json.loads(path.read_text(encoding="utf-8"))
+        for name, want in sums.items():
+            p = directory / name
+            if not p.is_file():
+                return f"{name} is missing"
+            if p.stat().st_size != want["bytes"]:
+                return f"{name} has {p.stat().st_size} bytes, {want['bytes']} were committed"
+            if _sha256(p) != want["sha256"]:
+                return f"{name} differs from what was committed (SHA-256)"
+    except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+        return f"{SUMS_FILE} is not readable"
+    return None
+
+
+def _sha256(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def _remove(p: Path) -> None:
@@ -84,28 +122,68 @@ def prepare_dir(path: str | Path, flag: str = "--out") -> Path | None:
 
 
 class OutputDir:
-    """An output directory being written (see :func:`output_dir`): ``path``, and ``created``, the
-    outermost directory made for it by this command (None if it existed, or once kept)."""
+    """An output directory being written (see :func:`output_dir`): ``path``, ``created``, the
+    outermost directory made for it by this command (None if it existed, or once kept), and ``kept``,
+    what a disk fault leaves there (said in its one line, e.g. "3 batches (30 of 70 episodes)")."""
 
     def __init__(self, path: Path, created: Path | None):
         self.path, self.created = path, created
+        self.kept = ""
 
     def keep(self) -> None:
         """Results worth keeping are in the directory (a committed batch, a told trial, a finished
-        step): it is not removed from now on, whatever happens (the command resumes from it)."""
-        self.created = None
+        step): neither it nor an output directory of this process that encloses it (a sweep's, whose
+        point this is) is removed from now on, whatever happens (the command resumes from it)."""
+        here = self.path.resolve()
+        for d in (self, *_ACTIVE):
+            if here.is_relative_to(d.path.resolve()):
+                d.created = None
+
+
+_ACTIVE: list[OutputDir] = []  # the output directories this process is writing, outermost first
+# A write that failed for want of space or a working disk (not bad input): told as a DiskError.
+DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EFBIG}
 
 
 @contextlib.contextmanager
-def output_dir(path: str | Path, flag: str = "--out") -> Iterator[OutputDir]:
-    """:func:`prepare_dir`, then the body; if the body raises UserError (bad input found after the
-    directory was made) before it called :meth:`OutputDir.keep`, the directories created here are
-    removed again. Directories that existed before (a run being resumed) are never removed, nor
-    anything after other errors or Ctrl-C (the command resumes from what it wrote)."""
-    made = OutputDir(Path(path), prepare_dir(path, flag))
+def output_dir(path: str | Path, flag: str = "--out", verb: str | None = None) -> Iterator[OutputDir]:
+    """:func:`prepare_dir`, then the body. With ``verb`` (the command: run, sweep, ...) the directory
+    is owned while the body runs (netsim/ownership.py): locked against other commands, refused if
+    another verb made it, marked as ``verb``'s. If the body raises before it called
+    :meth:`OutputDir.keep` (bad input, a failure, Ctrl-C before the first result), the directories
+    created here are removed again; directories that existed before (a run being resumed) never are.
+    A disk fault (full, read-only, I/O error) becomes a one-line :class:`DiskError`."""
+    path = Path(path)
+    lock = None
+    for _ in range(5):  # a directory removed by the command that held it while we took its lock
+        created = prepare_dir(path, flag)
+        if verb is None:
+            break
+        lock = ownership.acquire(path, verb, flag)  # a refusal here removes nothing: it is another's
+        if lock is not None:
+            break
+    else:
+        raise UserError(f"{flag} {path}: removed again and again while being opened; try again")
+    made = OutputDir(path, created)
+    _ACTIVE.append(made)
     try:
+        if verb is not None:
+            ownership.claim(path, verb, flag)
         yield made
-    except UserError:
+    except BaseException as exc:
         if made.created is not None:
             shutil.rmtree(made.created, ignore_errors=True)
+        if isinstance(exc, OSError) and (exc.errno in DISK_ERRNOS or _inside(exc.filename, path)):
+            raise DiskError(path, made.created is None and path.exists(), made.kept, exc) from exc
         raise
+    finally:
+        _ACTIVE.remove(made)
+        if lock is not None:
+            lock.release()
+
+
+def _inside(filename: object, path: Path) -> bool:
+    """``filename`` (an OSError's, maybe None) is ``path`` or below it."""
+    if not isinstance(filename, str | os.PathLike):
+        return False
+    return Path(filename).resolve().is_relative_to(path.resolve())

@@ -10,6 +10,7 @@ import json
 import os
 import platform
 import shutil
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -218,7 +219,8 @@ def _part_dir(out: Path, episodes: list[int]) -> Path:
 
 
 def _commit(out: Path, episodes: list[int], tables: dict[str, bytes]) -> None:
-    """Write one batch's tables as a new part directory (atomically: a reader sees all or none)."""
+    """Write one batch's tables as a new part directory (atomically: a reader sees all or none), with
+    the size and SHA-256 of each file (files.record_sums) for the resume to check."""
     with files.atomic_path(_part_dir(out, episodes)) as tmp:
         tmp.mkdir(parents=True)
         for name, data in tables.items():
@@ -226,6 +228,36 @@ def _commit(out: Path, episodes: list[int], tables: dict[str, bytes]) -> None:
             if name in ("trace", "plant_trace") and table.num_rows == 0:
                 continue
             pq.write_table(table, tmp / f"{name}.parquet")
+        files.record_sums(tmp)
+
+
+def _damaged(part: Path) -> str | None:
+    """Why committed part directory ``part`` cannot be used (None: it is whole). Against its recorded
+    sums; a part committed before they were recorded: its tables and their Parquet footers."""
+    why = files.check_sums(part)
+    if why is not None or (part / files.SUMS_FILE).exists():
+        return why
+    for name in TABLES:
+        p = part / f"{name}.parquet"
+        if not p.exists():
+            if name in ("plants", "costs", "usage"):
+                return f"{p.name} is missing"
+            continue
+        try:
+            pq.read_metadata(p)
+        except (OSError, pa.ArrowException) as exc:
+            return f"{p.name} is not readable Parquet ({' '.join(str(exc).split())})"
+    return None
+
+
+def _drop_damaged(out: Path, say: Callable[[str], object]) -> None:
+    """Remove each committed part of ``out`` that is damaged, saying so in one line: its batch runs again."""
+    for a, b in _committed(out):
+        part = _part_dir(out, [a, b])
+        why = _damaged(part)
+        if why is not None:
+            say(f"netsim: {part}: damaged ({why}); its episodes {a}-{b} are run again\n")
+            shutil.rmtree(part)
 
 
 def _identity(sc) -> dict:
@@ -341,10 +373,12 @@ def run(
     from tqdm import tqdm
 
     out = Path(out)
-    with files.output_dir(out) as made:  # a run stopped by bad input leaves no directory it made
+    with files.output_dir(out, verb="run") as made:  # a run stopped before its first batch leaves nothing made
         _prepare_dir(out, sc)
+        _drop_damaged(out, sys.stderr.write)
         t0 = time.perf_counter()
         done = {e for a, b in _committed(out) for e in range(a, b + 1)}
+        made.kept = _kept(out, sc)
         remaining = [e for e in range(sc.episodes) if e not in done]
         todo = plan_batches(remaining, sc.batch)
         resumed = sc.episodes - len(remaining)
@@ -373,6 +407,7 @@ def run(
             for episodes, tables in mapper(run_batch, args):
                 _commit(out, episodes, tables)
                 made.keep()
+                made.kept = _kept(out, sc)
                 bar.update(len(episodes))
         finally:
             bar.close()
@@ -380,6 +415,12 @@ def run(
         gc.collect()  # the last batch's simulation, if it ran in this process
         _finalise(out, sc, seconds, resumed)
     return RunInfo(out, sc, seconds, sc.episodes - resumed, resumed)
+
+
+def _kept(out: Path, sc) -> str:
+    """What the committed batches of ``out`` hold, as a disk fault's line says it."""
+    done = _committed(out)
+    return f"{len(done)} batches ({sum(b - a + 1 for a, b in done)} of {sc.episodes} episodes)"
 
 
 def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:

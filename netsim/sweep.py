@@ -280,7 +280,7 @@ def run(
     out = Path(out)
     doc = _manifest(base.name, grid, base, pts)
     say = (log or sys.stderr).write if progress else (lambda s: None)
-    with files.output_dir(out) as made:  # bad input found before a point ran leaves nothing made here
+    with files.output_dir(out, verb="sweep") as made:  # stopped before a point ran: nothing made here is left
         _check_existing(out, doc, pts)
         files.atomic_write(out / MANIFEST, yaml.safe_dump(doc, sort_keys=False))
         for p in pts:

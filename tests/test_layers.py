@@ -20,6 +20,7 @@ PHYSICS = (
     "netsim.errors",
     "netsim.schema",
     "netsim.files",
+    "netsim.ownership",
     "netsim.timing",
 )
 LEVEL = {"physics": 0, "engine": 1, "protocols": 2, "analysis": 3, "orchestration": 4}

@@ -279,9 +279,14 @@ def test_output_dir_removes_only_what_it_made_and_only_before_keep(tmp_path):
             raise UserError("bad input after results")
     assert (tmp_path / "k").is_dir()
     with pytest.raises(KeyboardInterrupt):
-        with files.output_dir(tmp_path / "c"):
+        with files.output_dir(tmp_path / "i"):
             raise KeyboardInterrupt
-    assert (tmp_path / "c").is_dir()  # resumable: only bad input removes
+    assert not (tmp_path / "i").exists()  # interrupted before its first result: nothing is left (issue #27)
+    with pytest.raises(KeyboardInterrupt):
+        with files.output_dir(tmp_path / "c") as made:
+            made.keep()
+            raise KeyboardInterrupt
+    assert (tmp_path / "c").is_dir()  # resumable once something is kept
     with pytest.raises(UserError):
         with files.output_dir(tmp_path / "c") as made:  # existed before
             assert made.created is None

@@ -119,10 +119,14 @@ class StepRunner:
             )
 
     def execute(self) -> list[dict]:
-        """Run every step not finished before; returns one status dict per step."""
-        with files.output_dir(self.out):  # bad input found here leaves no directory made here
+        """Run every step not finished before; returns one status dict per step. ``out`` is owned
+        (locked) throughout; stopped before a step or a command in it kept a result, nothing made is left."""
+        with files.output_dir(self.out, verb="reproduce") as made:
             self.check_dir()
             self.check_inputs()
+            return self._steps(made)
+
+    def _steps(self, made: files.OutputDir) -> list[dict]:
         steps = self.build_steps()
         width = len(str(len(steps)))
         statuses = []
@@ -161,6 +165,7 @@ class StepRunner:
                 **self.step_info(),
             }
             files.atomic_write(marker, json.dumps(info, indent=2))
+            made.keep()
             if partial.exists():
                 partial.unlink()
             self.say(f"{' ' * (width * 2 + 3)}done in {seconds:.1f} s")

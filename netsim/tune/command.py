@@ -248,7 +248,7 @@ def cmd_tune(args) -> int:
     protocol = args.protocol
     study_name = args.study or f"tune-{sc.name}" + ("" if protocol == "cadic" else f"-{protocol}")
     out = Path(args.out or f"runs/{study_name}")
-    with files.output_dir(out) as made:  # bad input found before a trial is told leaves nothing made here
+    with files.output_dir(out, verb="tune") as made:  # stopped before a trial is told: nothing made here is left
         return _tune(args, sc, made, study_name)
 
 
