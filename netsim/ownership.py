@@ -41,14 +41,31 @@ class Lock:
 
     def __init__(self, path: Path, handle: IO[str]):
         self.path, self.handle = path, handle
+        _HELD.add(self)
 
     def release(self) -> None:
+        _HELD.discard(self)
         if self.handle.closed:
             return
         with contextlib.suppress(OSError):  # the directory may be gone (removed as half-made)
             self.handle.truncate(0)
             self.handle.flush()
         self.handle.close()  # closing the last descriptor releases the flock
+
+
+_HELD: set[Lock] = set()
+
+
+def _forget_in_child() -> None:
+    """A forked process (a worker of the run's pool) closes its copies of the lock files: a flock lasts
+    until every descriptor of it is closed, and a worker outliving its killed runner must not hold it."""
+    for lock in _HELD:
+        with contextlib.suppress(OSError):
+            lock.handle.close()
+    _HELD.clear()
+
+
+os.register_at_fork(after_in_child=_forget_in_child)
 
 
 def _holder(text: str) -> str:

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -264,3 +265,27 @@ def test_sums_catch_a_change_of_the_same_size(tmp_path):
     assert files.check_sums(d) == "a.parquet is missing"
     (d / files.SUMS_FILE).write_text("{")
     assert files.check_sums(d) == f"{files.SUMS_FILE} is not readable"
+
+
+def test_a_forked_worker_does_not_hold_the_lock(tmp_path):
+    """The run's pool workers are forked from it: the lock is theirs neither while the runner lives nor
+    after it is killed (a worker ends up to a second after its runner)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    lock = ownership.acquire(out, "run")
+    assert lock is not None
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: running (past the fork), then sleeping as a worker would
+        os.write(w, b"x")
+        time.sleep(5)
+        os._exit(0)
+    try:
+        assert os.read(r, 1) == b"x"
+        lock.release()  # the runner ends (as if killed), its worker lives on
+        again = ownership.acquire(out, "run")
+        assert again is not None
+        again.release()
+    finally:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
