@@ -50,24 +50,27 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from netsim import runner
+    from netsim import files, runner
     from netsim.report import print_report, write_summaries
 
     sc = _scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
-    info = runner.run(  # a run that fails before its first batch is committed leaves no directory it made
-        sc,
-        out,
-        workers=args.workers,
-        executor=args.executor,
-        trace=args.trace,
-        progress=not args.quiet,
-        export_gains=args.export_gains,
-    )
-    print(
-        f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
-    )
-    write_summaries(out)
+    with files.output_dir(out, verb="run") as made:  # held through the summaries: no other command writes here
+        info = runner.run(  # a run that fails before its first batch is committed leaves no directory it made
+            sc,
+            out,
+            workers=args.workers,
+            executor=args.executor,
+            trace=args.trace,
+            progress=not args.quiet,
+            export_gains=args.export_gains,
+        )
+        print(
+            f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s "
+            f"-> {out}"
+        )
+        made.kept = f"all {sc.episodes} episodes"
+        write_summaries(out)
     print_report(out, "table")
     if not args.no_figures:
         from netsim import plot

@@ -9,14 +9,18 @@ class UserError(Exception):
 
 
 class DiskError(Exception):
-    """A write into an output directory failed for want of space or a working disk (not bad input):
-    one line naming the directory, what it keeps and (added by the command) how to resume; exit code 1."""
+    """A write into output directory ``path`` failed for want of space or a working disk (not bad input):
+    one line naming the directory and what it keeps (``what``; ``kept`` False once it is removed as
+    half-made); the command adds how to resume. Exit code 1."""
 
-    def __init__(self, path, kept: bool, what: str, cause: OSError):
-        self.path, self.kept, self.what, self.cause = path, kept, what, cause
-        reason = os.strerror(cause.errno) if cause.errno else " ".join(str(cause).split())
-        if kept:
-            left = f"{what} kept there" if what else "what it finished is kept there"
-        else:
+    def __init__(self, path, what: str, cause: OSError, kept: bool = True):
+        super().__init__(path, what, cause)
+        self.path, self.what, self.cause, self.kept = path, what, cause, kept
+
+    def __str__(self) -> str:
+        reason = os.strerror(self.cause.errno) if self.cause.errno else " ".join(str(self.cause).split())
+        if not self.kept:
             left = "nothing was kept"
-        super().__init__(f"writing {path} failed: {reason}; {left}")
+        else:
+            left = f"{self.what} kept there" if self.what else "what it finished is kept there"
+        return f"writing {self.path} failed: {reason}; {left}"

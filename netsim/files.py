@@ -126,8 +126,8 @@ class OutputDir:
     outermost directory made for it by this command (None if it existed, or once kept), and ``kept``,
     what a disk fault leaves there (said in its one line, e.g. "3 batches (30 of 70 episodes)")."""
 
-    def __init__(self, path: Path, created: Path | None):
-        self.path, self.created = path, created
+    def __init__(self, path: Path, created: Path | None, verb: str | None = None):
+        self.path, self.created, self.verb = path, created, verb
         self.kept = ""
 
     def keep(self) -> None:
@@ -155,26 +155,30 @@ def output_dir(path: str | Path, flag: str = "--out", verb: str | None = None) -
     A disk fault (full, read-only, I/O error) becomes a one-line :class:`DiskError`."""
     path = Path(path)
     lock = None
+    held = any(d.verb == verb and d.path.resolve() == path.resolve() for d in _ACTIVE)  # by this command
     for _ in range(5):  # a directory removed by the command that held it while we took its lock
         created = prepare_dir(path, flag)
-        if verb is None:
+        if verb is None or held:
             break
         lock = ownership.acquire(path, verb, flag)  # a refusal here removes nothing: it is another's
         if lock is not None:
             break
     else:
         raise UserError(f"{flag} {path}: removed again and again while being opened; try again")
-    made = OutputDir(path, created)
+    made = OutputDir(path, created, verb)
     _ACTIVE.append(made)
     try:
         if verb is not None:
             ownership.claim(path, verb, flag)
         yield made
     except BaseException as exc:
-        if made.created is not None:
-            shutil.rmtree(made.created, ignore_errors=True)
+        removed = made.created
+        if removed is not None:
+            shutil.rmtree(removed, ignore_errors=True)
+            if isinstance(exc, DiskError) and _inside(str(exc.path), removed):
+                exc.kept = False  # the inner directory whose fault it is went with this one
         if isinstance(exc, OSError) and (exc.errno in DISK_ERRNOS or _inside(exc.filename, path)):
-            raise DiskError(path, made.created is None and path.exists(), made.kept, exc) from exc
+            raise DiskError(path, made.kept, exc, kept=removed is None and path.exists()) from exc
         raise
     finally:
         _ACTIVE.remove(made)

@@ -108,10 +108,11 @@ def acquire(path: Path, verb: str, flag: str = "--out") -> Lock | None:
         )
     started = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     me = {"pid": os.getpid(), "verb": verb, "host": socket.gethostname(), "started": started}
-    handle.seek(0)
-    handle.truncate(0)
-    handle.write(json.dumps(me) + "\n")
-    handle.flush()
+    with contextlib.suppress(OSError):  # a full disk: held all the same (the next write tells the fault)
+        handle.seek(0)
+        handle.truncate(0)
+        handle.write(json.dumps(me) + "\n")
+        handle.flush()
     return Lock(path, handle)
 
 
@@ -134,5 +135,8 @@ def claim(path: Path, verb: str, flag: str = "--out") -> None:
     marker = path / VERB_FILE
     if not marker.exists():
         tmp = marker.with_name(f"{marker.name}.tmp{os.getpid()}")
-        tmp.write_text(verb + "\n", encoding="utf-8")
-        os.replace(tmp, marker)
+        try:
+            tmp.write_text(verb + "\n", encoding="utf-8")
+            os.replace(tmp, marker)
+        finally:
+            tmp.unlink(missing_ok=True)

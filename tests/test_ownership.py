@@ -66,12 +66,17 @@ def lone(tmp_path_factory) -> Path:
 # ---- the lock ----------------------------------------------------------------------------------
 def test_a_held_directory_is_refused_with_its_holder(tmp_path, scenario, capsys):
     out = tmp_path / "run"
-    with files.output_dir(out, verb="run"):
+    out.mkdir()
+    lock = ownership.acquire(out, "run")  # as another process would hold it (its own open lock file)
+    assert lock is not None
+    try:
         assert _run(scenario, out) == 2
         (line,) = _error_lines(capsys)
         assert line.startswith(f"netsim: error: --out {out}: in use by `netsim run` (pid {os.getpid()} on ")
         assert "started" in line and "choose another --out" in line
         assert out.is_dir()  # the refused command removed nothing
+    finally:
+        lock.release()
     assert (out / ownership.LOCK_FILE).read_text() == ""  # released: the lock file names no one
     assert _run(scenario, out) == 0
 
