@@ -420,7 +420,8 @@ def run(
 def _kept(out: Path, sc) -> str:
     """What the committed batches of ``out`` hold, as a disk fault's line says it."""
     done = _committed(out)
-    return f"{len(done)} batches ({sum(b - a + 1 for a, b in done)} of {sc.episodes} episodes)"
+    n = len(done)
+    return f"{n} batch{'' if n == 1 else 'es'} ({sum(b - a + 1 for a, b in done)} of {sc.episodes} episodes)"
 
 
 def _finalise(out: Path, sc, seconds: float, resumed: int) -> None:

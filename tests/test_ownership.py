@@ -213,7 +213,7 @@ def test_a_full_disk_is_one_line_and_the_resumed_run_equals_a_lone_one(tmp_path,
     (line,) = _error_lines(capsys)
     resume = f"`netsim run {scenario} --out {out} --workers 1 --quiet --no-figures` again to resume"
     assert line == (
-        f"netsim: error: writing {out} failed: No space left on device; 1 batches (2 of 6 episodes) kept there; "
+        f"netsim: error: writing {out} failed: No space left on device; 1 batch (2 of 6 episodes) kept there; "
         f"make room, then run {resume}"
     )
     assert runner._committed(out) == [(0, 1)]

@@ -120,7 +120,7 @@ class StepRunner:
 
     def execute(self) -> list[dict]:
         """Run every step not finished before; returns one status dict per step. ``out`` is owned
-        (locked) throughout; stopped before a step or a command in it kept a result, nothing made is left."""
+        (locked) throughout; a reproduction stopped before any result was kept leaves nothing it made."""
         with files.output_dir(self.out, verb="reproduce") as made:
             self.check_dir()
             self.check_inputs()
