@@ -8,10 +8,11 @@ with the traceback only under ``--debug``.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 
 from netsim import commands
-from netsim.errors import UserError
+from netsim.errors import DiskError, UserError
 
 EXIT_USER = 2
 EXIT_INTERNAL = 1
@@ -75,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"netsim: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER
+    except DiskError as exc:
+        if debug:
+            raise
+        again = f"run `{shlex.join(['netsim', *argv])}` again" + (" to resume" if exc.kept else "")
+        print(f"netsim: error: {_one_line(exc)}; make room, then {again}", file=sys.stderr)
+        return EXIT_INTERNAL
     except KeyboardInterrupt:
         print("netsim: interrupted; finished batches are kept, run the same command again to resume", file=sys.stderr)
         return 130

@@ -21,6 +21,7 @@ PHYSICS = (
     "netsim.errors",
     "netsim.schema",
     "netsim.files",
+    "netsim.ownership",
     "netsim.timing",
     "netsim.results",
 )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import shutil
 from pathlib import Path
 
 from netsim.argtypes import executor, positive_int
@@ -30,15 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import api
+    from netsim import api, files
     from netsim.report import print_report
 
     sc = load_scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
-    existed = out.exists()
-    try:  # the run and its summaries, as netsim.run() makes them
-        info = api.run(
-            sc,
+    with files.output_dir(out, verb="run") as made:  # held through the summaries: no other command writes here
+        info = api.run(  # the run and its summaries, as netsim.run() makes them; a run that fails before
+            sc,  # its first batch is committed leaves no directory it made
             out=out,
             workers=args.workers,
             executor=args.executor,
@@ -47,28 +45,14 @@ def run(args: argparse.Namespace) -> int:
             export_gains=args.export_gains,
             force=args.force,
         ).last
-    except Exception:
-        _remove_if_empty_run(out, existed)
-        raise
-    print(
-        f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s -> {out}"
-    )
+        print(
+            f"{sc.name}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s "
+            f"-> {out}"
+        )
+        made.kept = f"all {sc.episodes} episodes"
     print_report(out, "table")
     if not args.no_figures:
         from netsim import plot
 
         plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
     return 0
-
-
-def _remove_if_empty_run(out: Path, existed: bool) -> None:
-    """Remove a run directory this invocation made if it holds no finished batch (nothing left
-    behind by a run that failed before its first batch was committed)."""
-    from netsim import runner
-
-    if existed or not out.is_dir():
-        return
-    parts = out / runner.PARTS
-    if parts.is_dir() and any(".tmp" not in p.name for p in parts.iterdir()):
-        return
-    shutil.rmtree(out, ignore_errors=True)
