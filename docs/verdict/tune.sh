@@ -3,6 +3,7 @@
 # N = 15, ideal signalling, no minimum separation; 400 trials x 20 episodes of seed 6101, objectives
 # failed, mean, max; the Pareto set validated on 200 episodes of seed 6102. Resumable: re-running
 # skips finished studies and resumes an interrupted one. Usage: docs/verdict/tune.sh [ARM ...]
+# (default: the three CADIC arms; sisa_pc waits for a section of its own, docs/VERDICT.md "Deviations")
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NETSIM=${NETSIM:-.venv/bin/netsim}
@@ -14,6 +15,10 @@ declare -A ARM_ARGS=(
   [cadic_true]="--protocol cadic --set protocol.cadic.chi=true"
   [cadic_predicted]="--protocol cadic --set protocol.cadic.chi=predicted"
   [cadic_predicted_ack]="--protocol cadic --set protocol.cadic.chi=predicted_ack"
+  [sisa]="--protocol sisa"
+  [seq_greedy]="--protocol seq_greedy"
+  [cadic_dchi]="--protocol cadic_dchi"
+  [pair_guard]="--protocol pair_guard"
 )
 ARMS=("$@")
 [ ${#ARMS[@]} -gt 0 ] || ARMS=(cadic_true cadic_predicted cadic_predicted_ack)
