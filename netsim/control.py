@@ -16,7 +16,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 from pydantic import Field, field_validator
 
@@ -180,6 +179,8 @@ def linearise(half_length: float, params: ControlParams = ControlParams()) -> tu
 
 @functools.lru_cache(maxsize=64)
 def _lqr_gain_cached(half_length: float, params: ControlParams) -> np.ndarray:
+    import control as ct  # here, not at module level: python-control is most of `import netsim`'s time
+
     A, B = linearise(half_length, params)
     K, _, _ = ct.lqr(A, B, params.Q, np.array([[params.r]]))
     k = np.asarray(K, dtype=float).reshape(4)
