@@ -106,6 +106,9 @@ def test_end_to_end_writes_every_file(quick):
     assert len(links) >= 13
     for link in links:
         assert (out / link).is_file(), link
+    # the point runs draw no figures of their own (--no-figures): the report links none of them
+    assert not any(link.startswith(("runs/", "item1-interarrival/runs/", "item5-sensitivity/runs/")) for link in links)
+    assert not list(out.rglob("figures")), "a point run drew RUN/figures/"
     # the re-tuned CADIC is a protocol label of item 2
     control = list(csv.DictReader((out / "item2-n15" / "n15_control.csv").open()))
     labels = {(r["Profile"], r["Protocol"]) for r in control}
@@ -432,6 +435,7 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
         args = parser.parse_args(argv)
         by_verb.setdefault(argv[0], []).append(args)
     runs = {Path(a.out).relative_to(tmp_path / "full").as_posix(): a for a in by_verb["run"]}
+    assert all(a.no_figures for a in by_verb["run"])  # the report links the items' figures, no run's own
     assert runs["runs/authors-n15"].episodes == 9000 and runs["runs/paper-n15"].episodes == 9000
     assert all(runs[f"runs/{p}-n{n}"].episodes >= 2000 for p in ("authors", "paper") for n in (10, 20))
     assert "runs/paper-n15-retuned" not in runs  # its re-tuned CADIC is cadic_rt of runs/paper-n15

@@ -4,7 +4,8 @@ directory, with a report.
 The simulator is driven only through the ``netsim`` command itself (``netsim.cli.main`` called in
 this process with ``run``, ``tune`` and ``ablate`` argument lists); the figures and tables are built
 by :mod:`analysis.paper` from the directories those commands write. Nothing is cached between
-invocations except those directories.
+invocations except those directories. The point runs are ``netsim run --no-figures``: the report
+links the items' figures only (``netsim plot RUN`` draws a run's own).
 
 Layout of ``--out DIR`` (every step has its own subdirectory; a finished step holds
 ``reproduce-step.json`` and is skipped when the command is run again, an unfinished one is resumed:

@@ -203,6 +203,7 @@ class Reproduction(StepRunner):
             "--batch",
             str(self.batch(episodes, scenario)),
             "--quiet",
+            "--no-figures",  # the report links only the items' figures, none of a point run's own
             *self.frames_set(frames),
             *extra,
             *self.common(),
