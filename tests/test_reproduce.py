@@ -67,18 +67,22 @@ ITEM_FILES = {
 }
 
 
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory, isolated_module):  # the N = 15 runs load the CADIC variants as a plugin
-    """One ``netsim reproduce --quick`` shared by the tests below (the slow part of the suite)."""
+@pytest.fixture(scope="module", params=["tiny", pytest.param("quick", marks=pytest.mark.slow)])
+def quick(request, tmp_path_factory, isolated_module):  # the N = 15 runs load the CADIC variants as a plugin
+    """One ``netsim reproduce`` shared by the tests below (the slow part of the suite): at the hidden
+    ``tiny`` sizes, every step and file of ``--quick`` at the smallest sizes; ``--quick`` itself
+    (what CI ran before) with ``-m slow``. Returns (DIR, seconds, sizes, the size flag)."""
+    sizes = reproduce.SIZES[request.param]
+    flag = "--quick" if sizes is reproduce.QUICK else f"--sizes={sizes.name}"
     out = tmp_path_factory.mktemp("repro") / "out"
     t0 = time.perf_counter()
-    rc = main(["reproduce", "--quick", "--out", str(out), "--workers", "2"])
+    rc = main(["reproduce", flag, "--out", str(out), "--workers", "2"])
     assert rc == 0
-    return out, time.perf_counter() - t0
+    return out, time.perf_counter() - t0, sizes, flag
 
 
 def test_end_to_end_writes_every_file(quick):
-    out, _ = quick
+    out, _, sizes, _ = quick
     for d, names in ITEM_FILES.items():
         for name in names:
             f = out / d / name
@@ -91,7 +95,7 @@ def test_end_to_end_writes_every_file(quick):
                 assert len(rows) >= 2, f  # header and at least one row
             if name.endswith(".md"):
                 assert "|" in f.read_text() or f.name == "ablation.md"
-    for step in reproduce.Reproduction(out, reproduce.QUICK).build_steps():
+    for step in reproduce.Reproduction(out, sizes).build_steps():
         info = json.loads((out / step.key / reproduce.STEP_FILE).read_text())
         assert info["step"] == step.key and info["seconds"] >= 0
     report = (out / "report.md").read_text()
@@ -124,7 +128,7 @@ def test_end_to_end_writes_every_file(quick):
     assert {(r["profile"], r["protocol"]) for r in summary} == cells
     (rt,) = [r for r in summary if (r["profile"], r["protocol"]) == ("paper", "cadic_rt")]
     (it2,) = [r for r in control if (r["Profile"], r["Protocol"]) == ("paper", "cadic (re-tuned)")]
-    assert int(rt["episodes"]) == int(it2["Episodes"]) == reproduce.QUICK.n15_episodes
+    assert int(rt["episodes"]) == int(it2["Episodes"]) == sizes.n15_episodes
     assert float(rt["p99"]) == pytest.approx(float(it2["99%"]), rel=1e-8)
     assert "## Summary: the plant-cost estimate apart from the physics (issue #14)" in report
     # the variants do not leak into items 4 and 6 (they read runs/{profile}-n15 too)
@@ -138,14 +142,14 @@ def test_end_to_end_writes_every_file(quick):
 
 
 def test_rerun_resumes_quickly(quick, capsys):
-    out, first = quick
+    out, first, sizes, flag = quick
     markers = {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)}
     capsys.readouterr()
     t0 = time.perf_counter()
-    assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
+    assert main(["reproduce", flag, "--out", str(out), "--workers", "2"]) == 0
     seconds = time.perf_counter() - t0
     text = capsys.readouterr().out
-    n_steps = len(reproduce.Reproduction(out, reproduce.QUICK).build_steps())
+    n_steps = len(reproduce.Reproduction(out, sizes).build_steps())
     assert text.count("skipped") == n_steps
     assert "netsim run" not in text  # no command was run again
     assert {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)} == markers
@@ -154,9 +158,9 @@ def test_rerun_resumes_quickly(quick, capsys):
 
 
 def test_other_sizes_in_the_same_dir_are_refused(quick, capsys):
-    out, _ = quick
+    out, _, sizes, _ = quick
     assert main(["reproduce", "--full", "--out", str(out)]) == 2
-    assert "holds a --quick reproduction" in capsys.readouterr().err
+    assert f"holds a --{sizes.name} reproduction" in capsys.readouterr().err
 
 
 def test_interrupted_step_resumes(tmp_path, monkeypatch):
