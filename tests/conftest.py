@@ -41,3 +41,12 @@ def isolated_module():
     """:func:`registry_restored` around a module's tests (for module-scoped fixtures that load plugins)."""
     with registry_restored():
         yield
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """Two Dask worker processes of one thread each, started once for the tests that kill no worker
+    (a test that kills one starts its own cluster)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c

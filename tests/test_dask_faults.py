@@ -90,9 +90,10 @@ def commits(monkeypatch) -> list[list[int]]:
     return seen
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def cluster():
-    """Two Dask worker processes of one thread each; the last test of this file kills one of them."""
+    """Two Dask worker processes of one thread each, of the test that kills one of them (the others
+    use the session's ``dask_cluster``)."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         yield c
@@ -135,7 +136,7 @@ def test_a_killed_client_resumes_with_only_the_missing_batches(
     out = tmp_path / "run"
     flags = ["--workers", "2"]
     if executor == "dask":
-        address = request.getfixturevalue("cluster").scheduler_address
+        address = request.getfixturevalue("dask_cluster").scheduler_address
         flags = ["--executor", address.replace("tcp://", "dask://")]
     proc = _start(scenario, out, flags)
     workers: list[int] = []

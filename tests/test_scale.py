@@ -52,12 +52,10 @@ def test_identical_plants_for_any_split(scenario, reference, tmp_path, flags):
     assert _rows(out) == reference
 
 
-def test_dask_cluster_gives_the_local_numbers(scenario, reference, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        address = cl.scheduler_address.replace("tcp://", "dask://")
-        out = tmp_path / "run"
-        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+def test_dask_cluster_gives_the_local_numbers(scenario, reference, dask_cluster, tmp_path):
+    address = dask_cluster.scheduler_address.replace("tcp://", "dask://")
+    out = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
     assert _rows(out) == reference
 
 
@@ -140,11 +138,9 @@ def test_every_transport_gives_the_same_numbers_for_any_split(transports, tmp_pa
     assert _tables(out) == reference
 
 
-def test_every_transport_gives_the_local_numbers_on_dask(transports, tmp_path):
-    distributed = pytest.importorskip("distributed")
+def test_every_transport_gives_the_local_numbers_on_dask(transports, dask_cluster, tmp_path):
     scenario, reference = transports
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        out = tmp_path / "run"
-        address = cl.scheduler_address.replace("tcp://", "dask://")
-        assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+    out = tmp_path / "run"
+    address = dask_cluster.scheduler_address.replace("tcp://", "dask://")
+    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
     assert _tables(out) == reference
