@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -50,3 +51,13 @@ def dask_cluster():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         yield c
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _frozen_heap():
+    """What the earlier modules left alive goes to gc's permanent generation (``gc.freeze``): in one
+    pytest process the imported libraries are most of the heap, and the runner's ``gc.collect()``
+    around every batch would scan them again (0.2 s or more per collection)."""
+    gc.collect()
+    gc.freeze()
+    yield
