@@ -124,7 +124,7 @@ TINY = Sizes(
     tune_validate=2,
     trace_frames=60,
     resamples=50,
-    interarrival_ms=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+    interarrival_ms=(1, 10),  # the two ends: 4 point runs, not 20
 )
 SIZES = {s.name: s for s in (QUICK, FULL, TINY)}
 
