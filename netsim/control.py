@@ -179,17 +179,21 @@ def linearise(half_length: float, params: ControlParams = ControlParams()) -> tu
 
 @functools.lru_cache(maxsize=64)
 def _lqr_gain_cached(half_length: float, params: ControlParams) -> np.ndarray:
-    import control as ct  # here, not at module level: python-control is most of `import netsim`'s time
+    # python-control's lqr without slycot, its two lines (bit-identical, tests/test_control.py), whose
+    # import (scipy.signal, 1-2 s) every process that simulates would pay
+    from scipy.linalg import solve_continuous_are
 
     A, B = linearise(half_length, params)
-    K, _, _ = ct.lqr(A, B, params.Q, np.array([[params.r]]))
-    k = np.asarray(K, dtype=float).reshape(4)
+    R = np.array([[params.r]])
+    X = solve_continuous_are(A, B, params.Q, R)
+    k = np.asarray(np.linalg.solve(R, B.T @ X), dtype=float).reshape(4)
     k.flags.writeable = False
     return k
 
 
 def lqr_gain(half_length: float, params: ControlParams = ControlParams()) -> np.ndarray:
-    """(4,) continuous-time LQR gain K (python-control ``lqr``) for u = -K x. Cached, read-only.
+    """(4,) continuous-time LQR gain K (python-control's ``lqr``, solved by scipy) for u = -K x. Cached,
+    read-only.
 
     K = [-3.1623, -12.5765, -96.0126, -32.5741] for l = 0.05 m and
     [-3.1623, -12.6073, -97.2166, -33.5452] for l = 0.1 m.

@@ -41,6 +41,16 @@ def test_lqr_gains_match_design(l):
     assert not k.flags.writeable
 
 
+@pytest.mark.parametrize("l, r", [(0.05, 0.1), (0.1, 0.1), (0.02, 1.0), (0.3, 0.01)])
+def test_lqr_gain_is_python_controls_to_the_bit(l, r):
+    """The scipy solve is python-control's ``lqr`` (without slycot): the same bits, so numbers do not move."""
+    ct = pytest.importorskip("control")
+    params = P.model_copy(update={"r": r})
+    A, B = linearise(l, params)
+    K, _, _ = ct.lqr(A, B, params.Q, np.array([[params.r]]))
+    assert lqr_gain(l, params).tobytes() == np.asarray(K, dtype=float).reshape(4).tobytes()
+
+
 def test_gain_table_order():
     np.testing.assert_allclose(gain_table(P), np.stack([K_EXPECTED[0.05], K_EXPECTED[0.1]]), atol=1e-3)
 
