@@ -130,7 +130,7 @@ TINY = Sizes(
     tune_validate=2,
     trace_frames=60,
     resamples=50,
-    interarrival_ms=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+    interarrival_ms=(1, 10),  # the two ends: 4 point runs, not 20
 )
 SIZES = {s.name: s for s in (QUICK, FULL, TINY)}
 
@@ -209,6 +209,7 @@ class Reproduction(StepRunner):
             "--batch",
             str(self.batch(episodes, scenario)),
             *self.quiet_flag(),
+            "--no-figures",  # the report links only the items' figures, none of a point run's own
             *self.frames_set(frames),
             *extra,
             *self.common(),
