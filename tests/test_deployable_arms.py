@@ -145,4 +145,4 @@ def test_the_arms_take_cadics_thresholds_unless_given():
     assert PROTOCOLS.get("pair_guard")(sc).params["thresholds"] == (5.0, 6.0)
     assert PROTOCOLS.get("cadic_dchi")(sc).params["thresholds"] == (100.0, 186.0)
     with pytest.raises(Exception, match="protocol.cadic_dchi.thresholds"):
-        config.build({"protocol": {"cadic_dchi": {"thresholds": [5]}}})
+        config.build({"protocols": ["cadic_dchi"], "protocol": {"cadic_dchi": {"thresholds": [5]}}})

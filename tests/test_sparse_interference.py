@@ -96,9 +96,9 @@ def test_left_out_links_stay_below_the_floor_between_refreshes():
 
 
 def test_every_link_kept_is_the_exact_path_bit_for_bit():
-    """A floor so low that no link is left out (-inf dB) gives exactly the exact path's gains: the kept
-    links of a lane draw from its fading stream in the exact path's order."""
-    exact, sparse = worlds(factory(n=15, floor=float("-inf")), 23)
+    """A floor so low that no link is left out (-1000 dB: -inf is refused as a number) gives exactly the
+    exact path's gains: the kept links of a lane draw from its fading stream in the exact path's order."""
+    exact, sparse = worlds(factory(n=15, floor=-1000.0), 23)
     assert sparse.channel.kept_ul.all()
     np.testing.assert_array_equal(sparse.gain_ul, exact.gain_ul)
     np.testing.assert_array_equal(sparse.gain_dl, exact.gain_dl)

@@ -79,8 +79,8 @@ def cmd_tune(args) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, set_overrides(args))
-    config.build({**sc.model_dump(mode="json"), "protocols": [args.protocol]}, str(args.scenario))  # its section
     check_tunable(args.protocol, sc)
+    config.build({**sc.model_dump(mode="json"), "protocols": [args.protocol]}, str(args.scenario))  # its section
     objectives_of(args)  # refuse a conflict before anything is made
     if args.validate_seed is not None and args.validate_seed == sc.seed:
         raise UserError(
