@@ -1,0 +1,15 @@
+# The tuned sections of docs/VERDICT.md's arms, paper profile (each arm's validated pick,
+# docs/verdict/tune/<profile>-<arm>/best.yaml, under the arm's own section; analysis/cadic_variants.py).
+# The arms still to tune (SISA, Seq Greedy, cadic_dchi, pair_guard) are added when their studies finish.
+protocol.cadic_rt.chi: "true"
+protocol.cadic_rt.k0: 0.055006757899454646
+protocol.cadic_rt.k1: 60.47790225049181
+protocol.cadic_rt.thresholds: [190.16440832470485, 197.14394469894435]
+protocol.cadic_pred_rt.chi: predicted
+protocol.cadic_pred_rt.k0: 0.03970963607176408
+protocol.cadic_pred_rt.k1: 51.629307310887015
+protocol.cadic_pred_rt.thresholds: [146.90636773269702, 291.1310074447701]
+protocol.cadic_ack_rt.chi: predicted_ack
+protocol.cadic_ack_rt.k0: 0.12993139374706442
+protocol.cadic_ack_rt.k1: 26.423969228672497
+protocol.cadic_ack_rt.thresholds: [161.52638006943363, 252.38299624177822]
