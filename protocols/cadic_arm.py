@@ -1,4 +1,4 @@
-"""The section base of CADIC's deployable arms (``cadic_dchi``, ``pair_guard``; docs/MODEL.md §7.10-§7.11):
+"""The section and class base of CADIC's deployable arms (``cadic_dchi``, ``pair_guard``; docs/MODEL.md §7.10-§7.11):
 CADIC's fields, with the thresholds taken from ``protocol.cadic`` unless given, so that a scenario that
 sets CADIC's L - 1 thresholds for another L needs nothing more for the arms."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 from pydantic import Field, field_validator
 
 from netsim.schema import increasing
-from protocols.cadic import CadicParams
+from protocols.cadic import Cadic, CadicParams
 
 
 class CadicArmParams(CadicParams):
@@ -35,3 +35,16 @@ def with_cadic_thresholds(cfg: CadicArmParams, scenario) -> CadicArmParams:
         return cfg
     thr = tuple(float(z) for z in scenario.protocol.cadic.thresholds)
     return cfg.model_copy(update={"thresholds": thr})
+
+
+class CadicArm(Cadic):
+    """The base of CADIC's deployable arms: outside the paper, CADIC's random streams (so an arm pairs
+    with CADIC from frame 0), and the section with protocol.cadic's thresholds where it gives none."""
+
+    in_paper = False
+    stream_name = "cadic"
+
+    @classmethod
+    def resolved_params(cls, scenario):
+        """The section, with protocol.cadic's thresholds where it gives none."""
+        return with_cadic_thresholds(super().resolved_params(scenario), scenario)

@@ -36,8 +36,8 @@ from pydantic import Field
 
 from netsim.engine.message import BITS, Kind
 from protocols.base import PROTOCOLS
-from protocols.cadic import Cadic, n_subbands_policy, power_policy, subband_policy
-from protocols.cadic_arm import CadicArmParams, with_cadic_thresholds
+from protocols.cadic import n_subbands_policy, power_policy, subband_policy
+from protocols.cadic_arm import CadicArm, CadicArmParams
 
 
 class CadicDchiParams(CadicArmParams):
@@ -58,11 +58,10 @@ def rank_bits(L: int) -> int:
 
 
 @PROTOCOLS.register("cadic_dchi")
-class CadicDchi(Cadic):
+class CadicDchi(CadicArm):
     """CADIC whose sensor sets its own UL power and sub-bands from its plant's true χ and sends χ in its
     packet; the AP's DL uses the last χ received. Per-lane parameters as CADIC's."""
 
-    in_paper = False
     name = "cadic_dchi"
     display_name = "CADIC (device χ)"
     short_name = "CADIC-D"
@@ -70,12 +69,6 @@ class CadicDchi(Cadic):
     section = "cadic_dchi"
     Params = CadicDchiParams
 
-    @classmethod
-    def resolved_params(cls, scenario):
-        """The section, with protocol.cadic's thresholds where it gives none."""
-        return with_cadic_thresholds(super().resolved_params(scenario), scenario)
-
-    stream_name = "cadic"  # CADIC's initial sub-bands: the two differ only in who decides with which χ
     device_decides = True
 
     def __init__(self, scenario, lane_params=None):

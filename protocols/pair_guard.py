@@ -24,7 +24,7 @@ from pydantic import Field
 
 from protocols.base import PROTOCOLS
 from protocols.cadic import Cadic, subband_policy
-from protocols.cadic_arm import CadicArmParams, with_cadic_thresholds
+from protocols.cadic_arm import CadicArm, CadicArmParams
 from protocols.space import Dim, cadic_dims
 
 
@@ -73,11 +73,10 @@ def guarded_bands(
 
 
 @PROTOCOLS.register("pair_guard")
-class PairGuard(Cadic):
+class PairGuard(CadicArm):
     """CADIC whose APs keep off a sub-band on which they sensed a neighbour above ``guard_dbm``.
     Per-lane parameters: CADIC's, guard_dbm (R,) and leave_probability (R,)."""
 
-    in_paper = False
     name = "pair_guard"
     display_name = "CADIC + pair guard"
     short_name = "CADIC-G"
@@ -85,12 +84,6 @@ class PairGuard(Cadic):
     section = "pair_guard"
     Params = PairGuardParams
 
-    @classmethod
-    def resolved_params(cls, scenario):
-        """The section, with protocol.cadic's thresholds where it gives none."""
-        return with_cadic_thresholds(super().resolved_params(scenario), scenario)
-
-    stream_name = "cadic"  # CADIC's initial sub-bands, then the guard's own draws
     lane_param_shapes = {**Cadic.lane_param_shapes, "guard_dbm": ("R",), "leave_probability": ("R",)}
 
     def __init__(self, scenario, lane_params=None):
