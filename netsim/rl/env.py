@@ -12,18 +12,17 @@ decides the last frame runs the episode to its end.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from netsim import config
+from netsim import api, config
 from netsim.errors import UserError
 from netsim.rl.policy import AgentProtocol
 from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, lane, observation_space
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = api.SCENARIOS  # the built-in scenarios, found by name as netsim.api finds them
 
 
 def load_scenario(scenario: Any, overrides: Mapping[str, Any]) -> tuple[config.Scenario, EnvParams]:
@@ -31,16 +30,7 @@ def load_scenario(scenario: Any, overrides: Mapping[str, Any]) -> tuple[config.S
     and the env's settings (the ``rl.<key>`` overrides); UserError naming what is wrong."""
     rl = {k[3:]: v for k, v in overrides.items() if k.startswith("rl.")}
     rest = {k: v for k, v in overrides.items() if not k.startswith("rl.")}
-    if isinstance(scenario, config.Scenario):
-        data = config.apply_overrides(scenario.model_dump(mode="json"), rest)
-        sc = config.build(data, scenario.name)
-    else:
-        path = Path(str(scenario))
-        if not path.exists() and (SCENARIOS / f"{scenario}.yaml").exists():
-            path = SCENARIOS / f"{scenario}.yaml"
-        if not path.exists():
-            raise UserError(f"scenario {scenario}: no such file, nor a scenario in {SCENARIOS}")
-        sc = config.load(path, rest)
+    sc = api.load_scenario(scenario, **rest)  # a path, a built-in scenario's name or a Scenario
     params = env_params(rl)
     params.check_levels(sc, "rl")
     if sc.frames < 2:
