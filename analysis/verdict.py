@@ -31,7 +31,10 @@ import yaml
 from analysis import stats, tables, tails
 from netsim import files, results
 
-PLAN_PATH = Path(__file__).resolve().parents[1] / "docs" / "verdict" / "plan.yaml"
+ROOT = Path(__file__).resolve().parents[1]
+PLAN_PATH = ROOT / "docs" / "verdict" / "plan.yaml"
+#: the plugins registering the arms' variant protocols (CADIC's χ variants; SISA+PC under its own section)
+PLUGINS = ("analysis/cadic_variants.py", "analysis/verdict_arms.py")
 
 
 @dataclass(frozen=True)
@@ -80,7 +83,8 @@ def command(plan: Mapping, point: Point, runs: Path, tuned: str | None = None) -
     """The ``netsim run`` argv of a point; ``tuned`` a path pattern with ``{profile}`` for the file of
     every arm's tuned sections (docs/VERDICT.md, "Tuning")."""
     protocols = ",".join(arm["protocol"] for arm in plan["arms"].values())
-    argv = ["netsim", "run", point.scenario, "--plugin", "analysis/cadic_variants.py", "--seed", str(plan["seed"])]
+    argv = ["netsim", "run", point.scenario, *(a for p in PLUGINS for a in ("--plugin", p))]
+    argv += ["--seed", str(plan["seed"])]
     argv += ["--episodes", str(point.episodes), "--protocols", protocols, "--out", str(Path(runs) / point.id)]
     if tuned:
         argv += ["--set-file", tuned.format(profile=point.profile)]

@@ -36,6 +36,19 @@ def test_commands_name_the_point_and_its_overrides(tmp_path):
     assert f"--out {tmp_path / point.id}" in line and "--seed 6200" in line
     assert "signalling.backhaul.latency_us=10000" in line and "deployment.min_ap_distance_m=4.0" in line
     assert f"tuned-{point.profile}.yaml" in line and "--episodes 2000" in line
+    assert "--plugin analysis/cadic_variants.py --plugin analysis/verdict_arms.py" in line
+    assert "sisa,sisa_pc_rt," in line  # SISA+PC under its own section, beside SISA
+
+
+def test_the_commands_plugins_register_every_arm(isolated):
+    from netsim import plugins
+    from protocols import PROTOCOLS
+
+    plugins.load([verdict.ROOT / p for p in verdict.PLUGINS])
+    arms = PLAN["arms"]
+    assert all(arm["protocol"] in PROTOCOLS for arm in arms.values())
+    pc = PROTOCOLS.get(arms["sisa_pc"]["protocol"])
+    assert pc.section != PROTOCOLS.get(arms["sisa"]["protocol"]).section and pc.stream_name == "sisa_pc"
 
 
 def _synthetic(rng, p_sisa: float, p_arm: float, episodes: int = 400, n: int = 5) -> dict[str, np.ndarray]:

@@ -10,7 +10,7 @@ reference: ideal
 arms:
   ideal: {protocol: ideal, tuned: false, deployable: false}
   sisa: {protocol: sisa, tuned: true, deployable: false}
-  sisa_pc: {protocol: sisa_pc, tuned: true, deployable: false}
+  sisa_pc: {protocol: sisa_pc_rt, tuned: true, deployable: false}   # its own section (analysis/verdict_arms.py)
   seq_greedy: {protocol: seq_greedy, tuned: true, deployable: false}
   cadic_true: {protocol: cadic_rt, tuned: true, deployable: false, chi: "true"}
   cadic_predicted: {protocol: cadic_pred_rt, tuned: true, deployable: true, chi: predicted}

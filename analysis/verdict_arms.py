@@ -1,0 +1,52 @@
+"""The verdict's SISA+PC under a section of its own: a netsim plugin (``--plugin analysis/verdict_arms.py``).
+
+SISA and SISA+PC both read ``protocol.sisa``, so one run cannot hold separately tuned parameters for
+both (docs/VERDICT.md, "Deviations"). ``sisa_pc_rt`` is SISA+PC itself (``protocols.sisa.SisaPC``)
+under its own name and section ``protocol.sisa_pc_rt`` (SISA's fields, ``protocols.sisa.SisaParams``),
+and draws its random streams as ``sisa_pc`` does (``stream_name``). Its numbers equal, bit for bit,
+those of a run of ``sisa_pc`` with the variant's section as ``protocol.sisa`` (tests/test_verdict_arms.py),
+and ``netsim tune --protocol sisa_pc_rt --plugin analysis/verdict_arms.py`` writes its picks under
+``protocol.sisa_pc_rt`` (docs/verdict/tune.sh). The section defaults to SISA's.
+
+The backhaul's loss draws are keyed by the network's label (the protocol's name), as for the CADIC
+variants of analysis/cadic_variants.py: on a lossy backhaul the variant loses other messages than
+``sisa_pc`` would.
+"""
+
+from __future__ import annotations
+
+from protocols.base import PROTOCOLS
+from protocols.sisa import SisaParams, SisaPC
+
+#: name -> (display name, short label, colour: none of the registered protocols' colours)
+VARIANTS: dict[str, tuple[str, str, str]] = {
+    "sisa_pc_rt": ("SISA+PC re-tuned", "SISA+PC-rt", "darkcyan"),
+}
+
+
+def _variant(name: str, display: str, short: str, colour: str) -> type[SisaPC]:
+    attrs = {
+        "name": name,
+        "display_name": display,
+        "short_name": short,
+        "colour": colour,
+        "section": name,
+        "Params": SisaParams,
+        "in_paper": False,
+        "stream_name": SisaPC.name,
+        "__doc__": f"SISA+PC under section protocol.{name}.",
+    }
+    return PROTOCOLS.register(name)(type(f"SisaPC_{name}", (SisaPC,), attrs))
+
+
+def register() -> list[str]:
+    """Register every variant, replacing one registered before (this file imported as
+    ``analysis.verdict_arms`` and loaded as a plugin, in either order); returns their names."""
+    for name, labels in VARIANTS.items():
+        if name in PROTOCOLS:
+            PROTOCOLS.unregister(name)
+        _variant(name, *labels)
+    return list(VARIANTS)
+
+
+register()
