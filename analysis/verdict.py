@@ -3,6 +3,8 @@ study's run directories (one ``netsim run`` directory per point, ``RUNS/<point i
 
     python -m analysis.verdict commands RUNS [--tuned FILE_PATTERN]   # the study's netsim commands
     python -m analysis.verdict tables RUNS --out docs/verdict           # its tables, from finished runs
+    python -m analysis.verdict timing RUNS          # the traced re-runs of the failure timing (netsim.rerun)
+    python -m analysis.verdict timing-table RUNS --out docs/verdict     # timing.csv, timing_counts.csv
 
 Runs nothing itself. A point is one profile x N x minimum AP separation x transport; every arm of
 a point ran in the one run, on the same episodes of the plan's seed, so every difference is paired
@@ -28,8 +30,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from analysis import stats, tables, tails
+from analysis import failure_timing, stats, tables, tails
 from netsim import files, results
+from netsim.control import ControlParams
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN_PATH = ROOT / "docs" / "verdict" / "plan.yaml"
@@ -228,9 +231,56 @@ def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT
     return written
 
 
+TIMING_DIR = "timing"  # RUNS/timing/<point id>/<arm>/: the traced re-run of an arm's multi-failure episodes
+
+
+def timing_commands(plan: Mapping, runs: Path) -> list[list[str]]:
+    """The ``python -m netsim.rerun`` argv of every finished point and arm with episodes of two or more
+    failed plants: exactly those episodes, traced, into ``RUNS/timing/<point id>/<arm>``."""
+    out = []
+    for pid, plants in finished_points(plan, runs).items():
+        for name, arm in plan["arms"].items():
+            episodes = failure_timing.multi_failure_episodes(plants, arm["protocol"])
+            if episodes:
+                argv = ["python", "-m", "netsim.rerun", str(Path(runs) / pid), "--protocols", arm["protocol"]]
+                argv += ["--episodes", ",".join(map(str, episodes)), "--out", str(Path(runs) / TIMING_DIR / pid / name)]
+                out.append(argv)
+    return out
+
+
+def build_timing(plan: Mapping, runs: Path, out: Path) -> dict[str, int]:
+    """Write ``timing.csv`` (one row per traced multi-failure episode) and ``timing_counts.csv`` (close
+    pairs and cascades per point and arm) from the traced re-runs; returns row counts. An arm whose
+    re-run is missing counts its multi-failure episodes with ``traced`` 0."""
+    rules = plan["failure_timing"]
+    episodes_rows, count_rows = [], []
+    for pid, plants in finished_points(plan, runs).items():
+        scenario = yaml.safe_load((Path(runs) / pid / results.SCENARIO_YAML).read_text())
+        control = ControlParams(**scenario.get("control", {}))
+        for name, arm in plan["arms"].items():
+            proto = arm["protocol"]
+            episodes = failure_timing.multi_failure_episodes(plants, proto)
+            if not episodes:
+                continue
+            path = Path(runs) / TIMING_DIR / pid / name / results.PLANT_TRACE
+            rows = []
+            if path.is_file():
+                rows = failure_timing.episode_rows(tables.read_columns(path), proto, episodes, control, rules)
+            episodes_rows += [{"point": pid, "arm": name, **r} for r in rows]
+            count_rows.append({"point": pid, "arm": name} | failure_timing.counts(rows, len(episodes)))
+    out.mkdir(parents=True, exist_ok=True)
+    keys = {"timing": ["point", "arm", *failure_timing.EPISODE_COLUMNS], "timing_counts": None}
+    written = {}
+    for name, rows in {"timing": episodes_rows, "timing_counts": count_rows}.items():
+        cols = keys[name] or list(dict.fromkeys(k for r in rows for k in r))
+        files.atomic_write(out / f"{name}.csv", tables.csv_rows(rows, cols) if rows else "")
+        written[name] = len(rows)
+    return written
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.verdict", description=__doc__.split("\n\n")[0])
-    ap.add_argument("action", choices=("commands", "tables"))
+    ap.add_argument("action", choices=("commands", "tables", "timing", "timing-table"))
     ap.add_argument("runs", type=Path, help="directory of the study's point runs")
     ap.add_argument("--out", type=Path, default=Path("docs/verdict"))
     ap.add_argument("--plan", type=Path, default=PLAN_PATH)
@@ -242,7 +292,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         for point in points(plan):
             print(shlex.join(command(plan, point, args.runs, args.tuned)))
         return 0
-    written = build(plan, args.runs, args.out, args.resamples)
+    if args.action == "timing":
+        for argv_ in timing_commands(plan, args.runs):
+            print(shlex.join(argv_))
+        return 0
+    written = build_timing(plan, args.runs, args.out)
+    if args.action == "tables":
+        written = build(plan, args.runs, args.out, args.resamples) | written
     print(", ".join(f"{name}.csv: {n} rows" for name, n in written.items()))
     return 0
 

@@ -145,6 +145,10 @@ PLANT_TRACE_SCHEMA = pa.schema(
         ("force", pa.float64()),
         ("x", pa.float64()),
         ("theta", pa.float64()),
+        ("interference_w", pa.float64()),  # the AP's UL interference per block on its sub-bands (Network._link_state)
+        ("power_w", pa.float64()),  # the transmit power of the AP's allocation
+        ("ap_x", pa.float64()),  # the AP's position, m
+        ("ap_y", pa.float64()),
     ]
 )
 SCHEMAS = dict(zip(TABLES, (PLANTS_SCHEMA, COSTS_SCHEMA, USAGE_SCHEMA, TRACE_SCHEMA, PLANT_TRACE_SCHEMA)))

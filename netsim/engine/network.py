@@ -106,6 +106,8 @@ class Network:
         self.failed |= control.failed(self.x, cp)
         if self.trace.recording:
             frame = self.clock.frame
+            interference, power = self._link_state()
+            ap = self.world.ap
             for lane, episode in self.trace.row_lanes:
                 for n in range(self.world.N):
                     x = self.x[lane, n]
@@ -119,5 +121,24 @@ class Network:
                             float(self.force[lane, n]),
                             float(x[0]),
                             float(x[2]),
+                            float(interference[lane, n]),
+                            float(power[lane, n]),
+                            float(ap[lane, n, 0]),
+                            float(ap[lane, n, 1]),
                         )
                     )
+
+    def _link_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, N) W each AP's UL interference this frame, the mean per block over the blocks of the
+        sub-bands it holds (noise excluded; NaN where it holds none), and (R, N) W the transmit power
+        its allocation sets this frame (for UL and DL). Read for the plant trace only."""
+        ipn = self.medium.ul_ipn_t  # (R, L, K, N) W interference plus noise per block, this frame's UL slot
+        R, L = self.world.R, self.world.L
+        held = np.stack([np.broadcast_to(ap.ctx.subbands, (R, L)) for ap in self.aps], axis=2)  # (R, L, N) bool
+        power = np.stack([np.broadcast_to(ap.ctx.power_w, (R,)) for ap in self.aps], axis=1)  # (R, N) W
+        if ipn is None:
+            return np.full(power.shape, np.nan), power
+        blocks = held.sum(axis=1) * ipn.shape[2]  # (R, N)
+        total = np.einsum("rlkn,rln->rn", ipn - self.medium.noise_w, held)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(blocks > 0, total / blocks, np.nan), power

@@ -32,7 +32,8 @@ PLANT_SCHEMA = PLANT_TRACE_SCHEMA  # plant_trace.parquet's columns (netsim/resul
 
 
 def plant_table(rows: list[tuple]) -> pa.Table:
-    """Per-frame plant rows (protocol, lane = episode, frame, subnet, cost, force, x, theta)."""
+    """Per-frame plant rows (protocol, lane = episode, frame, subnet, cost, force, x, theta, and the AP's
+    interference_w, power_w, ap_x, ap_y)."""
     cols: list[Sequence[Any]] = list(zip(*rows)) if rows else [[] for _ in PLANT_SCHEMA]
     return pa.table({f.name: pa.array(c, f.type) for f, c in zip(PLANT_SCHEMA, cols)}, schema=PLANT_SCHEMA)
 
