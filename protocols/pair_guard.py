@@ -91,6 +91,8 @@ class PairGuard(CadicArm):
         cfg = self.resolved_params(scenario)
         self.params.update({"guard_dbm": float(cfg.guard_dbm), "leave_probability": float(cfg.leave_probability)})
         self.params.update(self.lane_values)
+        if self.fallback is not None:  # lanes without PARAMS are CADIC's: no guard
+            self.fallback = {**self.fallback, "guard_dbm": float("inf"), "leave_probability": 1.0}
 
     def setup(self, rngs, R, N, L, frames):
         draws = super().setup(rngs, R, N, L, frames)  # CADIC's initial sub-bands first, from each lane's stream
@@ -102,8 +104,13 @@ class PairGuard(CadicArm):
         last = st.get("last_rssi")
         if last is None:  # frame 0: nothing sensed yet
             return subband_policy(positions, n_bands)
-        prm = st["params"]
-        guard_w = 10 ** (np.asarray(prm["guard_dbm"], float) / 10) / 1000
+        prm = st.get("params")
+        if prm is None:  # no PARAMS in any lane yet: CADIC's
+            return subband_policy(positions, n_bands)
+        guard_dbm = np.asarray(prm["guard_dbm"], float)
+        if st.get("have") is not None:  # lanes still without PARAMS: no guard
+            guard_dbm = np.where(st["have"], guard_dbm, np.inf)
+        guard_w = 10 ** (guard_dbm / 10) / 1000
         byte = ctx.draws("leave_byte")[:, ctx.n, ctx.frame]
         leave = byte < 256 * np.asarray(prm["leave_probability"], float)
         return guarded_bands(positions, n_bands, last, guard_w, ctx.subbands, leave)

@@ -41,10 +41,10 @@ def _rows(costs: dict, protocol: str, kind: str) -> list[dict]:
 
 
 # ---- packed reports -----------------------------------------------------------------------------
-@pytest.mark.parametrize("protocol", ["sisa", "cgc"])
+@pytest.mark.parametrize("protocol", ["sisa", "cgc", "wmmse"])
 def test_packed_report_bits_are_n_l_gain_bits_per_period(tmp_path, protocol):
     N, L, b, P, frames = 4, 3, 8, 10, 40
-    section = "sisa" if protocol == "sisa" else "cgc"
+    section = protocol  # each reads its own section (SISA+PC reads sisa's)
     sc = _build(
         SMALL,
         {
@@ -187,7 +187,7 @@ CADIC = {
 }
 
 
-def _lose_first_params(net, ap: int, lane: int):
+def _lose_first_params(net, ap: int, lane: int | list[int]):
     """Drop the first PARAMS to ``ap`` in ``lane`` (a constructed loss), counted as lost."""
     tr = net.medium.transport_of[Kind.PARAMS]
     post, done = tr.post, []
@@ -236,6 +236,24 @@ def test_a_lost_params_costs_the_frames_until_its_resend_arrives(retry):
     assert res.transport[Kind.PARAMS]["lost"].tolist() == [1, 0]
     assert res.count[Kind.PARAMS_ACK].tolist() == [[1, 1, 1, 1], [1, 1, 1, 1]]  # counted on the transport
     assert res.transport[Kind.PARAMS_ACK]["delivered"].tolist() == [4, 4]
+
+
+@pytest.mark.parametrize("protocol", ["cadic_dchi", "pair_guard"])
+@pytest.mark.parametrize("lanes", [[0], [0, 1]])
+def test_a_deployable_arm_that_lost_its_params_runs_until_the_resend_arrives(protocol, lanes):
+    """CADIC's deployable arms read CADIC's PARAMS cycle: a constructed loss in some or all lanes costs
+    the frames until the resend arrives (2), and the AP runs meanwhile (pair_guard: CADIC's, unguarded)."""
+    sc = config.build(config.apply_overrides(CADIC, {"protocols": [protocol]}))
+    sim = Simulation(sc, [0, 1])
+    net = sim.networks[0]
+    _lose_first_params(net, ap=1, lane=lanes)
+    log = _held_params(net, ap=1)
+    res = sim.run()[0]
+    held = np.array(log)  # (frames, R)
+    lost = np.isin([0, 1], lanes)
+    assert held[2:].all() and not held[:2, lost].any() and held[:, ~lost].all()
+    assert res.count[Kind.PARAMS][:, 1].tolist() == [1 + int(x) for x in lost]
+    assert res.transport[Kind.PARAMS]["lost"].tolist() == lost.astype(int).tolist()
 
 
 def test_without_params_an_ap_runs_the_cadic_policy_with_the_papers_parameters():
