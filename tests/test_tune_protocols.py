@@ -103,11 +103,16 @@ def test_fixed_fields_group_trials_and_equal_one_network_per_trial(scenario):
     np.testing.assert_array_equal(res.cost, c[1])
 
 
+CADIC_KEYS = ("k0", "k1", "thresholds")
+
+
 @pytest.mark.parametrize(
     "protocol, keys",
     [
         ("sisa", {"protocol.sisa.period_frames", "protocol.sisa.sweeps", "protocol.sisa.ratio"}),
         ("seq_greedy", {"protocol.seq_greedy.period_frames"}),
+        ("cadic_dchi", {f"protocol.cadic_dchi.{k}" for k in CADIC_KEYS}),
+        ("pair_guard", {f"protocol.pair_guard.{k}" for k in (*CADIC_KEYS, "guard_dbm", "leave_probability")}),
     ],
 )
 def test_a_tuned_protocols_best_yaml_reproduces_its_validation_numbers(scenario, tmp_path, capsys, protocol, keys):
