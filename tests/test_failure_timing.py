@@ -87,7 +87,7 @@ def test_the_plant_trace_records_the_aps_power_interference_and_position(tmp_pat
     msgs = pq.read_table(out / "trace.parquet").to_pylist()
     tx = {(r["protocol"], r["frame"], r["subnet"]): r["power_dbm"] for r in msgs if r["event"] == "tx"}
     assert tx
-    for key, dbm in tx.items():  # the allocation's power is the UL's (one power for UL and DL)
+    for key, dbm in tx.items():  # the allocation's power is the UL's (sisa, cadic: the GRANT's)
         (row,) = [r for r in pt if (r["protocol"], r["frame"], r["subnet"]) == key]
         assert 10 * math.log10(row["power_w"] * 1e3) == pytest.approx(dbm, abs=1e-9)
     assert all(r["interference_w"] >= 0 and 0 <= r["ap_x"] and 0 <= r["ap_y"] for r in pt)

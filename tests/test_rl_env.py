@@ -228,7 +228,7 @@ def test_terminations_when_a_plant_fails(tmp_path):
                 assert a not in env.agents
     assert sorted(ended) == ["ap0", "ap1", "ap2"] and max(ended.values()) < 119
     # the failure rule of docs/MODEL.md §6.1 on the plants' per-frame states: |θ| > 20° or |x| > 3 m
-    rows = np.array([(frame, n, x, theta) for _, _, frame, n, _, _, x, theta in env.net.plant_rows])
+    rows = np.array([(frame, n, x, theta) for _, _, frame, n, _, _, x, theta, *_ in env.net.plant_rows])
     bad = (np.abs(rows[:, 3]) > np.radians(20)) | (np.abs(rows[:, 2]) > 3)
     first = {f"ap{int(n)}": int(rows[bad & (rows[:, 1] == n), 0].min()) for n in range(3)}
     assert ended == first

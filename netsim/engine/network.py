@@ -131,7 +131,8 @@ class Network:
     def _link_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(R, N) W each AP's UL interference this frame, the mean per block over the blocks of the
         sub-bands it holds (noise excluded; NaN where it holds none), and (R, N) W the transmit power
-        its allocation sets this frame (for UL and DL). Read for the plant trace only."""
+        its allocation sets this frame (its DL power; the UL's too unless the device sets its own).
+        Read for the plant trace only."""
         ipn = self.medium.ul_ipn_t  # (R, L, K, N) W interference plus noise per block, this frame's UL slot
         R, L = self.world.R, self.world.L
         held = np.stack([np.broadcast_to(ap.ctx.subbands, (R, L)) for ap in self.aps], axis=2)  # (R, L, N) bool
