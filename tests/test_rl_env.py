@@ -38,6 +38,23 @@ def test_pettingzoo_parallel_seed_test():
     parallel_seed_test(lambda: parallel_env(tiny()), num_cycles=40)
 
 
+FAILING = {"rl.power_levels_dbm": [-60.0]}  # too weak to get a state through: every plant fails by frame 90
+
+
+@pytest.mark.parametrize("death", ["continue", "leave"])
+def test_pettingzoo_tests_with_failures(death):
+    sc = tiny(frames=100)
+    env = parallel_env(sc, **FAILING, **{"rl.death": death})
+    parallel_api_test(env, num_cycles=120)
+    parallel_seed_test(lambda: parallel_env(sc, **FAILING, **{"rl.death": death}), num_cycles=120)
+    env.reset(seed=1)
+    failed = False
+    while env.agents:
+        *_, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        failed |= any(i["failed"] for i in infos.values())
+    assert failed and env.result.failed.all()
+
+
 def test_spaces_and_one_episode():
     env = parallel_env(tiny(), **{"rl.power_levels_dbm": [-10, 0]})
     obs, infos = env.reset(seed=3)
@@ -161,6 +178,85 @@ def test_a_random_agent_sees_the_world_and_the_trace_of_netsim_run(replay, tmp_p
     np.testing.assert_array_equal(cost, env.result.cost[0])  # same numbers, not close ones
 
 
+def _failing_episode(env, seed: int, frames: int):
+    """An episode where plants fail: ap0 stays silent (its plant falls), the others act at random.
+    Returns (actions per agent, returns per agent, the steps' infos)."""
+    env.reset(seed=seed)
+    for i, a in enumerate(env.possible_agents):
+        env.action_space(a).seed(200 + i)
+    actions: dict = {a: [] for a in env.possible_agents}
+    ret = dict.fromkeys(env.possible_agents, 0.0)
+    infos_seen = []
+    while env.agents:
+        step = {a: env.action_space(a).sample() for a in env.agents}
+        step["ap0"] = {"subbands": np.zeros(3, np.int8), "power": 0}
+        for a, act in step.items():
+            actions[a].append(act)
+        _, rewards, terms, _, infos = env.step(step)
+        assert set(rewards) == set(env.possible_agents) and not any(terms.values())  # nobody leaves early
+        for a, r in rewards.items():
+            ret[a] += r
+        infos_seen.append(infos)
+    assert len(infos_seen) == frames - 1
+    return actions, ret, infos_seen
+
+
+def test_through_failures_the_env_episode_is_netsim_runs_and_the_return_is_the_cost(replay, tmp_path):
+    """death="continue" (default): a failed plant's agent stays, acts and is rewarded, as the policy
+    protocol goes on deciding under netsim run; so the trace, the per-frame plant states and the
+    costs are netsim run's frame by frame after the failures, and the cost_increment return of every
+    agent, failed or not, is its plant's cost in plants.parquet."""
+    frames = 150
+    sc = tiny(frames=frames)
+    env = parallel_env(sc, **{"rl.trace": True, "rl.reward": "cost_increment"})
+    replay.actions, ret, infos = _failing_episode(env, seed=6, frames=frames)
+    failed_at = {
+        a: next(i + 1 for i, inf in enumerate(infos) if inf[a]["failed"])
+        for a in env.possible_agents
+        if infos[-1][a]["failed"]
+    }
+    assert "ap0" in failed_at and failed_at["ap0"] < frames - 20  # failed, and frames ran after it
+    assert all(inf[a]["failed"] for a, f in failed_at.items() for inf in infos[f - 1 :])  # the flag stays
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    out = tmp_path / "run"
+    argv = ["run", str(path), "--out", str(out), "--seed", "6", "--protocols", "replay_rl,fp", "--trace"]
+    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    plants = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "replay_rl"]
+    assert [r["failed"] for r in plants] == [a in failed_at for a in env.possible_agents]
+    cost = [r["cost"] for r in plants]
+    np.testing.assert_array_equal(cost, env.result.cost[0])  # same numbers, not close ones
+    np.testing.assert_allclose([ret[a] for a in env.possible_agents], np.negative(cost), rtol=1e-12)
+    cols = ["frame", "event", "kind", "src", "subnet", "subbands", "power_dbm", "sinr_db", "ok"]
+    trace = pq.read_table(out / "trace.parquet")
+    mine = trace.filter(pc.equal(trace["protocol"], "replay_rl"))
+    rows = env.result.rows.sort_by([(k, "ascending") for k in ("lane", "tick", "msg_id")])
+    late = pc.greater(mine["frame"], failed_at["ap0"] + 5)
+    assert mine.filter(late).num_rows > 0 and mine.select(cols).to_pylist() == rows.select(cols).to_pylist()
+    states = pq.read_table(out / "plant_trace.parquet")
+    states = states.filter(pc.equal(states["protocol"], "replay_rl")).drop_columns(["protocol"])
+    assert states.num_rows == 3 * frames
+    assert states.to_pylist() == env.result.plant_rows.drop_columns(["protocol"]).to_pylist()
+
+
+def test_leaving_agents_return_their_cost_up_to_the_failure():
+    """death="leave": the failed agent's cost_increment return is its plant's cost up to its failure frame."""
+    env = parallel_env(tiny(frames=120), **{"rl.trace": True, "rl.reward": "cost_increment", "rl.death": "leave"})
+    env.reset(seed=1)
+    ret, ended = np.zeros(3), {}
+    while env.agents:
+        _, rewards, terms, _, infos = env.step(_silent(env))
+        for a, r in rewards.items():
+            ret[int(a[2:])] += r
+            if terms[a]:
+                ended[int(a[2:])] = infos[a]["frame"]
+    assert len(ended) == 3
+    states = env.result.plant_rows.to_pylist()
+    for n, f in ended.items():
+        upto = sum(r["cost"] for r in states if r["subnet"] == n and r["frame"] <= f) / 120
+        assert ret[n] == pytest.approx(-upto, rel=1e-9)
+
+
 def _example():
     """The example plugin examples/rl/scripted_policy.py, loaded as a plugin file would be."""
     spec = importlib.util.spec_from_file_location("scripted_policy", ROOT / "examples/rl/scripted_policy.py")
@@ -213,7 +309,7 @@ def _silent(env):
 
 def test_terminations_when_a_plant_fails(tmp_path):
     overrides = {"rl.reward": "mix", "rl.mix_failure": 50.0, "rl.mix_power": 3.0, "rl.trace": True}
-    env = parallel_env(tiny(frames=120), **overrides)
+    env = parallel_env(tiny(frames=120), **overrides, **{"rl.death": "leave"})
     env.reset(seed=1)
     ended: dict[str, int] = {}
     while env.agents:  # silent APs: no state reaches the controllers, the poles fall

@@ -15,15 +15,16 @@ def main(scenario: str = "quickstart", seed: int = 1, frames: int = 200) -> None
     obs, _ = env.reset(seed=seed)
     for i, agent in enumerate(env.possible_agents):
         env.action_space(agent).seed(seed + i)
-    steps, total = 0, 0.0
+    steps, total, failed = 0, 0.0, set()
     while env.agents:
         actions = {agent: env.action_space(agent).sample() for agent in env.agents}
         obs, rewards, terminations, truncations, infos = env.step(actions)
         steps += 1
         total += sum(rewards.values())
-        for agent, done in terminations.items():
-            if done:
-                print(f"{agent}: its plant failed at frame {infos[agent]['frame']}")
+        for agent, info in infos.items():  # a failed plant's agent stays (rl.death: continue), flagged
+            if info["failed"] and agent not in failed:
+                failed.add(agent)
+                print(f"{agent}: its plant failed at frame {info['frame']}")
     print(f"{steps} steps, mean reward per agent and step {total / steps / len(env.possible_agents):.3f}")
 
 

@@ -60,7 +60,7 @@ class _Bridge:
 
 class EnvProtocol(AgentProtocol):
     """The env's protocol: the agents decide (frame 0: the engine's initial allocation). An agent
-    without an action (terminated, or left out of the dict) keeps its last allocation."""
+    without an action (terminated with ``death="leave"``, or left out of the dict) keeps its last allocation."""
 
     name = "rl_env"
     display_name = "RL env"
@@ -170,10 +170,11 @@ class NetsimParallelEnv(ParallelEnv):
         obs = self._observations(live)
         rewards = self._rewards(live)
         failed = self.net.failed[0]
-        terminations = {a: bool(failed[int(a[2:])]) for a in live}
+        leave = self.params.death == "leave"
+        terminations = {a: leave and bool(failed[int(a[2:])]) for a in live}
         truncations = {a: last for a in live}
         chi = self.net.true_cost[0]
-        infos = {a: {"frame": frame, "chi": float(chi[int(a[2:])])} for a in live}
+        infos = {a: {"frame": frame, "chi": float(chi[int(a[2:])]), "failed": bool(failed[int(a[2:])])} for a in live}
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]
         return obs, rewards, terminations, truncations, infos
 

@@ -94,6 +94,11 @@ class EnvParams(SpaceParams):
       ``reset``), so an episode's return is exactly -χ̃, the plant's ``cost`` in plants.parquet.
     - ``mix``: -(mix_chi χ_n(t) + mix_power p_n/P_max + mix_subbands |S_n|/L + mix_failure F_n(t)),
       with p_n, S_n the frame's power (0 if the AP is silent) and sub-bands and F_n(t) = 1 at the step the plant fails.
+
+    A failed plant goes on (its cost accumulates, as in plants.parquet). ``death="continue"`` (default): its
+    agent stays in ``agents``, acts and is rewarded to the episode's end (``infos[a]["failed"]`` True), so
+    the episode is ``netsim run``'s and the ``cost_increment`` return is the plant's cost; ``"leave"``:
+    PettingZoo's termination at the failure, the AP keeping its last allocation from then on.
     """
 
     reward: Literal["chi", "cost_increment", "mix"] = Field("chi", description="the agents' reward")
@@ -101,6 +106,11 @@ class EnvParams(SpaceParams):
     mix_power: float = Field(1.0, ge=0, description="weight of the power used, p / P_max, in the mix reward")
     mix_subbands: float = Field(1.0, ge=0, description="weight of the sub-bands used, |S| / L, in the mix reward")
     mix_failure: float = Field(100.0, ge=0, description="penalty of the mix reward at the step a plant fails")
+    death: Literal["continue", "leave"] = Field(
+        "continue",
+        description="a failed plant's agent: continue (stays to the episode's end, acting, as under netsim run) "
+        "or leave (terminated at the failure, its AP keeps its last allocation)",
+    )
     trace: bool = Field(False, description="record the episode's trace rows (in the env's result)")
 
 
