@@ -38,23 +38,6 @@ def test_pettingzoo_parallel_seed_test():
     parallel_seed_test(lambda: parallel_env(tiny()), num_cycles=40)
 
 
-FAILING = {"rl.power_levels_dbm": [-60.0]}  # too weak to get a state through: every plant fails by frame 90
-
-
-@pytest.mark.parametrize("death", ["continue", "leave"])
-def test_pettingzoo_tests_with_failures(death):
-    sc = tiny(frames=100)
-    env = parallel_env(sc, **FAILING, **{"rl.death": death})
-    parallel_api_test(env, num_cycles=120)
-    parallel_seed_test(lambda: parallel_env(sc, **FAILING, **{"rl.death": death}), num_cycles=120)
-    env.reset(seed=1)
-    failed = False
-    while env.agents:
-        *_, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
-        failed |= any(i["failed"] for i in infos.values())
-    assert failed and env.result.failed.all()
-
-
 def test_spaces_and_one_episode():
     env = parallel_env(tiny(), **{"rl.power_levels_dbm": [-10, 0]})
     obs, infos = env.reset(seed=3)

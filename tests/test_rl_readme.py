@@ -26,11 +26,12 @@ def readme_commands() -> list[list[str]]:
 
 def test_the_readme_has_the_commands_it_describes():
     cmds = readme_commands()
-    assert [c[0] for c in cmds] == [".venv/bin/python", ".venv/bin/python", ".venv/bin/netsim"]
-    assert [c[1] for c in cmds] == ["examples/rl/random_agent.py", "examples/rl/scripted_agent.py", "run"]
+    assert [c[0] for c in cmds] == [".venv/bin/python", ".venv/bin/python", ".venv/bin/netsim", ".venv/bin/python"]
+    scripts = ["examples/rl/random_agent.py", "examples/rl/scripted_agent.py", "run", "examples/rl/reward_scales.py"]
+    assert [c[1] for c in cmds] == scripts
 
 
-@pytest.mark.parametrize("index", range(3))
+@pytest.mark.parametrize("index", range(4))
 def test_a_readme_command_runs_as_written(index, tmp_path):
     argv = readme_commands()[index]
     tool = Path(sys.executable).with_name(Path(argv[0]).name)  # .venv/bin/python or .venv/bin/netsim

@@ -13,17 +13,40 @@ from netsim.rl.policy import AgentProtocol, PolicyParams, PolicyProtocol
 from netsim.rl.spaces import EnvParams, SpaceParams
 
 
-def parallel_env(scenario: Any, **overrides: Any):
+def parallel_env(scenario: Any, render_mode: str | None = None, **overrides: Any):
     """A PettingZoo ``ParallelEnv`` (:class:`netsim.rl.env.NetsimParallelEnv`) over ``scenario`` (a
     path, a name in scenarios/ or a Scenario) with dotted ``overrides`` like ``--set`` (pass them as
     ``**{"deployment.n_subnets": 3}``); keys ``rl.<field>`` set the env's :class:`EnvParams`
-    (``rl.reward``, ``rl.power_levels_dbm``, ...). UserError naming the key on bad input."""
+    (``rl.reward``, ``rl.spaces``, ``rl.death``, ...). ``render_mode="rgb_array"``: ``render()`` draws the
+    deployment map. UserError naming the key on bad input."""
     try:
         from netsim.rl.env import NetsimParallelEnv, load_scenario
     except ImportError as exc:
         raise UserError(f"netsim.rl.parallel_env: install the rl extra (pip install -e '.[rl]'): {exc}") from None
     sc, params = load_scenario(scenario, overrides)
-    return NetsimParallelEnv(sc, params)
+    return NetsimParallelEnv(sc, params, render_mode)
 
 
-__all__ = ["AgentProtocol", "EnvParams", "PolicyParams", "PolicyProtocol", "SpaceParams", "parallel_env"]
+def central_env(scenario: Any, render_mode: str | None = None, **overrides: Any):
+    """A Gymnasium single-agent env (:class:`netsim.rl.central.CentralEnv`) for centralised control:
+    every AP's flat observation and action as one, the sum of the rewards; arguments as
+    :func:`parallel_env` (the spaces are flat; ``rl.death`` must stay ``continue``)."""
+    if overrides.get("rl.spaces", "flat") != "flat":
+        raise UserError("rl.spaces: the single-agent view uses the flat spaces")
+    if overrides.get("rl.death", "continue") != "continue":
+        raise UserError("rl.death: the single-agent view keeps failed plants (continue)")
+    env = parallel_env(scenario, render_mode, **{**overrides, "rl.spaces": "flat"})
+    from netsim.rl.central import CentralEnv
+
+    return CentralEnv(env)
+
+
+__all__ = [
+    "AgentProtocol",
+    "EnvParams",
+    "PolicyParams",
+    "PolicyProtocol",
+    "SpaceParams",
+    "central_env",
+    "parallel_env",
+]

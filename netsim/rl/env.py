@@ -19,6 +19,7 @@ from pettingzoo import ParallelEnv
 
 from netsim import api, config
 from netsim.errors import UserError
+from netsim.rl import flat
 from netsim.rl.policy import AgentProtocol
 from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, lane, observation_space
 
@@ -45,6 +46,7 @@ class _Bridge:
     def __init__(self, N: int):
         self.N = N
         self.obs: dict[int, dict[str, np.ndarray]] = {}
+        self.alloc: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # each AP's last allocation at the decision
         self.actions: dict[str, Mapping[str, Any]] = {}
         self.free = False  # no agent is left: the APs keep their allocations to the episode's end
 
@@ -52,8 +54,8 @@ class _Bridge:
         self.obs = {}
         self.ready, self.acted = env.event(), env.event()
 
-    def post(self, n: int, obs: dict[str, np.ndarray]) -> None:
-        self.obs[n] = obs
+    def post(self, n: int, obs: dict[str, np.ndarray], alloc: tuple[np.ndarray, np.ndarray]) -> None:
+        self.obs[n], self.alloc[n] = obs, alloc
         if len(self.obs) == self.N:
             self.ready.succeed()
 
@@ -77,7 +79,7 @@ class EnvProtocol(AgentProtocol):
 
     def _agent(self, ctx):
         bridge = self.bridge
-        bridge.post(ctx.n, self.observe(ctx))
+        bridge.post(ctx.n, self.observe(ctx), self.allocation(ctx))
         yield bridge.acted
         action = bridge.actions.get(ctx.name)  # batched over the env's one lane, checked by the env
         if action is not None:
@@ -90,19 +92,30 @@ class NetsimParallelEnv(ParallelEnv):
     agents all terminated early is first run to its end, the APs keeping their allocations) and
     ``sim`` the simulation (``sim.world``: its world)."""
 
-    metadata = {"name": "netsim_v0", "render_modes": []}
+    RENDER_MODES = ["rgb_array"]
+    metadata = {"name": "netsim_v0", "render_modes": RENDER_MODES, "render_fps": 10}
 
-    def __init__(self, scenario: config.Scenario, params: EnvParams):
+    def __init__(self, scenario: config.Scenario, params: EnvParams, render_mode: str | None = None):
+        if render_mode is not None and render_mode not in self.RENDER_MODES:
+            raise UserError(f"render_mode: {render_mode!r} is not one of {self.RENDER_MODES}")
         self.scenario, self.params = scenario, params
         N, L = scenario.deployment.n_subnets, scenario.radio.n_subbands
+        levels = len(params.power_levels_dbm)
+        self.flat = params.spaces == "flat"
         self.possible_agents = [f"ap{n}" for n in range(N)]
         self.agents: list[str] = []
-        self._obs_spaces = {a: observation_space(L, params) for a in self.possible_agents}
-        self._act_spaces = {a: action_space(L, params) for a in self.possible_agents}
+        obs_space = (lambda: flat.observation_space(L)) if self.flat else (lambda: observation_space(L, params))
+        act_space = (lambda: flat.action_space(L, levels)) if self.flat else (lambda: action_space(L, params))
+        self._obs_spaces = {a: obs_space() for a in self.possible_agents}
+        self._act_spaces = {a: act_space() for a in self.possible_agents}
+        self.state_space = flat.state_space(N, L)
+        rp = scenario.radio
+        self._noise_subband_dbm = rp.noise_per_block_dbm + 10 * np.log10(rp.blocks_per_subband)
         self.seed, self.episode = scenario.seed, -1
         self.sim: Any = None
         self._result: Any = None
-        self.render_mode = None
+        self._flat_all = np.zeros((N, flat.flat_size(L)), np.float32)
+        self.render_mode = render_mode
 
     def observation_space(self, agent):
         """The agent's observation space (the same object at every call, as PettingZoo asks)."""
@@ -138,6 +151,40 @@ class NetsimParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         return self._observations(), {a: {} for a in self.agents}
 
+    def state(self) -> np.ndarray:
+        """The global state (``state_space``, ``netsim.rl.flat``): every AP's flat observation at the
+        current decision, each plant's true log χ and its failed flag; (N (2L + 3) + 2N,) float32."""
+        if self.sim is None:
+            raise RuntimeError("state: call reset() first")
+        chi = flat.log_chi(self.net.true_cost[0], self.params)
+        parts = [self._flat_all.ravel(), chi, self.net.failed[0].astype(float)]
+        return np.concatenate(parts).astype(np.float32)
+
+    def render(self):
+        """``render_mode="rgb_array"``: the deployment map (``analysis.deployment_map``) of the current
+        frame, APs with their devices, the sub-bands each AP allocated last and the interference graph;
+        (H, W, 3) uint8. None (with gymnasium's warning) without a render mode."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render: the env was made without render_mode (render_mode='rgb_array')")
+            return None
+        if self.sim is None:
+            raise RuntimeError("render: call reset() first")
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        from analysis.deployment_map import MapFrame, draw_map
+
+        w = self.sim.world
+        sub = np.stack([ap.ctx.subbands[0] & ap.ctx.active[0] for ap in self.net.aps])
+        frame = MapFrame(w.ap[0], w.sensor[0], w.actuator[0], w.gain_ul[0].mean(axis=(2, 3)), sub, self._frame)
+        fig = Figure(figsize=(6.4, 5.0), dpi=80, layout="constrained")
+        canvas = FigureCanvasAgg(fig)
+        draw_map(fig.add_subplot(), frame, hall_m=self.scenario.deployment.factory_size_m)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
+
     def _episode_scenario(self) -> config.Scenario:
         data = self.scenario.model_dump(mode="json")
         data["seed"] = self.seed
@@ -150,11 +197,20 @@ class NetsimParallelEnv(ParallelEnv):
         if self.sim is None or not self.agents:
             raise RuntimeError("step: call reset() first (the episode is over or has not started)")
         live = list(self.agents)
+        unknown = [a for a in actions if a not in self._act_spaces]
+        if unknown:
+            raise ValueError(f"step: unknown agent {unknown[0]!r} (agents: ap0 .. ap{len(self.possible_agents) - 1})")
         L, levels = self.scenario.radio.n_subbands, len(self.params.power_levels_dbm)
         chosen: dict[str, Mapping[str, Any]] = {}
         for a in live:  # checked here, before the frame runs: a bad action leaves the episode as it was
             if a in actions:
-                batched = {k: np.asarray(actions[a][k])[None] for k in ACTION_KEYS if k in actions[a]}
+                act = actions[a]
+                if self.flat:
+                    try:
+                        act = flat.action_dict(act, L)
+                    except ValueError as err:
+                        raise ValueError(f"step: agent {a}: {err}") from None
+                batched = {k: np.asarray(act[k])[None] for k in ACTION_KEYS if k in act}
                 sub, power = check_actions(batched, 1, L, levels, f"step: agent {a}")
                 chosen[a] = {"subbands": sub, "power": power}
         self._bridge.actions = chosen
@@ -191,9 +247,16 @@ class NetsimParallelEnv(ParallelEnv):
     def _observations(self, agents: list[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
         agents = self.agents if agents is None else agents
         if self._bridge.ready.triggered:  # what the APs posted for the next decision
-            posted = self._bridge.obs
+            posted, alloc = self._bridge.obs, self._bridge.alloc
         else:  # the episode is over: what they would observe next, read through their contexts
-            posted = {n: self.protocol.observe(ap.ctx) for n, ap in enumerate(self.net.aps)}
+            aps = enumerate(self.net.aps)
+            posted = {n: self.protocol.observe(ap.ctx) for n, ap in aps}
+            alloc = {n: self.protocol.allocation(ap.ctx) for n, ap in enumerate(self.net.aps)}
+        noise = self._noise_subband_dbm
+        for n in range(len(self.possible_agents)):
+            self._flat_all[n] = flat.flat_observation(posted[n], *alloc[n], noise, self.params)[0]
+        if self.flat:
+            return {a: self._flat_all[int(a[2:])].copy() for a in agents}
         return {a: lane(posted[int(a[2:])], 0) for a in agents}
 
     def _rewards(self, agents: list[str]) -> dict[str, float]:
@@ -201,6 +264,8 @@ class NetsimParallelEnv(ParallelEnv):
         chi = net.true_cost[0]
         if p.reward == "chi":
             r = -chi
+        elif p.reward == "log_chi":
+            r = -np.log1p(chi)
         elif p.reward == "cost_increment":
             total = net.cost_sum[0] / self.scenario.frames
             r, self._cost_seen = -(total - self._cost_seen), total.copy()

@@ -72,6 +72,11 @@ class AgentProtocol(Protocol):
         chi = ctx.estimated_cost(self.chi_mode)
         return batched_observation(ctx.state["rssi_w"], chi, ctx.state["ack"], self.space_params)
 
+    @staticmethod
+    def allocation(ctx: APContext) -> tuple[np.ndarray, np.ndarray]:
+        """The AP's last allocation: sub-bands (R, L) bool and power p / P_max (R,) (0 where silent)."""
+        return ctx.subbands.copy(), ctx.power_w * ctx.active / ctx.p_max_w
+
     def apply(self, ctx: APContext, actions: Mapping[str, Any]) -> None:
         """Allocate batched actions (``subbands`` (R, L), ``power`` (R,) level indices)."""
         sub, level = check_actions(dict(actions), ctx.R, ctx.L, len(self.levels_w), f"{self.name} {ctx.name}")

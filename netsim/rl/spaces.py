@@ -89,6 +89,7 @@ class EnvParams(SpaceParams):
     after a step's frame t, by ``reward``:
 
     - ``chi`` (default): -χ_n(t), the plant's instantaneous cost after the frame's update.
+    - ``log_chi``: -ln(1 + χ_n(t)), the same order as χ's but bounded by ln(1 + χ) (docs/RL.md: the scales).
     - ``cost_increment``: -(C_n(t) - C_n(t_prev)) / T, the increment of the finite-horizon cost
       χ̃ = (1/T) Σ_t χ(t) (C: the running sum); the first step's increment includes frame 0 (run by
       ``reset``), so an episode's return is exactly -χ̃, the plant's ``cost`` in plants.parquet.
@@ -101,7 +102,7 @@ class EnvParams(SpaceParams):
     PettingZoo's termination at the failure, the AP keeping its last allocation from then on.
     """
 
-    reward: Literal["chi", "cost_increment", "mix"] = Field("chi", description="the agents' reward")
+    reward: Literal["chi", "log_chi", "cost_increment", "mix"] = Field("chi", description="the agents' reward")
     mix_chi: float = Field(1.0, ge=0, description="weight of chi in the mix reward")
     mix_power: float = Field(1.0, ge=0, description="weight of the power used, p / P_max, in the mix reward")
     mix_subbands: float = Field(1.0, ge=0, description="weight of the sub-bands used, |S| / L, in the mix reward")
@@ -110,6 +111,12 @@ class EnvParams(SpaceParams):
         "continue",
         description="a failed plant's agent: continue (stays to the episode's end, acting, as under netsim run) "
         "or leave (terminated at the failure, its AP keeps its last allocation)",
+    )
+    spaces: Literal["dict", "flat"] = Field(
+        "dict", description="the agents' spaces: dict (Dict observation and action) or flat (Box, MultiDiscrete)"
+    )
+    flat_db_max: float = Field(
+        60.0, gt=0, description="flat observation: interference in dB above noise is divided by this and clipped to 1"
     )
     trace: bool = Field(False, description="record the episode's trace rows (in the env's result)")
 
