@@ -1,8 +1,10 @@
-"""PettingZoo env benchmark (`make bench`): env steps per second (one step: one frame of N = 15 APs,
-random actions, sampling included) over T frames, best of reps; and, for comparison, the frames per
-second of one lane of the same scenario's policy protocol under the plain engine (no hand-off).
+"""RL env benchmark (`make bench`): the PettingZoo env's steps per second (one step: one frame of N = 15
+APs, random actions, sampling included) over T frames, best of reps, and its agent-steps per second
+(steps x N); the batched env's agent-steps per second with R = 256 lanes and a vectorised random
+policy (flat spaces, one batch of T frames, the automatic reset excluded); and, for comparison, the
+frames per second of one lane of the same scenario's policy protocol under the plain engine (no hand-off).
 
-    python benchmarks/rl_env.py [N] [T] [reps]
+    python benchmarks/rl_env.py [N] [T] [reps] [R]
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import time
 
 from netsim import config
 from netsim.engine.simulation import Simulation
-from netsim.rl import parallel_env
+from netsim.rl import parallel_env, vector_env
 from netsim.rl.policy import PolicyProtocol
 
 
@@ -39,6 +41,27 @@ def env_steps_per_second(N: int, T: int, reps: int) -> float:
     return 1 / best
 
 
+def vector_agent_steps_per_second(N: int, T: int, reps: int, R: int) -> tuple[float, float]:
+    """(agent-steps per wall-clock second, per second of this process's CPU time: one core's rate on a
+    shared machine)."""
+    import numpy as np
+
+    sc = config.build({"frames": T, "episodes": 1, "batch": 1, "deployment": {"n_subnets": N}})
+    env = vector_env(sc, num_envs=R, **{"rl.spaces": "flat"})
+    L, levels = sc.radio.n_subbands, len(env.params.power_levels_dbm)
+    rng = np.random.default_rng(0)
+    best, best_cpu = float("inf"), float("inf")
+    for rep in range(reps):
+        env.reset(seed=rep)
+        t, c = time.perf_counter(), time.process_time()
+        for _ in range(T - 2):  # the last step would reset: left out
+            acts = np.concatenate([rng.integers(0, 2, (R, N, L)), rng.integers(0, levels, (R, N, 1))], axis=2)
+            env.step(acts)
+        best = min(best, (time.perf_counter() - t) / (T - 2))
+        best_cpu = min(best_cpu, (time.process_time() - c) / (T - 2))
+    return R * N / best, R * N / best_cpu
+
+
 def protocol_frames_per_second(N: int, T: int, reps: int) -> float:
     sc = config.build({"frames": T, "episodes": 1, "batch": 1, "deployment": {"n_subnets": N}})
     best = float("inf")
@@ -51,8 +74,14 @@ def protocol_frames_per_second(N: int, T: int, reps: int) -> float:
 
 
 def main() -> None:
-    N, T, reps = (int(a) for a in (sys.argv[1:] + ["15", "300", "3"][len(sys.argv) - 1 :])[:3])
-    print(f"rl env, N = {N}: {env_steps_per_second(N, T, reps):8.0f} steps/s (random actions, T = {T})")
+    N, T, reps, R = (int(a) for a in (sys.argv[1:] + ["15", "300", "3", "256"][len(sys.argv) - 1 :])[:4])
+    steps = env_steps_per_second(N, T, reps)
+    print(f"rl env, N = {N}: {steps:8.0f} steps/s, {steps * N:8.0f} agent-steps/s (random actions, T = {T})")
+    rate, cpu = vector_agent_steps_per_second(N, min(T, 50), 1, R)
+    print(
+        f"batched rl env, N = {N}, R = {R}: {rate:8.0f} agent-steps/s, {cpu:8.0f} per CPU second "
+        f"(vectorised random actions, T = {min(T, 50)})"
+    )
     print(f"policy protocol, N = {N}, one lane: {protocol_frames_per_second(N, T, reps):8.0f} frames/s")
 
 

@@ -1,7 +1,8 @@
 """netsim for learning agents (the ``rl`` extra: ``pip install -e '.[rl]'``; docs/MODEL.md §14).
 
 :func:`parallel_env` builds a PettingZoo ``ParallelEnv`` over netsim's engine and world, one agent per
-AP; :class:`PolicyProtocol` runs a policy over the same spaces as a protocol under ``netsim run``.
+AP; :func:`vector_env` R such episodes in lockstep; :func:`central_env` a Gymnasium single-agent view;
+:class:`PolicyProtocol` runs a policy over the same spaces as a protocol under ``netsim run``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,20 @@ def parallel_env(scenario: Any, render_mode: str | None = None, **overrides: Any
     return NetsimParallelEnv(sc, params, render_mode)
 
 
+def vector_env(scenario: Any, num_envs: int = 1, **overrides: Any):
+    """The batched env (:class:`netsim.rl.vector.NetsimVectorEnv`): ``num_envs`` = R episodes in lockstep
+    on the engine's lanes, arrays (R, N, ...), automatic reset; arguments as :func:`parallel_env`
+    (``rl.death`` must stay ``continue``). Lane r of a batch starting at episode e is episode e + r of
+    ``netsim run --seed s``."""
+    try:
+        from netsim.rl.env import load_scenario
+        from netsim.rl.vector import NetsimVectorEnv
+    except ImportError as exc:
+        raise UserError(f"netsim.rl.vector_env: install the rl extra (pip install -e '.[rl]'): {exc}") from None
+    sc, params = load_scenario(scenario, overrides)
+    return NetsimVectorEnv(sc, params, num_envs)
+
+
 def central_env(scenario: Any, render_mode: str | None = None, **overrides: Any):
     """A Gymnasium single-agent env (:class:`netsim.rl.central.CentralEnv`) for centralised control:
     every AP's flat observation and action as one, the sum of the rewards; arguments as
@@ -49,4 +64,5 @@ __all__ = [
     "SpaceParams",
     "central_env",
     "parallel_env",
+    "vector_env",
 ]

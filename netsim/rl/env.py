@@ -1,12 +1,9 @@
 """A PettingZoo ``ParallelEnv`` over netsim's engine and world: one agent per AP ("ap0".."ap{N-1}"),
-one lane (R = 1), one frame per ``step`` (docs/MODEL.md §14).
+one lane (R = 1) of :class:`netsim.rl.lanes.Lanes`, one frame per ``step`` (docs/MODEL.md §14).
 
-The env runs the same :class:`netsim.engine.simulation.Simulation` as ``netsim run``, with one
-network whose protocol (:class:`EnvProtocol`) hands each AP's observation to the env at the start of
-a frame and waits (a SimPy event) for the agents' actions, which it allocates through the AP's
-context. ``reset`` runs frame 0 (the engine's initial allocation) up to frame 1's decision; each
-``step`` applies the actions to the next frame and runs it to the following decision; the step that
-decides the last frame runs the episode to its end.
+``reset`` runs frame 0 (the engine's initial allocation) up to frame 1's decision; each ``step``
+applies the actions to the next frame and runs it to the following decision; the step that decides
+the last frame runs the episode to its end.
 """
 
 from __future__ import annotations
@@ -20,8 +17,10 @@ from pettingzoo import ParallelEnv
 from netsim import api, config
 from netsim.errors import UserError
 from netsim.rl import flat
-from netsim.rl.policy import AgentProtocol
-from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, lane, observation_space
+from netsim.rl.lanes import EnvProtocol, Lanes
+from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, observation_space
+
+__all__ = ["EnvProtocol", "NetsimParallelEnv", "load_scenario"]
 
 SCENARIOS = api.SCENARIOS  # the built-in scenarios, found by name as netsim.api finds them
 
@@ -37,53 +36,6 @@ def load_scenario(scenario: Any, overrides: Mapping[str, Any]) -> tuple[config.S
     if sc.frames < 2:
         raise UserError(f"frames: the env needs at least 2 frames per episode, got {sc.frames}")
     return sc, params
-
-
-class _Bridge:
-    """The hand-off of one frame: each AP posts its observation; ``ready`` fires when all N have;
-    the APs wait on ``acted``, which the env fires once ``actions`` are set."""
-
-    def __init__(self, N: int):
-        self.N = N
-        self.obs: dict[int, dict[str, np.ndarray]] = {}
-        self.alloc: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # each AP's last allocation at the decision
-        self.actions: dict[str, Mapping[str, Any]] = {}
-        self.free = False  # no agent is left: the APs keep their allocations to the episode's end
-
-    def arm(self, env) -> None:
-        self.obs = {}
-        self.ready, self.acted = env.event(), env.event()
-
-    def post(self, n: int, obs: dict[str, np.ndarray], alloc: tuple[np.ndarray, np.ndarray]) -> None:
-        self.obs[n], self.alloc[n] = obs, alloc
-        if len(self.obs) == self.N:
-            self.ready.succeed()
-
-
-class EnvProtocol(AgentProtocol):
-    """The env's protocol: the agents decide (frame 0: the engine's initial allocation). An agent
-    without an action (terminated with ``death="leave"``, or left out of the dict) keeps its last allocation."""
-
-    name = "rl_env"
-    display_name = "RL env"
-    short_name = "RL"
-
-    def __init__(self, scenario, space: EnvParams, bridge: _Bridge):
-        super().__init__(scenario, space=space)
-        self.bridge = bridge
-
-    def decide(self, ctx):
-        if ctx.frame == 0 or self.bridge.free:
-            return None
-        return self._agent(ctx)
-
-    def _agent(self, ctx):
-        bridge = self.bridge
-        bridge.post(ctx.n, self.observe(ctx), self.allocation(ctx))
-        yield bridge.acted
-        action = bridge.actions.get(ctx.name)  # batched over the env's one lane, checked by the env
-        if action is not None:
-            ctx.allocate(self.levels_w[action["power"]], action["subbands"])
 
 
 class NetsimParallelEnv(ParallelEnv):
@@ -109,13 +61,20 @@ class NetsimParallelEnv(ParallelEnv):
         self._obs_spaces = {a: obs_space() for a in self.possible_agents}
         self._act_spaces = {a: act_space() for a in self.possible_agents}
         self.state_space = flat.state_space(N, L)
-        rp = scenario.radio
-        self._noise_subband_dbm = rp.noise_per_block_dbm + 10 * np.log10(rp.blocks_per_subband)
         self.seed, self.episode = scenario.seed, -1
-        self.sim: Any = None
-        self._result: Any = None
+        self.lanes: Lanes | None = None
         self._flat_all = np.zeros((N, flat.flat_size(L)), np.float32)
         self.render_mode = render_mode
+
+    @property
+    def sim(self) -> Any:
+        """The episode's Simulation (``sim.world``: its world); None before ``reset``."""
+        return None if self.lanes is None else self.lanes.sim
+
+    @property
+    def net(self) -> Any:
+        """The episode's one network (its plants, costs, trace)."""
+        return None if self.lanes is None else self.lanes.net
 
     def observation_space(self, agent):
         """The agent's observation space (the same object at every call, as PettingZoo asks)."""
@@ -129,36 +88,23 @@ class NetsimParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Episode (seed, e) of ``netsim run``: ``seed`` (default: the last one, at first the
         scenario's) and e = ``options["episode"]`` (default: 0 after a seed, else the next episode)."""
-        from netsim.engine.simulation import Simulation
-
         options = options or {}
         if seed is not None:
             self.seed, self.episode = int(seed), -1
         self.episode = int(options.get("episode", self.episode + 1))
         if self.seed < 0 or self.episode < 0:
             raise ValueError(f"reset: seed {self.seed} and episode {self.episode} must be >= 0")
-        sc = self._episode_scenario()
-        self.sim, self._result = None, None
-        self._bridge = _Bridge(len(self.possible_agents))
-        protocol = EnvProtocol(sc, self.params, self._bridge)
-        sim = Simulation(sc, [self.episode], protocols=[], trace=self.params.trace, variants=[("rl_env", protocol, sc)])
-        self.sim, self.net, self.protocol = sim, sim.networks[0], protocol
-        self._bridge.arm(sim.env)
-        sim.env.run(until=self._bridge.ready)  # frame 0, then frame 1's decision
-        self._frame = 1
-        self._cost_seen = np.zeros(len(self.possible_agents))
-        self._failed_before = np.zeros(len(self.possible_agents), bool)  # frame 0 counts in the first step
+        self.lanes = None
+        self.lanes = Lanes(self.scenario, self.params, self.seed, [self.episode])
         self.agents = list(self.possible_agents)
         return self._observations(), {a: {} for a in self.agents}
 
     def state(self) -> np.ndarray:
         """The global state (``state_space``, ``netsim.rl.flat``): every AP's flat observation at the
         current decision, each plant's true log χ and its failed flag; (N (2L + 3) + 2N,) float32."""
-        if self.sim is None:
+        if self.lanes is None:
             raise RuntimeError("state: call reset() first")
-        chi = flat.log_chi(self.net.true_cost[0], self.params)
-        parts = [self._flat_all.ravel(), chi, self.net.failed[0].astype(float)]
-        return np.concatenate(parts).astype(np.float32)
+        return self.lanes.state(self._flat_all[None])[0]
 
     def render(self):
         """``render_mode="rgb_array"``: the deployment map (``analysis.deployment_map``) of the current
@@ -169,7 +115,7 @@ class NetsimParallelEnv(ParallelEnv):
 
             gymnasium.logger.warn("render: the env was made without render_mode (render_mode='rgb_array')")
             return None
-        if self.sim is None:
+        if self.lanes is None:
             raise RuntimeError("render: call reset() first")
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -178,23 +124,15 @@ class NetsimParallelEnv(ParallelEnv):
 
         w = self.sim.world
         sub = np.stack([ap.ctx.subbands[0] & ap.ctx.active[0] for ap in self.net.aps])
-        frame = MapFrame(w.ap[0], w.sensor[0], w.actuator[0], w.gain_ul[0].mean(axis=(2, 3)), sub, self._frame)
+        frame = MapFrame(w.ap[0], w.sensor[0], w.actuator[0], w.gain_ul[0].mean(axis=(2, 3)), sub, self.lanes.frame)
         fig = Figure(figsize=(6.4, 5.0), dpi=80, layout="constrained")
         canvas = FigureCanvasAgg(fig)
         draw_map(fig.add_subplot(), frame, hall_m=self.scenario.deployment.factory_size_m)
         canvas.draw()
         return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
 
-    def _episode_scenario(self) -> config.Scenario:
-        data = self.scenario.model_dump(mode="json")
-        data["seed"] = self.seed
-        data["episodes"] = max(self.scenario.episodes, self.episode + 1)
-        if self.params.trace:
-            data["trace"] = {**data["trace"], "lanes": [self.episode]}
-        return config.build(data, self.scenario.name)
-
     def step(self, actions: dict[str, Any]):
-        if self.sim is None or not self.agents:
+        if self.lanes is None or not self.agents:
             raise RuntimeError("step: call reset() first (the episode is over or has not started)")
         live = list(self.agents)
         unknown = [a for a in actions if a not in self._act_spaces]
@@ -213,16 +151,8 @@ class NetsimParallelEnv(ParallelEnv):
                 batched = {k: np.asarray(act[k])[None] for k in ACTION_KEYS if k in act}
                 sub, power = check_actions(batched, 1, L, levels, f"step: agent {a}")
                 chosen[a] = {"subbands": sub, "power": power}
-        self._bridge.actions = chosen
-        acted = self._bridge.acted
-        self._bridge.arm(self.sim.env)
-        acted.succeed()
-        last = self._frame == self.scenario.frames - 1
-        if last:
-            self._result = self.sim.run()[0]  # the last frame, to the episode's end
-        else:
-            self.sim.env.run(until=self._bridge.ready)
-        frame, self._frame = self._frame, self._frame + 1
+        frame = self.lanes.frame
+        last = self.lanes.step(chosen)
         obs = self._observations(live)
         rewards = self._rewards(live)
         failed = self.net.failed[0]
@@ -237,46 +167,24 @@ class NetsimParallelEnv(ParallelEnv):
     @property
     def result(self):
         """The episode's NetworkResult once no agent is left (None before)."""
-        if self._result is None and self.sim is not None and not self.agents:
-            self._bridge.free, self._bridge.actions = True, {}
-            self._bridge.acted.succeed()  # the APs waiting at the next decision keep their allocations
-            self._result = self.sim.run()[0]
-        return self._result
+        if self.lanes is None or self.agents:
+            return None
+        return self.lanes.finish()
 
     # ---- what the agents get ------------------------------------------------------------------
-    def _observations(self, agents: list[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
+    def _observations(self, agents: list[str] | None = None) -> dict[str, Any]:
         agents = self.agents if agents is None else agents
-        if self._bridge.ready.triggered:  # what the APs posted for the next decision
-            posted, alloc = self._bridge.obs, self._bridge.alloc
-        else:  # the episode is over: what they would observe next, read through their contexts
-            aps = enumerate(self.net.aps)
-            posted = {n: self.protocol.observe(ap.ctx) for n, ap in aps}
-            alloc = {n: self.protocol.allocation(ap.ctx) for n, ap in enumerate(self.net.aps)}
-        noise = self._noise_subband_dbm
-        for n in range(len(self.possible_agents)):
-            self._flat_all[n] = flat.flat_observation(posted[n], *alloc[n], noise, self.params)[0]
+        assert self.lanes is not None
+        dict_obs, flat_obs = self.lanes.observations()
+        self._flat_all = flat_obs[0]
         if self.flat:
             return {a: self._flat_all[int(a[2:])].copy() for a in agents}
-        return {a: lane(posted[int(a[2:])], 0) for a in agents}
+        return {a: {k: v[0, int(a[2:])].copy() for k, v in dict_obs.items()} for a in agents}
 
     def _rewards(self, agents: list[str]) -> dict[str, float]:
-        net, p = self.net, self.params
-        chi = net.true_cost[0]
-        if p.reward == "chi":
-            r = -chi
-        elif p.reward == "log_chi":
-            r = -np.log1p(chi)
-        elif p.reward == "cost_increment":
-            total = net.cost_sum[0] / self.scenario.frames
-            r, self._cost_seen = -(total - self._cost_seen), total.copy()
-        else:
-            aps = net.aps
-            power = np.array([ap.ctx.power_w[0] * ap.ctx.active[0] for ap in aps]) / net.p_max_w  # 0: silent
-            bands = np.array([ap.ctx.subbands[0].sum() for ap in aps]) / self.scenario.radio.n_subbands
-            now_failed = net.failed[0] & ~self._failed_before
-            r = -(p.mix_chi * chi + p.mix_power * power + p.mix_subbands * bands + p.mix_failure * now_failed)
-        self._failed_before = net.failed[0].copy()
+        assert self.lanes is not None
+        r = self.lanes.rewards()[0]
         return {a: float(r[int(a[2:])]) for a in agents}
 
     def close(self) -> None:
-        self.sim = None
+        self.lanes = None

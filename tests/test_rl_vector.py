@@ -1,0 +1,90 @@
+"""The batched env (netsim.rl.vector_env): R = 4 lanes equal four single-episode envs step by step,
+across failures and the automatic reset, for both spaces variants; bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from netsim import config
+from netsim.errors import UserError
+from netsim.rl import parallel_env, vector_env
+
+TINY = {"name": "rl", "episodes": 1, "frames": 90, "batch": 1, "deployment": {"n_subnets": 3}}
+L, N, R = 3, 3, 4
+WEAK = {"rl.power_levels_dbm": [-60.0, -10.0]}  # level 0 is too weak to get a state through: plants fail
+
+
+def tiny(**changes) -> config.Scenario:
+    return config.build({**TINY, **changes})
+
+
+@pytest.mark.parametrize("spaces, reward", [("flat", "cost_increment"), ("dict", "mix")])
+def test_four_lanes_are_four_single_envs_step_by_step(spaces, reward):
+    over = {**WEAK, "rl.spaces": spaces, "rl.reward": reward}
+    sc = tiny(frames=90 if spaces == "flat" else 12)
+    vec = vector_env(sc, num_envs=R, **over)
+    obs, infos = vec.reset(seed=7)
+    np.testing.assert_array_equal(infos["episode"], np.arange(R))
+    singles = [parallel_env(sc, **over) for _ in range(R)]
+    rng = np.random.default_rng(3)
+    returns, failed_seen = np.zeros((R, N)), False
+    for batch in range(2):  # the second batch comes from the automatic reset: episodes 4 .. 7
+        s_obs = [env.reset(seed=7, options={"episode": batch * R + r})[0] for r, env in enumerate(singles)]
+        for step in range(sc.frames - 1):
+            for r in range(R):
+                for n, a in enumerate(singles[r].possible_agents):
+                    got = obs[r, n] if spaces == "flat" else {k: v[r, n] for k, v in obs.items()}
+                    want = s_obs[r][a]
+                    if spaces == "flat":
+                        np.testing.assert_array_equal(got, want)
+                    else:
+                        for k in want:
+                            np.testing.assert_array_equal(got[k], want[k])
+            np.testing.assert_array_equal(vec.state(), np.stack([env.state() for env in singles]))
+            sub = rng.integers(0, 2, (R, N, L))
+            power = (rng.random((R, N)) < 0.3).astype(int)  # mostly the weak level
+            acts = (
+                np.concatenate([sub, power[..., None]], axis=2)
+                if spaces == "flat"
+                else {"subbands": sub, "power": power}
+            )
+            obs, rewards, terms, truncs, infos = vec.step(acts)
+            assert not terms.any() and truncs.all() == (step == sc.frames - 2) and infos["frame"] == step + 1
+            for r, env in enumerate(singles):
+                per = {
+                    a: (acts[r, n] if spaces == "flat" else {"subbands": sub[r, n], "power": power[r, n]})
+                    for n, a in enumerate(env.possible_agents)
+                }
+                o, rw, _, tr, inf = env.step(per)
+                np.testing.assert_array_equal(rewards[r], [rw[a] for a in env.possible_agents])
+                np.testing.assert_array_equal(infos["failed"][r], [inf[a]["failed"] for a in env.possible_agents])
+                s_obs[r] = o
+            returns += rewards
+            failed_seen |= bool(infos["failed"].any())
+        final = infos["final_result"]
+        for r, env in enumerate(singles):
+            np.testing.assert_array_equal(final.cost[r], env.result.cost[0])
+        if reward == "cost_increment":
+            np.testing.assert_allclose(returns, -final.cost, rtol=1e-12)
+        returns[:] = 0
+        np.testing.assert_array_equal(infos["episode"], np.arange(R) + batch * R)
+        if spaces == "flat":
+            final_obs = np.stack([[s_obs[r][a] for a in singles[r].possible_agents] for r in range(R)])
+            np.testing.assert_array_equal(infos["final_observation"], final_obs)
+    assert vec.episodes.tolist() == [8, 9, 10, 11]
+    assert failed_seen or spaces == "dict"
+
+
+def test_bad_batched_input():
+    with pytest.raises(UserError, match="rl.death: the batched env keeps failed plants"):
+        vector_env(tiny(), num_envs=2, **{"rl.death": "leave"})
+    with pytest.raises(UserError, match="num_envs: must be at least 1"):
+        vector_env(tiny(), num_envs=0)
+    vec = vector_env(tiny(frames=5), num_envs=2, **{"rl.spaces": "flat"})
+    vec.reset(seed=1)
+    with pytest.raises(ValueError, match=r"step: actions of shape \(2, 3, 3\); expected \(2, 3, 4\)"):
+        vec.step(np.zeros((2, 3, 3), int))
+    with pytest.raises(ValueError, match="step: power must be an integer level index in 0 .. 3"):
+        vec.step(np.concatenate([np.ones((2, 3, 3), int), np.full((2, 3, 1), 4)], axis=2))
+    assert vec.lanes is not None and vec.lanes.frame == 1  # refused before the frame ran
