@@ -88,3 +88,53 @@ def test_bad_batched_input():
     with pytest.raises(ValueError, match="step: power must be an integer level index in 0 .. 3"):
         vec.step(np.concatenate([np.ones((2, 3, 3), int), np.full((2, 3, 1), 4)], axis=2))
     assert vec.lanes is not None and vec.lanes.frame == 1  # refused before the frame ran
+
+
+@pytest.fixture
+def scripted():
+    """examples/rl/scripted_policy.py, loaded as a plugin file would be (registers scripted_rl)."""
+    import importlib.util
+    from pathlib import Path
+
+    from protocols import PROTOCOLS
+
+    path = Path(__file__).parents[1] / "examples/rl/scripted_policy.py"
+    spec = importlib.util.spec_from_file_location("scripted_policy", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    try:
+        yield module
+    finally:
+        PROTOCOLS.unregister("scripted_rl")
+
+
+def test_lane_r_is_episode_e_plus_r_of_netsim_run(scripted, tmp_path):
+    """The scripted policy on the batched env's Dict arrays (R = 3 lanes from episode 2, seed 4) gives
+    the plants' costs of netsim run --seed 4 --protocols scripted_rl in episodes 2, 3, 4, to the bit."""
+    import pyarrow.parquet as pq
+
+    from netsim.cli import main
+
+    sc = tiny(frames=40, episodes=5, batch=2)
+    vec = vector_env(sc, num_envs=3, **{"rl.reward": "cost_increment"})
+    obs, _ = vec.reset(seed=4, options={"episode": 2})
+    levels = len(vec.params.power_levels_dbm)
+    returns = np.zeros((3, N))
+    for _ in range(sc.frames - 1):
+        per_ap = [scripted.scripted({k: v[:, n] for k, v in obs.items()}, levels) for n in range(N)]
+        acts = {k: np.stack([a[k] for a in per_ap], axis=1) for k in ("subbands", "power")}
+        obs, rewards, _, truncs, infos = vec.step(acts)
+        returns += rewards
+    assert truncs.all() and vec.episodes.tolist() == [5, 6, 7]  # reset to the next batch
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    out = tmp_path / "run"
+    argv = ["run", str(path), "--out", str(out), "--seed", "4", "--protocols", "scripted_rl", "--workers", "1"]
+    assert main([*argv, "--quiet"]) == 0
+    rows = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "scripted_rl"]
+    cost = np.array(
+        [[next(r["cost"] for r in rows if (r["episode"], r["subnet"]) == (e, n)) for n in range(N)] for e in (2, 3, 4)]
+    )
+    np.testing.assert_array_equal(cost, infos["final_result"].cost)
+    np.testing.assert_allclose(returns, -cost, rtol=1e-12)
