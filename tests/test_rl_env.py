@@ -219,7 +219,10 @@ def test_through_failures_the_env_episode_is_netsim_runs_and_the_return_is_the_c
     states = pq.read_table(out / "plant_trace.parquet")
     states = states.filter(pc.equal(states["protocol"], "replay_rl")).drop_columns(["protocol"])
     assert states.num_rows == 3 * frames
-    assert states.to_pylist() == env.result.plant_rows.drop_columns(["protocol"]).to_pylist()
+    mine_rows = env.result.plant_rows.drop_columns(["protocol"])
+    assert states.column_names == mine_rows.column_names
+    for name in states.column_names:  # column by column: an AP holding no sub-band has NaN interference
+        np.testing.assert_array_equal(states[name].to_numpy(), mine_rows[name].to_numpy(), err_msg=name)
 
 
 def test_leaving_agents_return_their_cost_up_to_the_failure():
