@@ -320,6 +320,7 @@ class Scenario(Section):
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
         self.channel.check_scenario(self, "channel")  # a replayed gain tensor against N, L, K and frames
+        self.control.check_scenario(self, "control")  # a mapping of plants against N
         for name in self.run_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)

@@ -15,11 +15,12 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_serializer, field_validator
 
-from netsim.schema import Section
+from netsim.schema import Section, field_error
 from netsim.timing import FRAME_S
 
 
@@ -56,6 +57,54 @@ class ControlParams(Section):
     fail_x_m: float = Field(
         3.0, gt=0, description="failure threshold on |x| (a metric only)", json_schema_extra={"unit": "m"}
     )
+    plants: tuple[str, ...] | tuple[tuple[int, str], ...] = Field(
+        ("cartpole",),
+        description="the plant of each subnetwork (`netsim list models`, registry plant): a list assigned "
+        "cyclically (subnet n gets entry n mod length), or a mapping {subnet: plant} (the others: cartpole); "
+        "cartpole = the paper's draw by plant1_probability",
+    )
+
+    @field_validator("plants", mode="before")
+    @classmethod
+    def _plants_form(cls, v):
+        if isinstance(v, str):
+            return (v,)
+        if isinstance(v, dict):  # a mapping is kept as sorted (subnet, plant) pairs: the section stays hashable
+            try:
+                keys = [int(str(k)) for k in v]
+            except ValueError:
+                raise ValueError(f"a mapping's keys are subnetwork indices, got {sorted(map(str, v))}") from None
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"a subnetwork is named twice: {sorted(map(str, v))}")
+            return tuple(sorted(zip(keys, v.values()), key=lambda kv: kv[0]))
+        return v
+
+    @field_validator("plants")
+    @classmethod
+    def _known_plants(cls, v):
+        from netsim.control_library import PLANTS
+
+        if not v:
+            raise ValueError("at least one plant is needed")
+        names = v if isinstance(v[0], str) else [p for _, p in v]
+        for name in names:
+            PLANTS.check(name)
+        if not isinstance(v[0], str) and v[0][0] < 0:
+            raise ValueError(f"subnetwork indices are >= 0, got {v[0][0]}")
+        return v
+
+    @field_serializer("plants")
+    def _plants_out(self, v):
+        return list(v) if not v or isinstance(v[0], str) else {k: p for k, p in v}
+
+    def check_scenario(self, scenario, where: str) -> None:
+        """Cross-section check: a mapping of ``plants`` names subnetworks of the deployment only."""
+        v = self.plants
+        if v and not isinstance(v[0], str) and v[-1][0] >= scenario.deployment.n_subnets:
+            raise field_error(
+                f"{where}.plants",
+                f"subnetwork {v[-1][0]} is not in the deployment (0 .. {scenario.deployment.n_subnets - 1})",
+            )
 
     @field_validator("sample_periods_frames")
     @classmethod
@@ -216,6 +265,9 @@ def gain_table(params: ControlParams = ControlParams()) -> np.ndarray:
     return np.stack([lqr_gain(l, params) for l in params.half_lengths])
 
 
+_PAPER_PLANTS = ControlParams.model_fields["plants"].default
+
+
 # --------------------------------------------------------------------------------------------
 # Plants of a batch
 # --------------------------------------------------------------------------------------------
@@ -237,6 +289,37 @@ class PlantSet:
     offset: np.ndarray
     gain: np.ndarray
     x0: np.ndarray
+    # with library plants (control.plants, netsim/control_library.py; None with the paper's cart-poles only):
+    # q (R, N, 4) and r (R, N) the weights, box (R, N, 4) the failure box, noise_scale (R, N, 4) the sensor
+    # noise in units of the cart-pole's, mix (control_library.Mix) what is the same in every lane
+    q: np.ndarray | None = None
+    r: np.ndarray | None = None
+    box: np.ndarray | None = None
+    noise_scale: np.ndarray | None = None
+    mix: Any = None
+
+    def advance(self, x: np.ndarray, force: np.ndarray, params: ControlParams) -> np.ndarray:
+        """(R, N, 4) true states one frame on under the held forces (R, N): :func:`step` for the cart-poles."""
+        if self.mix is None:
+            return step(x, force, self.half_length, params)
+        return self.mix.advance(x, force, self.half_length, params)
+
+    def cost(self, x: np.ndarray, force: np.ndarray, params: ControlParams) -> np.ndarray:
+        """(R, N) χ of each plant with its own weights (:func:`instantaneous_cost` for the cart-poles)."""
+        if self.q is None:
+            return instantaneous_cost(x, force, params)
+        f = np.asarray(force, dtype=float)
+        return (x * x * self.q).sum(axis=-1) + self.r * f * f
+
+    def failing(self, x: np.ndarray, params: ControlParams) -> np.ndarray:
+        """(R, N) bool: outside its failure box now (:func:`failed` for the cart-poles)."""
+        if self.box is None:
+            return failed(x, params)
+        return (np.abs(x) > self.box).any(axis=-1)
+
+    def model(self, n: int):
+        """The library plant of subnetwork n (``control_library.LibraryPlant``), None for a cart-pole."""
+        return None if self.mix is None else self.mix.models[n]
 
     def due(self, frame: int) -> np.ndarray:
         """(R, N) bool: the sensor samples in frame ``frame`` (0-based), i.e. frame >= offset
@@ -250,7 +333,8 @@ def draw_plants(params: ControlParams, n_subnets: int, rngs: Sequence[np.random.
 
     Per lane, in this order: N uniforms for the type (Plant 1 iff u < plant1_probability),
     N uniforms for the offset (floor(u * period)), then an (N, 4) block of uniforms for x0.
-    A lane's arrays are therefore the same whatever the batch it is drawn in.
+    A lane's arrays are therefore the same whatever the batch it is drawn in. With library plants
+    (``control.plants``) the same draws make ``control_library.mixed_plants``.
     """
     R = len(rngs)
     N = int(n_subnets)
@@ -265,6 +349,11 @@ def draw_plants(params: ControlParams, n_subnets: int, rngs: Sequence[np.random.
     plant_type = np.where(u_type < params.plant1_probability, 0, 1).astype(np.int64)
     half_length = np.asarray(params.half_lengths, dtype=float)[plant_type]
     period = np.asarray(params.sample_periods, dtype=np.int64)[plant_type]
+    if params.plants != _PAPER_PLANTS:
+        from netsim import control_library
+
+        if control_library.uses_library(params.plants):
+            return control_library.mixed_plants(params, plant_type, u_off, x0, gain_table(params))
     offset = np.minimum(np.floor(u_off * period).astype(np.int64), period - 1)
     gain = gain_table(params)[plant_type]
     return PlantSet(plant_type=plant_type, half_length=half_length, period=period, offset=offset, gain=gain, x0=x0)
@@ -273,15 +362,19 @@ def draw_plants(params: ControlParams, n_subnets: int, rngs: Sequence[np.random.
 # --------------------------------------------------------------------------------------------
 # Controller, estimator, costs
 # --------------------------------------------------------------------------------------------
-def control_force(x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:
-    """F = K (x_ref - x_hat) = -K x_hat with x_ref = 0, clipped to |F| <= max_force.
+def control_force(
+    x_hat: np.ndarray, gain: np.ndarray, params: ControlParams = ControlParams(), limit: float | None = None
+) -> np.ndarray:
+    """F = K (x_ref - x_hat) = -K x_hat with x_ref = 0, clipped to |F| <= max_force (or ``limit``: a
+    library plant's input limit).
 
     x_hat : (R, N, 4) state estimate; gain : (R, N, 4) (or (4,)). Returns (R, N) newtons.
     """
+    lim = params.max_force if limit is None else limit
     f = (np.asarray(x_hat, dtype=float) * np.asarray(gain, dtype=float)).sum(axis=-1)
     np.negative(f, out=f)
-    np.maximum(f, -params.max_force, out=f)  # np.clip's values (NaN stays NaN), without its wrappers
-    return np.minimum(f, params.max_force, out=f)
+    np.maximum(f, -lim, out=f)  # np.clip's values (NaN stays NaN), without its wrappers
+    return np.minimum(f, lim, out=f)
 
 
 def predict(

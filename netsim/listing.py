@@ -15,7 +15,13 @@ from netsim.registry import Registry
 
 # modules that register models by importing them; a registry in any other imported module of
 # these packages is found too
-REGISTRY_MODULES = ("protocols", "netsim.world.deployment", "netsim.world.channel", "netsim.radio")
+REGISTRY_MODULES = (
+    "protocols",
+    "netsim.world.deployment",
+    "netsim.world.channel",
+    "netsim.radio",
+    "netsim.control_library",
+)
 PACKAGES = ("netsim", "protocols", "analysis")
 
 KIND_DESCRIPTIONS = {

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from netsim import control
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
@@ -52,9 +51,9 @@ class Network:
         self.trace.now = lambda: int(env.now)
         self.x = world.plants.x0.copy()
         self.force = np.zeros((R, N))
-        self.true_cost = control.instantaneous_cost(self.x, self.force, cp)
+        self.true_cost = world.plants.cost(self.x, self.force, cp)
         self.cost_sum = np.zeros((R, N))
-        self.failed = control.failed(self.x, cp)
+        self.failed = world.plants.failing(self.x, cp)
         self.tx_frames = np.zeros((R, N), np.int64)
         self.subband_tx = np.zeros((R, world.L), np.int64)  # UL transmissions per sub-band
         self.plant_rows: list[tuple] = []  # per-frame plant state of the traced lanes
@@ -99,11 +98,11 @@ class Network:
 
     def integrate(self) -> None:
         """End of frame: plants move 1 ms under the held forces; costs accumulate."""
-        cp = self.world.control_params
-        self.x = control.step(self.x, self.force, self.world.plants.half_length, cp)
-        self.true_cost = control.instantaneous_cost(self.x, self.force, cp)
+        cp, plants = self.world.control_params, self.world.plants
+        self.x = plants.advance(self.x, self.force, cp)
+        self.true_cost = plants.cost(self.x, self.force, cp)
         self.cost_sum += self.true_cost
-        self.failed |= control.failed(self.x, cp)
+        self.failed |= plants.failing(self.x, cp)
         if self.trace.recording:
             frame = self.clock.frame
             for lane, episode in self.trace.row_lanes:

@@ -30,9 +30,14 @@ class AccessPoint:
         self.x_pred = np.zeros((R, 4))
         self.u_sent = np.zeros(R)
         self.known = np.zeros(R, bool)
-        self.gain = net.world.plants.gain[:, n]  # (R, 4)
-        self.half_length = net.world.plants.half_length[:, n]
+        plants = net.world.plants
+        self.gain = plants.gain[:, n]  # (R, 4)
+        self.half_length = plants.half_length[:, n]
         self._coefficients: tuple | None = None  # control.linear_coefficients of half_length
+        self._model = plants.model(n)  # a library plant (netsim/control_library.py), None for a cart-pole
+        self._limit = None if self._model is None else self._model.spec.u_limit
+        self.q_diag = net.q_diag if plants.q is None else plants.q[:, n]  # (4,) or (R, 4)
+        self.r_weight = net.r_weight if plants.r is None else plants.r[:, n]
         self.ul_msg: Message | None = None
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
@@ -58,8 +63,8 @@ class AccessPoint:
             x, u = self.x_ack, self.u_model
         else:
             x = self.x_recv
-        q = self.net.q_diag
-        chi = (x * x * q).sum(axis=1) + self.net.r_weight * u**2
+        q = self.q_diag
+        chi = (x * x * q).sum(axis=1) + self.r_weight * u**2
         return np.where(self.known, chi, np.inf)
 
     def _predict(self) -> None:
@@ -69,19 +74,25 @@ class AccessPoint:
         ``predicted`` does), else the force learnt from the ACKs."""
         known = self.known
         if known.any():
-            p = self.net.world.control_params
-            if self._coefficients is None:  # the AP's linearisation, (R,) each: fixed for the episode
-                self._coefficients = control.linear_coefficients(self.half_length, p)
-            coef = self._coefficients
             every = known.all()
-            xp = control.predict(self.x_pred, self.u_sent, self.half_length, p, coef)
+            xp = self._step_model(self.x_pred, self.u_sent)
             self.x_pred = xp if every else np.where(known[:, None], xp, self.x_pred)
             if self.acks_on:
                 u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
-                xa = control.predict(self.x_ack, u, self.half_length, p, coef)
+                xa = self._step_model(self.x_ack, u)
                 self._x_ack_before = self.x_ack
                 self.x_ack = xa if every else np.where(known[:, None], xa, self.x_ack)
                 self.u_model = u
+
+    def _step_model(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The AP's model of its plant one frame on: (R, 4) states under (R,) forces (the cart-pole's
+        linearisation by Euler, a library plant's exact linear step)."""
+        if self._model is not None:
+            return self._model.predict(x, u)
+        p = self.net.world.control_params
+        if self._coefficients is None:  # the AP's linearisation, (R,) each: fixed for the episode
+            self._coefficients = control.linear_coefficients(self.half_length, p)
+        return control.predict(x, u, self.half_length, p, self._coefficients)
 
     def _on_ack(self) -> None:
         """After the UL slot: what the ACK of the last DL says (``ack_rx``, ``u_held``), and x_ack's last
@@ -113,8 +124,7 @@ class AccessPoint:
         if self.net.track_prediction:
             redo = due & self.known & (u != self.u_model)
             if redo.any():
-                p = self.net.world.control_params
-                xa = control.predict(self._x_ack_before, u, self.half_length, p, self._coefficients)
+                xa = self._step_model(self._x_ack_before, u)
                 self.x_ack = np.where(redo[:, None], xa, self.x_ack)
                 self.u_model = np.where(redo, u, self.u_model)
         self._dl_sent = np.zeros(self.net.world.R, bool)
@@ -152,7 +162,7 @@ class AccessPoint:
         if ok.all():  # the states are only ever replaced, never written into: they may share the payload
             x = msg.payload
             self.x_recv = self.x_pred = x
-            u = control.control_force(x, self.gain, self.net.world.control_params)
+            u = control.control_force(x, self.gain, self.net.world.control_params, self._limit)
             self.u_sent = u
             if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
                 self.x_ack, self.u_model = x, u
@@ -161,7 +171,7 @@ class AccessPoint:
             x = msg.payload
             self.x_recv = np.where(ok[:, None], x, self.x_recv)
             self.x_pred = np.where(ok[:, None], x, self.x_pred)
-            u = control.control_force(self.x_recv, self.gain, self.net.world.control_params)
+            u = control.control_force(self.x_recv, self.gain, self.net.world.control_params, self._limit)
             self.u_sent = np.where(ok, u, self.u_sent)
             if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
                 self.x_ack = np.where(ok[:, None], x, self.x_ack)

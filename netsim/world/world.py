@@ -82,6 +82,8 @@ class World:
         self.gain_dl_t = radio.interference_layout(self.gain_dl)
         self.due = self.plants.due(self.frame)
         control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
+        if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
+            self.noise_u *= self.plants.noise_scale
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
         if self.parent_link is not None:
