@@ -223,3 +223,16 @@ def test_python_control_is_imported_only_for_library_plants():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True"]
+
+
+def test_a_tiled_world_of_mixed_plants_repeats_its_numbers():
+    """The tuner's tiled world (B copies of the lanes): each copy of a mixed run gives the run's numbers."""
+    from netsim.world.tiled import TiledWorld
+    from netsim.world.world import World
+
+    sc = small(MIXED, protocols=["cadic"])
+    ref = Simulation(sc, [0, 1]).run()[0]
+    world = TiledWorld(World(sc, [0, 1]), 2)
+    got = Simulation(sc, world.episodes, world=world).run()[0]
+    for b in range(2):
+        assert got.cost[world.copy_lanes(b)].tobytes() == ref.cost.tobytes()
