@@ -15,7 +15,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, field_serializer, field_validator
@@ -56,6 +56,14 @@ class ControlParams(Section):
     )
     fail_x_m: float = Field(
         3.0, gt=0, description="failure threshold on |x| (a metric only)", json_schema_extra={"unit": "m"}
+    )
+    trigger: Literal["periodic", "event"] = Field(
+        "periodic",
+        description="sensor traffic: periodic (every sample is sent, the paper's) or event (a sample is sent only "
+        "when (y - y_AP)^T Q (y - y_AP) > trigger_threshold, y_AP the last sample the AP received)",
+    )
+    trigger_threshold: float = Field(
+        1.0, ge=0, le=1e12, description="the event trigger's threshold, in units of the cost chi (trigger: event)"
     )
     plants: tuple[str, ...] | tuple[tuple[int, str], ...] = Field(
         ("cartpole",),

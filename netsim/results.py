@@ -82,6 +82,7 @@ PLANTS_SCHEMA = pa.schema(
         ("dl_failures", pa.int64()),
         ("failed", pa.bool_()),
         ("tx_frames", pa.int64()),
+        ("held_samples", pa.int64()),
     ]
 )
 COSTS_SCHEMA = pa.schema(

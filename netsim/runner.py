@@ -59,6 +59,7 @@ def results_to_tables(results) -> dict[str, pa.Table]:
             "dl_failures": res.fail[Kind.DL_CONTROL].ravel(),
             "failed": res.failed.ravel(),
             "tx_frames": res.tx_frames.ravel(),
+            "held_samples": (np.zeros((R, N), np.int64) if res.held is None else res.held).ravel(),
         }
         plants.append(pa.table(cols, schema=PLANTS_SCHEMA))
         kinds = list(Kind)

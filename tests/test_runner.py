@@ -53,6 +53,7 @@ def _tables(episodes: list[int], protocol: str = "fp") -> dict[str, bytes]:
             "dl_failures": ints,
             "failed": np.zeros(R * N, bool),
             "tx_frames": ints,
+            "held_samples": ints,
         },
         schema=runner.PLANTS_SCHEMA,
     )

@@ -41,6 +41,8 @@ class AccessPoint:
         self.ul_msg: Message | None = None
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
+        # event-triggered traffic: a due sample not sent under the grant says the state is near x_recv
+        self._silence_informs = net.world.control_params.trigger == "event" and not net.protocol.device_decides
         if self.acks_on:
             self.ack_rx = np.zeros(R, bool)
             self.u_held = np.zeros(R)  # the actuator holds 0 N until its first DL
@@ -153,6 +155,8 @@ class AccessPoint:
 
     def _on_uplink(self) -> None:
         msg, self.ul_msg = self.ul_msg, None
+        if self._silence_informs:
+            self._on_silence(msg)
         if msg is None:
             self.ack = np.zeros(self.net.world.R, bool)
             self._dl_lanes = self.ack
@@ -179,6 +183,18 @@ class AccessPoint:
             self.known |= ok
         self._valid = ok
         self._dl_lanes = msg.lanes if self.net.dl_from_ul_active else ok
+
+    def _on_silence(self, msg: Message | None) -> None:
+        """Event-triggered traffic: where the sensor was due and granted but sent nothing, its state is
+        within the trigger's threshold of the last sample the AP received: the predictions restart
+        from it (a lost UL is no silence: the AP saw the transmission fail)."""
+        sent = np.zeros(self.net.world.R, bool) if msg is None else msg.lanes
+        silent = self.net.world.due[:, self.n] & self.ctx.active & ~sent & self.known
+        if not silent.any():
+            return
+        self.x_pred = np.where(silent[:, None], self.x_recv, self.x_pred)
+        if self.acks_on and self.net.track_prediction:
+            self.x_ack = np.where(silent[:, None], self.x_recv, self.x_ack)
 
     def _send_downlink(self) -> None:
         lanes = self._dl_lanes
@@ -225,6 +241,16 @@ class Sensors:
         self._ack = np.zeros((R, N), bool)
         self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
+        cp = net.world.control_params
+        self.event = cp.trigger == "event"  # event-triggered traffic (docs/MODEL.md §6.2)
+        if self.event:
+            q = net.world.plants.q
+            self._q = np.asarray(cp.q_diag, float) if q is None else q  # (4,) or (R, N, 4)
+            self._threshold = cp.trigger_threshold
+            self.at_ap = np.zeros((R, N, 4))  # the last sample the AP acknowledged
+            self.ap_has = np.zeros((R, N), bool)
+            self._sent = np.zeros((R, N, 4))  # the sample of the last UL, and its lanes
+            self._in_flight = np.zeros((R, N), bool)
         # a protocol that decides on the device: one DeviceContext per sensor (docs/MODEL.md §7.10)
         self.devices = [DeviceContext(net, n) for n in range(N)] if net.protocol.device_decides else None
 
@@ -260,11 +286,16 @@ class Sensors:
             else:
                 self.pending[:] = False
             due = world.due  # (R, N)
+            if self.event:
+                due = self._trigger(due)
             if due.any():
                 reading = control.sensor_reading(net.x, world.noise_u)
                 np.copyto(self.buffer, reading, where=due[:, :, None])
                 self.pending |= due
             lanes = self.pending & self._active  # (R, N)
+            if self.event:
+                np.copyto(self._sent, self.buffer, where=lanes[:, :, None])
+                self._in_flight = lanes
             if self.devices is not None:
                 lanes = lanes & self._device_decisions()
             send = np.flatnonzero(lanes.any(axis=0))
@@ -283,6 +314,24 @@ class Sensors:
                 medium.transmit(msg)
             net.tx_frames += lanes
             net.subband_tx += medium.subbands.sum(axis=1)  # (R, L): the slot holds the UL data just sent
+
+    def _trigger(self, due: np.ndarray) -> np.ndarray:
+        """The event trigger: of the due samples (R, N), those to send. The GRANT's ACK tells the sensor
+        what the AP holds; a sample within the threshold of it (Q-weighted squared distance) is kept and
+        counted in ``trace.held``. Until the AP holds a sample, every due sample is sent."""
+        got = self._ack & self._in_flight
+        if got.any():
+            np.copyto(self.at_ap, self._sent, where=got[:, :, None])
+            self.ap_has |= got
+        self._in_flight = np.zeros_like(got)
+        if not due.any():
+            return due
+        net = self.net
+        d = control.sensor_reading(net.x, net.world.noise_u) - self.at_ap
+        far = (d * d * self._q).sum(axis=-1) > self._threshold
+        send = due & (far | ~self.ap_has)
+        net.trace.held += due & ~send
+        return send
 
     def _device_decisions(self) -> np.ndarray:
         """Each device's own UL decision of this frame (``Protocol.device_decide``, from the GRANT's

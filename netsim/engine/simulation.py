@@ -33,6 +33,7 @@ class NetworkResult:
     subband_tx: np.ndarray  # (R, L) UL transmissions per sub-band
     plant_rows: object  # pyarrow Table of per-frame plant rows of the traced lanes (possibly empty)
     gain_age: tuple | None = None  # (R,) mean and (R,) max age in frames of the gains a parent allocated from
+    held: np.ndarray | None = None  # (R, N) samples an event-triggered sensor kept (Trace.held)
 
 
 class Simulation:
@@ -126,6 +127,7 @@ class Simulation:
                     cost=net.cost_sum / T,
                     failed=net.failed.copy(),
                     tx_frames=net.tx_frames.copy(),
+                    held=t.held.copy(),
                     count=count,
                     bits=bits,
                     fail=fail,

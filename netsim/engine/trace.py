@@ -55,6 +55,7 @@ class Trace:
         all_lanes: np.ndarray | None = None,
     ):
         self.protocol = protocol
+        self.held = np.zeros((n_lanes, n_subnets), np.int64)  # samples an event-triggered sensor kept (R, N)
         shape = (n_subnets, n_lanes)  # subnet-major inside, so each update touches one row
         self._count = {k: np.zeros(shape, np.int64) for k in Kind}
         self._bits = {k: np.zeros(shape, np.int64) for k in Kind}
