@@ -293,11 +293,11 @@ class Sensors:
                 np.copyto(self.buffer, reading, where=due[:, :, None])
                 self.pending |= due
             lanes = self.pending & self._active  # (R, N)
+            if self.devices is not None:
+                lanes = lanes & self._device_decisions()
             if self.event:
                 np.copyto(self._sent, self.buffer, where=lanes[:, :, None])
                 self._in_flight = lanes
-            if self.devices is not None:
-                lanes = lanes & self._device_decisions()
             send = np.flatnonzero(lanes.any(axis=0))
             if not len(send):
                 continue
