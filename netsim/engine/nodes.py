@@ -30,12 +30,19 @@ class AccessPoint:
         self.x_pred = np.zeros((R, 4))
         self.u_sent = np.zeros(R)
         self.known = np.zeros(R, bool)
-        self.gain = net.world.plants.gain[:, n]  # (R, 4)
-        self.half_length = net.world.plants.half_length[:, n]
+        plants = net.world.plants
+        self.gain = plants.gain[:, n]  # (R, 4)
+        self.half_length = plants.half_length[:, n]
         self._coefficients: tuple | None = None  # control.linear_coefficients of half_length
+        self._model = plants.model(n)  # a library plant (netsim/control_library.py), None for a cart-pole
+        self._limit = None if self._model is None else self._model.spec.u_limit
+        self.q_diag = net.q_diag if plants.q is None else plants.q[:, n]  # (4,) or (R, 4)
+        self.r_weight = net.r_weight if plants.r is None else plants.r[:, n]
         self.ul_msg: Message | None = None
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
+        # event-triggered traffic: a due sample not sent under the grant says the state is near x_recv
+        self._silence_informs = net.world.control_params.trigger == "event" and not net.protocol.device_decides
         if self.acks_on:
             self.ack_rx = np.zeros(R, bool)
             self.u_held = np.zeros(R)  # the actuator holds 0 N until its first DL
@@ -58,8 +65,8 @@ class AccessPoint:
             x, u = self.x_ack, self.u_model
         else:
             x = self.x_recv
-        q = self.net.q_diag
-        chi = (x * x * q).sum(axis=1) + self.net.r_weight * u**2
+        q = self.q_diag
+        chi = (x * x * q).sum(axis=1) + self.r_weight * u**2
         return np.where(self.known, chi, np.inf)
 
     def _predict(self) -> None:
@@ -69,19 +76,25 @@ class AccessPoint:
         ``predicted`` does), else the force learnt from the ACKs."""
         known = self.known
         if known.any():
-            p = self.net.world.control_params
-            if self._coefficients is None:  # the AP's linearisation, (R,) each: fixed for the episode
-                self._coefficients = control.linear_coefficients(self.half_length, p)
-            coef = self._coefficients
             every = known.all()
-            xp = control.predict(self.x_pred, self.u_sent, self.half_length, p, coef)
+            xp = self._step_model(self.x_pred, self.u_sent)
             self.x_pred = xp if every else np.where(known[:, None], xp, self.x_pred)
             if self.acks_on:
                 u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
-                xa = control.predict(self.x_ack, u, self.half_length, p, coef)
+                xa = self._step_model(self.x_ack, u)
                 self._x_ack_before = self.x_ack
                 self.x_ack = xa if every else np.where(known[:, None], xa, self.x_ack)
                 self.u_model = u
+
+    def _step_model(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The AP's model of its plant one frame on: (R, 4) states under (R,) forces (the cart-pole's
+        linearisation by Euler, a library plant's exact linear step)."""
+        if self._model is not None:
+            return self._model.predict(x, u)
+        p = self.net.world.control_params
+        if self._coefficients is None:  # the AP's linearisation, (R,) each: fixed for the episode
+            self._coefficients = control.linear_coefficients(self.half_length, p)
+        return control.predict(x, u, self.half_length, p, self._coefficients)
 
     def _on_ack(self) -> None:
         """After the UL slot: what the ACK of the last DL says (``ack_rx``, ``u_held``), and x_ack's last
@@ -113,8 +126,7 @@ class AccessPoint:
         if self.net.track_prediction:
             redo = due & self.known & (u != self.u_model)
             if redo.any():
-                p = self.net.world.control_params
-                xa = control.predict(self._x_ack_before, u, self.half_length, p, self._coefficients)
+                xa = self._step_model(self._x_ack_before, u)
                 self.x_ack = np.where(redo[:, None], xa, self.x_ack)
                 self.u_model = np.where(redo, u, self.u_model)
         self._dl_sent = np.zeros(self.net.world.R, bool)
@@ -143,6 +155,8 @@ class AccessPoint:
 
     def _on_uplink(self) -> None:
         msg, self.ul_msg = self.ul_msg, None
+        if self._silence_informs:
+            self._on_silence(msg)
         if msg is None:
             self.ack = np.zeros(self.net.world.R, bool)
             self._dl_lanes = self.ack
@@ -152,7 +166,7 @@ class AccessPoint:
         if ok.all():  # the states are only ever replaced, never written into: they may share the payload
             x = msg.payload
             self.x_recv = self.x_pred = x
-            u = control.control_force(x, self.gain, self.net.world.control_params)
+            u = control.control_force(x, self.gain, self.net.world.control_params, self._limit)
             self.u_sent = u
             if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
                 self.x_ack, self.u_model = x, u
@@ -161,7 +175,7 @@ class AccessPoint:
             x = msg.payload
             self.x_recv = np.where(ok[:, None], x, self.x_recv)
             self.x_pred = np.where(ok[:, None], x, self.x_pred)
-            u = control.control_force(self.x_recv, self.gain, self.net.world.control_params)
+            u = control.control_force(self.x_recv, self.gain, self.net.world.control_params, self._limit)
             self.u_sent = np.where(ok, u, self.u_sent)
             if self.acks_on:  # the control about to go out: taken as delivered until its ACK is due
                 self.x_ack = np.where(ok[:, None], x, self.x_ack)
@@ -169,6 +183,18 @@ class AccessPoint:
             self.known |= ok
         self._valid = ok
         self._dl_lanes = msg.lanes if self.net.dl_from_ul_active else ok
+
+    def _on_silence(self, msg: Message | None) -> None:
+        """Event-triggered traffic: where the sensor was due and granted but sent nothing, its state is
+        within the trigger's threshold of the last sample the AP received: the predictions restart
+        from it (a lost UL is no silence: the AP saw the transmission fail)."""
+        sent = np.zeros(self.net.world.R, bool) if msg is None else msg.lanes
+        silent = self.net.world.due[:, self.n] & self.ctx.active & ~sent & self.known
+        if not silent.any():
+            return
+        self.x_pred = np.where(silent[:, None], self.x_recv, self.x_pred)
+        if self.acks_on and self.net.track_prediction:
+            self.x_ack = np.where(silent[:, None], self.x_recv, self.x_ack)
 
     def _send_downlink(self) -> None:
         lanes = self._dl_lanes
@@ -215,6 +241,16 @@ class Sensors:
         self._ack = np.zeros((R, N), bool)
         self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
+        cp = net.world.control_params
+        self.event = cp.trigger == "event"  # event-triggered traffic (docs/MODEL.md §6.2)
+        if self.event:
+            q = net.world.plants.q
+            self._q = np.asarray(cp.q_diag, float) if q is None else q  # (4,) or (R, N, 4)
+            self._threshold = cp.trigger_threshold
+            self.at_ap = np.zeros((R, N, 4))  # the last sample the AP acknowledged
+            self.ap_has = np.zeros((R, N), bool)
+            self._sent = np.zeros((R, N, 4))  # the sample of the last UL, and its lanes
+            self._in_flight = np.zeros((R, N), bool)
         # a protocol that decides on the device: one DeviceContext per sensor (docs/MODEL.md §7.10)
         self.devices = [DeviceContext(net, n) for n in range(N)] if net.protocol.device_decides else None
 
@@ -250,6 +286,8 @@ class Sensors:
             else:
                 self.pending[:] = False
             due = world.due  # (R, N)
+            if self.event:
+                due = self._trigger(due)
             if due.any():
                 reading = control.sensor_reading(net.x, world.noise_u)
                 np.copyto(self.buffer, reading, where=due[:, :, None])
@@ -257,6 +295,9 @@ class Sensors:
             lanes = self.pending & self._active  # (R, N)
             if self.devices is not None:
                 lanes = lanes & self._device_decisions()
+            if self.event:
+                np.copyto(self._sent, self.buffer, where=lanes[:, :, None])
+                self._in_flight = lanes
             send = np.flatnonzero(lanes.any(axis=0))
             if not len(send):
                 continue
@@ -273,6 +314,24 @@ class Sensors:
                 medium.transmit(msg)
             net.tx_frames += lanes
             net.subband_tx += medium.subbands.sum(axis=1)  # (R, L): the slot holds the UL data just sent
+
+    def _trigger(self, due: np.ndarray) -> np.ndarray:
+        """The event trigger: of the due samples (R, N), those to send. The GRANT's ACK tells the sensor
+        what the AP holds; a sample within the threshold of it (Q-weighted squared distance) is kept and
+        counted in ``trace.held``. Until the AP holds a sample, every due sample is sent."""
+        got = self._ack & self._in_flight
+        if got.any():
+            np.copyto(self.at_ap, self._sent, where=got[:, :, None])
+            self.ap_has |= got
+        self._in_flight = np.zeros_like(got)
+        if not due.any():
+            return due
+        net = self.net
+        d = control.sensor_reading(net.x, net.world.noise_u) - self.at_ap
+        far = (d * d * self._q).sum(axis=-1) > self._threshold
+        send = due & (far | ~self.ap_has)
+        net.trace.held += due & ~send
+        return send
 
     def _device_decisions(self) -> np.ndarray:
         """Each device's own UL decision of this frame (``Protocol.device_decide``, from the GRANT's
