@@ -8,8 +8,11 @@ fine shadowing grid adds the shadowing fields (R, n²) float64 on the n × n gri
 embedding (m × m, m ≈ 2 n). With E = R·N²·L·K link-block elements of one batch of R lanes, one
 worker's peak is
 
-    INTERPRETER + FIXED + E · (PER_ELEMENT + Σ_protocols PER_PROTOCOL[p]) + N²·L·K · SHARED
+    INTERPRETER + FIXED + E · (PER_ELEMENT + Σ_protocols p.memory_per_element) + N²·L·K · SHARED
                 + R · n² · 8 + m² · EMBEDDING
+
+where each protocol class declares its ``memory_per_element`` (``protocols.base.Protocol``: 0.5 B by
+default; SISA, SISA+PC and CGC 12, WMMSE 36).
 
 Calibration: peak RSS (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) of a subprocess running one
 12-frame batch (Rayleigh fading, the paper's L = K = 3), at N = 10…200, R = 4…64, with all eight
@@ -37,12 +40,18 @@ from netsim.errors import UserError
 INTERPRETER = 205 * 2**20  # bytes: Python with numpy, scipy, simpy, pydantic and the protocols imported
 FIXED = 20 * 2**20  # bytes per batch, independent of N and R
 PER_ELEMENT = 88  # bytes per link-block element of the world (gains, copies, fading state, temporaries)
-PER_PROTOCOL = {"sisa": 12, "sisa_pc": 12, "cgc": 12}  # bytes per element a protocol's network adds
-PER_PROTOCOL["wmmse"] = 36  # its 8 starts' gain copies (measured at N = 120, R = 16, L = K = 3: +36 B)
-PER_PROTOCOL_DEFAULT = 0.5
 SHARED = 137  # bytes per N²·L·K element, not per lane
 EMBEDDING = 48  # bytes per element of the m x m circulant embedding of the shadowing grid
 SPARSE_REFRESH = 8  # bytes per element a refresh of the sparse interference adds at its peak
+
+
+def per_protocol(name: str) -> float:
+    """Bytes per link-block element the network of protocol ``name`` adds: its class's
+    ``memory_per_element`` (the base class's for a name not registered)."""
+    from protocols import PROTOCOLS
+    from protocols.base import Protocol
+
+    return float((PROTOCOLS.get(name) if name in PROTOCOLS else Protocol).memory_per_element)
 
 
 @dataclass(frozen=True)
@@ -67,7 +76,7 @@ def batch_bytes(
     """Simulation arrays of one batch of ``lanes`` lanes, in bytes (without the interpreter);
     ``grid_points``: n of the n x n shadowing grid; ``sparse``: the sparse interference is on."""
     nn = n_subnets * n_subnets * n_subbands * blocks
-    per_element = PER_ELEMENT + sum(PER_PROTOCOL.get(p, PER_PROTOCOL_DEFAULT) for p in protocols)
+    per_element = PER_ELEMENT + sum(per_protocol(p) for p in protocols)
     per_element += SPARSE_REFRESH if sparse else 0
     m = 2 * max(grid_points - 1, 1)
     shadowing = lanes * grid_points * grid_points * 8 + m * m * EMBEDDING

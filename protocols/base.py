@@ -11,9 +11,15 @@ then ``after_ul(ctx)`` after the UL slot. A centralised protocol also provides `
 generator body of the parent-controller process. A protocol sees only its contexts, never the medium
 or the world (``netsim.engine.context``; arrays have the leading lane axis R):
 
+A protocol is built from a :class:`netsim.engine.context.Setting` (``Protocol(setting, lane_params)``;
+``Protocol(scenario)`` reduces the scenario to its setting at once): ``self.params`` is its own resolved
+section (the one place its parameters are read, also ``ctx.params``), ``self.setting`` the run's sizes
+(``N``, ``L``, ``K``, ``frames``), ``p_max_w``, ``noise_per_block_w`` and which transport carries each
+kind (``setting.deployed(kind, ...)``). It never holds the scenario.
+
 Both contexts: ``frame`` (int, from 0), ``frames`` (per episode), ``R``, ``N``, ``L``, ``K``,
-``p_max_w`` (W), ``params`` (the protocol's ``params`` dict), ``inbox`` (received messages),
-``take(kind) -> list[Message]`` (removes them), ``all_lanes`` ((R,) bool, read-only). A signalling message
+``p_max_w`` (W), ``noise_per_block_w`` (W), ``params`` (the protocol's own section), ``inbox`` (received
+messages), ``take(kind) -> list[Message]`` (removes them), ``all_lanes`` ((R,) bool, read-only). A signalling message
 arrives in some lanes only (its transport may lose it, or bring it in another frame in other lanes):
 read it only where :func:`received` (its ``delivered`` mask) is set.
 
@@ -35,10 +41,11 @@ parent over the backhaul; ``draws(key) -> array`` from :meth:`Protocol.setup`.
 from __future__ import annotations
 
 from collections.abc import Generator, Mapping
-from typing import TYPE_CHECKING, Any, ClassVar, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar, cast
 
 import numpy as np
 
+from netsim.engine.context import Setting
 from netsim.registry import Registry
 from netsim.schema import Section
 
@@ -68,7 +75,10 @@ class ProtocolParams(Section):
         return ()
 
 
-class Protocol:
+P = TypeVar("P", bound=ProtocolParams | None)
+
+
+class Protocol(Generic[P]):
     """Base class of every protocol. Class attributes (override them):
 
     name: the registry name ("cadic"). display_name: the paper's figure name ("CADIC (Proposed)").
@@ -102,14 +112,19 @@ class Protocol:
     stream_name: ClassVar[str | None] = None
     device_decides: ClassVar[bool] = False
     ul_extra_bytes: int = 0
+    memory_per_element: ClassVar[float] = 0.5
 
-    def __init__(self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None):
-        """``lane_params``: per-lane values of some of the protocol's parameters (names in the class's
-        ``lane_param_shapes``, each an array with the leading lane axis R of the run, e.g. k0 (R,),
-        thresholds (R, L-1)); they replace the scenario's values in ``self.params``. Shapes are
-        checked here, R against the run's lanes in :meth:`setup`."""
-        self.scenario = scenario
-        self.params: dict[str, Any] = {}
+    def __init__(self, setting: Setting | Scenario, lane_params: Mapping[str, Any] | None = None):
+        """``setting``: what the protocol knows of its run (a Scenario is reduced to
+        ``Setting.of(type(self), scenario)`` here and not kept). ``lane_params``: per-lane values of
+        some of the protocol's parameters (names in the class's ``lane_param_shapes``, each an array
+        with the leading lane axis R of the run, e.g. k0 (R,), thresholds (R, L-1)), kept in
+        ``self.lane_values``; they replace the section's values where the protocol reads them. Shapes
+        are checked here, R against the run's lanes in :meth:`setup`."""
+        if not isinstance(setting, Setting):
+            setting = Setting.of(type(self), setting)
+        self.setting = setting
+        self.params: P = cast(P, setting.params)
         self.lane_values = self._check_lane_params(lane_params or {})
 
     # ---- declared facts -----------------------------------------------------------------------
@@ -139,7 +154,7 @@ class Protocol:
         if unknown:
             known = ", ".join(self.lane_param_shapes) or "none"
             raise ValueError(f"{self.name}: no per-lane parameter {unknown[0]!r} (known: {known})")
-        L = self.scenario.radio.n_subbands
+        L = self.setting.L
         out: dict[str, np.ndarray] = {}
         lanes: int | None = None
         for key, value in given.items():

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from protocols.base import PROTOCOLS, Protocol, one_hot
 
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext
 
-class _AllBands(Protocol):
+
+class _AllBands(Protocol[None]):
     """All L sub-bands at P_max, every frame."""
 
     in_paper = True
 
     coordinates = False
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         if ctx.frame == 0:
             ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
 
@@ -41,7 +46,7 @@ class FixedPower(_AllBands):
 
 
 @PROTOCOLS.register("random")
-class RandomSubband(Protocol):
+class RandomSubband(Protocol[None]):
     """One uniformly random sub-band each frame, at P_max."""
 
     in_paper = True
@@ -52,9 +57,9 @@ class RandomSubband(Protocol):
     short_name = "Random"
     coordinates = False
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         return {"subband": np.stack([g.integers(0, L, size=(frames, N)) for g in rngs])}  # (R, T, N)
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         pick = ctx.draws("subband")[:, ctx.frame, ctx.n]
         ctx.allocate(np.full(ctx.R, ctx.p_max_w), one_hot(pick, ctx.L))

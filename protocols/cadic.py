@@ -33,7 +33,8 @@ so does not transmit in that frame.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Generator, Mapping
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -42,6 +43,9 @@ from netsim.engine.message import Kind
 from netsim.schema import field_error, increasing
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, received
 from protocols.space import cadic_dims
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, ParentContext, Setting
 
 
 class CadicParams(ProtocolParams):
@@ -151,17 +155,17 @@ def paper_defaults(L: int) -> dict:
     return {"k0": 0.49, "k1": 16.0, "thresholds": z}
 
 
-def deployed(scenario) -> bool:
+def deployed(setting: Setting) -> bool:
     """True where PARAMS or PARAMS_ACK travels on a transport other than ``ideal``."""
-    sig = scenario.signalling
-    return any(sig.transport_for(k.value) != "ideal" for k in (Kind.PARAMS, Kind.PARAMS_ACK))
+    return setting.deployed(Kind.PARAMS, Kind.PARAMS_ACK)
 
 
 # ---- the protocols ------------------------------------------------------------------------------
 @PROTOCOLS.register("cadic")
-class Cadic(Protocol):
+class Cadic(Protocol[CadicParams]):
     """CADIC. ``lane_params`` (optional): per-lane k0 (R,), k1 (R,) and thresholds (R, L-1), sent in
-    the PARAMS messages instead of the scenario's values (the tuner evaluates many trials as lanes)."""
+    the PARAMS messages instead of the scenario's values (the tuner evaluates many trials as lanes).
+    ``payload``: what the PARAMS messages carry (the section's k0, k1, thresholds, per lane where given)."""
 
     in_paper = True
 
@@ -178,24 +182,28 @@ class Cadic(Protocol):
         """L sensing operations per subnetwork per frame, no signalling."""
         return (L, 0)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = self.params
         self.chi_mode = cfg.chi
         self.needs_prediction = cfg.chi in ("predicted", "predicted_ack")
         self.needs_ack = cfg.chi == "predicted_ack"
-        self.params = {"k0": float(cfg.k0), "k1": float(cfg.k1), "thresholds": tuple(float(z) for z in cfg.thresholds)}
-        self.params.update(self.lane_values)
+        self.payload: dict[str, Any] = {
+            "k0": float(cfg.k0),
+            "k1": float(cfg.k1),
+            "thresholds": tuple(float(z) for z in cfg.thresholds),
+        }
+        self.payload.update(self.lane_values)
         self.min_power_w = 10 ** (cfg.min_power_dbm / 10) / 1000
-        dep = deployed(scenario)
+        dep = deployed(self.setting)
         self.acked = cfg.params_delivery == "acked" or (cfg.params_delivery == "auto" and dep)
         self.retry = cfg.params_retry_frames
         paper = cfg.without_params == "paper" or (cfg.without_params == "auto" and dep)
-        self.fallback = paper_defaults(scenario.radio.n_subbands) if paper else None  # None: P_max, all sub-bands
+        self.fallback = paper_defaults(self.setting.L) if paper else None  # None: P_max, all sub-bands
 
     # parent side: the tuning server signals the parameters (once, or until acknowledged)
-    def parent(self, pctx):
-        payload = dict(self.params)
+    def parent(self, pctx: ParentContext) -> Generator:
+        payload = dict(self.payload)
         for n in range(pctx.N):
             pctx.send(Kind.PARAMS, n, payload)
         if not self.acked:
@@ -207,27 +215,27 @@ class Cadic(Protocol):
             for msg in pctx.take(Kind.PARAMS_ACK):
                 acked[:, msg.subnet] |= received(msg)
             due = ~acked & (pctx.frame - sent >= self.retry)
-            for n in np.flatnonzero(due.any(axis=0)):
-                lanes = due[:, n].copy()
-                pctx.send(Kind.PARAMS, int(n), payload, lanes)
-                sent[lanes, n] = pctx.frame
+            for m in np.flatnonzero(due.any(axis=0)):
+                lanes = due[:, m].copy()
+                pctx.send(Kind.PARAMS, int(m), payload, lanes)
+                sent[lanes, m] = pctx.frame
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         self._check_lanes(R)
         return {"initial_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
     def _gate(self, power_w: np.ndarray) -> np.ndarray:
         return power_w
 
-    def _chi(self, ctx) -> np.ndarray:
+    def _chi(self, ctx: APContext) -> np.ndarray:
         """(R,) the χ̂ the AP's policy reads this frame (a variant may read another)."""
         return ctx.estimated_cost(self.chi_mode)
 
-    def _bands(self, ctx, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
+    def _bands(self, ctx: APContext, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
         """(R, L) bool the sub-bands taken from the rank ``positions`` (R, L) and counts ``n_bands`` (R,)."""
         return subband_policy(positions, n_bands)
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         st = ctx.state
         if ctx.inbox:
             for msg in ctx.take(Kind.PARAMS):
@@ -287,7 +295,7 @@ class Cadic(Protocol):
             merged[key] = np.where(got[:, None], v, cur) if cur.ndim == 2 else np.where(got, v, cur)
         st["params"], st["have"] = merged, have | got
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         ipn = ctx.sense_rssi()  # (R, L) W
         st = ctx.state
         s = st.get("ipn_sum")
@@ -295,7 +303,7 @@ class Cadic(Protocol):
         st["n_sensed"] = st.get("n_sensed", 0) + 1
 
     @staticmethod
-    def running_mean(ctx) -> np.ndarray | None:
+    def running_mean(ctx: APContext) -> np.ndarray | None:
         """(R, L) W the AP's running mean of the sensed interference plus noise (None before any)."""
         s = ctx.state.get("ipn_sum")
         return None if s is None else s / ctx.state["n_sensed"]

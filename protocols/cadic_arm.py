@@ -4,10 +4,15 @@ sets CADIC's L - 1 thresholds for another L needs nothing more for the arms."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, cast
+
 from pydantic import Field, field_validator
 
 from netsim.schema import increasing
 from protocols.cadic import Cadic, CadicParams
+
+if TYPE_CHECKING:
+    from netsim.config import Scenario
 
 
 class CadicArmParams(CadicParams):
@@ -24,16 +29,16 @@ class CadicArmParams(CadicParams):
     def _increasing(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:  # type: ignore[override]
         return None if v is None else increasing(v, "thresholds")
 
-    def check_scenario(self, scenario, where: str) -> None:
+    def check_scenario(self, scenario: Scenario, where: str) -> None:
         if self.thresholds is not None:
             super().check_scenario(scenario, where)
 
 
-def with_cadic_thresholds(cfg: CadicArmParams, scenario) -> CadicArmParams:
+def with_cadic_thresholds(cfg: CadicArmParams, scenario: Scenario) -> CadicArmParams:
     """``cfg`` with protocol.cadic's thresholds where it gives none."""
     if cfg.thresholds is not None:
         return cfg
-    thr = tuple(float(z) for z in scenario.protocol.cadic.thresholds)
+    thr = tuple(float(z) for z in scenario.protocol.cadic.thresholds)  # type: ignore[attr-defined]
     return cfg.model_copy(update={"thresholds": thr})
 
 
@@ -45,6 +50,7 @@ class CadicArm(Cadic):
     stream_name = "cadic"
 
     @classmethod
-    def resolved_params(cls, scenario):
-        """The section, with protocol.cadic's thresholds where it gives none."""
-        return with_cadic_thresholds(super().resolved_params(scenario), scenario)
+    def resolved_params(cls, scenario: Scenario) -> CadicArmParams:
+        """The section, with protocol.cadic's thresholds where it gives none (resolved once, when the
+        protocol's setting is made: the arm itself never reads another section)."""
+        return with_cadic_thresholds(cast(CadicArmParams, super().resolved_params(scenario)), scenario)

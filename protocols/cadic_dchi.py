@@ -29,7 +29,8 @@ GRANT bits (all counted by the trace); no other message.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from pydantic import Field
@@ -38,6 +39,9 @@ from netsim.engine.message import BITS, Kind
 from protocols.base import PROTOCOLS
 from protocols.cadic import n_subbands_policy, power_policy, subband_policy
 from protocols.cadic_arm import CadicArm, CadicArmParams
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, DeviceContext, Setting
 
 
 class CadicDchiParams(CadicArmParams):
@@ -71,25 +75,25 @@ class CadicDchi(CadicArm):
 
     device_decides = True
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = cast(CadicDchiParams, self.params)
         self.needs_prediction = self.needs_ack = False
         self.ul_extra_bytes = int(cfg.chi_bytes)
         self.chi_dtype = np.float16 if cfg.chi_bytes == 2 else np.float32
-        self.rank_bits = rank_bits(scenario.radio.n_subbands)
+        self.rank_bits = rank_bits(self.setting.L)
 
     # ---- the AP -------------------------------------------------------------------------------
-    def _chi(self, ctx) -> np.ndarray:
+    def _chi(self, ctx: APContext) -> np.ndarray:
         """The last χ received in a UL packet (+inf before the first)."""
         chi = ctx.state.get("chi_rx")
         return np.full(ctx.R, np.inf) if chi is None else chi
 
-    def _bands(self, ctx, positions, n_bands):
+    def _bands(self, ctx: APContext, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
         ctx.state["pos"] = positions  # the frame's ranking, told to the device and used for the DL
         return subband_policy(positions, n_bands)
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         st = ctx.state
         before = (st.get("params"), st.get("have"))
         st["pos"] = None
@@ -98,7 +102,7 @@ class CadicDchi(CadicArm):
         new = prm is not before[0] or have is not before[1]
         ctx.tell_device((st["pos"], prm, have), self.rank_bits + (BITS[Kind.PARAMS] if new else 0))
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         super().after_ul(ctx)  # CADIC's L RSSI sensing operations
         got, chi = ctx.uplink()
         st = ctx.state
@@ -113,7 +117,9 @@ class CadicDchi(CadicArm):
         ctx.allocate(power, bands)  # the DL's
 
     @staticmethod
-    def _policy(chi, prm, pos, have, p_max_w: float, L: int):
+    def _policy(
+        chi: np.ndarray, prm: Mapping[str, Any], pos: np.ndarray, have: np.ndarray | None, p_max_w: float, L: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(power (R,) W, sub-bands (R, L)) of CADIC's policy at χ (R,), the χ̂ = +inf default where
         ``have`` (R,) is False."""
         power = power_policy(chi, p_max_w, prm["k0"], prm["k1"])
@@ -124,7 +130,7 @@ class CadicDchi(CadicArm):
         return power, bands
 
     # ---- the sensor ---------------------------------------------------------------------------
-    def device_decide(self, dctx):
+    def device_decide(self, dctx: DeviceContext) -> None:
         chi = dctx.own_cost()
         with np.errstate(over="ignore"):
             dctx.put_in_packet(chi.astype(self.chi_dtype))

@@ -27,7 +27,8 @@ two subnetworks on one sub-band.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, Literal
 
 import networkx as nx
 import numpy as np
@@ -38,6 +39,9 @@ from protocols.base import PROTOCOLS
 from protocols.report_cycle import ReportParams
 from protocols.reports import ReportingProtocol
 from protocols.sisa import isr_weights
+
+if TYPE_CHECKING:
+    from netsim.engine.context import Setting
 
 STRATEGIES = {
     "largest_first": "largest_first",
@@ -136,7 +140,7 @@ def colour_subbands(G: np.ndarray, graph: str, isr_threshold_db: float, k: int, 
 
 
 @PROTOCOLS.register("cgc")
-class Cgc(ReportingProtocol):
+class Cgc(ReportingProtocol[CgcParams]):
     """CGC: every ``period_frames`` frames the parent colours the interference graph; P_max, one sub-band."""
 
     name = "cgc"
@@ -145,21 +149,14 @@ class Cgc(ReportingProtocol):
     colour = "tab:olive"
     section = "cgc"
     Params = CgcParams
+    memory_per_element = 12  # its gain copies (netsim.memory)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
-        self.period = cfg.period_frames
-        self.cfg = cfg
-        self.params = {
-            "graph": cfg.graph,
-            "isr_threshold_db": cfg.isr_threshold_db,
-            "k": cfg.k,
-            "strategy": cfg.strategy,
-        }
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        self.period = self.params.period_frames
 
-    def assign(self, G, lanes, k, p_max_w):
-        c = self.cfg
+    def assign(self, G: np.ndarray, lanes: np.ndarray, k: np.ndarray, p_max_w: float) -> tuple[np.ndarray, np.ndarray]:
+        c = self.params
         band = colour_subbands(G, c.graph, c.isr_threshold_db, c.k, c.strategy)
         L = G.shape[3]
         return band[:, :, None] == np.arange(L), np.full(band.shape, p_max_w)

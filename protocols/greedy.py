@@ -17,10 +17,17 @@ used by NNCA (``protocols.nnca``).
 
 from __future__ import annotations
 
+import typing
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, TypeVar, cast
+
 import numpy as np
 from pydantic import Field
 
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, Setting
 
 
 class GreedyParams(ProtocolParams):
@@ -38,18 +45,27 @@ class GreedyParams(ProtocolParams):
         return self.period_frames
 
 
-class Switching(Protocol):
+class _SwitchingFields(typing.Protocol):
+    """What :class:`Switching` reads of its section."""
+
+    period_frames: int
+    switch_probability: float
+
+
+S = TypeVar("S", bound=ProtocolParams)
+
+
+class Switching(Protocol[S]):
     """Decentralised one-sub-band protocol: senses in ``after_ul`` of frames kP (:meth:`sense`), and
     at frame kP + 1 moves to :meth:`choose`'s sub-band with probability ``switch_probability``."""
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = cast(_SwitchingFields, self.params)
         self.period = cfg.period_frames
         self.p_switch = cfg.switch_probability
-        self.params = {"period_frames": self.period, "switch_probability": self.p_switch}
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         self._check_lanes(R)
         periods = -(-frames // self.period)
         init = np.empty((R, N), np.intp)
@@ -59,15 +75,15 @@ class Switching(Protocol):
             u[r] = g.random((periods, N))
         return {"init_subband": init, "switch_u": u}
 
-    def sense(self, ctx) -> None:
+    def sense(self, ctx: APContext) -> None:
         """Sense (counted through the context) and keep what :meth:`choose` needs in ``ctx.state``."""
         raise NotImplementedError
 
-    def choose(self, ctx, band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def choose(self, ctx: APContext, band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(target sub-band (R,) int, want to move (R,) bool) from the sensing and the current ``band``."""
         raise NotImplementedError
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         st = ctx.state
         if ctx.frame == 0:
             st["band"] = ctx.draws("init_subband")[:, ctx.n].copy()
@@ -82,13 +98,13 @@ class Switching(Protocol):
             st["band"] = np.where(move, target, st["band"])
             ctx.allocate(np.full(ctx.R, ctx.p_max_w), one_hot(st["band"], ctx.L))
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         if ctx.frame % self.period == 0:
             self.sense(ctx)
 
 
 @PROTOCOLS.register("greedy")
-class Greedy(Switching):
+class Greedy(Switching[GreedyParams]):
     """Greedy: each AP moves to its least-interfered sub-band, after a random (geometric) delay."""
 
     name = "greedy"
@@ -103,14 +119,14 @@ class Greedy(Switching):
         """L sensing operations per subnetwork per period, no signalling."""
         return (L, 0)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        self.margin = 10 ** (-self.resolved_params(scenario).hysteresis_db / 10)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        self.margin = 10 ** (-self.params.hysteresis_db / 10)
 
-    def sense(self, ctx):
+    def sense(self, ctx: APContext) -> None:
         ctx.state["rssi"] = ctx.sense_rssi()  # (R, L) W
 
-    def choose(self, ctx, band):
+    def choose(self, ctx: APContext, band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rssi = ctx.state["rssi"]
         best = np.argmin(rssi, axis=1)  # first minimum: ties to the lowest index
         rows = np.arange(ctx.R)

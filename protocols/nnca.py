@@ -15,11 +15,17 @@ lowest index, and moves there with probability ``switch_probability`` (the rando
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 from pydantic import Field
 
 from protocols.base import PROTOCOLS, ProtocolParams
 from protocols.greedy import Switching
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, Setting
 
 
 class NncaParams(ProtocolParams):
@@ -51,7 +57,7 @@ def nnca_choice(rx: np.ndarray, band: np.ndarray, k: int) -> tuple[np.ndarray, n
 
 
 @PROTOCOLS.register("nnca")
-class Nnca(Switching):
+class Nnca(Switching[NncaParams]):
     """NNCA: each AP leaves a sub-band that one of its k nearest neighbours uses."""
 
     name = "nnca"
@@ -66,13 +72,12 @@ class Nnca(Switching):
         """L (N - 1) sensing operations per subnetwork per period, no signalling."""
         return (L * (n - 1), 0)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        self.k = self.resolved_params(scenario).k
-        self.params["k"] = self.k
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        self.k = self.params.k
 
-    def sense(self, ctx):
+    def sense(self, ctx: APContext) -> None:
         ctx.state["rx"] = ctx.sense_received()  # (R, N, L) W
 
-    def choose(self, ctx, band):
+    def choose(self, ctx: APContext, band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return nnca_choice(ctx.state["rx"], band, self.k)

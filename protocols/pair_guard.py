@@ -19,6 +19,9 @@ PARAMS with CADIC's. Costs: CADIC's (L RSSI_SENSE per AP per frame, one PARAMS p
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, cast
+
 import numpy as np
 from pydantic import Field
 
@@ -26,6 +29,9 @@ from protocols.base import PROTOCOLS
 from protocols.cadic import Cadic, subband_policy
 from protocols.cadic_arm import CadicArm, CadicArmParams
 from protocols.space import Dim, cadic_dims
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, Setting
 
 
 class PairGuardParams(CadicArmParams):
@@ -86,18 +92,18 @@ class PairGuard(CadicArm):
 
     lane_param_shapes = {**Cadic.lane_param_shapes, "guard_dbm": ("R",), "leave_probability": ("R",)}
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
-        self.params.update({"guard_dbm": float(cfg.guard_dbm), "leave_probability": float(cfg.leave_probability)})
-        self.params.update(self.lane_values)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = cast(PairGuardParams, self.params)
+        self.payload.update({"guard_dbm": float(cfg.guard_dbm), "leave_probability": float(cfg.leave_probability)})
+        self.payload.update(self.lane_values)
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         draws = super().setup(rngs, R, N, L, frames)  # CADIC's initial sub-bands first, from each lane's stream
         draws["leave_byte"] = np.stack([g.integers(0, 256, size=(N, frames), dtype=np.uint8) for g in rngs])
         return draws
 
-    def _bands(self, ctx, positions, n_bands):
+    def _bands(self, ctx: APContext, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
         st = ctx.state
         last = st.get("last_rssi")
         if last is None:  # frame 0: nothing sensed yet
@@ -108,7 +114,7 @@ class PairGuard(CadicArm):
         leave = byte < 256 * np.asarray(prm["leave_probability"], float)
         return guarded_bands(positions, n_bands, last, guard_w, ctx.subbands, leave)
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         ipn = ctx.sense_rssi()  # (R, L) W: CADIC's L sensing operations, kept for the guard
         st = ctx.state
         s = st.get("ipn_sum")

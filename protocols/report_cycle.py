@@ -22,7 +22,7 @@ means the deployed behaviour where CHANNEL_REPORT or ALLOCATION travels on a tra
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -30,6 +30,9 @@ from pydantic import Field, field_validator, model_validator
 from netsim.engine.message import Kind
 from netsim.schema import field_error
 from protocols.base import ProtocolParams, received
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, ParentContext, Setting
 
 
 class ReportParams(ProtocolParams):
@@ -66,10 +69,9 @@ class ReportParams(ProtocolParams):
         return self
 
 
-def deployed(scenario) -> bool:
+def deployed(setting: Setting) -> bool:
     """True where CHANNEL_REPORT or ALLOCATION travels on a transport other than ``ideal``."""
-    sig = scenario.signalling
-    return any(sig.transport_for(k.value) != "ideal" for k in (Kind.CHANNEL_REPORT, Kind.ALLOCATION))
+    return setting.deployed(Kind.CHANNEL_REPORT, Kind.ALLOCATION)
 
 
 def quantise_db(g: np.ndarray, bits: int, lo_db: float, hi_db: float) -> np.ndarray:
@@ -108,8 +110,9 @@ class ReportCycle:
     offset: int
 
     @classmethod
-    def of(cls, cfg: ReportParams, scenario, period: int) -> ReportCycle:
-        dep = deployed(scenario)
+    def of(cls, cfg: ReportParams, setting: Setting, period: int) -> ReportCycle:
+        """The cycle of section ``cfg`` with its ``auto`` keys resolved under ``setting``."""
+        dep = deployed(setting)
         packed = cfg.reports == "packed" or (cfg.reports == "auto" and dep)
         bits: int | None
         if cfg.gain_bits == "auto":
@@ -128,7 +131,7 @@ class ReportCycle:
         return 32 if self.gain_bits is None else self.gain_bits
 
     # ---- AP side ------------------------------------------------------------------------------
-    def send(self, ctx, k: int, g: np.ndarray) -> None:
+    def send(self, ctx: APContext, k: int, g: np.ndarray) -> None:
         """AP ``ctx.n`` reports the gains g (R, N_tx, L) of period k (quantised as configured)."""
         if self.gain_bits is not None:
             g = quantise_db(g, self.gain_bits, *self.gain_range_db)
@@ -157,7 +160,7 @@ class ReportCycle:
         store.allocated = np.where(run, store.newest, store.allocated)
         return run, k
 
-    def record_age(self, pctx, store: ReportStore, run: np.ndarray) -> None:
+    def record_age(self, pctx: ParentContext, store: ReportStore, run: np.ndarray) -> None:
         """Tell the trace the age (frames since sensed) of the gains the parent allocates from."""
         R = len(run)
         held = store.period.reshape(R, -1)

@@ -18,7 +18,8 @@ allocation it uses a random sub-band (drawn in :meth:`setup`) at P_max.
 
 from __future__ import annotations
 
-from typing import cast
+from collections.abc import Generator
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -26,10 +27,15 @@ from netsim.engine.message import Kind
 from protocols.base import Protocol, one_hot, received
 from protocols.report_cycle import ReportCycle, ReportParams, ReportStore
 
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, ParentContext
 
-class ReportingProtocol(Protocol):
-    """Base of a centralised protocol on SISA's report cycle; subclasses set ``period`` in
-    ``__init__`` and implement :meth:`assign`."""
+R_ = TypeVar("R_", bound=ReportParams)
+
+
+class ReportingProtocol(Protocol[R_]):
+    """Base of a centralised protocol on SISA's report cycle, its section a :class:`ReportParams`;
+    subclasses set ``period`` in ``__init__`` and implement :meth:`assign`."""
 
     centralised = True
     period: int = 10
@@ -40,24 +46,26 @@ class ReportingProtocol(Protocol):
         """L (N - 1) sensing operations per subnetwork, L N^2 reports plus N allocations per period."""
         return (L * (n - 1), L * n * n + n)
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         self._check_lanes(R)
         # the resolved report-cycle keys of the protocol's section (protocols.report_cycle)
-        self.cycle = ReportCycle.of(cast(ReportParams, self.resolved_params(self.scenario)), self.scenario, self.period)
+        self.cycle = ReportCycle.of(self.params, self.setting, self.period)
         self._draws = self.parent_draws(rngs, R, N, L, frames)
         return {"init_subband": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N)
 
-    def parent_draws(self, rngs, R, N, L, frames) -> dict[str, np.ndarray]:
+    def parent_draws(
+        self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int
+    ) -> dict[str, np.ndarray]:
         """Randomness the parent's :meth:`assign` reads (drawn before the APs' initial sub-bands)."""
         return {}
 
-    def assign(self, G: np.ndarray, lanes: np.ndarray, k: np.ndarray, p_max_w: float):
+    def assign(self, G: np.ndarray, lanes: np.ndarray, k: np.ndarray, p_max_w: float) -> tuple[np.ndarray, np.ndarray]:
         """The allocation of the lanes ``lanes`` (R',) int answering periods ``k`` (R',) int from
         their held gains G (R', N_rx, N_tx, L) linear: (sub-bands (R', N, L) bool, powers (R', N) W)."""
         raise NotImplementedError
 
     # ---- AP side ------------------------------------------------------------------------------
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         st = ctx.state
         R = ctx.R
         if ctx.frame == 0:
@@ -77,7 +85,7 @@ class ReportingProtocol(Protocol):
         if applied:
             ctx.allocate(power, bands)
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         if ctx.frame % self.period:
             return
         k = ctx.frame // self.period
@@ -85,7 +93,7 @@ class ReportingProtocol(Protocol):
         self.cycle.send(ctx, k, g)
 
     # ---- parent side --------------------------------------------------------------------------
-    def parent(self, pctx):
+    def parent(self, pctx: ParentContext) -> Generator:
         R, N, L = pctx.R, pctx.N, pctx.L
         periods = -(-pctx.frames // self.period)
         store = ReportStore(R, N, L)

@@ -24,13 +24,17 @@ total sensing (and the decision latency) grows linearly with N.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Generator, Mapping
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
 
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
 from protocols.space import period_dim
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, Setting
 
 
 class SeqGreedyParams(ProtocolParams):
@@ -51,7 +55,7 @@ class SeqGreedyParams(ProtocolParams):
 
 
 @PROTOCOLS.register("seq_greedy")
-class SeqGreedy(Protocol):
+class SeqGreedy(Protocol[SeqGreedyParams]):
     in_paper = True
     name = "seq_greedy"
     display_name = "Seq Greedy"
@@ -65,14 +69,12 @@ class SeqGreedy(Protocol):
         """L sensing operations per subnetwork, N reference signals per period."""
         return (L, n)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
-        self.period = int(cfg.period_frames)
-        self.wideband = cfg.interference == "wideband"
-        self.params = {"period_frames": self.period, "interference": cfg.interference}
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        self.period = int(self.params.period_frames)
+        self.wideband = self.params.interference == "wideband"
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> Generator | None:
         if ctx.frame % self.period:
             return None  # keep the allocation between periods
         if ctx.n == 0:
@@ -80,11 +82,11 @@ class SeqGreedy(Protocol):
             return None
         return self._after_predecessor(ctx)
 
-    def _after_predecessor(self, ctx):
+    def _after_predecessor(self, ctx: APContext) -> Generator:
         yield ctx.reference_heard(ctx.n - 1)
         self._choose(ctx)
 
-    def _choose(self, ctx) -> None:
+    def _choose(self, ctx: APContext) -> None:
         heard = ctx.sense_references(wideband=self.wideband)  # (R, L) W
         pick = np.argmin(heard, axis=1)  # first minimum: ties to the lowest index
         bands = one_hot(pick, ctx.L)

@@ -45,7 +45,8 @@ an allocation is applied, P_max in the other frames of the period.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Generator, Mapping
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -55,6 +56,9 @@ from protocols.base import PROTOCOLS, Protocol, one_hot, received
 from protocols.power_control import subband_powers
 from protocols.report_cycle import ReportCycle, ReportParams, ReportStore
 from protocols.space import Dim, period_dim
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, ParentContext, Setting
 
 __all__ = ["ReportStore", "Sisa", "SisaPC", "SisaParams", "isr_weights", "sisa", "total_isr"]
 
@@ -135,7 +139,7 @@ def sisa(G: np.ndarray, start: np.ndarray, sweeps: int, ratio: str) -> np.ndarra
 
 
 @PROTOCOLS.register("sisa")
-class Sisa(Protocol):
+class Sisa(Protocol[SisaParams]):
     """SISA: centralised sub-band allocation every ``period_frames`` frames, P_max, one sub-band."""
 
     in_paper = True
@@ -148,15 +152,16 @@ class Sisa(Protocol):
     Params = SisaParams
     centralised = True
     power_control = False
+    memory_per_element = 12  # the power-control work arrays (netsim.memory)
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
         """L (N - 1) sensing operations per subnetwork, L N^2 reports plus N allocations per period."""
         return (L * (n - 1), L * n * n + n)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = self.params
         self.period = cfg.period_frames
         self.sweeps = cfg.sweeps
         self.ratio = cfg.ratio
@@ -164,12 +169,12 @@ class Sisa(Protocol):
         self.pc_first_only = cfg.power_control_frames == "first"
         self.pc_solver = cfg.pc_solver
         # noise seen by the total powers: K sigma^2 (power split over K blocks), or the authors' sigma^2
-        self.pc_noise_blocks = scenario.radio.blocks_per_subband if cfg.pc_noise == "split" else 1
-        self.noise_block_w = scenario.radio.noise_per_block_w
-        self.cycle = ReportCycle.of(cfg, scenario, self.period)
+        self.pc_noise_blocks = self.setting.K if cfg.pc_noise == "split" else 1
+        self.noise_block_w = self.setting.noise_per_block_w
+        self.cycle = ReportCycle.of(cfg, self.setting, self.period)
         self._draws: dict = {}
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         periods = -(-frames // self.period)
         init = np.empty((R, N), np.intp)
         start = np.empty((R, periods, N), np.intp)
@@ -181,7 +186,7 @@ class Sisa(Protocol):
         return {"init_subband": init}
 
     # ---- AP side ------------------------------------------------------------------------------
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         st = ctx.state
         R = ctx.R
         if ctx.frame == 0:
@@ -212,7 +217,7 @@ class Sisa(Protocol):
         if applied.any() or revert.any():
             ctx.allocate(power, bands)
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         if ctx.frame % self.period:
             return
         k = ctx.frame // self.period  # the period these gains belong to
@@ -220,7 +225,7 @@ class Sisa(Protocol):
         self.cycle.send(ctx, k, g)
 
     # ---- parent side --------------------------------------------------------------------------
-    def allocate(self, G: np.ndarray, start: np.ndarray, p_max_w: float, K: int):
+    def allocate(self, G: np.ndarray, start: np.ndarray, p_max_w: float, K: int) -> tuple[np.ndarray, np.ndarray]:
         """Sub-bands (R, N) and powers (R, N) W from the reported gains G (R, N_rx, N_tx, L)."""
         subband = sisa(G, start, self.sweeps, self.ratio)
         if self.power_control:
@@ -229,7 +234,7 @@ class Sisa(Protocol):
             power = np.full(subband.shape, p_max_w)
         return subband, power
 
-    def parent(self, pctx):
+    def parent(self, pctx: ParentContext) -> Generator:
         R, N, L = pctx.R, pctx.N, pctx.L
         starts = self._draws["sisa_start"]  # (R, periods, N)
         gain = ReportStore(R, N, L)

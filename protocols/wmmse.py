@@ -38,7 +38,8 @@ with probability 1/2 each; drawn in ``setup`` per lane and period). Powers p_n =
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -47,6 +48,9 @@ from protocols.base import PROTOCOLS
 from protocols.report_cycle import ReportParams
 from protocols.reports import ReportingProtocol
 from protocols.sisa import sisa
+
+if TYPE_CHECKING:
+    from netsim.engine.context import Setting
 
 DIM = 1e-3  # an AP "off" in a random start: this fraction of its power bound (0 would be a fixed point)
 
@@ -129,7 +133,7 @@ def wmmse_multistart(G, A, x_max, noise, starts, iterations: int, tolerance: flo
 
 
 @PROTOCOLS.register("wmmse")
-class Wmmse(ReportingProtocol):
+class Wmmse(ReportingProtocol[WmmseParams]):
     """WMMSE power control on SISA's sub-bands or all of them, every ``period_frames`` frames."""
 
     name = "wmmse"
@@ -138,16 +142,17 @@ class Wmmse(ReportingProtocol):
     colour = "tab:pink"
     section = "wmmse"
     Params = WmmseParams
+    memory_per_element = 36  # its 8 starts' gain copies (measured at N = 120, R = 16, L = K = 3: +36 B)
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
-        self.period = cfg.period_frames
-        self.cfg = cfg
-        self.noise_w = scenario.radio.blocks_per_subband * scenario.radio.noise_per_block_w  # K sigma^2
-        self.params = {"subbands": cfg.subbands, "iterations": cfg.iterations}
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        self.period = self.params.period_frames
+        self.cfg = self.params
+        self.noise_w = self.setting.K * self.setting.noise_per_block_w  # K sigma^2
 
-    def parent_draws(self, rngs, R, N, L, frames):
+    def parent_draws(
+        self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int
+    ) -> dict[str, np.ndarray]:
         periods, S = -(-frames // self.period), self.cfg.starts - 1
         sisa_start = np.empty((R, periods, N), np.intp)
         start = np.empty((R, periods, S, N))
@@ -156,7 +161,7 @@ class Wmmse(ReportingProtocol):
             start[r] = np.where(g.random((periods, S, N)) < 0.5, DIM, 1.0)
         return {"sisa_start": sisa_start, "start": start}  # (R, periods, N) int, (R, periods, S, N) fractions
 
-    def assign(self, G, lanes, k, p_max_w):
+    def assign(self, G: np.ndarray, lanes: np.ndarray, k: np.ndarray, p_max_w: float) -> tuple[np.ndarray, np.ndarray]:
         R, N, _, L = G.shape
         if self.cfg.subbands == "sisa":
             band = sisa(G, self._draws["sisa_start"][lanes, k], self.cfg.sweeps, "victim")

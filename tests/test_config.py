@@ -330,12 +330,12 @@ def test_cadic_lane_params_replace_the_scenarios():
     sc = build({})
     k0, k1, thr = np.linspace(0.1, 0.4, 4), np.full(4, 12.0), np.tile([50.0, 90.0], (4, 1))
     p = Cadic(sc, lane_params={"k0": k0, "k1": k1, "thresholds": thr})
-    np.testing.assert_array_equal(p.params["k0"], k0)
-    np.testing.assert_array_equal(p.params["thresholds"], thr)
+    np.testing.assert_array_equal(p.payload["k0"], k0)
+    np.testing.assert_array_equal(p.payload["thresholds"], thr)
     assert p.setup([np.random.default_rng(r) for r in range(4)], 4, 3, 3, 5)["initial_subband"].shape == (4, 3)
     partial = Cadic(sc, lane_params={"k0": k0})  # the others stay the scenario's scalars
-    assert partial.params["k1"] == 16.0 and partial.params["thresholds"] == (100.0, 186.0)
-    assert Cadic(sc).params == {"k0": 0.49, "k1": 16.0, "thresholds": (100.0, 186.0)}
+    assert partial.payload["k1"] == 16.0 and partial.payload["thresholds"] == (100.0, 186.0)
+    assert Cadic(sc).payload == {"k0": 0.49, "k1": 16.0, "thresholds": (100.0, 186.0)}
 
 
 @pytest.mark.parametrize(
@@ -388,7 +388,7 @@ def test_cadic_lane_params_reach_the_aps_through_params():
     sim = Simulation(sc, [0, 1], protocols=[], variants=[("cadic", proto, sc)])
     sim.run()
     ctx = sim.networks[0].aps[0].ctx
-    assert ctx.state["params"]["k0"] is proto.params["k0"]  # the PARAMS payload carries the arrays
+    assert ctx.state["params"]["k0"] is proto.payload["k0"]  # the PARAMS payload carries the arrays
     assert ctx.power_w[0] == pytest.approx(0.5e-3)  # k0 = 0: P_max / 2
     assert ctx.power_w[1] != pytest.approx(0.5e-3)
     assert ctx.subbands[0].sum() == 1  # thresholds above any cost: one sub-band
@@ -404,8 +404,8 @@ def test_sections_lists_every_section_with_its_model():
 
 
 def test_lane_params_run_as_the_tuners_overwritten_params():
-    """``lane_params`` gives the same run as building CADIC and overwriting ``protocol.params`` with
-    (R,) arrays, the way netsim/tune.py did before the constructor argument existed."""
+    """``lane_params`` gives the same run as building CADIC and overwriting ``protocol.payload`` (what
+    PARAMS carries) with (R,) arrays, the way netsim/tune.py did before the constructor argument existed."""
     from netsim.engine.simulation import Simulation
 
     sc = build({"episodes": 3, "frames": 12, "deployment": {"n_subnets": 4}, "protocols": ["cadic_m"]})
@@ -413,7 +413,7 @@ def test_lane_params_run_as_the_tuners_overwritten_params():
     thr = np.array([[10.0, 20.0], [100.0, 186.0], [1.0, 500.0]])
     by_arg = info("cadic_m")(sc, lane_params={"k0": k0, "k1": k1, "thresholds": thr})
     overwritten = info("cadic_m")(sc)
-    overwritten.params = {"k0": k0, "k1": k1, "thresholds": thr}
+    overwritten.payload = {"k0": k0, "k1": k1, "thresholds": thr}
     scalar = info("cadic_m")(sc)
     runs = [
         Simulation(sc, [0, 1, 2], protocols=[], variants=[("cadic_m", p, sc)]).run()[0]

@@ -140,9 +140,9 @@ def test_the_arms_take_cadics_thresholds_unless_given():
     from protocols import PROTOCOLS
 
     for name in ("cadic_dchi", "pair_guard"):
-        assert PROTOCOLS.get(name)(sc).params["thresholds"] == (1.0, 2.0, 3.0)
+        assert PROTOCOLS.get(name)(sc).payload["thresholds"] == (1.0, 2.0, 3.0)
     sc = config.build({"protocol": {"pair_guard": {"thresholds": [5, 6]}}})
-    assert PROTOCOLS.get("pair_guard")(sc).params["thresholds"] == (5.0, 6.0)
-    assert PROTOCOLS.get("cadic_dchi")(sc).params["thresholds"] == (100.0, 186.0)
+    assert PROTOCOLS.get("pair_guard")(sc).payload["thresholds"] == (5.0, 6.0)
+    assert PROTOCOLS.get("cadic_dchi")(sc).payload["thresholds"] == (100.0, 186.0)
     with pytest.raises(Exception, match="protocol.cadic_dchi.thresholds"):
         config.build({"protocols": ["cadic_dchi"], "protocol": {"cadic_dchi": {"thresholds": [5]}}})

@@ -294,7 +294,7 @@ def test_cadic_params_merged_per_lane():
         "thresholds": np.arange(6.0).reshape(3, 2),
     }
     proto = Cadic(sc, lane_params=lane_params)
-    payload = dict(proto.params)
+    payload = dict(proto.payload)
     st: dict = {}
     msg = Message(Kind.PARAMS, "parent", "ap0", 0, np.ones(R, bool), payload, 128, delivered=lanes(0, 2))
     proto._receive_params(st, msg, R)

@@ -33,6 +33,30 @@ def test_check_refuses_unless_forced():
     assert memory.check(small, workers=1, available=2**34).bytes < 2**34
 
 
+def test_each_protocol_declares_what_its_network_adds():
+    """memory_per_element on the class (no table in netsim.memory): the calibrated values, and a
+    plugin's declaration moves the estimate by exactly its bytes per element."""
+    from protocols import PROTOCOLS
+    from protocols.base import Protocol
+
+    assert {p: memory.per_protocol(p) for p in ("sisa", "sisa_pc", "cgc", "wmmse", "cadic", "fp")} == {
+        "sisa": 12.0, "sisa_pc": 12.0, "cgc": 12.0, "wmmse": 36.0, "cadic": 0.5, "fp": 0.5,
+    }  # fmt: skip
+    assert memory.per_protocol("not_registered") == Protocol.memory_per_element
+
+    class Hungry(PROTOCOLS.get("fp")):  # type: ignore[misc, valid-type]
+        name = "memory_hungry"
+        memory_per_element = 100.5
+
+    PROTOCOLS.register("memory_hungry")(Hungry)
+    try:
+        args = (10, 3, 3, 4)  # N, L, K, lanes
+        grown = memory.batch_bytes(*args, ["memory_hungry"]) - memory.batch_bytes(*args, ["fp"])
+        assert grown == 4 * 10 * 10 * 3 * 3 * 100  # R N^2 L K elements x (100.5 - 0.5) B
+    finally:
+        PROTOCOLS.unregister("memory_hungry")
+
+
 def test_available_memory_is_known_here():
     avail = memory.available_bytes()
     assert avail is None or avail > 0

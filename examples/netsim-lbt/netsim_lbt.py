@@ -9,10 +9,16 @@ the last frame of each period, so L sensing operations per AP per period and no 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 from pydantic import Field
 
 from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, Setting
 
 
 class LbtParams(ProtocolParams):
@@ -30,29 +36,27 @@ class LbtParams(ProtocolParams):
 
 
 @PROTOCOLS.register("lbt")
-class Lbt(Protocol):
+class Lbt(Protocol[LbtParams]):
     """Listen before talk: leave a sub-band louder than a threshold for the quietest one."""
 
     name, display_name, short_name = "lbt", "LBT (example)", "LBT"
     section, Params, colour, in_paper = "lbt", LbtParams, "tab:olive", False
 
-    def __init__(self, scenario, lane_params=None):
-        super().__init__(scenario, lane_params)
-        cfg = self.resolved_params(scenario)
-        self.period = cfg.period()
-        self.threshold_w = 10 ** (cfg.threshold_dbm / 10) / 1000
-        self.params = {"period_frames": self.period, "threshold_dbm": cfg.threshold_dbm}
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)  # self.params: the section protocol.lbt
+        self.period = self.params.period()
+        self.threshold_w = 10 ** (self.params.threshold_dbm / 10) / 1000
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
         """L sensing operations per subnetwork per period, no signalling."""
         return (L, 0)
 
-    def setup(self, rngs, R, N, L, frames):
+    def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         self._check_lanes(R)
         return {"first": np.stack([g.integers(0, L, size=N) for g in rngs])}  # (R, N) initial sub-band
 
-    def decide(self, ctx):
+    def decide(self, ctx: APContext) -> None:
         if ctx.frame == 0:
             ctx.state["band"] = ctx.draws("first")[:, ctx.n]
         elif ctx.frame % self.period == 0:
@@ -64,6 +68,6 @@ class Lbt(Protocol):
             return  # keep the allocation within a period
         ctx.allocate(np.full(ctx.R, ctx.p_max_w), one_hot(ctx.state["band"], ctx.L))
 
-    def after_ul(self, ctx):
+    def after_ul(self, ctx: APContext) -> None:
         if (ctx.frame + 1) % self.period == 0:
             ctx.state["ipn"] = ctx.sense_rssi()  # L sensing operations

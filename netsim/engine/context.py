@@ -1,32 +1,77 @@
 """The protocol contexts: the only way a protocol reaches the radio, the backhaul and its plant.
 
-An :class:`APContext` acts for AP n in every lane; a :class:`ParentContext` for the parent-network
-controller. Arrays have the leading lane axis R.
+A :class:`Setting` is what a protocol is built from (its own section and the run's sizes, never the
+scenario); an :class:`APContext` acts for AP n in every lane; a :class:`ParentContext` for the
+parent-network controller; a :class:`DeviceContext` for sensor n. Arrays have the leading lane axis R.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import simpy
 
 from netsim.engine.message import BITS, Kind, Message
+from netsim.schema import Section
 
 if TYPE_CHECKING:
     from netsim.engine.network import Network
 
 
+@dataclass(frozen=True)
+class Setting:
+    """What a protocol knows of its run when it is built: ``params`` its own resolved section (None
+    without one), ``N`` subnetworks, ``L`` sub-bands, ``K`` blocks per sub-band, ``frames`` per
+    episode, ``p_max_w`` (W) and ``p_max_dbm`` (dBm), ``noise_per_block_w`` (W, sigma^2 of one block)
+    and ``transports`` (kind value -> the signalling transport that would carry it)."""
+
+    params: Section | None
+    N: int
+    L: int
+    K: int
+    frames: int
+    p_max_w: float
+    p_max_dbm: float
+    noise_per_block_w: float
+    transports: Mapping[str, str]
+
+    @classmethod
+    def of(cls, protocol: Any, scenario: Any) -> Setting:
+        """The setting of protocol class ``protocol`` under ``scenario`` (its section resolved by
+        ``protocol.resolved_params(scenario)``): the one place a protocol's view of a scenario is made."""
+        radio, sig = scenario.radio, scenario.signalling
+        return cls(
+            params=protocol.resolved_params(scenario),
+            N=int(scenario.deployment.n_subnets),
+            L=int(radio.n_subbands),
+            K=int(radio.blocks_per_subband),
+            frames=int(scenario.frames),
+            p_max_w=10 ** (radio.p_max_dbm / 10) / 1000,
+            p_max_dbm=float(radio.p_max_dbm),
+            noise_per_block_w=float(radio.noise_per_block_w),
+            transports={k.value: sig.transport_for(k.value) for k in Kind},
+        )
+
+    def deployed(self, *kinds: Kind) -> bool:
+        """True where a message of one of ``kinds`` travels on a transport other than ``ideal``."""
+        return any(self.transports[k.value] != "ideal" for k in kinds)
+
+
 class _Base:
     """What every context has: sizes ``R`` lanes, ``N`` subnetworks, ``L`` sub-bands, ``K`` blocks per
-    sub-band; ``p_max_w`` (W); ``params`` (the protocol's resolved parameters, as sent in PARAMS);
-    ``inbox`` (messages delivered to this node and not yet taken); ``all_lanes`` ((R,) bool, read-only)."""
+    sub-band; ``p_max_w`` (W); ``noise_per_block_w`` (W); ``params`` (the protocol's own resolved
+    section, ``Protocol.params``; None without one); ``inbox`` (messages delivered to this node and not
+    yet taken); ``all_lanes`` ((R,) bool, read-only)."""
 
     def __init__(self, net: Network):
         self.net = net
         self.R, self.N, self.L, self.K = net.world.R, net.world.N, net.world.L, net.world.K
         self.p_max_w = net.p_max_w
-        self.params = net.protocol_params
+        self.noise_per_block_w = float(net.radio_params.noise_per_block_w)
+        self.params = net.protocol.params
         self.inbox: list[Message] = []
         self.all_lanes = net.all_lanes  # read-only
 

@@ -34,7 +34,6 @@ class Network:
         self.env, self.clock, self.world, self.scenario = env, clock, world, scenario
         self.label = label or protocol.name
         self.protocol = protocol
-        self.protocol_params = protocol.params
         extra = int(getattr(protocol, "ul_extra_bytes", 0))  # what a device-side protocol adds to the UL packet
         if extra:
             radio_params = radio_params.model_copy(update={"ul_bytes": radio_params.ul_bytes + extra})

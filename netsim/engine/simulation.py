@@ -10,6 +10,7 @@ import numpy as np
 import simpy
 
 from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US, Clock
+from netsim.engine.context import Setting
 from netsim.engine.network import Network
 from netsim.engine.trace import plant_table
 from netsim.world.world import World
@@ -73,7 +74,8 @@ class Simulation:
         self.networks = []
         for label, protocol, sc in specs:
             if isinstance(protocol, str):
-                protocol = PROTOCOLS.get(protocol)(sc)
+                cls = PROTOCOLS.get(protocol)
+                protocol = cls(Setting.of(cls, sc))
             self.networks.append(
                 Network(self.env, self.clock, self.world, sc, protocol, rp, lanes, scenario.trace.kinds, label=label)
             )

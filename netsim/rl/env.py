@@ -66,8 +66,13 @@ class EnvProtocol(AgentProtocol):
     display_name = "RL env"
     short_name = "RL"
 
-    def __init__(self, scenario, space: EnvParams, bridge: _Bridge):
-        super().__init__(scenario, space=space)
+    @classmethod
+    def resolved_params(cls, scenario: config.Scenario) -> None:
+        """None: the env's settings come resolved with the bridge (``SpaceParams.resolved``)."""
+        return None
+
+    def __init__(self, setting: Any, space: EnvParams, bridge: _Bridge):
+        super().__init__(setting, space=space)
         self.bridge = bridge
 
     def decide(self, ctx):
@@ -127,7 +132,7 @@ class NetsimParallelEnv(ParallelEnv):
         sc = self._episode_scenario()
         self.sim, self._result = None, None
         self._bridge = _Bridge(len(self.possible_agents))
-        protocol = EnvProtocol(sc, self.params, self._bridge)
+        protocol = EnvProtocol(sc, self.params.resolved(sc), self._bridge)
         sim = Simulation(sc, [self.episode], protocols=[], trace=self.params.trace, variants=[("rl_env", protocol, sc)])
         self.sim, self.net, self.protocol = sim, sim.networks[0], protocol
         self._bridge.arm(sim.env)

@@ -22,7 +22,7 @@ from protocols.base import Protocol, ProtocolParams
 
 if TYPE_CHECKING:
     from netsim.config import Scenario
-    from netsim.engine.context import APContext
+    from netsim.engine.context import APContext, Setting
 
 
 class PolicyParams(SpaceParams, ProtocolParams):
@@ -35,10 +35,10 @@ class PolicyParams(SpaceParams, ProtocolParams):
             raise field_error(f"{where}.power_levels_dbm", msg)
 
 
-class AgentProtocol(Protocol):
+class AgentProtocol(Protocol[Any]):
     """Base of the env's protocol and of policy protocols. ``space``: the spaces' settings (a
     subclass may override it, or declare ``section`` and ``Params = PolicyParams`` to read them from
-    ``protocol.<section>`` of the scenario)."""
+    ``protocol.<section>`` of the scenario); ``self.params`` holds them resolved (:meth:`resolved_params`)."""
 
     space: ClassVar[SpaceParams] = SpaceParams()
     needs_ack = True  # the observation holds the last ACK: the actuators send them
@@ -48,17 +48,25 @@ class AgentProtocol(Protocol):
         """L sensing operations per subnetwork per frame, no signalling."""
         return (L, 0)
 
+    @classmethod
+    def resolved_params(cls, scenario: Scenario) -> Any:
+        """The spaces' settings, ``protocol.<section>`` or the class's ``space``, resolved under
+        ``scenario`` (``SpaceParams.resolved``: the levels checked, ``chi`` filled in)."""
+        section = super().resolved_params(scenario)
+        space = section if isinstance(section, SpaceParams) else cls.space
+        where = f"protocol.{cls.section}" if cls.section else cls.name or "rl"
+        return space.resolved(scenario, where)
+
     def __init__(
-        self, scenario: Scenario, lane_params: Mapping[str, Any] | None = None, space: SpaceParams | None = None
+        self, setting: Setting, lane_params: Mapping[str, Any] | None = None, space: SpaceParams | None = None
     ):
-        super().__init__(scenario, lane_params)
-        if space is None:
-            section = self.resolved_params(scenario)
-            space = section if isinstance(section, SpaceParams) else self.space
-        where = f"protocol.{self.section}" if self.section else self.name or "rl"
-        space.check_levels(scenario, where)
+        """``space``: settings resolved by ``SpaceParams.resolved`` in place of ``self.params``."""
+        super().__init__(setting, lane_params)
+        space = self.params if space is None else space
+        if space.chi is None:
+            raise ValueError(f"{self.name}: its space settings are not resolved (SpaceParams.resolved)")
         self.space_params = space
-        self.chi_mode = space.chi_mode(scenario)
+        self.chi_mode = space.chi
         self.needs_prediction = self.chi_mode in ("predicted", "predicted_ack")
         self.levels_w = space.levels_w()
 

@@ -22,7 +22,7 @@ Batched (lanes R, a policy protocol): observations ``interference_dbm`` (R, L) f
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, Self, get_args
 
 import numpy as np
 from pydantic import Field, ValidationError, field_validator
@@ -78,6 +78,12 @@ class SpaceParams(Section):
     def chi_mode(self, scenario: Scenario) -> str:
         """The estimator in force: ``chi``, or the scenario's ``protocol.cadic.chi``."""
         return self.chi if self.chi is not None else str(scenario.protocol.section("cadic").chi)  # type: ignore[attr-defined]
+
+    def resolved(self, scenario: Scenario, where: str = "rl") -> Self:
+        """These settings with ``chi`` resolved under ``scenario`` (:meth:`chi_mode`) and the levels
+        checked against it (:meth:`check_levels`): what an agent protocol is built with."""
+        self.check_levels(scenario, where)
+        return self.model_copy(update={"chi": self.chi_mode(scenario)})
 
     def levels_w(self) -> np.ndarray:
         """(len(levels),) W: the power levels."""
