@@ -15,6 +15,7 @@ from netsim import config
 from netsim.engine.message import SENSING, SIGNALLING, Kind
 from netsim.engine.simulation import Simulation
 from netsim.errors import UserError
+from netsim.testing import CHECKS, contract_scenario
 from protocols import PROTOCOLS
 
 HERE = str(Path(__file__).parents[1])
@@ -97,3 +98,10 @@ def test_its_section_is_validated(lbt):
     with pytest.raises(UserError, match="protocol.lbt.period_frames"):
         _scenario(**{"protocol.lbt.period_frames": 0})
     assert _scenario().protocol.section("lbt").threshold_dbm == -85.0
+
+
+@pytest.mark.parametrize("check", list(CHECKS))
+def test_it_keeps_the_protocol_contract(lbt, check):
+    """netsim.testing's contract: registration, section defaults, shapes over lanes, counted messages,
+    determinism, declared memory."""
+    CHECKS[check](lbt.Lbt, contract_scenario(lbt.Lbt))
