@@ -171,9 +171,10 @@ def contrast_rows(plan: Mapping, loaded: Mapping[str, Mapping[str, np.ndarray]],
         base = loaded[base_id]
         for name, arm in plan["arms"].items():
             proto = arm["protocol"]
-            mats = [_episode_matrix(t, proto) for t in (plants, base)]
-            if mats[0] is None or mats[1] is None:
+            ma, mb = (_episode_matrix(t, proto) for t in (plants, base))
+            if ma is None or mb is None:
                 continue
+            mats = (ma, mb)
             common = np.intersect1d(mats[0][0], mats[1][0])
             if common.size == 0:
                 continue
@@ -198,7 +199,7 @@ def _episode_matrix(plants: Mapping[str, np.ndarray], protocol: str) -> tuple[np
 
 def finished_points(plan: Mapping, runs: Path) -> dict[str, Mapping[str, np.ndarray]]:
     """The plants tables of the points whose run has finished (its plants table exists)."""
-    loaded = {}
+    loaded: dict[str, Mapping[str, np.ndarray]] = {}
     for point in points(plan):
         path = Path(runs) / point.id / results.PLANTS
         if path.is_file():
