@@ -52,8 +52,13 @@ class EnvProtocol(AgentProtocol):
     display_name = "RL env"
     short_name = "RL"
 
-    def __init__(self, scenario, space: EnvParams, bridge: _Bridge):
-        super().__init__(scenario, space=space)
+    @classmethod
+    def resolved_params(cls, scenario: config.Scenario) -> None:
+        """None: the env's settings come resolved with the bridge (``SpaceParams.resolved``)."""
+        return None
+
+    def __init__(self, setting: Any, space: EnvParams, bridge: _Bridge):
+        super().__init__(setting, space=space)
         self.bridge = bridge
 
     def decide(self, ctx):
@@ -93,7 +98,7 @@ class Lanes:
         self.noise_subband_dbm = rp.noise_per_block_dbm + 10 * np.log10(rp.blocks_per_subband)
         sc = episode_scenario(scenario, seed, self.episodes, params.trace)
         self.bridge = _Bridge(N)
-        self.protocol = EnvProtocol(sc, params, self.bridge)
+        self.protocol = EnvProtocol(sc, params.resolved(sc), self.bridge)
         variants = [("rl_env", self.protocol, sc)]
         self.sim = Simulation(sc, self.episodes, protocols=[], trace=params.trace, variants=variants)
         self.net = self.sim.networks[0]
