@@ -274,21 +274,30 @@ class Scenario(Section):
     """A whole scenario: run settings, then the sections (every field has its default, so ``{}`` is
     the paper's N = 15 scenario). Validation checks every name against its registry."""
 
-    name: str = Field("scenario", description="name of the scenario (used in outputs)")
-    seed: int = Field(1, ge=0, description="master seed of every random stream")
-    episodes: int = Field(64, gt=0, description="number of episodes (lanes) of the run")
+    # the run settings: what each is to a study (its "study" role: netsim/studies/identity.py)
+    name: str = Field(
+        "scenario", description="name of the scenario (used in outputs)", json_schema_extra={"study": "label"}
+    )
+    seed: int = Field(1, ge=0, description="master seed of every random stream", json_schema_extra={"study": "sample"})
+    episodes: int = Field(
+        64, gt=0, description="number of episodes (lanes) of the run", json_schema_extra={"study": "size"}
+    )
     frames: int = Field(1000, gt=0, description="frames per episode", json_schema_extra={"unit": "frames"})
     protocols: tuple[str, ...] = Field(
-        default_factory=registered_protocols, description="protocols to run (default: the paper's eight)"
+        default_factory=registered_protocols,
+        description="protocols to run (default: the paper's eight)",
+        json_schema_extra={"study": "selection"},
     )
-    batch: int = Field(64, gt=0, description="episodes simulated at once (lanes per batch)")
+    batch: int = Field(
+        64, gt=0, description="episodes simulated at once (lanes per batch)", json_schema_extra={"study": "split"}
+    )
     deployment: DeploymentParams = DeploymentParams()
     channel: ChannelParams = ChannelParams()
     radio: RadioParams = RadioParams()
     control: ControlParams = ControlParams()
     protocol: ProtocolsConfig = Field(default_factory=ProtocolsConfig)
     signalling: SignallingConfig = Field(default_factory=SignallingConfig)
-    trace: TraceConfig = TraceConfig()
+    trace: TraceConfig = Field(TraceConfig(), json_schema_extra={"study": "record"})
 
     @model_validator(mode="before")
     @classmethod

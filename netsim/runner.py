@@ -24,6 +24,7 @@ import pyarrow.parquet as pq
 from netsim import config, files, plugins, results
 from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
+from netsim.studies.identity import identity
 
 # the run directory's files and schemas are defined in netsim/results.py (named here for the tests' use)
 PLANTS_SCHEMA, COSTS_SCHEMA, USAGE_SCHEMA = results.PLANTS_SCHEMA, results.COSTS_SCHEMA, results.USAGE_SCHEMA
@@ -231,13 +232,6 @@ def _drop_damaged(out: Path, say: Callable[[str], object]) -> None:
             shutil.rmtree(part)
 
 
-def _identity(sc) -> dict:
-    """What makes two runs the same run: everything but how the work is split."""
-    data = sc.model_dump(mode="json")
-    data.pop("batch", None)
-    return data
-
-
 def _prepare_dir(out: Path, sc) -> None:
     """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
     scenario; remove the parts and tables a killed process left half-written (under temporary names)."""
@@ -247,7 +241,7 @@ def _prepare_dir(out: Path, sc) -> None:
     existing = out / results.SCENARIO_YAML
     if existing.exists():
         old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
-        if _identity(old) != _identity(sc):
+        if identity(old) != identity(sc):  # the same run however the work is split
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
     files.atomic_write(existing, sc.to_yaml())
     for stale in [*(out / PARTS).glob(f"*{files.TMP_MARK}*"), *out.glob(f"*{files.TMP_MARK}*")]:

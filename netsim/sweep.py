@@ -29,14 +29,17 @@ from typing import Any
 
 import yaml
 
-from netsim import config, files, results
+from netsim import config, results, studies
 from netsim.errors import UserError
+from netsim.studies.identity import identity
+from netsim.studies.manifest import Refusal
 
 __all__ = ["RESERVED", "Point", "SweepResult", "parse_grid", "points", "label", "run"]
 
-# Top-level keys a grid may not sweep: the sweep sets them itself (name, episodes via --episodes,
-# protocols via --protocols), or sweeping them would break the pairing of episodes (seed).
-RESERVED = ("name", "seed", "episodes", "protocols")
+# Keys a grid may not sweep (by their study role, netsim/studies/identity.py): the sweep sets them itself
+# (name, episodes via --episodes, protocols via --protocols), or sweeping them would break the pairing of
+# episodes (seed).
+RESERVED = studies.keys(("label", "sample", "size", "selection"))
 MANIFEST = "sweep.yaml"
 MAX_LABEL = 120  # longer point labels are cut and made unique by a hash of the whole label
 _UNSAFE = re.compile(r"[^A-Za-z0-9._=+,-]")
@@ -191,13 +194,6 @@ class SweepResult:
     rows: list[dict]
 
 
-def _identity(sc) -> dict:
-    """What makes two runs of a point the same run (as the runner: everything but the batch size)."""
-    data = sc.model_dump(mode="json")
-    data.pop("batch", None)
-    return data
-
-
 def _manifest(name: str, grid: dict[str, list[Any]], base, pts: Sequence[Point]) -> dict:
     return {
         "scenario": name,
@@ -206,32 +202,16 @@ def _manifest(name: str, grid: dict[str, list[Any]], base, pts: Sequence[Point])
         "protocols": list(base.protocols),
         "grid": {k: list(v) for k, v in grid.items()},
         "points": [{"index": p.index, "values": dict(p.values), "dir": p.label} for p in pts],
-        "base": _identity(base),
+        "base": identity(base),
     }
 
 
-def _check_existing(out: Path, doc: dict, pts: Sequence[Point]) -> None:
-    """Refuse an ``out`` holding another sweep, or a point directory holding another run."""
-    path = out / MANIFEST
-    if path.exists():
-        try:
-            old = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-        except (OSError, yaml.YAMLError):
-            raise UserError(f"--out {out}: {MANIFEST} is unreadable; choose another --out") from None
-        if old.get("scenario") != doc["scenario"] or old.get("base") != doc["base"]:
-            raise UserError(
-                f"--out {out}: holds a sweep of another scenario (its {MANIFEST} differs); choose another --out"
-            )
-        if old.get("grid") != doc["grid"]:
-            raise UserError(
-                f"--out {out}: holds a sweep over another grid (its {MANIFEST} differs); choose another --out"
-            )
-    for p in pts:
-        existing = out / p.label / results.SCENARIO_YAML
-        if existing.exists():
-            old_sc = config.build(yaml.safe_load(existing.read_text(encoding="utf-8")) or {}, str(existing))
-            if _identity(old_sc) != _identity(p.scenario):
-                raise UserError(f"--out {out}: {p.label} holds a different run (its scenario.yaml differs)")
+def _refusal(out: Path) -> Refusal:
+    def refusal(old: dict, key: str) -> str:
+        what = "over another grid" if key == "grid" else "of another scenario"
+        return f"--out {out}: holds a sweep {what} (its {MANIFEST} differs); choose another --out"
+
+    return refusal
 
 
 def run(
@@ -254,7 +234,7 @@ def run(
     keys are set in it, so a point is validated as if the file said so. ``log``: where the per-point
     lines go (default stderr; nothing when ``progress`` is False)."""
     from analysis import sweep as tables
-    from netsim import memory, runner
+    from netsim import memory
 
     data = base.model_dump(mode="json") if base_data is None else base_data
     pts = points(data, grid, base.name)
@@ -266,9 +246,11 @@ def run(
     out = Path(out)
     doc = _manifest(base.name, grid, base, pts)
     say = (log or sys.stderr).write if progress else (lambda s: None)
-    with files.output_dir(out, verb="sweep") as made:  # stopped before a point ran: nothing made here is left
-        _check_existing(out, doc, pts)
-        files.atomic_write(out / MANIFEST, yaml.safe_dump(doc, sort_keys=False))
+    manifest = studies.Manifest(out / MANIFEST)
+    # stopped before a point ran: nothing made here is left
+    with studies.open_study(out, "sweep", manifest, doc, _refusal(out), ("scenario", "base", "grid")) as made:
+        for p in pts:
+            studies.check_point(out, p.label, p.scenario)
         for p in pts:
             head = f"point {p.index}/{len(pts)} {p.description}"
             if results.is_finished(out / p.label, p.scenario.episodes):
@@ -276,8 +258,8 @@ def run(
                 made.keep()
                 continue
             say(f"{head}: running\n")
-            info = runner.run(
-                p.scenario, out / p.label, workers=workers, executor=executor, trace=False, progress=progress
+            info = studies.run_point(
+                out, p.label, p.scenario, reuse=False, workers=workers, executor=executor, progress=progress
             )
             made.keep()
             say(f"{head}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s\n")
