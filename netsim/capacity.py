@@ -31,10 +31,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from netsim import config, files, results
+from netsim import config, results, studies
 from netsim.errors import UserError
+from netsim.studies.identity import identity
+from netsim.studies.manifest import Refusal
 
 __all__ = ["parse_range", "parse_ratio", "ProtocolSearch", "CapacityResult", "search", "PointRunner", "run"]
 
@@ -207,12 +208,6 @@ def search(
 # ---------------------------------------------------------------------------------------------
 
 
-def _identity(sc) -> dict:
-    data = sc.model_dump(mode="json")
-    data.pop("batch", None)
-    return data
-
-
 class PointRunner:
     """The :data:`Evaluate` of a real search: each call runs (or reuses, or resumes) ``OUT/n=N/`` with
     the given protocols and returns its plants. ``points``: (N, label, protocols) of every call."""
@@ -230,24 +225,20 @@ class PointRunner:
         return config.build(data, f"N={n}")
 
     def __call__(self, n: int, protocols: Sequence[str]) -> tuple[str, Mapping[str, np.ndarray]]:
-        from netsim import runner
-
         k = 1 + sum(1 for m, _, _ in self.points if m == n)
         label = f"n={n}" if k == 1 else f"n={n}-{k}"
         self.points.append((n, label, list(protocols)))
         sc = self.scenario(n, protocols, label)
         d = self.out / label
         head = f"N={n} ({label}: {','.join(protocols)})"
-        existing = d / results.SCENARIO_YAML
-        if existing.exists():
-            old = config.build(yaml.safe_load(existing.read_text(encoding="utf-8")) or {}, str(existing))
-            if _identity(old) != _identity(sc):
-                raise UserError(f"--out {self.out}: {label} holds a different run (its scenario.yaml differs)")
+        studies.check_point(self.out, label, sc)
         if results.is_finished(d, sc.episodes):
             self.say(f"{head}: finished, reused\n")
         else:
             self.say(f"{head}: running {sc.episodes} episodes\n")
-            info = runner.run(sc, d, workers=self.workers, executor=self.executor, trace=False, progress=self.progress)
+            info = studies.run_point(
+                self.out, label, sc, reuse=False, workers=self.workers, executor=self.executor, progress=self.progress
+            )
             self.say(
                 f"{head}: {info.episodes_run} episodes run, {info.episodes_resumed} resumed, {info.seconds:.1f} s\n"
             )
@@ -267,24 +258,16 @@ def _manifest(
         "seed": base.seed,
         "confidence": confidence,
         "resamples": n_resamples,
-        "base": _identity(base),
+        "base": identity(base),
     }
 
 
-def _check_manifest(out: Path, doc: dict) -> None:
-    path = out / MANIFEST
-    if not path.exists():
-        return
-    try:
-        old = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("search", {})
-    except (OSError, yaml.YAMLError, AttributeError):
-        raise UserError(f"--out {out}: {MANIFEST} is unreadable; choose another --out") from None
-    for key, value in doc.items():
-        if old.get(key) != value:
-            what = "the scenario's settings" if key == "base" else key
-            raise UserError(
-                f"--out {out}: holds another capacity search (its {MANIFEST} differs in {what}); choose another --out"
-            )
+def _refusal(out: Path) -> Refusal:
+    def refusal(old: dict, key: str) -> str:
+        what = "the scenario's settings" if key == "base" else key
+        return f"--out {out}: holds another capacity search (its {MANIFEST} differs in {what}); choose another --out"
+
+    return refusal
 
 
 def run(
@@ -336,12 +319,12 @@ def run(
                 "lower it\n"
             )
     doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)
-    with files.output_dir(out, verb="capacity"):  # kept from the first committed batch of a point on
-        _check_manifest(out, doc)
-        files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc}, sort_keys=False))
+    manifest = studies.Manifest(out / MANIFEST, key="search")
+    # kept from the first committed batch of a point on
+    with studies.open_study(out, "capacity", manifest, doc, _refusal(out), record=lambda old: {"search": doc}):
         res = search(grid, protocols, targets, runner_, confidence, n_resamples, say, stop_at_failure)
         res.name, res.episodes, res.seed, res.out = base.name, base.episodes, base.seed, out
         points = [{"n": n, "dir": label, "protocols": ps} for n, label, ps in runner_.points]
-        files.atomic_write(out / MANIFEST, yaml.safe_dump({"search": doc, "points": points}, sort_keys=False))
+        manifest.write({"search": doc, "points": points})
         cap.write(res, ratios)
     return res
