@@ -2,13 +2,16 @@
 
 The two scenarios (typically ``paper-n15.yaml`` and ``authors-n15.yaml``) are compared leaf by leaf on
 their resolved settings (``Scenario.model_dump``), ignoring what only says how or how much to run
-(``name, seed, episodes, batch, trace, protocols``). The differing keys are grouped into named model
-components (:data:`COMPONENTS`: ``los``, ``shadowing``, ``fading``, ...; any other differing key is a
-component of its own). Starting from A, each component is switched to B's values on its own, then all
+(``name, seed, episodes, protocols, batch, trace``: the fields with a study role,
+netsim/studies/identity.py). The differing keys are grouped into named model components
+(:data:`COMPONENTS`: ``los``, ``shadowing``, ``fading``, ...; any other differing key is a component
+of its own). Starting from A, each component is switched to B's values on its own, then all
 of them at once (which is B's model), and A itself is the baseline. Every variant runs the same
 protocols on the same episodes (A's seed, episode indices 0..E-1: common random numbers wherever the
 variant leaves the world unchanged) with :func:`netsim.runner.run` into ``OUT/<variant>/``, so an
-interrupted ablation resumes where it stopped.
+interrupted ablation resumes where it stopped. ``OUT/ablation.yaml`` records the plan (A, B, the seed,
+the components, the variants); an OUT holding another ablation, or a variant directory holding another
+run, is refused in one line (netsim/studies/).
 
 Two tables come out (built by :mod:`analysis.ablation`; printed, and written to ``OUT/ablation.csv``,
 ``OUT/ablation_ranking.csv`` and ``OUT/ablation.md``):
@@ -31,8 +34,10 @@ from typing import Any
 
 import yaml
 
-from netsim import files
+from netsim import studies
 from netsim.errors import UserError
+from netsim.studies.identity import identity
+from netsim.studies.manifest import Refusal
 
 __all__ = [
     "IGNORED",
@@ -48,8 +53,10 @@ __all__ = [
 ]
 
 DEFAULT_EPISODES = 200
-# Top-level keys that say how (or how much) to run, not what is modelled.
-IGNORED = ("name", "seed", "episodes", "batch", "trace", "protocols")
+MANIFEST = "ablation.yaml"
+# The keys that say how (or how much) to run, not what is modelled: every key with a study role
+# (netsim/studies/identity.py).
+IGNORED = studies.keys(studies.MODEL)
 
 # Named model components: a differing key belongs to the first component listing it.
 COMPONENTS: dict[str, tuple[str, ...]] = {
@@ -96,17 +103,14 @@ def flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
 
 
 def _resolved(sc) -> dict[str, Any]:
-    return flatten(sc.model_dump(mode="json"))
-
-
-def _ignored(key: str) -> bool:
-    return key.split(".", 1)[0] in IGNORED
+    """The modelled leaves of ``sc`` (its :data:`~netsim.studies.MODEL` identity), flattened."""
+    return flatten(identity(sc, studies.MODEL))
 
 
 def diff(a, b) -> dict[str, tuple[Any, Any]]:
     """``{dotted key: (value in A, value in B)}`` for every modelled leaf where the scenarios differ."""
     fa, fb = _resolved(a), _resolved(b)
-    keys = [k for k in fa if not _ignored(k)] + [k for k in fb if k not in fa and not _ignored(k)]
+    keys = [*fa, *(k for k in fb if k not in fa)]
     return {k: (fa.get(k), fb.get(k)) for k in keys if fa.get(k) != fb.get(k)}
 
 
@@ -248,7 +252,6 @@ def run(
     ``a``, ``b``: validated scenarios. ``log``: where the per-variant progress lines go (default
     stderr; None output when ``progress`` is False)."""
     from analysis.ablation import cost_rows, ranking_rows, write_tables
-    from netsim import runner
 
     comps = components(a, b)
     if not comps:
@@ -257,13 +260,17 @@ def run(
         )
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)
-    with files.output_dir(out, verb="ablate") as made:  # stopped before a variant ran: nothing made here is left
-        _write_manifest(out, a, b, comps, vs)
+    manifest = studies.Manifest(out / MANIFEST)
+    doc = _manifest(a, b, comps, vs)
+    # stopped before a variant ran: nothing made here is left
+    with studies.open_study(out, "ablate", manifest, doc, _refusal(out)) as made:
+        for v in vs:
+            studies.check_point(out, v.name, v.scenario)
         say = (log or sys.stderr).write if progress else (lambda s: None)
         for i, v in enumerate(vs, 1):
             say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
-            info = runner.run(
-                v.scenario, out / v.name, workers=workers, executor=executor, trace=False, progress=progress
+            info = studies.run_point(
+                out, v.name, v.scenario, reuse=False, workers=workers, executor=executor, progress=progress
             )
             say(
                 f"[{i}/{len(vs)}] {v.name}: {info.episodes_run} episodes run, {info.episodes_resumed} "
@@ -278,15 +285,23 @@ def run(
     return result
 
 
-def _write_manifest(out: Path, a, b, comps: Sequence[Component], vs: Sequence[Variant]) -> None:
-    doc = {
+def _manifest(a, b, comps: Sequence[Component], vs: Sequence[Variant]) -> dict:
+    """ablation.yaml: the ablation's plan (what two invocations must share to continue one ablation;
+    the variants' episodes and protocols are checked on their run directories)."""
+    return {
         "a": a.name,
         "b": b.name,
         "seed": a.seed,
         "components": {c.name: {k: {"a": va, "b": vb} for k, (va, vb) in c.changes.items()} for c in comps},
         "variants": [v.name for v in vs],
     }
-    files.atomic_write(out / "ablation.yaml", yaml.safe_dump(doc, sort_keys=False))
+
+
+def _refusal(out: Path) -> Refusal:
+    def refusal(old: dict, key: str) -> str:
+        return f"--out {out}: holds another ablation (its {MANIFEST} differs in {key}); choose another --out"
+
+    return refusal
 
 
 def print_tables(result: AblationResult, fmt: str, confidence: float = 0.95) -> None:

@@ -6,6 +6,7 @@ import csv
 from pathlib import Path
 
 import pytest
+import yaml
 
 from analysis import ablation
 from netsim import ablate, config
@@ -203,3 +204,18 @@ def test_values_and_orders_as_the_tables_show_them():
     assert ablation._order("cadic", "sisa", 2.0) == "sisa < cadic"
     assert ablation._order("cadic", "sisa", 0.0) == "cadic = sisa"
     assert ablation._order("cadic", "sisa", float("nan")) == "n/a"
+
+
+def test_a_directory_holding_another_ablation_is_refused_in_one_line(pair, tmp_path, capsys):
+    """ablation.yaml is not overwritten by another ablation: refused before anything runs."""
+    a, b = pair
+    out = tmp_path / "abl"
+    out.mkdir()
+    (out / ".netsim-verb").write_text("ablate\n")
+    other = {"a": "small-a", "b": "small-b", "seed": 5, "components": {"fading": {}}, "variants": ["baseline"]}
+    (out / "ablation.yaml").write_text(yaml.safe_dump(other))
+    assert main(["ablate", str(a), str(b), "--episodes", "2", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds another ablation (its ablation.yaml differs in components)" in err[0]
+    assert yaml.safe_load((out / "ablation.yaml").read_text()) == other
+    assert sorted(p.name for p in out.iterdir()) == [".netsim-lock", ".netsim-verb", "ablation.yaml"]
