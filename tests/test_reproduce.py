@@ -420,7 +420,7 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
     """The --full steps' netsim commands (recorded, not run) parse and carry the paper's sizes."""
     from netsim.cli import build_parser
 
-    repro = reproduce.Reproduction(tmp_path / "full", reproduce.FULL, scenarios=reproduce._default_scenarios())
+    repro = reproduce.Reproduction(tmp_path / "full", reproduce.FULL, scenarios=reproduce.default_scenarios())
     tuned = {}  # the tunings' best.yaml, which the N = 15 runs' overlays read
     for i, key in enumerate(["tune/authors-n15", *reproduce.PAPER_TUNINGS]):
         tuned[key] = {"k0": 0.1 + i, "k1": 20.0 + i, "thresholds": [150.0 + i, 190.0 + i]}

@@ -87,12 +87,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim.reproduce.plan import Reproduction, _default_scenarios
+    from netsim.reproduce.plan import Reproduction, default_scenarios
     from netsim.reproduce.report import write_report
 
     sizes = SIZES[args.sizes or "quick"]
     out = Path(args.out or f"runs/reproduce-{sizes.name}")
-    scenarios = Path(args.scenarios) if args.scenarios else _default_scenarios()
+    scenarios = Path(args.scenarios) if args.scenarios else default_scenarios()
     argv = ["reproduce", f"--{sizes.name}" if sizes.name != "tiny" else "--sizes=tiny", "--out", str(out)]
     if args.workers:
         argv += ["--workers", str(args.workers)]

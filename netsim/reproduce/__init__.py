@@ -59,7 +59,7 @@ from netsim.reproduce.plan import (
     VARIANTS,
     Reproduction,
     Sizes,
-    _default_scenarios,
+    default_scenarios,
     paper_protocols,
     variants_file,
 )
@@ -67,7 +67,7 @@ from netsim.reproduce.report import ITEM_DIRS, write_report
 from netsim.reproduce.steps import CMD_FILE, LOG_FILE, PARTIAL_FILE, STATE_FILE, STEP_FILE, Step, StepRunner, now
 
 __all__ = [
-    "_default_scenarios",
+    "default_scenarios",
     "DENSITIES",
     "FULL",
     "MAX_BATCH",

@@ -55,7 +55,7 @@ def variants_file() -> Path:
     return Path(analysis.__file__).resolve().parent / "cadic_variants.py"
 
 
-def _default_scenarios() -> Path:
+def default_scenarios() -> Path:
     """The repository's scenarios/ (or ./scenarios outside a checkout)."""
     here = Path(__file__).resolve().parents[2] / "scenarios"
     return here if here.is_dir() else Path("scenarios")

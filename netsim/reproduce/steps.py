@@ -2,8 +2,8 @@
 and, once finished, a marker (``STEP_FILE``) there, so running the plan again skips the finished
 steps and runs the others (an interrupted one resumes: the netsim commands it runs resume on the
 same ``--out``). A step may run ``netsim`` commands in this process (:meth:`StepRunner.netsim`),
-each skipped once it has succeeded. ``STATE_FILE`` records the plan's identity; another plan in the
-same directory is refused.
+each skipped once it has succeeded. ``STATE_FILE`` is the plan's manifest (netsim/studies/): it
+records the plan's identity, and another plan in the same directory is refused in one line.
 
 Progress: a line when each step starts and when it ends (its wall time), a line when each command
 starts and ends (its wall time), and between them the command's own progress bars and lines on
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from netsim import files
+from netsim import files, studies
 from netsim.errors import UserError
 
 STEP_FILE = "reproduce-step.json"
@@ -113,27 +113,24 @@ class StepRunner:
         out_dir.mkdir(parents=True, exist_ok=True)
         files.atomic_write(marker, json.dumps({"argv": argv, "finished": now()}, indent=2))
 
-    def check_dir(self) -> None:
-        """Create ``out``, or check that it holds this plan; count the invocation in STATE_FILE."""
-        files.prepare_dir(self.out)
-        state = self.out / STATE_FILE
-        mine = self.identity()
-        if state.exists():
-            old = json.loads(state.read_text())
-            if old.get(self.IDENTITY_KEY) != mine:
-                raise UserError(self.refusal(old.get(self.IDENTITY_KEY) or {}))
-            old["invocations"] = old.get("invocations", 0) + 1
-            files.atomic_write(state, json.dumps(old, indent=2))
-        else:
-            files.atomic_write(
-                state, json.dumps({self.IDENTITY_KEY: mine, "started": now(), "invocations": 1}, indent=2)
-            )
+    def manifest(self) -> studies.Manifest:
+        """STATE_FILE: the plan's identity under :attr:`IDENTITY_KEY`, when it started, how often it ran."""
+        return studies.Manifest(self.out / STATE_FILE, key=self.IDENTITY_KEY)
+
+    def _record(self, old: dict | None) -> dict:
+        """STATE_FILE's new record: this invocation counted."""
+        if old is None:
+            return {self.IDENTITY_KEY: self.identity(), "started": now(), "invocations": 1}
+        return dict(old, invocations=old.get("invocations", 0) + 1)
 
     def execute(self) -> list[dict]:
         """Run every step not finished before; returns one status dict per step. ``out`` is owned
-        (locked) throughout; a reproduction stopped before any result was kept leaves nothing it made."""
-        with files.output_dir(self.out, verb="reproduce") as made:
-            self.check_dir()
+        (locked) throughout and refused if it holds another plan (netsim/studies/); a reproduction
+        stopped before any result was kept leaves nothing it made."""
+        refusal = lambda old, key: self.refusal(old)  # noqa: E731 - the plan's line, whatever differs
+        with studies.open_study(
+            self.out, "reproduce", self.manifest(), self.identity(), refusal, record=self._record, exact=True
+        ) as made:
             self.check_inputs()
             return self._steps(made)
 

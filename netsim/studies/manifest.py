@@ -34,10 +34,14 @@ class Store(Protocol):
     def write(self, record: Mapping[str, Any]) -> None: ...
 
 
-def first_difference(old: Mapping, mine: Mapping, compare: Sequence[str] | None = None) -> str | None:
-    """The first key of ``compare`` (default: every key of ``mine``, in order) whose value in ``old``
-    differs from ``mine``'s; None when the plans agree."""
-    return next((k for k in (compare or list(mine)) if old.get(k) != mine.get(k)), None)
+def first_difference(
+    old: Mapping, mine: Mapping, compare: Sequence[str] | None = None, exact: bool = False
+) -> str | None:
+    """The first key of ``compare`` (default: every key of ``mine``, in order, and with ``exact`` then
+    the keys only ``old`` has) whose value in ``old`` differs from ``mine``'s; None when the plans agree."""
+    if compare is None:
+        compare = [*mine, *(k for k in old if k not in mine and exact)]
+    return next((k for k in compare if old.get(k) != mine.get(k)), None)
 
 
 class Manifest:
@@ -76,11 +80,14 @@ class Manifest:
         text = json.dumps(record, indent=2) if self.json else yaml.safe_dump(dict(record), sort_keys=False)
         files.atomic_write(self.path, text)
 
-    def settle(self, mine: Mapping, refusal: Refusal, compare: Sequence[str] | None = None) -> dict | None:
+    def settle(
+        self, mine: Mapping, refusal: Refusal, compare: Sequence[str] | None = None, exact: bool = False
+    ) -> dict | None:
         """Refuse (UserError ``refusal(old plan, key)``) a directory whose manifest records another plan
-        than ``mine`` (compared on ``compare``, default every key of ``mine``); the old record when the
-        plans agree, None when there is none (a new study: the caller writes it)."""
-        return settle(self, mine, refusal, compare, self.plan)
+        than ``mine`` (compared on ``compare``, default every key of ``mine``, with ``exact`` every key
+        of either); the old record when the plans agree, None when there is none (a new study: the
+        caller writes it)."""
+        return settle(self, mine, refusal, compare, self.plan, exact)
 
 
 def settle(
@@ -88,14 +95,15 @@ def settle(
     mine: Mapping,
     refusal: Refusal,
     compare: Sequence[str] | None = None,
-    plan: Callable[[Mapping], dict] = dict,
+    plan: Callable[[dict], dict] = dict,
+    exact: bool = False,
 ) -> dict | None:
     """:meth:`Manifest.settle` over any :class:`Store` (``plan`` takes the plan out of its record)."""
     record = store.read()
     if record is None:
         return None
     old = plan(record)
-    key = first_difference(old, mine, compare)
+    key = first_difference(old, mine, compare, exact)
     if key is not None:
         raise UserError(refusal(old, key))
     return record
@@ -110,13 +118,14 @@ def open_study(
     refusal: Refusal,
     compare: Sequence[str] | None = None,
     record: Callable[[dict | None], Mapping[str, Any] | None] | None = None,
+    exact: bool = False,
 ) -> Iterator[files.OutputDir]:
     """Own ``out`` for ``verb`` (:func:`netsim.files.output_dir`), settle ``manifest`` against the plan
     ``mine`` (:meth:`Manifest.settle`), write it, and run the body. ``record(old record or None)``
     gives what is written (default ``mine``; None: nothing). A refusal removes nothing that existed;
     a study stopped before its first result leaves nothing it made."""
     with files.output_dir(out, verb=verb) as made:
-        old = manifest.settle(mine, refusal, compare)
+        old = manifest.settle(mine, refusal, compare, exact)
         doc = dict(mine) if record is None else record(old)
         if doc is not None:
             manifest.write(doc)
