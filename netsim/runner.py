@@ -292,7 +292,7 @@ def _executor(kind: str, workers: int) -> Callable:
         return lambda fn, arglist: (fn(*args) for args in arglist)
 
     def pool_map(fn, arglist) -> Iterator:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=exit_with, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(fn, *args) for args in arglist}
             try:
                 for fut in as_completed(futures):
@@ -306,7 +306,7 @@ def _executor(kind: str, workers: int) -> Callable:
     return pool_map
 
 
-def _exit_with(parent: int, period_s: float = 1.0) -> None:
+def exit_with(parent: int, period_s: float = 1.0) -> None:
     """Pool worker initializer: a daemon thread ends this worker within ``period_s`` of the death of
     ``parent`` (the runner), which would otherwise leave it waiting for work forever (a SIGKILLed
     ``netsim run``). Watches its own parent too (the runner, or a fork server that dies with it)."""

@@ -160,3 +160,22 @@ def test_a_study_made_before_a_protocol_was_registered_still_resumes():
     other = {**proto, "cadic": {**proto["cadic"], "chi": "received"}}
     assert relevant_setup({**new, "scenario": {**new["scenario"], "protocol": other}}) != relevant_setup(new)
     assert "k0" not in proto["cadic"] and "guard_dbm" in proto["pair_guard"]
+
+
+def test_the_setup_fingerprint_is_the_one_stored_studies_hold():
+    """Derived from the study roles, the fingerprint equals what studies made before stored (the scenario
+    without name, episodes, batch, protocols, trace and the tuned fields), so they resume."""
+    from netsim.tune.storage import setup_fingerprint
+
+    sc = config.build({"name": "x", "episodes": 3, "batch": 2, "protocols": ["sisa"], "trace": {"lanes": [1]}})
+    data = sc.model_dump(mode="json")
+    for key in ("name", "episodes", "batch", "protocols", "trace"):
+        data.pop(key)
+    for key in ("k0", "k1", "thresholds"):
+        data["protocol"]["cadic"].pop(key)
+    assert setup_fingerprint(sc, 20, "cadic", "raw") == {
+        "scenario": data,
+        "episodes": 20,
+        "protocol": "cadic",
+        "objective": "raw",
+    }

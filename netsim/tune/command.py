@@ -16,17 +16,15 @@ from netsim import config, files, memory, results, runner
 from netsim.commands.common import set_overrides
 from netsim.errors import UserError
 from netsim.tune.lanes import Evaluator, objective_values, trial_statistics
-from netsim.tune.outputs import _params_of_row, objective_columns, write_outputs, write_validation
+from netsim.tune.outputs import objective_columns, params_of_row, write_outputs, write_validation
 from netsim.tune.space import describe, describe_space, per_lane_fields, protocol_space, suggest
 from netsim.tune.storage import (
     OWNER_ATTR,
-    SETUP_ATTR,
-    _diff_keys,
-    _one_line,
     fail_stale_trials,
     make_sampler,
+    one_line,
     open_storage,
-    relevant_setup,
+    settle_setup,
     setup_fingerprint,
 )
 
@@ -115,7 +113,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
             study_name=study_name, storage=storage, load_if_exists=True, directions=["minimize"] * len(objectives)
         )
     except Exception as exc:
-        raise UserError(f"--storage {storage_desc}: cannot open study {study_name} ({_one_line(exc)})") from None
+        raise UserError(f"--storage {storage_desc}: cannot open study {study_name} ({one_line(exc)})") from None
     if len(study.directions) != len(objectives) or any(
         d != optuna.study.StudyDirection.MINIMIZE for d in study.directions
     ):
@@ -123,18 +121,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
             f"study {study_name} in {storage_desc} is not a {len(objectives)}-objective minimisation study "
             f"(objectives {', '.join(objectives)}); use another --study / --out"
         )
-    setup = setup_fingerprint(sc, E, protocol, objective)
-    old = study.user_attrs.get(SETUP_ATTR)
-    if old is None:
-        if study.get_trials(deepcopy=False):
-            raise UserError(f"study {study_name} in {storage_desc} was not made by netsim tune; use another --study")
-        study.set_user_attr(SETUP_ATTR, setup)
-    elif relevant_setup(old) != relevant_setup(setup):
-        keys = ", ".join(_diff_keys(relevant_setup(old), relevant_setup(setup))[:4])
-        raise UserError(
-            f"study {study_name} in {storage_desc} was made with other settings ({keys}); "
-            f"use the same ones, or another --study / --out"
-        )
+    settle_setup(study, setup_fingerprint(sc, E, protocol, objective), f"study {study_name} in {storage_desc}")
     files.atomic_write(out / results.SCENARIO_YAML, sc.to_yaml())
     stale = fail_stale_trials(study, storage)
 
@@ -270,7 +257,7 @@ def _tune(args, sc, made: files.OutputDir, study_name: str) -> int:
         )
         print(f"Pareto set ({len(chosen['pareto_rows'])} trials, objective {objective}):")
         print(render(chosen["pareto_rows"], cols), end="")
-        p = _params_of_row(chosen, dims)
+        p = params_of_row(chosen, dims)
         print(
             f"chosen: trial {chosen['number']} ({chosen['rule']}): {describe(p)}; mean cost "
             f"{chosen['mean_cost']:.4g}, max cost {chosen['max_cost']:.4g} -> {out / 'best.yaml'}"
@@ -313,7 +300,7 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
         cache = json.loads(cache_path.read_text()).get(key, {})
 
     def cache_key(r: dict) -> str:
-        return json.dumps(_params_of_row(r, dims), sort_keys=True)
+        return json.dumps(params_of_row(r, dims), sort_keys=True)
 
     todo = [r for r in rows if cache_key(r) not in cache]
     vsc = sc.model_copy(update={"seed": seed})
@@ -323,7 +310,7 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
     try:
         for i in range(0, len(todo), args.trial_batch):
             batch = todo[i : i + args.trial_batch]
-            cost, failed = evaluator([_params_of_row(r, dims) for r in batch])
+            cost, failed = evaluator([params_of_row(r, dims) for r in batch])
             for b, r in enumerate(batch):
                 st = trial_statistics(cost[b], failed[b])
                 cache[cache_key(r)] = {**st, **dict(zip(cols, objective_values(st, objectives)))}
@@ -341,7 +328,7 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
     print(f"validation: {len(rows)} Pareto trials on {E2} episodes of seed {seed}:")
     print(render(pick["rows"], show), end="")
     print(
-        f"validated pick: trial {pick['number']} ({pick['rule']}): {describe(_params_of_row(pick, dims))} -> "
+        f"validated pick: trial {pick['number']} ({pick['rule']}): {describe(params_of_row(pick, dims))} -> "
         f"{out / 'best.yaml'} (the training pick, trial {chosen['number']}: {out / 'best_train.yaml'})"
     )
 

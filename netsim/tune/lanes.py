@@ -184,10 +184,10 @@ class Evaluator:
 
 def _worker_init(parent: int) -> None:
     """Worker initializer: Ctrl-C is the parent's to handle, and the worker ends with the parent (a
-    SIGKILLed ``netsim tune`` leaves no worker behind: netsim.runner._exit_with)."""
+    SIGKILLed ``netsim tune`` leaves no worker behind: netsim.runner.exit_with)."""
     import signal
 
-    from netsim.runner import _exit_with
+    from netsim.runner import exit_with
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _exit_with(parent)
+    exit_with(parent)

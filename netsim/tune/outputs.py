@@ -14,7 +14,7 @@ from netsim import files
 from netsim.tune.objectives import STAT_KEYS
 from netsim.tune.pareto import choose, pareto_mask
 from netsim.tune.space import overrides, params_from, trial_values
-from netsim.tune.storage import _one_line
+from netsim.tune.storage import one_line
 
 
 def objective_columns(objectives: Sequence[str]) -> list[str]:
@@ -62,7 +62,7 @@ def draw_pareto(
         with files.atomic_path(path) as tmp:  # plots.save writes PNG whatever the suffix
             plot_pareto(xm, xM, pm, chosen, tmp, title=title, log=True if objective == "log" else None)
     except Exception as exc:
-        log(f"warning: {path.name} not written ({_one_line(exc)})")
+        log(f"warning: {path.name} not written ({one_line(exc)})")
 
 
 def redraw_pareto(directory: Path, log: Callable[[str], None] = print) -> Path:
@@ -201,7 +201,7 @@ def write_validation(
         row["validated_pareto"], row["validated_chosen"] = bool(mask[i]), i == k
     files.atomic_write(out / "validation.csv", csv_rows(table, list(table[0])))
     pick = table[k]
-    params, train_params = _params_of_row(pick, dims), _params_of_row(chosen_train, dims)
+    params, train_params = params_of_row(pick, dims), params_of_row(chosen_train, dims)
     seed, E = validation["seed"], validation["episodes"]
     use = "# use: netsim run SCENARIO.yaml --set-file {}"
     files.atomic_write(
@@ -236,7 +236,7 @@ def write_validation(
     return {**pick, "rule": rule, "rows": table}
 
 
-def _params_of_row(row: dict, dims: tuple | None = None) -> dict:
+def params_of_row(row: dict, dims: tuple | None = None) -> dict:
     """The parameters (section field -> value) of a trials.csv or validation.csv row, for the search
     space ``dims``; None: CADIC's (k0, k1, z1, z2, ...)."""
     if dims is not None:

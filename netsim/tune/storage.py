@@ -1,5 +1,6 @@
 """Where a study lives (an Optuna journal file or RDB URL), what defines it (its setup
-fingerprint, refused if it changes), stale trials of dead processes, and the per-batch sampler."""
+fingerprint, kept in the study as its manifest and settled by netsim/studies/: refused if it changes),
+stale trials of dead processes, and the per-batch sampler."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from netsim import studies
 from netsim.errors import UserError
+from netsim.studies.identity import identity
+from netsim.studies.manifest import settle
 
 OWNER_ATTR = "netsim_owner"
 SETUP_ATTR = "netsim_setup"
@@ -24,7 +28,8 @@ def _redact(url: str) -> str:
         return url
 
 
-def _one_line(exc: BaseException) -> str:
+def one_line(exc: BaseException) -> str:
+    """An exception as one line: ``Type: first line of its message``."""
     text = str(exc).strip().splitlines()
     msg = text[0] if text else ""
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
@@ -42,24 +47,22 @@ def open_storage(url: str | None, out: Path):
             path.parent.mkdir(parents=True, exist_ok=True)
             return JournalStorage(JournalFileBackend(str(path))), f"journal file {path}"
         except Exception as exc:
-            raise UserError(f"--storage {path}: cannot open the journal file ({_one_line(exc)})") from None
+            raise UserError(f"--storage {path}: cannot open the journal file ({one_line(exc)})") from None
     try:
         storage = optuna.storages.RDBStorage(url)
     except Exception as exc:
-        raise UserError(f"--storage {_redact(url)}: cannot open ({_one_line(exc)})") from None
+        raise UserError(f"--storage {_redact(url)}: cannot open ({one_line(exc)})") from None
     return storage, _redact(url)
 
 
 def setup_fingerprint(sc, episodes: int, protocol: str, objective: str) -> dict:
     """What defines a study's objectives: the resolved scenario without the tuned keys (the fields of
-    the protocol's search space in its section) and the work-splitting ones, plus episodes, protocol
-    and objective."""
+    the protocol's search space in its section) and the run settings that cannot move them (every study
+    role but the seed's), plus episodes, protocol and objective."""
     from netsim.tune.space import protocol_space
     from protocols import PROTOCOLS
 
-    data = sc.model_dump(mode="json")
-    for key in ("name", "episodes", "batch", "protocols", "trace"):
-        data.pop(key, None)
+    data = identity(sc, studies.SETUP)  # the model and the seed (netsim/studies/identity.py)
     section = PROTOCOLS.get(protocol).section
     if section is not None and section in data["protocol"]:
         kept = dict(data["protocol"][section])
@@ -83,13 +86,36 @@ def relevant_setup(setup: dict) -> dict:
     return {**setup, "scenario": scen}
 
 
-def _diff_keys(a, b, prefix="") -> list[str]:
-    if isinstance(a, dict) and isinstance(b, dict):
-        out = []
-        for k in sorted(set(a) | set(b)):
-            out += _diff_keys(a.get(k), b.get(k), f"{prefix}{k}.")
-        return out
-    return [] if a == b else [prefix.rstrip(".")]
+class SetupRecord:
+    """The study's manifest (a :class:`netsim.studies.Store`): its setup fingerprint, kept in the Optuna
+    study's user attribute :data:`SETUP_ATTR` (so a journal file and an RDB study hold it alike)."""
+
+    def __init__(self, study):
+        self.study = study
+
+    def read(self) -> dict | None:
+        return self.study.user_attrs.get(SETUP_ATTR)
+
+    def write(self, record) -> None:
+        self.study.set_user_attr(SETUP_ATTR, dict(record))
+
+
+def settle_setup(study, setup: dict, where: str) -> None:
+    """Record ``setup`` in a new study; refuse (one line naming up to four differing keys) a study made
+    with another one (compared by :func:`relevant_setup`) or one that netsim tune did not make."""
+    store = SetupRecord(study)
+    if store.read() is None:
+        if study.get_trials(deepcopy=False):
+            raise UserError(f"{where} was not made by netsim tune; use another --study")
+        store.write(setup)
+        return
+    mine = relevant_setup(setup)
+
+    def refusal(old: dict, key: str) -> str:
+        keys = ", ".join(studies.differing(old, mine)[:4])
+        return f"{where} was made with other settings ({keys}); use the same ones, or another --study / --out"
+
+    settle(store, mine, refusal, plan=relevant_setup, exact=True)
 
 
 def _pid_alive(pid: int) -> bool:
