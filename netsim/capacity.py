@@ -34,7 +34,7 @@ import numpy as np
 
 from netsim import config, results, studies
 from netsim.errors import UserError
-from netsim.studies.identity import identity
+from netsim.studies.identity import identity, recorded
 from netsim.studies.manifest import Refusal
 
 __all__ = ["parse_range", "parse_ratio", "ProtocolSearch", "CapacityResult", "search", "PointRunner", "run"]
@@ -319,7 +319,7 @@ def run(
                 "lower it\n"
             )
     doc = _manifest(base, base.name, grid, protocols, targets, confidence, n_resamples, stop_at_failure)
-    manifest = studies.Manifest(out / MANIFEST, key="search")
+    manifest = studies.Manifest(out / MANIFEST, key="search", read_as={"base": recorded})
     # kept from the first committed batch of a point on
     with studies.open_study(out, "capacity", manifest, doc, _refusal(out), record=lambda old: {"search": doc}):
         res = search(grid, protocols, targets, runner_, confidence, n_resamples, say, stop_at_failure)

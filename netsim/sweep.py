@@ -31,7 +31,7 @@ import yaml
 
 from netsim import config, results, studies
 from netsim.errors import UserError
-from netsim.studies.identity import identity
+from netsim.studies.identity import identity, recorded
 from netsim.studies.manifest import Refusal
 
 __all__ = ["RESERVED", "Point", "SweepResult", "parse_grid", "points", "label", "run"]
@@ -246,7 +246,7 @@ def run(
     out = Path(out)
     doc = _manifest(base.name, grid, base, pts)
     say = (log or sys.stderr).write if progress else (lambda s: None)
-    manifest = studies.Manifest(out / MANIFEST)
+    manifest = studies.Manifest(out / MANIFEST, read_as={"base": recorded})
     # stopped before a point ran: nothing made here is left
     with studies.open_study(out, "sweep", manifest, doc, _refusal(out), ("scenario", "base", "grid")) as made:
         for p in pts:

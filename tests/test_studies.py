@@ -7,7 +7,7 @@ from pydantic import BaseModel, Field
 
 from netsim import config, studies
 from netsim.errors import UserError
-from netsim.studies.identity import identity
+from netsim.studies.identity import identity, recorded
 
 
 def test_the_roles_come_from_the_schema_tags():
@@ -92,3 +92,12 @@ def test_open_study_leaves_nothing_after_a_refusal_of_a_new_directory_and_keeps_
         with studies.open_study(fresh, "sweep", studies.Manifest(fresh / "m.yaml"), {"a": 1}, refusal):
             raise RuntimeError("before any result")
     assert not fresh.exists()
+
+
+def test_a_recorded_identity_is_read_through_todays_schema():
+    sc = config.build({"episodes": 4})
+    old = identity(sc)
+    del old["signalling"]["ref_missed"]  # recorded before the field existed
+    assert old != identity(sc) and recorded(old) == identity(sc)
+    assert recorded({**old, "gone": 1}) == {**old, "gone": 1}  # no longer a scenario: kept, so it differs
+    assert recorded(None) is None

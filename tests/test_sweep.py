@@ -197,6 +197,27 @@ def test_rerunning_skips_finished_points_and_gives_the_same_table(done, capsys, 
     assert (out / "sweep.csv").read_text() == before
 
 
+def test_a_sweep_made_before_a_field_was_added_still_resumes(done, tmp_path, capsys, monkeypatch):
+    """sweep.yaml's scenario is read through today's schema (netsim.studies.identity.recorded): a
+    field it lacks takes its default, as the points' scenario.yaml do; a value that differs still
+    refuses."""
+    import shutil
+
+    sc, full = done
+    out = tmp_path / "old"
+    shutil.copytree(full, out)
+    doc = yaml.safe_load((out / "sweep.yaml").read_text())
+    del doc["base"]["signalling"]["ref_missed"]  # as a sweep made before the field was
+    (out / "sweep.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    monkeypatch.setattr(runner, "run", lambda *a, **k: pytest.fail("a finished point was run again"))
+    assert main(["sweep", str(sc), *GRID, "--out", str(out), "--workers", "1"]) == 0
+    assert capsys.readouterr().err.count(": finished, skipped") == 4
+    doc["base"]["signalling"]["ref_missed"] = "sensed"
+    (out / "sweep.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(["sweep", str(sc), *GRID, "--out", str(out), "--workers", "1"]) == 2
+    assert "another scenario" in capsys.readouterr().err
+
+
 def test_resume_after_an_interruption_gives_identical_results(done, tmp_path, monkeypatch, capsys):
     sc, full = done
     out = tmp_path / "out"

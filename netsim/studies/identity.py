@@ -80,6 +80,21 @@ def identity(sc: BaseModel, ignore: Collection[str] = RUN) -> dict:
     return data
 
 
+def recorded(data: Any, ignore: Collection[str] = RUN) -> Any:
+    """An identity recorded by an earlier invocation, read through today's schema: a field added since
+    takes its default (as a point's scenario.yaml is read by the runner), so the directories made
+    before it still resume. ``data`` unchanged if it is not a valid scenario any more (it then differs)."""
+    from netsim import config
+    from netsim.errors import UserError
+
+    if not isinstance(data, dict):
+        return data
+    try:
+        return identity(config.build(data), ignore)
+    except UserError:
+        return data
+
+
 def differing(a: Any, b: Any, prefix: str = "") -> list[str]:
     """The dotted keys where the nested mappings ``a`` and ``b`` differ (sorted within each level)."""
     if isinstance(a, Mapping) and isinstance(b, Mapping):

@@ -46,10 +46,19 @@ def first_difference(
 
 class Manifest:
     """The manifest file ``path`` (``.yaml`` or ``.json``); its plan is the mapping under ``key`` (or
-    the whole file). ``flag`` names the directory in the one-line errors."""
+    the whole file), each of its ``read_as`` keys read by its function (e.g. a recorded scenario
+    identity through today's schema: :func:`netsim.studies.identity.recorded`). ``flag`` names the
+    directory in the one-line errors."""
 
-    def __init__(self, path: str | Path, key: str | None = None, flag: str = "--out"):
+    def __init__(
+        self,
+        path: str | Path,
+        key: str | None = None,
+        flag: str = "--out",
+        read_as: Mapping[str, Callable[[Any], Any]] | None = None,
+    ):
         self.path, self.key, self.flag = Path(path), key, flag
+        self.read_as = dict(read_as or {})
 
     @property
     def json(self) -> bool:
@@ -73,7 +82,8 @@ class Manifest:
 
     def plan(self, record: Mapping) -> dict:
         """The plan held by ``record`` (the mapping under ``key``, or the record)."""
-        return dict(record.get(self.key) or {}) if self.key is not None else dict(record)
+        plan = dict(record.get(self.key) or {}) if self.key is not None else dict(record)
+        return {k: self.read_as[k](v) if k in self.read_as else v for k, v in plan.items()}
 
     def write(self, record: Mapping[str, Any]) -> None:
         """Replace the file atomically by ``record``."""
