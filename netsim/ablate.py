@@ -40,7 +40,7 @@ from netsim.studies.identity import identity
 from netsim.studies.manifest import Refusal
 
 __all__ = [
-    "IGNORED",
+    "ignored",
     "COMPONENTS",
     "Component",
     "Variant",
@@ -54,9 +54,6 @@ __all__ = [
 
 DEFAULT_EPISODES = 200
 MANIFEST = "ablation.yaml"
-# The keys that say how (or how much) to run, not what is modelled: every key with a study role
-# (netsim/studies/identity.py).
-IGNORED = studies.keys(studies.MODEL)
 
 # Named model components: a differing key belongs to the first component listing it.
 COMPONENTS: dict[str, tuple[str, ...]] = {
@@ -83,6 +80,12 @@ COMPONENTS: dict[str, tuple[str, ...]] = {
 
 BASELINE = "baseline"
 ALL = "all"
+
+
+def ignored() -> tuple[str, ...]:
+    """The keys that say how (or how much) to run, not what is modelled: every key with a study role
+    (netsim/studies/identity.py), in schema order (read when asked: importing the verb stays light)."""
+    return studies.keys(studies.MODEL)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,7 +259,7 @@ def run(
     comps = components(a, b)
     if not comps:
         raise UserError(
-            f"the two scenarios model the same thing (they differ at most in {', '.join(IGNORED)}); nothing to ablate"
+            f"the two scenarios model the same thing (they differ at most in {', '.join(ignored())}); nothing to ablate"
         )
     vs = variants(a, b, episodes, protocols, comps)
     out = Path(out)

@@ -22,9 +22,10 @@ one tagged field; no study lists keys."""
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel
+if TYPE_CHECKING:  # pydantic when a schema is read (netsim --help stays light)
+    from pydantic import BaseModel
 
 TAG = "study"
 ROLES = ("split", "label", "sample", "size", "selection", "record")
@@ -44,6 +45,8 @@ def _model(model: type[BaseModel] | None) -> type[BaseModel]:
 def roles(model: type[BaseModel] | None = None, prefix: str = "") -> dict[str, str]:
     """Dotted key -> role of every tagged field of ``model`` (default the scenario) and its sections,
     in schema order. ValueError for a tag that is not one of :data:`ROLES`."""
+    from pydantic import BaseModel
+
     out: dict[str, str] = {}
     for name, f in _model(model).model_fields.items():
         extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from netsim import results
 from netsim.errors import UserError
 from netsim.studies.identity import RUN, identity
 
@@ -14,7 +13,7 @@ from netsim.studies.identity import RUN, identity
 def check_point(out: str | Path, label: str, sc: Any) -> None:
     """One-line UserError if ``OUT/label`` holds a run other than the validated scenario ``sc`` (its
     scenario.yaml has another :func:`~netsim.studies.identity.identity`); nothing if it holds none."""
-    from netsim import config
+    from netsim import config, results  # pyarrow: only when a study runs (netsim --help stays light)
 
     d = Path(out) / label
     if not (d / results.SCENARIO_YAML).exists():
@@ -37,7 +36,7 @@ def run_point(
     """Run (or resume) the point ``OUT/label`` of scenario ``sc``: checked (:func:`check_point`), then
     None if ``reuse`` and it is finished, else the runner's :class:`~netsim.runner.RunInfo` (a finished
     run given to the runner is resumed with nothing left to simulate)."""
-    from netsim import runner
+    from netsim import results, runner
 
     check_point(out, label, sc)
     d = Path(out) / label
