@@ -24,6 +24,7 @@ import pyarrow.parquet as pq
 from netsim import config, files, plugins, results
 from netsim.engine.message import RADIO, Kind
 from netsim.errors import UserError
+from netsim.studies.identity import identity
 
 # the run directory's files and schemas are defined in netsim/results.py (named here for the tests' use)
 PLANTS_SCHEMA, COSTS_SCHEMA, USAGE_SCHEMA = results.PLANTS_SCHEMA, results.COSTS_SCHEMA, results.USAGE_SCHEMA
@@ -232,13 +233,6 @@ def _drop_damaged(out: Path, say: Callable[[str], object]) -> None:
             shutil.rmtree(part)
 
 
-def _identity(sc) -> dict:
-    """What makes two runs the same run: everything but how the work is split."""
-    data = sc.model_dump(mode="json")
-    data.pop("batch", None)
-    return data
-
-
 def _prepare_dir(out: Path, sc) -> None:
     """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
     scenario; remove the parts and tables a killed process left half-written (under temporary names)."""
@@ -248,7 +242,7 @@ def _prepare_dir(out: Path, sc) -> None:
     existing = out / results.SCENARIO_YAML
     if existing.exists():
         old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
-        if _identity(old) != _identity(sc):
+        if identity(old) != identity(sc):  # the same run however the work is split
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
     files.atomic_write(existing, sc.to_yaml())
     for stale in [*(out / PARTS).glob(f"*{files.TMP_MARK}*"), *out.glob(f"*{files.TMP_MARK}*")]:
@@ -299,7 +293,7 @@ def _executor(kind: str, workers: int) -> Callable:
         return lambda fn, arglist: (fn(*args) for args in arglist)
 
     def pool_map(fn, arglist) -> Iterator:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=exit_with, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(fn, *args) for args in arglist}
             try:
                 for fut in as_completed(futures):
@@ -313,7 +307,7 @@ def _executor(kind: str, workers: int) -> Callable:
     return pool_map
 
 
-def _exit_with(parent: int, period_s: float = 1.0) -> None:
+def exit_with(parent: int, period_s: float = 1.0) -> None:
     """Pool worker initializer: a daemon thread ends this worker within ``period_s`` of the death of
     ``parent`` (the runner), which would otherwise leave it waiting for work forever (a SIGKILLed
     ``netsim run``). Watches its own parent too (the runner, or a fork server that dies with it)."""
