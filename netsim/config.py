@@ -12,15 +12,16 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from netsim.control import ControlParams
 from netsim.errors import UserError
 from netsim.radio import RadioParams
-from netsim.schema import Section, field_error, first_error
+from netsim.registry import Registry
+from netsim.schema import RegistrySection, Section, field_error, first_error
 from netsim.world.channel import ChannelParams
 from netsim.world.deployment import DeploymentParams
 
@@ -36,17 +37,7 @@ def registered_protocols() -> tuple[str, ...]:
 def protocol_sections() -> dict[str, type[BaseModel]]:
     """Section name under ``protocol.`` -> its parameter model, from the registered protocols (in
     registration order; protocols that share a section share one model)."""
-    from protocols import PROTOCOLS
-
-    out: dict[str, type[BaseModel]] = {}
-    for name in PROTOCOLS:
-        cls = PROTOCOLS.get(name)
-        section, params = getattr(cls, "section", None), getattr(cls, "Params", None)
-        if section is None or params is None:
-            continue
-        if out.setdefault(section, params) is not params:
-            raise TypeError(f"protocol {name!r}: section protocol.{section} has two parameter models")
-    return out
+    return ProtocolsConfig.sub_sections()
 
 
 def _ideal_delay_default() -> int:
@@ -58,43 +49,15 @@ def _ideal_delay_default() -> int:
 
 def transport_sections() -> dict[str, type[BaseModel]]:
     """Section name under ``signalling.`` -> its parameter model, one per registered transport."""
-    from netsim.engine.transport import registry
-
-    reg = registry()
-    return {name: reg.get(name).Params for name in reg}
+    return SignallingConfig.sub_sections()
 
 
-def _section_input(data: Any) -> Any:
-    """A section given as a model (its fields and its registry-built sub-sections) as a mapping;
-    anything else as it is (pydantic reports a wrong type)."""
-    if isinstance(data, BaseModel):
-        return {**data.model_dump(), **(data.__pydantic_extra__ or {})}
-    return data
-
-
-def _sub_sections(data: dict, sections: dict[str, type[BaseModel]]) -> dict[str, BaseModel]:
-    """Each registry-built sub-section (``protocol.<name>``, ``signalling.<name>``) validated by its
-    model, absent ones with their defaults; an error names ``<name>.<field>``."""
-    out: dict[str, BaseModel] = {}
-    for name, model in sections.items():
-        value = data.get(name)
-        if isinstance(value, model):
-            out[name] = value
-            continue
-        try:
-            out[name] = model.model_validate({} if value is None else value)
-        except ValidationError as err:
-            loc, msg = first_error(err)
-            raise field_error(f"{name}.{loc}" if loc else name, msg) from None
-    return out
-
-
-class ProtocolsConfig(BaseModel):
+class ProtocolsConfig(RegistrySection):
     """Section ``protocol``: ``signalling_delay_frames`` and one sub-section per registered protocol
     section (``protocol.cadic``, ``protocol.sisa``, ...), each validated by its protocol's ``Params``
     (absent ones get their defaults). Read as attributes: ``sc.protocol.cadic.k0``."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    unknown: ClassVar[str] = "unknown protocol section"
 
     signalling_delay_frames: int = Field(
         default_factory=lambda: _ideal_delay_default(),
@@ -103,35 +66,20 @@ class ProtocolsConfig(BaseModel):
         json_schema_extra={"unit": "frames"},
     )
 
-    @model_validator(mode="before")
     @classmethod
-    def _sections(cls, data: Any) -> Any:
-        data = _section_input(data)
-        if not isinstance(data, dict):
-            return data  # pydantic reports the wrong type
-        sections = protocol_sections()
-        out = {}
-        for key, value in data.items():
-            if key not in cls.model_fields and key not in sections:
-                known = ", ".join([*cls.model_fields, *sections])
-                raise field_error(str(key), f"unknown protocol section (known: {known})")
-            if key in cls.model_fields:
-                out[key] = value
-        out.update(_sub_sections(data, sections))
-        return out
+    def registry(cls) -> Registry:
+        from protocols.base import PROTOCOLS
 
-    def section(self, name: str) -> BaseModel:
-        """The validated sub-section ``name`` (e.g. "cadic")."""
-        return getattr(self, name)
+        return PROTOCOLS
 
 
-class SignallingConfig(BaseModel):
+class SignallingConfig(RegistrySection):
     """Section ``signalling``: which transport carries the signalling messages (``transport`` for
     CHANNEL_REPORT, ALLOCATION and PARAMS; ``kinds`` overrides it per kind, e.g.
     ``{ALLOCATION: backhaul}``), ``ref_detection_db``, and one sub-section per registered transport
     (``signalling.ideal``, ``signalling.backhaul``, ...) validated by its ``Params`` (docs/MODEL.md §8)."""
 
-    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
+    unknown: ClassVar[str] = "unknown signalling key or transport section"
 
     transport: str = Field("ideal", description="transport of every signalling kind (a registered transport)")
     kinds: dict[str, str] = Field(
@@ -150,6 +98,12 @@ class SignallingConfig(BaseModel):
         "sensed (detection only tells who sent it); auto: sensed where a signalling kind is not on ideal",
     )
 
+    @classmethod
+    def registry(cls) -> Registry:
+        from netsim.engine.transport import TRANSPORTS
+
+        return TRANSPORTS
+
     @field_validator("ref_detection_db")
     @classmethod
     def _detection_range(cls, v: float) -> float:
@@ -157,22 +111,12 @@ class SignallingConfig(BaseModel):
             raise ValueError(f"must be -inf, inf or a number in [-300, 300], got {v}")
         return v
 
-    @model_validator(mode="before")
     @classmethod
-    def _sections(cls, data: Any) -> Any:
-        data = _section_input(data)
-        if not isinstance(data, dict):
-            return data
+    def prepare(cls, data: dict, sections: dict[str, type[BaseModel]]) -> dict:
+        """``transport`` and every ``kinds`` entry name a registered transport; the kinds are
+        upper-cased."""
         from netsim.engine.message import TRANSPORTED
 
-        sections = transport_sections()
-        out = {}
-        for key, value in data.items():
-            if key not in cls.model_fields and key not in sections:
-                known = ", ".join([*cls.model_fields, *sections])
-                raise field_error(str(key), f"unknown signalling key or transport section (known: {known})")
-            if key in cls.model_fields:
-                out[key] = value
         known_t = ", ".join(sections)
         if isinstance(data.get("transport"), str) and data["transport"] not in sections:
             raise field_error("transport", f"unknown transport {data['transport']!r} (known: {known_t})")
@@ -188,14 +132,7 @@ class SignallingConfig(BaseModel):
             if not isinstance(name, str) or name not in sections:
                 raise field_error(f"kinds.{kind}", f"unknown transport {name!r} (known: {known_t})")
             fixed[k] = name
-        if "kinds" in data:
-            out["kinds"] = fixed
-        out.update(_sub_sections(data, sections))
-        return out
-
-    def section(self, name: str) -> BaseModel:
-        """The validated transport sub-section ``name`` (e.g. "backhaul")."""
-        return getattr(self, name)
+        return {**data, "kinds": fixed} if "kinds" in data else data
 
     def missed_references_sensed(self) -> bool:
         """Whether a missed reference signal's power still reaches what the listener senses
@@ -283,7 +220,7 @@ class Scenario(Section):
     )
     batch: int = Field(64, gt=0, description="episodes simulated at once (lanes per batch)")
     deployment: DeploymentParams = DeploymentParams()
-    channel: ChannelParams = ChannelParams()
+    channel: ChannelParams = Field(default_factory=ChannelParams)
     radio: RadioParams = RadioParams()
     control: ControlParams = ControlParams()
     protocol: ProtocolsConfig = Field(default_factory=ProtocolsConfig)
@@ -362,10 +299,8 @@ def sections() -> dict[str, type[BaseModel]]:
     for name, f in Scenario.model_fields.items():
         if isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel):
             out[name] = f.annotation
-            if f.annotation is ProtocolsConfig:
-                out.update({f"protocol.{k}": v for k, v in protocol_sections().items()})
-            if f.annotation is SignallingConfig:
-                out.update({f"signalling.{k}": v for k, v in transport_sections().items()})
+            if issubclass(f.annotation, RegistrySection):
+                out.update({f"{name}.{k}": v for k, v in f.annotation.sub_sections().items()})
     return out
 
 

@@ -101,18 +101,15 @@ def key_rows(model=None, prefix: str = "") -> list[dict]:
         from netsim.config import Scenario
 
         model = Scenario
-    from netsim.config import ProtocolsConfig, SignallingConfig, protocol_sections, transport_sections
+    from netsim.schema import RegistrySection
 
     rows: list[dict] = []
     for name, field in _fields(model).items():
         key = f"{prefix}{name}"
         if _is_section(field.annotation):
             rows.extend(key_rows(field.annotation, key + "."))
-            if field.annotation is ProtocolsConfig:  # its sections come from the registered protocols
-                for section, params in protocol_sections().items():
-                    rows.extend(key_rows(params, f"{key}.{section}."))
-            if field.annotation is SignallingConfig:  # its sections come from the registered transports
-                for section, params in transport_sections().items():
+            if issubclass(field.annotation, RegistrySection):  # its sub-sections come from its registry
+                for section, params in field.annotation.sub_sections().items():
                     rows.extend(key_rows(params, f"{key}.{section}."))
             continue
         default = field.get_default(call_default_factory=True)

@@ -1,12 +1,15 @@
-"""Protocols from outside the repository (docs/PROTOCOLS.md): the entry points of installed packages
-(group ``netsim.protocols``) and the files named by ``--plugin PATH``.
+"""Protocols (and transports, channel sources, models) from outside the repository (docs/PROTOCOLS.md):
+the entry points of installed packages (group ``netsim.protocols``) and the files named by
+``--plugin PATH``. :func:`load` is the one call that registers them (the built-ins register
+themselves: ``netsim.registry``).
 
-Each must register at least one protocol in ``protocols.PROTOCOLS`` (the registry is compared before
-and after it is loaded). Loading is idempotent per process: the entry points are loaded once, a file
-once per resolved path. A command loads them before it validates a scenario; the runner's and the
-tuner's worker tasks carry :func:`loaded_files` and call :func:`load` before they look a protocol up
-(a forked worker finds them loaded already; a spawned process or a Dask worker loads them, and finds
-the entry points of the packages installed where it runs).
+Each must register at least one entry in a registry (``protocols.PROTOCOLS``, ``TRANSPORTS``,
+``SOURCES``, ...; every registry is compared before and after it is loaded). Loading is idempotent
+per process: the entry points are loaded once, a file once per resolved path. A command loads them
+before it validates a scenario; the runner's and the tuner's worker tasks carry :func:`loaded_files`
+and call :func:`load` before they look a protocol up (a forked worker finds them loaded already; a
+spawned process or a Dask worker loads them, and finds the entry points of the packages installed
+where it runs).
 
 A bad ``--plugin`` file (missing, not ``.py``, raising on import, registering nothing) is a
 :class:`~netsim.errors.UserError` naming the file; a broken installed entry point is one warning line
@@ -21,10 +24,12 @@ import importlib.util
 import re
 import sys
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import ParamSpec, TypeVar
 
+from netsim import registry as registries
 from netsim.errors import UserError
 
 GROUP = "netsim.protocols"
@@ -64,12 +69,40 @@ def _locked(fn: Callable[P, T]) -> Callable[P, T]:
 @_locked
 def load(paths: Iterable[str | Path] = (), entry_points: bool = True) -> list[str]:
     """Load the installed entry points (once per process, unless ``entry_points`` is False), then each
-    plugin file of ``paths``. Returns the protocol names registered by this call, in order. Safe to
+    plugin file of ``paths``. Returns the names registered by this call, in order. Safe to
     call from several threads (a Dask worker runs tasks in threads)."""
     new = load_entry_points() if entry_points else []
     for p in paths:
         new += load_file(p)
     return new
+
+
+@contextmanager
+def restored() -> Iterator[None]:
+    """Every registry and the loaded plugin files (and their modules) as they were when the block
+    began, after it: what a test registers or loads inside is gone (a protocol left registered would
+    add its section to every scenario)."""
+    files = dict(_files)
+    with registries.restored():
+        try:
+            yield
+        finally:
+            _files.clear()
+            _files.update(files)
+            for mod in [m for m in sys.modules if m.startswith("netsim_plugin_") and m not in _modules(files)]:
+                del sys.modules[mod]
+
+
+def _modules(files: dict[Path, list[str]]) -> set[str]:
+    """The module names of the plugin files ``files``."""
+    return {_module_name(p) for p in files}
+
+
+def _module_name(key: Path) -> str:
+    """The module a plugin file (resolved path) is imported as: unique per path."""
+    digest = hashlib.sha1(str(key).encode()).hexdigest()[:10]
+    stem = re.sub(r"\W", "_", key.stem)
+    return f"netsim_plugin_{stem}_{digest}"
 
 
 def loaded_files() -> list[str]:
@@ -80,8 +113,9 @@ def loaded_files() -> list[str]:
 
 @_locked
 def load_file(path: str | Path) -> list[str]:
-    """Import the Python file ``path`` as a module of its own; it must register a protocol. Returns the
-    names it registered (empty if that file was loaded already). UserError naming the file otherwise."""
+    """Import the Python file ``path`` as a module of its own; it must register something (a protocol,
+    a transport, a channel source, a model). Returns the names it registered (empty if that file was
+    loaded already). UserError naming the file otherwise."""
     p = Path(path).expanduser()
     flag = f"--plugin {path}"
     if not p.exists():
@@ -93,9 +127,7 @@ def load_file(path: str | Path) -> list[str]:
     key = p.resolve()
     if key in _files:
         return []
-    digest = hashlib.sha1(str(key).encode()).hexdigest()[:10]
-    stem = re.sub(r"\W", "_", key.stem)
-    module_name = f"netsim_plugin_{stem}_{digest}"
+    module_name = _module_name(key)
     spec = importlib.util.spec_from_file_location(module_name, key)
     if spec is None or spec.loader is None:  # pragma: no cover - a .py file always has a loader
         raise UserError(f"{flag}: cannot be imported")
@@ -105,32 +137,31 @@ def load_file(path: str | Path) -> list[str]:
     if not names:
         sys.modules.pop(module_name, None)
         raise UserError(
-            f"{flag}: registers no protocol (decorate a Protocol subclass with @PROTOCOLS.register(NAME); "
-            "see docs/PROTOCOLS.md)"
+            f"{flag}: registers no protocol, transport, channel source or model (decorate a Protocol subclass "
+            "with @PROTOCOLS.register(NAME); see docs/PROTOCOLS.md)"
         )
     _files[key] = names
     return names
 
 
 def _registering(action: Callable[[], object], what: str, module_name: str | None = None, module=None) -> list[str]:
-    """Run ``action`` (an import) and return the protocol names it registered; on an exception undo its
-    registrations and raise UserError(``what: Type: message``)."""
-    registry = _registry()
-    before = set(registry)
+    """Run ``action`` (an import) and return the names it registered (a protocol, a transport, a
+    channel source, a model: in any registry); on an exception undo its registrations and raise
+    UserError(``what: Type: message``)."""
+    before = registries.snapshot()
     if module_name is not None:
         sys.modules[module_name] = module  # dataclasses, pickling and relative lookups need it
     try:
         action()
     except Exception as exc:
-        for name in [n for n in registry.ordered() if n not in before]:
-            registry.unregister(name)
+        registries.restore(before)
         if module_name is not None:
             sys.modules.pop(module_name, None)
         reason = f"{type(exc).__name__}: {_one_line(exc)}"
         if isinstance(exc, ValueError) and str(exc).endswith("registered twice"):
             reason += " (the name is taken: by netsim, an installed package's entry point or another --plugin)"
         raise UserError(f"{what}: {reason}") from None
-    return [n for n in registry.ordered() if n not in before]
+    return registries.added_since(before)
 
 
 @_locked

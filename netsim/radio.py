@@ -400,7 +400,7 @@ def bler(
 # --------------------------------------------------------------------------------------------
 # Packet success draws
 # --------------------------------------------------------------------------------------------
-SUCCESS = Registry("packet success model")
+SUCCESS = Registry("packet success model", builtins=("netsim.radio",))
 
 
 @SUCCESS.register("per_block")

@@ -47,7 +47,21 @@ if TYPE_CHECKING:
     from netsim.engine.context import APContext, DeviceContext, ParentContext
     from netsim.engine.message import Message
 
-PROTOCOLS = Registry("protocol")
+PROTOCOLS = Registry(
+    "protocol",
+    builtins=(  # their order is the default order of a scenario's ``protocols``
+        "protocols.baseline",  # ideal, fp, random
+        "protocols.seq_greedy",
+        "protocols.sisa",  # sisa, sisa_pc
+        "protocols.cadic",  # cadic, cadic_m
+        "protocols.cgc",  # the baselines outside the paper
+        "protocols.greedy",
+        "protocols.nnca",
+        "protocols.wmmse",
+        "protocols.cadic_dchi",  # the deployable CADIC arms (issue #22)
+        "protocols.pair_guard",
+    ),
+)
 
 
 class ProtocolParams(Section):
@@ -71,7 +85,8 @@ class ProtocolParams(Section):
 class Protocol:
     """Base class of every protocol. Class attributes (override them):
 
-    name: the registry name ("cadic"). display_name: the paper's figure name ("CADIC (Proposed)").
+    name: the registry name ("cadic"), set by ``@PROTOCOLS.register("cadic")``. display_name: the
+    paper's figure name ("CADIC (Proposed)").
     short_name: the short label of crowded axes ("CADIC"). section: the scenario section under
     ``protocol.`` the protocol reads (None: no parameters); protocols may share one (cadic and cadic_m
     read ``protocol.cadic``). Params: its pydantic model (a :class:`ProtocolParams`). coordinates:

@@ -23,7 +23,6 @@ class _AllBands(Protocol):
 class Ideal(_AllBands):
     """Every transmission succeeds: the upper bound on control performance."""
 
-    name = "ideal"
     display_name = "Ideal"
     colour = "black"
     short_name = "Ideal"
@@ -34,7 +33,6 @@ class Ideal(_AllBands):
 class FixedPower(_AllBands):
     """All L sub-bands at P_max, every frame."""
 
-    name = "fp"
     display_name = "FP"
     colour = "tab:red"
     short_name = "FP"
@@ -46,7 +44,6 @@ class RandomSubband(Protocol):
 
     in_paper = True
 
-    name = "random"
     display_name = "Random"
     colour = "tab:orange"
     short_name = "Random"

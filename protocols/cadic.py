@@ -165,7 +165,6 @@ class Cadic(Protocol):
 
     in_paper = True
 
-    name = "cadic"
     display_name = "CADIC (Proposed)"
     colour = "tab:green"
     short_name = "CADIC-P"
@@ -305,7 +304,6 @@ class Cadic(Protocol):
 class CadicModified(Cadic):
     """CADIC, but no transmission in a lane whose power would be below min_power_dbm."""
 
-    name = "cadic_m"
     display_name = "CADIC (Modified)"
     colour = "tab:purple"
     short_name = "CADIC-M"

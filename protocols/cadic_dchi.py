@@ -62,7 +62,6 @@ class CadicDchi(CadicArm):
     """CADIC whose sensor sets its own UL power and sub-bands from its plant's true χ and sends χ in its
     packet; the AP's DL uses the last χ received. Per-lane parameters as CADIC's."""
 
-    name = "cadic_dchi"
     display_name = "CADIC (device χ)"
     short_name = "CADIC-D"
     colour = "darkgreen"

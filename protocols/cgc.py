@@ -139,7 +139,6 @@ def colour_subbands(G: np.ndarray, graph: str, isr_threshold_db: float, k: int, 
 class Cgc(ReportingProtocol):
     """CGC: every ``period_frames`` frames the parent colours the interference graph; P_max, one sub-band."""
 
-    name = "cgc"
     display_name = "CGC"
     short_name = "CGC"
     colour = "tab:olive"

@@ -91,7 +91,6 @@ class Switching(Protocol):
 class Greedy(Switching):
     """Greedy: each AP moves to its least-interfered sub-band, after a random (geometric) delay."""
 
-    name = "greedy"
     display_name = "Greedy"
     short_name = "Greedy"
     colour = "tab:gray"

@@ -54,7 +54,6 @@ def nnca_choice(rx: np.ndarray, band: np.ndarray, k: int) -> tuple[np.ndarray, n
 class Nnca(Switching):
     """NNCA: each AP leaves a sub-band that one of its k nearest neighbours uses."""
 
-    name = "nnca"
     display_name = "NNCA"
     short_name = "NNCA"
     colour = "teal"

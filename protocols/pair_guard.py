@@ -77,7 +77,6 @@ class PairGuard(CadicArm):
     """CADIC whose APs keep off a sub-band on which they sensed a neighbour above ``guard_dbm``.
     Per-lane parameters: CADIC's, guard_dbm (R,) and leave_probability (R,)."""
 
-    name = "pair_guard"
     display_name = "CADIC + pair guard"
     short_name = "CADIC-G"
     colour = "goldenrod"

@@ -53,7 +53,6 @@ class SeqGreedyParams(ProtocolParams):
 @PROTOCOLS.register("seq_greedy")
 class SeqGreedy(Protocol):
     in_paper = True
-    name = "seq_greedy"
     display_name = "Seq Greedy"
     colour = "tab:brown"
     short_name = "Seq G."

@@ -140,7 +140,6 @@ class Sisa(Protocol):
 
     in_paper = True
 
-    name = "sisa"
     display_name = "SISA"
     colour = "tab:blue"
     short_name = "SISA"
@@ -261,7 +260,6 @@ class Sisa(Protocol):
 class SisaPC(Sisa):
     """SISA+PC: SISA, then per sub-band power control maximising the product of the rates."""
 
-    name = "sisa_pc"
     display_name = "SISA+PC"
     colour = "tab:cyan"
     short_name = "SISA+PC"

@@ -132,7 +132,6 @@ def wmmse_multistart(G, A, x_max, noise, starts, iterations: int, tolerance: flo
 class Wmmse(ReportingProtocol):
     """WMMSE power control on SISA's sub-bands or all of them, every ``period_frames`` frames."""
 
-    name = "wmmse"
     display_name = "WMMSE"
     short_name = "WMMSE"
     colour = "tab:pink"

@@ -3,44 +3,24 @@
 from __future__ import annotations
 
 import gc
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import pytest
 
 from netsim import plugins
-from protocols import PROTOCOLS
-
-
-@contextmanager
-def registry_restored() -> Iterator[None]:
-    """Whatever is loaded inside is unregistered afterwards: the protocol registry, the loaded plugin
-    files and their modules as before (a protocol left registered adds its section to every scenario)."""
-    names, files = PROTOCOLS.ordered(), dict(plugins._files)
-    try:
-        yield
-    finally:
-        for name in PROTOCOLS.ordered():
-            if name not in names:
-                PROTOCOLS.unregister(name)
-        plugins._files.clear()
-        plugins._files.update(files)
-        for mod in [m for m in sys.modules if m.startswith("netsim_plugin_")]:
-            del sys.modules[mod]
 
 
 @pytest.fixture
 def isolated():
-    """:func:`registry_restored` around one test."""
-    with registry_restored():
+    """:func:`netsim.plugins.restored` around one test: every registry and the loaded plugin files as
+    before, after it."""
+    with plugins.restored():
         yield
 
 
 @pytest.fixture(scope="module")
 def isolated_module():
-    """:func:`registry_restored` around a module's tests (for module-scoped fixtures that load plugins)."""
-    with registry_restored():
+    """:func:`netsim.plugins.restored` around a module's tests (for module-scoped fixtures that load plugins)."""
+    with plugins.restored():
         yield
 
 

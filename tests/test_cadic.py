@@ -200,8 +200,7 @@ class _ChiProbe(FixedPower):
 
 
 def _probe(sensor_noise):
-    PROTOCOLS.register("_test_chi_probe")(_ChiProbe)  # registered only while it runs: the registry
-    try:  # order is every scenario's default protocol list
+    with PROTOCOLS.temporarily("_test_chi_probe", _ChiProbe):  # registered only while the scenario is built
         sc = _scenario(
             **{
                 "protocols": ["_test_chi_probe"],
@@ -212,8 +211,6 @@ def _probe(sensor_noise):
             }
         )
         sim = Simulation(sc, [0, 1, 2])
-    finally:
-        PROTOCOLS.unregister("_test_chi_probe")
     xs = [sim.networks[0].x.copy()]
     sim.observers.append(lambda s: xs.append(s.networks[0].x.copy()))
     res = sim.run()[0]

@@ -160,11 +160,8 @@ def test_exact_message_for_an_unknown_mobility_model():
 
 def test_a_model_registered_later_is_known():
     assert "flat_test" not in FADING
-    FADING.register("flat_test")(object)
-    try:
+    with FADING.temporarily("flat_test", object):
         assert build({"channel": {"fading": "flat_test"}}).channel.fading == "flat_test"
-    finally:
-        FADING.unregister("flat_test")
     rejected({"channel": {"fading": "flat_test"}})
 
 
@@ -302,11 +299,8 @@ def toy_protocol():
         section = "toy"
         Params = ToyParams
 
-    PROTOCOLS.register("toy")(Toy)
-    try:
+    with PROTOCOLS.temporarily("toy", Toy):
         yield Toy
-    finally:
-        PROTOCOLS.unregister("toy")
 
 
 def test_a_protocol_registered_later_gets_its_section(toy_protocol):

@@ -29,14 +29,11 @@ def test_models_list_every_registry_and_a_late_registration(capsys):
     from netsim.world.channel import FADING, LOS, SHADOWING
     from netsim.world.deployment import MOBILITY
 
-    @MOBILITY.register("test_standstill")
     class Standstill:
         """Nobody moves. A test model."""
 
-    try:
+    with MOBILITY.temporarily("test_standstill", Standstill):
         rows = _json_rows("models", capsys)
-    finally:
-        MOBILITY._items.pop("test_standstill")
     for reg in (MOBILITY, LOS, SHADOWING, FADING, SUCCESS):
         assert {r["name"] for r in rows if r["registry"] == reg.what} >= set(reg.names())
     late = [r for r in rows if r["name"] == "test_standstill"]

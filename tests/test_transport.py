@@ -74,8 +74,7 @@ class Recorder(Transport):
 
 
 def test_a_registered_transport_gets_its_section_and_carries_its_kinds():
-    TRANSPORTS.register("recorder")(Recorder)
-    try:
+    with TRANSPORTS.temporarily("recorder", Recorder):
         once = {"protocol": {"cadic": {"params_delivery": "once"}}}  # the paper's PARAMS, sent once (MODEL.md §7.5)
         sig = {"kinds": {"PARAMS": "recorder"}, "recorder": {"hold_frames": 3}}
         sc = config.build({**BASE, **once, "signalling": sig})
@@ -92,8 +91,6 @@ def test_a_registered_transport_gets_its_section_and_carries_its_kinds():
         assert (res.transport[Kind.PARAMS]["delay_sum_us"] == 3 * 2000).all()
         with pytest.raises(UserError, match="signalling.recorder.hold_frames"):
             config.build({"signalling": {"recorder": {"hold_frames": "x"}}})
-    finally:
-        TRANSPORTS.unregister("recorder")
     with pytest.raises(UserError, match="signalling.recorder: unknown signalling key"):
         config.build({"signalling": {"recorder": {}}})
 

@@ -150,7 +150,6 @@ class AirTransport(Transport):
     first eligible frame ``_elig`` and posting frame ``_posted``.
     """
 
-    name = "air"
     Params = AirParams
 
     def __init__(self, net, params: AirParams, kinds):

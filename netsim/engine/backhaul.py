@@ -204,7 +204,6 @@ class Link:
 class Backhaul(Transport):
     """The wired parent network (module docstring)."""
 
-    name = "backhaul"
     Params = BackhaulParams
 
     def __init__(self, net, params: BackhaulParams, kinds):

@@ -1,7 +1,8 @@
 """Signalling transports: what carries the CHANNEL_REPORT, ALLOCATION and PARAMS messages between
 the APs and the parent controller (docs/MODEL.md §8).
 
-A transport is registered by name in :data:`TRANSPORTS` with a parameter section ``Params`` (a
+A transport is registered by name in :data:`TRANSPORTS` (``@TRANSPORTS.register("name")``, its module
+in the registry's ``builtins``) with a parameter section ``Params`` (a
 :class:`TransportParams`), which becomes the scenario section ``signalling.<name>``. The medium
 hands it every message of its kinds (:meth:`Transport.post`); at every frame start the world
 process calls :meth:`Transport.step` and then :meth:`Transport.deliver`, whose messages the medium
@@ -16,7 +17,6 @@ at the start of frame ``sent_frame + delay_frames`` in every lane where it exist
 
 from __future__ import annotations
 
-import importlib
 from collections import defaultdict
 from typing import ClassVar
 
@@ -29,16 +29,14 @@ from netsim.registry import Registry
 from netsim.rng import lane_streams
 from netsim.schema import Section
 
-TRANSPORTS = Registry("signalling transport")
-
-# modules that register transports, imported by :func:`registry` (a new transport module is added here)
-MODULES = ("netsim.engine.backhaul", "netsim.engine.air")
+# the modules that register the built-in transports (a new transport module is added here)
+TRANSPORTS = Registry(
+    "signalling transport", builtins=("netsim.engine.transport", "netsim.engine.backhaul", "netsim.engine.air")
+)
 
 
 def registry() -> Registry:
-    """:data:`TRANSPORTS` with every transport module of :data:`MODULES` imported (registered)."""
-    for name in MODULES:
-        importlib.import_module(name)
+    """:data:`TRANSPORTS` (it imports its built-in modules itself before it is first read)."""
     return TRANSPORTS
 
 
@@ -131,8 +129,6 @@ def delivery_frame(sent_frame: int, arrival_us):
 @TRANSPORTS.register("ideal")
 class Ideal(Transport):
     """Reliable, delivered at the start of frame ``sent_frame + delay_frames`` (0: at once)."""
-
-    name = "ideal"
 
     class Params(TransportParams):  # signalling.ideal
         delay_frames: int = Field(

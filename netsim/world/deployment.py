@@ -209,7 +209,7 @@ def drop(params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> Deplo
     return Deployment(ap0=ap0, sensor_offset=sensor, actuator_offset=actuator)
 
 
-MOBILITY = Registry("mobility model")
+MOBILITY = Registry("mobility model", builtins=("netsim.world.deployment",))
 
 # A separation is refused when its discs would cover more than this share of the drop area: random
 # sequential drawing jams near 54.7% (random sequential adsorption of discs), so 40% keeps the
