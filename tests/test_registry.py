@@ -28,7 +28,8 @@ for name in sys.argv[1:]:
 from netsim import config
 from netsim.engine.transport import TRANSPORTS
 from protocols.base import PROTOCOLS
-print(json.dumps([PROTOCOLS.ordered(), TRANSPORTS.ordered(), list(config.sections()),
+from netsim.world.channel import SOURCES
+print(json.dumps([PROTOCOLS.ordered(), TRANSPORTS.ordered(), SOURCES.ordered(), list(config.sections()),
                   list(config.Scenario().protocols)]))
 """
 
@@ -44,6 +45,7 @@ def _orders(*first: str) -> list:
 def test_the_schema_does_not_depend_on_import_order():
     plain = _orders()
     assert plain[1] == ["ideal", "backhaul", "air"] and plain[0][:3] == ["ideal", "fp", "random"]
+    assert plain[2] == ["model", "sparse", "tensor"]
     # before: importing the air transport first put it before the backhaul in every order
     assert _orders("netsim.engine.air", "protocols.pair_guard", "protocols.cadic", "netsim.world.tensor") == plain
 

@@ -23,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from netsim.schema import field_error
 from netsim.world.channel import (
+    SOURCES,
     Channel,
     ChannelParams,
     ChannelSetting,
@@ -84,6 +86,7 @@ def _rows_view(a: np.ndarray) -> np.ndarray:
     return a.reshape(m, -1).view(np.dtype((np.void, a.itemsize * a[0].size))).reshape(m)
 
 
+@SOURCES.register("sparse")
 class SparseChannel(Channel):
     """:class:`Channel` on the kept links (module docstring). Same interface: ``step(ap, sensor,
     actuator) -> (gain_ul, gain_dl)`` (R, N, N, L, K) linear, 0 on left-out links. After a step:
@@ -116,6 +119,13 @@ class SparseChannel(Channel):
         gy = np.abs(np.diff(grid, axis=2)).max(axis=(1, 2))
         self.field_gradient = np.hypot(gx, gy) / p.grid_step_m  # (R,) 1/m, sup |grad f| of the bilinear field
         self.field_max = np.abs(shadow.field).max(axis=1)  # (R,) sup |f|
+
+    @classmethod
+    def check_scenario(cls, channel, scenario, where: str) -> None:
+        """The models' checks, and a floor to keep links by (``radio.interference_floor_db``)."""
+        super().check_scenario(channel, scenario, where)
+        if not scenario.radio.sparse:
+            raise field_error(f"{where}.source", "sparse needs radio.interference_floor_db (a number <= 0 dB), not off")
 
     def _make_fading(self, fading_cls, rngs) -> None:
         self._fading_cls = fading_cls

@@ -34,7 +34,16 @@ from pathlib import Path
 import numpy as np
 
 from netsim.errors import UserError
-from netsim.world.channel import SHADOWING, Channel, ChannelParams, ChannelSetting, pathloss_los_db, setting
+from netsim.schema import field_error
+from netsim.world.channel import (
+    SHADOWING,
+    SOURCES,
+    Channel,
+    ChannelParams,
+    ChannelSetting,
+    pathloss_los_db,
+    setting,
+)
 
 __all__ = ["MANIFEST", "FORMAT", "TensorError", "episode_file", "check", "open_gains", "TensorChannel"]
 
@@ -199,6 +208,7 @@ def check(params: ChannelParams, scenario) -> None:
             raise TensorError(bad)
 
 
+@SOURCES.register("tensor")
 class TensorChannel(Channel):
     """The subnetworks' UL and DL gains of R lanes replayed from a gain tensor (module docstring).
 
@@ -236,6 +246,20 @@ class TensorChannel(Channel):
             raise UserError(f"channel.tensor_path: {exc}") from None
         self.sources = [opened[p] for p in paths]  # (R,) arrays, memory-mapped
         self.frame = -1
+
+    @classmethod
+    def build(cls, params, n_subnets, rngs, episodes) -> TensorChannel:
+        """The gains of ``episodes`` replayed."""
+        return cls(params, n_subnets, rngs, episodes)
+
+    @classmethod
+    def check_scenario(cls, channel, scenario, where: str) -> None:
+        """The tensor exists and matches the scenario's N, L, K and frames, its gains are finite and
+        >= 0 (:func:`check`); the models' checks do not apply."""
+        try:
+            check(channel, scenario)
+        except TensorError as exc:
+            raise field_error(f"{where}.tensor_path", str(exc)) from None
 
     @functools.cached_property
     def shadowing_model(self):

@@ -13,6 +13,8 @@ Model variants are chosen by name from three registries:
 - ``SHADOWING``: "correlated" (paper, sigma by LOS state) or "shared" (authors, one sigma).
 - ``FADING``: "rayleigh_ar1" (paper) or "db_ar1" (authors).
 
+and the source of the gains from ``SOURCES`` (``channel.source``): "model", "sparse" or "tensor".
+
 Modules: ``params`` (the section and its setting), ``closed_forms`` (path loss, LOS probability,
 AR(1) coefficient, distances), ``registries``, ``los``, ``shadowing``, ``fading`` (the models),
 ``composed`` (:class:`Channel`) and ``sources`` (:func:`make_channel`). Every public name is
@@ -34,7 +36,7 @@ from netsim.world.channel.composed import Channel
 from netsim.world.channel.fading import DbAR1, RayleighAR1
 from netsim.world.channel.los import MedianLos, StochasticLos
 from netsim.world.channel.params import SPEED_OF_LIGHT_MPS, ChannelParams, ChannelSetting, setting
-from netsim.world.channel.registries import FADING, LOS, SHADOWING
+from netsim.world.channel.registries import FADING, LOS, SHADOWING, SOURCES
 from netsim.world.channel.shadowing import CorrelatedShadowing, SharedShadowing, circulant_embedding, grid_points
 from netsim.world.channel.sources import make_channel
 
@@ -60,6 +62,7 @@ __all__ = [
     "DbAR1",
     "Channel",
     "make_channel",
+    "SOURCES",
     "pathloss_los_lg_db",
     "pathloss_nlos_lg_db",
     "setting",

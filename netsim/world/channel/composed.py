@@ -4,9 +4,11 @@ N subnetworks in R lanes, from the models named in the scenario."""
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import ClassVar
 
 import numpy as np
 
+from netsim.schema import Section, field_error
 from netsim.world.channel.closed_forms import (
     LN10_OVER_10,
     link_distance,
@@ -15,9 +17,10 @@ from netsim.world.channel.closed_forms import (
     pathloss_nlos_lg_db,
 )
 from netsim.world.channel.params import ChannelParams, ChannelSetting, setting
-from netsim.world.channel.registries import FADING, LOS, SHADOWING
+from netsim.world.channel.registries import FADING, LOS, SHADOWING, SOURCES
 
 
+@SOURCES.register("model")
 class Channel:
     """UL and DL channel of N subnetworks in R lanes, composed from named model variants.
 
@@ -31,7 +34,41 @@ class Channel:
     each frame), rx-major: 10^(-(PL + S) / 10) x fading factor, PL by each link's LOS state.
     After a step, diagnostics (R, N, N): ``loss_ul_db``, ``loss_dl_db`` (PL + S, dB),
     ``d_ul``, ``d_dl`` (m), ``los_ul``, ``los_dl`` (bool).
+
+    As the source ``model`` (``SOURCES``, netsim.world.channel.sources): ``Params`` (None: no
+    sub-section; its parameters are the channel section's fields), :meth:`build` and
+    :meth:`check_scenario`, which a source class overrides.
     """
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type[Section] | None] = None
+
+    @classmethod
+    def build(
+        cls,
+        params: ChannelSetting,
+        n_subnets: int,
+        rngs: Mapping[str, Sequence[np.random.Generator]],
+        episodes: Sequence[int],
+    ) -> Channel:
+        """The source's channel of ``n_subnets`` subnetworks in the lanes of ``episodes`` (R,), drawing
+        from ``rngs`` (each purpose's R generators)."""
+        return cls(params, n_subnets, rngs)
+
+    @classmethod
+    def check_scenario(cls, channel: ChannelParams, scenario, where: str) -> None:
+        """Cross-section checks when the scenario selects this source (``where``: "channel"). The
+        models': with a shadowing field (correlated, shared), ``decorrelation_m`` at most the hall's
+        side (beyond it the field is nearly constant over the hall and its circulant embedding may not
+        exist)."""
+        from netsim.world.channel.shadowing import _FieldShadowing
+
+        hall = scenario.deployment.factory_size_m
+        if issubclass(SHADOWING.get(channel.shadowing), _FieldShadowing) and channel.decorrelation_m > hall:
+            raise field_error(
+                f"{where}.decorrelation_m",
+                f"{channel.decorrelation_m} m is beyond the hall's side (deployment.factory_size_m = {hall} m)",
+            )
 
     def __init__(
         self,

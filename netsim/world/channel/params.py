@@ -3,26 +3,28 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from pydantic import Field, field_validator
 
 from netsim.radio import RadioParams
-from netsim.schema import Section, field_error
+from netsim.registry import Registry
+from netsim.schema import RegistrySection
 from netsim.timing import FRAME_S
 from netsim.world.channel.closed_forms import ar1_coefficient
-from netsim.world.channel.registries import FADING, LOS, SHADOWING
+from netsim.world.channel.registries import FADING, LOS, SHADOWING, SOURCES
 from netsim.world.deployment import DeploymentParams
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 
 
-class ChannelParams(Section):
+class ChannelParams(RegistrySection):
     """Scenario section ``channel``: InF-SL path loss, LOS state, shadowing and fading (paper's Table
     "Simulation parameters"; docs/MODEL.md §4). ``los``, ``shadowing``, ``fading`` name models in
-    ``LOS``, ``SHADOWING``, ``FADING``. The quantities of other sections the channel needs (speed,
-    hall size, L, K) come with :class:`ChannelSetting`."""
+    ``LOS``, ``SHADOWING``, ``FADING``; ``source`` a source in ``SOURCES``, and a source with
+    parameters of its own (``Params``) has its sub-section ``channel.<source>``. The quantities of
+    other sections the channel needs (speed, hall size, L, K) come with :class:`ChannelSetting`."""
 
     fc_ghz: float = Field(10.0, ge=0.1, le=1000, description="carrier frequency", json_schema_extra={"unit": "GHz"})
     clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
@@ -66,10 +68,11 @@ class ChannelParams(Section):
     dtype: Literal["float32", "float64"] = Field(
         "float32", description="float type of the fading state and the gains (float32: about 2x faster)"
     )
-    source: Literal["model", "tensor"] = Field(
+    source: str = Field(
         "model",
-        description="where the subnetworks' gains come from: the models above, or a gain tensor replayed from "
-        "tensor_path (docs/MODEL.md §4.6)",
+        description="where the subnetworks' gains come from (a name in SOURCES): model (the models above), sparse "
+        "(the models on the links above radio.interference_floor_db, which alone selects it too), tensor (a gain "
+        "tensor replayed from tensor_path, docs/MODEL.md §4.6)",
     )
     tensor_path: str | None = Field(
         None, description="gain tensor to replay (channel.source: tensor): a directory or a .npy/.npz file"
@@ -86,27 +89,24 @@ class ChannelParams(Section):
         json_schema_extra={"unit": "frames"},
     )
 
+    @classmethod
+    def registry(cls) -> Registry:
+        return SOURCES
+
+    def source_for(self, radio: RadioParams) -> str:
+        """The registered source that makes the gains: ``source``, where ``model`` with
+        ``radio.interference_floor_db`` set is ``sparse`` (the old way to select it, still accepted)."""
+        return "sparse" if self.source == "model" and radio.sparse else self.source
+
     def check_scenario(self, scenario, where: str) -> None:
-        """Cross-section checks: with ``source: tensor``, the tensor exists and matches the scenario's
-        N, L, K and frames, its gains are finite and >= 0 (netsim.world.tensor.check). With a shadowing
-        field (correlated, shared): ``decorrelation_m`` at most the hall's side (beyond it the field is
-        nearly constant over the hall and its circulant embedding may not exist)."""
-        if self.source != "tensor":
-            from netsim.world.channel.shadowing import _FieldShadowing  # it reads this module
+        """Cross-section checks of the source (its class's ``check_scenario``: e.g. a replayed tensor
+        against the scenario's N, L, K and frames)."""
+        SOURCES.get(self.source_for(scenario.radio)).check_scenario(self, scenario, where)
 
-            hall = scenario.deployment.factory_size_m
-            if issubclass(SHADOWING.get(self.shadowing), _FieldShadowing) and self.decorrelation_m > hall:
-                raise field_error(
-                    f"{where}.decorrelation_m",
-                    f"{self.decorrelation_m} m is beyond the hall's side (deployment.factory_size_m = {hall} m)",
-                )
-            return
-        from netsim.world import tensor
-
-        try:
-            tensor.check(self, scenario)
-        except tensor.TensorError as exc:
-            raise field_error(f"{where}.tensor_path", str(exc)) from None
+    @field_validator("source")
+    @classmethod
+    def _known_source(cls, v: str) -> str:
+        return SOURCES.check(v)
 
     @field_validator("los")
     @classmethod
@@ -131,7 +131,7 @@ class ChannelSetting:
     ``radio.blocks_per_subband``), each still defined once, in its own section. The channel section's
     fields read through (``setting.fc_ghz``)."""
 
-    channel: ChannelParams = ChannelParams()
+    channel: ChannelParams = field(default_factory=ChannelParams)  # built when used: its sources register first
     deployment: DeploymentParams = DeploymentParams()
     radio: RadioParams = RadioParams()
 

@@ -1,5 +1,15 @@
-"""Where the subnetworks' gains come from (``channel.source``): the models, their sparse form, or a
-replayed tensor."""
+"""Where the subnetworks' gains come from (``channel.source``, a name in ``SOURCES``): the models
+(``model``, :class:`~netsim.world.channel.composed.Channel`), the models on the kept links
+(``sparse``, :class:`netsim.world.sparse.SparseChannel`) or a replayed gain tensor (``tensor``,
+:class:`netsim.world.tensor.TensorChannel`).
+
+A new source (measured, ray-traced) is one class registered with ``@SOURCES.register("name")``
+(a :class:`Channel` subclass, or any class with the same class methods): ``build(params, n_subnets,
+rngs, episodes)`` returns an object whose ``step(ap, sensor, actuator)`` gives this frame's
+``(gain_ul, gain_dl)``, each (R, N, N, L, K) linear power gain, rx-major; ``check_scenario(channel,
+scenario, where)`` refuses a scenario it cannot serve (``netsim.schema.field_error``); ``Params``, a
+section model or None, becomes the sub-section ``channel.<name>`` (read as ``setting.channel.<name>``).
+"""
 
 from __future__ import annotations
 
@@ -9,6 +19,7 @@ import numpy as np
 
 from netsim.world.channel.composed import Channel
 from netsim.world.channel.params import ChannelParams, ChannelSetting, setting
+from netsim.world.channel.registries import SOURCES
 
 
 def make_channel(
@@ -17,18 +28,8 @@ def make_channel(
     rngs: Mapping[str, Sequence[np.random.Generator]],
     episodes: Sequence[int],
 ) -> Channel:
-    """The channel of ``channel.source``: :class:`Channel` (the models, ``model``) or
-    :class:`netsim.world.tensor.TensorChannel` (``tensor``: the gains of ``episodes`` replayed from
-    ``channel.tensor_path``), or with ``radio.interference_floor_db`` set, the models on the kept links only
-    (:class:`netsim.world.sparse.SparseChannel`). Same interface:
-    ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
+    """The channel of the scenario's source (``channel.source``; ``model`` with
+    ``radio.interference_floor_db`` set is ``sparse``), built for the lanes of ``episodes``. Same
+    interface for all: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
     params = setting(params)
-    if params.channel.source == "tensor":
-        from netsim.world.tensor import TensorChannel
-
-        return TensorChannel(params, n_subnets, rngs, episodes)
-    if params.radio.sparse:
-        from netsim.world.sparse import SparseChannel
-
-        return SparseChannel(params, n_subnets, rngs)
-    return Channel(params, n_subnets, rngs)
+    return SOURCES.get(params.channel.source_for(params.radio)).build(params, n_subnets, rngs, episodes)

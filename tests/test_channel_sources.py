@@ -1,0 +1,108 @@
+"""The channel's sources (``channel.source``, a name in ``SOURCES``; issue #23 item 7): the key picks
+the class, the old key ``radio.interference_floor_db`` still selects the sparse one with the same
+numbers, and a new source (a measured or ray-traced one) is one registered class with its own
+sub-section ``channel.<name>``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import Field
+
+from netsim import config, listing
+from netsim.engine.message import Kind
+from netsim.engine.simulation import Simulation
+from netsim.errors import UserError
+from netsim.schema import Section, field_error
+from netsim.world.channel import SOURCES, Channel, ChannelSetting, make_channel
+from netsim.world.sparse import SparseChannel
+from netsim.world.tensor import TensorChannel
+
+SMALL = {"frames": 6, "episodes": 2, "batch": 2, "deployment": {"n_subnets": 4}}
+STREAMS = ("shadowing", "los", "fading_ul", "fading_dl")
+
+
+def _channel(sc):
+    from netsim.rng import lane_streams
+
+    rngs = {p: lane_streams(sc.seed, [0, 1], p) for p in STREAMS}
+    return make_channel(ChannelSetting(sc.channel, sc.deployment, sc.radio), sc.deployment.n_subnets, rngs, [0, 1])
+
+
+def test_the_key_picks_the_source_and_the_old_key_still_selects_sparse():
+    assert SOURCES.ordered()[:3] == ["model", "sparse", "tensor"]
+    assert (SOURCES.get("model"), SOURCES.get("sparse"), SOURCES.get("tensor")) == (
+        Channel,
+        SparseChannel,
+        TensorChannel,
+    )
+    assert type(_channel(config.build(SMALL))) is Channel
+    floor = {**SMALL, "radio": {"interference_floor_db": -20}}
+    old = config.build(floor)  # the old way: the floor alone
+    new = config.build({**floor, "channel": {"source": "sparse"}})
+    assert old.channel.source_for(old.radio) == new.channel.source_for(new.radio) == "sparse"
+    a, b = _channel(old), _channel(new)
+    assert type(a) is type(b) is SparseChannel
+    ap = np.zeros((2, 4, 2)) + np.arange(4)[None, :, None] * 7.0
+    for _ in range(3):  # the same gains, frame after frame
+        for x, y in zip(a.step(ap, ap + 1.0, ap - 1.0), b.step(ap, ap + 1.0, ap - 1.0)):
+            np.testing.assert_array_equal(x, y)
+    with pytest.raises(UserError, match="channel.source: sparse needs radio.interference_floor_db"):
+        config.build({**SMALL, "channel": {"source": "sparse"}})
+    with pytest.raises(UserError, match=r"channel.source: unknown channel source 'ray' \(known: model, sparse, tensor"):
+        config.build({**SMALL, "channel": {"source": "ray"}})
+
+
+class Flat:
+    """A toy measured source: every link has the gain of its kind, the same in every lane and frame."""
+
+    class Params(Section):  # channel.flat
+        own_db: float = Field(
+            -60.0, le=0, description="gain of a subnetwork's own links", json_schema_extra={"unit": "dB"}
+        )
+        cross_db: float = Field(
+            -150.0, le=0, description="gain of every link between subnetworks", json_schema_extra={"unit": "dB"}
+        )
+
+    def __init__(self, section: Params, n: int, lanes: int, shape: tuple[int, int]):
+        gain = np.full((lanes, n, n, *shape), 10 ** (section.cross_db / 10), np.float32)
+        gain[:, np.arange(n), np.arange(n)] = 10 ** (section.own_db / 10)
+        self.gain = gain
+        self.frames = 0
+
+    @classmethod
+    def build(cls, params, n_subnets, rngs, episodes):
+        return cls(params.channel.section("flat"), n_subnets, len(episodes), params.subband_shape)
+
+    @classmethod
+    def check_scenario(cls, channel, scenario, where):
+        if channel.section("flat").own_db <= channel.section("flat").cross_db:
+            raise field_error(f"{where}.flat.own_db", "must be above cross_db")
+
+    def step(self, ap, sensor, actuator):
+        self.frames += 1
+        return self.gain.copy(), self.gain.copy()
+
+
+def test_a_new_source_is_one_registered_class_with_its_own_sub_section(capsys):
+    with SOURCES.temporarily("flat", Flat):
+        sc = config.build({**SMALL, "protocols": ["fp"], "channel": {"source": "flat", "flat": {"own_db": -50}}})
+        assert (sc.channel.flat.own_db, sc.channel.section("flat").cross_db) == (-50.0, -150.0)
+        assert config.build(SMALL).channel.flat.own_db == -60.0  # absent: its defaults
+        assert "channel.flat" in config.sections()
+        assert {"channel.flat.own_db", "channel.flat.cross_db"} <= {r["key"] for r in listing.key_rows()}
+        with pytest.raises(UserError, match="channel.flat.cross_db: Input should be less than or equal to 0"):
+            config.build({"channel": {"flat": {"cross_db": 3}}})
+        with pytest.raises(UserError, match="channel.flat.own_db: must be above cross_db"):
+            config.build({"channel": {"source": "flat", "flat": {"own_db": -160}}})
+        assert config.build(config.build(sc.model_dump(mode="json")).model_dump(mode="json")) == sc  # round trip
+
+        sim = Simulation(sc, [0, 1])
+        assert isinstance(sim.world.channel, Flat)
+        res = sim.run()[0]
+        assert sim.world.channel.frames == SMALL["frames"]
+        np.testing.assert_array_equal(sim.world.gain_ul, sim.world.channel.gain)
+        # at -50 dB on the own link and -150 dB across, every UL and DL packet of FP gets through
+        assert res.fail[Kind.UL_DATA].sum() == 0 and res.fail[Kind.DL_CONTROL].sum() == 0
+    with pytest.raises(UserError, match="channel.flat: unknown key"):
+        config.build({"channel": {"flat": {}}})
