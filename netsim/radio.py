@@ -17,7 +17,7 @@ Pure numpy / scipy: no simpy here.
 from __future__ import annotations
 
 import math
-from typing import Literal, overload
+from typing import Annotated, Literal, overload
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -27,6 +27,7 @@ from netsim.registry import Registry
 from netsim.schema import Section
 
 _LOG2E = 1.0 / math.log(2.0)
+SUCCESS = Registry("packet success model", builtins=("netsim.radio",))  # per_block, per_packet (below)
 
 
 # --------------------------------------------------------------------------------------------
@@ -85,7 +86,7 @@ class RadioParams(Section):
     slot_s: float = Field(1e-4, gt=0, description="UL / DL air time tau", json_schema_extra={"unit": "s"})
     ul_bytes: int = Field(64, gt=0, description="UL (sensor) packet size D", json_schema_extra={"unit": "B"})
     dl_bytes: int = Field(32, gt=0, description="DL (control) packet size D", json_schema_extra={"unit": "B"})
-    success: str = Field("per_block", description="packet success model (a name in SUCCESS)")
+    success: Annotated[str, SUCCESS.known] = Field("per_block", description="packet success model (a name in SUCCESS)")
     retransmission: bool = Field(
         False, description="an undelivered UL sample is sent again in the following frames until delivered or replaced"
     )
@@ -145,11 +146,6 @@ class RadioParams(Section):
     def sparse(self) -> bool:
         """True when interference_floor_db is a number (the sparse interference of docs/MODEL.md §5.7)."""
         return self.interference_floor_db != "off"
-
-    @field_validator("success")
-    @classmethod
-    def _known_success(cls, v: str) -> str:
-        return SUCCESS.check(v)
 
     @property
     def ul_bits(self) -> int:
@@ -400,7 +396,6 @@ def bler(
 # --------------------------------------------------------------------------------------------
 # Packet success draws
 # --------------------------------------------------------------------------------------------
-SUCCESS = Registry("packet success model", builtins=("netsim.radio",))
 
 
 @SUCCESS.register("per_block")

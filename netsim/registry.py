@@ -10,7 +10,7 @@ The built-ins do not depend on import order: a registry names the modules that r
 whatever registered later (plugins: :func:`netsim.plugins.load`, the one documented call), in
 registration order. A family whose entries carry a parameter model (``Params``) gives the
 scenario one sub-section per entry (:meth:`Registry.sections`, read by
-:class:`netsim.schema.RegistrySection`).
+:class:`netsim.schema.RegistrySection`); a field that names an entry is ``Annotated[str, REG.known]``.
 
 Tests that register something for a while use :meth:`Registry.temporarily` or :func:`restored`.
 """
@@ -23,6 +23,8 @@ import weakref
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
+
+from pydantic import AfterValidator
 
 _ALL: weakref.WeakSet[Registry] = weakref.WeakSet()
 
@@ -39,6 +41,7 @@ class Registry:
         self._items: dict[str, Any] = {}
         self._loaded = not self.builtins
         self._lock = threading.RLock()
+        self.known = AfterValidator(self.check)  # a name field: ``x: Annotated[str, REG.known] = Field(...)``
         _ALL.add(self)
 
     # ---- registering --------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -20,6 +21,8 @@ from pydantic import Field, field_validator, model_validator
 from netsim.registry import Registry
 from netsim.schema import Section, field_error, increasing
 from netsim.timing import FRAME_S
+
+MOBILITY = Registry("mobility model", builtins=("netsim.world.deployment",))  # rrwp, centre_drift (below)
 
 __all__ = [
     "DeploymentParams",
@@ -51,7 +54,7 @@ class DeploymentParams(Section):
         description="(lo, hi) per coordinate of the waypoints and initial AP positions",
         json_schema_extra={"unit": "m"},
     )
-    mobility: str = Field("rrwp", description="mobility model (a name in MOBILITY)")
+    mobility: Annotated[str, MOBILITY.known] = Field("rrwp", description="mobility model (a name in MOBILITY)")
     drift_target_m: tuple[float, float] = Field(
         (15.0, 15.0), description="centre-drift mobility: the point the APs head for", json_schema_extra={"unit": "m"}
     )
@@ -68,11 +71,6 @@ class DeploymentParams(Section):
         description="minimum distance between any two APs, kept by the drop and by mobility (0: none, as in the paper)",
         json_schema_extra={"unit": "m"},
     )
-
-    @field_validator("mobility")
-    @classmethod
-    def _known_mobility(cls, v: str) -> str:
-        return MOBILITY.check(v)
 
     @field_validator("drift_target_m")
     @classmethod
@@ -208,8 +206,6 @@ def drop(params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> Deplo
     actuator = _polar_offset(u[..., 4], u[..., 5], dmin, dmax)
     return Deployment(ap0=ap0, sensor_offset=sensor, actuator_offset=actuator)
 
-
-MOBILITY = Registry("mobility model", builtins=("netsim.world.deployment",))
 
 # A separation is refused when its discs would cover more than this share of the drop area: random
 # sequential drawing jams near 54.7% (random sequential adsorption of discs), so 40% keeps the

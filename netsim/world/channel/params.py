@@ -4,9 +4,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field
 
 from netsim.radio import RadioParams
 from netsim.registry import Registry
@@ -43,8 +43,10 @@ class ChannelParams(RegistrySection):
         json_schema_extra={"unit": "m"},
     )
     pl_floor_los_1m: bool = Field(False, description="authors' floor: path loss >= PL_LOS(1 m)")
-    los: str = Field("stochastic", description="LOS-state model (a name in LOS)")
-    shadowing: str = Field("correlated", description="shadowing model (a name in SHADOWING)")
+    los: Annotated[str, LOS.known] = Field("stochastic", description="LOS-state model (a name in LOS)")
+    shadowing: Annotated[str, SHADOWING.known] = Field(
+        "correlated", description="shadowing model (a name in SHADOWING)"
+    )
     sigma_los_db: float = Field(
         4.0, ge=0, le=30, description="shadowing std on LOS links", json_schema_extra={"unit": "dB"}
     )
@@ -64,11 +66,11 @@ class ChannelParams(RegistrySection):
     grid_step_m: float = Field(
         1.0, ge=0.001, le=10_000, description="grid step of the shadowing field", json_schema_extra={"unit": "m"}
     )
-    fading: str = Field("rayleigh_ar1", description="fading model (a name in FADING)")
+    fading: Annotated[str, FADING.known] = Field("rayleigh_ar1", description="fading model (a name in FADING)")
     dtype: Literal["float32", "float64"] = Field(
         "float32", description="float type of the fading state and the gains (float32: about 2x faster)"
     )
-    source: str = Field(
+    source: Annotated[str, SOURCES.known] = Field(
         "model",
         description="where the subnetworks' gains come from (a name in SOURCES): model (the models above), sparse "
         "(the models on the links above radio.interference_floor_db, which alone selects it too), tensor (a gain "
@@ -102,26 +104,6 @@ class ChannelParams(RegistrySection):
         """Cross-section checks of the source (its class's ``check_scenario``: e.g. a replayed tensor
         against the scenario's N, L, K and frames)."""
         SOURCES.get(self.source_for(scenario.radio)).check_scenario(self, scenario, where)
-
-    @field_validator("source")
-    @classmethod
-    def _known_source(cls, v: str) -> str:
-        return SOURCES.check(v)
-
-    @field_validator("los")
-    @classmethod
-    def _known_los(cls, v: str) -> str:
-        return LOS.check(v)
-
-    @field_validator("shadowing")
-    @classmethod
-    def _known_shadowing(cls, v: str) -> str:
-        return SHADOWING.check(v)
-
-    @field_validator("fading")
-    @classmethod
-    def _known_fading(cls, v: str) -> str:
-        return FADING.check(v)
 
 
 @dataclass(frozen=True)
