@@ -106,3 +106,56 @@ def test_a_new_source_is_one_registered_class_with_its_own_sub_section(capsys):
         assert res.fail[Kind.UL_DATA].sum() == 0 and res.fail[Kind.DL_CONTROL].sum() == 0
     with pytest.raises(UserError, match="channel.flat: unknown key"):
         config.build({"channel": {"flat": {}}})
+
+
+FLAT_PLUGIN = '''
+import numpy as np
+from pydantic import Field
+
+from netsim.schema import Section
+from netsim.world.channel import SOURCES
+
+
+@SOURCES.register("flat_plugin")
+class FlatPlugin:
+    """Every link at one gain (a plugin's source)."""
+
+    class Params(Section):
+        gain_db: float = Field(-80.0, le=0, description="gain of every link")
+
+    def __init__(self, gain):
+        self.gain = gain
+
+    @classmethod
+    def build(cls, params, n_subnets, rngs, episodes):
+        g = 10 ** (params.channel.section("flat_plugin").gain_db / 10)
+        return cls(np.full((len(episodes), n_subnets, n_subnets, *params.subband_shape), g, np.float32))
+
+    @classmethod
+    def check_scenario(cls, channel, scenario, where):
+        pass
+
+    def step(self, ap, sensor, actuator):
+        return self.gain.copy(), self.gain.copy()
+'''
+
+
+def test_a_source_from_a_plugin_file_runs_in_the_workers(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    from netsim import plugins
+    from netsim.cli import main
+
+    plugin = tmp_path / "flat_plugin.py"
+    plugin.write_text(FLAT_PLUGIN)
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("name: s\nprotocols: [fp]\nchannel: {source: flat_plugin, flat_plugin: {gain_db: -200}}\n")
+    flags = ["--episodes", "4", "--batch", "2", "--set", "frames=8", "--set", "deployment.n_subnets=3", "--quiet"]
+    out = tmp_path / "run"
+    with plugins.restored():
+        assert main(["run", str(scenario), "--plugin", str(plugin), "--out", str(out), "--workers", "2", *flags]) == 0
+    plants = pq.read_table(out / "plants.parquet").to_pylist()
+    # at -200 dB no UL packet gets through in any lane (the models would deliver most of them)
+    assert len(plants) == 4 * 3 and all(r["ul_failures"] == r["ul_attempts"] > 0 for r in plants), plants
+    assert main(["validate", str(scenario)]) == 2  # without the plugin the source is unknown, in one line
+    assert "s.yaml: channel.flat_plugin: unknown key" in capsys.readouterr().err
