@@ -88,8 +88,9 @@ def _rows_view(a: np.ndarray) -> np.ndarray:
 
 @SOURCES.register("sparse")
 class SparseChannel(Channel):
-    """:class:`Channel` on the kept links (module docstring). Same interface: ``step(ap, sensor,
-    actuator) -> (gain_ul, gain_dl)`` (R, N, N, L, K) linear, 0 on left-out links. After a step:
+    """The models (:class:`Channel`) on the links above radio.interference_floor_db only (module
+    docstring). Same interface: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)`` (R, N, N, L, K)
+    linear, 0 on left-out links. After a step:
     ``kept_ul``, ``kept_dl`` (R, N, N) bool (the own links are always kept), ``margin_ul_db``,
     ``margin_dl_db`` (R,) the margins X of the last refresh, and the diagnostics of :class:`Channel`
     (``loss_ul_db``, ``d_ul``, ``los_ul``, ... (R, N, N), every link)."""
