@@ -169,7 +169,6 @@ class Cadic(Protocol[CadicParams]):
 
     in_paper = True
 
-    name = "cadic"
     display_name = "CADIC (Proposed)"
     colour = "tab:green"
     short_name = "CADIC-P"
@@ -313,7 +312,6 @@ class Cadic(Protocol[CadicParams]):
 class CadicModified(Cadic):
     """CADIC, but no transmission in a lane whose power would be below min_power_dbm."""
 
-    name = "cadic_m"
     display_name = "CADIC (Modified)"
     colour = "tab:purple"
     short_name = "CADIC-M"

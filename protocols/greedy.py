@@ -107,7 +107,6 @@ class Switching(Protocol[S]):
 class Greedy(Switching[GreedyParams]):
     """Greedy: each AP moves to its least-interfered sub-band, after a random (geometric) delay."""
 
-    name = "greedy"
     display_name = "Greedy"
     short_name = "Greedy"
     colour = "tab:gray"

@@ -144,7 +144,6 @@ class Sisa(Protocol[SisaParams]):
 
     in_paper = True
 
-    name = "sisa"
     display_name = "SISA"
     colour = "tab:blue"
     short_name = "SISA"
@@ -266,7 +265,6 @@ class Sisa(Protocol[SisaParams]):
 class SisaPC(Sisa):
     """SISA+PC: SISA, then per sub-band power control maximising the product of the rates."""
 
-    name = "sisa_pc"
     display_name = "SISA+PC"
     colour = "tab:cyan"
     short_name = "SISA+PC"
