@@ -137,6 +137,9 @@ class ReportCycle:
             n_values = ctx.N * ctx.L
             ctx.report(Kind.CHANNEL_REPORT, (k, g), lanes, bits=n_values * self.report_bits, values=n_values)
             return
+        if ctx.can_bundle(Kind.CHANNEL_REPORT):  # the L N per-gain reports, all delivered at once: one object
+            ctx.report(Kind.CHANNEL_REPORT, (k, g), lanes, copies=ctx.N * ctx.L)
+            return
         for m in range(ctx.N):
             for l in range(ctx.L):
                 ctx.report(Kind.CHANNEL_REPORT, (k, m, l, g[:, m, l]), lanes)
@@ -177,7 +180,9 @@ class ReportStore:
     period allocated (-1: none).
 
     Reports are per gain (payload ``(k, m, l, gain (R,))``) or packed (``(k, gains (R, N_tx, L))``,
-    the receiver's whole row). With ``allocate: on_reports`` a lane's newest period is allocated once
+    the receiver's whole row; also the L N per-gain reports of one row on the ideal transport, sent as
+    one message with ``copies``, which arrive together and set the row whole as well). With
+    ``allocate: on_reports`` a lane's newest period is allocated once
     (:meth:`due`): at the frame start that completes its L N^2 gains, or, when some are lost or still
     on their way, at the first frame start that brings none of them, on the last gains received (a
     missing gain is the last one of that link). A lane allocates only once it holds every gain at

@@ -150,17 +150,31 @@ class APContext(_Base):
         every lane, whether or not this AP will hear it (see :meth:`sense_references`)."""
         return self.net.medium.reference_event(m)
 
+    def can_bundle(self, kind: Kind) -> bool:
+        """True where several messages of ``kind`` sent at once may travel as one with ``copies``
+        (:meth:`report`; ``netsim.engine.medium.Medium.can_bundle``)."""
+        return self.net.medium.can_bundle(kind)
+
     def report(
-        self, kind: Kind, payload: Any, lanes: np.ndarray | None = None, bits: int | None = None, values: int = 1
+        self,
+        kind: Kind,
+        payload: Any,
+        lanes: np.ndarray | None = None,
+        bits: int | None = None,
+        values: int = 1,
+        copies: int = 1,
     ) -> None:
         """Send one signalling message of ``kind`` to the parent controller over the backhaul, in
         every lane or in ``lanes`` ((R,) bool). Its kind's transport (docs/MODEL.md §8.1) delivers it,
         maybe late, in some lanes only or in different frames in different lanes: the receiver reads
         each delivered copy only where its ``delivered`` mask is set. ``bits``: its size (default the
-        kind's, ``BITS``); ``values``: the paper's messages it carries (a packed report: its L N gains)."""
+        kind's, ``BITS``); ``values``: the paper's messages it carries (a packed report: its L N gains);
+        ``copies``: the messages of ``bits`` each it is counted and delivered as (only where
+        :meth:`can_bundle`)."""
         lanes = self.all_lanes if lanes is None else lanes
         size = BITS[kind] if bits is None else int(bits)
-        self.net.medium.post(Message(kind, self.name, "parent", self.n, lanes, payload, size, values=values))
+        msg = Message(kind, self.name, "parent", self.n, lanes, payload, size, values=values, copies=copies)
+        self.net.medium.post(msg)
 
     def draws(self, key: str) -> np.ndarray:
         """Pre-drawn protocol randomness of this AP (see Protocol.setup)."""

@@ -101,23 +101,23 @@ class Trace:
         """A message leaves its source (counted in every lane where it exists)."""
         msg.msg_id = self._next_id
         self._next_id += 1
-        kind, n = msg.kind, msg.subnet
+        kind, n, c = msg.kind, msg.subnet, msg.copies
         if msg.lanes is self._all:
-            self._count_all[kind][n] += 1
-            self._bits_all[kind][n] += msg.bits
+            self._count_all[kind][n] += c
+            self._bits_all[kind][n] += c * msg.bits
         else:
-            self._count[kind][n] += msg.lanes
+            self._count[kind][n] += c * msg.lanes
             if msg.bits:
-                np.add(self._bits[kind][n], msg.bits, out=self._bits[kind][n], where=msg.lanes)
+                np.add(self._bits[kind][n], c * msg.bits, out=self._bits[kind][n], where=msg.lanes)
         if msg.values != 1:
-            self._xval[kind] += (msg.values - 1) * np.asarray(msg.lanes, np.int64)
+            self._xval[kind] += c * (msg.values - 1) * np.asarray(msg.lanes, np.int64)
         if self._row_lanes and self._wants(kind):
             self._rows(msg, "tx", None)
 
     def received(self, msg: Message) -> None:
         """The medium has decided delivery (msg.delivered); failures are counted per lane."""
         if msg.delivered is not msg.lanes:
-            self._fail[msg.kind][msg.subnet] += msg.lanes > msg.delivered
+            self._fail[msg.kind][msg.subnet] += msg.copies * (msg.lanes > msg.delivered)
         if self._row_lanes and self._wants(msg.kind):
             self._rows(msg, "rx", True)
             self._rows(msg, "drop", False)
@@ -126,17 +126,17 @@ class Trace:
     def delivered(self, msg: Message, mask: np.ndarray, delay_us) -> None:
         """A transport delivers ``msg`` now in the lanes ``mask`` (R,) bool, ``delay_us`` (int, or
         (R,) int) µs after it was posted: counted per lane (deliveries, delay sum and maximum)."""
-        kind = msg.kind
+        kind, c = msg.kind, msg.copies
         if mask is self._all and np.ndim(delay_us) == 0:
             d = int(delay_us)
-            self._dlv_all[kind] += 1
-            self._dsum_all[kind] += d
+            self._dlv_all[kind] += c
+            self._dsum_all[kind] += c * d
             if d > self._dmax_all[kind]:
                 self._dmax_all[kind] = d
         else:
             d_arr = np.broadcast_to(np.asarray(delay_us, np.int64), mask.shape)
-            self._dlv[kind] += mask
-            self._dsum[kind] += np.where(mask, d_arr, 0)
+            self._dlv[kind] += c * mask
+            self._dsum[kind] += c * np.where(mask, d_arr, 0)
             np.maximum(self._dmax[kind], np.where(mask, d_arr, -1), out=self._dmax[kind])
         if self._row_lanes and self._wants(kind):
             self._rows(msg, "rx", True, mask=mask)
@@ -146,8 +146,8 @@ class Trace:
         ``link`` at ``tick`` (int or (R,) µs, default now): counted per lane (also as failures)."""
         if reason not in REASONS:
             raise ValueError(f"unknown loss reason {reason!r} (known: {', '.join(REASONS)})")
-        self._lost[msg.kind] += mask
-        self._fail[msg.kind][msg.subnet] += mask
+        self._lost[msg.kind] += msg.copies * mask
+        self._fail[msg.kind][msg.subnet] += msg.copies * mask
         if self._row_lanes and self._wants(msg.kind):
             self._rows(msg, "drop", False, mask=mask, reason=reason, link=link, tick=tick)
 
