@@ -188,9 +188,12 @@ class Sisa(Protocol):
             st["period"] = np.full(R, -1)  # (R,) period of the allocation held (-1: the initial one)
             st["pc_frame"] = np.full(R, -1)  # (R,) frame an allocation was last applied
             ctx.allocate(np.full(R, ctx.p_max_w), one_hot(ctx.draws("init_subband")[:, ctx.n], ctx.L))
+        msgs = ctx.take(Kind.ALLOCATION)
+        if not msgs and not (self.power_control and self.pc_first_only):
+            return  # nothing new and nothing to revert: the allocation held stays
         applied = np.zeros(R, bool)
         power, bands = ctx.power_w, ctx.subbands
-        for msg in ctx.take(Kind.ALLOCATION):  # in arrival order: a later one of the same period wins
+        for msg in msgs:  # in arrival order: a later one of the same period wins
             k, subband, p = msg.payload
             use = received(msg) & (k >= st["period"])
             if not use.any():
