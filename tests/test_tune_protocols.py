@@ -167,6 +167,19 @@ def test_a_study_made_before_a_protocol_was_registered_still_resumes():
     assert "k0" not in proto["cadic"] and "guard_dbm" in proto["pair_guard"]
 
 
+def test_a_study_made_before_a_key_was_added_still_resumes():
+    """A scenario key added since a study was made takes its default when the stored setup is read, so
+    the study is the same one; a stored value other than the default is another study."""
+    from netsim.tune.storage import relevant_setup, setup_fingerprint
+
+    new = setup_fingerprint(config.build({}), 20, "sisa", "failed,mean,max")
+    control = {k: v for k, v in new["scenario"]["control"].items() if k not in ("trigger", "trigger_threshold")}
+    old = {**new, "scenario": {**new["scenario"], "control": control}}
+    assert old != new and relevant_setup(old) == relevant_setup(new)
+    moved = {**new, "scenario": {**new["scenario"], "control": {**control, "trigger": "event"}}}
+    assert relevant_setup(moved) != relevant_setup(new)
+
+
 def test_the_setup_fingerprint_is_the_one_stored_studies_hold():
     """Derived from the study roles, the fingerprint equals what studies made before stored (the scenario
     without name, episodes, batch, protocols, trace and the tuned fields), so they resume."""

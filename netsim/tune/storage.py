@@ -72,9 +72,29 @@ def setup_fingerprint(sc, episodes: int, protocol: str, objective: str) -> dict:
     return {"scenario": data, "episodes": int(episodes), "protocol": protocol, "objective": objective}
 
 
+def _through_schema(setup: dict) -> dict:
+    """``setup`` as today's schema reads it: a scenario field added since the study was made takes its
+    default (as :func:`netsim.studies.identity.recorded` does for the point studies), so a new key with
+    a default that keeps the numbers does not refuse the studies made before it. ``setup`` unchanged if
+    it no longer builds (it then differs)."""
+    from netsim import config
+
+    try:
+        sc = config.build(dict(setup["scenario"]))
+        again = setup_fingerprint(sc, int(setup["episodes"]), str(setup["protocol"]), str(setup["objective"]))
+    except (UserError, KeyError, TypeError, ValueError):
+        return setup
+    return {**setup, "scenario": again["scenario"]}
+
+
 def relevant_setup(setup: dict) -> dict:
     """``setup`` without the parameter sections of protocols other than the tuned one (they cannot move
-    its objectives), so that registering a protocol does not refuse the studies made before it."""
+    its objectives), read through today's schema (:func:`_through_schema`), so that registering a
+    protocol or adding a key with a default does not refuse the studies made before it."""
+    return _tuned_sections_only(_through_schema(_tuned_sections_only(setup)))
+
+
+def _tuned_sections_only(setup: dict) -> dict:
     from protocols import PROTOCOLS
 
     name = str(setup.get("protocol", ""))
