@@ -5,6 +5,7 @@ the validated numbers with netsim run."""
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -197,3 +198,28 @@ def test_the_setup_fingerprint_is_the_one_stored_studies_hold():
         "protocol": "cadic",
         "objective": "raw",
     }
+
+
+def test_pareto_trials_of_equal_parameters_are_validated_once(scenario, tmp_path, capsys, monkeypatch):
+    """A small search space repeats parameters across Pareto trials: each distinct set is re-run once on
+    the validation episodes, and every trial of the set gets its numbers."""
+    from netsim.tune import command
+
+    ranked = command._ranked_pareto
+    monkeypatch.setattr(command, "_ranked_pareto", lambda rows, cols: [r for r in ranked(rows, cols) for _ in (0, 1)])
+    asked: list[str] = []
+    call = command.Evaluator.__call__
+
+    def counted(self, params):
+        asked.extend(json.dumps(p, sort_keys=True) for p in params)
+        return call(self, params)
+
+    monkeypatch.setattr(command.Evaluator, "__call__", counted)
+    out = tmp_path / "tune"
+    argv = ["tune", str(scenario), "--protocol", "seq_greedy", "--trials", "4", "--startup", "4", "--episodes", "2"]
+    argv += ["--workers", "1", "--quiet", "--out", str(out), "--objectives", "failed,mean", "--validate", "2"]
+    assert main(argv) == 0
+    validated = _rows(out / "validation.csv")
+    validation_asks = asked[4:]  # the first 4 asks are the 4 training trials
+    assert len(validation_asks) == len(set(validation_asks)) >= 1
+    assert len(validated) == 2 * len(set(validation_asks))

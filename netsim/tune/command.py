@@ -302,10 +302,13 @@ def _validate(args, sc, out: Path, objectives: tuple[str, ...], chosen: dict, me
     def cache_key(r: dict) -> str:
         return json.dumps(params_of_row(r, dims), sort_keys=True)
 
-    todo = [r for r in rows if cache_key(r) not in cache]
+    unique: dict[str, dict] = {}  # trials of equal parameters are validated once
+    for r in rows:
+        unique.setdefault(cache_key(r), r)
+    todo = [r for k, r in unique.items() if k not in cache]
     vsc = sc.model_copy(update={"seed": seed})
     evaluator = Evaluator(vsc, args.protocol, E2, workers, args.engine)
-    bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit="trial", desc=f"validate {name}",
+    bar = tqdm(total=len(unique), initial=len(unique) - len(todo), unit="trial", desc=f"validate {name}",
                disable=args.quiet, dynamic_ncols=True, file=sys.stderr)  # fmt: skip
     try:
         for i in range(0, len(todo), args.trial_batch):
