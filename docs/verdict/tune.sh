@@ -27,7 +27,7 @@ ARMS=("$@")
 for profile in paper authors; do
   for arm in "${ARMS[@]}"; do
     dir="$OUT/$profile-$arm"
-    if [ -f "$dir/best.yaml" ]; then echo "$dir: done"; continue; fi
+    if [ -f "$dir/validation.csv" ]; then echo "$dir: done"; continue; fi  # validated, not only tuned
     echo "$(date -u +%FT%TZ) $dir: tuning"
     # shellcheck disable=SC2086
     "$NETSIM" tune "scenarios/$profile-n15.yaml" ${ARM_ARGS[$arm]} "${COMMON[@]}" --out "$dir"
