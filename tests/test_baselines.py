@@ -316,7 +316,7 @@ def test_netsim_run_the_four(tmp_path, capsys):
     p = tmp_path / "tiny.yaml"
     p.write_text(TINY)
     out = tmp_path / "run"
-    argv = ["run", str(p), "--protocols", ",".join(NEW), "--out", str(out), "--workers", "1", "--quiet"]
+    argv = ["run", str(p), "--protocols", ",".join(NEW), "--out", str(out), "--workers", "1", "--quiet", "--no-figures"]
     assert main(argv) == 0
     plants = pq.read_table(out / "plants.parquet").to_pylist()
     assert {r["protocol"] for r in plants} == set(NEW)

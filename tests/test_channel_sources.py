@@ -151,6 +151,7 @@ def test_a_source_from_a_plugin_file_runs_in_the_workers(tmp_path, capsys):
     scenario = tmp_path / "s.yaml"
     scenario.write_text("name: s\nprotocols: [fp]\nchannel: {source: flat_plugin, flat_plugin: {gain_db: -200}}\n")
     flags = ["--episodes", "4", "--batch", "2", "--set", "frames=8", "--set", "deployment.n_subnets=3", "--quiet"]
+    flags += ["--no-figures"]
     out = tmp_path / "run"
     with plugins.restored():
         assert main(["run", str(scenario), "--plugin", str(plugin), "--out", str(out), "--workers", "2", *flags]) == 0

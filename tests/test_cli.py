@@ -107,8 +107,12 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
 
 def test_same_numbers_for_any_batch_size(scenario, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    assert main(["run", str(scenario), "--out", str(a), "--batch", "1", "--workers", "1", "--quiet"]) == 0
-    assert main(["run", str(scenario), "--out", str(b), "--batch", "16", "--workers", "1", "--quiet"]) == 0
+    assert (
+        main(["run", str(scenario), "--out", str(a), "--batch", "1", "--workers", "1", "--quiet", "--no-figures"]) == 0
+    )
+    assert (
+        main(["run", str(scenario), "--out", str(b), "--batch", "16", "--workers", "1", "--quiet", "--no-figures"]) == 0
+    )
     assert _sorted_rows(a / "plants.parquet") == _sorted_rows(b / "plants.parquet")
 
 
@@ -129,9 +133,9 @@ def test_interrupted_run_leaves_no_result_and_resumes(scenario, tmp_path, monkey
     parts = sorted(p.name for p in (out / "parts").iterdir())
     assert parts == ["episodes-0000000-0000003"]
     monkeypatch.setattr(runner, "run_batch", real)
-    assert main(["run", str(scenario), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--workers", "1", "--quiet", "--no-figures"]) == 0
     full = tmp_path / "full"
-    assert main(["run", str(scenario), "--out", str(full), "--workers", "1", "--quiet"]) == 0
+    assert main(["run", str(scenario), "--out", str(full), "--workers", "1", "--quiet", "--no-figures"]) == 0
     assert _sorted_rows(out / "plants.parquet") == _sorted_rows(full / "plants.parquet")
 
 
@@ -401,7 +405,12 @@ def traced_run(tmp_path_factory) -> Path:
     (d / "s.yaml").write_text(
         "name: t\nepisodes: 2\nframes: 20\nbatch: 2\nprotocols: [fp, sisa]\ndeployment: {n_subnets: 4}\n"
     )
-    assert main(["run", str(d / "s.yaml"), "--out", str(d / "run"), "--workers", "1", "--trace", "--quiet"]) == 0
+    assert (
+        main(
+            ["run", str(d / "s.yaml"), "--out", str(d / "run"), "--workers", "1", "--trace", "--quiet", "--no-figures"]
+        )
+        == 0
+    )
     return d / "run"
 
 
@@ -486,7 +495,7 @@ def test_trace_advice_when_the_run_has_no_trace(tmp_path, capsys):
     p = tmp_path / "s.yaml"
     p.write_text("episodes: 2\nframes: 5\nbatch: 2\nprotocols: [fp]\ndeployment: {n_subnets: 3}\n")
     out = tmp_path / "run"
-    assert main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet", "--no-figures"]) == 0
     capsys.readouterr()
     assert main(["trace", str(out)]) == 2
     assert "run with --trace" in _one_error_line(capsys)

@@ -72,7 +72,10 @@ def scenario(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def reference(scenario, tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("faults-ref") / "run"
-    assert main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    assert (
+        main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet", "--no-figures"])
+        == 0
+    )
     return _tables(out)
 
 
@@ -107,7 +110,8 @@ def _wait_for(condition, what: str, timeout_s: float = DEADLINE_S) -> None:
 
 
 def _start(scenario: Path, out: Path, flags: list[str]) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "netsim.cli", "run", str(scenario), "--out", str(out), "--quiet", *flags]
+    cmd = [sys.executable, "-m", "netsim.cli", "run", str(scenario), "--out", str(out), "--quiet", "--no-figures"]
+    cmd += flags
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -157,7 +161,7 @@ def test_a_killed_client_resumes_with_only_the_missing_batches(
 
     done = _check_committed(out)
     assert 2 <= len(done) < EPISODES
-    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--no-figures", *flags]) == 0
     assert sorted(commits) == [b for b in BATCHES if b[0] not in done], "the resume reran a committed batch"
     assert json.loads((out / "run.json").read_text())["episodes_resumed"] == len(done)
     assert _parts(out)[1] == [] and _check_committed(out) == list(range(EPISODES))
@@ -214,7 +218,7 @@ def test_kills_while_writing_leave_nothing_a_resume_trusts(scenario, reference, 
     out, gains = tmp_path / "run", tmp_path / "gains"
     script = tmp_path / "kill_while_writing.py"
     script.write_text(KILL_WHILE_WRITING)
-    run = ["run", str(scenario), "--out", str(out), "--workers", "1", "--export-gains", str(gains)]
+    run = ["run", str(scenario), "--out", str(out), "--workers", "1", "--no-figures", "--export-gains", str(gains)]
 
     def killed(target: str, nth: int) -> list[Path]:
         """Run until the kill; the temporary files left in --out and in the gains directory."""

@@ -29,7 +29,12 @@ deployment:
 def run(tmp_path_factory):
     d = tmp_path_factory.mktemp("msc")
     (d / "s.yaml").write_text(SCENARIO)
-    assert main(["run", str(d / "s.yaml"), "--out", str(d / "run"), "--trace", "--quiet", "--workers", "1"]) == 0
+    assert (
+        main(
+            ["run", str(d / "s.yaml"), "--out", str(d / "run"), "--trace", "--quiet", "--workers", "1", "--no-figures"]
+        )
+        == 0
+    )
     return d / "run"
 
 

@@ -61,7 +61,7 @@ def test_run_report_and_list_a_plugin_outside_the_repository(isolated, lbt_copy,
     assert "lbt" not in PROTOCOLS
     out = tmp_path / "run"
     argv = ["run", str(SCENARIO), "--plugin", str(lbt_copy), "--protocols", "lbt,fp", "--out", str(out)]
-    assert main([*argv, *TINY, "--workers", "2"]) == 0  # a process pool of 2 workers runs the 2 batches
+    assert main([*argv, *TINY, "--workers", "2", "--no-figures"]) == 0  # a process pool of 2 workers runs the 2 batches
     plants = pq.read_table(out / "plants.parquet").to_pylist()
     assert {r["protocol"] for r in plants} == {"lbt", "fp"} and len(plants) == 2 * 4 * 4
     costs = [r for r in pq.read_table(out / "costs.parquet").to_pylist() if r["protocol"] == "lbt"]
@@ -299,7 +299,7 @@ def test_the_example_installed_in_a_fresh_environment_runs_through_its_entry_poi
     done = subprocess.run(pip, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "run"
-    run = ["run", str(SCENARIO), "--protocols", "lbt", "--out", str(out), "--workers", "1", *TINY]
+    run = ["run", str(SCENARIO), "--protocols", "lbt", "--out", str(out), "--workers", "1", "--no-figures", *TINY]
     # `netsim list protocols` then `netsim run`, in one interpreter of the new environment (one start-up)
     listing = ["list", "protocols", "--format", "csv"]
     script = f"from netsim.cli import main; assert main({listing!r}) == 0; raise SystemExit(main({run!r}))"

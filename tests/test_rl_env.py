@@ -150,7 +150,7 @@ def test_a_random_agent_sees_the_world_and_the_trace_of_netsim_run(replay, tmp_p
     path.write_text(sc.to_yaml())
     out = tmp_path / "run"
     argv = ["run", str(path), "--out", str(out), "--seed", "5", "--protocols", "replay_rl,fp", "--trace"]
-    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    assert main([*argv, "--workers", "1", "--quiet", "--no-figures"]) == 0
     cols = ["frame", "event", "kind", "src", "subnet", "subbands", "power_dbm", "sinr_db", "ok"]
     trace = pq.read_table(out / "trace.parquet")
     mine = trace.filter(pc.equal(trace["protocol"], "replay_rl"))
@@ -204,7 +204,7 @@ def test_through_failures_the_env_episode_is_netsim_runs_and_the_return_is_the_c
     path.write_text(sc.to_yaml())
     out = tmp_path / "run"
     argv = ["run", str(path), "--out", str(out), "--seed", "6", "--protocols", "replay_rl,fp", "--trace"]
-    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    assert main([*argv, "--workers", "1", "--quiet", "--no-figures"]) == 0
     plants = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "replay_rl"]
     assert [r["failed"] for r in plants] == [a in failed_at for a in env.possible_agents]
     cost = [r["cost"] for r in plants]
@@ -278,7 +278,7 @@ def test_the_scripted_policy_as_protocol_is_the_env_episode(scripted, tmp_path):
     path = tmp_path / "rl.yaml"
     path.write_text(sc.to_yaml())
     argv = ["run", str(path), "--out", str(out), "--seed", "2", "--protocols", "scripted_rl,fp,cadic"]
-    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    assert main([*argv, "--workers", "1", "--quiet", "--no-figures"]) == 0
     plants = pq.read_table(out / "plants.parquet").to_pylist()
     cost = [r["cost"] for r in plants if r["protocol"] == "scripted_rl" and r["episode"] == 1]
     np.testing.assert_array_equal(cost, env.result.cost[0])  # lane 1 of a 3-lane batch = the env's episode

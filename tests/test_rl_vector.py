@@ -131,7 +131,7 @@ def test_lane_r_is_episode_e_plus_r_of_netsim_run(scripted, tmp_path):
     path.write_text(sc.to_yaml())
     out = tmp_path / "run"
     argv = ["run", str(path), "--out", str(out), "--seed", "4", "--protocols", "scripted_rl", "--workers", "1"]
-    assert main([*argv, "--quiet"]) == 0
+    assert main([*argv, "--quiet", "--no-figures"]) == 0
     rows = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "scripted_rl"]
     cost = np.array(
         [[next(r["cost"] for r in rows if (r["episode"], r["subnet"]) == (e, n)) for n in range(N)] for e in (2, 3, 4)]

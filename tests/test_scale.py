@@ -38,7 +38,10 @@ def scenario(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def reference(scenario, tmp_path_factory) -> list[tuple]:
     out = tmp_path_factory.mktemp("ref") / "run"
-    assert main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    assert (
+        main(["run", str(scenario), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet", "--no-figures"])
+        == 0
+    )
     return _rows(out)
 
 
@@ -48,14 +51,14 @@ def reference(scenario, tmp_path_factory) -> list[tuple]:
 )
 def test_identical_plants_for_any_split(scenario, reference, tmp_path, flags):
     out = tmp_path / "run"
-    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--no-figures", *flags]) == 0
     assert _rows(out) == reference
 
 
 def test_dask_cluster_gives_the_local_numbers(scenario, reference, dask_cluster, tmp_path):
     address = dask_cluster.scheduler_address.replace("tcp://", "dask://")
     out = tmp_path / "run"
-    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet", "--no-figures"]) == 0
     assert _rows(out) == reference
 
 
@@ -74,6 +77,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(scenario, reference,
         "--workers",
         "1",
         "--quiet",
+        "--no-figures",
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parts = out / "parts"
@@ -86,7 +90,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(scenario, reference,
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (out / "plants.parquet").exists(), "the run finished before it could be killed"
-    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--workers", "1", "--no-figures"]) == 0
     import json
 
     info = json.loads((out / "run.json").read_text())
@@ -123,7 +127,7 @@ def transports(tmp_path_factory) -> tuple[Path, dict]:
     p = tmp_path_factory.mktemp("transports") / "transports.yaml"
     p.write_text(TRANSPORTS)
     out = tmp_path_factory.mktemp("transports-ref") / "run"
-    assert main(["run", str(p), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet"]) == 0
+    assert main(["run", str(p), "--out", str(out), "--batch", "64", "--workers", "1", "--quiet", "--no-figures"]) == 0
     ref = _tables(out)
     lost = [r for r in ref["costs"] if r[2] in ("CHANNEL_REPORT", "ALLOCATION", "REF_SIGNAL")]
     at = pq.read_schema(out / "costs.parquet").names.index("lost")
@@ -135,7 +139,7 @@ def transports(tmp_path_factory) -> tuple[Path, dict]:
 def test_every_transport_gives_the_same_numbers_for_any_split(transports, tmp_path, flags):
     scenario, reference = transports
     out = tmp_path / "run"
-    assert main(["run", str(scenario), "--out", str(out), "--quiet", *flags]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--quiet", "--no-figures", *flags]) == 0
     assert _tables(out) == reference
 
 
@@ -143,5 +147,5 @@ def test_every_transport_gives_the_local_numbers_on_dask(transports, dask_cluste
     scenario, reference = transports
     out = tmp_path / "run"
     address = dask_cluster.scheduler_address.replace("tcp://", "dask://")
-    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet"]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--executor", address, "--quiet", "--no-figures"]) == 0
     assert _tables(out) == reference

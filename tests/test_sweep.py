@@ -269,7 +269,10 @@ def test_a_point_directory_holding_another_run_is_refused(tmp_path, capsys):
     out = tmp_path / "out"
     other = yaml.safe_load(TINY)
     other["frames"] = 30
-    assert main(["run", str(_write(tmp_path / "o.yaml", other)), "--out", str(out / LABELS[0]), "--quiet"]) == 0
+    assert (
+        main(["run", str(_write(tmp_path / "o.yaml", other)), "--out", str(out / LABELS[0]), "--quiet", "--no-figures"])
+        == 0
+    )
     capsys.readouterr()
     assert _sweep(sc, out) == 2
     assert f"{LABELS[0]} holds a different run" in capsys.readouterr().err

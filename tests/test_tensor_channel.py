@@ -40,7 +40,7 @@ def scenario(tmp_path: Path) -> Path:
 
 
 def _run(scenario: Path, out: Path, *extra: str) -> None:
-    assert main(["run", str(scenario), "--out", str(out), "--workers", "1", "--quiet", *extra]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--workers", "1", "--quiet", "--no-figures", *extra]) == 0
 
 
 def test_replaying_its_own_exported_gains_gives_exactly_its_own_results(scenario, tmp_path, capsys):

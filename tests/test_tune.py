@@ -84,6 +84,7 @@ def _run_costs(scenario, params_file: Path, out: Path, protocol: str = "cadic") 
                 "--workers",
                 "1",
                 "--quiet",
+                "--no-figures",
                 "--out",
                 str(out),
             ]
@@ -341,7 +342,8 @@ def test_validated_pick_is_reproducible_and_both_picks_are_written(scenario, tmp
     assert best["protocol.cadic.k0"] == float(pick["k0"])
     run = tmp_path / "run"
     assert main(["run", str(scenario), *FRAMES, "--set-file", str(a / "best.yaml"), "--episodes", "3", "--seed", "9",
-                 "--protocols", "cadic", "--workers", "1", "--quiet", "--out", str(run)]) == 0  # fmt: skip
+                 "--protocols", "cadic", "--workers", "1", "--quiet", "--no-figures",
+                 "--out", str(run)]) == 0  # fmt: skip
     cost = np.array(pq.read_table(run / "plants.parquet").column("cost").to_pylist())
     assert cost.mean() == pytest.approx(float(pick["validated_objective_mean"]), rel=1e-12)
     assert cost.max() == pytest.approx(float(pick["validated_objective_max"]), rel=1e-12)

@@ -127,7 +127,8 @@ def test_a_tuned_protocols_best_yaml_reproduces_its_validation_numbers(scenario,
     (pick,) = [r for r in _rows(out / "validation.csv") if r["validated_chosen"] == "True"]
     run = tmp_path / "run"
     assert main(["run", str(scenario), "--set-file", str(out / "best.yaml"), "--episodes", "2", "--seed", "9",
-                 "--protocols", protocol, "--workers", "1", "--quiet", "--out", str(run)]) == 0  # fmt: skip
+                 "--protocols", protocol, "--workers", "1", "--quiet", "--no-figures",
+                 "--out", str(run)]) == 0  # fmt: skip
     t = pq.read_table(run / "plants.parquet")
     cost = np.array(t.column("cost").to_pylist())
     failed = np.array(t.column("failed").to_pylist())
@@ -141,7 +142,7 @@ def test_a_tuned_protocols_best_yaml_reproduces_its_validation_numbers(scenario,
     pfile.write_text(yaml.safe_dump(tune.overrides(protocol, p)))
     run2 = tmp_path / "run2"
     assert main(["run", str(scenario), "--set-file", str(pfile), "--episodes", "2", "--protocols", protocol,
-                 "--workers", "1", "--quiet", "--out", str(run2)]) == 0  # fmt: skip
+                 "--workers", "1", "--quiet", "--no-figures", "--out", str(run2)]) == 0  # fmt: skip
     cost = np.array(pq.read_table(run2 / "plants.parquet").column("cost").to_pylist())
     assert cost.mean() == pytest.approx(float(row["objective_mean"]), rel=1e-12)
 
