@@ -60,23 +60,27 @@ class Simulation:
         self.scenario = scenario
         self.env = simpy.Environment()
         self.clock = Clock(self.env)
-        if world is None:
-            world = World(scenario, episodes)
-        elif list(episodes) != list(world.episodes):
-            raise ValueError("Simulation: episodes differ from the given world's episodes")
-        self.world = world
         rp = scenario.radio
         if protocols is None:
             names = [] if variants else list(scenario.protocols)
         else:
             names = list(protocols)
         specs = [(name, name, scenario) for name in names] + list(variants)
-        lanes = scenario.trace.lanes if trace else ()
-        self.networks = []
+        built = []
         for label, protocol, sc in specs:
             if isinstance(protocol, str):
                 cls = PROTOCOLS.get(protocol)
                 protocol = cls(Setting.of(cls, sc))
+            built.append((label, protocol, sc))
+        if world is None:  # the channel only if a network reads it (a traced one records its SINR)
+            reads = trace or bool(observers) or any(not p.perfect_channel for _, p, _ in built)
+            world = World(scenario, episodes, channel=reads)
+        elif list(episodes) != list(world.episodes):
+            raise ValueError("Simulation: episodes differ from the given world's episodes")
+        self.world = world
+        lanes = scenario.trace.lanes if trace else ()
+        self.networks = []
+        for label, protocol, sc in built:
             self.networks.append(
                 Network(self.env, self.clock, self.world, sc, protocol, rp, lanes, scenario.trace.kinds, label=label)
             )

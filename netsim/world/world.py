@@ -29,9 +29,11 @@ class World:
     parent_gain_ul, parent_gain_dl: (R, N, C) linear gains AP n -> parent and parent -> AP n on each of
     the C frequency blocks of the parent cell (netsim/world/parent_link.py); None unless the scenario
     uses the ``air`` transport.
+    ``channel`` False: no network reads a gain (every one has a perfect channel, Ideal's): the channel is
+    not stepped and every gain is 0; nothing else drawn changes (each purpose has its own streams).
     """
 
-    def __init__(self, sc, episodes: Sequence[int]):
+    def __init__(self, sc, episodes: Sequence[int], channel: bool = True):
         self.episodes = [int(e) for e in episodes]
         self.R = len(self.episodes)
         self.N = sc.deployment.n_subnets
@@ -59,6 +61,12 @@ class World:
         self._u = np.empty((self.R, 2, self.N, self.L, self.K))
         self.u_ul, self.u_dl = self._u[:, 0], self._u[:, 1]
         self.frame = -1
+        self.steps_channel = channel or air_section(sc) is not None  # the parent link reads the channel
+        if not self.steps_channel:
+            zero = np.zeros((self.R, self.N, self.N, self.L, self.K), np.dtype(sc.channel.dtype))
+            self.gain_ul = self.gain_dl = zero
+            self.own_ul_t = self.own_dl_t = np.zeros((self.R, self.L, self.K, self.N), zero.dtype)
+            self.gain_ul_t = self.gain_dl_t = radio.interference_layout(zero)
         air = air_section(sc)
         self.parent_link: ParentLink | None = None
         self.parent_gain_ul: np.ndarray | None = None
@@ -75,11 +83,12 @@ class World:
         self.ap = ap
         self.sensor = ap + self._dep.sensor_offset
         self.actuator = ap + self._dep.actuator_offset
-        self.gain_ul, self.gain_dl = self.channel.step(self.ap, self.sensor, self.actuator)
-        self.own_ul_t = np.diagonal(self.gain_ul, axis1=1, axis2=2).copy()
-        self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
-        self.gain_ul_t = radio.interference_layout(self.gain_ul)
-        self.gain_dl_t = radio.interference_layout(self.gain_dl)
+        if self.steps_channel:
+            self.gain_ul, self.gain_dl = self.channel.step(self.ap, self.sensor, self.actuator)
+            self.own_ul_t = np.diagonal(self.gain_ul, axis1=1, axis2=2).copy()
+            self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
+            self.gain_ul_t = radio.interference_layout(self.gain_ul)
+            self.gain_dl_t = radio.interference_layout(self.gain_dl)
         self.due = self.plants.due(self.frame)
         control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
         if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
