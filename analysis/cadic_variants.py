@@ -26,6 +26,10 @@ VARIANTS: dict[str, tuple[str, str, str]] = {
     "cadic_pred_rt": ("CADIC re-tuned, χ̂ predicted", "CADIC-pred-rt", "navy"),
     "cadic_ack": ("CADIC, χ̂ predicted_ack", "CADIC-ack", "salmon"),
     "cadic_ack_rt": ("CADIC re-tuned, χ̂ predicted_ack", "CADIC-ack-rt", "maroon"),
+    # item 5 of netsim reproduce: the parameters tuned at N = 10, 15, 20, executed in one run per N
+    "cadic_t10": ("CADIC tuned at N = 10", "CADIC-t10", "olivedrab"),
+    "cadic_t15": ("CADIC tuned at N = 15", "CADIC-t15", "steelblue"),
+    "cadic_t20": ("CADIC tuned at N = 20", "CADIC-t20", "chocolate"),
 }
 
 

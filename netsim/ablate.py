@@ -249,11 +249,15 @@ def run(
     confidence: float = 0.95,
     n_resamples: int = 2000,
     log=None,
+    reuse: Sequence[str | Path] = (),
 ) -> AblationResult:
     """Run (or resume) every variant of A vs B into ``out/<variant>/`` and build both tables.
 
     ``a``, ``b``: validated scenarios. ``log``: where the per-variant progress lines go (default
-    stderr; None output when ``progress`` is False)."""
+    stderr; None output when ``progress`` is False). ``reuse``: finished runs whose rows a variant
+    takes instead of simulating them when one holds its model, seed, episodes and protocols
+    (:func:`netsim.studies.seed_point`: e.g. the baseline from a longer run of A); the tables are
+    the same either way."""
     from analysis.ablation import cost_rows, ranking_rows, write_tables
 
     comps = components(a, b)
@@ -262,6 +266,9 @@ def run(
             f"the two scenarios model the same thing (they differ at most in {', '.join(ignored())}); nothing to ablate"
         )
     vs = variants(a, b, episodes, protocols, comps)
+    for source in reuse:
+        if not Path(source, "run.json").is_file():
+            raise UserError(f"--reuse {source}: not a finished run directory")
     out = Path(out)
     manifest = studies.Manifest(out / MANIFEST)
     doc = _manifest(a, b, comps, vs)
@@ -272,6 +279,9 @@ def run(
         say = (log or sys.stderr).write if progress else (lambda s: None)
         for i, v in enumerate(vs, 1):
             say(f"[{i}/{len(vs)}] {v.name}: {v.description}\n")
+            taken = next((src for src in reuse if studies.seed_point(out, v.name, v.scenario, src)), None)
+            if taken is not None:
+                say(f"[{i}/{len(vs)}] {v.name}: its {v.scenario.episodes} episodes taken from {taken}\n")
             info = studies.run_point(
                 out, v.name, v.scenario, reuse=False, workers=workers, executor=executor, progress=progress
             )

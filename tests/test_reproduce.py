@@ -533,3 +533,16 @@ def test_publish_copies_the_report_not_the_runs(tmp_path):
     assert (dst / "item1" / "a.png").read_text() == "item1/a.png"
     with pytest.raises(SystemExit, match="no report.md"):
         publish.publish(dst / "item1", tmp_path / "z")
+
+
+def test_the_ablation_takes_baseline_and_all_from_the_n15_runs(quick):
+    """Where the frames agree (--full, tiny) the ablation's baseline and "all" are episodes 0..E-1 of
+    runs/{authors,paper}-n15 (netsim ablate --reuse), not simulated again."""
+    out, _, sizes, _ = quick
+    runs = [f.parent for f in (out / "ablation").glob("*/run.json")]
+    resumed = {d.name: json.loads((d / "run.json").read_text())["episodes_resumed"] for d in runs}
+    assert len(resumed) > 2
+    taken = {k for k, v in resumed.items() if v}
+    assert taken == ({"baseline", "all"} if sizes.ablation_frames == sizes.frames else set())
+    if taken:
+        assert resumed["baseline"] == sizes.ablation_episodes

@@ -14,7 +14,7 @@ from analysis.paper.reference import PAPER_PARAMS, PAPER_SENSITIVITY
 
 
 def item5_sensitivity(
-    cells: Mapping[tuple[int, int], Path],
+    cells: Mapping[tuple[int, int], Path | tuple[Path, str]],
     params: Mapping[int, Mapping],
     out,
     n_resamples: int = 2000,
@@ -24,14 +24,17 @@ def item5_sensitivity(
     pareto: Mapping[int, str] | None = None,
 ) -> Item:
     """``cells[(train N, test N)]``: runs of cadic at test N with the parameters tuned at train N
-    (``params[train N]``). ``reference[test N]``: runs with the paper's parameters (a row "paper
-    params"). 99.9% cost with bootstrap intervals; the paper's table beside."""
+    (``params[train N]``), each a run directory (its ``cadic``) or (run directory, protocol): one run
+    of a test N may hold every train N's parameters as CADIC variants (analysis/cadic_variants.py).
+    ``reference[test N]``: runs with the paper's parameters (a row "paper params"). 99.9% cost with
+    bootstrap intervals; the paper's table beside."""
     item = Item.start(out)
     out = item.out
     long_rows, values, cis = [], {}, {}
 
     def cell(d):
-        p = tables.select(tables.load_run(d)["plants"], protocol="cadic")
+        d, protocol = d if isinstance(d, tuple) else (d, "cadic")
+        p = tables.select(tables.load_run(d)["plants"], protocol=protocol)
         return percentile_rows(p["cost"], p["episode"], (99.0, 99.9), n_resamples), int(np.unique(p["episode"]).size)
 
     for (tr, te), d in sorted(cells.items()):

@@ -38,6 +38,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=positive_int, help="local worker processes (default: all cores)")
     parser.add_argument("--executor", default="local", help="'local' (default) or dask://HOST:PORT")
     parser.add_argument("--protocols", type=protocol_list, help="comma-separated protocol names (default: A's)")
+    parser.add_argument(
+        "--reuse",
+        action="append",
+        default=[],
+        metavar="RUN",
+        help="a finished run (repeatable) whose rows a variant takes when it holds that variant's model, "
+        "seed, episodes and protocols, e.g. a longer run of A for the baseline; the tables are the same",
+    )
     add_set_arguments(parser, both=True)
     parser.add_argument("--format", choices=("table", "csv", "markdown"), default="table")
     add_interval_arguments(parser)
@@ -63,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         confidence=args.confidence,
         n_resamples=args.resamples,
+        reuse=args.reuse,
     )
     ablate.print_tables(result, args.format, args.confidence)
     return 0

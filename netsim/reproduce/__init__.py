@@ -31,7 +31,8 @@ Layout of ``--out DIR`` (every step has its own subdirectory; a finished step ho
     runs/{authors,paper}-n{10,20}/  items 4, 6, 7
     item4-density/               item 4: 99% and 99.9% cost vs N
     tune/authors-n{10,20}/       item 5: tuning at the other densities
-    item5-sensitivity/           item 5: runs/train-nA-test-nB (cadic), the train x test table
+    item5-sensitivity/           item 5: runs/test-nB (one world per execution N: the parameters of
+                                 each train N A as the CADIC variant cadic_tA), the train x test table
     item6-execution-cost/        item 6: sensing / signalling counters beside the paper's formulas
     item7-usage/                 item 7: sub-band balance at N = 20, transmissions relative to SISA
     ablation/                    netsim ablate authors-n15 paper-n15

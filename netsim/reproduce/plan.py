@@ -55,6 +55,25 @@ def variants_file() -> Path:
     return Path(analysis.__file__).resolve().parent / "cadic_variants.py"
 
 
+def write_overlay(f: Path, scenario: str, sections: dict[str, dict], header: list[str]) -> Path:
+    """The ``--set-file`` ``f`` giving each CADIC variant ``name`` of ``sections`` the section
+    ``protocol.<name>``: ``scenario``'s ``protocol.cadic`` updated by ``sections[name]``, so that the
+    variant runs as ``cadic`` would with that section. ``header``: its comment lines (without ``#``)."""
+    import yaml
+
+    from netsim import config
+
+    base = dict((config.load_mapping(scenario).get("protocol") or {}).get("cadic") or {})
+    flat: dict[str, object] = {}
+    for name, changes in sections.items():
+        section = dict(copy.deepcopy(base), **changes)  # a copy: no YAML aliases between sections
+        flat.update({f"protocol.{name}.{k}": v for k, v in section.items()})
+    f.parent.mkdir(parents=True, exist_ok=True)
+    text = "".join(f"{h}\n" if h.startswith("#") else f"# {h}\n" for h in header)
+    files.atomic_write(f, text + yaml.safe_dump(flat, sort_keys=False, default_flow_style=None))
+    return f
+
+
 def default_scenarios() -> Path:
     """The repository's scenarios/ (or ./scenarios outside a checkout)."""
     here = Path(__file__).resolve().parents[2] / "scenarios"
@@ -126,7 +145,7 @@ TINY = Sizes(
     tune_candidates=4,
     tune_episodes=2,
     ablation_episodes=2,
-    ablation_frames=40,
+    ablation_frames=60,  # the runs' frames: the ablation takes its baseline and "all" from runs/*-n15
     tune_validate=2,
     trace_frames=60,
     resamples=50,
@@ -245,8 +264,9 @@ class Reproduction(StepRunner):
     def interarrival_dir(self, plant: int, k: int) -> Path:
         return self.out / "item1-interarrival" / "runs" / f"plant{plant}-{k:02d}ms"
 
-    def sensitivity_dir(self, train: int, test: int) -> Path:
-        return self.out / "item5-sensitivity" / "runs" / f"train-n{train}-test-n{test}"
+    def sensitivity_dir(self, test: int) -> Path:
+        """The run of every train N's parameters (CADIC variants ``cadic_t{N}``) at execution N ``test``."""
+        return self.out / "item5-sensitivity" / "runs" / f"test-n{test}"
 
     def density_runs(self) -> dict:
         return {(p, n): self.run_dir(p, n) for p in PROFILES for n in DENSITIES}
@@ -372,30 +392,23 @@ class Reproduction(StepRunner):
         """OUT/runs/{profile}-n15.variants.yaml: every variant's section ``protocol.<name>``, the
         scenario's ``protocol.cadic`` with the variant's χ and, for a re-tuned one, k0, k1 and the
         thresholds of its tuning's best.yaml. Fixed once written (the run depends on it)."""
-        import yaml
-
         from analysis import paper
-        from netsim import config
 
         f = self.variants_overlay(profile)
         if f.exists():
             return f
         scenario = self.scenario(profile, 15)
-        base = dict((config.load_mapping(scenario).get("protocol") or {}).get("cadic") or {})
         lines = [f"# CADIC variants of runs/{profile}-n15 (analysis/cadic_variants.py): {Path(scenario).name}'s"]
         lines.append("# protocol.cadic with each variant's chi and, re-tuned, its tuning's best.yaml")
-        flat: dict[str, object] = {}
+        sections: dict[str, dict] = {}
         for name, (chi, tuning) in VARIANTS[profile].items():
-            section = dict(copy.deepcopy(base), chi=chi)  # a copy: no YAML aliases between sections
+            sections[name] = {"chi": chi}
             if tuning is not None:
-                section.update(paper.read_params(self.out / tuning / "best.yaml"))
+                sections[name].update(paper.read_params(self.out / tuning / "best.yaml"))
                 lines.append(f"# {name}: chi {chi}, {tuning}/best.yaml")
             else:
                 lines.append(f"# {name}: chi {chi}, the scenario's parameters")
-            flat.update({f"protocol.{name}.{k}": v for k, v in section.items()})
-        f.parent.mkdir(parents=True, exist_ok=True)
-        files.atomic_write(f, "\n".join(lines) + "\n" + yaml.safe_dump(flat, sort_keys=False, default_flow_style=None))
-        return f
+        return write_overlay(f, scenario, sections, lines)
 
     def step_interarrival(self) -> None:
         from analysis import paper
@@ -508,22 +521,30 @@ class Reproduction(StepRunner):
                     + yaml.safe_dump(overrides_of(p), sort_keys=False, default_flow_style=None),
                 )
             params[tr] = paper.read_params(f)
-        cells = {}
-        for tr in DENSITIES:
-            for te in DENSITIES:
-                d = self.sensitivity_dir(tr, te)
-                self.run(
-                    "item5-sensitivity",
-                    self.scenario("authors", te),
-                    d,
-                    s.sensitivity_episodes,
-                    "--protocols",
-                    "cadic",
-                    "--set-file",
-                    str(self.out / "item5-sensitivity" / f"params-train-n{tr}.yaml"),
-                    frames=s.frames,
-                )
-                cells[(tr, te)] = d
+        cells: dict[tuple[int, int], tuple[Path, str]] = {}
+        for te in DENSITIES:  # one world per execution N: every train N's parameters as a CADIC variant
+            d = self.sensitivity_dir(te)
+            scenario = self.scenario("authors", te)
+            variants = {f"cadic_t{tr}": params[tr] for tr in DENSITIES}
+            overlay = d.parent / f"test-n{te}.variants.yaml"
+            if not overlay.exists():  # fixed once written: the run depends on it
+                header = [f"item 5 at N = {te}: {Path(scenario).name}'s protocol.cadic with the parameters of"]
+                header += [f"cadic_t{tr}: item5-sensitivity/params-train-n{tr}.yaml" for tr in DENSITIES]
+                write_overlay(overlay, scenario, variants, header)
+            self.run(
+                "item5-sensitivity",
+                scenario,
+                d,
+                s.sensitivity_episodes,
+                "--plugin",
+                str(variants_file()),
+                "--protocols",
+                ",".join(variants),
+                "--set-file",
+                str(overlay),
+                frames=s.frames,
+            )
+            cells.update({(tr, te): (d, f"cadic_t{tr}") for tr in DENSITIES})
         reference = {n: self.run_dir("authors", n) for n in DENSITIES}
         paper.item5_sensitivity(
             cells,
@@ -580,4 +601,8 @@ class Reproduction(StepRunner):
             *self.frames_set(s.ablation_frames),
             *self.common(),
         ]
+        # the baseline is A's model and "all" B's: episodes 0..E-1 of the N = 15 runs hold them when
+        # the frames agree (at --full), so they are not simulated again
+        for p in PROFILES:
+            argv += ["--reuse", str(self.run_dir(p, 15))]
         self.netsim("ablation", argv, out)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from netsim.errors import UserError
-from netsim.studies.identity import RUN, identity
+from netsim.studies.identity import RUN, SETUP, _drop, identity, keys
 
 
 def check_point(out: str | Path, label: str, sc: Any) -> None:
@@ -43,3 +43,52 @@ def run_point(
     if reuse and results.is_finished(d, sc.episodes):
         return None
     return runner.run(sc, d, workers=workers, executor=executor, trace=False, progress=progress)
+
+
+def _same_setup(source: dict, sc: Any) -> bool:
+    """Whether the run of scenario.yaml ``source`` holds what ``sc`` would run: the same model and seed
+    (:data:`~netsim.studies.identity.SETUP`; of the protocol sections only those ``sc``'s protocols read)."""
+    import yaml
+
+    from protocols import PROTOCOLS
+
+    mine = yaml.safe_load(sc.to_yaml())  # the form scenario.yaml holds
+    theirs = dict(source)
+    for key in keys(SETUP):  # the seed stays
+        _drop(mine, key)
+        _drop(theirs, key)
+    sections = {PROTOCOLS.get(p).section for p in sc.protocols} - {None}
+    mine_p, theirs_p = mine.pop("protocol", {}) or {}, theirs.pop("protocol", {}) or {}
+    return mine == theirs and all(s in theirs_p and theirs_p[s] == mine_p.get(s) for s in sections)
+
+
+def seed_point(out: str | Path, label: str, sc: Any, source: str | Path) -> bool:
+    """Fill the new point ``OUT/label`` of scenario ``sc`` from the finished run ``source`` when it holds
+    the point's rows: the same model and seed, at least ``sc.episodes`` episodes and every protocol of
+    ``sc`` (an episode's rows depend only on its index, each protocol's only on its own section). Writes
+    scenario.yaml and one committed part (the rows of episodes 0..E-1 of those protocols), which
+    :func:`run_point` then finalises with nothing left to simulate. False (nothing written) when
+    ``source`` does not hold them or ``OUT/label`` is not empty."""
+    import pyarrow.parquet as pq
+
+    from netsim import files, results, runner
+
+    d, src = Path(out) / label, Path(source)
+    if (d.exists() and any(d.iterdir())) or not results.is_finished(src):
+        return False
+    info = results.read_info(src)
+    if int(info.get("episodes", 0)) < sc.episodes or not set(sc.protocols) <= set(info.get("protocols") or []):
+        return False
+    if not _same_setup(results.read_scenario(src), sc):
+        return False
+    d.mkdir(parents=True, exist_ok=True)
+    files.atomic_write(d / results.SCENARIO_YAML, sc.to_yaml())
+    wanted = [("episode", "<", sc.episodes), ("protocol", "in", list(sc.protocols))]
+    with files.atomic_path(runner._part_dir(d, [0, sc.episodes - 1])) as tmp:
+        tmp.mkdir(parents=True)
+        for name in results.TABLES:
+            f = results.table_file(name)
+            if (src / f).is_file() and name not in results.TRACE_TABLES:
+                pq.write_table(pq.read_table(src / f, filters=wanted), tmp / f)
+        files.record_sums(tmp)
+    return True

@@ -1,0 +1,88 @@
+"""netsim reproduce computes each world once where the items share it, with the numbers of the
+separate runs it replaced: item 5's train N parameters as CADIC variants in one run per execution N."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import yaml
+
+from netsim import reproduce
+from netsim.cli import main
+from netsim.reproduce.plan import write_overlay
+
+ROOT = Path(__file__).parents[1]
+SMALL = ["--episodes", "3", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
+SMALL += ["--no-figures"]
+
+
+def rows(run: Path, protocol: str) -> dict[str, list]:
+    """Every column of ``protocol``'s plant rows but the protocol's name, in the file's order."""
+    table = pq.read_table(run / "plants.parquet").to_pydict()
+    keep = [i for i, p in enumerate(table["protocol"]) if p == protocol]
+    assert keep, protocol
+    return {k: [v[i] for i in keep] for k, v in table.items() if k != "protocol"}
+
+
+def test_item5_variants_equal_the_separate_cadic_runs(tmp_path, isolated):
+    scenario = str(ROOT / "scenarios" / "authors-n10.yaml")
+    params = {  # three train N's parameters, as item 5's params-train-nN.yaml
+        10: {"k0": 0.97, "k1": 8.75, "thresholds": [49.5, 163.0]},
+        15: {"k0": 0.2, "k1": 30.0, "thresholds": [20.0, 40.0]},
+        20: {"k0": 0.84, "k1": 4.7, "thresholds": [66.8, 260.0]},
+    }
+    overlay = write_overlay(tmp_path / "v.yaml", scenario, {f"cadic_t{n}": p for n, p in params.items()}, ["test"])
+    one = tmp_path / "test-n10"
+    args = ["run", scenario, "--plugin", str(reproduce.variants_file()), "--set-file", str(overlay)]
+    assert main([*args, "--protocols", "cadic_t10,cadic_t15,cadic_t20", *SMALL, "--out", str(one)]) == 0
+    for n, p in params.items():
+        f = tmp_path / f"params-train-n{n}.yaml"
+        f.write_text(yaml.safe_dump({f"protocol.cadic.{k}": v for k, v in p.items()}))
+        alone = tmp_path / f"train-n{n}-test-n10"  # the cell as the plan ran it before
+        assert main(["run", scenario, "--protocols", "cadic", "--set-file", str(f), *SMALL, "--out", str(alone)]) == 0
+        assert rows(one, f"cadic_t{n}") == rows(alone, "cadic"), n
+    assert rows(one, "cadic_t10") != rows(one, "cadic_t15")  # the parameters do change the result
+
+
+def test_ablation_takes_the_baseline_and_all_from_the_runs_with_the_same_tables(tmp_path, isolated):
+    """netsim ablate --reuse: the baseline (A's model) and "all" (B's) come from longer runs of A and B
+    with more protocols; every variant's tables and the ablation's equal those of the ablation that
+    simulates them. (tests/test_reproduce.py: reproduce's ablation takes them from its N = 15 runs,
+    which carry the CADIC variants' sections.)"""
+    a, b = (str(ROOT / "scenarios" / f"{p}-n15.yaml") for p in ("authors", "paper"))
+    small = ["--set", "frames=40", "--set", "deployment.n_subnets=5", "--quiet"]
+    runs = {}
+    for name, scenario in (("a", a), ("b", b)):
+        runs[name] = tmp_path / name
+        args = ["run", scenario, "--protocols", "ideal,fp,sisa,cadic", "--episodes", "4", "--batch", "2"]
+        assert main([*args, *small, "--no-figures", "--out", str(runs[name])]) == 0
+    common = ["ablate", a, b, "--episodes", "3", "--protocols", "ideal,sisa,cadic", *small, "--set", "batch=2"]
+    assert main([*common, "--out", str(tmp_path / "simulated")]) == 0
+    reused = tmp_path / "reused"
+    assert main([*common, "--out", str(reused), "--reuse", str(runs["a"]), "--reuse", str(runs["b"])]) == 0
+    variants = sorted(p.name for p in (tmp_path / "simulated").iterdir() if (p / "run.json").is_file())
+    assert "baseline" in variants and "all" in variants and len(variants) > 3
+    for v in variants:
+        for table in ("plants", "costs", "usage"):
+            left = pq.read_table(tmp_path / "simulated" / v / f"{table}.parquet")
+            right = pq.read_table(reused / v / f"{table}.parquet")
+            assert left.schema == right.schema and left.num_rows == right.num_rows, (v, table)
+            for c in left.column_names:  # NaN where the other's is NaN
+                np.testing.assert_array_equal(left.column(c).to_numpy(), right.column(c).to_numpy(), (v, table, c))
+    for f in ("ablation.csv", "ablation_ranking.csv", "ablation.md"):
+        assert (tmp_path / "simulated" / f).read_text() == (reused / f).read_text(), f
+    resumed = {v: json.loads((reused / v / "run.json").read_text())["episodes_resumed"] for v in variants}
+    # taken: A's model, B's, and the variant that switches only a section none of the protocols reads
+    assert {v for v, n in resumed.items() if n} == {"baseline", "all", "seq_greedy_interference"}
+    assert resumed["baseline"] == 3
+
+
+def test_ablation_reuse_of_a_missing_run_is_one_line(tmp_path, capsys):
+    a, b = (str(ROOT / "scenarios" / f"{p}-n15.yaml") for p in ("authors", "paper"))
+    out = tmp_path / "abl"
+    assert main(["ablate", a, b, "--episodes", "2", "--out", str(out), "--reuse", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--reuse" in err[0] and not out.exists()
