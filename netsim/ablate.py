@@ -282,6 +282,10 @@ def run(
             taken = next((src for src in reuse if studies.seed_point(out, v.name, v.scenario, src)), None)
             if taken is not None:
                 say(f"[{i}/{len(vs)}] {v.name}: its {v.scenario.episodes} episodes taken from {taken}\n")
+            elif v.name != BASELINE:
+                shared = _from_baseline(out, v, workers, executor, progress)
+                if shared:
+                    say(f"[{i}/{len(vs)}] {v.name}: {', '.join(shared)} as in the baseline (taken from it)\n")
             info = studies.run_point(
                 out, v.name, v.scenario, reuse=False, workers=workers, executor=executor, progress=progress
             )
@@ -296,6 +300,31 @@ def run(
         result = AblationResult(out, a, b, comps, vs, protos, crows, rrows)
         write_tables(result, confidence)
     return result
+
+
+def _from_baseline(out: Path, v: Variant, workers: int | None, executor: str, progress: bool) -> list[str]:
+    """Fill the new variant ``OUT/<v>`` from the baseline where they agree: the protocols whose rows
+    the baseline holds (the variant switches only sections they do not read) are taken from it, the
+    others simulated alone (in ``OUT/.<v>.rest``, removed after). Returns the protocols taken (none:
+    nothing done, the variant runs whole)."""
+    import shutil
+
+    base, protos = out / BASELINE, list(v.scenario.protocols)
+    shared = [p for p in protos if studies.holds(base, v.scenario, [p])]
+    d = out / v.name
+    if not shared or (d.exists() and any(d.iterdir())):
+        return []
+    rest = [p for p in protos if p not in shared]
+    sources: list[tuple[Path, list[str]]] = [(base, shared)]
+    label = f".{v.name}.rest"
+    if rest:
+        sub = type(v.scenario).model_validate(dict(v.scenario.model_dump(mode="json"), protocols=rest))
+        studies.run_point(out, label, sub, workers=workers, executor=executor, progress=progress)
+        sources.append((out / label, rest))
+    if not studies.seed_point(out, v.name, v.scenario, *sources):  # pragma: no cover - holds() said they do
+        return []
+    shutil.rmtree(out / label, ignore_errors=True)
+    return shared
 
 
 def _manifest(a, b, comps: Sequence[Component], vs: Sequence[Variant]) -> dict:

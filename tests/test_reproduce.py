@@ -535,14 +535,19 @@ def test_publish_copies_the_report_not_the_runs(tmp_path):
         publish.publish(dst / "item1", tmp_path / "z")
 
 
-def test_the_ablation_takes_baseline_and_all_from_the_n15_runs(quick):
+def test_the_ablation_takes_what_it_holds_already(quick):
     """Where the frames agree (--full, tiny) the ablation's baseline and "all" are episodes 0..E-1 of
-    runs/{authors,paper}-n15 (netsim ablate --reuse), not simulated again."""
+    runs/{authors,paper}-n15 (netsim ablate --reuse), not simulated again; a variant that switches
+    only protocol sections takes the other protocols' rows from the baseline."""
+    import yaml
+
     out, _, sizes, _ = quick
     runs = [f.parent for f in (out / "ablation").glob("*/run.json")]
     resumed = {d.name: json.loads((d / "run.json").read_text())["episodes_resumed"] for d in runs}
     assert len(resumed) > 2
-    taken = {k for k, v in resumed.items() if v}
-    assert taken == ({"baseline", "all"} if sizes.ablation_frames == sizes.frames else set())
-    if taken:
-        assert resumed["baseline"] == sizes.ablation_episodes
+    components = yaml.safe_load((out / "ablation" / "ablation.yaml").read_text())["components"]
+    protocol_only = {c for c, keys in components.items() if all(k.startswith("protocol.") for k in keys)}
+    assert protocol_only
+    reused = {"baseline", "all"} if sizes.ablation_frames == sizes.frames else set()
+    assert {k for k, v in resumed.items() if v} == protocol_only | reused
+    assert all(resumed[k] == sizes.ablation_episodes for k in protocol_only | reused)

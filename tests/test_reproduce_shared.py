@@ -75,9 +75,11 @@ def test_ablation_takes_the_baseline_and_all_from_the_runs_with_the_same_tables(
     for f in ("ablation.csv", "ablation_ranking.csv", "ablation.md"):
         assert (tmp_path / "simulated" / f).read_text() == (reused / f).read_text(), f
     resumed = {v: json.loads((reused / v / "run.json").read_text())["episodes_resumed"] for v in variants}
-    # taken: A's model, B's, and the variant that switches only a section none of the protocols reads
-    assert {v for v, n in resumed.items() if n} == {"baseline", "all", "seq_greedy_interference"}
-    assert resumed["baseline"] == 3
+    # taken whole: A's model, B's, and the variant that switches only a section none of the protocols
+    # reads; in part (ideal and cadic from the baseline, sisa simulated): the variants of SISA's section
+    whole = {"baseline", "all", "seq_greedy_interference"}
+    assert {v for v, n in resumed.items() if n} == whole | {"sisa_ratio", "sisa_pc_frames", "sisa_pc_noise"}
+    assert resumed["baseline"] == 3 and not list(reused.glob(".*.rest"))
 
 
 def test_ablation_reuse_of_a_missing_run_is_one_line(tmp_path, capsys):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from netsim.studies.identity import MODEL, ROLES, RUN, SETUP, TAG, differing, keys, roles
 from netsim.studies.manifest import Manifest, Store, first_difference, open_study
-from netsim.studies.points import check_point, run_point, seed_point
+from netsim.studies.points import check_point, holds, run_point, seed_point
 
 __all__ = [
     "MODEL",
@@ -34,6 +34,7 @@ __all__ = [
     "keys",
     "open_study",
     "roles",
+    "holds",
     "run_point",
     "seed_point",
 ]

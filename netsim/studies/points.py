@@ -3,6 +3,7 @@ refused if it holds another run, reused when finished, resumed where its runner 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +46,10 @@ def run_point(
     return runner.run(sc, d, workers=workers, executor=executor, trace=False, progress=progress)
 
 
-def _same_setup(source: dict, sc: Any) -> bool:
-    """Whether the run of scenario.yaml ``source`` holds what ``sc`` would run: the same model and seed
-    (:data:`~netsim.studies.identity.SETUP`; of the protocol sections only those ``sc``'s protocols read)."""
+def _same_setup(source: dict, sc: Any, protocols: Sequence[str]) -> bool:
+    """Whether the run of scenario.yaml ``source`` holds what ``sc`` would run for ``protocols``: the
+    same model and seed (:data:`~netsim.studies.identity.SETUP`; of the protocol sections only those
+    ``protocols`` read)."""
     import yaml
 
     from protocols import PROTOCOLS
@@ -57,38 +59,57 @@ def _same_setup(source: dict, sc: Any) -> bool:
     for key in keys(SETUP):  # the seed stays
         _drop(mine, key)
         _drop(theirs, key)
-    sections = {PROTOCOLS.get(p).section for p in sc.protocols} - {None}
+    sections = {PROTOCOLS.get(p).section for p in protocols} - {None}
     mine_p, theirs_p = mine.pop("protocol", {}) or {}, theirs.pop("protocol", {}) or {}
     return mine == theirs and all(s in theirs_p and theirs_p[s] == mine_p.get(s) for s in sections)
 
 
-def seed_point(out: str | Path, label: str, sc: Any, source: str | Path) -> bool:
-    """Fill the new point ``OUT/label`` of scenario ``sc`` from the finished run ``source`` when it holds
-    the point's rows: the same model and seed, at least ``sc.episodes`` episodes and every protocol of
-    ``sc`` (an episode's rows depend only on its index, each protocol's only on its own section). Writes
-    scenario.yaml and one committed part (the rows of episodes 0..E-1 of those protocols), which
-    :func:`run_point` then finalises with nothing left to simulate. False (nothing written) when
-    ``source`` does not hold them or ``OUT/label`` is not empty."""
+def holds(source: str | Path, sc: Any, protocols: Sequence[str] | None = None) -> bool:
+    """Whether the finished run ``source`` holds the rows of ``protocols`` (default all of ``sc``'s) in
+    a run of ``sc``: the same model and seed, at least ``sc.episodes`` episodes and those protocols (an
+    episode's rows depend only on its index, each protocol's only on the world and its own section)."""
+    from netsim import results
+
+    src = Path(source)
+    protocols = list(sc.protocols if protocols is None else protocols)
+    if not results.is_finished(src):
+        return False
+    info = results.read_info(src)
+    if int(info.get("episodes", 0)) < sc.episodes or not set(protocols) <= set(info.get("protocols") or []):
+        return False
+    return _same_setup(results.read_scenario(src), sc, protocols)
+
+
+def seed_point(out: str | Path, label: str, sc: Any, *sources: str | Path | tuple[str | Path, Sequence[str]]) -> bool:
+    """Fill the new point ``OUT/label`` of scenario ``sc`` from finished runs that hold its rows
+    (:func:`holds`): each source a run holding every protocol of ``sc``, or (run, the protocols taken
+    from it). Writes scenario.yaml and one committed part (the rows of episodes 0..E-1), which
+    :func:`run_point` then finalises with nothing left to simulate. False (nothing written) when the
+    sources do not hold every protocol's rows or ``OUT/label`` is not empty."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from netsim import files, results, runner
 
-    d, src = Path(out) / label, Path(source)
-    if (d.exists() and any(d.iterdir())) or not results.is_finished(src):
+    d = Path(out) / label
+    if d.exists() and any(d.iterdir()):
         return False
-    info = results.read_info(src)
-    if int(info.get("episodes", 0)) < sc.episodes or not set(sc.protocols) <= set(info.get("protocols") or []):
-        return False
-    if not _same_setup(results.read_scenario(src), sc):
+    plan = [(Path(s), list(sc.protocols)) if isinstance(s, (str, Path)) else (Path(s[0]), list(s[1])) for s in sources]
+    taken = [p for _, ps in plan for p in ps]
+    if sorted(taken) != sorted(sc.protocols) or not all(holds(src, sc, ps) for src, ps in plan):
         return False
     d.mkdir(parents=True, exist_ok=True)
     files.atomic_write(d / results.SCENARIO_YAML, sc.to_yaml())
-    wanted = [("episode", "<", sc.episodes), ("protocol", "in", list(sc.protocols))]
     with files.atomic_path(runner._part_dir(d, [0, sc.episodes - 1])) as tmp:
         tmp.mkdir(parents=True)
         for name in results.TABLES:
             f = results.table_file(name)
-            if (src / f).is_file() and name not in results.TRACE_TABLES:
-                pq.write_table(pq.read_table(src / f, filters=wanted), tmp / f)
+            if name in results.TRACE_TABLES or not all((src / f).is_file() for src, _ in plan):
+                continue
+            rows = [
+                pq.read_table(src / f, filters=[("episode", "<", sc.episodes), ("protocol", "in", ps)])
+                for src, ps in plan
+            ]
+            pq.write_table(pa.concat_tables(rows), tmp / f)
         files.record_sums(tmp)
     return True
