@@ -9,6 +9,7 @@ A *column table* here is a ``dict[str, numpy.ndarray]`` of equal-length columns 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -266,43 +267,14 @@ def control_table(
     rows = []
     for p in protocols_in(plants, protocols):
         m = proto == p
-        cost = np.asarray(plants["cost"], dtype=float)[m]
-        failed = np.asarray(plants["failed"][m], dtype=bool)
-        row = {
-            "protocol": p,
-            "episodes": int(np.unique(plants["episode"][m]).size),
-            "plants": int(m.sum()),
-            "mean": float(np.mean(cost)),
-            "median": float(np.median(cost)),
-            **tails.tail_stats(cost, failed, np.asarray(plants["episode"])[m], confidence, n_resamples, seed),
-            "ul_per": stats.packet_error_rate(plants["ul_failures"][m], plants["ul_attempts"][m]),
-            "dl_per": stats.packet_error_rate(plants["dl_failures"][m], plants["dl_attempts"][m]),
-            "tx_frac": float(np.mean(np.asarray(plants["tx_frames"][m], dtype=float) / frames)),
-        }
-        if ci:
-            ep = np.asarray(plants["episode"])[m]
-            _, counts = np.unique(ep, return_counts=True)
-            clustered = counts.size >= 2 and np.all(counts == counts[0])
-            groups = ep if clustered else None
-            kw = dict(confidence=confidence, n_resamples=n_resamples, seed=seed, groups=groups)
-            if cost.size >= 2:
-                _, lo, hi = stats.percentile_ci(cost, [99.0, 99.9], **kw)
-                _, mlo, mhi = stats.bootstrap_ci(cost, np.mean, **kw)
-            else:
-                lo = hi = [math.nan, math.nan]
-                mlo = mhi = math.nan
-            row.update(
-                {
-                    "mean_lo": float(mlo),
-                    "mean_hi": float(mhi),
-                    "p99_lo": float(lo[0]),
-                    "p99_hi": float(hi[0]),
-                    "p99.9_lo": float(lo[1]),
-                    "p99.9_hi": float(hi[1]),
-                    "ci_unit": "episode" if clustered else "plant",
-                }
-            )
-        rows.append(row)
+        columns = (
+            np.asarray(plants["cost"], dtype=float)[m],
+            np.asarray(plants["failed"][m], dtype=bool),
+            np.asarray(plants["episode"])[m],
+            *(np.asarray(plants[k])[m] for k in ("ul_failures", "ul_attempts", "dl_failures", "dl_attempts")),
+            np.asarray(plants["tx_frames"][m], dtype=float),
+        )
+        rows.append(_protocol_row(p, columns, frames, ci, confidence, n_resamples, seed))
     if reference is not None:
         ref = [r for r in rows if r["protocol"] == reference]
         if not ref:
@@ -310,6 +282,69 @@ def control_table(
         for r in rows:
             r["tx_rel"] = r["tx_frac"] / ref[0]["tx_frac"] if ref[0]["tx_frac"] > 0 else math.nan
     return rows
+
+
+#: control_table's rows by what they are computed from (a digest of the protocol's plant columns and
+#: the arguments): the reproduction's items read the same runs (item 2 and item 4 the N = 15 runs), and
+#: a row's bootstrap intervals are its costliest part. The same inputs give the same row, so a hit
+#: returns what the computation would.
+_ROWS: dict[tuple, dict] = {}
+_ROWS_MAX = 512
+
+
+def _protocol_row(p: str, columns: tuple, frames: int, ci: bool, confidence: float, n_resamples: int, seed) -> dict:
+    """One protocol's row of :func:`control_table` from its plants' columns (cost, failed, episode,
+    UL failures, UL attempts, DL failures, DL attempts, tx frames: each (plants,)), memoised in
+    :data:`_ROWS` when ``seed`` is a plain integer (a Generator's draws depend on its state)."""
+    key = None
+    if isinstance(seed, int) and not isinstance(seed, bool):
+        h = hashlib.sha1()
+        for a in columns:
+            a = np.ascontiguousarray(a)
+            h.update(f"{a.dtype}{a.shape}".encode())
+            h.update(a.tobytes())
+        key = (p, h.hexdigest(), frames, ci, confidence, n_resamples, seed)
+        if key in _ROWS:
+            return dict(_ROWS[key])
+    cost, failed, ep, ulf, ula, dlf, dla, tx = columns
+    row = {
+        "protocol": p,
+        "episodes": int(np.unique(ep).size),
+        "plants": int(cost.size),
+        "mean": float(np.mean(cost)),
+        "median": float(np.median(cost)),
+        **tails.tail_stats(cost, failed, ep, confidence, n_resamples, seed),
+        "ul_per": stats.packet_error_rate(ulf, ula),
+        "dl_per": stats.packet_error_rate(dlf, dla),
+        "tx_frac": float(np.mean(tx / frames)),
+    }
+    if ci:
+        _, counts = np.unique(ep, return_counts=True)
+        clustered = counts.size >= 2 and np.all(counts == counts[0])
+        groups = ep if clustered else None
+        kw = dict(confidence=confidence, n_resamples=n_resamples, seed=seed, groups=groups)
+        if cost.size >= 2:
+            _, lo, hi = stats.percentile_ci(cost, [99.0, 99.9], **kw)
+            _, mlo, mhi = stats.bootstrap_ci(cost, np.mean, **kw)
+        else:
+            lo = hi = [math.nan, math.nan]
+            mlo = mhi = math.nan
+        row.update(
+            {
+                "mean_lo": float(mlo),
+                "mean_hi": float(mhi),
+                "p99_lo": float(lo[0]),
+                "p99_hi": float(hi[0]),
+                "p99.9_lo": float(lo[1]),
+                "p99.9_hi": float(hi[1]),
+                "ci_unit": "episode" if clustered else "plant",
+            }
+        )
+    if key is not None:
+        if len(_ROWS) >= _ROWS_MAX:
+            _ROWS.pop(next(iter(_ROWS)))
+        _ROWS[key] = dict(row)
+    return row
 
 
 # ---------------------------------------------------------------------------------------------

@@ -88,3 +88,58 @@ def test_ablation_reuse_of_a_missing_run_is_one_line(tmp_path, capsys):
     assert main(["ablate", a, b, "--episodes", "2", "--out", str(out), "--reuse", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--reuse" in err[0] and not out.exists()
+
+
+def test_control_rows_are_computed_once_per_input(monkeypatch):
+    """analysis.tables.control_table memoises each protocol's row by its plants' columns and the
+    arguments (items 2 and 4 read the same N = 15 runs): a repeat returns the same row without a
+    bootstrap, other inputs compute theirs."""
+    from analysis import stats, tables
+
+    rng = np.random.default_rng(1)
+    n = 40 * 5
+    plants = {
+        "protocol": np.array(["a"] * n + ["b"] * n),
+        "episode": np.tile(np.repeat(np.arange(40), 5), 2),
+        "cost": rng.lognormal(2.7, 0.3, 2 * n),
+        "failed": rng.random(2 * n) < 0.02,
+        "tx_frames": rng.integers(0, 1000, 2 * n),
+        **{k: rng.integers(0, 100, 2 * n) for k in ("ul_failures", "dl_failures")},
+        **{k: np.full(2 * n, 1000) for k in ("ul_attempts", "dl_attempts")},
+    }
+    monkeypatch.setattr(tables, "_ROWS", {})
+    first = tables.control_table(plants, 1000, ci=True, n_resamples=200)
+    calls = []
+    real = stats.percentile_ci
+    monkeypatch.setattr(stats, "percentile_ci", lambda *a, **k: calls.append(1) or real(*a, **k))
+    again = tables.control_table(plants, 1000, ci=True, n_resamples=200, protocol=["a", "b"])
+    assert again == first and not calls
+    other = tables.control_table(plants, 1000, ci=True, n_resamples=100)
+    assert calls and other != first
+    monkeypatch.setattr(tables, "_ROWS", {})  # computed afresh: the same numbers
+    assert tables.control_table(plants, 1000, ci=True, n_resamples=200) == first
+
+
+def test_paired_intervals_are_computed_once_per_input(monkeypatch):
+    """analysis.paper.paired_rows memoises each paired interval by both protocols' cost matrices and
+    the arguments (items 2 and 4 compare the same pairs on the N = 15 runs)."""
+    from analysis import stats
+    from analysis.paper import common
+
+    rng = np.random.default_rng(2)
+    n = 30 * 4
+    plants = {
+        "protocol": np.array(["a"] * n + ["b"] * n + ["c"] * n),
+        "episode": np.tile(np.repeat(np.arange(30), 4), 3),
+        "subnet": np.tile(np.arange(4), 90),
+        "cost": rng.lognormal(2.7, 0.3, 3 * n),
+    }
+    monkeypatch.setattr(common, "_PAIRED", {})
+    first = common.paired_rows(plants, [("a", "b"), ("a", "c")], 200, profile="x")
+    calls = []
+    real = stats.paired_difference_ci
+    monkeypatch.setattr(stats, "paired_difference_ci", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert common.paired_rows(plants, [("a", "b")], 200, profile="x") == first[:1] and not calls
+    assert common.paired_rows(plants, [("b", "c")], 200, profile="x") and calls  # another pair: computed
+    monkeypatch.setattr(common, "_PAIRED", {})
+    assert common.paired_rows(plants, [("a", "b"), ("a", "c")], 200, profile="x") == first

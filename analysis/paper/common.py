@@ -6,6 +6,7 @@ helpers. Conventions: see :mod:`analysis.paper`."""
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -117,7 +118,7 @@ def paired_rows(
         row = dict(extra, a=a, b=b, episodes=int(eps.size))
         for q, key, _ in PERCENTILES:
             if eps.size >= 2:
-                d, lo, hi = stats.paired_difference_ci(ma, mb, q, n_resamples=n_resamples, seed=seed)
+                d, lo, hi = _paired_ci(ma, mb, q, n_resamples, seed)
             else:
                 d = float(np.percentile(ma, q) - np.percentile(mb, q)) if eps.size else math.nan
                 lo = hi = math.nan
@@ -127,6 +128,31 @@ def paired_rows(
             row[f"verdict_{key}"] = _verdict(a, b, lo, hi)
         rows.append(row)
     return rows
+
+
+#: paired intervals by what they are computed from (a digest of both matrices and the arguments): items
+#: 2 and 4 compare the same pairs on the same N = 15 runs, and an interval over 9 000 episodes costs
+#: seconds. The same inputs give the same interval, so a hit returns what the computation would.
+_PAIRED: dict[tuple, tuple] = {}
+_PAIRED_MAX = 512
+
+
+def _paired_ci(ma: np.ndarray, mb: np.ndarray, q: float, n_resamples: int, seed) -> tuple:
+    """:func:`analysis.stats.paired_difference_ci` of the (episodes, plants) matrices ``ma``, ``mb``,
+    memoised in :data:`_PAIRED` when ``seed`` is a plain integer."""
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        return stats.paired_difference_ci(ma, mb, q, n_resamples=n_resamples, seed=seed)
+    h = hashlib.sha1()
+    for m in (ma, mb):
+        m = np.ascontiguousarray(m)
+        h.update(f"{m.dtype}{m.shape}".encode())
+        h.update(m.tobytes())
+    key = (h.hexdigest(), float(q), n_resamples, seed)
+    if key not in _PAIRED:
+        if len(_PAIRED) >= _PAIRED_MAX:
+            _PAIRED.pop(next(iter(_PAIRED)))
+        _PAIRED[key] = tuple(stats.paired_difference_ci(ma, mb, q, n_resamples=n_resamples, seed=seed))
+    return _PAIRED[key]
 
 
 def _verdict(a: str, b: str, lo: float, hi: float) -> str:
