@@ -267,6 +267,7 @@ class Scenario(Section):
     def _consistent(self) -> Scenario:
         self.channel.check_scenario(self, "channel")  # a replayed gain tensor against N, L, K and frames
         self.control.check_scenario(self, "control")  # a mapping of plants against N
+        self._check_devices()
         for name in self.run_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
@@ -281,6 +282,30 @@ class Scenario(Section):
                 "trace.lanes", f"lane {bad[0]} is not among the run's episodes (0 .. {self.episodes - 1})"
             )
         return self
+
+    def _check_devices(self) -> None:
+        """M = ``deployment.devices_per_subnet`` against the slot (mini-slots), the sub-bands (their split)
+        and what each run protocol supports (``Protocol.max_devices``)."""
+        from protocols import PROTOCOLS
+
+        M, key = self.deployment.devices_per_subnet, "deployment.devices_per_subnet"
+        if M == 1:
+            return
+        radio = self.radio
+        if radio.device_scheduling == "minislot" and M > radio.symbols_per_slot:
+            raise field_error(
+                key,
+                f"{M} mini-slots are more than the {radio.symbols_per_slot} OFDM symbols of a slot "
+                f"(radio.slot_s, radio.scs_hz)",
+            )
+        if radio.device_scheduling == "subband" and M > radio.n_subbands:
+            raise field_error(key, f"{M} devices cannot split radio.n_subbands = {radio.n_subbands} sub-bands")
+        for name in self.protocols:
+            most = PROTOCOLS.get(name).max_devices
+            if M > most:
+                raise field_error(
+                    key, f"{M} devices per subnetwork: protocol {name!r} runs at most {most} (not yet more)"
+                )
 
     def run_sections(self) -> list[str]:
         """The sections under ``protocol.`` that the run's protocols read (each once, in the order of

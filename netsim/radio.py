@@ -121,6 +121,11 @@ class RadioParams(Section):
         description="sparse interference: the kept links are chosen again every this many frames",
         json_schema_extra={"unit": "frames"},
     )
+    device_scheduling: Literal["minislot", "subband"] = Field(
+        "minislot",
+        description="with several devices per subnetwork (deployment.devices_per_subnet > 1): the AP gives each "
+        "device a mini-slot of the slot in time (minislot) or a share of the granted sub-bands (subband)",
+    )
 
     @field_validator("interference_floor_db", mode="before")
     @classmethod
@@ -187,6 +192,16 @@ class RadioParams(Section):
         """Pi_ack = 2 B_block tau_ack channel uses per block of the ACK (360)."""
         return 2.0 * self.block_bandwidth_hz * self.ack_slot_s
 
+    @property
+    def symbols_per_slot(self) -> int:
+        """OFDM symbols in one UL / DL slot: tau scs 14 / 15 (14 symbols per 15 useful-symbol durations,
+        the normal cyclic prefix; 44 for 0.1 ms at 480 kHz), rounded down."""
+        return int(math.floor(self.slot_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
+
+    def minislot_channel_uses(self, n_minislots: int) -> float:
+        """Pi / M: channel uses per block of one of M equal mini-slots of the slot (tau / M each)."""
+        return self.channel_uses / n_minislots
+
     def bits_per_block(self, packet_bits: float, n_used_subbands: np.ndarray | int) -> np.ndarray | float:
         """b = D / (R_c * L_bar * K): coded bits carried by each used block.
 
@@ -219,6 +234,17 @@ def subband_power(
     per_block = power_w / np.maximum(n_used * blocks_per_subband, 1)
     p_sub = (per_block[:, :, None] * subbands).transpose(0, 2, 1).astype(dtype)
     return p_sub, n_used
+
+
+def split_subbands(subbands: np.ndarray, n_devices: int) -> np.ndarray:
+    """The sub-band split of M devices (``radio.device_scheduling: subband``): the j-th granted
+    sub-band (in index order) goes to device j mod M. subbands: (..., L) bool, the grant; returns
+    (..., M, L) bool, disjoint per device, their union the grant (a device gets none where fewer than
+    M sub-bands are granted)."""
+    subbands = np.asarray(subbands, bool)
+    rank = np.cumsum(subbands, axis=-1) - 1  # (..., L): the granted sub-band's index among the granted
+    owner = np.where(subbands, rank % n_devices, -1)
+    return owner[..., None, :] == np.arange(n_devices)[:, None]
 
 
 def split_power(p_total_w: np.ndarray, used: np.ndarray) -> np.ndarray:

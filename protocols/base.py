@@ -108,7 +108,8 @@ class Protocol(Generic[P]):
     shape, in "R" and "L-1". stream_name: the name its random streams are drawn under (None: ``name``);
     a variant of another protocol that names it draws what that protocol draws, so the two differ only
     in their parameters. device_decides: the sensor makes its own UL decision (:meth:`device_decide`,
-    through a ``DeviceContext``); ul_extra_bytes: what it adds to every UL packet.
+    through a ``DeviceContext``); ul_extra_bytes: what it adds to every UL packet. max_devices: the
+    most sensor-actuator pairs per subnetwork (``deployment.devices_per_subnet``) it runs with.
     """
 
     name: ClassVar[str] = ""
@@ -128,6 +129,7 @@ class Protocol(Generic[P]):
     device_decides: ClassVar[bool] = False
     ul_extra_bytes: int = 0
     memory_per_element: ClassVar[float] = 0.5
+    max_devices: ClassVar[int] = 1
 
     def __init__(self, setting: Setting | Scenario, lane_params: Mapping[str, Any] | None = None):
         """``setting``: what the protocol knows of its run (a Scenario is reduced to

@@ -5,8 +5,9 @@ generator ``rngs[r]``, so lane r's world is bit-identical whether it runs alone 
 lane of a larger batch. Positions are 2-D, in metres, with the factory spanning
 ``[0, factory_size_m]^2``.
 
-A subnetwork is an AP (the controller) with one sensor (UL device) and one actuator (DL device).
-Devices move rigidly with their AP: ``position = ap + offset`` with a fixed per-episode offset.
+A subnetwork is an AP (the controller) with M = ``devices_per_subnet`` sensor-actuator pairs (the
+paper: M = 1). Devices move rigidly with their AP: ``position = ap + offset`` with a fixed per-episode
+offset.
 """
 
 from __future__ import annotations
@@ -39,6 +40,9 @@ class DeploymentParams(Section):
     parameters"; docs/MODEL.md §2, §3). ``mobility`` names a model in ``MOBILITY``."""
 
     n_subnets: int = Field(15, gt=0, description="number of subnetworks N")
+    devices_per_subnet: int = Field(
+        1, ge=1, le=64, description="sensor-actuator pairs M per subnetwork, each closing its own plant's loop"
+    )
     factory_size_m: float = Field(
         30.0, gt=0, le=10_000, description="side of the square factory hall", json_schema_extra={"unit": "m"}
     )
@@ -148,12 +152,16 @@ class Deployment:
 
     ap0: (R, N, 2) initial AP positions (m).
     sensor_offset, actuator_offset: (R, N, 2) device position relative to its AP (m), fixed for
-    the episode (devices move rigidly with the AP).
+    the episode (devices move rigidly with the AP): the first pair of each subnetwork.
+    sensor_offsets, actuator_offsets: (R, N, M, 2) m every pair's offsets (pair 0 is the one above);
+    None means M = 1.
     """
 
     ap0: np.ndarray
     sensor_offset: np.ndarray
     actuator_offset: np.ndarray
+    sensor_offsets: np.ndarray | None = None
+    actuator_offsets: np.ndarray | None = None
 
     @property
     def n_lanes(self) -> int:
@@ -170,6 +178,21 @@ class Deployment:
     def actuator(self, ap: np.ndarray) -> np.ndarray:
         """Actuator positions (R, N, 2) m for AP positions ``ap`` (R, N, 2) m."""
         return ap + self.actuator_offset
+
+    @property
+    def n_devices(self) -> int:
+        """M, the sensor-actuator pairs per subnetwork."""
+        return 1 if self.sensor_offsets is None else self.sensor_offsets.shape[2]
+
+    def sensors(self, ap: np.ndarray) -> np.ndarray:
+        """Positions (R, N, M, 2) m of every subnetwork's M sensors for AP positions ``ap`` (R, N, 2) m."""
+        off = self.sensor_offset[:, :, None] if self.sensor_offsets is None else self.sensor_offsets
+        return ap[:, :, None] + off
+
+    def actuators(self, ap: np.ndarray) -> np.ndarray:
+        """Positions (R, N, M, 2) m of every subnetwork's M actuators for AP positions ``ap`` (R, N, 2) m."""
+        off = self.actuator_offset[:, :, None] if self.actuator_offsets is None else self.actuator_offsets
+        return ap[:, :, None] + off
 
 
 def _uniform_lanes(rngs: Sequence[np.random.Generator], shape: tuple[int, ...]) -> np.ndarray:
@@ -194,7 +217,10 @@ def drop(params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> Deplo
     distance uniform in ``device_distance_m`` from its AP (uniform in distance, not in area).
     Per lane the draws are one (N, 6) block of U[0, 1): AP x, AP y, sensor angle, sensor distance,
     actuator angle, actuator distance. With ``min_ap_distance_m`` = d > 0, AP i (in order) is then
-    redrawn from the lane's generator while it lies closer than d to an AP before it.
+    redrawn from the lane's generator while it lies closer than d to an AP before it. With M =
+    ``devices_per_subnet`` > 1 pairs, pairs 1 .. M-1 come after that from one (N, M - 1, 4) block per
+    lane (sensor angle, sensor distance, actuator angle, actuator distance), so pair 0 and every draw
+    before it are those of M = 1.
     """
     u = _uniform_lanes(rngs, (params.n_subnets, 6))
     lo, hi = params.waypoint_range_m
@@ -204,7 +230,13 @@ def drop(params: DeploymentParams, rngs: Sequence[np.random.Generator]) -> Deplo
         _separate(ap0, params, rngs)
     sensor = _polar_offset(u[..., 2], u[..., 3], dmin, dmax)
     actuator = _polar_offset(u[..., 4], u[..., 5], dmin, dmax)
-    return Deployment(ap0=ap0, sensor_offset=sensor, actuator_offset=actuator)
+    M = params.devices_per_subnet
+    if M == 1:
+        return Deployment(ap0=ap0, sensor_offset=sensor, actuator_offset=actuator)
+    v = _uniform_lanes(rngs, (params.n_subnets, M - 1, 4))
+    sensors = np.concatenate([sensor[:, :, None], _polar_offset(v[..., 0], v[..., 1], dmin, dmax)], axis=2)
+    actuators = np.concatenate([actuator[:, :, None], _polar_offset(v[..., 2], v[..., 3], dmin, dmax)], axis=2)
+    return Deployment(ap0, sensor, actuator, sensors, actuators)
 
 
 # A separation is refused when its discs would cover more than this share of the drop area: random
