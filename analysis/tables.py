@@ -128,7 +128,8 @@ def bler_series(
 def paired_matrix(
     plants: Mapping[str, np.ndarray], protocols: Sequence[str], column: str = "cost"
 ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Align ``column`` of several protocols on common (episode, subnet) pairs.
+    """Align ``column`` of several protocols on common (episode, subnet) pairs ((episode, subnet,
+    device) with several pairs per subnetwork).
 
     Returns ``(episodes, [matrix per protocol])`` with each matrix of shape (E, N): episodes
     present for every protocol with all of their subnets, rows sorted by episode, columns by
@@ -137,6 +138,9 @@ def paired_matrix(
     proto = np.asarray(plants["protocol"])
     ep_all = np.asarray(plants["episode"])
     sub_all = np.asarray(plants["subnet"])
+    if "device" in plants:  # several pairs per subnetwork: align on (subnet, device)
+        device = np.asarray(plants["device"], np.int64)
+        sub_all = sub_all * (int(device.max(initial=0)) + 1) + device
     subnets = np.unique(sub_all)
     common: np.ndarray | None = None
     for p in protocols:

@@ -72,10 +72,12 @@ def batch_bytes(
     protocols,
     grid_points: int = 31,
     sparse: bool = False,
+    devices: int = 1,
 ) -> int:
     """Simulation arrays of one batch of ``lanes`` lanes, in bytes (without the interpreter);
-    ``grid_points``: n of the n x n shadowing grid; ``sparse``: the sparse interference is on."""
-    nn = n_subnets * n_subnets * n_subbands * blocks
+    ``grid_points``: n of the n x n shadowing grid; ``sparse``: the sparse interference is on;
+    ``devices``: M pairs per subnetwork (M gain tensors and mini-slots: counted M times over)."""
+    nn = n_subnets * n_subnets * n_subbands * blocks * devices
     per_element = PER_ELEMENT + sum(per_protocol(p) for p in protocols)
     per_element += SPARSE_REFRESH if sparse else 0
     m = 2 * max(grid_points - 1, 1)
@@ -103,6 +105,7 @@ def estimate(sc, workers: int | None = None, lanes: int | None = None, protocols
         sc.protocols if protocols is None else protocols,
         grid_points(sc),
         sc.radio.sparse,
+        sc.deployment.devices_per_subnet,
     )
     main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches
     return Estimate(main + workers * per_worker, per_worker, lanes, workers)

@@ -83,6 +83,7 @@ PLANTS_SCHEMA = pa.schema(
         ("failed", pa.bool_()),
         ("tx_frames", pa.int64()),
         ("held_samples", pa.int64()),
+        ("device", pa.int32()),  # the pair m of the subnetwork (deployment.devices_per_subnet; 0 with one)
     ]
 )
 COSTS_SCHEMA = pa.schema(
@@ -150,15 +151,16 @@ PLANT_TRACE_SCHEMA = pa.schema(
         ("power_w", pa.float64()),  # the transmit power of the AP's allocation
         ("ap_x", pa.float64()),  # the AP's position, m
         ("ap_y", pa.float64()),
+        ("device", pa.int32()),  # the pair m of the subnetwork (deployment.devices_per_subnet; 0 with one)
     ]
 )
 SCHEMAS = dict(zip(TABLES, (PLANTS_SCHEMA, COSTS_SCHEMA, USAGE_SCHEMA, TRACE_SCHEMA, PLANT_TRACE_SCHEMA)))
 SORT_KEYS = {  # the row order of each merged table
-    "plants": ["protocol", "episode", "subnet"],
+    "plants": ["protocol", "episode", "subnet", "device"],
     "costs": ["protocol", "episode", "kind"],
     "usage": ["protocol", "episode", "subband"],
     "trace": ["protocol", "lane", "tick", "msg_id"],
-    "plant_trace": ["protocol", "lane", "frame", "subnet"],
+    "plant_trace": ["protocol", "lane", "frame", "subnet", "device"],
 }
 
 # ---- the kind groups of costs' ``kind`` column --------------------------------------------------

@@ -46,12 +46,14 @@ def results_to_tables(results) -> dict[str, pa.Table]:
     """NetworkResults of one batch -> Arrow tables, by the names of TABLES."""
     plants, costs, rows, usage, plant_rows = [], [], [], [], []
     for res in results:
-        R, N = res.cost.shape
+        R, N = res.cost.shape  # N: the devices, N M (d = n M + m)
+        M = res.devices
         ep = np.repeat(np.asarray(res.episodes, np.int64), N)
+        device = np.arange(N, dtype=np.int32)
         cols = {
             "protocol": [res.protocol] * (R * N),
             "episode": ep,
-            "subnet": np.tile(np.arange(N, dtype=np.int32), R),
+            "subnet": np.tile(device // M, R),
             "plant_type": res.plant_type.astype(np.int8).ravel(),
             "cost": res.cost.ravel(),
             "ul_attempts": res.count[Kind.UL_DATA].ravel(),
@@ -61,6 +63,7 @@ def results_to_tables(results) -> dict[str, pa.Table]:
             "failed": res.failed.ravel(),
             "tx_frames": res.tx_frames.ravel(),
             "held_samples": (np.zeros((R, N), np.int64) if res.held is None else res.held).ravel(),
+            "device": np.tile(device % M, R),
         }
         plants.append(pa.table(cols, schema=PLANTS_SCHEMA))
         kinds = list(Kind)

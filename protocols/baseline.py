@@ -18,6 +18,7 @@ class _AllBands(Protocol[None]):
     in_paper = True
 
     coordinates = False
+    max_devices = 64  # the allocation is the AP's; its devices follow it (docs/MODEL.md §2.1)
 
     def decide(self, ctx: APContext) -> None:
         if ctx.frame == 0:
@@ -53,6 +54,7 @@ class RandomSubband(Protocol[None]):
     colour = "tab:orange"
     short_name = "Random"
     coordinates = False
+    max_devices = 64
 
     def setup(self, rngs: list[np.random.Generator], R: int, N: int, L: int, frames: int) -> dict[str, np.ndarray]:
         return {"subband": np.stack([g.integers(0, L, size=(frames, N)) for g in rngs])}  # (R, T, N)

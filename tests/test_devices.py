@@ -4,15 +4,19 @@ pairs, the mini-slot blocklength and its BLER against the closed form, the sub-b
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
 from scipy.stats import norm
 
-from netsim import radio
+from netsim import config, radio
 from netsim.cli import main
+from netsim.engine.message import Kind
+from netsim.engine.simulation import Simulation
 from netsim.radio import RadioParams
 from netsim.rng import lane_streams
+from netsim.runner import results_to_tables
 from netsim.world.deployment import DeploymentParams, drop
 
 
@@ -102,7 +106,8 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp]"], "protocol 'fp' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp, cadic]"], "protocol 'cadic' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
 def test_bad_device_counts_are_one_line_and_exit_2(sets, says, tmp_path, capsys):
@@ -113,3 +118,107 @@ def test_bad_device_counts_are_one_line_and_exit_2(sets, says, tmp_path, capsys)
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "deployment.devices_per_subnet" in err[0] and says in err[0], err
     assert not (tmp_path / "run").exists()
+
+
+def test_the_subband_split_is_refused_until_it_runs(tmp_path, capsys):
+    p = _write(tmp_path, "protocols: [fp]\n")
+    sets = ["--set", "deployment.devices_per_subnet=2", "--set", "radio.device_scheduling=subband"]
+    assert main(["validate", str(p), *sets]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "radio.device_scheduling" in err[0] and "not run yet" in err[0], err
+
+
+# ---- the engine with M pairs per subnetwork, mini-slots ------------------------------------------
+
+
+def _scenario(M: int, **kw):
+    data = {
+        "episodes": 2,
+        "frames": 80,
+        "protocols": ["ideal", "fp", "random"],
+        "deployment": {"n_subnets": 4, "devices_per_subnet": M},
+        "trace": {"lanes": [0, 1]},
+    }
+    data.update(kw)
+    return config.build(data)
+
+
+@pytest.fixture(scope="module")
+def three_pairs():
+    sc = _scenario(3)
+    sim = Simulation(sc, [0, 1], trace=True)
+    return sim, {r.protocol: r for r in sim.run()}
+
+
+def test_each_pair_closes_its_own_loop_and_the_tables_count_per_device(three_pairs, tmp_path):
+    sim, res = three_pairs
+    tables = results_to_tables(list(res.values()))
+    plants, rows = tables["plants"].to_pydict(), tables["trace"].to_pydict()
+    assert len(plants["protocol"]) == 3 * 2 * 4 * 3
+    seen = Counter(
+        (rows["protocol"][j], rows["lane"][j], rows["kind"][j], rows["event"][j], rows["src"][j], rows["dst"][j])
+        for j in range(len(rows["kind"]))
+    )
+
+    def count(proto, ep, kind, event, node):
+        return sum(v for (p, e, k, ev, src, dst), v in seen.items() if (p, e, k, ev) == (proto, ep, kind, event)
+                   and node in (src, dst))  # fmt: skip
+
+    for i in range(len(plants["protocol"])):
+        proto, ep, n, m = (plants[k][i] for k in ("protocol", "episode", "subnet", "device"))
+        sensor, actuator = f"sensor{n}.{m}", f"act{n}.{m}"
+        assert plants["ul_attempts"][i] == count(proto, ep, "UL_DATA", "tx", sensor) == plants["tx_frames"][i]
+        assert plants["ul_failures"][i] == count(proto, ep, "UL_DATA", "drop", sensor)
+        assert plants["dl_attempts"][i] == count(proto, ep, "DL_CONTROL", "tx", actuator)
+        assert plants["dl_failures"][i] == count(proto, ep, "DL_CONTROL", "drop", actuator)
+        assert count(proto, ep, "GRANT", "tx", sensor) == 80  # the grant names the device, every frame
+    ideal = res["ideal"]
+    assert ideal.cost.shape == (2, 12) and not ideal.failed.any()
+    assert (ideal.fail[Kind.UL_DATA] == 0).all() and (ideal.count[Kind.UL_DATA] > 0).all()  # every pair sends
+    # the pairs' plants are their own: different draws, different costs
+    assert len(np.unique(ideal.cost)) == ideal.cost.size
+    assert (res["fp"].fail[Kind.UL_DATA].sum() > 0) and (res["fp"].cost >= 0).all()
+    trace = tables["plant_trace"].to_pydict()
+    assert sorted(set(trace["device"])) == [0, 1, 2]
+
+
+def test_a_minislot_has_pi_over_m_channel_uses(monkeypatch):
+    seen: list[float] = []
+    real = radio.bler
+
+    def spy(sinr, bits, channel_uses=1152.0):
+        seen.append(float(channel_uses))
+        return real(sinr, bits, channel_uses)
+
+    monkeypatch.setattr(radio, "bler", spy)
+    for M in (1, 4):
+        seen.clear()
+        Simulation(_scenario(M, frames=5, protocols=["fp"]), [0]).run()
+        assert seen and set(seen) == {1152.0 / M}, (M, set(seen))
+
+
+def test_the_interference_of_a_minislot_comes_from_the_same_pair_of_the_other_subnetworks():
+    sc = _scenario(3, frames=6, protocols=["fp"], control={"plant1_probability": 1.0, "sample_periods_frames": [1, 1]})
+    checked = []
+
+    def observe(sim):
+        w, med = sim.world, sim.networks[0].medium
+        p_block = 10 ** (sc.radio.p_max_dbm / 10) / 1000 / (w.L * w.K)  # every sensor sends, on every block
+        for m in range(3):
+            gain_t, own_t, _ = w.pair_ul[m]  # (R, L, K, N_rx, N_tx), zero diagonal
+            want = gain_t.sum(axis=4) * p_block + sc.radio.noise_per_block_w
+            np.testing.assert_allclose(med.ul_ipn_slots[m], want, rtol=1e-5)  # float32 gains
+        assert not np.allclose(med.ul_ipn_slots[0], med.ul_ipn_slots[1], rtol=1e-3, atol=0)
+        checked.append(w.frame)
+
+    Simulation(sc, [0, 1], observers=[observe]).run()
+    assert checked == list(range(6))
+
+
+def test_a_lane_gives_the_same_numbers_in_any_batch():
+    sc = _scenario(2, frames=40, protocols=["fp", "random"])
+    alone = {r.protocol: r for r in Simulation(sc, [1]).run()}
+    batch = {r.protocol: r for r in Simulation(sc, [0, 1]).run()}
+    for name in alone:
+        np.testing.assert_array_equal(batch[name].cost[1], alone[name].cost[0])
+        np.testing.assert_array_equal(batch[name].count[Kind.UL_DATA][1], alone[name].count[Kind.UL_DATA][0])

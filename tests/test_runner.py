@@ -54,6 +54,7 @@ def _tables(episodes: list[int], protocol: str = "fp") -> dict[str, bytes]:
             "failed": np.zeros(R * N, bool),
             "tx_frames": ints,
             "held_samples": ints,
+            "device": np.zeros(R * N, np.int32),
         },
         schema=runner.PLANTS_SCHEMA,
     )

@@ -124,8 +124,9 @@ def test_rows_only_for_traced_lanes_and_kinds():
 
 
 def test_plant_table_schema():
-    rows = [("p", 10, 0, 1, 0.5, -0.1, 0.01, 0.02, 1e-12, 1e-3, 4.0, 5.0)]
+    rows = [("p", 10, 0, 1, 0.5, -0.1, 0.01, 0.02, 1e-12, 1e-3, 4.0, 5.0, 0)]  # last: the device (pair)
     tab = plant_table(rows)
     assert tab.schema == PLANT_SCHEMA and tab.to_pylist()[0]["theta"] == 0.02
     assert tab.to_pylist()[0]["interference_w"] == 1e-12 and tab.to_pylist()[0]["ap_y"] == 5.0
+    assert tab.to_pylist()[0]["device"] == 0
     assert plant_table([]).num_rows == 0

@@ -52,6 +52,7 @@ class Medium:
         w = net.world
         R, N, L, K = w.R, w.N, w.L, w.K
         self.R, self.N, self.L, self.K = R, N, L, K
+        self.M = getattr(w, "M", 1)  # pairs per subnetwork: M > 1 resolves one mini-slot per pair index
         self.params = net.radio_params
         self.noise_w = self.params.noise_per_block_w
         self.channel_uses = self.params.channel_uses
@@ -59,6 +60,7 @@ class Medium:
         self.perfect = net.protocol.perfect_channel
         self._new_slot()
         self.ul_ipn_t: np.ndarray | None = None  # (R, L, K, N) interference plus noise, last UL slot
+        self.ul_ipn_slots: list | None = None  # M > 1: the M mini-slots' (ul_ipn_t is pair 0's)
         self.transports, self.transport_of = self._transports(net)
         self._refs: dict[int, Message] = {}
         self._ref_events: dict[int, object] = {}
@@ -87,6 +89,11 @@ class Medium:
         self.power_w = self._power_nr.T
         self.subbands = self._subbands_nr.transpose(1, 0, 2)
         self.msgs: list[Message | None] = [None] * self.N
+        if self.M > 1:  # mini-slot m: (power (N, R), sub-bands (N, R, L), messages) of pair m of every subnetwork
+            self._minislots = [(self._power_nr, self._subbands_nr, self.msgs)] + [
+                (np.zeros((self.N, self.R)), np.zeros((self.N, self.R, self.L), bool), [None] * self.N)
+                for _ in range(1, self.M)
+            ]
 
     def transmit(self, msg: Message) -> None:
         """Queue a UL_DATA or DL_CONTROL message for the running slot, or an ACK for the UL slot's ACK
@@ -94,6 +101,8 @@ class Medium:
         n = msg.subnet
         if msg.kind is Kind.ACK:
             power_w, subbands, msgs = self._ack_power_nr, self._ack_subbands_nr, self.acks
+        elif self.M > 1:
+            power_w, subbands, msgs = self._minislots[msg.device]
         else:
             power_w, subbands, msgs = self._power_nr, self._subbands_nr, self.msgs
         # radio messages carry power_w and subbands; the slot's row n is zero before
@@ -127,6 +136,34 @@ class Medium:
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # kept for received_power
         self._new_slot()
         return ipn
+
+    def resolve_minislots(self, pairs: list[tuple], packet_bits: int, keep_ipn: bool = True) -> list:
+        """M > 1 pairs per subnetwork: resolve the running slot as M mini-slots and deliver every queued
+        message. ``pairs``: per mini-slot m, (gain_t, own_t, u) of pair m of every subnetwork (as
+        :meth:`resolve`'s arguments; ``World.pair_ul``, ``pair_dl``), each resolved on its own at
+        Pi / M channel uses per block (``RadioParams.minislot_channel_uses``). Returns the M
+        interference-plus-noise arrays (R, L, K, N) W (None each where not kept)."""
+        uses = self.params.minislot_channel_uses(self.M)
+        out = []
+        for (power_nr, subbands_nr, msgs), (gain_t, own_t, u) in zip(self._minislots, pairs):
+            out.append(
+                self._resolve(
+                    power_nr.T, subbands_nr.transpose(1, 0, 2), msgs, gain_t, own_t, u, packet_bits, uses, keep_ipn
+                )
+            )
+        for _, _, msgs in self._minislots:
+            for msg in msgs:
+                if msg is not None:
+                    self.net.deliver(msg)
+        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self._new_slot()
+        return out
+
+    def queued_subbands(self) -> np.ndarray:
+        """(R, L) int: the transmitters queued on each sub-band in the running slot (every mini-slot)."""
+        if self.M == 1:
+            return self.subbands.sum(axis=1)
+        return np.sum([sub.sum(axis=0) for _, sub, _ in self._minislots], axis=0)
 
     def _resolve(
         self,

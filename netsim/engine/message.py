@@ -70,3 +70,4 @@ class Message:
     sent_us: int = -1  # set by Medium.post
     extra: Any = None  # UL_DATA: what a device-side protocol put in the packet beside the sample (DeviceContext)
     values: int = 1  # the paper's signalling messages it stands for (a packed CHANNEL_REPORT: its L N gains)
+    device: int = 0  # the pair m of its subnetwork a UL_DATA, DL_CONTROL or GRANT is of (deployment.devices_per_subnet)

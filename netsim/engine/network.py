@@ -15,7 +15,8 @@ class Network:
     """Protocol ``protocol`` (an instance) run on ``world`` inside the SimPy ``env``.
 
     x: (R, N, 4) true plant states; force: (R, N) N the force the actuators hold; cost_sum: (R, N)
-    running sum of the instantaneous cost; failed: (R, N) bool, ever failed.
+    running sum of the instantaneous cost; failed: (R, N) bool, ever failed. With M > 1 pairs per
+    subnetwork (``world.M``) each of these is per device, (R, D = N M), device d = n M + m.
     """
 
     def __init__(
@@ -37,7 +38,8 @@ class Network:
         if extra:
             radio_params = radio_params.model_copy(update={"ul_bytes": radio_params.ul_bytes + extra})
         self.radio_params = radio_params
-        R, N = world.R, world.N
+        R, N, M = world.R, world.N, world.M
+        self.M, self.D = M, world.D
         self.all_lanes = np.ones(R, bool)
         self.all_lanes.flags.writeable = False  # shared by every all-lane message
         self.p_max_w = 10 ** (scenario.radio.p_max_dbm / 10) / 1000
@@ -46,26 +48,33 @@ class Network:
         self.r_weight = cp.r
         self.dl_from_ul_active = scenario.radio.dl_interference == "ul_active"
         self.track_prediction = getattr(protocol, "needs_prediction", False)
-        self.trace = Trace(self.label, R, N, world.episodes, trace_lanes, trace_kinds, self.all_lanes)
+        self.trace = Trace(self.label, R, N, world.episodes, trace_lanes, trace_kinds, self.all_lanes, M)
         self.trace.now = lambda: int(env.now)
         self.x = world.plants.x0.copy()
-        self.force = np.zeros((R, N))
+        self.force = np.zeros((R, world.D))
         self.true_cost = world.plants.cost(self.x, self.force, cp)
-        self.cost_sum = np.zeros((R, N))
+        self.cost_sum = np.zeros((R, world.D))
         self.failed = world.plants.failing(self.x, cp)
-        self.tx_frames = np.zeros((R, N), np.int64)
+        self.tx_frames = np.zeros((R, world.D), np.int64)
         self.subband_tx = np.zeros((R, world.L), np.int64)  # UL transmissions per sub-band
         self.plant_rows: list[tuple] = []  # per-frame plant state of the traced lanes
         rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.stream_name or protocol.name)
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
         self.medium = Medium(self)
-        self.aps = [AccessPoint(self, n) for n in range(N)]
+        self.aps = [AccessPoint(self, n) for n in range(N)]  # each also the controller of its pair 0
+        # the controller of every pair, by device d = n M + m (pairs m >= 1 share their AP's context)
+        self.pairs = (
+            self.aps
+            if M == 1
+            else [self.aps[d // M] if d % M == 0 else AccessPoint(self, d // M, d % M) for d in range(world.D)]
+        )
         self.sensors = Sensors(self)  # all N sensors in one process, as all N actuators
         self.actuators = Actuators(self)
         self.parent = ParentController(self)
         nodes: list[ParentController | AccessPoint | Sensors | Actuators] = [
             self.parent,
             *self.aps,
+            *(c for c in self.pairs if c.m > 0),
             self.sensors,
             self.actuators,
         ]
@@ -76,10 +85,10 @@ class Network:
         """Hand a resolved message to its destination node."""
         kind = msg.kind
         if kind is Kind.UL_DATA:  # sensor n -> AP n
-            self.aps[msg.subnet].ul_msg = msg
+            self.pairs[msg.subnet * self.M + msg.device].ul_msg = msg
             return
         if kind is Kind.DL_CONTROL:  # AP n -> actuator n
-            self.actuators.dl_msgs[msg.subnet] = msg
+            self.actuators.dl_msgs[msg.subnet * self.M + msg.device] = msg
             return
         dst = msg.dst
         if dst == "parent":
@@ -106,23 +115,26 @@ class Network:
             frame = self.clock.frame
             interference, power = self._link_state()
             ap = self.world.ap
+            M = self.M
             for lane, episode in self.trace.row_lanes:
-                for n in range(self.world.N):
-                    x = self.x[lane, n]
+                for d in range(self.D):
+                    x = self.x[lane, d]
+                    n = d // M
                     self.plant_rows.append(
                         (
                             self.label,
                             episode,
                             frame,
                             n,
-                            float(self.true_cost[lane, n]),
-                            float(self.force[lane, n]),
+                            float(self.true_cost[lane, d]),
+                            float(self.force[lane, d]),
                             float(x[0]),
                             float(x[2]),
-                            float(interference[lane, n]),
+                            float(interference[lane, d]),
                             float(power[lane, n]),
                             float(ap[lane, n, 0]),
                             float(ap[lane, n, 1]),
+                            d % M,
                         )
                     )
 
@@ -130,8 +142,17 @@ class Network:
         """(R, N) W each AP's UL interference this frame, the mean per block over the blocks of the
         sub-bands it holds (noise excluded; NaN where it holds none), and (R, N) W the transmit power
         its allocation sets this frame (its DL power; the UL's too unless the device sets its own).
+        With M > 1 pairs the interference is per device, (R, N M), in its pair's mini-slot.
         Read for the plant trace only."""
-        ipn = self.medium.ul_ipn_t  # (R, L, K, N) W interference plus noise per block, this frame's UL slot
+        if self.M > 1:
+            slots = self.medium.ul_ipn_slots
+            per_pair = [self._interference(None if slots is None else slots[m]) for m in range(self.M)]
+            interference = np.stack([i for i, _ in per_pair], axis=2).reshape(self.world.R, self.D)
+            return interference, per_pair[0][1]
+        return self._interference(self.medium.ul_ipn_t)
+
+    def _interference(self, ipn: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_link_state` of one slot's interference plus noise ``ipn`` (R, L, K, N) W (None: none)."""
         R, L = self.world.R, self.world.L
         held = np.stack([np.broadcast_to(ap.ctx.subbands, (R, L)) for ap in self.aps], axis=2)  # (R, L, N) bool
         power = np.stack([np.broadcast_to(ap.ctx.power_w, (R,)) for ap in self.aps], axis=1)  # (R, N) W

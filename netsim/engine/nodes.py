@@ -1,4 +1,6 @@
-"""Node processes. Each node acts for its node index n in all R lanes at once."""
+"""Node processes. Each node acts for its node index n in all R lanes at once. With M > 1 pairs per
+subnetwork (``deployment.devices_per_subnet``) the sensors, actuators and controllers act per device
+d = n M + m (named ``sensor<n>.<m>``, ``act<n>.<m>``); the AP's protocol decides once per subnetwork."""
 
 from __future__ import annotations
 
@@ -9,6 +11,12 @@ import numpy as np
 from netsim import control
 from netsim.engine.context import APContext, DeviceContext, ParentContext
 from netsim.engine.message import BITS, Kind, Message
+
+
+def device_name(node: str, n: int, m: int, M: int) -> str:
+    """The name of pair m's ``node`` ("sensor", "act") in subnetwork n: ``sensor3`` with M = 1, else
+    ``sensor3.1``."""
+    return f"{node}{n}" if M == 1 else f"{node}{n}.{m}"
 
 
 class AccessPoint:
@@ -22,22 +30,24 @@ class AccessPoint:
     ``u_model`` (R,) N the actuator held (``predicted_ack``).
     """
 
-    def __init__(self, net, n: int):
-        self.net, self.n = net, n
-        self.ctx = APContext(net, n)
+    def __init__(self, net, n: int, m: int = 0):
+        self.net, self.n, self.m = net, n, m
+        self.d = d = n * net.M + m  # the device (pair) whose loop this controller closes
+        # pair m >= 1: the controller of another of the AP's loops, deciding nothing (the AP's context)
+        self.ctx = APContext(net, n) if m == 0 else net.aps[n].ctx
         R = net.world.R
         self.x_recv = np.zeros((R, 4))
         self.x_pred = np.zeros((R, 4))
         self.u_sent = np.zeros(R)
         self.known = np.zeros(R, bool)
         plants = net.world.plants
-        self.gain = plants.gain[:, n]  # (R, 4)
-        self.half_length = plants.half_length[:, n]
+        self.gain = plants.gain[:, d]  # (R, 4)
+        self.half_length = plants.half_length[:, d]
         self._coefficients: tuple | None = None  # control.linear_coefficients of half_length
-        self._model = plants.model(n)  # a library plant (netsim/control_library.py), None for a cart-pole
+        self._model = plants.model(d)  # a library plant (netsim/control_library.py), None for a cart-pole
         self._limit = None if self._model is None else self._model.spec.u_limit
-        self.q_diag = net.q_diag if plants.q is None else plants.q[:, n]  # (4,) or (R, 4)
-        self.r_weight = net.r_weight if plants.r is None else plants.r[:, n]
+        self.q_diag = net.q_diag if plants.q is None else plants.q[:, d]  # (4,) or (R, 4)
+        self.r_weight = net.r_weight if plants.r is None else plants.r[:, d]
         self.ul_msg: Message | None = None
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
@@ -55,7 +65,7 @@ class AccessPoint:
 
     def estimated_cost(self, mode: str) -> np.ndarray:
         if mode == "true":
-            return self.net.true_cost[:, self.n]
+            return self.net.true_cost[:, self.d]
         u = self.u_sent
         if mode == "predicted":
             x = self.x_pred
@@ -132,6 +142,9 @@ class AccessPoint:
         self._dl_sent = np.zeros(self.net.world.R, bool)
 
     def run(self):
+        if self.m > 0:
+            yield from self._run_pair()
+            return
         net, ctx, proto = self.net, self.ctx, self.net.protocol
         clock = net.clock
         while True:
@@ -142,13 +155,29 @@ class AccessPoint:
             out = proto.decide(ctx)
             if out is not None:
                 yield from out
-            net.sensors.grant(self.n, ctx.power_w, ctx.subbands, self.ack, ctx.active, ctx.device_note)
+            ack = self.ack
+            if net.M > 1:  # the ACK of every pair's last UL, (R, M)
+                ack = np.stack([c.ack for c in net.pairs[self.d : self.d + net.M]], axis=1)
+            net.sensors.grant(self.n, ctx.power_w, ctx.subbands, ack, ctx.active, ctx.device_note)
             if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
                 net.actuators.grant(self.n, ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
             if self.acks_on:
                 self._on_ack()
             proto.after_ul(ctx)
+            self._on_uplink()
+            yield clock.cur.dl_start
+            self._send_downlink()
+
+    def _run_pair(self):
+        """The frame of pair m >= 1's controller: its prediction, its UL and its DL (the grant and the
+        protocol are the AP's, run by the controller of pair 0 before it)."""
+        net, clock = self.net, self.net.clock
+        while True:
+            yield clock.next.frame_start
+            if clock.frame > 0 and net.track_prediction:
+                self._predict()
+            yield clock.cur.ul_end
             self._on_uplink()
             yield clock.cur.dl_start
             self._send_downlink()
@@ -189,7 +218,7 @@ class AccessPoint:
         within the trigger's threshold of the last sample the AP received: the predictions restart
         from it (a lost UL is no silence: the AP saw the transmission fail)."""
         sent = np.zeros(self.net.world.R, bool) if msg is None else msg.lanes
-        silent = self.net.world.due[:, self.n] & self.ctx.active & ~sent & self.known
+        silent = self.net.world.due[:, self.d] & self.ctx.active & ~sent & self.known
         if not silent.any():
             return
         self.x_pred = np.where(silent[:, None], self.x_recv, self.x_pred)
@@ -210,13 +239,14 @@ class AccessPoint:
         msg = Message(
             Kind.DL_CONTROL,
             ctx.name,
-            f"act{self.n}",
+            device_name("act", self.n, self.m, self.net.M),
             self.n,
             lanes,
             payload,
             self.net.radio_params.dl_bits,
             ctx.subbands,
             ctx.power_w,
+            device=self.m,
         )
         self.net.medium.transmit(msg)
 
@@ -234,10 +264,13 @@ class Sensors:
 
     def __init__(self, net):
         self.net = net
-        R, N = net.world.R, net.world.N
+        R, N, M = net.world.R, net.world.N, net.M
+        self.M = M
+        self._grant_bits = BITS[Kind.GRANT] + (M - 1).bit_length()  # with M > 1 the grant names the device
+        N = net.D  # every array below is per device (R, N M) with M > 1
         self.buffer = np.zeros((R, N, 4))
         self.pending = np.zeros((R, N), bool)
-        self._grants: list[tuple | None] = [None] * N
+        self._grants: list[tuple | None] = [None] * net.world.N  # per subnetwork
         self._ack = np.zeros((R, N), bool)
         self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
@@ -265,15 +298,24 @@ class Sensors:
     ) -> None:
         """AP n's intra-subnetwork scheduling grant for this frame (with the ack of the last UL);
         ``active``: (R,) lanes where the grant allows a transmission; ``note``: (payload, bits) the AP
-        tells its device in it (``APContext.tell_device``), its bits counted with the GRANT's."""
-        bits = BITS[Kind.GRANT] + (0 if note is None else note[1])
-        msg = Message(Kind.GRANT, f"ap{n}", f"sensor{n}", n, self.net.all_lanes, (power_w, subbands, ack, active), bits)
-        self.net.trace.sent(msg)
-        self._grants[n] = msg.payload
+        tells its device in it (``APContext.tell_device``), its bits counted with the GRANT's. With M > 1
+        pairs: ``ack`` (R, M), and one GRANT per device naming it (its mini-slot: ceil(log2 M) bits more)."""
+        bits = self._grant_bits + (0 if note is None else note[1])
+        M = self.M
+        payload = (power_w, subbands, ack, active)
+        for m in range(M):
+            dst = device_name("sensor", n, m, M)
+            msg = Message(Kind.GRANT, f"ap{n}", dst, n, self.net.all_lanes, payload, bits, device=m)
+            self.net.trace.sent(msg)
+        self._grants[n] = payload
         if self.devices is not None:
             self.devices[n]._note = None if note is None else note[0]
-        self._ack[:, n] = ack
-        self._active[:, n] = active
+        if M == 1:
+            self._ack[:, n] = ack
+            self._active[:, n] = active
+        else:
+            self._ack[:, n * M : (n + 1) * M] = ack
+            self._active[:, n * M : (n + 1) * M] = active[:, None]
 
     def run(self):
         net, clock = self.net, self.net.clock
@@ -303,17 +345,20 @@ class Sensors:
                 continue
             lanes_n = lanes.T.copy()  # (N, R): each message's lanes contiguous
             samples = self.buffer.transpose(1, 0, 2).copy()  # (N, R, 4)
-            for n in send.tolist():
+            M = self.M
+            for d in send.tolist():
+                n, m = divmod(d, M)
                 power_w, subbands, _, _ = cast(tuple, self._grants[n])
                 extra = None
                 if self.devices is not None:
                     dev = self.devices[n]
                     power_w, subbands, extra = dev.power_w, dev.subbands, dev.extra
-                msg = Message(Kind.UL_DATA, f"sensor{n}", f"ap{n}", n, lanes_n[n], samples[n], bits, subbands, power_w)
+                src = device_name("sensor", n, m, M)
+                msg = Message(Kind.UL_DATA, src, f"ap{n}", n, lanes_n[d], samples[d], bits, subbands, power_w, device=m)
                 msg.extra = extra
                 medium.transmit(msg)
             net.tx_frames += lanes
-            net.subband_tx += medium.subbands.sum(axis=1)  # (R, L): the slot holds the UL data just sent
+            net.subband_tx += medium.queued_subbands()  # (R, L): the slot holds the UL data just sent
 
     def _trigger(self, due: np.ndarray) -> np.ndarray:
         """The event trigger: of the due samples (R, N), those to send. The GRANT's ACK tells the sensor
@@ -356,7 +401,7 @@ class Actuators:
     def __init__(self, net):
         self.net = net
         R, N = net.world.R, net.world.N
-        self.dl_msgs: list[Message | None] = [None] * N
+        self.dl_msgs: list[Message | None] = [None] * net.D  # per device (ACKs: M = 1 only)
         self.held_seq = np.full((R, N), -1, np.int64)
         self.ack_due = np.zeros((R, N), bool)  # a DL was delivered in the last DL slot
         self._grants: list[tuple | None] = [None] * N

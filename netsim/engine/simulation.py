@@ -35,6 +35,7 @@ class NetworkResult:
     plant_rows: object  # pyarrow Table of per-frame plant rows of the traced lanes (possibly empty)
     gain_age: tuple | None = None  # (R,) mean and (R,) max age in frames of the gains a parent allocated from
     held: np.ndarray | None = None  # (R, N) samples an event-triggered sensor kept (Trace.held)
+    devices: int = 1  # M pairs per subnetwork: the (R, N) arrays are then (R, N M), device d = n M + m
 
 
 class Simulation:
@@ -95,6 +96,10 @@ class Simulation:
             ph.ul_start.succeed()
             yield env.timeout(UL_END_US - UL_START_US)
             for net in nets:
+                if world.M > 1:  # one mini-slot per pair index (radio.device_scheduling: minislot)
+                    net.medium.ul_ipn_slots = net.medium.resolve_minislots(world.pair_ul, net.radio_params.ul_bits)
+                    net.medium.ul_ipn_t = net.medium.ul_ipn_slots[0]
+                    continue
                 net.medium.ul_ipn_t = net.medium.resolve(
                     world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits
                 )
@@ -103,6 +108,9 @@ class Simulation:
             ph.dl_start.succeed()
             yield env.timeout(DL_END_US - DL_START_US)
             for net in nets:
+                if world.M > 1:
+                    net.medium.resolve_minislots(world.pair_dl, net.radio_params.dl_bits, keep_ipn=False)
+                    continue
                 net.medium.resolve(
                     world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits, keep_ipn=False
                 )
@@ -138,6 +146,7 @@ class Simulation:
                     subband_tx=net.subband_tx.copy(),
                     plant_rows=plant_table(net.plant_rows),
                     gain_age=t.ages,
+                    devices=self.world.M,
                 )
             )
         return out

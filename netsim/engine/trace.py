@@ -42,7 +42,9 @@ class Trace:
     """Per-network trace.
 
     count[kind], bits[kind], fail[kind]: (R, N) int64 arrays indexed by lane and the subnetwork
-    that sent the message (or performed the sensing operation).
+    that sent the message (or performed the sensing operation). With ``devices`` = M > 1 pairs per
+    subnetwork they are (R, N M), indexed by the device d = n M + m a message is of (``Message.device``;
+    0, the AP's first pair, for the AP's own messages and sensing).
     """
 
     def __init__(
@@ -54,8 +56,11 @@ class Trace:
         row_lanes: Sequence[int] = (),
         row_kinds: Sequence[str] | None = None,
         all_lanes: np.ndarray | None = None,
+        devices: int = 1,
     ):
         self.protocol = protocol
+        self._m = devices
+        n_subnets *= devices
         self.held = np.zeros((n_lanes, n_subnets), np.int64)  # samples an event-triggered sensor kept (R, N)
         shape = (n_subnets, n_lanes)  # subnet-major inside, so each update touches one row
         self._count = {k: np.zeros(shape, np.int64) for k in Kind}
@@ -103,7 +108,7 @@ class Trace:
         """A message leaves its source (counted in every lane where it exists)."""
         msg.msg_id = self._next_id
         self._next_id += 1
-        kind, n = msg.kind, msg.subnet
+        kind, n = msg.kind, msg.subnet * self._m + msg.device
         if msg.lanes is self._all:
             self._count_all[kind][n] += 1
             self._bits_all[kind][n] += msg.bits
@@ -119,7 +124,7 @@ class Trace:
     def received(self, msg: Message) -> None:
         """The medium has decided delivery (msg.delivered); failures are counted per lane."""
         if msg.delivered is not msg.lanes:
-            self._fail[msg.kind][msg.subnet] += msg.lanes > msg.delivered
+            self._fail[msg.kind][msg.subnet * self._m + msg.device] += msg.lanes > msg.delivered
         if self._row_lanes and self._wants(msg.kind):
             self._rows(msg, "rx", True)
             self._rows(msg, "drop", False)
@@ -149,7 +154,7 @@ class Trace:
         if reason not in REASONS:
             raise ValueError(f"unknown loss reason {reason!r} (known: {', '.join(REASONS)})")
         self._lost[msg.kind] += mask
-        self._fail[msg.kind][msg.subnet] += mask
+        self._fail[msg.kind][msg.subnet * self._m + msg.device] += mask
         if self._row_lanes and self._wants(msg.kind):
             self._rows(msg, "drop", False, mask=mask, reason=reason, link=link, tick=tick)
 
@@ -205,9 +210,9 @@ class Trace:
     def sensed(self, kind: Kind, subnet: int, n_ops: int, lanes: np.ndarray | None = None) -> None:
         """``n_ops`` sensing operations by ``subnet`` in every lane (or the lanes given)."""
         if lanes is None:
-            self._count_all[kind][subnet] += n_ops
+            self._count_all[kind][subnet * self._m] += n_ops
         else:
-            self._count[kind][subnet] += lanes * n_ops
+            self._count[kind][subnet * self._m] += lanes * n_ops
         if self._row_lanes and self._wants(kind):
             for lane, episode in self._row_lanes:
                 if lanes is None or lanes[lane]:

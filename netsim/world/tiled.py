@@ -90,6 +90,9 @@ class TiledWorld:
         self.episodes = list(inner.episodes) * copies
         self.R = inner.R * copies
         self.N, self.L, self.K = inner.N, inner.L, inner.K
+        if inner.M > 1:
+            raise ValueError("TiledWorld: a world of several pairs per subnetwork is not tiled (yet)")
+        self.M, self.D = 1, inner.N
         self.control_params = inner.control_params
         self.plants = tile_lanes(inner.plants, copies, inner.R)  # drawn once per episode
         self.frame = inner.frame

@@ -29,6 +29,9 @@ class World:
     parent_gain_ul, parent_gain_dl: (R, N, C) linear gains AP n -> parent and parent -> AP n on each of
     the C frequency blocks of the parent cell (netsim/world/parent_link.py); None unless the scenario
     uses the ``air`` transport.
+    With M = ``deployment.devices_per_subnet`` > 1 pairs (docs/MODEL.md §2.1): ``D`` = N M devices, the
+    plants, noise_u, u_ul, u_dl and due per device d = n M + m (axis N becomes D); the arrays above are
+    pair 0's links, ``pair_ul`` / ``pair_dl`` every pair's (:meth:`_advance_pairs`).
     """
 
     def __init__(self, sc, episodes: Sequence[int]):
@@ -38,8 +41,8 @@ class World:
         self.L, self.K = sc.radio.n_subbands, sc.radio.blocks_per_subband
         seed = sc.seed
 
-        def rngs(purpose: str):
-            return lane_streams(seed, self.episodes, purpose)
+        def rngs(purpose: str, name: str | None = None):
+            return lane_streams(seed, self.episodes, purpose, name)
 
         self.deployment_params = sc.deployment
         dep = drop(self.deployment_params, rngs("deployment"))
@@ -51,12 +54,28 @@ class World:
             {p: rngs(p) for p in ("shadowing", "los", "fading_ul", "fading_dl")},
             self.episodes,
         )
+        self.M = M = sc.deployment.devices_per_subnet
+        self.D = D = self.N * M
+        # pair m >= 1 of every subnetwork: its own links' LOS and fading (the stream named "device<m>"),
+        # the shadowing field the same (the unnamed stream: one field per episode)
+        self.device_channels = [self.channel] + [
+            make_channel(
+                ChannelSetting(sc.channel, sc.deployment, sc.radio),
+                self.N,
+                {
+                    p: rngs(p, None if p == "shadowing" else f"device{m}")
+                    for p in ("shadowing", "los", "fading_ul", "fading_dl")
+                },
+                self.episodes,
+            )
+            for m in range(1, M)
+        ]
         self.control_params = sc.control
-        self.plants = control.draw_plants(self.control_params, self.N, rngs("plant_init"))
+        self.plants = control.draw_plants(self.control_params, D, rngs("plant_init"))
         self._noise_rngs = rngs("sensor_noise")
         self._block_rngs = rngs("block_draws")
-        self.noise_u = np.empty((self.R, self.N, 4))
-        self._u = np.empty((self.R, 2, self.N, self.L, self.K))
+        self.noise_u = np.empty((self.R, D, 4))
+        self._u = np.empty((self.R, 2, D, self.L, self.K))
         self.u_ul, self.u_dl = self._u[:, 0], self._u[:, 1]
         self.frame = -1
         air = air_section(sc)
@@ -80,11 +99,27 @@ class World:
         self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
         self.gain_ul_t = radio.interference_layout(self.gain_ul)
         self.gain_dl_t = radio.interference_layout(self.gain_dl)
+        if self.M > 1:
+            self._advance_pairs(ap)
         self.due = self.plants.due(self.frame)
-        control.draw_sensor_noise(self._noise_rngs, self.N, self.control_params, out=self.noise_u)
+        control.draw_sensor_noise(self._noise_rngs, self.D, self.control_params, out=self.noise_u)
         if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
             self.noise_u *= self.plants.noise_scale
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
         if self.parent_link is not None:
             self.parent_gain_ul, self.parent_gain_dl = self.parent_link.step(self.ap)
+
+    def _advance_pairs(self, ap: np.ndarray) -> None:
+        """M > 1: every pair's gains of this frame, one (UL, DL) slot layout per pair index m, ``pair_ul``
+        and ``pair_dl``: lists of M (gain_t (R, L, K, N, N), own_t (R, L, K, N), u (R, N, L, K)), pair m of
+        every subnetwork (device d = n M + m); pair 0's are ``gain_ul_t``, ``own_ul_t``, ... as with M = 1."""
+        M = self.M
+        sensors, actuators = self._dep.sensors(ap), self._dep.actuators(ap)  # (R, N, M, 2)
+        ul = [(self.gain_ul_t, self.own_ul_t, self.u_ul[:, 0::M])]
+        dl = [(self.gain_dl_t, self.own_dl_t, self.u_dl[:, 0::M])]
+        for m in range(1, M):
+            g_ul, g_dl = self.device_channels[m].step(ap, sensors[:, :, m], actuators[:, :, m])
+            ul.append((radio.interference_layout(g_ul), np.diagonal(g_ul, axis1=1, axis2=2).copy(), self.u_ul[:, m::M]))
+            dl.append((radio.interference_layout(g_dl), np.diagonal(g_dl, axis1=1, axis2=2).copy(), self.u_dl[:, m::M]))
+        self.pair_ul, self.pair_dl = ul, dl
