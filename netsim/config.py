@@ -300,10 +300,6 @@ class Scenario(Section):
             )
         if radio.device_scheduling == "subband" and M > radio.n_subbands:
             raise field_error(key, f"{M} devices cannot split radio.n_subbands = {radio.n_subbands} sub-bands")
-        if radio.device_scheduling == "subband":
-            raise field_error(
-                "radio.device_scheduling", "subband: the split of the sub-bands is not run yet (minislot is)"
-            )
         if radio.ack or radio.sparse or self.channel.source != "model":
             what = "radio.ack" if radio.ack else "radio.interference_floor_db" if radio.sparse else "channel.source"
             raise field_error(key, f"{M} devices per subnetwork are not run yet with {what} (only the default)")

@@ -236,13 +236,13 @@ def subband_power(
     return p_sub, n_used
 
 
-def split_subbands(subbands: np.ndarray, n_devices: int) -> np.ndarray:
+def split_subbands(subbands: np.ndarray, n_devices: int, offset: int = 0) -> np.ndarray:
     """The sub-band split of M devices (``radio.device_scheduling: subband``): the j-th granted
-    sub-band (in index order) goes to device j mod M. subbands: (..., L) bool, the grant; returns
-    (..., M, L) bool, disjoint per device, their union the grant (a device gets none where fewer than
-    M sub-bands are granted)."""
+    sub-band (in index order) goes to device (j + offset) mod M (the engine's offset is the frame, so
+    the devices take turns). subbands: (..., L) bool, the grant; returns (..., M, L) bool, disjoint
+    per device, their union the grant (a device gets none where fewer than M sub-bands are granted)."""
     subbands = np.asarray(subbands, bool)
-    rank = np.cumsum(subbands, axis=-1) - 1  # (..., L): the granted sub-band's index among the granted
+    rank = np.cumsum(subbands, axis=-1) - 1 + offset  # (..., L): the granted sub-band's index among the granted
     owner = np.where(subbands, rank % n_devices, -1)
     return owner[..., None, :] == np.arange(n_devices)[:, None]
 

@@ -91,6 +91,9 @@ def test_the_subband_split_is_disjoint_covers_the_grant_and_is_balanced():
     np.testing.assert_array_equal(
         radio.split_subbands(np.array([True, False, True, True]), 2), [[1, 0, 0, 1], [0, 0, 1, 0]]
     )
+    np.testing.assert_array_equal(  # the engine's offset (the frame): the devices take turns
+        radio.split_subbands(np.array([True, False, True, True]), 2, offset=1), [[0, 0, 1, 0], [1, 0, 0, 1]]
+    )
 
 
 def _write(tmp_path, text: str):
@@ -120,14 +123,6 @@ def test_bad_device_counts_are_one_line_and_exit_2(sets, says, tmp_path, capsys)
     assert not (tmp_path / "run").exists()
 
 
-def test_the_subband_split_is_refused_until_it_runs(tmp_path, capsys):
-    p = _write(tmp_path, "protocols: [fp]\n")
-    sets = ["--set", "deployment.devices_per_subnet=2", "--set", "radio.device_scheduling=subband"]
-    assert main(["validate", str(p), *sets]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "radio.device_scheduling" in err[0] and "not run yet" in err[0], err
-
-
 # ---- the engine with M pairs per subnetwork, mini-slots ------------------------------------------
 
 
@@ -143,9 +138,9 @@ def _scenario(M: int, **kw):
     return config.build(data)
 
 
-@pytest.fixture(scope="module")
-def three_pairs():
-    sc = _scenario(3)
+@pytest.fixture(scope="module", params=["minislot", "subband"])
+def three_pairs(request):
+    sc = _scenario(3, radio={"device_scheduling": request.param})
     sim = Simulation(sc, [0, 1], trace=True)
     return sim, {r.protocol: r for r in sim.run()}
 
@@ -215,10 +210,77 @@ def test_the_interference_of_a_minislot_comes_from_the_same_pair_of_the_other_su
     assert checked == list(range(6))
 
 
-def test_a_lane_gives_the_same_numbers_in_any_batch():
-    sc = _scenario(2, frames=40, protocols=["fp", "random"])
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_a_lane_gives_the_same_numbers_in_any_batch(scheduling):
+    sc = _scenario(2, frames=40, protocols=["fp", "random"], radio={"device_scheduling": scheduling})
     alone = {r.protocol: r for r in Simulation(sc, [1]).run()}
     batch = {r.protocol: r for r in Simulation(sc, [0, 1]).run()}
     for name in alone:
         np.testing.assert_array_equal(batch[name].cost[1], alone[name].cost[0])
         np.testing.assert_array_equal(batch[name].count[Kind.UL_DATA][1], alone[name].count[Kind.UL_DATA][0])
+
+
+def _split_scenario(**kw):
+    return _scenario(
+        2,
+        frames=6,
+        protocols=["fp"],
+        radio={"device_scheduling": "subband"},
+        control={"plant1_probability": 1.0, "sample_periods_frames": [1, 1]},
+        **kw,
+    )
+
+
+def test_split_pairs_send_on_disjoint_shares_of_the_grant_at_the_aps_power_per_block():
+    sc = _split_scenario(trace={"lanes": [0]})
+    sim = Simulation(sc, [0], trace=True)
+    res = sim.run()[0]
+    rows = res.rows.to_pydict()
+    p_max_dbm = sc.radio.p_max_dbm
+    per_frame: dict = {}
+    for j in range(len(rows["kind"])):
+        if rows["kind"][j] == "UL_DATA" and rows["event"][j] == "tx":
+            per_frame.setdefault((rows["frame"][j], rows["subnet"][j]), []).append(
+                (rows["subbands"][j], rows["power_dbm"][j])
+            )
+    assert len(per_frame) == 6 * 4
+    for sent in per_frame.values():
+        assert len(sent) == 2
+        masks = [np.array([c == "1" for c in sub]) for sub, _ in sent]
+        assert not (masks[0] & masks[1]).any() and (masks[0] | masks[1]).all()  # FP grants all L = 3
+        for mask, (_, power_dbm) in zip(masks, sent):  # each pair: P L_m / L, the AP's power per block
+            assert power_dbm == pytest.approx(p_max_dbm + 10 * np.log10(mask.sum() / 3))
+    # the pairs take turns at the extra sub-band: pair 0 of subnetwork 0 holds 101, 010, 101, ...
+    mine = [rows["subbands"][j] for j in range(len(rows["kind"])) if rows["kind"][j] == "UL_DATA"
+            and rows["event"][j] == "tx" and rows["src"][j] == "sensor0.0"]  # fmt: skip
+    assert mine == ["101", "010"] * 3
+
+
+def test_split_interference_comes_from_the_pair_holding_each_subband(monkeypatch):
+    sc = _split_scenario()
+    seen: list[tuple] = []
+    real = radio.bler
+
+    def spy(sinr, bits, channel_uses=1152.0):
+        seen.append((float(channel_uses), tuple(sorted(set(np.round(np.atleast_1d(bits), 6))))))
+        return real(sinr, bits, channel_uses)
+
+    monkeypatch.setattr(radio, "bler", spy)
+
+    def observe(sim):
+        w, med = sim.world, sim.networks[0].medium
+        R, L, K, N = w.R, w.L, w.K, w.N
+        p_block = 10 ** (sc.radio.p_max_dbm / 10) / 1000 / (L * K)
+        share = radio.split_subbands(np.ones(L, bool), 2, w.frame)  # (M, L): the same in every subnetwork
+        want = np.empty((R, L, K, N))
+        for l in range(L):
+            m = int(np.flatnonzero(share[:, l])[0])
+            want[:, l] = w.pair_ul[m][0][:, l].sum(axis=3) * p_block + sc.radio.noise_per_block_w
+        np.testing.assert_allclose(med.ul_ipn_slots[0], want, rtol=1e-5)  # float32 gains
+
+    Simulation(sc, [0, 1], observers=[observe]).run()
+    # a pair's packet over its own L_m = 1 or 2 sub-bands (not the grant's 3), at the full slot's Pi:
+    # UL 512 bits over 1.5 or 3 blocks' worth, DL 256 bits likewise; one pair's bits per call
+    want = {round(bits / (0.5 * lm * 3), 6) for bits in (512, 256) for lm in (1, 2)}
+    assert {uses for uses, _ in seen} == {1152.0} and all(len(b) == 1 for _, b in seen)
+    assert {b[0] for _, b in seen} == want, seen

@@ -53,6 +53,7 @@ class Medium:
         R, N, L, K = w.R, w.N, w.L, w.K
         self.R, self.N, self.L, self.K = R, N, L, K
         self.M = getattr(w, "M", 1)  # pairs per subnetwork: M > 1 resolves one mini-slot per pair index
+        self.split = self.M > 1 and net.scenario.radio.device_scheduling == "subband"  # ... or splits the sub-bands
         self.params = net.radio_params
         self.noise_w = self.params.noise_per_block_w
         self.channel_uses = self.params.channel_uses
@@ -158,6 +159,62 @@ class Medium:
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
         self._new_slot()
         return out
+
+    def resolve_pairs(self, pairs: list[tuple], packet_bits: int, keep_ipn: bool = True) -> list:
+        """M > 1: the running slot by ``radio.device_scheduling`` (:meth:`resolve_minislots` or
+        :meth:`resolve_split`); returns the M interference-plus-noise arrays (R, L, K, N) W."""
+        if self.split:
+            return self.resolve_split(pairs, packet_bits)
+        return self.resolve_minislots(pairs, packet_bits, keep_ipn)
+
+    def resolve_split(self, pairs: list[tuple], packet_bits: int) -> list:
+        """M > 1 pairs sharing the slot on disjoint sub-bands (``radio.device_scheduling: subband``):
+        on sub-band l the transmitter of subnetwork j is the pair holding l, so the slot is resolved as
+        that of M = 1 over the gains of those pairs (``pairs`` as :meth:`resolve_minislots`'), each
+        pair's packet over its own sub-bands' blocks (b = D / (R_c L_m K)) at Pi channel uses. Returns
+        the slot's interference plus noise (R, L, K, N) W, once per pair."""
+        R, L, K, N = self.R, self.L, self.K, self.N
+        dtype = pairs[0][0].dtype
+        subs = [sub_nr.transpose(1, 0, 2) for _, sub_nr, _ in self._minislots]  # (R, N, L) each
+        shares = [radio.subband_power(p_nr.T, sub, K, dtype) for (p_nr, _, _), sub in zip(self._minislots, subs)]
+        p_sub = np.sum([ps for ps, _ in shares], axis=0)  # (R, L, N) W: the pairs' sub-bands are disjoint
+        gain_t, own_t = pairs[0][0].copy(), pairs[0][1].copy()
+        for m in range(1, self.M):
+            holds = subs[m].transpose(0, 2, 1)  # (R, L, N): pair m of subnetwork j holds sub-band l
+            np.copyto(gain_t, pairs[m][0], where=holds[:, :, None, None, :])  # by the transmitter j
+            np.copyto(own_t, pairs[m][1], where=holds[:, :, None, :])  # by the receiving AP's own pair
+        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)
+        record = self.net.trace.recording
+        for m, ((_, _, msgs), sub, (_, n_used)) in enumerate(zip(self._minislots, subs, shares)):
+            active = n_used > 0
+            used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))
+            u = pairs[m][2]
+            if self.perfect:
+                ok = active
+            elif self.success is radio.success_per_block:
+                ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, self.channel_uses, u) & active
+            else:
+                eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
+                ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
+            if record:
+                with np.errstate(divide="ignore"):
+                    sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))
+                    sinr_db = 10 * np.log10(sinr)
+            for n, msg in enumerate(msgs):
+                if msg is None:
+                    continue
+                msg.delivered = msg.lanes & ok[:, n]
+                if record:
+                    msg.sinr_db = sinr_db[:, n]
+                self.net.trace.received(msg)
+        for _, _, msgs in self._minislots:
+            for msg in msgs:
+                if msg is not None:
+                    self.net.deliver(msg)
+        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self._new_slot()
+        return [ipn] * self.M
 
     def queued_subbands(self) -> np.ndarray:
         """(R, L) int: the transmitters queued on each sub-band in the running slot (every mini-slot)."""

@@ -8,7 +8,7 @@ from typing import cast
 
 import numpy as np
 
-from netsim import control
+from netsim import control, radio
 from netsim.engine.context import APContext, DeviceContext, ParentContext
 from netsim.engine.message import BITS, Kind, Message
 
@@ -218,7 +218,8 @@ class AccessPoint:
         within the trigger's threshold of the last sample the AP received: the predictions restart
         from it (a lost UL is no silence: the AP saw the transmission fail)."""
         sent = np.zeros(self.net.world.R, bool) if msg is None else msg.lanes
-        silent = self.net.world.due[:, self.d] & self.ctx.active & ~sent & self.known
+        granted = self.ctx.active if self.net.M == 1 else self.net.sensors.granted(self.d)
+        silent = self.net.world.due[:, self.d] & granted & ~sent & self.known
         if not silent.any():
             return
         self.x_pred = np.where(silent[:, None], self.x_recv, self.x_pred)
@@ -235,6 +236,9 @@ class AccessPoint:
         if not lanes.any():
             return
         ctx = self.ctx
+        power_w, subbands = ctx.power_w, ctx.subbands
+        if self.net.M > 1:
+            power_w, subbands = self.net.sensors.resources(self.n, self.m)
         payload = (self.u_sent.copy(), self._valid.copy())
         msg = Message(
             Kind.DL_CONTROL,
@@ -244,8 +248,8 @@ class AccessPoint:
             lanes,
             payload,
             self.net.radio_params.dl_bits,
-            ctx.subbands,
-            ctx.power_w,
+            subbands,
+            power_w,
             device=self.m,
         )
         self.net.medium.transmit(msg)
@@ -271,6 +275,8 @@ class Sensors:
         self.buffer = np.zeros((R, N, 4))
         self.pending = np.zeros((R, N), bool)
         self._grants: list[tuple | None] = [None] * net.world.N  # per subnetwork
+        self.split = net.medium.split  # radio.device_scheduling: subband
+        self._shares: list[tuple | None] = [None] * net.world.N  # split: (power (R, M) W, sub-bands (R, M, L))
         self._ack = np.zeros((R, N), bool)
         self._active = np.zeros((R, N), bool)
         self.retransmit = net.scenario.radio.retransmission
@@ -315,7 +321,28 @@ class Sensors:
             self._active[:, n] = active
         else:
             self._ack[:, n * M : (n + 1) * M] = ack
-            self._active[:, n * M : (n + 1) * M] = active[:, None]
+            granted = active[:, None]
+            if self.split:
+                share = radio.split_subbands(subbands, M, self.net.clock.frame)  # (R, M, L), in turns
+                total = np.broadcast_to(np.asarray(subbands, bool).sum(axis=-1), (active.size,))  # (R,)
+                power = np.broadcast_to(np.asarray(power_w, float), total.shape)[:, None] * share.sum(axis=2)
+                power = power / np.maximum(total, 1)[:, None]  # each pair's share of the AP's power: P L_m / L
+                self._shares[n] = (power, share)
+                granted = granted & share.any(axis=2)  # a pair with no sub-band this frame does not send
+            self._active[:, n * M : (n + 1) * M] = granted
+
+    def resources(self, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Pair m of subnetwork n's (power (R,) W, sub-bands (R, L) bool) this frame: the AP's grant
+        (mini-slots), or its share of the grant (``radio.device_scheduling: subband``)."""
+        if self.split:
+            power, share = cast(tuple, self._shares[n])
+            return power[:, m], share[:, m]
+        power_w, subbands, _, _ = cast(tuple, self._grants[n])
+        return power_w, subbands
+
+    def granted(self, d: int) -> np.ndarray:
+        """(R,) bool: the lanes where device d may send this frame."""
+        return self._active[:, d]
 
     def run(self):
         net, clock = self.net, self.net.clock
@@ -348,7 +375,7 @@ class Sensors:
             M = self.M
             for d in send.tolist():
                 n, m = divmod(d, M)
-                power_w, subbands, _, _ = cast(tuple, self._grants[n])
+                power_w, subbands = self.resources(n, m)
                 extra = None
                 if self.devices is not None:
                     dev = self.devices[n]

@@ -96,8 +96,8 @@ class Simulation:
             ph.ul_start.succeed()
             yield env.timeout(UL_END_US - UL_START_US)
             for net in nets:
-                if world.M > 1:  # one mini-slot per pair index (radio.device_scheduling: minislot)
-                    net.medium.ul_ipn_slots = net.medium.resolve_minislots(world.pair_ul, net.radio_params.ul_bits)
+                if world.M > 1:  # mini-slots or a split of the sub-bands (radio.device_scheduling)
+                    net.medium.ul_ipn_slots = net.medium.resolve_pairs(world.pair_ul, net.radio_params.ul_bits)
                     net.medium.ul_ipn_t = net.medium.ul_ipn_slots[0]
                     continue
                 net.medium.ul_ipn_t = net.medium.resolve(
@@ -109,7 +109,7 @@ class Simulation:
             yield env.timeout(DL_END_US - DL_START_US)
             for net in nets:
                 if world.M > 1:
-                    net.medium.resolve_minislots(world.pair_dl, net.radio_params.dl_bits, keep_ipn=False)
+                    net.medium.resolve_pairs(world.pair_dl, net.radio_params.dl_bits, keep_ipn=False)
                     continue
                 net.medium.resolve(
                     world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits, keep_ipn=False
