@@ -98,6 +98,10 @@ class CadicParams(ProtocolParams):
         n_thr, L = len(self.thresholds), scenario.radio.n_subbands
         if n_thr != L - 1:
             raise field_error(f"{where}.thresholds", f"{n_thr} given, n_subbands - 1 = {L - 1} needed")
+        if self.chi == "predicted_ack" and scenario.deployment.devices_per_subnet > 1:
+            raise field_error(
+                f"{where}.chi", "predicted_ack needs ACKs, not run yet with deployment.devices_per_subnet > 1"
+            )
 
     @classmethod
     def search_space(cls, scenario) -> tuple:
@@ -175,6 +179,7 @@ class Cadic(Protocol[CadicParams]):
     section = "cadic"
     Params = CadicParams
     lane_param_shapes = {"k0": ("R",), "k1": ("R",), "thresholds": ("R", "L-1")}
+    max_devices = 64  # χ̂ of the AP: the largest of its pairs' (docs/MODEL.md §2.1)
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:

@@ -46,6 +46,8 @@ class CadicArm(Cadic):
     """The base of CADIC's deployable arms: outside the paper, CADIC's random streams (so an arm pairs
     with CADIC from frame 0), and the section with protocol.cadic's thresholds where it gives none."""
 
+    max_devices = 1  # its arms (and variants) are not defined for several pairs per subnetwork yet
+
     in_paper = False
     stream_name = "cadic"
 

@@ -109,7 +109,7 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp, cadic]"], "protocol 'cadic' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp, sisa]"], "protocol 'sisa' runs at most 1"),
         (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
@@ -284,3 +284,80 @@ def test_split_interference_comes_from_the_pair_holding_each_subband(monkeypatch
     want = {round(bits / (0.5 * lm * 3), 6) for bits in (512, 256) for lm in (1, 2)}
     assert {uses for uses, _ in seen} == {1152.0} and all(len(b) == 1 for _, b in seen)
     assert {b[0] for _, b in seen} == want, seen
+
+
+# ---- protocols with M > 1 (docs/MODEL.md §2.1) ----------------------------------------------------
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_slot(scheduling, monkeypatch):
+    from protocols.cadic import Cadic
+
+    sc = _scenario(
+        3,
+        frames=30,
+        protocols=["cadic"],
+        radio={"device_scheduling": scheduling},
+        protocol={"cadic": {"chi": "received"}},
+    )
+    decided = []
+    real = Cadic._chi
+
+    def spy(self, ctx):
+        chi = real(self, ctx)
+        net = ctx.net
+        pairs = [net.pairs[ctx.n * 3 + m].estimated_cost("received") for m in range(3)]
+        np.testing.assert_array_equal(chi, np.max(pairs, axis=0))
+        decided.append(np.isfinite(chi).all() and not np.allclose(chi, pairs[0]))
+        return chi
+
+    monkeypatch.setattr(Cadic, "_chi", spy)
+    sensed = []
+
+    def observe(sim):
+        med = sim.networks[0].medium
+        for n in range(4):
+            slots = [ipn[:, :, :, n].sum(axis=2) for ipn in med.ul_ipn_slots]
+            np.testing.assert_allclose(med.rssi(n), np.mean(slots, axis=0), rtol=1e-6)
+        sensed.append(scheduling == "subband" or not np.allclose(slots[0], slots[1], rtol=1e-3, atol=0))
+
+    res = Simulation(sc, [0, 1], observers=[observe]).run()[0]
+    assert len(decided) == 30 * 4 and any(decided)  # the largest is often another pair's than pair 0's
+    assert all(sensed) and len(sensed) == 30
+    assert (res.count[Kind.RSSI_SENSE].sum(axis=1) == 30 * 4 * 3).all()  # L per AP and frame, whatever M
+
+
+@pytest.mark.parametrize(
+    "sets, says",
+    [
+        (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
+        (["protocols=[pair_guard]"], "protocol 'pair_guard' runs at most 1"),
+        (["protocols=[sisa]"], "protocol 'sisa' runs at most 1"),
+    ],
+)
+def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys):
+    p = _write(tmp_path, "")
+    args = [a for s in ["deployment.devices_per_subnet=2", *sets] for a in ("--set", s)]
+    assert main(["validate", str(p), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+
+
+def test_tune_refuses_several_devices_in_one_line(tmp_path, capsys):
+    p = _write(tmp_path, "protocols: [cadic]\n")
+    out = tmp_path / "tune"
+    assert main(["tune", str(p), "--set", "deployment.devices_per_subnet=2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "deployment.devices_per_subnet" in err[0], err
+    assert not out.exists()
+
+
+def test_the_rl_env_refuses_several_devices_in_one_line():
+    from netsim.errors import UserError
+    from netsim.rl import parallel_env
+
+    sc = config.build(
+        {"episodes": 1, "frames": 4, "protocols": ["fp"], "deployment": {"n_subnets": 3, "devices_per_subnet": 2}}
+    )
+    with pytest.raises(UserError, match="deployment.devices_per_subnet: the RL env runs one device"):
+        parallel_env(sc).reset(seed=1)

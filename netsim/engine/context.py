@@ -123,8 +123,13 @@ class APContext(_Base):
     def estimated_cost(self, mode: str) -> np.ndarray:
         """(R,) χ̂ of the AP's plant: ``true`` (idealised), ``predicted``, ``predicted_ack`` (the prediction
         with the force the actuator holds, learnt from its ACKs; needs ACKs) or ``received``; +inf until
-        the first state is delivered (for the estimates)."""
-        return self.net.aps[self.n].estimated_cost(mode)
+        the first state is delivered (for the estimates). With M > 1 pairs per subnetwork: the largest of
+        its pairs' χ̂ (+inf until every pair's first state is delivered; docs/MODEL.md §2.1)."""
+        net = self.net
+        if net.M == 1:
+            return net.aps[self.n].estimated_cost(mode)
+        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M]
+        return np.max([c.estimated_cost(mode) for c in pairs], axis=0)
 
     # ---- the actuator's ACKs (docs/MODEL.md §8.2; on with radio.ack or a protocol's needs_ack) -----
     def last_ack(self) -> np.ndarray:
@@ -147,7 +152,8 @@ class APContext(_Base):
     # ---- sensing ------------------------------------------------------------------------------
     def sense_rssi(self) -> np.ndarray:
         """(R, L) W interference plus noise on each sub-band at this AP in the last UL slot; L sensing
-        operations. Call it after the UL slot (in ``after_ul``)."""
+        operations. Call it after the UL slot (in ``after_ul``). With M > 1 mini-slots: its mean over
+        them (the AP senses the whole slot)."""
         self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
         return self.net.medium.rssi(self.n)
 

@@ -322,7 +322,11 @@ class Medium:
         return cast(np.ndarray, self.ul_ipn_t).transpose(0, 3, 1, 2)  # set once the first UL slot resolved
 
     def rssi(self, n: int) -> np.ndarray:
-        """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
+        """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot
+        (with M > 1 pairs: its mean over the M mini-slots; the slot's with a split of the sub-bands)."""
+        if self.M > 1 and not self.split:
+            slots = cast(list, self.ul_ipn_slots)
+            return np.mean([ipn[:, :, :, n].sum(axis=2) for ipn in slots], axis=0)
         return cast(np.ndarray, self.ul_ipn_t)[:, :, :, n].sum(axis=2)
 
     def received_power(self, n: int) -> np.ndarray:

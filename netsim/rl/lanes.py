@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from netsim import config
+from netsim.errors import UserError
 from netsim.rl import flat
 from netsim.rl.policy import AgentProtocol
 from netsim.rl.spaces import OBS_KEYS, EnvParams
@@ -92,6 +93,8 @@ class Lanes:
     def __init__(self, scenario: config.Scenario, params: EnvParams, seed: int, episodes: Sequence[int]):
         from netsim.engine.simulation import Simulation
 
+        if scenario.deployment.devices_per_subnet > 1:
+            raise UserError("deployment.devices_per_subnet: the RL env runs one device per subnetwork (not yet more)")
         self.scenario, self.params, self.episodes = scenario, params, list(episodes)
         N, rp = scenario.deployment.n_subnets, scenario.radio
         self.R, self.N, self.L, self.T = len(self.episodes), N, rp.n_subbands, scenario.frames
