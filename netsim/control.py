@@ -106,13 +106,13 @@ class ControlParams(Section):
         return list(v) if not v or isinstance(v[0], str) else {k: p for k, p in v}
 
     def check_scenario(self, scenario, where: str) -> None:
-        """Cross-section check: a mapping of ``plants`` names subnetworks of the deployment only."""
+        """Cross-section check: a mapping of ``plants`` names subnetworks of the deployment only (with
+        M = ``deployment.devices_per_subnet`` > 1 pairs: devices d = n M + m, as the list is assigned)."""
         v = self.plants
-        if v and not isinstance(v[0], str) and v[-1][0] >= scenario.deployment.n_subnets:
-            raise field_error(
-                f"{where}.plants",
-                f"subnetwork {v[-1][0]} is not in the deployment (0 .. {scenario.deployment.n_subnets - 1})",
-            )
+        N, M = scenario.deployment.n_subnets, scenario.deployment.devices_per_subnet
+        if v and not isinstance(v[0], str) and v[-1][0] >= N * M:
+            what = "subnetwork" if M == 1 else "device"
+            raise field_error(f"{where}.plants", f"{what} {v[-1][0]} is not in the deployment (0 .. {N * M - 1})")
 
     @field_validator("sample_periods_frames")
     @classmethod

@@ -292,8 +292,8 @@ def build(name: str, params: ControlParams) -> LibraryPlant:
 def assignment(plants, n_subnets: int) -> list[str]:
     """The plant name of each subnetwork from ``control.plants``: a list is assigned cyclically
     (subnet n gets entry n mod its length); a mapping (pairs (subnet, plant)) names some subnets, the
-    others get the paper's cart-poles. (With several devices per subnetwork, the same rules are to
-    run over the devices, subnetwork-major.)"""
+    others get the paper's cart-poles. With several devices per subnetwork (``deployment.devices_per_subnet``)
+    the same rules run over the devices d = n M + m (``n_subnets`` is then N M)."""
     if plants and isinstance(plants[0], str):
         return [plants[n % len(plants)] for n in range(n_subnets)]
     named = dict(plants)

@@ -361,3 +361,28 @@ def test_the_rl_env_refuses_several_devices_in_one_line():
     )
     with pytest.raises(UserError, match="deployment.devices_per_subnet: the RL env runs one device"):
         parallel_env(sc).reset(seed=1)
+
+
+def test_library_plants_event_traffic_and_retransmission_run_per_device(tmp_path, capsys):
+    sc = _scenario(
+        2,
+        frames=60,
+        protocols=["fp", "cadic"],
+        radio={"retransmission": True},
+        control={"plants": ["cartpole", "dc_motor"], "trigger": "event", "trigger_threshold": 0.5},
+    )
+    world_plants = Simulation(sc, [0], protocols=["fp"]).world.plants
+    assert world_plants.mix is not None and world_plants.gain.shape[:2] == (1, 8)
+    kind = world_plants.plant_type + 1  # plants.parquet's plant_type: 1, 2 the cart-poles, 3 the DC motor
+    assert (kind[:, 1::2] == 3).all() and (kind[:, 0::2] <= 2).all()  # assigned by device d = n M + m
+    for res in Simulation(sc, [0, 1]).run():
+        assert res.cost.shape == (2, 8) and np.isfinite(res.cost).all()
+        assert res.held.shape == (2, 8) and res.held.sum() > 0  # the trigger keeps samples per device
+    p = _write(tmp_path, "protocols: [fp]\ncontrol: {plants: {5: dc_motor}}\n")
+    assert main(["validate", str(p), "--set", "deployment.devices_per_subnet=2"]) == 0
+    assert (
+        main(["validate", str(p), "--set", "deployment.devices_per_subnet=2", "--set", "control.plants={6: dc_motor}"])
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "control.plants: device 6 is not in the deployment (0 .. 5)" in err[0], err
