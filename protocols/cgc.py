@@ -143,6 +143,8 @@ def colour_subbands(G: np.ndarray, graph: str, isr_threshold_db: float, k: int, 
 class Cgc(ReportingProtocol[CgcParams]):
     """CGC: every ``period_frames`` frames the parent colours the interference graph; P_max, one sub-band."""
 
+    max_devices = 64  # the AP's sensing aggregates its pairs (docs/MODEL.md §2.1)
+
     display_name = "CGC"
     short_name = "CGC"
     colour = "tab:olive"

@@ -107,6 +107,8 @@ class Switching(Protocol[S]):
 class Greedy(Switching[GreedyParams]):
     """Greedy: each AP moves to its least-interfered sub-band, after a random (geometric) delay."""
 
+    max_devices = 64  # the AP's sensing aggregates its pairs (docs/MODEL.md §2.1)
+
     display_name = "Greedy"
     short_name = "Greedy"
     colour = "tab:gray"

@@ -142,6 +142,8 @@ def sisa(G: np.ndarray, start: np.ndarray, sweeps: int, ratio: str) -> np.ndarra
 class Sisa(Protocol[SisaParams]):
     """SISA: centralised sub-band allocation every ``period_frames`` frames, P_max, one sub-band."""
 
+    max_devices = 64  # the AP's sensing aggregates its pairs (docs/MODEL.md §2.1)
+
     in_paper = True
 
     display_name = "SISA"

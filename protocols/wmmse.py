@@ -136,6 +136,8 @@ def wmmse_multistart(G, A, x_max, noise, starts, iterations: int, tolerance: flo
 class Wmmse(ReportingProtocol[WmmseParams]):
     """WMMSE power control on SISA's sub-bands or all of them, every ``period_frames`` frames."""
 
+    max_devices = 64  # the AP's sensing aggregates its pairs (docs/MODEL.md §2.1)
+
     display_name = "WMMSE"
     short_name = "WMMSE"
     colour = "tab:pink"

@@ -109,7 +109,7 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp, sisa]"], "protocol 'sisa' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp, nnca]"], "protocol 'nnca' runs at most 1"),
         (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
@@ -332,7 +332,7 @@ def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_sl
     [
         (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
         (["protocols=[pair_guard]"], "protocol 'pair_guard' runs at most 1"),
-        (["protocols=[sisa]"], "protocol 'sisa' runs at most 1"),
+        (["protocols=[seq_greedy]"], "protocol 'seq_greedy' runs at most 1"),
     ],
 )
 def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys):
@@ -386,3 +386,34 @@ def test_library_plants_event_traffic_and_retransmission_run_per_device(tmp_path
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "control.plants: device 6 is not in the deployment (0 .. 5)" in err[0], err
+
+
+def test_sensed_links_are_the_mean_over_each_subnetworks_pairs():
+    sc = _scenario(2, frames=4, protocols=["sisa"])
+    checked = []
+
+    def observe(sim):
+        w, med = sim.world, sim.networks[0].medium
+        for n in range(w.N):
+            pair1 = w.pair_ul[1][0][:, :, :, n, :].transpose(0, 3, 1, 2).copy()  # (R, N_tx, L, K), 0 at n
+            pair1[:, n] = w.pair_ul[1][1][:, :, :, n]
+            want = (w.gain_ul[:, n].mean(axis=3) + pair1.mean(axis=3)) / 2
+            np.testing.assert_allclose(med.link_gains(n), want, rtol=1e-6)
+            assert not np.allclose(want, w.gain_ul[:, n].mean(axis=3), rtol=1e-3, atol=0)
+        checked.append(w.frame)
+
+    Simulation(sc, [0, 1], observers=[observe]).run()
+    assert checked == [0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_the_reporting_and_switching_protocols_run_per_device(scheduling):
+    names = ["sisa", "sisa_pc", "cgc", "wmmse", "greedy"]
+    sc = _scenario(2, frames=40, protocols=names, radio={"device_scheduling": scheduling})
+    L, N, M = 3, 4, 2
+    for res in Simulation(sc, [0, 1]).run():
+        assert res.cost.shape == (2, N * M) and np.isfinite(res.cost).all(), res.protocol
+        assert (res.count[Kind.GRANT] == 40).all() and (res.count[Kind.UL_DATA] > 0).any()
+        sensed = res.count[Kind.CHANNEL_SENSE].sum(axis=1)
+        if res.protocol != "greedy":  # every other pair's link, L M (N - 1) per sensing AP
+            assert (sensed > 0).all() and (sensed % (L * M * (N - 1)) == 0).all(), res.protocol

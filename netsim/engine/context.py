@@ -160,8 +160,14 @@ class APContext(_Base):
     def sense_links(self, db_mean: bool = False) -> np.ndarray:
         """(R, N, L) linear gain of every UL link into this AP per sub-band (own link included, it is
         known from the data); L (N - 1) CHANNEL_SENSE operations. Averaged over each sub-band's blocks
-        linearly, or in dB (geometric mean) with ``db_mean`` (the authors' SISA variant)."""
-        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        linearly, or in dB (geometric mean) with ``db_mean`` (the authors' SISA variant). With M > 1
+        pairs per subnetwork: the gain of subnetwork j is the mean over its pairs' links (the AP's
+        aggregate, docs/MODEL.md §2.1); L M (N - 1) operations (every other pair's link is sensed)."""
+        M = self.net.M
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * M * (self.N - 1))
+        if M > 1:
+            g = self.net.medium.pair_gains(self.n)  # (R, M, N, L, K)
+            return np.exp(np.log(g).mean(axis=(1, 4))) if db_mean else g.mean(axis=(1, 4))
         if db_mean:
             return np.exp(np.log(self.net.world.gain_ul[:, self.n]).mean(axis=3))
         return self.net.medium.link_gains(self.n)

@@ -338,8 +338,21 @@ class Medium:
         return rx
 
     def link_gains(self, n: int) -> np.ndarray:
-        """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""
+        """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks (with
+        M > 1 pairs: from every subnetwork, averaged over its pairs too)."""
+        if self.M > 1:
+            return self.pair_gains(n).mean(axis=(1, 4))
         return self.net.world.gain_ul[:, n].mean(axis=3)
+
+    def pair_gains(self, n: int) -> np.ndarray:
+        """M > 1: (R, M, N_tx, L, K) linear UL gains into AP n from pair m of every subnetwork (its own
+        pairs' at n), this frame."""
+        out = []
+        for gain_t, own_t, _ in self.net.world.pair_ul:
+            g = gain_t[:, :, :, n, :].transpose(0, 3, 1, 2).copy()  # (R, N_tx, L, K), 0 at n
+            g[:, n] = own_t[:, :, :, n]
+            out.append(g)
+        return np.stack(out, axis=1)
 
     # ---- reference signals (Seq Greedy) -----------------------------------------------------
     def send_reference(self, msg: Message) -> None:
