@@ -60,6 +60,8 @@ def nnca_choice(rx: np.ndarray, band: np.ndarray, k: int) -> tuple[np.ndarray, n
 class Nnca(Switching[NncaParams]):
     """NNCA: each AP leaves a sub-band that one of its k nearest neighbours uses."""
 
+    max_devices = 64  # the received power aggregates each subnetwork's pairs (docs/MODEL.md §2.1)
+
     display_name = "NNCA"
     short_name = "NNCA"
     colour = "teal"

@@ -58,6 +58,7 @@ def test_run_writes_the_run_directory(scenario, tmp_path, capsys):
         "failed",
         "tx_frames",
         "held_samples",
+        "device",
     }
     costs = pq.read_table(out / "costs.parquet")
     assert set(costs.column_names) == {"protocol", "episode", "kind", "count", "bits", "delivered", "lost"} | {

@@ -109,7 +109,7 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp, nnca]"], "protocol 'nnca' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp, seq_greedy]"], "protocol 'seq_greedy' runs at most 1"),
         (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
@@ -417,3 +417,36 @@ def test_the_reporting_and_switching_protocols_run_per_device(scheduling):
         sensed = res.count[Kind.CHANNEL_SENSE].sum(axis=1)
         if res.protocol != "greedy":  # every other pair's link, L M (N - 1) per sensing AP
             assert (sensed > 0).all() and (sensed % (L * M * (N - 1)) == 0).all(), res.protocol
+
+
+def test_the_received_power_of_a_subnetwork_is_the_mean_over_its_minislots(monkeypatch):
+    from netsim.engine.medium import Medium
+
+    sc = _scenario(2, frames=4, protocols=["fp"], control={"plant1_probability": 1.0, "sample_periods_frames": [1, 1]})
+    checked = []
+    real = Medium.resolve_pairs
+
+    def after_the_ul_slot(med, pairs, packet_bits, keep_ipn=True):
+        out = real(med, pairs, packet_bits, keep_ipn)
+        if not keep_ipn:  # the DL slot
+            return out
+        w = med.net.world
+        p_block = 10 ** (sc.radio.p_max_dbm / 10) / 1000 / (w.L * w.K)  # every sensor sends, on every block
+        for n in range(w.N):
+            pair0 = w.gain_ul[:, n].sum(axis=3)  # (R, N_tx, L)
+            pair1 = w.pair_ul[1][0][:, :, :, n, :].sum(axis=2).transpose(0, 2, 1)
+            want = (pair0 + pair1) / 2 * p_block
+            want[:, n] = 0.0
+            np.testing.assert_allclose(med.received_power(n), want, rtol=1e-5)
+        checked.append(w.frame)
+        return out
+
+    monkeypatch.setattr(Medium, "resolve_pairs", after_the_ul_slot)
+    Simulation(sc, [0, 1]).run()
+    assert checked == [0, 1, 2, 3]
+    monkeypatch.undo()
+    for scheduling in ("minislot", "subband"):
+        res = Simulation(
+            _scenario(2, frames=30, protocols=["nnca"], radio={"device_scheduling": scheduling}), [0]
+        ).run()
+        assert np.isfinite(res[0].cost).all() and (res[0].count[Kind.CHANNEL_SENSE].sum() % (3 * 2 * 3) == 0)

@@ -175,8 +175,9 @@ class APContext(_Base):
     def sense_received(self) -> np.ndarray:
         """(R, N, L) W received from every other subnetwork's UL device at this AP on each sub-band in
         the last UL slot (0 where it was silent; its own 0); L (N - 1) CHANNEL_SENSE operations.
-        Call it after the UL slot (in ``after_ul``)."""
-        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        Call it after the UL slot (in ``after_ul``). With M > 1 pairs: from subnetwork j, the mean over
+        the mini-slots (the slot's, with the sub-band split); L M (N - 1) operations."""
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * self.net.M * (self.N - 1))
         return self.net.medium.received_power(self.n)
 
     def sense_references(self, wideband: bool = False) -> np.ndarray:

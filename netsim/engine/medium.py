@@ -157,6 +157,7 @@ class Medium:
                 if msg is not None:
                     self.net.deliver(msg)
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
         self._new_slot()
         return out
 
@@ -213,6 +214,7 @@ class Medium:
                 if msg is not None:
                     self.net.deliver(msg)
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
         self._new_slot()
         return [ipn] * self.M
 
@@ -332,8 +334,23 @@ class Medium:
     def received_power(self, n: int) -> np.ndarray:
         """(R, N_tx, L) W received at AP n from every UL device in the last resolved slot, summed over
         each sub-band's blocks (0 from silent devices and from n's own)."""
+        if self.M > 1:
+            return self._received_pairs(n)
         p_sub, _ = radio.subband_power(self.slot_power_w, self.slot_subbands, self.K)  # (R, L, N) W per block
         rx = self.net.world.gain_ul[:, n].sum(axis=3) * p_sub.transpose(0, 2, 1)
+        rx[:, n] = 0.0
+        return rx
+
+    def _received_pairs(self, n: int) -> np.ndarray:
+        """:meth:`received_power` with M > 1 pairs: from subnetwork j, the mean over the mini-slots of
+        what its pair m sent in mini-slot m (the slot's sum over its pairs with the sub-band split)."""
+        gains = self.pair_gains(n).sum(axis=4)  # (R, M, N_tx, L)
+        rx = np.zeros((self.R, self.N, self.L))
+        for m, (power_w, subbands) in enumerate(self.slot_pairs):
+            p_sub, _ = radio.subband_power(power_w, subbands, self.K)  # (R, L, N) W per block
+            rx += gains[:, m] * p_sub.transpose(0, 2, 1)
+        if not self.split:
+            rx /= self.M
         rx[:, n] = 0.0
         return rx
 
