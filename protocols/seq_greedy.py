@@ -57,6 +57,7 @@ class SeqGreedyParams(ProtocolParams):
 @PROTOCOLS.register("seq_greedy")
 class SeqGreedy(Protocol[SeqGreedyParams]):
     in_paper = True
+    max_devices = 64  # the subnetwork's reference signal is its pair 0's (docs/MODEL.md §2.1)
     display_name = "Seq Greedy"
     colour = "tab:brown"
     short_name = "Seq G."

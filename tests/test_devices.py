@@ -109,7 +109,7 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp, seq_greedy]"], "protocol 'seq_greedy' runs at most 1"),
+        (["deployment.devices_per_subnet=2", "protocols=[fp, cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
         (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
@@ -332,7 +332,7 @@ def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_sl
     [
         (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
         (["protocols=[pair_guard]"], "protocol 'pair_guard' runs at most 1"),
-        (["protocols=[seq_greedy]"], "protocol 'seq_greedy' runs at most 1"),
+        (["protocols=[cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
     ],
 )
 def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys):
@@ -450,3 +450,16 @@ def test_the_received_power_of_a_subnetwork_is_the_mean_over_its_minislots(monke
             _scenario(2, frames=30, protocols=["nnca"], radio={"device_scheduling": scheduling}), [0]
         ).run()
         assert np.isfinite(res[0].cost).all() and (res[0].count[Kind.CHANNEL_SENSE].sum() % (3 * 2 * 3) == 0)
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_seq_greedy_runs_with_the_reference_signal_of_pair_zero(scheduling):
+    one = {r.protocol: r for r in Simulation(_scenario(1, frames=30, protocols=["seq_greedy"]), [0, 1]).run()}
+    sc = _scenario(2, frames=30, protocols=["seq_greedy"], radio={"device_scheduling": scheduling})
+    res = Simulation(sc, [0, 1]).run()[0]
+    assert res.cost.shape == (2, 8) and np.isfinite(res.cost).all()
+    # one reference signal per subnetwork and frame, whatever M (its pair 0's)
+    np.testing.assert_array_equal(
+        res.count[Kind.REF_SIGNAL].reshape(2, 4, 2).sum(axis=2), one["seq_greedy"].count[Kind.REF_SIGNAL]
+    )
+    assert (res.count[Kind.REF_SIGNAL].reshape(2, 4, 2)[:, :, 1] == 0).all()
