@@ -123,8 +123,13 @@ class APContext(_Base):
     def estimated_cost(self, mode: str) -> np.ndarray:
         """(R,) χ̂ of the AP's plant: ``true`` (idealised), ``predicted``, ``predicted_ack`` (the prediction
         with the force the actuator holds, learnt from its ACKs; needs ACKs) or ``received``; +inf until
-        the first state is delivered (for the estimates)."""
-        return self.net.aps[self.n].estimated_cost(mode)
+        the first state is delivered (for the estimates). With M > 1 pairs per subnetwork: the largest of
+        its pairs' χ̂ (+inf until every pair's first state is delivered; docs/MODEL.md §2.1)."""
+        net = self.net
+        if net.M == 1:
+            return net.aps[self.n].estimated_cost(mode)
+        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M]
+        return np.max([c.estimated_cost(mode) for c in pairs], axis=0)
 
     # ---- the actuator's ACKs (docs/MODEL.md §8.2; on with radio.ack or a protocol's needs_ack) -----
     def last_ack(self) -> np.ndarray:
@@ -147,15 +152,22 @@ class APContext(_Base):
     # ---- sensing ------------------------------------------------------------------------------
     def sense_rssi(self) -> np.ndarray:
         """(R, L) W interference plus noise on each sub-band at this AP in the last UL slot; L sensing
-        operations. Call it after the UL slot (in ``after_ul``)."""
+        operations. Call it after the UL slot (in ``after_ul``). With M > 1 mini-slots: its mean over
+        them (the AP senses the whole slot)."""
         self.net.trace.sensed(Kind.RSSI_SENSE, self.n, self.L)
         return self.net.medium.rssi(self.n)
 
     def sense_links(self, db_mean: bool = False) -> np.ndarray:
         """(R, N, L) linear gain of every UL link into this AP per sub-band (own link included, it is
         known from the data); L (N - 1) CHANNEL_SENSE operations. Averaged over each sub-band's blocks
-        linearly, or in dB (geometric mean) with ``db_mean`` (the authors' SISA variant)."""
-        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        linearly, or in dB (geometric mean) with ``db_mean`` (the authors' SISA variant). With M > 1
+        pairs per subnetwork: the gain of subnetwork j is the mean over its pairs' links (the AP's
+        aggregate, docs/MODEL.md §2.1); L M (N - 1) operations (every other pair's link is sensed)."""
+        M = self.net.M
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * M * (self.N - 1))
+        if M > 1:
+            g = self.net.medium.pair_gains(self.n)  # (R, M, N, L, K)
+            return np.exp(np.log(g).mean(axis=(1, 4))) if db_mean else g.mean(axis=(1, 4))
         if db_mean:
             return np.exp(np.log(self.net.world.gain_ul[:, self.n]).mean(axis=3))
         return self.net.medium.link_gains(self.n)
@@ -163,8 +175,9 @@ class APContext(_Base):
     def sense_received(self) -> np.ndarray:
         """(R, N, L) W received from every other subnetwork's UL device at this AP on each sub-band in
         the last UL slot (0 where it was silent; its own 0); L (N - 1) CHANNEL_SENSE operations.
-        Call it after the UL slot (in ``after_ul``)."""
-        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * (self.N - 1))
+        Call it after the UL slot (in ``after_ul``). With M > 1 pairs: from subnetwork j, the mean over
+        the mini-slots (the slot's, with the sub-band split); L M (N - 1) operations."""
+        self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * self.net.M * (self.N - 1))
         return self.net.medium.received_power(self.n)
 
     def sense_references(self, wideband: bool = False) -> np.ndarray:

@@ -52,6 +52,8 @@ class Medium:
         w = net.world
         R, N, L, K = w.R, w.N, w.L, w.K
         self.R, self.N, self.L, self.K = R, N, L, K
+        self.M = getattr(w, "M", 1)  # pairs per subnetwork: M > 1 resolves one mini-slot per pair index
+        self.split = self.M > 1 and net.scenario.radio.device_scheduling == "subband"  # ... or splits the sub-bands
         self.params = net.radio_params
         self.noise_w = self.params.noise_per_block_w
         self.channel_uses = self.params.channel_uses
@@ -59,6 +61,7 @@ class Medium:
         self.perfect = net.protocol.perfect_channel
         self._new_slot()
         self.ul_ipn_t: np.ndarray | None = None  # (R, L, K, N) interference plus noise, last UL slot
+        self.ul_ipn_slots: list | None = None  # M > 1: the M mini-slots' (ul_ipn_t is pair 0's)
         self.transports, self.transport_of = self._transports(net)
         self._refs: dict[int, Message] = {}
         self._ref_events: dict[int, object] = {}
@@ -87,6 +90,11 @@ class Medium:
         self.power_w = self._power_nr.T
         self.subbands = self._subbands_nr.transpose(1, 0, 2)
         self.msgs: list[Message | None] = [None] * self.N
+        if self.M > 1:  # mini-slot m: (power (N, R), sub-bands (N, R, L), messages) of pair m of every subnetwork
+            self._minislots = [(self._power_nr, self._subbands_nr, self.msgs)] + [
+                (np.zeros((self.N, self.R)), np.zeros((self.N, self.R, self.L), bool), [None] * self.N)
+                for _ in range(1, self.M)
+            ]
 
     def transmit(self, msg: Message) -> None:
         """Queue a UL_DATA or DL_CONTROL message for the running slot, or an ACK for the UL slot's ACK
@@ -94,6 +102,8 @@ class Medium:
         n = msg.subnet
         if msg.kind is Kind.ACK:
             power_w, subbands, msgs = self._ack_power_nr, self._ack_subbands_nr, self.acks
+        elif self.M > 1:
+            power_w, subbands, msgs = self._minislots[msg.device]
         else:
             power_w, subbands, msgs = self._power_nr, self._subbands_nr, self.msgs
         # radio messages carry power_w and subbands; the slot's row n is zero before
@@ -127,6 +137,92 @@ class Medium:
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # kept for received_power
         self._new_slot()
         return ipn
+
+    def resolve_minislots(self, pairs: list[tuple], packet_bits: int, keep_ipn: bool = True) -> list:
+        """M > 1 pairs per subnetwork: resolve the running slot as M mini-slots and deliver every queued
+        message. ``pairs``: per mini-slot m, (gain_t, own_t, u) of pair m of every subnetwork (as
+        :meth:`resolve`'s arguments; ``World.pair_ul``, ``pair_dl``), each resolved on its own at
+        Pi / M channel uses per block (``RadioParams.minislot_channel_uses``). Returns the M
+        interference-plus-noise arrays (R, L, K, N) W (None each where not kept)."""
+        uses = self.params.minislot_channel_uses(self.M)
+        out = []
+        for (power_nr, subbands_nr, msgs), (gain_t, own_t, u) in zip(self._minislots, pairs):
+            out.append(
+                self._resolve(
+                    power_nr.T, subbands_nr.transpose(1, 0, 2), msgs, gain_t, own_t, u, packet_bits, uses, keep_ipn
+                )
+            )
+        for _, _, msgs in self._minislots:
+            for msg in msgs:
+                if msg is not None:
+                    self.net.deliver(msg)
+        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
+        self._new_slot()
+        return out
+
+    def resolve_pairs(self, pairs: list[tuple], packet_bits: int, keep_ipn: bool = True) -> list:
+        """M > 1: the running slot by ``radio.device_scheduling`` (:meth:`resolve_minislots` or
+        :meth:`resolve_split`); returns the M interference-plus-noise arrays (R, L, K, N) W."""
+        if self.split:
+            return self.resolve_split(pairs, packet_bits)
+        return self.resolve_minislots(pairs, packet_bits, keep_ipn)
+
+    def resolve_split(self, pairs: list[tuple], packet_bits: int) -> list:
+        """M > 1 pairs sharing the slot on disjoint sub-bands (``radio.device_scheduling: subband``):
+        on sub-band l the transmitter of subnetwork j is the pair holding l, so the slot is resolved as
+        that of M = 1 over the gains of those pairs (``pairs`` as :meth:`resolve_minislots`'), each
+        pair's packet over its own sub-bands' blocks (b = D / (R_c L_m K)) at Pi channel uses. Returns
+        the slot's interference plus noise (R, L, K, N) W, once per pair."""
+        R, L, K, N = self.R, self.L, self.K, self.N
+        dtype = pairs[0][0].dtype
+        subs = [sub_nr.transpose(1, 0, 2) for _, sub_nr, _ in self._minislots]  # (R, N, L) each
+        shares = [radio.subband_power(p_nr.T, sub, K, dtype) for (p_nr, _, _), sub in zip(self._minislots, subs)]
+        p_sub = np.sum([ps for ps, _ in shares], axis=0)  # (R, L, N) W: the pairs' sub-bands are disjoint
+        gain_t, own_t = pairs[0][0].copy(), pairs[0][1].copy()
+        for m in range(1, self.M):
+            holds = subs[m].transpose(0, 2, 1)  # (R, L, N): pair m of subnetwork j holds sub-band l
+            np.copyto(gain_t, pairs[m][0], where=holds[:, :, None, None, :])  # by the transmitter j
+            np.copyto(own_t, pairs[m][1], where=holds[:, :, None, :])  # by the receiving AP's own pair
+        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)
+        record = self.net.trace.recording
+        for m, ((_, _, msgs), sub, (_, n_used)) in enumerate(zip(self._minislots, subs, shares)):
+            active = n_used > 0
+            used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))
+            u = pairs[m][2]
+            if self.perfect:
+                ok = active
+            elif self.success is radio.success_per_block:
+                ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, self.channel_uses, u) & active
+            else:
+                eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
+                ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
+            if record:
+                with np.errstate(divide="ignore"):
+                    sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))
+                    sinr_db = 10 * np.log10(sinr)
+            for n, msg in enumerate(msgs):
+                if msg is None:
+                    continue
+                msg.delivered = msg.lanes & ok[:, n]
+                if record:
+                    msg.sinr_db = sinr_db[:, n]
+                self.net.trace.received(msg)
+        for _, _, msgs in self._minislots:
+            for msg in msgs:
+                if msg is not None:
+                    self.net.deliver(msg)
+        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
+        self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
+        self._new_slot()
+        return [ipn] * self.M
+
+    def queued_subbands(self) -> np.ndarray:
+        """(R, L) int: the transmitters queued on each sub-band in the running slot (every mini-slot)."""
+        if self.M == 1:
+            return self.subbands.sum(axis=1)
+        return np.sum([sub.sum(axis=0) for _, sub, _ in self._minislots], axis=0)
 
     def _resolve(
         self,
@@ -228,20 +324,52 @@ class Medium:
         return cast(np.ndarray, self.ul_ipn_t).transpose(0, 3, 1, 2)  # set once the first UL slot resolved
 
     def rssi(self, n: int) -> np.ndarray:
-        """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot."""
+        """(R, L) W: interference plus noise summed over each sub-band's blocks at AP n, last UL slot
+        (with M > 1 pairs: its mean over the M mini-slots; the slot's with a split of the sub-bands)."""
+        if self.M > 1 and not self.split:
+            slots = cast(list, self.ul_ipn_slots)
+            return np.mean([ipn[:, :, :, n].sum(axis=2) for ipn in slots], axis=0)
         return cast(np.ndarray, self.ul_ipn_t)[:, :, :, n].sum(axis=2)
 
     def received_power(self, n: int) -> np.ndarray:
         """(R, N_tx, L) W received at AP n from every UL device in the last resolved slot, summed over
         each sub-band's blocks (0 from silent devices and from n's own)."""
+        if self.M > 1:
+            return self._received_pairs(n)
         p_sub, _ = radio.subband_power(self.slot_power_w, self.slot_subbands, self.K)  # (R, L, N) W per block
         rx = self.net.world.gain_ul[:, n].sum(axis=3) * p_sub.transpose(0, 2, 1)
         rx[:, n] = 0.0
         return rx
 
+    def _received_pairs(self, n: int) -> np.ndarray:
+        """:meth:`received_power` with M > 1 pairs: from subnetwork j, the mean over the mini-slots of
+        what its pair m sent in mini-slot m (the slot's sum over its pairs with the sub-band split)."""
+        gains = self.pair_gains(n).sum(axis=4)  # (R, M, N_tx, L)
+        rx = np.zeros((self.R, self.N, self.L))
+        for m, (power_w, subbands) in enumerate(self.slot_pairs):
+            p_sub, _ = radio.subband_power(power_w, subbands, self.K)  # (R, L, N) W per block
+            rx += gains[:, m] * p_sub.transpose(0, 2, 1)
+        if not self.split:
+            rx /= self.M
+        rx[:, n] = 0.0
+        return rx
+
     def link_gains(self, n: int) -> np.ndarray:
-        """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks."""
+        """(R, N, L) linear UL gain from every sensor to AP n, averaged over each sub-band's blocks (with
+        M > 1 pairs: from every subnetwork, averaged over its pairs too)."""
+        if self.M > 1:
+            return self.pair_gains(n).mean(axis=(1, 4))
         return self.net.world.gain_ul[:, n].mean(axis=3)
+
+    def pair_gains(self, n: int) -> np.ndarray:
+        """M > 1: (R, M, N_tx, L, K) linear UL gains into AP n from pair m of every subnetwork (its own
+        pairs' at n), this frame."""
+        out = []
+        for gain_t, own_t, _ in self.net.world.pair_ul:
+            g = gain_t[:, :, :, n, :].transpose(0, 3, 1, 2).copy()  # (R, N_tx, L, K), 0 at n
+            g[:, n] = own_t[:, :, :, n]
+            out.append(g)
+        return np.stack(out, axis=1)
 
     # ---- reference signals (Seq Greedy) -----------------------------------------------------
     def send_reference(self, msg: Message) -> None:

@@ -71,3 +71,4 @@ class Message:
     extra: Any = None  # UL_DATA: what a device-side protocol put in the packet beside the sample (DeviceContext)
     values: int = 1  # the paper's signalling messages it stands for (a packed CHANNEL_REPORT: its L N gains)
     copies: int = 1  # messages of this size it is counted as, sent together (APContext.can_bundle)
+    device: int = 0  # the pair m of its subnetwork a UL_DATA, DL_CONTROL or GRANT is of (deployment.devices_per_subnet)
