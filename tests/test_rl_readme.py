@@ -26,12 +26,14 @@ def readme_commands() -> list[list[str]]:
 
 def test_the_readme_has_the_commands_it_describes():
     cmds = readme_commands()
-    assert [c[0] for c in cmds] == [".venv/bin/python", ".venv/bin/python", ".venv/bin/netsim", ".venv/bin/python"]
+    assert [c[0] for c in cmds] == [".venv/bin/python", ".venv/bin/python", ".venv/bin/netsim", ".venv/bin/python"] + [
+        ".venv/bin/netsim"
+    ]
     scripts = ["examples/rl/random_agent.py", "examples/rl/scripted_agent.py", "run", "examples/rl/reward_scales.py"]
-    assert [c[1] for c in cmds] == scripts
+    assert [c[1] for c in cmds] == [*scripts, "run"]
 
 
-@pytest.mark.parametrize("index", range(4))
+@pytest.mark.parametrize("index", range(5))
 def test_a_readme_command_runs_as_written(index, tmp_path):
     argv = readme_commands()[index]
     tool = Path(sys.executable).with_name(Path(argv[0]).name)  # .venv/bin/python or .venv/bin/netsim
@@ -42,6 +44,6 @@ def test_a_readme_command_runs_as_written(index, tmp_path):
     assert "Traceback" not in proc.stderr
     if argv[1] == "run":
         assert (tmp_path / "run" / "plants.parquet").is_file()
-        assert "scripted_rl" in proc.stdout
+        assert ("scripted_rl" if index == 2 else "ippo") in proc.stdout
     else:
         assert proc.stdout.strip(), proc.stderr

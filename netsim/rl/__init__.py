@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from netsim.errors import UserError
-from netsim.rl.policy import AgentProtocol, PolicyParams, PolicyProtocol
+from netsim.rl.policy import AgentProtocol, FlatPolicyProtocol, PolicyParams, PolicyProtocol
 from netsim.rl.spaces import EnvParams, SpaceParams
 
 
@@ -59,6 +59,7 @@ def central_env(scenario: Any, render_mode: str | None = None, **overrides: Any)
 __all__ = [
     "AgentProtocol",
     "EnvParams",
+    "FlatPolicyProtocol",
     "PolicyParams",
     "PolicyProtocol",
     "SpaceParams",

@@ -31,6 +31,11 @@ def flat_size(L: int) -> int:
     return 2 * L + 3
 
 
+def noise_subband_dbm(noise_per_block_w: float, K: int) -> float:
+    """The thermal noise of one sub-band of K blocks, dBm (the zero of the flat interference)."""
+    return float(10 * np.log10(noise_per_block_w * 1000) + 10 * np.log10(K))
+
+
 def log_chi(chi: np.ndarray, params: SpaceParams) -> np.ndarray:
     """χ (any shape, +inf allowed) -> ln(1 + min(χ, chi_cap)) / ln(1 + chi_cap) in [0, 1]."""
     cap = params.chi_cap
@@ -85,3 +90,11 @@ def action_dict(action: Any, L: int) -> dict[str, np.ndarray]:
     if a.shape != (L + 1,):
         raise ValueError(f"flat action of shape {a.shape}; expected ({L + 1},)")
     return {"subbands": a[:L], "power": a[L]}
+
+
+def batched_action_dict(actions: np.ndarray, L: int) -> dict[str, np.ndarray]:
+    """Batched flat actions (R, L + 1) -> the batched Dict action ``{"subbands": (R, L), "power": (R,)}``."""
+    a = np.asarray(actions)
+    if a.ndim != 2 or a.shape[1] != L + 1:
+        raise ValueError(f"flat actions of shape {a.shape}; expected (R, {L + 1})")
+    return {"subbands": a[:, :L], "power": a[:, L]}

@@ -95,7 +95,7 @@ class Lanes:
         self.scenario, self.params, self.episodes = scenario, params, list(episodes)
         N, rp = scenario.deployment.n_subnets, scenario.radio
         self.R, self.N, self.L, self.T = len(self.episodes), N, rp.n_subbands, scenario.frames
-        self.noise_subband_dbm = rp.noise_per_block_dbm + 10 * np.log10(rp.blocks_per_subband)
+        self.noise_subband_dbm = flat.noise_subband_dbm(rp.noise_per_block_w, rp.blocks_per_subband)
         sc = episode_scenario(scenario, seed, self.episodes, params.trace)
         self.bridge = _Bridge(N)
         self.protocol = EnvProtocol(sc, params.resolved(sc), self.bridge)

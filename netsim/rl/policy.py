@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from netsim.rl.spaces import SpaceParams, batched_observation, check_actions
+from netsim.rl import flat
+from netsim.rl.spaces import EnvParams, SpaceParams, batched_observation, check_actions
 from netsim.schema import field_error
 from protocols.base import Protocol, ProtocolParams
 
@@ -112,3 +113,29 @@ class PolicyProtocol(AgentProtocol):
         if ctx.frame == 0:
             return  # the engine's initial allocation: P_max on every sub-band
         self.apply(ctx, self.act(self.observe(ctx), ctx.name))
+
+
+class FlatPolicyProtocol(PolicyProtocol):
+    """A policy over the flat spaces (``rl.spaces: flat``, ``netsim.rl.flat``) as a protocol: override
+    ``flat_policy(obs)``, batched flat observations (R, 2L + 3) float32 of one AP (the env's, the AP's
+    own last allocation included) -> flat actions (R, L + 1) int (the sub-band bits, then the power
+    level). ``space`` must be an :class:`EnvParams` (``flat_db_max``, ``chi_cap``: the env's defaults)."""
+
+    space: ClassVar[SpaceParams] = EnvParams()
+
+    def flat_policy(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError(f"{type(self).__name__}: override flat_policy(obs)")
+
+    def flat_observation(self, ctx: APContext) -> np.ndarray:
+        """(R, 2L + 3) float32: the flat observation of AP ctx.n, as the env's."""
+        noise_subband_dbm = flat.noise_subband_dbm(self.setting.noise_per_block_w, self.setting.K)
+        space = self.space_params
+        assert isinstance(space, EnvParams), "FlatPolicyProtocol.space must be an EnvParams"
+        sub, power = self.allocation(ctx)
+        return flat.flat_observation(self.observe(ctx), sub, power, noise_subband_dbm, space)
+
+    def decide(self, ctx: APContext) -> None:
+        if ctx.frame == 0:
+            return
+        a = np.asarray(self.flat_policy(self.flat_observation(ctx)))
+        self.apply(ctx, flat.batched_action_dict(a, ctx.L))

@@ -1,0 +1,39 @@
+"""The trained IPPO policy (``train_ippo.py``) as a netsim protocol (a plugin file), numpy inference
+from the committed weights ``ippo_weights.npz`` (no torch needed):
+
+    netsim run scenarios/quickstart.yaml --plugin examples/rl/ippo_policy.py --protocols ippo,random,greedy
+
+Every AP runs the same policy on its flat observation (``netsim.rl.flat``, as in the batched env)
+and takes the most likely action: one sub-band and a power level (``netsim.rl.shared.one_band``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from netsim.errors import UserError
+from netsim.rl import FlatPolicyProtocol
+from netsim.rl.shared import NumpyPolicy, one_band
+from protocols import PROTOCOLS
+
+WEIGHTS = Path(__file__).with_name("ippo_weights.npz")
+
+
+@PROTOCOLS.register("ippo")
+class IppoPolicy(FlatPolicyProtocol):
+    """The trained shared-parameter policy under ``netsim run`` (``in_paper`` False: it runs only when named)."""
+
+    name = "ippo"
+    display_name = "IPPO (trained)"
+    short_name = "IPPO"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.net = NumpyPolicy.load(WEIGHTS)
+        L, levels = self.setting.L, len(self.levels_w)
+        if self.net.obs_size != 2 * L + 3 or list(self.net.nvec) != [L, levels]:
+            have = f"{self.net.nvec[0]} sub-bands and {self.net.nvec[-1]} power levels"
+            raise UserError(f"protocol ippo: {WEIGHTS.name} is for {have}; the run has {L} and {levels}")
+
+    def flat_policy(self, obs):
+        return one_band(self.net(obs), self.setting.L)

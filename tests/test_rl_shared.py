@@ -1,0 +1,166 @@
+"""The numpy core of the shared-parameter policy (netsim.rl.shared): the batched env as R N agents,
+rollouts, GAE against its closed forms, numpy inference, and the trained policy's plugin under
+``netsim run`` equal to the batched env's episodes of the same policy. No learning library needed."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from netsim import config
+from netsim.cli import main
+from netsim.rl import vector_env
+from netsim.rl.shared import AgentBatch, NumpyPolicy, gae, one_band, rollout
+from protocols import PROTOCOLS
+
+ROOT = Path(__file__).parents[1]
+TINY = {"name": "rl", "episodes": 2, "frames": 30, "batch": 2, "deployment": {"n_subnets": 3}}
+R, N, L = 2, 3, 3
+FLAT = {"rl.spaces": "flat", "rl.reward": "cost_increment"}
+
+
+def tiny(**changes) -> config.Scenario:
+    return config.build({**TINY, **changes})
+
+
+# ---- returns and advantages -----------------------------------------------------------------------
+def test_gae_with_lambda_one_is_the_discounted_return_and_with_zero_the_td_error():
+    rng = np.random.default_rng(0)
+    T, B, gamma = 6, 4, 0.9
+    rewards, values, boot = rng.normal(size=(T, B)), rng.normal(size=(T, B)), rng.normal(size=B)
+    next_values = np.concatenate([values[1:], boot[None]])
+    dones = np.zeros((T, B), bool)
+    adv, ret = gae(rewards, values, next_values, dones, gamma, 1.0)
+    want = np.array([sum(gamma**k * rewards[t + k] for k in range(T - t)) + gamma ** (T - t) * boot for t in range(T)])
+    np.testing.assert_allclose(ret, want, rtol=1e-12)
+    np.testing.assert_allclose(adv, want - values, rtol=1e-12)
+    adv0, _ = gae(rewards, values, next_values, dones, gamma, 0.0)
+    np.testing.assert_allclose(adv0, rewards + gamma * next_values - values, rtol=1e-12)
+
+
+def test_gae_does_not_run_across_a_done():
+    rng = np.random.default_rng(1)
+    T, gamma, lam = 8, 0.95, 0.9
+    rewards, values, next_values = (rng.normal(size=(T, 1)) for _ in range(3))
+    dones = np.zeros((T, 1), bool)
+    dones[3] = True
+    adv, _ = gae(rewards, values, next_values, dones, gamma, lam)
+    first, _ = gae(rewards[:4], values[:4], next_values[:4], dones[:4] * False, gamma, lam)
+    second, _ = gae(rewards[4:], values[4:], next_values[4:], dones[4:], gamma, lam)
+    np.testing.assert_allclose(adv, np.concatenate([first, second]), rtol=1e-12)
+    assert not np.allclose(adv[:4], gae(rewards, values, next_values, dones * False, gamma, lam)[0][:4])
+
+
+# ---- rollouts on the batched env -------------------------------------------------------------------
+def _random(rng):
+    return lambda obs: np.concatenate([rng.integers(0, 2, (len(obs), L)), rng.integers(0, 4, (len(obs), 1))], 1)
+
+
+def test_agent_batch_rollout_is_the_batched_env_and_its_return_is_the_cost():
+    sc = tiny()
+    batch = AgentBatch(vector_env(sc, num_envs=R, **FLAT))
+    obs = batch.reset(seed=4)
+    assert obs.shape == (R * N, 2 * L + 3) and batch.num_agents == R * N
+    ro = rollout(batch, _random(np.random.default_rng(2)), obs, sc.frames - 1)
+    assert ro.obs.shape == (sc.frames - 1, R * N, 2 * L + 3) and ro.actions.shape == (sc.frames - 1, R * N, L + 1)
+    assert ro.dones[-1].all() and not ro.dones[:-1].any() and len(ro.results) == 1
+    returns = ro.rewards.sum(axis=0).reshape(R, N)
+    np.testing.assert_allclose(returns, -ro.results[0].cost, rtol=1e-12)  # the lanes' plants' costs
+    np.testing.assert_array_equal(ro.next_obs[:-1], ro.obs[1:])
+    assert not np.array_equal(ro.next_obs[-1], ro.last_obs)  # the finished episodes' last vs the next batch's first
+    # the same actions on the env itself: the same rewards, lane-major agent order
+    env = vector_env(sc, num_envs=R, **FLAT)
+    env.reset(seed=4)
+    for t in range(sc.frames - 1):
+        _, rewards, *_ = env.step(ro.actions[t].reshape(R, N, L + 1))
+        np.testing.assert_array_equal(rewards.reshape(-1), ro.rewards[t])
+
+
+def test_team_reward_mixes_the_lanes_mean():
+    sc = tiny(frames=8)
+    acts = _random(np.random.default_rng(5))
+    own = rollout(a := AgentBatch(vector_env(sc, num_envs=R, **FLAT)), acts, a.reset(seed=1), 4)
+    acts = _random(np.random.default_rng(5))
+    mixed = rollout(b := AgentBatch(vector_env(sc, num_envs=R, **FLAT), team=0.25), acts, b.reset(seed=1), 4)
+    r = own.rewards.reshape(4, R, N)
+    want = 0.75 * r + 0.25 * r.mean(axis=2, keepdims=True)
+    np.testing.assert_allclose(mixed.rewards, want.reshape(4, -1), rtol=1e-12)
+
+
+def test_agent_batch_refuses_dict_spaces_and_a_bad_team():
+    with pytest.raises(ValueError, match="flat"):
+        AgentBatch(vector_env(tiny(), num_envs=1))
+    with pytest.raises(ValueError, match="team"):
+        AgentBatch(vector_env(tiny(), num_envs=1, **FLAT), team=2.0)
+
+
+# ---- numpy inference ----------------------------------------------------------------------------
+def test_numpy_policy_is_the_mlp_and_takes_each_components_argmax(tmp_path):
+    rng = np.random.default_rng(3)
+    w = {"w0": rng.normal(size=(5, 4)), "b0": rng.normal(size=4), "w_out": rng.normal(size=(4, 6))}
+    w |= {"b_out": rng.normal(size=6), "nvec": np.array([2, 4])}
+    np.savez(tmp_path / "w.npz", **w)
+    policy = NumpyPolicy.load(tmp_path / "w.npz")
+    obs = rng.normal(size=(7, 5))
+    z = np.tanh(obs @ w["w0"] + w["b0"]) @ w["w_out"] + w["b_out"]
+    np.testing.assert_allclose(policy.logits(obs), z, rtol=1e-12)
+    np.testing.assert_array_equal(policy(obs), np.stack([z[:, :2].argmax(1), z[:, 2:].argmax(1)], 1))
+    assert policy.obs_size == 5
+    with pytest.raises(ValueError, match="nvec"):
+        NumpyPolicy({**w, "nvec": np.array([2, 3])})
+    with pytest.raises(ValueError, match="w0"):
+        NumpyPolicy({k: v for k, v in w.items() if k != "w_out"})
+
+
+def test_one_band_sets_one_sub_band_and_keeps_the_power_level():
+    got = one_band(np.array([[0, 3], [2, 1], [1, 0]]), 3)
+    np.testing.assert_array_equal(got, [[1, 0, 0, 3], [0, 0, 1, 1], [0, 1, 0, 0]])
+    with pytest.raises(ValueError, match="sub-bands in 0 .. 2"):
+        one_band(np.array([[3, 0]]), 3)
+
+
+# ---- the trained policy under netsim run -------------------------------------------------------------
+@pytest.fixture
+def ippo():
+    spec = importlib.util.spec_from_file_location("ippo_policy_test", ROOT / "examples/rl/ippo_policy.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    try:
+        yield module
+    finally:
+        PROTOCOLS.unregister("ippo")
+        sys.modules.pop(spec.name, None)
+
+
+def test_the_trained_policy_under_netsim_run_is_the_batched_envs_episode(ippo, tmp_path):
+    sc = tiny(frames=40)
+    policy = NumpyPolicy.load(ippo.WEIGHTS)
+    batch = AgentBatch(vector_env(sc, num_envs=R, **FLAT))
+    ro = rollout(batch, lambda obs: one_band(policy(obs), L), batch.reset(seed=3), sc.frames - 1)
+    assert (ro.actions[:, :, :L].sum(axis=2) == 1).all()
+    cost = ro.results[0].cost
+    np.testing.assert_allclose(ro.rewards.sum(axis=0).reshape(R, N), -cost, rtol=1e-12)
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    out = tmp_path / "run"
+    argv = ["run", str(path), "--out", str(out), "--seed", "3", "--protocols", "ippo,random"]
+    assert main([*argv, "--workers", "1", "--quiet"]) == 0
+    rows = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "ippo"]
+    got = np.array([[r["cost"] for r in rows if r["episode"] == e] for e in range(R)])
+    np.testing.assert_array_equal(got, cost)
+
+
+def test_the_trained_policy_refuses_a_run_of_other_sizes(ippo, tmp_path, capsys):
+    path = tmp_path / "rl.yaml"
+    path.write_text(tiny(radio={"n_subbands": 4}, protocol={"cadic": {"thresholds": [100, 150, 186]}}).to_yaml())
+    argv = ["run", str(path), "--out", str(tmp_path / "run"), "--protocols", "ippo", "--quiet", "--workers", "1"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ippo_weights.npz" in err[0]
+    assert not (tmp_path / "run").exists()
