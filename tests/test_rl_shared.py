@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 from netsim import config
@@ -124,6 +123,21 @@ def test_one_band_sets_one_sub_band_and_keeps_the_power_level():
         one_band(np.array([[3, 0]]), 3)
 
 
+def test_numpy_policy_samples_each_component_from_its_softmax():
+    rng = np.random.default_rng(4)
+    w = {"w_out": rng.normal(size=(3, 5)), "b_out": rng.normal(size=5), "nvec": np.array([2, 3])}
+    policy = NumpyPolicy(w)
+    obs = np.repeat(rng.normal(size=(1, 3)), 40000, axis=0)
+    got = policy.sample(obs, rng.random((len(obs), 2)))
+    z = policy.logits(obs[:1])[0]
+    for k, part in enumerate((z[:2], z[2:])):
+        p = np.exp(part) / np.exp(part).sum()
+        freq = np.bincount(got[:, k], minlength=len(p)) / len(got)
+        np.testing.assert_allclose(freq, p, atol=0.01)
+    np.testing.assert_array_equal(policy.sample(obs[:2], np.zeros((2, 2))), 0)
+    np.testing.assert_array_equal(policy.sample(obs[:2], np.full((2, 2), 1 - 1e-12)), [[1, 2], [1, 2]])
+
+
 # ---- the trained policy under netsim run -------------------------------------------------------------
 @pytest.fixture
 def ippo():
@@ -138,22 +152,20 @@ def ippo():
         sys.modules.pop(spec.name, None)
 
 
-def test_the_trained_policy_under_netsim_run_is_the_batched_envs_episode(ippo, tmp_path):
-    sc = tiny(frames=40)
+def test_the_trained_policy_as_protocol_is_the_batched_envs_episode(ippo, monkeypatch):
+    """Its most likely action (the observation and inference path) in netsim run's Simulation; the
+    sampled one below."""
+    from netsim.engine.simulation import Simulation
+
+    monkeypatch.setattr(ippo.IppoPolicy, "sample", False)
+    sc = tiny(frames=40, seed=3)
     policy = NumpyPolicy.load(ippo.WEIGHTS)
     batch = AgentBatch(vector_env(sc, num_envs=R, **FLAT))
     ro = rollout(batch, lambda obs: one_band(policy(obs), L), batch.reset(seed=3), sc.frames - 1)
     assert (ro.actions[:, :, :L].sum(axis=2) == 1).all()
     cost = ro.results[0].cost
     np.testing.assert_allclose(ro.rewards.sum(axis=0).reshape(R, N), -cost, rtol=1e-12)
-    path = tmp_path / "rl.yaml"
-    path.write_text(sc.to_yaml())
-    out = tmp_path / "run"
-    argv = ["run", str(path), "--out", str(out), "--seed", "3", "--protocols", "ippo,random"]
-    assert main([*argv, "--workers", "1", "--quiet"]) == 0
-    rows = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "ippo"]
-    got = np.array([[r["cost"] for r in rows if r["episode"] == e] for e in range(R)])
-    np.testing.assert_array_equal(got, cost)
+    np.testing.assert_array_equal(Simulation(sc, list(range(R)), ["ippo"]).run()[0].cost, cost)
 
 
 def test_the_trained_policy_refuses_a_run_of_other_sizes(ippo, tmp_path, capsys):
@@ -164,3 +176,13 @@ def test_the_trained_policy_refuses_a_run_of_other_sizes(ippo, tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "ippo_weights.npz" in err[0]
     assert not (tmp_path / "run").exists()
+
+
+def test_the_sampled_policy_is_deterministic_and_batched_over_lanes(ippo):
+    from netsim.engine.simulation import Simulation
+
+    sc = tiny(frames=40, episodes=4, batch=4)
+    together = Simulation(sc, [0, 1, 2, 3], ["ippo"]).run()[0].cost
+    alone = np.concatenate([Simulation(sc, [e], ["ippo"]).run()[0].cost for e in range(4)])
+    np.testing.assert_array_equal(together, alone)
+    np.testing.assert_array_equal(Simulation(sc, [0, 1, 2, 3], ["ippo"]).run()[0].cost, together)

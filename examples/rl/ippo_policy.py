@@ -4,12 +4,18 @@ from the committed weights ``ippo_weights.npz`` (no torch needed):
     netsim run scenarios/quickstart.yaml --plugin examples/rl/ippo_policy.py --protocols ippo,random,greedy
 
 Every AP runs the same policy on its flat observation (``netsim.rl.flat``, as in the batched env)
-and takes the most likely action: one sub-band and a power level (``netsim.rl.shared.one_band``).
+and draws its action from the trained distribution (one sub-band and a power level,
+``netsim.rl.shared.one_band``) with uniforms of the protocol's own random streams (``setup``: the
+same numbers for the same seed and episode). The most likely action (``sample = False``) makes the
+APs that see alike pick alike: they crowd one sub-band and fail far more (docs/RL.md).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
 
 from netsim.errors import UserError
 from netsim.rl import FlatPolicyProtocol
@@ -35,5 +41,12 @@ class IppoPolicy(FlatPolicyProtocol):
             have = f"{self.net.nvec[0]} sub-bands and {self.net.nvec[-1]} power levels"
             raise UserError(f"protocol ippo: {WEIGHTS.name} is for {have}; the run has {L} and {levels}")
 
-    def flat_policy(self, obs):
-        return one_band(self.net(obs), self.setting.L)
+    sample: ClassVar[bool] = True  # draw from the policy's distribution (False: its most likely action)
+
+    def setup(self, rngs, R, N, L, frames):
+        super().setup(rngs, R, N, L, frames)
+        return {"u": np.stack([g.random((frames, N, 2)) for g in rngs])}  # (R, T, N, 2) uniforms
+
+    def flat_policy(self, obs, ctx):
+        choice = self.net.sample(obs, ctx.draws("u")[:, ctx.frame, ctx.n]) if self.sample else self.net(obs)
+        return one_band(choice, self.setting.L)

@@ -117,14 +117,15 @@ class PolicyProtocol(AgentProtocol):
 
 class FlatPolicyProtocol(PolicyProtocol):
     """A policy over the flat spaces (``rl.spaces: flat``, ``netsim.rl.flat``) as a protocol: override
-    ``flat_policy(obs)``, batched flat observations (R, 2L + 3) float32 of one AP (the env's, the AP's
-    own last allocation included) -> flat actions (R, L + 1) int (the sub-band bits, then the power
-    level). ``space`` must be an :class:`EnvParams` (``flat_db_max``, ``chi_cap``: the env's defaults)."""
+    ``flat_policy(obs, ctx)``, batched flat observations (R, 2L + 3) float32 of AP ctx.n (the env's, the
+    AP's own last allocation included) -> flat actions (R, L + 1) int (the sub-band bits, then the
+    power level); a stochastic policy draws its randomness in ``setup`` (``ctx.draws``). ``space``
+    must be an :class:`EnvParams` (``flat_db_max``, ``chi_cap``: the env's defaults)."""
 
     space: ClassVar[SpaceParams] = EnvParams()
 
-    def flat_policy(self, obs: np.ndarray) -> np.ndarray:
-        raise NotImplementedError(f"{type(self).__name__}: override flat_policy(obs)")
+    def flat_policy(self, obs: np.ndarray, ctx: APContext) -> np.ndarray:
+        raise NotImplementedError(f"{type(self).__name__}: override flat_policy(obs, ctx)")
 
     def flat_observation(self, ctx: APContext) -> np.ndarray:
         """(R, 2L + 3) float32: the flat observation of AP ctx.n, as the env's."""
@@ -137,5 +138,5 @@ class FlatPolicyProtocol(PolicyProtocol):
     def decide(self, ctx: APContext) -> None:
         if ctx.frame == 0:
             return
-        a = np.asarray(self.flat_policy(self.flat_observation(ctx)))
+        a = np.asarray(self.flat_policy(self.flat_observation(ctx), ctx))
         self.apply(ctx, flat.batched_action_dict(a, ctx.L))

@@ -125,7 +125,7 @@ class NumpyPolicy:
     """A multi-layer perceptron policy read from an ``.npz`` file: arrays ``w0, b0, w1, b1, ...``
     (hidden layers, tanh; w of shape (in, out)), ``w_out, b_out`` (the logits of the action's
     components, concatenated) and ``nvec`` (each component's number of values).
-    ``__call__(obs (B, D))`` -> the most likely action (B, len(nvec)) int64."""
+    ``__call__(obs (B, D))`` -> the most likely action (B, len(nvec)) int64; :meth:`sample` draws it."""
 
     def __init__(self, weights: dict[str, np.ndarray]):
         hidden = sorted(int(k[1:]) for k in weights if k[0] == "w" and k[1:].isdigit())
@@ -155,7 +155,20 @@ class NumpyPolicy:
             h = np.tanh(h @ w + b)
         return h @ self.out[0] + self.out[1]
 
+    def _parts(self, obs: np.ndarray) -> list[np.ndarray]:
+        return np.split(self.logits(obs), np.cumsum(self.nvec)[:-1], axis=1)
+
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        z = self.logits(obs)
-        parts = np.split(z, np.cumsum(self.nvec)[:-1], axis=1)
-        return np.stack([p.argmax(axis=1) for p in parts], axis=1).astype(np.int64)
+        return np.stack([p.argmax(axis=1) for p in self._parts(obs)], axis=1).astype(np.int64)
+
+    def sample(self, obs: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The action drawn from the policy's distribution (each component's softmax) by inverting
+        its CDF at the uniforms ``u`` (B, len(nvec)) in [0, 1): (B, len(nvec)) int64."""
+        u = np.asarray(u, float)
+        out = []
+        for k, z in enumerate(self._parts(obs)):
+            p = np.exp(z - z.max(axis=1, keepdims=True))
+            cdf = np.cumsum(p, axis=1)
+            pick = (cdf <= u[:, k : k + 1] * cdf[:, -1:]).sum(axis=1)
+            out.append(np.minimum(pick, z.shape[1] - 1))
+        return np.stack(out, axis=1).astype(np.int64)
