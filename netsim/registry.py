@@ -162,8 +162,9 @@ def snapshot() -> Snapshot:
 
 
 def added_since(saved: Snapshot) -> list[str]:
-    """The names registered since ``saved`` (in any registry, in its order)."""
-    return [name for reg, items in saved for name in reg.ordered() if name not in items]
+    """The names registered since ``saved`` (in any registry, in its order), also a name registered
+    anew under another object (a plugin that replaces what an earlier import of it registered)."""
+    return [name for reg, items in saved for name in reg.ordered() if items.get(name) is not reg._items.get(name)]
 
 
 def restore(saved: Snapshot) -> None:
