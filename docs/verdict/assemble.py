@@ -77,9 +77,8 @@ def main(argv: list[str]) -> int:
         if missing:
             head.append(f"# Not tuned yet: {', '.join(missing)}.")
         (HERE / f"tuned-{profile}.yaml").write_text("\n".join(head + lines) + "\n")
-        print(
-            f"tuned-{profile}.yaml: {len(arms) - len(missing)} arms" + (f"; waiting for {missing}" if missing else "")
-        )
+        waiting = f"; waiting for {', '.join(missing)}" if missing else ""
+        print(f"tuned-{profile}.yaml: {len(arms) - len(missing)} arms{waiting}")
     return 0
 
 

@@ -1,8 +1,8 @@
-# The tuned sections of docs/VERDICT.md's arms, authors profile (each arm's validated pick,
-# docs/verdict/tune/<profile>-<arm>/best.yaml, under the arm's own section; analysis/cadic_variants.py).
-# The arms still to tune (SISA, SISA+PC as sisa_pc_rt, Seq Greedy, cadic_dchi, pair_guard) are added when
-# their studies finish.
-protocol.cadic_rt.chi: "true"
+# The tuned sections of docs/VERDICT.md's arms, authors profile: each arm's validated pick
+# (docs/verdict/tune/authors-<arm>/best.yaml) under the section the arm runs with
+# (docs/verdict/plan.yaml). Written by docs/verdict/assemble.py.
+# Not tuned yet: sisa, sisa_pc, seq_greedy, cadic_dchi, pair_guard.
+protocol.cadic_rt.chi: 'true'
 protocol.cadic_rt.k0: 0.9148676209422316
 protocol.cadic_rt.k1: 10.810836922809868
 protocol.cadic_rt.thresholds: [118.18845539461087, 265.7017524091909]

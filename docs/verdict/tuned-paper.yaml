@@ -1,8 +1,9 @@
-# The tuned sections of docs/VERDICT.md's arms, paper profile (each arm's validated pick,
-# docs/verdict/tune/<profile>-<arm>/best.yaml, under the arm's own section; analysis/cadic_variants.py).
-# The arms still to tune (SISA, SISA+PC as sisa_pc_rt, Seq Greedy, cadic_dchi, pair_guard) are added when
-# their studies finish.
-protocol.cadic_rt.chi: "true"
+# The tuned sections of docs/VERDICT.md's arms, paper profile: each arm's validated pick
+# (docs/verdict/tune/paper-<arm>/best.yaml) under the section the arm runs with
+# (docs/verdict/plan.yaml). Written by docs/verdict/assemble.py.
+# Not tuned yet: sisa, sisa_pc, cadic_dchi, pair_guard.
+protocol.seq_greedy.period_frames: 9
+protocol.cadic_rt.chi: 'true'
 protocol.cadic_rt.k0: 0.055006757899454646
 protocol.cadic_rt.k1: 60.47790225049181
 protocol.cadic_rt.thresholds: [190.16440832470485, 197.14394469894435]
