@@ -16,8 +16,8 @@ thresholds (n_subbands - 1 of them), as CADIC needs its own.
 
 from __future__ import annotations
 
-from protocols.base import PROTOCOLS
-from protocols.cadic import Cadic, CadicParams
+from protocols.base import register_variant
+from protocols.cadic import Cadic
 
 #: name -> (display name, short label, colour: none of the registered protocols' colours)
 VARIANTS: dict[str, tuple[str, str, str]] = {
@@ -33,28 +33,11 @@ VARIANTS: dict[str, tuple[str, str, str]] = {
 }
 
 
-def _variant(name: str, display: str, short: str, colour: str) -> type[Cadic]:
-    attrs = {
-        "name": name,
-        "display_name": display,
-        "short_name": short,
-        "colour": colour,
-        "section": name,
-        "Params": CadicParams,
-        "in_paper": False,
-        "stream_name": Cadic.name,
-        "__doc__": f"CADIC under section protocol.{name}.",
-    }
-    return PROTOCOLS.register(name)(type(f"Cadic_{name}", (Cadic,), attrs))
-
-
 def register() -> list[str]:
     """Register every variant, replacing one registered before (this file imported as
     ``analysis.cadic_variants`` and loaded as a plugin, in either order); returns their names."""
     for name, labels in VARIANTS.items():
-        if name in PROTOCOLS:
-            PROTOCOLS.unregister(name)
-        _variant(name, *labels)
+        register_variant(Cadic, name, *labels)
     return list(VARIANTS)
 
 

@@ -15,8 +15,8 @@ variants of analysis/cadic_variants.py: on a lossy backhaul the variant loses ot
 
 from __future__ import annotations
 
-from protocols.base import PROTOCOLS
-from protocols.sisa import SisaParams, SisaPC
+from protocols.base import register_variant
+from protocols.sisa import SisaPC
 
 #: name -> (display name, short label, colour: none of the registered protocols' colours)
 VARIANTS: dict[str, tuple[str, str, str]] = {
@@ -24,28 +24,11 @@ VARIANTS: dict[str, tuple[str, str, str]] = {
 }
 
 
-def _variant(name: str, display: str, short: str, colour: str) -> type[SisaPC]:
-    attrs = {
-        "name": name,
-        "display_name": display,
-        "short_name": short,
-        "colour": colour,
-        "section": name,
-        "Params": SisaParams,
-        "in_paper": False,
-        "stream_name": SisaPC.name,
-        "__doc__": f"SISA+PC under section protocol.{name}.",
-    }
-    return PROTOCOLS.register(name)(type(f"SisaPC_{name}", (SisaPC,), attrs))
-
-
 def register() -> list[str]:
     """Register every variant, replacing one registered before (this file imported as
     ``analysis.verdict_arms`` and loaded as a plugin, in either order); returns their names."""
     for name, labels in VARIANTS.items():
-        if name in PROTOCOLS:
-            PROTOCOLS.unregister(name)
-        _variant(name, *labels)
+        register_variant(SisaPC, name, *labels)
     return list(VARIANTS)
 
 

@@ -153,7 +153,8 @@ def _counting() -> Iterator[dict[tuple[int, Kind], np.ndarray]]:
     }
 
     def report(self: APContext, kind: Kind, payload: Any, lanes: np.ndarray | None = None, *a: Any, **k: Any) -> None:
-        add(self, kind, self.n, lanes)
+        copies = k.get("copies", a[2] if len(a) > 2 else 1)  # (bits, values, copies): a bundle is copies messages
+        add(self, kind, self.n, lanes, copies)
         originals[(APContext, "report")](self, kind, payload, lanes, *a, **k)
 
     def send_reference(self: APContext, subbands: np.ndarray, power_w: np.ndarray) -> None:

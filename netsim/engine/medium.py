@@ -185,7 +185,6 @@ class Medium:
             np.copyto(gain_t, pairs[m][0], where=holds[:, :, None, None, :])  # by the transmitter j
             np.copyto(own_t, pairs[m][1], where=holds[:, :, None, :])  # by the receiving AP's own pair
         ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)
-        record = self.net.trace.recording
         for m, ((_, _, msgs), sub, (_, n_used)) in enumerate(zip(self._minislots, subs, shares)):
             active = n_used > 0
             used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
@@ -198,17 +197,7 @@ class Medium:
             else:
                 eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
                 ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
-            if record:
-                with np.errstate(divide="ignore"):
-                    sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))
-                    sinr_db = 10 * np.log10(sinr)
-            for n, msg in enumerate(msgs):
-                if msg is None:
-                    continue
-                msg.delivered = msg.lanes & ok[:, n]
-                if record:
-                    msg.sinr_db = sinr_db[:, n]
-                self.net.trace.received(msg)
+            self._settle(msgs, ok, own_t, p_sub, ipn, used_t)
         for _, _, msgs in self._minislots:
             for msg in msgs:
                 if msg is not None:
@@ -262,6 +251,13 @@ class Medium:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
             ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
+        self._settle(msgs, ok, own_t, p_sub, ipn, used_t)
+        return ipn
+
+    def _settle(self, msgs: list[Message | None], ok: np.ndarray, own_t, p_sub, ipn, used_t) -> None:
+        """Each message's ``delivered`` from ``ok`` (R, N) bool, and when recording its ``sinr_db`` (R,)
+        (the worst of its used blocks); the trace is told."""
+        record = self.net.trace.recording
         if record:
             with np.errstate(divide="ignore"):
                 sinr = np.where(used_t, radio.sinr_fast(own_t, p_sub, ipn), np.inf).min(axis=(1, 2))  # (R, N)
@@ -273,7 +269,6 @@ class Medium:
             if record:
                 msg.sinr_db = sinr_db[:, n]
             self.net.trace.received(msg)
-        return ipn
 
     # ---- the actuators' ACKs ------------------------------------------------------------------
     def _new_ack_slot(self) -> None:
