@@ -266,8 +266,10 @@ def run(
             f"the two scenarios model the same thing (they differ at most in {', '.join(ignored())}); nothing to ablate"
         )
     vs = variants(a, b, episodes, protocols, comps)
+    from netsim import results
+
     for source in reuse:
-        if not Path(source, "run.json").is_file():
+        if not results.is_finished(source):
             raise UserError(f"--reuse {source}: not a finished run directory")
     out = Path(out)
     manifest = studies.Manifest(out / MANIFEST)
