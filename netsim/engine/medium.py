@@ -152,6 +152,12 @@ class Medium:
                     power_nr.T, subbands_nr.transpose(1, 0, 2), msgs, gain_t, own_t, u, packet_bits, uses, keep_ipn
                 )
             )
+        self._close_pairs_slot()
+        return out
+
+    def _close_pairs_slot(self) -> None:
+        """M > 1: deliver every pair's resolved messages, keep the slot's allocations for received_power
+        (``slot_pairs``; pair 0's as ``slot_power_w`` / ``slot_subbands``) and open the next slot."""
         for _, _, msgs in self._minislots:
             for msg in msgs:
                 if msg is not None:
@@ -159,7 +165,6 @@ class Medium:
         self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
         self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
         self._new_slot()
-        return out
 
     def resolve_pairs(self, pairs: list[tuple], packet_bits: int, keep_ipn: bool = True) -> list:
         """M > 1: the running slot by ``radio.device_scheduling`` (:meth:`resolve_minislots` or
@@ -198,13 +203,7 @@ class Medium:
                 eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, self.channel_uses)
                 ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
             self._settle(msgs, ok, own_t, p_sub, ipn, used_t)
-        for _, _, msgs in self._minislots:
-            for msg in msgs:
-                if msg is not None:
-                    self.net.deliver(msg)
-        self.slot_power_w, self.slot_subbands = self.power_w, self.subbands  # pair 0's, for received_power
-        self.slot_pairs = [(p_nr.T, sub_nr.transpose(1, 0, 2)) for p_nr, sub_nr, _ in self._minislots]
-        self._new_slot()
+        self._close_pairs_slot()
         return [ipn] * self.M
 
     def queued_subbands(self) -> np.ndarray:
