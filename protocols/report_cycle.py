@@ -183,8 +183,9 @@ class ReportStore:
     period allocated (-1: none).
 
     Reports are per gain (payload ``(k, m, l, gain (R,))``) or packed (``(k, gains (R, N_tx, L))``,
-    the receiver's whole row; also the L N per-gain reports of one row on the ideal transport, sent as
-    one message with ``copies``, which arrive together and set the row whole as well). With
+    the receiver's whole row; also the L N per-gain reports of one row on a transport that delivers
+    messages whole (the ideal one), sent as one message with ``copies``, which arrive together and set
+    the row whole as well). With
     ``allocate: on_reports`` a lane's newest period is allocated once
     (:meth:`due`): at the frame start that completes its L N^2 gains, or, when some are lost or still
     on their way, at the first frame start that brings none of them, on the last gains received (a

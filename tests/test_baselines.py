@@ -224,7 +224,7 @@ def test_sense_received_is_gain_times_per_block_power():
 
 # ---- lossy transports ---------------------------------------------------------------------------
 @pytest.mark.parametrize("protocol", ["cgc", "wmmse"])
-def test_lost_allocation_keeps_the_last_one(protocol, monkeypatch):
+def test_lost_allocation_keeps_the_last_one(protocol):
     """AP 2's ALLOCATION of period 1 is lost in lane 1: there AP 2 keeps period 0's allocation until
     period 2's arrives; elsewhere and in the other lanes everything is as with every message."""
     R, N, P, T = 3, 5, 5, 16
@@ -246,7 +246,7 @@ def test_lost_allocation_keeps_the_last_one(protocol, monkeypatch):
     _run(sc, [watch(ref)])
     lossy: list = []
     sim = Simulation(sc, list(range(R)), observers=[])
-    sim.observers.append(TestTransport(monkeypatch, rule))
+    TestTransport.install(sim, rule)
     sim.observers.append(watch(lossy))
     res = sim.run()[0]
     bands, power = (np.array(a) for a in zip(*lossy))  # (T, R, N, L), (T, R, N)

@@ -1,7 +1,7 @@
 """SISA, SISA+PC and CADIC with all, some and no signalling messages lost or late (docs/MODEL.md §7.3,
-§7.5): a test transport replaces the medium's backhaul and delivers each message as a rule says
-(copies with ``delivered`` masks, in chosen frames), so the protocols' parent and AP code is driven
-with constructed per-lane masks."""
+§7.5): a test transport carries the signalling in place of the scenario's and delivers each message as
+a rule says (copies with ``delivered`` masks, in chosen frames), so the protocols' parent and AP code
+is driven with constructed per-lane masks."""
 
 from __future__ import annotations
 
@@ -12,50 +12,53 @@ import numpy as np
 import pytest
 
 from netsim import config
-from netsim.engine.medium import Medium
-from netsim.engine.message import Kind, Message
+from netsim.engine.message import TRANSPORTED, Kind, Message
 from netsim.engine.simulation import Simulation
+from netsim.engine.transport import Transport, TransportParams
 from protocols.cadic import Cadic
 from protocols.sisa import sisa
 
 R, N, L, PERIOD = 3, 5, 3, 10
 
 
-class TestTransport:
-    """Replaces ``Medium.post``: a message is counted as sent, then ``rule(msg, frame)`` gives its
-    deliveries, a list of (frame it is delivered at the start of, (R,) bool mask); each is a copy of
-    the message with that ``delivered`` mask. Also an observer (deliveries are made at the end of the
-    frame before, i.e. in the inboxes at that frame's start). ``delivered``: every copy handed over."""
+class TestTransport(Transport):
+    """A transport that delivers each message as ``rule(msg, frame)`` says: a list of (frame at whose
+    start it is delivered, (R,) bool mask), each a copy of the message with that ``delivered`` mask;
+    the lanes none of them reaches lose it (reason ``loss``). Not ``whole``, so every message travels
+    on its own. ``delivered``: every copy handed over, as (frame, message)."""
 
     __test__ = False  # not a test class
+    name = "test-rule"
 
-    def __init__(self, monkeypatch, rule):
-        self.pending: dict[int, list] = defaultdict(list)
+    def __init__(self, net, rule):
+        super().__init__(net, TransportParams(), frozenset(TRANSPORTED))
+        self.rule = rule
+        self.pending: dict[int, list[Message]] = defaultdict(list)
         self.delivered: list[tuple[int, Message]] = []
-        harness = self
 
-        def post(medium, msg):
-            medium.net.trace.sent(msg)
-            now = medium.net.clock.frame
-            for frame, mask in rule(msg, now):
-                assert frame > now
-                copy = dataclasses.replace(msg, delivered=np.asarray(mask, bool) & msg.lanes)
-                if now < 0 and frame == 0:  # posted before the first frame: in the inbox at its start
-                    harness._hand(medium.net, copy, 0)
-                else:
-                    harness.pending[frame].append((medium.net, copy))
+    @classmethod
+    def install(cls, sim, rule) -> TestTransport:
+        """Carry every signalling kind of ``sim``'s one network (built, not yet run) by ``rule``."""
+        (net,) = sim.networks
+        tr = cls(net, rule)
+        net.medium.transports, net.medium.transport_of = [tr], dict.fromkeys(tr.kinds, tr)
+        return tr
 
-        monkeypatch.setattr(Medium, "post", post)
+    def post(self, msg, now_us):
+        now = self.net.clock.frame
+        reached = np.zeros_like(msg.lanes, dtype=bool)
+        for frame, mask in self.rule(msg, now):
+            assert frame > now
+            copy = dataclasses.replace(msg, delivered=np.asarray(mask, bool) & msg.lanes)
+            reached |= copy.delivered
+            self.pending[frame].append(copy)
+        if (msg.lanes & ~reached).any():
+            self.net.trace.lost(msg, msg.lanes & ~reached, "loss")
 
-    def _hand(self, net, msg, frame):
-        net.trace.received(msg)
-        net.deliver(msg)
-        self.delivered.append((frame, msg))
-
-    def __call__(self, sim):
-        frame = sim.clock.frame + 1
-        for net, msg in self.pending.pop(frame, []):
-            self._hand(net, msg, frame)
+    def deliver(self, frame):
+        out = self.pending.pop(frame, [])
+        self.delivered += [(frame, msg) for msg in out]
+        return out
 
 
 def ideal(msg, frame):
@@ -86,16 +89,13 @@ def _scenario(protocol, frames, extra=None):
     return config.build(data)
 
 
-def _run(protocol, frames=32, monkeypatch=None, rule=None, proto=None, extra=None):
+def _run(protocol, frames=32, rule=None, proto=None, extra=None):
     sc = _scenario(protocol, frames, extra)
     if proto is None:
         sim = Simulation(sc, list(range(R)))
     else:
         sim = Simulation(sc, list(range(R)), protocols=[], variants=[(protocol, proto, sc)])
-    transport = None
-    if rule is not None:
-        transport = TestTransport(monkeypatch, rule)
-        sim.observers.append(transport)
+    transport = None if rule is None else TestTransport.install(sim, rule)
     watch = Watch()
     sim.observers.append(watch)
     res = sim.run()[0]
@@ -104,9 +104,9 @@ def _run(protocol, frames=32, monkeypatch=None, rule=None, proto=None, extra=Non
 
 # ---- no message lost ------------------------------------------------------------------------------
 @pytest.mark.parametrize("protocol", ["sisa", "sisa_pc", "cadic"])
-def test_every_message_delivered_next_frame_is_the_ideal_backhaul(protocol, monkeypatch):
+def test_every_message_delivered_next_frame_is_the_ideal_backhaul(protocol):
     _, w0, r0, _ = _run(protocol)
-    _, w1, r1, _ = _run(protocol, monkeypatch=monkeypatch, rule=ideal)
+    _, w1, r1, _ = _run(protocol, rule=ideal)
     np.testing.assert_array_equal(np.array(w1.bands), np.array(w0.bands))
     np.testing.assert_array_equal(np.array(w1.power), np.array(w0.power))
     np.testing.assert_array_equal(r1.cost, r0.cost)
@@ -137,8 +137,8 @@ def _reported(transport, k):
     return G
 
 
-def test_sisa_reports_lost_in_some_lanes(monkeypatch):
-    sim, w, res, tr = _run("sisa", monkeypatch=monkeypatch, rule=_sisa_report_rule)
+def test_sisa_reports_lost_in_some_lanes():
+    sim, w, res, tr = _run("sisa", rule=_sisa_report_rule)
     bands = np.array(w.bands).argmax(axis=3)  # (frames, R, N)
     proto = sim.networks[0].protocol
     starts, init = proto._draws["sisa_start"], proto._draws["init_subband"]
@@ -164,11 +164,11 @@ def test_sisa_reports_lost_in_some_lanes(monkeypatch):
     assert not np.array_equal(mixed[2], G2[2])  # the gains did differ
 
 
-def test_sisa_every_report_lost_keeps_the_initial_allocation(monkeypatch):
+def test_sisa_every_report_lost_keeps_the_initial_allocation():
     def lose_reports(msg, frame):
         return [] if msg.kind == Kind.CHANNEL_REPORT else ideal(msg, frame)
 
-    sim, w, res, _ = _run("sisa_pc", monkeypatch=monkeypatch, rule=lose_reports)
+    sim, w, res, _ = _run("sisa_pc", rule=lose_reports)
     init = sim.networks[0].protocol._draws["init_subband"]
     bands = np.array(w.bands)
     assert (bands.argmax(axis=3) == init[None]).all() and (bands.sum(axis=3) == 1).all()
@@ -177,7 +177,7 @@ def test_sisa_every_report_lost_keeps_the_initial_allocation(monkeypatch):
     assert (res.count[Kind.CHANNEL_REPORT] == 4 * L * N).all()  # frames 0, 10, 20, 30
 
 
-def test_sisa_reports_of_a_period_over_two_frames(monkeypatch):
+def test_sisa_reports_of_a_period_over_two_frames():
     """Half of AP 0's reports of period 1 come a frame late in lane 0: the parent waits while they are
     coming and allocates lane 0 once, at the frame that completes them (a frame after the others)."""
 
@@ -187,7 +187,7 @@ def test_sisa_reports_of_a_period_over_two_frames(monkeypatch):
         return ideal(msg, frame)
 
     _, w0, _, _ = _run("sisa")
-    _, w, res, _ = _run("sisa", monkeypatch=monkeypatch, rule=split)
+    _, w, res, _ = _run("sisa", rule=split)
     assert res.count[Kind.ALLOCATION].tolist() == [[4] * N] * R  # one allocation per period and lane
     b0, b = np.array(w0.bands), np.array(w.bands)
     np.testing.assert_array_equal(b[13:], b0[13:])  # from the complete reports on: as if none were late
@@ -197,7 +197,7 @@ def test_sisa_reports_of_a_period_over_two_frames(monkeypatch):
 
 
 # ---- SISA: allocations lost or late ---------------------------------------------------------------
-def test_lost_allocation_keeps_the_previous_one_in_exactly_those_lanes(monkeypatch):
+def test_lost_allocation_keeps_the_previous_one_in_exactly_those_lanes():
     _, w0, _, _ = _run("sisa")
     b0 = np.array(w0.bands)
     # an AP whose period-1 allocation (applied at frame 12) changes its sub-band in some lane
@@ -213,7 +213,7 @@ def test_lost_allocation_keeps_the_previous_one_in_exactly_those_lanes(monkeypat
             return [(frame + 1, ~lost)]
         return ideal(msg, frame)
 
-    _, w, _, _ = _run("sisa", monkeypatch=monkeypatch, rule=lose)
+    _, w, _, _ = _run("sisa", rule=lose)
     b = np.array(w.bands)
     others = [n for n in range(N) if n != ap]
     for f in range(12, 22):
@@ -224,14 +224,14 @@ def test_lost_allocation_keeps_the_previous_one_in_exactly_those_lanes(monkeypat
     np.testing.assert_array_equal(b[:12], b0[:12])
 
 
-def test_late_allocation_applies_when_it_comes_and_never_over_a_newer_one(monkeypatch):
+def test_late_allocation_applies_when_it_comes_and_never_over_a_newer_one():
     def late(msg, frame):
         if msg.kind == Kind.ALLOCATION and msg.subnet == 0 and frame == 1:
             return [(frame + 3, lanes(0)), (frame + 16, lanes(1)), (frame + 1, lanes(2))]
         return ideal(msg, frame)
 
     _, w0, _, _ = _run("sisa")
-    sim, w, _, _ = _run("sisa", monkeypatch=monkeypatch, rule=late)
+    sim, w, _, _ = _run("sisa", rule=late)
     init = sim.networks[0].protocol._draws["init_subband"]
     b0, b = np.array(w0.bands), np.array(w.bands)
     # lane 0: period 0's allocation from frame 4 instead of 2
@@ -243,7 +243,7 @@ def test_late_allocation_applies_when_it_comes_and_never_over_a_newer_one(monkey
     np.testing.assert_array_equal(b[:, 2], b0[:, 2])
 
 
-def test_sisa_pc_first_frame_powers_per_lane(monkeypatch):
+def test_sisa_pc_first_frame_powers_per_lane():
     """power_control_frames: first: the optimised powers hold one frame after each applied allocation,
     counted per lane (lane 0's allocation of period 0 comes 2 frames late)."""
 
@@ -253,7 +253,7 @@ def test_sisa_pc_first_frame_powers_per_lane(monkeypatch):
         return ideal(msg, frame)
 
     extra = {"deployment": {"n_subnets": 12}, "protocol": {"sisa": {"power_control_frames": "first"}}}
-    sim, w, _, _ = _run("sisa_pc", frames=15, monkeypatch=monkeypatch, rule=late, extra=extra)
+    sim, w, _, _ = _run("sisa_pc", frames=15, rule=late, extra=extra)
     p_max = sim.networks[0].p_max_w
     power = np.array(w.power)  # (frames, R, N)
     assert (power[:2] == p_max).all()
@@ -263,14 +263,14 @@ def test_sisa_pc_first_frame_powers_per_lane(monkeypatch):
 
 
 # ---- CADIC: PARAMS lost or late -------------------------------------------------------------------
-def test_cadic_lanes_without_params_run_on_the_default(monkeypatch):
+def test_cadic_lanes_without_params_run_on_the_default():
     def params(msg, frame):
         assert msg.kind == Kind.PARAMS
         return [(0, lanes(0)), (5, lanes(2))]  # lost in lane 1; lane 2 from frame 5
 
     extra = {"protocol": {"cadic": {"chi": "true"}}}
     _, w0, r0, _ = _run("cadic", frames=20, extra=extra)
-    _, w, r, _ = _run("cadic", frames=20, monkeypatch=monkeypatch, rule=params, extra=extra)
+    _, w, r, _ = _run("cadic", frames=20, rule=params, extra=extra)
     p_max = 1e-3
     power, bands = np.array(w.power), np.array(w.bands)
     # lane 0: as with the ideal backhaul (lanes are independent)
@@ -313,15 +313,15 @@ def test_cadic_params_merged_per_lane():
     assert st["params"] is payload and st["have"] is None
 
 
-def test_every_message_lost_runs_without_error(monkeypatch):
+def test_every_message_lost_runs_without_error():
     for protocol in ("sisa", "sisa_pc", "cadic", "cadic_m"):
-        _, w, res, _ = _run(protocol, frames=25, monkeypatch=monkeypatch, rule=lambda msg, frame: [])
+        _, w, res, _ = _run(protocol, frames=25, rule=lambda msg, frame: [])
         if protocol.startswith("cadic"):
             assert (np.array(w.power) == 1e-3).all() and np.array(w.bands).all()
         assert np.isfinite(res.cost).all() or res.failed.any()
 
 
-def test_sisa_period_comes_from_the_payload_not_the_delay(monkeypatch):
+def test_sisa_period_comes_from_the_payload_not_the_delay():
     """Every message 12 frames late (longer than the period): the reports of period k reach the parent
     at frame 10k + 12, after period k + 1 has been sensed, and are still allocated with period k's
     start (the old rule inferred the period from the scenario's fixed delay)."""
@@ -329,7 +329,7 @@ def test_sisa_period_comes_from_the_payload_not_the_delay(monkeypatch):
     def late(msg, frame):
         return [(frame + 12, np.ones(R, bool))]
 
-    sim, w, res, tr = _run("sisa", frames=40, monkeypatch=monkeypatch, rule=late)
+    sim, w, res, tr = _run("sisa", frames=40, rule=late)
     proto = sim.networks[0].protocol
     starts = proto._draws["sisa_start"]
     bands = np.array(w.bands).argmax(axis=3)

@@ -46,6 +46,17 @@ def test_per_kind_transports_and_the_listed_sections():
     assert config.build({}).signalling.ref_detection_db == -math.inf
 
 
+def test_only_a_transport_that_delivers_messages_whole_bundles_them():
+    """Messages travel as one with ``copies`` on a ``whole`` transport (ideal), never on one that may lose
+    or split them (backhaul), and never while the trace records rows."""
+    signalling = {"transport": "backhaul", "kinds": {"channel_report": "ideal"}}
+    for trace, bundles in ((False, True), (True, False)):
+        sim = Simulation(config.build({**BASE, "signalling": signalling}), [0], protocols=["sisa"], trace=trace)
+        medium = sim.networks[0].medium
+        assert medium.can_bundle(Kind.CHANNEL_REPORT) is bundles
+        assert medium.can_bundle(Kind.ALLOCATION) is False
+
+
 class Recorder(Transport):
     """A test transport: holds every message `hold_frames` frames, and records its calls."""
 

@@ -497,12 +497,10 @@ class Medium:
 
     def can_bundle(self, kind: Kind) -> bool:
         """True where messages of ``kind`` posted at once may travel as one counted as ``copies``
-        (``Message.copies``): ``kind`` is on the ``ideal`` transport (every copy is delivered in every
-        lane in the same frame), posted by this class's own :meth:`post` (not a replaced one) and the
-        trace records no rows (no message ids to keep apart)."""
-        return (
-            self.transport_of[kind].name == "ideal" and type(self).post is _MEDIUM_POST and not self.net.trace.recording
-        )
+        (``Message.copies``): ``kind``'s transport delivers every message whole
+        (:attr:`netsim.engine.transport.Transport.whole`) and the trace records no rows (no message
+        ids to keep apart)."""
+        return self.transport_of[kind].whole and not self.net.trace.recording
 
     def post(self, msg: Message) -> None:
         """Send a signalling message (CHANNEL_REPORT, ALLOCATION, PARAMS) through its kind's transport."""
@@ -524,6 +522,3 @@ class Medium:
         trace counts the delivery and its delay (now minus the posting tick)."""
         self.net.trace.delivered(msg, cast(np.ndarray, msg.delivered), int(self.net.env.now) - msg.sent_us)
         self.net.deliver(msg)
-
-
-_MEDIUM_POST = Medium.post  # what Medium.can_bundle requires

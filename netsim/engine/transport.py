@@ -53,6 +53,9 @@ class Transport:
 
     name: ClassVar[str] = ""
     Params: ClassVar[type[TransportParams]] = TransportParams
+    # every message is delivered in every lane where it exists, in one frame: messages posted together
+    # may then travel as one counted as their number (Medium.can_bundle, Message.copies)
+    whole: ClassVar[bool] = False
 
     def __init__(self, net, params: TransportParams, kinds: frozenset[Kind]):
         self.net = net
@@ -129,6 +132,8 @@ def delivery_frame(sent_frame: int, arrival_us):
 @TRANSPORTS.register("ideal")
 class Ideal(Transport):
     """Reliable, delivered at the start of frame ``sent_frame + delay_frames`` (0: at once)."""
+
+    whole = True
 
     class Params(TransportParams):  # signalling.ideal
         delay_frames: int = Field(
