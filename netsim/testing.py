@@ -152,10 +152,16 @@ def _counting() -> Iterator[dict[tuple[int, Kind], np.ndarray]]:
         (ParentContext, "send"): ParentContext.send,
     }
 
-    def report(self: APContext, kind: Kind, payload: Any, lanes: np.ndarray | None = None, *a: Any, **k: Any) -> None:
-        copies = k.get("copies", a[2] if len(a) > 2 else 1)  # (bits, values, copies): a bundle is copies messages
-        add(self, kind, self.n, lanes, copies)
-        originals[(APContext, "report")](self, kind, payload, lanes, *a, **k)
+    def arguments(key: tuple[type, str], *a: Any, **k: Any) -> dict[str, Any]:
+        """The arguments of a call of the original ``key`` by name, its defaults filled in."""
+        bound = inspect.signature(originals[key]).bind(*a, **k)
+        bound.apply_defaults()
+        return bound.arguments
+
+    def report(self: APContext, *a: Any, **k: Any) -> None:
+        arg = arguments((APContext, "report"), self, *a, **k)
+        add(self, arg["kind"], self.n, arg["lanes"], arg["copies"])  # a bundle is ``copies`` messages
+        originals[(APContext, "report")](self, *a, **k)
 
     def send_reference(self: APContext, subbands: np.ndarray, power_w: np.ndarray) -> None:
         add(self, Kind.REF_SIGNAL, self.n, None)
@@ -168,9 +174,10 @@ def _counting() -> Iterator[dict[tuple[int, Kind], np.ndarray]]:
 
         return sense
 
-    def send(self: ParentContext, kind: Kind, n: int, payload: Any, lanes: np.ndarray | None = None) -> None:
-        add(self, kind, n, lanes)
-        originals[(ParentContext, "send")](self, kind, n, payload, lanes)
+    def send(self: ParentContext, *a: Any, **k: Any) -> None:
+        arg = arguments((ParentContext, "send"), self, *a, **k)
+        add(self, arg["kind"], arg["n"], arg["lanes"])
+        originals[(ParentContext, "send")](self, *a, **k)
 
     spies: dict[tuple[type, str], Callable[..., Any]] = {
         (APContext, "report"): report,

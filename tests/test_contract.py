@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from pydantic import Field
 
+from netsim.engine.context import APContext
 from netsim.engine.message import BITS, Kind, Message
 from netsim.testing import CHECKS, check_protocol, contract_scenario
 from protocols import PROTOCOLS, names
@@ -137,3 +138,24 @@ def test_check_protocol_runs_every_check(registered):
     check_protocol(registered(_Base))
     with pytest.raises(AssertionError, match="outside"):
         check_protocol(registered(_TooLoud))
+
+
+class _ReportsBundles(_Base):
+    def decide(self, ctx):
+        super().decide(ctx)
+        if ctx.frame == 1:
+            ctx.report(Kind.CHANNEL_REPORT, None, None, 3)  # positional: 3 copies (the reordered signature below)
+            ctx.report(Kind.CHANNEL_REPORT, None, copies=2, bits=8)
+
+
+def test_the_message_count_binds_the_report_call_by_its_signature(registered, monkeypatch):
+    """The ``messages`` check reads ``copies`` of a report by name, however it is passed and whatever the
+    order of report's parameters (here ``copies`` moved before ``bits``)."""
+    report = APContext.report
+
+    def reordered(self, kind, payload, lanes=None, copies=1, bits=None, values=1):
+        report(self, kind, payload, lanes, bits, values, copies)
+
+    monkeypatch.setattr(APContext, "report", reordered)
+    cls = registered(_ReportsBundles)
+    CHECKS["messages"](cls, contract_scenario(cls))
