@@ -16,7 +16,7 @@ thresholds (n_subbands - 1 of them), as CADIC needs its own.
 
 from __future__ import annotations
 
-from protocols.base import register_variant
+from protocols.base import register_variants
 from protocols.cadic import Cadic
 
 #: name -> (display name, short label, colour: none of the registered protocols' colours)
@@ -34,11 +34,8 @@ VARIANTS: dict[str, tuple[str, str, str]] = {
 
 
 def register() -> list[str]:
-    """Register every variant, replacing one registered before (this file imported as
-    ``analysis.cadic_variants`` and loaded as a plugin, in either order); returns their names."""
-    for name, labels in VARIANTS.items():
-        register_variant(Cadic, name, *labels)
-    return list(VARIANTS)
+    """Register every variant (again after a test unregistered them); returns their names."""
+    return register_variants(Cadic, VARIANTS)
 
 
 register()

@@ -15,7 +15,7 @@ variants of analysis/cadic_variants.py: on a lossy backhaul the variant loses ot
 
 from __future__ import annotations
 
-from protocols.base import register_variant
+from protocols.base import register_variants
 from protocols.sisa import SisaPC
 
 #: name -> (display name, short label, colour: none of the registered protocols' colours)
@@ -24,12 +24,4 @@ VARIANTS: dict[str, tuple[str, str, str]] = {
 }
 
 
-def register() -> list[str]:
-    """Register every variant, replacing one registered before (this file imported as
-    ``analysis.verdict_arms`` and loaded as a plugin, in either order); returns their names."""
-    for name, labels in VARIANTS.items():
-        register_variant(SisaPC, name, *labels)
-    return list(VARIANTS)
-
-
-register()
+register_variants(SisaPC, VARIANTS)

@@ -234,22 +234,25 @@ def one_hot(index: np.ndarray, L: int) -> np.ndarray:
     return np.arange(L)[None, :] == np.asarray(index)[:, None]
 
 
-def register_variant(base: type[Protocol], name: str, display: str, short: str, colour: str) -> type[Protocol]:
-    """Register ``base`` under ``name`` with its own section ``protocol.<name>`` (of ``base``'s Params)
-    and ``base``'s random streams, so that one run compares parameter sets of one protocol on the same
-    worlds (analysis/cadic_variants.py, analysis/verdict_arms.py); an earlier registration of ``name``
-    (the same file imported as a module and loaded as a plugin) is replaced."""
-    if name in PROTOCOLS:
-        PROTOCOLS.unregister(name)
-    attrs = {
-        "name": name,
-        "display_name": display,
-        "short_name": short,
-        "colour": colour,
-        "section": name,
-        "Params": base.Params,
-        "in_paper": False,
-        "stream_name": base.stream_name or base.name,
-        "__doc__": f"{base.display_name} under section protocol.{name}.",
-    }
-    return PROTOCOLS.register(name)(type(f"{base.__name__}_{name}", (base,), attrs))
+def register_variants(base: type[Protocol], variants: Mapping[str, tuple[str, str, str]]) -> list[str]:
+    """Register ``base`` under each name of ``variants`` (name -> (display name, short label, colour))
+    with its own section ``protocol.<name>`` (of ``base``'s Params) and ``base``'s random streams, so
+    that one run compares parameter sets of one protocol on the same worlds (analysis/cadic_variants.py,
+    analysis/verdict_arms.py); an earlier registration of a name (the same file imported as a module
+    and loaded as a plugin) is replaced. Returns the names."""
+    for name, (display, short, colour) in variants.items():
+        if name in PROTOCOLS:
+            PROTOCOLS.unregister(name)
+        attrs = {
+            "name": name,
+            "display_name": display,
+            "short_name": short,
+            "colour": colour,
+            "section": name,
+            "Params": base.Params,
+            "in_paper": False,
+            "stream_name": base.stream_name or base.name,
+            "__doc__": f"{base.display_name} under section protocol.{name}.",
+        }
+        PROTOCOLS.register(name)(type(f"{base.__name__}_{name}", (base,), attrs))
+    return list(variants)
