@@ -23,6 +23,7 @@ from netsim.radio import RadioParams
 from netsim.registry import Registry
 from netsim.schema import RegistrySection, Section, field_error, first_error
 from netsim.world.channel import ChannelParams
+from netsim.world.channel.params import OLD_KEYS as OLD_CHANNEL_KEYS
 from netsim.world.deployment import DeploymentParams
 
 
@@ -328,7 +329,8 @@ class Scenario(Section):
 
 
 def sections() -> dict[str, type[BaseModel]]:
-    """Dotted section name -> its model: deployment, channel, radio, control, protocol, then
+    """Dotted section name -> its model: deployment, channel and ``channel.<source>`` for every
+    registered channel source with parameters, radio, control, protocol, then
     ``protocol.<name>`` for every registered protocol section, signalling and ``signalling.<name>``
     for every registered transport, then trace (the run settings are the
     other fields of :class:`Scenario`). For ``netsim list keys``: each field's default, constraints,
@@ -363,10 +365,27 @@ def parse_value(text: str) -> Any:
     return yaml.safe_load(text)
 
 
+#: dotted keys that were renamed (old -> new) and are still read (netsim.world.channel.params.OLD_KEYS)
+RENAMED = {f"channel.{old}": f"channel.tensor.{new}" for old, new in OLD_CHANNEL_KEYS.items()}
+
+
+def _pop(data: dict, dotted: str) -> None:
+    node: Any = data
+    *parents, last = dotted.split(".")
+    for part in parents:
+        node = node.get(part) if isinstance(node, dict) else None
+    if isinstance(node, dict):
+        node.pop(last, None)
+
+
 def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
-    """Set dotted keys (``protocol.cadic.k0``) in a nested mapping; returns a new mapping."""
+    """Set dotted keys (``protocol.cadic.k0``) in a nested mapping; returns a new mapping. A renamed key
+    (:data:`RENAMED`) set under either name replaces the mapping's value under the other."""
     out = copy.deepcopy(data)
     for dotted, value in overrides.items():
+        for old, new in RENAMED.items():
+            if dotted in (old, new):
+                _pop(out, new if dotted == old else old)
         node = out
         parts = dotted.split(".")
         for part in parts[:-1]:

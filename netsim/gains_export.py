@@ -1,6 +1,6 @@
 """``netsim run --export-gains DIR``: write a run's subnetwork gains in the netsim tensor layout
 (netsim/world/tensor.py; docs/MODEL.md §4.6), so that ``channel.source: tensor`` with
-``channel.tensor_path: DIR`` replays them and gives the run's own results.
+``channel.tensor.path: DIR`` replays them and gives the run's own results.
 
 DIR gets ``manifest.json`` (written once, before the first batch) and one ``episode-{e:07d}.npy`` per
 episode, (F, 2, N, N, L, K) in ``channel.dtype``: each batch writes its lanes frame by frame into

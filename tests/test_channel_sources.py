@@ -160,3 +160,33 @@ def test_a_source_from_a_plugin_file_runs_in_the_workers(tmp_path, capsys):
     assert len(plants) == 4 * 3 and all(r["ul_failures"] == r["ul_attempts"] > 0 for r in plants), plants
     assert main(["validate", str(scenario)]) == 2  # without the plugin the source is unknown, in one line
     assert "s.yaml: channel.flat_plugin: unknown key" in capsys.readouterr().err
+
+
+OLD_TENSOR = {"tensor_path": "gains", "tensor_layout": "itu", "tensor_hold_frames": 4}  # flat, before channel.tensor
+NEW_TENSOR = {"tensor": {"path": "gains", "layout": "itu", "hold_frames": 4}}
+
+
+def test_the_tensor_keys_are_the_sources_sub_section_and_the_old_flat_keys_mean_them():
+    from netsim.studies.identity import identity
+
+    old, new = (config.build({**SMALL, "channel": c}) for c in (OLD_TENSOR, NEW_TENSOR))
+    assert old == new and (new.channel.tensor.path, new.channel.section("tensor").hold_frames) == ("gains", 4)
+    dumped = new.model_dump(mode="json")["channel"]
+    assert dumped["tensor"] == NEW_TENSOR["tensor"] and not set(OLD_TENSOR) & set(dumped)  # written the new way
+    assert "channel.tensor" in config.sections()
+    assert {"channel.tensor.path", "channel.tensor.layout", "channel.tensor.hold_frames"} <= {
+        r["key"] for r in listing.key_rows()
+    }
+    # a run directory's scenario.yaml written before the sub-section is the same run today
+    stored = {**SMALL, "channel": {"tensor_path": None, "tensor_layout": "netsim", "tensor_hold_frames": 1}}
+    assert identity(config.build(stored)) == identity(config.build(SMALL))
+    # an override under either name replaces the value under the other
+    renamed = ((new.model_dump(mode="json"), "channel.tensor_hold_frames"), (stored, "channel.tensor.hold_frames"))
+    for data, key in renamed:
+        assert config.build(config.apply_overrides(data, {key: 7})).channel.tensor.hold_frames == 7
+    with pytest.raises(UserError, match=r"channel.tensor.layout: 'netsim' differs from channel.tensor_layout 'itu'"):
+        config.build({"channel": {**OLD_TENSOR, "tensor": {"layout": "netsim"}}})
+    with pytest.raises(UserError, match="channel.tensor.hold_frames: Input should be greater than 0"):
+        config.build({"channel": {"tensor_hold_frames": 0}})
+    with pytest.raises(UserError, match="channel.tensor.tensor_path: unknown key"):
+        config.build({"channel": {"tensor": {"tensor_path": "gains"}}})

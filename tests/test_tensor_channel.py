@@ -1,7 +1,7 @@
 """Channels from gain tensors (netsim/world/tensor.py, netsim/gains_export.py; docs/MODEL.md §4.6):
 a run replaying its own exported gains gives exactly its own results; the export is the channel's
 gains in the documented axis order; the ITU snapshot layout maps k -> sub-band, every block, UL by
-reciprocity and DL transposed, each snapshot held for tensor_hold_frames; bad tensors are refused by
+reciprocity and DL transposed, each snapshot held for channel.tensor.hold_frames; bad tensors are refused by
 validate exactly as by run, in one line naming the file and the axis, exit code 2."""
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def test_replaying_its_own_exported_gains_gives_exactly_its_own_results(scenario
     gains = tmp_path / "gains"
     _run(scenario, tmp_path / "model", "--export-gains", str(gains))  # two batches of one episode
     assert sorted(p.name for p in gains.iterdir()) == ["episode-0000000.npy", "episode-0000001.npy", "manifest.json"]
-    _run(scenario, tmp_path / "replay", "--set", "channel.source=tensor", "--set", f"channel.tensor_path={gains}")
+    _run(scenario, tmp_path / "replay", "--set", "channel.source=tensor", "--set", f"channel.tensor.path={gains}")
     capsys.readouterr()
     for name in ("plants.parquet", "costs.parquet", "usage.parquet"):
         assert (tmp_path / "model" / name).read_bytes() == (tmp_path / "replay" / name).read_bytes(), name
@@ -106,9 +106,7 @@ def test_itu_snapshots_map_to_subbands_blocks_directions_and_held_frames(tmp_pat
             "protocol": {"cadic": {"thresholds": [100.0]}},
             "channel": {
                 "source": "tensor",
-                "tensor_layout": "itu",
-                "tensor_path": str(path),
-                "tensor_hold_frames": hold,
+                "tensor": {"layout": "itu", "path": str(path), "hold_frames": hold},
             },
         }
     )
@@ -124,6 +122,7 @@ def test_itu_snapshots_map_to_subbands_blocks_directions_and_held_frames(tmp_pat
 
 
 def test_a_run_replays_an_itu_tensor_and_exports_it_in_the_netsim_layout(scenario, tmp_path, capsys):
+    """(With the flat keys of before ``channel.tensor``, which still mean its keys.)"""
     itu = _itu(FRAMES // 2) * 1e-9
     np.save(tmp_path / "itu.npy", itu)
     flags = ["--set", "channel.source=tensor", "--set", "channel.tensor_layout=itu", "--set", "protocols=[fp]"]
@@ -175,7 +174,7 @@ BAD = {
     "inf": (lambda t: _bad_netsim(t, value=np.inf), "netsim", "= inf: gains must be finite and >= 0"),
     "itu K != L": (lambda t: _bad_itu(t, _itu(FRAMES, L + 1)), "itu", "axis 1 (subband) has 3, radio.n_subbands = 2"),
     "itu N": (lambda t: _bad_itu(t, _itu(FRAMES, n=N + 1)), "itu", "axis 2 (ap) has 4, deployment.n_subnets = 3"),
-    "itu T": (lambda t: _bad_itu(t, _itu(5)), "itu", "5 rows x tensor_hold_frames 1 = 5 frames, frames = 12"),
+    "itu T": (lambda t: _bad_itu(t, _itu(5)), "itu", "5 rows x channel.tensor.hold_frames 1 = 5 frames, frames = 12"),
     "itu npz of two": (lambda t: _bad_itu(t, _itu(FRAMES), "two.npz"), "itu", "holds exactly one array, not 2"),
     "itu negative": (lambda t: _bad_itu(t, -_itu(FRAMES)), "itu", "gain[0, 0, 0, 0] = -1.0"),
     "above 0 dB": (lambda t: _bad_netsim(t, value=1.5), "netsim", "= 1.5: a power gain is at most 1 (0 dB)"),
@@ -189,12 +188,12 @@ BAD = {
 def test_bad_tensors_are_refused_in_one_line_by_validate_as_by_run(case, scenario, tmp_path, capsys):
     make, layout, expected = BAD[case]
     path = make(tmp_path)
-    flags = ["--set", "channel.source=tensor", "--set", f"channel.tensor_layout={layout}"]
+    flags = ["--set", "channel.source=tensor", "--set", f"channel.tensor.layout={layout}"]
     if path is not None:
-        flags += ["--set", f"channel.tensor_path={path}"]
+        flags += ["--set", f"channel.tensor.path={path}"]
     assert main(["validate", str(scenario), *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("netsim: error: ") and "channel.tensor_path" in err[0], err
+    assert len(err) == 1 and err[0].startswith("netsim: error: ") and "channel.tensor.path" in err[0], err
     assert expected in err[0], err
     out = tmp_path / "run"
     assert main(["run", str(scenario), *flags, "--out", str(out), "--workers", "1", "--quiet"]) == 2
@@ -221,7 +220,7 @@ def test_a_replay_keeps_the_parent_cells_links_of_the_model_run(scenario, tmp_pa
     gains = tmp_path / "gains"
     _run(scenario, tmp_path / "model", *flags, "--export-gains", str(gains))
     _run(
-        scenario, tmp_path / "replay", *flags, "--set", "channel.source=tensor", "--set", f"channel.tensor_path={gains}"
+        scenario, tmp_path / "replay", *flags, "--set", "channel.source=tensor", "--set", f"channel.tensor.path={gains}"
     )
     capsys.readouterr()
     for name in ("plants.parquet", "costs.parquet"):

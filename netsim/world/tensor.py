@@ -2,7 +2,7 @@
 memory-mapped replay (``channel.source: tensor``; docs/MODEL.md §4.6).
 
 A gain is the linear power gain of a link, path loss x shadowing x fading, without transmit power
-(what :meth:`netsim.world.channel.Channel.step` returns). Layouts (``channel.tensor_layout``):
+(what :meth:`netsim.world.channel.Channel.step` returns). Layouts (``channel.tensor.layout``):
 
 * ``netsim`` (written by ``netsim run --export-gains DIR``, :mod:`netsim.gains_export`): a directory
   holding ``manifest.json`` and, per episode e, ``episode-{e:07d}.npy`` of shape (F, 2, N, N, L, K):
@@ -19,7 +19,7 @@ A gain is the linear power gain of a link, path loss x shadowing x fading, witho
   sensor and actuator; UL by reciprocity, gain_ul[i, j] = gain[t, l, i, j] (sensor j -> AP i) and
   DL gain_dl[i, j] = gain[t, l, j, i] (AP j -> actuator i).
 
-In both layouts frame f replays row (snapshot) ``f // channel.tensor_hold_frames``; rows x hold must
+In both layouts frame f replays row (snapshot) ``f // channel.tensor.hold_frames``; rows x hold must
 cover the scenario's frames. The gains are cast to ``channel.dtype`` (exact when the file has it).
 """
 
@@ -30,11 +30,13 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Literal, cast
 
 import numpy as np
+from pydantic import Field
 
 from netsim.errors import UserError
-from netsim.schema import field_error
+from netsim.schema import Section, field_error
 from netsim.world.channel import (
     SHADOWING,
     SOURCES,
@@ -45,7 +47,17 @@ from netsim.world.channel import (
     setting,
 )
 
-__all__ = ["MANIFEST", "FORMAT", "TensorError", "episode_file", "check", "open_gains", "TensorChannel"]
+__all__ = [
+    "MANIFEST",
+    "FORMAT",
+    "TensorError",
+    "episode_file",
+    "check",
+    "open_gains",
+    "TensorParams",
+    "tensor_params",
+    "TensorChannel",
+]
 
 MANIFEST = "manifest.json"
 FORMAT = "netsim-gains/1"
@@ -96,15 +108,22 @@ def read_manifest(directory: Path) -> dict:
     return data
 
 
+def tensor_params(params: ChannelParams | ChannelSetting) -> TensorParams:
+    """The sub-section ``channel.tensor`` of a channel section or setting."""
+    channel = params.channel if isinstance(params, ChannelSetting) else params
+    return cast(TensorParams, channel.section("tensor"))
+
+
 def _sources(params: ChannelParams, episodes: Sequence[int]) -> list[Path]:
     """The file each episode replays, (R,) paths (the same file for every episode of a one-file ITU
     tensor). TensorError if the path does not exist or (netsim layout) is not a directory."""
-    if params.tensor_path is None:
+    tp = tensor_params(params)
+    if tp.path is None:
         raise TensorError("needed with channel.source: tensor (a directory or a .npy/.npz file)")
-    path = Path(params.tensor_path)
+    path = Path(tp.path)
     if not path.exists():
         raise TensorError(f"{path}: no such file or directory")
-    if params.tensor_layout == "netsim" and not path.is_dir():
+    if tp.layout == "netsim" and not path.is_dir():
         raise TensorError(f"{path}: a netsim-layout tensor is a directory (from --export-gains), not a file")
     if path.is_dir():
         return [episode_file(path, e) for e in episodes]
@@ -113,10 +132,11 @@ def _sources(params: ChannelParams, episodes: Sequence[int]) -> list[Path]:
 
 def expected_shape(params: ChannelSetting, n_subnets: int, frames: int) -> tuple[tuple[int | None, ...], int]:
     """(shape with None where any length is allowed, the rows needed to cover ``frames``) of one
-    episode's tensor in ``params.tensor_layout``."""
+    episode's tensor in ``channel.tensor.layout``."""
     L, K = params.subband_shape
-    rows = math.ceil(frames / params.tensor_hold_frames)
-    if params.tensor_layout == "itu":
+    tp = tensor_params(params)
+    rows = math.ceil(frames / tp.hold_frames)
+    if tp.layout == "itu":
         return (None, L, n_subnets, n_subnets), rows
     return (None, 2, n_subnets, n_subnets, L, K), rows
 
@@ -124,7 +144,7 @@ def expected_shape(params: ChannelSetting, n_subnets: int, frames: int) -> tuple
 def _axis_names(params: ChannelSetting) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(axis names, what each length must equal) of the layout."""
     n = "deployment.n_subnets"
-    if params.tensor_layout == "itu":
+    if tensor_params(params).layout == "itu":
         return ITU_AXES, ("", "radio.n_subbands", n, n)
     return NETSIM_AXES, ("", "UL and DL", n, n, "radio.n_subbands", "radio.blocks_per_subband")
 
@@ -133,10 +153,9 @@ def _check_shape(path: Path, array: np.ndarray, params: ChannelSetting, n_subnet
     """Check one file's shape and dtype; returns the rows to scan."""
     names, what = _axis_names(params)
     want, rows = expected_shape(params, n_subnets, frames)
+    tp = tensor_params(params)
     if array.ndim != len(want):
-        raise TensorError(
-            f"{path}: {array.ndim} axes, the {params.tensor_layout} layout has {len(want)} ({', '.join(names)})"
-        )
+        raise TensorError(f"{path}: {array.ndim} axes, the {tp.layout} layout has {len(want)} ({', '.join(names)})")
     if array.dtype not in (np.float32, np.float64):
         raise TensorError(
             f"{path}: dtype {array.dtype}, gains are floats: float32 or float64 (convert the file with astype)"
@@ -144,10 +163,10 @@ def _check_shape(path: Path, array: np.ndarray, params: ChannelSetting, n_subnet
     for axis, (n, w) in enumerate(zip(array.shape, want)):
         if w is not None and n != w:
             raise TensorError(f"{path}: axis {axis} ({names[axis]}) has {n}, {what[axis]} = {w}")
-    hold = params.tensor_hold_frames
+    hold = tp.hold_frames
     if array.shape[0] * hold < frames:
         raise TensorError(
-            f"{path}: axis 0 ({names[0]}) has {array.shape[0]} rows x tensor_hold_frames {hold} "
+            f"{path}: axis 0 ({names[0]}) has {array.shape[0]} rows x channel.tensor.hold_frames {hold} "
             f"= {array.shape[0] * hold} frames, frames = {frames}"
         )
     return rows
@@ -193,8 +212,9 @@ def check(params: ChannelParams, scenario) -> None:
     s = ChannelSetting(params, scenario.deployment, scenario.radio)
     n, frames = scenario.deployment.n_subnets, scenario.frames
     sources = _sources(params, range(scenario.episodes))
-    if params.tensor_layout == "netsim":
-        read_manifest(Path(str(params.tensor_path)))
+    tp = tensor_params(params)
+    if tp.layout == "netsim":
+        read_manifest(Path(str(tp.path)))
     for e, path in enumerate(sources):
         if not path.is_file():
             raise TensorError(
@@ -206,6 +226,25 @@ def check(params: ChannelParams, scenario) -> None:
         bad = _scan(str(path), st.st_size, st.st_mtime_ns, rows)
         if bad is not None:
             raise TensorError(bad)
+
+
+class TensorParams(Section):
+    """Sub-section ``channel.tensor``: the replayed gain tensor (``channel.source: tensor``; before
+    this sub-section the keys were ``channel.tensor_path``, ``tensor_layout`` and ``tensor_hold_frames``,
+    still read with the same meaning)."""
+
+    path: str | None = Field(None, description="gain tensor to replay: a directory or a .npy/.npz file")
+    layout: Literal["netsim", "itu"] = Field(
+        "netsim",
+        description="netsim: a directory written by `netsim run --export-gains`; itu: (T, K, N, N) snapshots of "
+        "the ITU AI/ML challenge",
+    )
+    hold_frames: int = Field(
+        1,
+        gt=0,
+        description="frames each row (snapshot) of the tensor is used for: frame f replays row f // hold",
+        json_schema_extra={"unit": "frames"},
+    )
 
 
 @SOURCES.register("tensor")
@@ -220,6 +259,8 @@ class TensorChannel(Channel):
     :meth:`pathloss_db`. The per-link diagnostics of Channel (``loss_ul_db``, ``d_ul``, ``los_ul``, ...)
     do not exist here.
     """
+
+    Params = TensorParams
 
     def __init__(
         self,
@@ -237,13 +278,13 @@ class TensorChannel(Channel):
         self.gain_shape = (n_lanes, n, n, *params.subband_shape)
         self._rngs = rngs
         self._pl_floor = float(pathloss_los_db(1.0, params.fc_ghz, 1.0))
-        self.hold = params.tensor_hold_frames
-        self.itu = params.tensor_layout == "itu"
+        tp = tensor_params(params)
+        self.hold, self.itu = tp.hold_frames, tp.layout == "itu"
         try:
             paths = _sources(params.channel, self.episodes)
             opened = {p: open_gains(p) for p in dict.fromkeys(paths)}
         except TensorError as exc:
-            raise UserError(f"channel.tensor_path: {exc}") from None
+            raise UserError(f"channel.tensor.path: {exc}") from None
         self.sources = [opened[p] for p in paths]  # (R,) arrays, memory-mapped
         self.frame = -1
 
@@ -259,7 +300,7 @@ class TensorChannel(Channel):
         try:
             check(channel, scenario)
         except TensorError as exc:
-            raise field_error(f"{where}.tensor_path", str(exc)) from None
+            raise field_error(f"{where}.tensor.path", str(exc)) from None
 
     @functools.cached_property
     def shadowing_model(self):

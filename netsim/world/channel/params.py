@@ -10,21 +10,24 @@ from pydantic import Field
 
 from netsim.radio import RadioParams
 from netsim.registry import Registry
-from netsim.schema import RegistrySection
+from netsim.schema import RegistrySection, field_error, section_input
 from netsim.timing import FRAME_S
 from netsim.world.channel.closed_forms import ar1_coefficient
 from netsim.world.channel.registries import FADING, LOS, SHADOWING, SOURCES
 from netsim.world.deployment import DeploymentParams
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
+#: the replayed tensor's keys of before ``channel.tensor`` (old key in ``channel`` -> key in ``channel.tensor``)
+OLD_KEYS = {"tensor_path": "path", "tensor_layout": "layout", "tensor_hold_frames": "hold_frames"}
 
 
 class ChannelParams(RegistrySection):
     """Scenario section ``channel``: InF-SL path loss, LOS state, shadowing and fading (paper's Table
     "Simulation parameters"; docs/MODEL.md §4). ``los``, ``shadowing``, ``fading`` name models in
     ``LOS``, ``SHADOWING``, ``FADING``; ``source`` a source in ``SOURCES``, and a source with
-    parameters of its own (``Params``) has its sub-section ``channel.<source>``. The quantities of
-    other sections the channel needs (speed, hall size, L, K) come with :class:`ChannelSetting`."""
+    parameters of its own (``Params``) has its sub-section ``channel.<source>`` (the replayed tensor's:
+    ``channel.tensor``). The quantities of other sections the channel needs (speed, hall size, L, K)
+    come with :class:`ChannelSetting`."""
 
     fc_ghz: float = Field(10.0, ge=0.1, le=1000, description="carrier frequency", json_schema_extra={"unit": "GHz"})
     clutter_density: float = Field(0.35, gt=0, lt=1, description="InF-SL clutter density r (LOS probability)")
@@ -74,26 +77,32 @@ class ChannelParams(RegistrySection):
         "model",
         description="where the subnetworks' gains come from (a name in SOURCES): model (the models above), sparse "
         "(the models on the links above radio.interference_floor_db, which alone selects it too), tensor (a gain "
-        "tensor replayed from tensor_path, docs/MODEL.md §4.6)",
-    )
-    tensor_path: str | None = Field(
-        None, description="gain tensor to replay (channel.source: tensor): a directory or a .npy/.npz file"
-    )
-    tensor_layout: Literal["netsim", "itu"] = Field(
-        "netsim",
-        description="netsim: a directory written by `netsim run --export-gains`; itu: (T, K, N, N) snapshots of "
-        "the ITU AI/ML challenge",
-    )
-    tensor_hold_frames: int = Field(
-        1,
-        gt=0,
-        description="frames each row (snapshot) of the tensor is used for: frame f replays row f // hold",
-        json_schema_extra={"unit": "frames"},
+        "tensor replayed from channel.tensor.path, docs/MODEL.md §4.6)",
     )
 
     @classmethod
     def registry(cls) -> Registry:
         return SOURCES
+
+    @classmethod
+    def prepare(cls, data: dict, sections: dict) -> dict:
+        """The tensor keys of before the sources' sub-sections (:data:`OLD_KEYS`, flat in ``channel``)
+        mean those of ``channel.tensor``; an error names both where a key is given twice, differently."""
+        old = {k: data[k] for k in OLD_KEYS if k in data}
+        if not old:
+            return data
+        tensor = section_input(data.get("tensor"))
+        tensor = {} if tensor is None else tensor
+        if not isinstance(tensor, dict):
+            return data  # the sub-section reports the wrong type
+        tensor = dict(tensor)
+        for key, value in old.items():
+            new = OLD_KEYS[key]
+            if new in tensor and tensor[new] != value:
+                why = f"{tensor[new]!r} differs from channel.{key} {value!r} (its old name): give one"
+                raise field_error(f"tensor.{new}", why)
+            tensor[new] = value
+        return {**{k: v for k, v in data.items() if k not in OLD_KEYS}, "tensor": tensor}
 
     def source_for(self, radio: RadioParams) -> str:
         """The registered source that makes the gains: ``source``, where ``model`` with
