@@ -365,8 +365,10 @@ def parse_value(text: str) -> Any:
     return yaml.safe_load(text)
 
 
-#: dotted keys that were renamed (old -> new) and are still read (netsim.world.channel.params.OLD_KEYS)
+#: dotted keys that were renamed (old -> new) and are still read (netsim.world.channel.params.OLD_KEYS,
+#: :func:`_old_delay_key`)
 RENAMED = {f"channel.{old}": f"channel.tensor.{new}" for old, new in OLD_CHANNEL_KEYS.items()}
+RENAMED["protocol.signalling_delay_frames"] = "signalling.ideal.delay_frames"
 
 
 def _pop(data: dict, dotted: str) -> None:

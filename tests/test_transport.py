@@ -30,6 +30,10 @@ def test_the_old_delay_key_means_the_ideal_delay():
     assert config.build(old.model_dump(mode="json")) == old  # a resolved scenario reads back
     with pytest.raises(UserError, match="signalling.ideal.delay_frames.*protocol.signalling_delay_frames"):
         config.build({"protocol": {"signalling_delay_frames": 2}, "signalling": {"ideal": {"delay_frames": 0}}})
+    # an override of a resolved scenario (both keys written) under either name sets both
+    for key in ("protocol.signalling_delay_frames", "signalling.ideal.delay_frames"):
+        sc = config.build(config.apply_overrides(old.model_dump(mode="json"), {key: 5}))
+        assert sc.signalling.ideal.delay_frames == sc.protocol.signalling_delay_frames == 5
 
 
 def test_per_kind_transports_and_the_listed_sections():
