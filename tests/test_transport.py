@@ -30,6 +30,10 @@ def test_the_old_delay_key_means_the_ideal_delay():
     assert config.build(old.model_dump(mode="json")) == old  # a resolved scenario reads back
     with pytest.raises(UserError, match="signalling.ideal.delay_frames.*protocol.signalling_delay_frames"):
         config.build({"protocol": {"signalling_delay_frames": 2}, "signalling": {"ideal": {"delay_frames": 0}}})
+    # an override of a resolved scenario (both keys written) under either name sets both
+    for key in ("protocol.signalling_delay_frames", "signalling.ideal.delay_frames"):
+        sc = config.build(config.apply_overrides(old.model_dump(mode="json"), {key: 5}))
+        assert sc.signalling.ideal.delay_frames == sc.protocol.signalling_delay_frames == 5
 
 
 def test_per_kind_transports_and_the_listed_sections():
@@ -44,6 +48,17 @@ def test_per_kind_transports_and_the_listed_sections():
     keys = config.sections()
     assert "signalling" in keys and "signalling.ideal" in keys and "signalling.backhaul" in keys
     assert config.build({}).signalling.ref_detection_db == -math.inf
+
+
+def test_only_a_transport_that_delivers_messages_whole_bundles_them():
+    """Messages travel as one with ``copies`` on a ``whole`` transport (ideal), never on one that may lose
+    or split them (backhaul), and never while the trace records rows."""
+    signalling = {"transport": "backhaul", "kinds": {"channel_report": "ideal"}}
+    for trace, bundles in ((False, True), (True, False)):
+        sim = Simulation(config.build({**BASE, "signalling": signalling}), [0], protocols=["sisa"], trace=trace)
+        medium = sim.networks[0].medium
+        assert medium.can_bundle(Kind.CHANNEL_REPORT) is bundles
+        assert medium.can_bundle(Kind.ALLOCATION) is False
 
 
 class Recorder(Transport):
