@@ -1,0 +1,8 @@
+# netsim tune: study tune-paper-n15-cadic_dchi: the pick on the validated objectives (failed, mean, max)
+# of 1 Pareto trials re-run on 200 episodes of seed 6102 (validation.csv)
+# chosen trial 195: rule: minimises both objectives
+# the pick on the training episodes alone (trial 195) is in best_train.yaml
+# use: netsim run SCENARIO.yaml --set-file /work/main/runs/verdict/tune/paper-cadic_dchi/best.yaml
+protocol.cadic_dchi.k0: 0.10707683617413036
+protocol.cadic_dchi.k1: 28.513725217666043
+protocol.cadic_dchi.thresholds: [178.00126701708155, 189.77403723357983]
