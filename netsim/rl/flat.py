@@ -50,16 +50,17 @@ def flat_observation(
     params: EnvParams,
 ) -> np.ndarray:
     """A batched Dict observation (``netsim.rl.spaces``: ``interference_dbm`` (R, L), ``chi_hat`` (R, 1),
-    ``ack`` (R, 1)), the AP's last sub-bands (R, L) bool and power p / P_max (R,) -> (R, 2L + 3) float32."""
+    ``ack`` (R, 1)), the AP's last sub-bands (R, L) bool and power p / P_max (R,) -> (R, 2L + 3) float32;
+    any leading shape in place of (R,), e.g. (R, N) for every AP at once."""
     db = (obs["interference_dbm"].astype(float) - noise_subband_dbm) / params.flat_db_max
     parts = [
         np.clip(db, 0.0, 1.0),
         log_chi(obs["chi_hat"].astype(float), params),
         obs["ack"].astype(float),
         np.asarray(subbands, float),
-        np.clip(np.asarray(power_frac, float), 0.0, 1.0)[:, None],
+        np.clip(np.asarray(power_frac, float), 0.0, 1.0)[..., None],
     ]
-    return np.concatenate(parts, axis=1).astype(np.float32)
+    return np.concatenate(parts, axis=-1).astype(np.float32)
 
 
 def observation_space(L: int):

@@ -21,27 +21,45 @@ from netsim import config
 from netsim.errors import UserError
 from netsim.rl import flat
 from netsim.rl.policy import AgentProtocol
-from netsim.rl.spaces import OBS_KEYS, EnvParams
+from netsim.rl.spaces import EnvParams, batched_observation
+
+
+class _Posted:
+    """What the N APs posted for one decision, each into its column n of (R, N, ...) arrays: the RSSI
+    they sensed ``rssi_w`` (R, N, L) W, χ̂ ``chi`` (R, N), the last ACK ``ack`` (R, N) bool, and their
+    last allocation (``AgentProtocol.allocation``) ``subbands`` (R, N, L) bool and ``power`` (R, N)
+    p / P_max; ``count`` APs so far."""
+
+    def __init__(self, R: int, N: int, L: int):
+        self.rssi_w, self.chi, self.ack = np.empty((R, N, L)), np.empty((R, N)), np.empty((R, N), bool)
+        self.subbands, self.power = np.empty((R, N, L), bool), np.empty((R, N))
+        self.count = 0
+
+    def put(self, ctx, chi: np.ndarray) -> None:
+        """AP ctx.n's observation (its ``state`` after ``AgentProtocol.after_ul``, χ̂ ``chi`` (R,)) and allocation."""
+        n = ctx.n
+        self.rssi_w[:, n], self.chi[:, n], self.ack[:, n] = ctx.state["rssi_w"], chi, ctx.state["ack"]
+        self.subbands[:, n], self.power[:, n] = AgentProtocol.allocation(ctx)
+        self.count += 1
 
 
 class _Bridge:
     """The hand-off of one frame: each AP posts its observation; ``ready`` fires when all N have;
     the APs wait on ``acted``, which is fired once ``actions`` are set."""
 
-    def __init__(self, N: int):
+    def __init__(self, R: int, N: int, L: int):
         self.N = N
-        self.obs: dict[int, dict[str, np.ndarray]] = {}
-        self.alloc: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # each AP's last allocation at the decision
+        self.posted = _Posted(R, N, L)  # refilled at every decision
         self.actions: Mapping[str, Mapping[str, Any]] = {}
         self.free = False  # no agent is left: the APs keep their allocations to the episode's end
 
     def arm(self, env) -> None:
-        self.obs = {}
+        self.posted.count = 0
         self.ready, self.acted = env.event(), env.event()
 
-    def post(self, n: int, obs: dict[str, np.ndarray], alloc: tuple[np.ndarray, np.ndarray]) -> None:
-        self.obs[n], self.alloc[n] = obs, alloc
-        if len(self.obs) == self.N:
+    def post(self, ctx, chi: np.ndarray) -> None:
+        self.posted.put(ctx, chi)
+        if self.posted.count == self.N:
             self.ready.succeed()
 
 
@@ -69,7 +87,7 @@ class EnvProtocol(AgentProtocol):
 
     def _agent(self, ctx):
         bridge = self.bridge
-        bridge.post(ctx.n, self.observe(ctx), self.allocation(ctx))
+        bridge.post(ctx, ctx.estimated_cost(self.chi_mode))  # observed by Lanes, every AP at once
         yield bridge.acted
         action = bridge.actions.get(ctx.name)  # batched over the lanes, checked by the env
         if action is not None:
@@ -100,7 +118,7 @@ class Lanes:
         self.R, self.N, self.L, self.T = len(self.episodes), N, rp.n_subbands, scenario.frames
         self.noise_subband_dbm = flat.noise_subband_dbm(rp.noise_per_block_w, rp.blocks_per_subband)
         sc = episode_scenario(scenario, seed, self.episodes, params.trace)
-        self.bridge = _Bridge(N)
+        self.bridge = _Bridge(self.R, N, self.L)
         self.protocol = EnvProtocol(sc, params.resolved(sc), self.bridge)
         variants = [("rl_env", self.protocol, sc)]
         self.sim = Simulation(sc, self.episodes, protocols=[], trace=params.trace, variants=variants)
@@ -137,29 +155,22 @@ class Lanes:
         return self.result
 
     # ---- what the agents get, (R, N, ...) -------------------------------------------------------
-    def _posted(self) -> tuple[dict, dict]:
+    def _posted(self) -> _Posted:
         if self.bridge.ready.triggered:  # what the APs posted for the next decision
-            return self.bridge.obs, self.bridge.alloc
+            return self.bridge.posted
         # the episodes are over: what the APs would observe next, read through their contexts
-        aps = self.net.aps
-        obs = {n: self.protocol.observe(ap.ctx) for n, ap in enumerate(aps)}
-        return obs, {n: self.protocol.allocation(ap.ctx) for n, ap in enumerate(aps)}
+        posted = _Posted(self.R, self.N, self.L)
+        for ap in self.net.aps:
+            posted.put(ap.ctx, ap.ctx.estimated_cost(self.protocol.chi_mode))
+        return posted
 
     def observations(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """(the Dict observations as arrays ``interference_dbm`` (R, N, L), ``chi_hat`` (R, N, 1), ``ack``
-        (R, N, 1); the flat ones (R, N, 2L + 3) float32) at the next decision."""
-        posted, alloc = self._posted()
-        dict_obs = {k: np.stack([posted[n][k] for n in range(self.N)], axis=1) for k in OBS_KEYS}
-        sub = np.stack([alloc[n][0] for n in range(self.N)], axis=1)  # (R, N, L)
-        power = np.stack([alloc[n][1] for n in range(self.N)], axis=1)  # (R, N)
-        R, N = self.R, self.N
-        flat_obs = flat.flat_observation(
-            {k: v.reshape(R * N, -1) for k, v in dict_obs.items()},
-            sub.reshape(R * N, -1),
-            power.reshape(R * N),
-            self.noise_subband_dbm,
-            self.params,
-        ).reshape(R, N, -1)
+        (R, N, 1); the flat ones (R, N, 2L + 3) float32) at the next decision: ``AgentProtocol.observe``
+        and ``FlatPolicyProtocol.flat_observation`` of every AP at once."""
+        p = self._posted()
+        dict_obs = batched_observation(p.rssi_w, p.chi, p.ack, self.params)
+        flat_obs = flat.flat_observation(dict_obs, p.subbands, p.power, self.noise_subband_dbm, self.params)
         return dict_obs, flat_obs
 
     def rewards(self) -> np.ndarray:

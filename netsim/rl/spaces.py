@@ -163,13 +163,14 @@ def batched_observation(
     rssi_w: np.ndarray, chi: np.ndarray, ack: np.ndarray, params: SpaceParams
 ) -> dict[str, np.ndarray]:
     """rssi_w (R, L) W, χ̂ (R,) and the last ACK (R,) bool -> the batched observation
-    (``interference_dbm`` (R, L) dBm and ``chi_hat`` (R, 1) float32, ``ack`` (R, 1) int8)."""
+    (``interference_dbm`` (R, L) dBm and ``chi_hat`` (R, 1) float32, ``ack`` (R, 1) int8); any leading
+    shape in place of (R,), e.g. (R, N) for every AP at once."""
     dbm = 10 * np.log10(np.asarray(rssi_w, float) * 1000)
     cap = np.minimum(np.asarray(chi, float), params.chi_cap)
     return {
         "interference_dbm": dbm.astype(np.float32),
-        "chi_hat": cap[:, None].astype(np.float32),
-        "ack": np.asarray(ack, bool)[:, None].astype(np.int8),
+        "chi_hat": cap[..., None].astype(np.float32),
+        "ack": np.asarray(ack, bool)[..., None].astype(np.int8),
     }
 
 
