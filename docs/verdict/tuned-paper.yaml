@@ -1,10 +1,12 @@
 # The tuned sections of docs/VERDICT.md's arms, paper profile: each arm's validated pick
 # (docs/verdict/tune/paper-<arm>/best.yaml) under the section the arm runs with
 # (docs/verdict/plan.yaml). Written by docs/verdict/assemble.py.
-# Not tuned yet: sisa_pc.
 protocol.sisa.period_frames: 3
 protocol.sisa.sweeps: 3
 protocol.sisa.ratio: transmitter
+protocol.sisa_pc_rt.period_frames: 4
+protocol.sisa_pc_rt.sweeps: 4
+protocol.sisa_pc_rt.ratio: transmitter
 protocol.seq_greedy.period_frames: 9
 protocol.cadic_rt.chi: 'true'
 protocol.cadic_rt.k0: 0.055006757899454646
