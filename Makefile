@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/rl_env.py
 	$(PY) benchmarks/baselines.py
 	$(PY) benchmarks/scale.py --memory
+	$(PY) benchmarks/n200.py
 	$(PY) benchmarks/verdict_cost.py
 
 clean:
