@@ -32,9 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from netsim import studies
+from netsim import files, studies
 from netsim.errors import UserError
 from netsim.studies.identity import identity
 from netsim.studies.manifest import Refusal
@@ -199,7 +197,7 @@ def variants(
         plan.append((ALL, comps))
     out = []
     for name, switched in plan:
-        data = yaml.safe_load(yaml.safe_dump(base))  # deep copy of plain data
+        data = files.load_yaml(files.dump_yaml(base))  # deep copy of plain data
         for c in switched:
             for key, (_, vb) in c.changes.items():
                 _set_dotted(data, key, vb)

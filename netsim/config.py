@@ -324,7 +324,9 @@ class Scenario(Section):
         return out
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(_plain(self.model_dump(mode="json")), sort_keys=False)
+        from netsim import files
+
+        return files.dump_yaml(_plain(self.model_dump(mode="json")), sort_keys=False)
 
 
 def sections() -> dict[str, type[BaseModel]]:

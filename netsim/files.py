@@ -12,6 +12,7 @@ import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from netsim import ownership
 from netsim.errors import DiskError, UserError
@@ -50,6 +51,37 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
         else:
             tmp.write_text(data, encoding="utf-8")
     return path
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)`` parsed by libyaml when PyYAML has it (the same values: the tags are
+    resolved and the objects built by PyYAML's Python code either way; several times faster)."""
+    import yaml
+
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
+def dump_yaml(data: Any, **kwargs: Any) -> str:
+    """``yaml.safe_dump(data, **kwargs)``, emitted by libyaml when PyYAML has it and every key and
+    string of the mapping or list ``data`` is printable ASCII (keys not empty), where both emitters
+    write the same text; otherwise by PyYAML's Python emitter (libyaml wraps long escaped strings and
+    ends a lone scalar differently)."""
+    import yaml
+
+    fast = isinstance(data, (dict, list, tuple)) and _plain_text(data)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper) if fast else yaml.SafeDumper
+    return yaml.dump(data, Dumper=dumper, **kwargs)
+
+
+def _plain_text(obj: Any, key: bool = False) -> bool:
+    """Whether every string in nested dicts/lists/tuples ``obj`` is printable ASCII (and no key is empty)."""
+    if isinstance(obj, str):
+        return obj.isascii() and obj.isprintable() and not (key and not obj)
+    if isinstance(obj, dict):
+        return all(_plain_text(k, True) and _plain_text(v) for k, v in obj.items())
+    if isinstance(obj, (list, tuple)):
+        return all(_plain_text(v) for v in obj)
+    return True
 
 
 SUMS_FILE = "sums.json"  # in a directory committed whole: its files' sizes and SHA-256

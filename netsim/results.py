@@ -250,9 +250,11 @@ def read_scenario(directory: str | Path) -> dict:
     """The run's scenario.yaml as a mapping (the resolved scenario); UserError if missing or unreadable."""
     import yaml
 
+    from netsim import files
+
     path = Path(directory) / SCENARIO_YAML
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        data = files.load_yaml(path.read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError, UnicodeDecodeError):
         raise UserError(f"{path}: missing or unreadable") from None
     if not isinstance(data, dict):

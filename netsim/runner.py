@@ -239,12 +239,10 @@ def _drop_damaged(out: Path, say: Callable[[str], object]) -> None:
 def _prepare_dir(out: Path, sc) -> None:
     """Check that ``out`` (already created) is empty or holds part of the same run; record the run's
     scenario; remove the parts and tables a killed process left half-written (under temporary names)."""
-    import yaml
-
     files.prepare_dir(out / PARTS)
     existing = out / results.SCENARIO_YAML
     if existing.exists():
-        old = config.build(yaml.safe_load(existing.read_text()) or {}, str(existing))
+        old = config.build(files.load_yaml(existing.read_text()) or {}, str(existing))
         if identity(old) != identity(sc):  # the same run however the work is split
             raise UserError(f"--out {out}: holds a different run (its scenario.yaml differs); choose another --out")
     files.atomic_write(existing, sc.to_yaml())

@@ -4,12 +4,16 @@ protocol sections from the protocol registry, per-lane protocol parameters."""
 from __future__ import annotations
 
 import pickle
+import string
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydantic import Field, ValidationError
 
-from netsim import config, control
+from netsim import config, control, files
 from netsim.engine.clock import FRAME_S, FRAME_US
 from netsim.engine.message import Kind
 from netsim.errors import UserError
@@ -19,6 +23,8 @@ from netsim.world.deployment import MOBILITY, DeploymentParams
 from protocols import PROTOCOLS, Protocol, ProtocolParams, info, names
 from protocols.cadic import Cadic
 from protocols.seq_greedy import SeqGreedy
+
+ROOT = Path(__file__).parents[1]
 
 
 def build(data: dict) -> config.Scenario:
@@ -116,6 +122,43 @@ def test_resolved_scenario_round_trips():
     again = build(yaml.safe_load(sc.to_yaml()))
     assert again == sc
     assert "noise_psd_dbm_hz" in sc.to_yaml() and "fail_x_m" in sc.to_yaml()
+
+
+@pytest.mark.parametrize("path", sorted(ROOT.glob("scenarios/*.yaml")), ids=lambda p: p.stem)
+def test_scenario_yaml_is_what_pyyamls_python_dumper_and_loader_give(path):
+    """to_yaml (libyaml's emitter where it writes the same text) is yaml.safe_dump's text, and
+    files.load_yaml reads it back to what yaml.safe_load gives."""
+    import yaml
+
+    sc = config.load(path)
+    text = sc.to_yaml()
+    assert text == yaml.safe_dump(config._plain(sc.model_dump(mode="json")), sort_keys=False)
+    assert files.load_yaml(text) == yaml.safe_load(text)
+
+
+_SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.floats(),
+    st.text(max_size=100),
+    st.text(alphabet=string.printable, max_size=200),
+    st.sampled_from(["", "yes", "on", "1e3", "~", "- a", "a: b", "#c", "'q'", " lead", "010", "\x85", "x " * 60]),
+)
+_KEYS = st.one_of(st.text(max_size=30), st.text(alphabet=string.printable, max_size=100), st.integers())
+_DATA = st.recursive(_SCALARS, lambda c: st.lists(c, max_size=5) | st.dictionaries(_KEYS, c, max_size=5), max_leaves=30)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_DATA, st.sampled_from([{"sort_keys": False}, {"sort_keys": False, "default_flow_style": None}, {}]))
+def test_dump_yaml_is_safe_dump_and_load_yaml_is_safe_load(data, kwargs):
+    """Any data (escaped, empty and long strings, lone scalars): the same text as yaml.safe_dump, and
+    the same values read back as yaml.safe_load."""
+    import yaml
+
+    text = yaml.safe_dump(data, **kwargs)
+    assert files.dump_yaml(data, **kwargs) == text
+    assert repr(files.load_yaml(text)) == repr(yaml.safe_load(text))  # repr: NaN equals NaN
 
 
 def test_channel_setting_reads_other_sections_once():

@@ -50,11 +50,10 @@ def _same_setup(source: dict, sc: Any, protocols: Sequence[str]) -> bool:
     """Whether the run of scenario.yaml ``source`` holds what ``sc`` would run for ``protocols``: the
     same model and seed (:data:`~netsim.studies.identity.SETUP`; of the protocol sections only those
     ``protocols`` read)."""
-    import yaml
-
+    from netsim import files
     from protocols import PROTOCOLS
 
-    mine = yaml.safe_load(sc.to_yaml())  # the form scenario.yaml holds
+    mine = files.load_yaml(sc.to_yaml())  # the form scenario.yaml holds
     theirs = dict(source)
     for key in keys(SETUP):  # the seed stays
         _drop(mine, key)
