@@ -8,6 +8,7 @@ with the traceback only under ``--debug``.
 from __future__ import annotations
 
 import argparse
+import functools
 import shlex
 import sys
 
@@ -57,6 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    """:func:`build_parser`, built once per process for :func:`main` (called in-process many times by
+    the tests and by reproduce's steps; parsing leaves the parser unchanged)."""
+    return build_parser()
+
+
 def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
@@ -65,8 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
+        args = _parser().parse_args(argv)
         debug = debug or getattr(args, "debug", False)
         from netsim import plugins
 
