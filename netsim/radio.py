@@ -324,6 +324,29 @@ def interference_plus_noise_fast(gain_t: np.ndarray, p_sub: np.ndarray, noise_w:
     return ipn
 
 
+def sequential_sum(p_sub: np.ndarray) -> bool:
+    """True where :func:`interference_plus_noise_fast` sums each block over the transmitters one after the
+    other (numpy's strided einsum loop: no SIMD, no fused multiply-add), so that
+    :func:`interference_plus_noise_at` gives the same numbers: p_sub (R, L, N) not contiguous over N (as
+    :func:`subband_power` makes it for L > 1)."""
+    return p_sub.ndim == 3 and p_sub.shape[1] > 1 and p_sub.strides[2] != p_sub.itemsize
+
+
+def interference_plus_noise_at(gain_t: np.ndarray, p_sub: np.ndarray, noise_w: float, index: np.ndarray) -> np.ndarray:
+    """:func:`interference_plus_noise_fast` at the flat block indices ``index`` (into (R, L, K, N)) only,
+    1-D, bit for bit (needs C-contiguous gains and :func:`sequential_sum`): the gains' rows of those
+    blocks and the powers of their (lane, sub-band) go through the same einsum loop (the powers strided,
+    as in the full call). For a slot that needs the used blocks only (a protocol using one sub-band of L
+    needs about 1/L of them)."""
+    R, L, K, N = gain_t.shape[:4]
+    rows = np.take(gain_t.reshape(R * L * K * N, N), index, axis=0)  # (U, N_tx): the rows (r, l, k, i)
+    powers = np.empty((len(index), 2 * N), p_sub.dtype)
+    powers[:, ::2] = np.take(np.ascontiguousarray(p_sub).reshape(R * L, N), index // (K * N), axis=0)
+    ipn = np.einsum("uj,uj->u", rows, powers[:, ::2], optimize=False)  # strided powers: the sequential loop
+    ipn += noise_w
+    return ipn
+
+
 def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
     """As :func:`sinr`, block-major: ``own_t * p_sub / ipn_t``.
 

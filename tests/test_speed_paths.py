@@ -56,3 +56,43 @@ def test_report_store_at_once_equals_the_sequential_update():
     for key in ("G", "period", "newest", "last_frame"):
         np.testing.assert_array_equal(getattr(fast, key), getattr(slow, key))
     assert (fast.period == 3).any() and (fast.period == 2).any()  # the lossy periods left older gains
+
+
+def test_interference_at_the_used_blocks_is_the_whole_calls_bit_for_bit():
+    """The used-blocks path (DL slots, and UL slots nobody senses) gives exactly the full einsum's numbers,
+    in both dtypes and at several N (numpy's strided einsum loop sums over the transmitters in order)."""
+    rng = np.random.default_rng(11)
+    for dtype in (np.float32, np.float64):
+        for R, L, K, N in ((5, 3, 3, 5), (9, 3, 3, 15), (4, 2, 3, 20), (2, 4, 2, 50)):
+            gain = rng.exponential(1e-9, (R, N, N, L, K)).astype(dtype)
+            gain_t = radio.interference_layout(gain)
+            sub = rng.random((R, N, L)) < 0.4
+            p_sub, _ = radio.subband_power(rng.uniform(0, 1e-3, (R, N)), sub, K, dtype)
+            assert radio.sequential_sum(p_sub)
+            used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+            idx = np.flatnonzero(used_t)
+            whole = radio.interference_plus_noise_fast(gain_t, p_sub, 2.3e-13)
+            got = radio.interference_plus_noise_at(gain_t, p_sub, 2.3e-13, idx)
+            assert got.dtype == whole.dtype and len(idx) > 0
+            np.testing.assert_array_equal(got, whole.ravel()[idx])
+    one, _ = radio.subband_power(np.ones((2, 3)), np.ones((2, 3, 1), bool), 2, np.float32)
+    assert not radio.sequential_sum(one)  # L = 1: contiguous powers, einsum's SIMD loop: the whole call
+
+
+def test_per_block_ok_from_the_used_blocks_equals_the_whole_slot():
+    rng = np.random.default_rng(4)
+    R, L, K, N = 6, 3, 3, 8
+    gain_t = radio.interference_layout(rng.exponential(1e-9, (R, N, N, L, K)).astype(np.float32))
+    own_t = rng.exponential(1e-8, (R, L, K, N)).astype(np.float32)
+    sub = rng.random((R, N, L)) < 0.5
+    p_sub, n_used = radio.subband_power(rng.uniform(0, 1e-3, (R, N)), sub, K, np.float32)
+    ipn = radio.interference_plus_noise_fast(gain_t, p_sub, 1e-13)
+    used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+    bits = np.asarray(radio.bits_per_block(256, n_used))
+    u = rng.random((R, 2, N, L, K))[:, 1]
+    want = per_block_ok(own_t, p_sub, ipn, used_t, bits, 1152.0, u)
+    idx = np.flatnonzero(used_t)
+    at = radio.interference_plus_noise_at(gain_t, p_sub, 1e-13, idx)
+    got = per_block_ok(own_t, p_sub, None, used_t, bits, 1152.0, u, idx, at, u.transpose(0, 2, 3, 1).copy())
+    assert want.any() and not want.all()
+    assert (got == want).all()

@@ -9,6 +9,7 @@ netsim/engine/transport.py), whose deliveries it gives to their nodes at every f
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import cast
 
 import numpy as np
@@ -22,11 +23,14 @@ from netsim.rng import lane_streams
 def per_block_ok(
     own_t: np.ndarray,
     p_sub: np.ndarray,
-    ipn_t: np.ndarray,
+    ipn_t: np.ndarray | None,
     used_t: np.ndarray,
     bits: np.ndarray,
     channel_uses: float,
     u: np.ndarray,
+    index: np.ndarray | None = None,
+    ipn_used: np.ndarray | None = None,
+    u_t: np.ndarray | None = None,
 ) -> np.ndarray:
     """(R, N) bool: no used block of the packet is lost, by :func:`netsim.radio.success_per_block`'s
     rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.radio.bler_fast`),
@@ -34,13 +38,22 @@ def per_block_ok(
     with "a block is used" to get ``success_per_block``.
 
     own_t, ipn_t, used_t (bool): (R, L, K, N); p_sub: (R, L, N) W; bits: (R, N); u: (R, N, L, K) draws.
+    Given by a caller that has them: ``index`` the flat (r, l, k, n) indices of the used blocks
+    (``np.flatnonzero(used_t)``), ``ipn_used`` the interference plus noise at them (then ``ipn_t`` may be
+    None), ``u_t`` the draws' block-major copy (R, L, K, N) (the world's ``u_ul_t``, shared by every
+    network). Only the used blocks are gathered: no full-size copy.
     """
     R, L, K, N = used_t.shape
-    idx = np.flatnonzero(used_t)  # flat (r, l, k, n) of the used blocks
-    bits_t = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()  # a copy, (R, L, K, N)
-    eps = radio.bler(radio.sinr_fast(own_t, p_sub, ipn_t, idx), bits_t[idx], channel_uses)
-    u_t = u.transpose(0, 2, 3, 1).ravel()  # a block-major copy
-    lost = idx[~(u_t[idx] < 1.0 - eps)]  # the few lost blocks
+    idx = np.flatnonzero(used_t) if index is None else index  # flat (r, l, k, n) of the used blocks
+    if ipn_used is None:
+        ipn_used = np.take(cast(np.ndarray, ipn_t).ravel(), idx)
+    n = idx % N
+    rl = idx // (K * N)  # r L + l
+    signal = np.take(own_t.ravel(), idx) * np.take(np.ascontiguousarray(p_sub).ravel(), rl * N + n)
+    eps = radio.bler(signal / ipn_used, np.take(bits.ravel(), rl // L * N + n), channel_uses)
+    if u_t is None:
+        u_t = u.transpose(0, 2, 3, 1)  # block-major (ravel copies it)
+    lost = idx[~(np.take(u_t.ravel(), idx) < 1.0 - eps)]  # the few lost blocks
     ok = np.ones((R, N), bool)
     ok[lost // (L * K * N), lost % N] = False
     return ok
@@ -60,7 +73,8 @@ class Medium:
         self.success = radio.SUCCESS.get(net.scenario.radio.success)
         self.perfect = net.protocol.perfect_channel
         self._new_slot()
-        self.ul_ipn_t: np.ndarray | None = None  # (R, L, K, N) interference plus noise, last UL slot
+        self._ul_ipn: np.ndarray | Callable[[], np.ndarray] | None = None  # ul_ipn_t, or what computes it
+        self._ul_ipn_read = False  # ul_ipn_t was read once: compute it with the slot from then on
         self.ul_ipn_slots: list | None = None  # M > 1: the M mini-slots' (ul_ipn_t is pair 0's)
         self.transports, self.transport_of = self._transports(net)
         self._refs: dict[int, Message] = {}
@@ -117,19 +131,54 @@ class Medium:
         msgs[n] = msg
         self.net.trace.sent(msg)
 
+    @property
+    def ul_ipn_t(self) -> np.ndarray | None:
+        """(R, L, K, N) W interference plus noise of the last UL slot (None before the first). Computed on
+        first read where the slot itself needed only its used blocks (:meth:`resolve` with ``lazy``)."""
+        v = self._ul_ipn
+        if callable(v):
+            v = self._ul_ipn = v()
+            self._ul_ipn_read = True
+        return v
+
+    @ul_ipn_t.setter
+    def ul_ipn_t(self, value: np.ndarray | Callable[[], np.ndarray] | None) -> None:
+        self._ul_ipn = value
+
     def resolve(
-        self, gain_t: np.ndarray, own_t: np.ndarray, u: np.ndarray, packet_bits: int, keep_ipn: bool = True
-    ) -> np.ndarray | None:
+        self,
+        gain_t: np.ndarray,
+        own_t: np.ndarray,
+        u: np.ndarray,
+        packet_bits: int,
+        keep_ipn: bool = True,
+        lazy: bool = False,
+        u_t: np.ndarray | None = None,
+    ) -> np.ndarray | Callable[[], np.ndarray] | None:
         """Resolve the running slot and deliver every queued message.
 
         gain_t: (R, L, K, N_rx, N_tx) gains with a zero diagonal (radio.interference_layout);
-        own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws. Works in the
-        block-major layout (R, L, K, N) and returns the interference plus noise per block in it.
-        ``keep_ipn`` False: the caller does not use it (the DL slot), so a network with a perfect
-        channel that records nothing skips it (and returns None).
+        own_t: (R, L, K, N) own-link gains; u: (R, N, L, K) success draws (``u_t``: their block-major
+        copy, if the caller has it). Works in the block-major layout (R, L, K, N) and returns the
+        interference plus noise per block in it. ``keep_ipn`` False: the caller does not use it (the
+        DL slot), so the slot computes it on the used blocks only (a network with a perfect channel that
+        records nothing not at all) and returns None. ``lazy``: the caller may not read it (the UL slot,
+        kept as ``ul_ipn_t``): as with ``keep_ipn`` False, but returns what computes the whole array
+        when asked, until a network has asked once (the same numbers either way).
         """
+        lazy = lazy and keep_ipn and not self._ul_ipn_read
         ipn = self._resolve(
-            self.power_w, self.subbands, self.msgs, gain_t, own_t, u, packet_bits, self.channel_uses, keep_ipn
+            self.power_w,
+            self.subbands,
+            self.msgs,
+            gain_t,
+            own_t,
+            u,
+            packet_bits,
+            self.channel_uses,
+            keep_ipn,
+            lazy,
+            u_t,
         )
         for msg in self.msgs:
             if msg is not None:
@@ -223,29 +272,52 @@ class Medium:
         packet_bits: int,
         channel_uses: float,
         keep_ipn: bool = True,
-    ) -> np.ndarray | None:
+        lazy: bool = False,
+        u_t: np.ndarray | None = None,
+    ) -> np.ndarray | Callable[[], np.ndarray] | None:
         """SINR, BLER and success draws of one slot's transmitters (power_w (R, N) W, subbands (R, N, L));
         sets each message's ``delivered`` (and ``sinr_db`` when recording) and tells the trace. Returns the
-        interference plus noise (R, L, K, N) W (None when not kept and not needed: see :meth:`resolve`)."""
+        interference plus noise (R, L, K, N) W, or what computes it (``lazy``), or None (see :meth:`resolve`)."""
         R, L, K, N = self.R, self.L, self.K, self.N
         sub = subbands  # (R, N, L)
         p_sub, n_used = radio.subband_power(power_w, sub, K, gain_t.dtype)  # (R, L, N) W per block
         active = n_used > 0
         record = self.net.trace.recording
-        if self.perfect and not keep_ipn and not record:
+        noise_w = self.noise_w
+        later = lazy and not record  # the whole ipn only if asked for
+
+        def whole() -> np.ndarray:
+            return radio.interference_plus_noise_fast(gain_t, p_sub, noise_w)  # (R, L, K, N)
+
+        if self.perfect and not record and (later or not keep_ipn):
             ok = active
             for n, msg in enumerate(msgs):
                 if msg is not None:
                     msg.delivered = msg.lanes & ok[:, n]
                     self.net.trace.received(msg)
-            return None
-        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.noise_w)  # (R, L, K, N)
+            return whole if later else None
         used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+        at_used = (  # the slot needs its used blocks only, and they give the whole call's numbers
+            (later or not keep_ipn)
+            and not record
+            and not self.perfect
+            and self.success is radio.success_per_block
+            and gain_t.flags.c_contiguous
+            and radio.sequential_sum(p_sub)
+        )
+        if at_used:
+            idx = np.flatnonzero(used_t)
+            ipn_used = radio.interference_plus_noise_at(gain_t, p_sub, noise_w, idx)
+            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
+            ok = per_block_ok(own_t, p_sub, None, used_t, bits, channel_uses, u, idx, ipn_used, u_t) & active
+            self._settle(msgs, ok, own_t, p_sub, None, used_t)  # not recording: no SINR kept
+            return whole if later else None
+        ipn = whole()
         if self.perfect:
             ok = active
         elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active  # active: a block is used
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, u_t=u_t) & active  # a block is used
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)

@@ -105,7 +105,7 @@ class Simulation:
                     net.medium.ul_ipn_t = net.medium.ul_ipn_slots[0]
                     continue
                 net.medium.ul_ipn_t = net.medium.resolve(
-                    world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits
+                    world.gain_ul_t, world.own_ul_t, world.u_ul, net.radio_params.ul_bits, lazy=True, u_t=world.u_ul_t
                 )
             ph.ul_end.succeed()
             yield env.timeout(DL_START_US - UL_END_US)
@@ -116,7 +116,12 @@ class Simulation:
                     net.medium.resolve_pairs(world.pair_dl, net.radio_params.dl_bits, keep_ipn=False)
                     continue
                 net.medium.resolve(
-                    world.gain_dl_t, world.own_dl_t, world.u_dl, net.radio_params.dl_bits, keep_ipn=False
+                    world.gain_dl_t,
+                    world.own_dl_t,
+                    world.u_dl,
+                    net.radio_params.dl_bits,
+                    keep_ipn=False,
+                    u_t=world.u_dl_t,
                 )
             ph.dl_end.succeed()
             yield env.timeout(FRAME_US - DL_END_US)

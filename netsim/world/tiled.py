@@ -62,7 +62,7 @@ class TiledWorld:
     Per-frame arrays (tiled lazily, only those the networks read, cached until :meth:`advance`):
     ``ap``, ``sensor``, ``actuator`` (R, N, 2) m; ``gain_ul``, ``gain_dl`` (R, N, N, L, K);
     ``gain_ul_t``, ``gain_dl_t`` (R, L, K, N, N); ``own_ul_t``, ``own_dl_t`` (R, L, K, N);
-    ``u_ul``, ``u_dl`` (R, N, L, K); ``noise_u`` (R, N, 4); ``due`` (R, N) bool.
+    ``u_ul``, ``u_dl`` (R, N, L, K), ``u_ul_t``, ``u_dl_t`` (R, L, K, N); ``noise_u`` (R, N, 4); ``due`` (R, N) bool.
     """
 
     ap = _PerFrame()
@@ -76,6 +76,8 @@ class TiledWorld:
     own_dl_t = _PerFrame()
     u_ul = _PerFrame()
     u_dl = _PerFrame()
+    u_ul_t = _PerFrame()
+    u_dl_t = _PerFrame()
     noise_u = _PerFrame()
     due = _PerFrame()
     parent_gain_ul = _PerFrame()  # (R, N, B) or None (netsim/world/parent_link.py)

@@ -22,7 +22,8 @@ class World:
     ap, sensor, actuator: (R, N, 2) m. gain_ul[r, i, j]: sensor j -> AP i, gain_dl[r, i, j]: AP j ->
     actuator i, both (R, N, N, L, K) linear (0 on the links left out by radio.interference_floor_db,
     docs/MODEL.md §5.7). noise_u: (R, N, 4) sensor noise of this frame's samples.
-    u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws. plants: PlantSet (types, x0, ...).
+    u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws; u_ul_t, u_dl_t: their (R, L, K, N)
+    block-major copies (M = 1; read by every network's medium). plants: PlantSet (types, x0, ...).
     own_ul_t, own_dl_t: (R, L, K, N) own-link gains; gain_ul_t, gain_dl_t: (R, L, K, N, N) zero-diagonal
     copies in the layout of radio.interference_plus_noise_fast (block-major, used by the medium).
     due: (R, N) bool, sensors that sample this frame.
@@ -116,6 +117,9 @@ class World:
             self.noise_u *= self.plants.noise_scale
         for r, g in enumerate(self._block_rngs):
             g.random(out=self._u[r])
+        if self.M == 1:
+            self.u_ul_t = self.u_ul.transpose(0, 2, 3, 1).copy()
+            self.u_dl_t = self.u_dl.transpose(0, 2, 3, 1).copy()
         if self.parent_link is not None:
             self.parent_gain_ul, self.parent_gain_dl = self.parent_link.step(self.ap)
 
