@@ -425,6 +425,31 @@ def bler(
     b = np.asarray(bits_per_block, dtype=np.float64)
     if g.ndim == 0 and b.ndim == 0:  # scalars: in-place numpy ops need arrays
         return float(bler(g.reshape(1), b.reshape(1), channel_uses)[0])
+    z = _q_argument(g, b, channel_uses)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return ndtr(z, out=z)  # Q(z) = Phi(-z)
+
+
+# Where eps = ndtr(x) with x <= _SURE_X, eps <= ndtr(-9) = 1.1e-19 < 2^-54, so 1 - eps is 1.0 in float64
+_SURE_X = -9.0
+
+
+def block_lost(sinr_lin: np.ndarray, bits_per_block: np.ndarray, channel_uses: float, u: np.ndarray) -> np.ndarray:
+    """``~(u < 1 - bler(sinr_lin, bits_per_block, channel_uses))`` (a block's loss by its draw ``u``,
+    :func:`success_per_block`'s rule), bit for bit, all 1-D of one length, without the normal tail
+    where it cannot decide: where the argument of eps = Phi(x) is at most -9, 1 - eps is exactly 1.0
+    and the rule is ``u < 1`` (most used blocks; ``scipy.special.ndtr`` is bler's dearest part)."""
+    x = _q_argument(np.asarray(sinr_lin, dtype=np.float64), np.asarray(bits_per_block, dtype=np.float64), channel_uses)
+    keep = np.ones(x.shape)  # 1 - eps
+    doubt = np.flatnonzero(~(x <= _SURE_X))  # NaN included
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        keep[doubt] = 1.0 - ndtr(x[doubt])
+    return ~(u < keep)
+
+
+def _q_argument(g: np.ndarray, b: np.ndarray, channel_uses: float) -> np.ndarray:
+    """x of eps = Phi(x) in :func:`bler` (float64 arrays ``g``, ``b``; a new array): -z, +inf where
+    gamma <= 0 or NaN."""
     n = float(channel_uses)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         l1p = np.log1p(np.maximum(g, 0.0))  # ln(1 + gamma)
@@ -439,7 +464,7 @@ def bler(
         z /= den
         np.copyto(z, -np.inf, where=~(g > 0.0))  # gamma <= 0 or NaN: eps = 1
         np.negative(z, out=z)
-        return ndtr(z, out=z)  # Q(z) = Phi(-z)
+    return z
 
 
 # --------------------------------------------------------------------------------------------

@@ -96,3 +96,20 @@ def test_per_block_ok_from_the_used_blocks_equals_the_whole_slot():
     got = per_block_ok(own_t, p_sub, None, used_t, bits, 1152.0, u, idx, at, u.transpose(0, 2, 3, 1).copy())
     assert want.any() and not want.all()
     assert (got == want).all()
+
+
+def test_block_lost_is_the_draw_against_one_minus_bler_bit_for_bit():
+    from scipy.special import ndtr
+
+    x = np.concatenate([-np.logspace(np.log10(9.0), 3, 20001), [-np.inf]])  # the normal tail it skips
+    assert (1.0 - ndtr(x) == 1.0).all() and (x <= radio._SURE_X).all()
+    rng = np.random.default_rng(8)
+    g = np.concatenate([rng.exponential(2.0, 20000), rng.exponential(200.0, 20000), [0.0, np.nan, 1e300, 0.3]])
+    bits = np.where(rng.random(g.size) < 0.5, 512 / 1.5, 512 / 4.5)
+    bits[-1] = np.inf  # a silent transmitter's
+    u = rng.random(g.size)
+    u[:50] = np.nextafter(1.0, 0.0)  # draws at the top of [0, 1)
+    want = ~(u < 1.0 - radio.bler(g, bits, 1152.0))
+    got = radio.block_lost(g, bits, 1152.0, u)
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(got, want)

@@ -50,10 +50,10 @@ def per_block_ok(
     n = idx % N
     rl = idx // (K * N)  # r L + l
     signal = np.take(own_t.ravel(), idx) * np.take(np.ascontiguousarray(p_sub).ravel(), rl * N + n)
-    eps = radio.bler(signal / ipn_used, np.take(bits.ravel(), rl // L * N + n), channel_uses)
     if u_t is None:
         u_t = u.transpose(0, 2, 3, 1)  # block-major (ravel copies it)
-    lost = idx[~(np.take(u_t.ravel(), idx) < 1.0 - eps)]  # the few lost blocks
+    bits_used = np.take(bits.ravel(), rl // L * N + n)
+    lost = idx[radio.block_lost(signal / ipn_used, bits_used, channel_uses, np.take(u_t.ravel(), idx))]  # the few
     ok = np.ones((R, N), bool)
     ok[lost // (L * K * N), lost % N] = False
     return ok
