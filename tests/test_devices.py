@@ -179,13 +179,18 @@ def test_each_pair_closes_its_own_loop_and_the_tables_count_per_device(three_pai
 
 def test_a_minislot_has_pi_over_m_channel_uses(monkeypatch):
     seen: list[float] = []
-    real = radio.bler
+    real, real_lost = radio.bler, radio.block_lost
 
     def spy(sinr, bits, channel_uses=1152.0):
         seen.append(float(channel_uses))
         return real(sinr, bits, channel_uses)
 
+    def spy_lost(sinr, bits, channel_uses, u):  # the per-block draws' BLER (netsim.engine.medium.per_block_ok)
+        seen.append(float(channel_uses))
+        return real_lost(sinr, bits, channel_uses, u)
+
     monkeypatch.setattr(radio, "bler", spy)
+    monkeypatch.setattr(radio, "block_lost", spy_lost)
     for M in (1, 4):
         seen.clear()
         Simulation(_scenario(M, frames=5, protocols=["fp"]), [0]).run()
@@ -259,13 +264,18 @@ def test_split_pairs_send_on_disjoint_shares_of_the_grant_at_the_aps_power_per_b
 def test_split_interference_comes_from_the_pair_holding_each_subband(monkeypatch):
     sc = _split_scenario()
     seen: list[tuple] = []
-    real = radio.bler
+    real, real_lost = radio.bler, radio.block_lost
 
     def spy(sinr, bits, channel_uses=1152.0):
         seen.append((float(channel_uses), tuple(sorted(set(np.round(np.atleast_1d(bits), 6))))))
         return real(sinr, bits, channel_uses)
 
+    def spy_lost(sinr, bits, channel_uses, u):  # the per-block draws' BLER (netsim.engine.medium.per_block_ok)
+        seen.append((float(channel_uses), tuple(sorted(set(np.round(np.atleast_1d(bits), 6))))))
+        return real_lost(sinr, bits, channel_uses, u)
+
     monkeypatch.setattr(radio, "bler", spy)
+    monkeypatch.setattr(radio, "block_lost", spy_lost)
 
     def observe(sim):
         w, med = sim.world, sim.networks[0].medium
