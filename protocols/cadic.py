@@ -33,6 +33,7 @@ so does not transmit in that frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Generator, Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -116,6 +117,14 @@ def power_policy(chi: np.ndarray, p_max_w: float, k0, k1) -> np.ndarray:
     k0, k1: scalars, or (R,) arrays of per-lane parameters. A NaN χ (a diverged plant) is +inf.
     """
     chi = np.asarray(chi, float)
+    if np.ndim(k0) == 0 and np.ndim(k1) == 0 and 0.0 < float(k0) < math.inf and math.isfinite(float(k1)):
+        # one finite k0 > 0 and k1 (every run but the tuner's lanes): p is NaN only where χ is, and +inf gives P_max
+        with np.errstate(over="ignore", invalid="ignore"):
+            p = p_max_w / (1.0 + np.exp(-float(k0) * (chi - float(k1))))
+        nan = np.isnan(p)
+        if nan.any():
+            p[nan] = p_max_w
+        return p
     chi = np.where(np.isnan(chi), np.inf, chi)
     k0 = np.asarray(k0, float)
     with np.errstate(over="ignore", invalid="ignore"):

@@ -113,3 +113,20 @@ def test_block_lost_is_the_draw_against_one_minus_bler_bit_for_bit():
     got = radio.block_lost(g, bits, 1152.0, u)
     assert want.any() and not want.all()
     np.testing.assert_array_equal(got, want)
+
+
+def test_cadic_power_policy_with_scalar_parameters_is_the_general_formula_bit_for_bit():
+    from protocols.cadic import power_policy
+
+    def general(chi, p_max_w, k0, k1):  # the formula for any parameters (per-lane arrays, k0 = 0)
+        chi = np.where(np.isnan(chi), np.inf, np.asarray(chi, float))
+        k0 = np.asarray(k0, float)
+        with np.errstate(over="ignore", invalid="ignore"):
+            p = p_max_w / (1.0 + np.exp(-k0 * (chi - k1)))
+        return np.where(k0 == 0, 0.5 * p_max_w, p)
+
+    rng = np.random.default_rng(2)
+    chi = np.concatenate([rng.exponential(30.0, 5000), [np.inf, -np.inf, np.nan, 0.0, 16.0, 1e308, -1e308]])
+    for k0, k1 in ((0.49, 16.0), (1e-9, 0.0), (3.0, -5.0), (50.0, 186.0), (0.0, 16.0), (np.inf, 16.0)):
+        want, got = general(chi, 1e-3, k0, k1), power_policy(chi, 1e-3, k0, k1)
+        np.testing.assert_array_equal(got, want)  # NaN where the formula gives NaN (k0 = inf at chi = k1)
