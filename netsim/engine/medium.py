@@ -59,6 +59,11 @@ def per_block_ok(
     return ok
 
 
+# the used blocks' interference alone only where they are at most this share of the slot's blocks (gathering
+# them costs more per block than the whole einsum: a protocol on every sub-band is cheaper in one call)
+_GATHER_SHARE = 0.6
+
+
 class Medium:
     def __init__(self, net):
         self.net = net
@@ -305,8 +310,8 @@ class Medium:
             and gain_t.flags.c_contiguous
             and radio.sequential_sum(p_sub)
         )
-        if at_used:
-            idx = np.flatnonzero(used_t)
+        idx = np.flatnonzero(used_t) if at_used else None
+        if idx is not None and idx.size <= _GATHER_SHARE * used_t.size:
             ipn_used = radio.interference_plus_noise_at(gain_t, p_sub, noise_w, idx)
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             ok = per_block_ok(own_t, p_sub, None, used_t, bits, channel_uses, u, idx, ipn_used, u_t) & active
@@ -317,7 +322,7 @@ class Medium:
             ok = active
         elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, u_t=u_t) & active  # a block is used
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, idx, u_t=u_t) & active  # a block used
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
