@@ -324,6 +324,29 @@ def interference_plus_noise_fast(gain_t: np.ndarray, p_sub: np.ndarray, noise_w:
     return ipn
 
 
+def sequential_sum(p_sub: np.ndarray) -> bool:
+    """True where :func:`interference_plus_noise_fast` sums each block over the transmitters one after the
+    other (numpy's strided einsum loop: no SIMD, no fused multiply-add), so that
+    :func:`interference_plus_noise_at` gives the same numbers: p_sub (R, L, N) not contiguous over N (as
+    :func:`subband_power` makes it for L > 1)."""
+    return p_sub.ndim == 3 and p_sub.shape[1] > 1 and p_sub.strides[2] != p_sub.itemsize
+
+
+def interference_plus_noise_at(gain_t: np.ndarray, p_sub: np.ndarray, noise_w: float, index: np.ndarray) -> np.ndarray:
+    """:func:`interference_plus_noise_fast` at the flat block indices ``index`` (into (R, L, K, N)) only,
+    1-D, bit for bit (needs C-contiguous gains and :func:`sequential_sum`): the gains' rows of those
+    blocks and the powers of their (lane, sub-band) go through the same einsum loop (the powers strided,
+    as in the full call). For a slot that needs the used blocks only (a protocol using one sub-band of L
+    needs about 1/L of them)."""
+    R, L, K, N = gain_t.shape[:4]
+    rows = np.take(gain_t.reshape(R * L * K * N, N), index, axis=0)  # (U, N_tx): the rows (r, l, k, i)
+    powers = np.empty((len(index), 2 * N), p_sub.dtype)
+    powers[:, ::2] = np.take(np.ascontiguousarray(p_sub).reshape(R * L, N), index // (K * N), axis=0)
+    ipn = np.einsum("uj,uj->u", rows, powers[:, ::2], optimize=False)  # strided powers: the sequential loop
+    ipn += noise_w
+    return ipn
+
+
 def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
     """As :func:`sinr`, block-major: ``own_t * p_sub / ipn_t``.
 
@@ -402,6 +425,31 @@ def bler(
     b = np.asarray(bits_per_block, dtype=np.float64)
     if g.ndim == 0 and b.ndim == 0:  # scalars: in-place numpy ops need arrays
         return float(bler(g.reshape(1), b.reshape(1), channel_uses)[0])
+    z = _q_argument(g, b, channel_uses)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return ndtr(z, out=z)  # Q(z) = Phi(-z)
+
+
+# Where eps = ndtr(x) with x <= _SURE_X, eps <= ndtr(-9) = 1.1e-19 < 2^-54, so 1 - eps is 1.0 in float64
+_SURE_X = -9.0
+
+
+def block_lost(sinr_lin: np.ndarray, bits_per_block: np.ndarray, channel_uses: float, u: np.ndarray) -> np.ndarray:
+    """``~(u < 1 - bler(sinr_lin, bits_per_block, channel_uses))`` (a block's loss by its draw ``u``,
+    :func:`success_per_block`'s rule), bit for bit, all 1-D of one length, without the normal tail
+    where it cannot decide: where the argument of eps = Phi(x) is at most -9, 1 - eps is exactly 1.0
+    and the rule is ``u < 1`` (most used blocks; ``scipy.special.ndtr`` is bler's dearest part)."""
+    x = _q_argument(np.asarray(sinr_lin, dtype=np.float64), np.asarray(bits_per_block, dtype=np.float64), channel_uses)
+    keep = np.ones(x.shape)  # 1 - eps
+    doubt = np.flatnonzero(~(x <= _SURE_X))  # NaN included
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        keep[doubt] = 1.0 - ndtr(x[doubt])
+    return ~(u < keep)
+
+
+def _q_argument(g: np.ndarray, b: np.ndarray, channel_uses: float) -> np.ndarray:
+    """x of eps = Phi(x) in :func:`bler` (float64 arrays ``g``, ``b``; a new array): -z, +inf where
+    gamma <= 0 or NaN."""
     n = float(channel_uses)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         l1p = np.log1p(np.maximum(g, 0.0))  # ln(1 + gamma)
@@ -416,7 +464,7 @@ def bler(
         z /= den
         np.copyto(z, -np.inf, where=~(g > 0.0))  # gamma <= 0 or NaN: eps = 1
         np.negative(z, out=z)
-        return ndtr(z, out=z)  # Q(z) = Phi(-z)
+    return z
 
 
 # --------------------------------------------------------------------------------------------
