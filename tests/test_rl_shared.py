@@ -14,7 +14,7 @@ import pytest
 from netsim import config
 from netsim.cli import main
 from netsim.rl import vector_env
-from netsim.rl.shared import AgentBatch, NumpyPolicy, gae, one_band, rollout
+from netsim.rl.shared import AgentBatch, NumpyPolicy, failed_plants, gae, greedy_targets, one_band, rollout
 from protocols import PROTOCOLS
 
 ROOT = Path(__file__).parents[1]
@@ -96,6 +96,31 @@ def test_agent_batch_refuses_dict_spaces_and_a_bad_team():
         AgentBatch(vector_env(tiny(), num_envs=1))
     with pytest.raises(ValueError, match="team"):
         AgentBatch(vector_env(tiny(), num_envs=1, **FLAT), team=2.0)
+
+
+def test_failed_plants_are_the_finished_batches_results():
+    sc = tiny(frames=12)
+    got = failed_plants(AgentBatch(vector_env(sc, num_envs=R, **FLAT)), _random(np.random.default_rng(6)), 5, 2)
+    batch = AgentBatch(vector_env(sc, num_envs=R, **FLAT))
+    ro = rollout(batch, _random(np.random.default_rng(6)), batch.reset(seed=5), 2 * (sc.frames - 1))
+    assert got.shape == (2 * R, N) and got.dtype == bool and len(ro.results) == 2
+    np.testing.assert_array_equal(got, np.concatenate([r.failed for r in ro.results]))
+
+
+# ---- the greedy teacher (behaviour cloning) -----------------------------------------------------------
+def test_greedy_targets_move_to_the_least_interfered_sub_band_with_the_switch_probability():
+    rows = [
+        ([0.5, 0.2, 0.3], [1, 0, 0], [0.5, 0.5, 0.0]),  # a better sub-band: move with probability 0.5
+        ([0.2, 0.5, 0.3], [1, 0, 0], [1.0, 0.0, 0.0]),  # already on the least interfered: stay
+        ([0.3, 0.3, 0.5], [0, 1, 0], [0.0, 1.0, 0.0]),  # a tie is not better: stay
+        ([0.4, 0.1, 0.2], [1, 1, 1], [1 / 6, 2 / 3, 1 / 6]),  # frame 0 (every sub-band): uniform or the best
+    ]
+    obs = np.array([[*i, 0.3, 1.0, *own, 1.0] for i, own, _ in rows])
+    bands, power = greedy_targets(obs, L, 4, switch=0.5)
+    np.testing.assert_allclose(bands, [want for *_, want in rows], rtol=1e-12)
+    np.testing.assert_array_equal(power, np.tile([0, 0, 0, 1.0], (len(rows), 1)))
+    bands, _ = greedy_targets(obs[:1], L, 4, switch=0.2)
+    np.testing.assert_allclose(bands, [[0.8, 0.2, 0.0]], rtol=1e-12)
 
 
 # ---- numpy inference ----------------------------------------------------------------------------

@@ -7,10 +7,15 @@ The R lanes x N APs of ``netsim.rl.vector_env`` (flat spaces, ``rl.reward: log_c
 reward mixed with its lane's mean by ``--team``) are the R N environments of one SB3 ``VecEnv``
 (``netsim.rl.shared.AgentBatch``). The policy takes one sub-band and a power level per frame
 (``MultiDiscrete([L, levels])``, ``netsim.rl.shared.one_band``): with the env's free choice of
-sub-bands, independent learners drift to every sub-band at P_max (FP) within the budget. Training stops when the
-process's CPU time reaches ``--cpu-minutes``. Writes the policy's weights for numpy inference
-(``--weights``, read by ``ippo_policy.py``) and the learning curve (``--curve``: a CSV and a PNG
-beside it). Training uses the episodes of ``--seed`` only: evaluate on another seed.
+sub-bands, independent learners drift to every sub-band at P_max (FP) within the budget. With
+``--bc-seed`` the policy first clones greedy (``netsim.rl.shared.greedy_targets``) on one batch of
+that seed's episodes, and its value net is fitted to that batch's returns, before PPO. Training stops when the
+process's CPU time reaches ``--cpu-minutes`` (or its wall time ``--wall-minutes``). Writes the policy's weights
+for numpy inference (``--weights``, read by ``ippo_policy.py``), a checkpoint every ``--ckpt-every`` rollouts
+(``WEIGHTS.ckpt/``) and the learning curve (``--curve``: a CSV and a PNG beside it). With ``--val-seed`` every
+checkpoint's sampled policy runs ``--val-batches`` batches of that seed's episodes and the one with the
+fewest failed plants becomes ``--weights`` (``CURVE_validation.csv``). Training uses the episodes of
+``--seed`` and ``--bc-seed`` only: evaluate on another seed.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from netsim.rl import vector_env
-from netsim.rl.shared import AgentBatch, one_band
+from netsim.rl.shared import AgentBatch, NumpyPolicy, failed_plants, greedy_targets, one_band, rollout
 
 HERE = Path(__file__).parent
 
@@ -97,17 +102,23 @@ class AgentVecEnv(VecEnv):
 class Budget(BaseCallback):
     """Stops training at ``cpu_s`` seconds of the process's CPU time; logs one curve row per rollout."""
 
-    def __init__(self, venv: AgentVecEnv, cpu_s: float, wall_s: float, weights: Path):
+    def __init__(
+        self, venv: AgentVecEnv, cpu_s: float, wall_s: float, weights: Path, ckpt_dir: Path, ckpt_every: int, t0: float
+    ):
         super().__init__()
         self.venv, self.cpu_s, self.wall_s, self.weights = venv, cpu_s, wall_s, weights
+        self.ckpt_dir, self.ckpt_every, self.rollouts = ckpt_dir, ckpt_every, 0
         self.rows: list[dict] = []
-        self.t0, self.w0, self.seen = time.process_time(), time.monotonic(), 0
+        self.t0, self.w0, self.seen = t0, time.monotonic(), 0
 
     def _on_step(self) -> bool:
         return time.process_time() - self.t0 < self.cpu_s and time.monotonic() - self.w0 < self.wall_s
 
     def _on_rollout_end(self) -> None:
         export(self.model, self.weights)  # the latest weights, also if the run is stopped
+        self.rollouts += 1
+        if self.rollouts % self.ckpt_every == 0:
+            export(self.model, self.ckpt_dir / f"ckpt_{self.num_timesteps:010d}.npz")
         new = self.venv.finished[self.seen :]
         self.seen = len(self.venv.finished)
         for row in new:
@@ -158,6 +169,69 @@ def plot(rows: list[dict], png: Path) -> None:
     fig.savefig(png, dpi=120)
 
 
+def pretrain(model: PPO, batch: AgentBatch, seed: int, switch: float, epochs: int, gamma: float) -> dict:
+    """Behaviour cloning of greedy (``greedy_targets``: its sub-band distribution, P_max) on one
+    batch of its own episodes of ``seed``, and the value net fitted to that batch's discounted returns
+    (the last 10 % of frames left out: their returns are cut by the episode's end)."""
+    rng = np.random.default_rng(seed)
+    L, levels = batch.L, int(batch.nvec[-1])
+
+    def teacher(obs):
+        bands, _ = greedy_targets(obs, L, levels, switch)
+        pick = (np.cumsum(bands, axis=1) <= rng.random((len(obs), 1))).sum(axis=1).clip(0, L - 1)
+        return one_band(np.stack([pick, np.full(len(obs), levels - 1)], axis=1), L)
+
+    ro = rollout(batch, teacher, batch.reset(seed=seed), batch.env.scenario.frames - 1)
+    ret = np.zeros_like(ro.rewards)
+    running = np.zeros(ro.rewards.shape[1])
+    for t in range(len(ret) - 1, -1, -1):
+        running = ro.rewards[t] + gamma * running
+        ret[t] = running
+    keep = int(0.9 * len(ret))
+    x = torch.as_tensor(ro.obs[:keep].reshape(-1, ro.obs.shape[-1]), dtype=torch.float32)
+    y = torch.as_tensor(ret[:keep].reshape(-1), dtype=torch.float32)
+    bands, power = greedy_targets(ro.obs[:keep].reshape(-1, ro.obs.shape[-1]), L, levels, switch)
+    smooth = 0.02
+    target = torch.as_tensor(
+        np.concatenate([(1 - smooth) * bands + smooth / L, (1 - smooth) * power + smooth / levels], 1),
+        dtype=torch.float32,
+    )
+    policy = model.policy
+    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    gen = torch.Generator().manual_seed(seed)
+    for _ in range(epochs):
+        for idx in torch.randperm(len(x), generator=gen).split(4096):
+            feats = policy.extract_features(x[idx])
+            pi_f, vf_f = feats if isinstance(feats, tuple) else (feats, feats)
+            logits = policy.action_net(policy.mlp_extractor.forward_actor(pi_f))
+            value = policy.value_net(policy.mlp_extractor.forward_critic(vf_f)).squeeze(-1)
+            ce = sum(
+                -(t * torch.log_softmax(z, dim=1)).sum(dim=1).mean()
+                for z, t in zip(torch.split(logits, [L, levels], 1), torch.split(target, [L, levels], 1), strict=True)
+            )
+            loss = ce + 0.5 * ((value - y) ** 2).mean() / y.var()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return {"failed": float(np.mean(ro.results[0].failed)), "samples": len(x), "cross_entropy": float(ce)}
+
+
+def validate(ckpts: list[Path], batch: AgentBatch, seed: int, batches: int) -> list[dict]:
+    """Each checkpoint's sampled policy on ``batches`` batches of episodes of ``seed`` (the same
+    uniforms for every checkpoint): its failed plants."""
+    rows = []
+    for path in ckpts:
+        net, rng = NumpyPolicy.load(path), np.random.default_rng(seed)
+
+        def act(obs, net=net, rng=rng):
+            return one_band(net.sample(obs, rng.random((len(obs), 2))), batch.L)
+
+        failed = failed_plants(batch, act, seed, batches)
+        rows.append({"checkpoint": path.name, "failed": int(failed.sum()), "plants": failed.size})
+        print(f"validation {path.name}: {rows[-1]['failed']} of {failed.size} plants failed", flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("scenario", help="a scenario path or name in scenarios/")
@@ -170,9 +244,20 @@ def main() -> None:
     ap.add_argument("--weights", type=Path, default=HERE / "ippo_weights.npz")
     ap.add_argument("--curve", type=Path, default=HERE / "ippo_curve.csv")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
+    ap.add_argument("--lr", type=float, default=1e-3, help="PPO learning rate")
+    ap.add_argument("--ent-coef", type=float, default=0.005, help="PPO entropy coefficient")
+    ap.add_argument("--clip", type=float, default=0.2, help="PPO clip range")
+    ap.add_argument("--bc-seed", type=int, default=None, help="first clone greedy on a batch of this seed")
+    ap.add_argument("--bc-epochs", type=int, default=20, help="epochs of behaviour cloning")
+    ap.add_argument("--ckpt-every", type=int, default=64, help="rollouts between checkpoints")
+    ap.add_argument("--val-seed", type=int, default=None, help="select the checkpoint on episodes of this seed")
+    ap.add_argument("--val-batches", type=int, default=2, help="batches of --lanes episodes for validation")
     args = ap.parse_args()
 
+    t_start = time.process_time()
     torch.set_num_threads(1)
+    ckpt_dir = args.weights.with_suffix(".ckpt")
+    ckpt_dir.mkdir(exist_ok=True)
     overrides = dict(kv.split("=", 1) for kv in args.set)
     env = vector_env(args.scenario, num_envs=args.lanes, **{**overrides, "rl.spaces": "flat", "rl.reward": "log_chi"})
     venv = AgentVecEnv(AgentBatch(env, team=args.team), args.seed)
@@ -182,20 +267,38 @@ def main() -> None:
         n_steps=args.n_steps,
         batch_size=4096,
         n_epochs=4,
-        learning_rate=1e-3,
+        learning_rate=args.lr,
         gamma=0.98,
         gae_lambda=0.95,
-        ent_coef=0.005,
+        ent_coef=args.ent_coef,
+        clip_range=args.clip,
         policy_kwargs={"net_arch": [64, 64]},
         seed=args.seed,
         device="cpu",
         verbose=0,
     )
-    budget = Budget(venv, args.cpu_minutes * 60, args.wall_minutes * 60, args.weights)
-    t0 = time.process_time()
+    if args.bc_seed is not None:
+        info = pretrain(model, AgentBatch(env, team=args.team), args.bc_seed, 0.5, args.bc_epochs, model.gamma)
+        print(f"cloned greedy: {info} in {(time.process_time() - t_start) / 60:.1f} CPU minutes", flush=True)
+    export(model, ckpt_dir / f"ckpt_{0:010d}.npz")
+    budget = Budget(
+        venv, args.cpu_minutes * 60, args.wall_minutes * 60, args.weights, ckpt_dir, args.ckpt_every, t_start
+    )
     model.learn(total_timesteps=10**10, callback=budget)
-    cpu = time.process_time() - t0
+    cpu = time.process_time() - t_start
+    export(model, ckpt_dir / f"ckpt_{model.num_timesteps:010d}.npz")
     export(model, args.weights)
+    if args.val_seed is not None:
+        t_val = time.process_time()
+        val_env = vector_env(args.scenario, num_envs=args.lanes, **{**overrides, "rl.spaces": "flat"})
+        rows = validate(sorted(ckpt_dir.glob("ckpt_*.npz")), AgentBatch(val_env), args.val_seed, args.val_batches)
+        best = min(reversed(rows), key=lambda r: r["failed"])  # the latest of the fewest
+        args.weights.write_bytes((ckpt_dir / best["checkpoint"]).read_bytes())
+        with open(args.curve.with_name(args.curve.stem + "_validation.csv"), "w", newline="") as f:
+            writer = csv.DictWriter(f, ["checkpoint", "failed", "plants"])
+            writer.writeheader()
+            writer.writerows(rows)
+        print(f"selected {best['checkpoint']} ({(time.process_time() - t_val) / 60:.1f} CPU minutes of validation)")
     with open(args.curve, "w", newline="") as f:
         writer = csv.DictWriter(f, ["cpu_s", "agent_steps", "failed_fraction", "mean_return"])
         writer.writeheader()

@@ -172,3 +172,38 @@ class NumpyPolicy:
             pick = (cdf <= u[:, k : k + 1] * cdf[:, -1:]).sum(axis=1)
             out.append(np.minimum(pick, z.shape[1] - 1))
         return np.stack(out, axis=1).astype(np.int64)
+
+
+def greedy_targets(obs: np.ndarray, L: int, levels: int, switch: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """The greedy protocol's action distribution (``protocols.greedy``, period 1) on flat observations
+    (B, 2L + 3), as the targets of behaviour cloning: the least-interfered sub-band (ties to the lowest
+    index) with probability ``switch`` if it is below the current one, else the current sub-band; P_max.
+    Without one current sub-band (frame 0's every sub-band), ``1 - switch`` is spread uniformly.
+    Returns (sub-band probabilities (B, L), power-level probabilities (B, levels))."""
+    obs = np.asarray(obs, float)
+    rows = np.arange(len(obs))
+    interference, own = obs[:, :L], obs[:, L + 2 : 2 * L + 2] > 0.5
+    best = np.argmin(interference, axis=1)
+    single = own.sum(axis=1) == 1
+    cur = np.argmax(own, axis=1)
+    stay = np.where(single[:, None], np.eye(L)[cur], 1.0 / L)
+    better = ~single | (interference[rows, best] < interference[rows, cur])
+    p_move = np.where(better, switch, 0.0)[:, None]
+    bands = (1 - p_move) * stay + p_move * np.eye(L)[best]
+    power = np.zeros((len(obs), levels))
+    power[:, -1] = 1.0
+    return bands, power
+
+
+def failed_plants(batch: AgentBatch, act: Callable[[np.ndarray], np.ndarray], seed: int, batches: int) -> np.ndarray:
+    """Run ``act`` ((B, D) -> (B, L + 1) flat actions) on ``batches`` successive batches of R episodes
+    of ``seed`` (episodes 0 ... batches R - 1): the failed flags (batches R, N) bool, episode-major."""
+    out = []
+    obs = batch.reset(seed=seed, episode=0)
+    for _ in range(int(batches)):
+        while True:
+            obs, _, dones, infos = batch.step(act(obs))
+            if dones.any():
+                out.append(np.asarray(infos["final_result"].failed, bool).reshape(batch.R, batch.N))
+                break
+    return np.concatenate(out)
