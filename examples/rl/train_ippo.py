@@ -207,9 +207,11 @@ def pretrain(model: PPO, batch: AgentBatch, seed: int, switch: float, epochs: in
             value = policy.value_net(policy.mlp_extractor.forward_critic(vf_f)).squeeze(-1)
             ce = sum(
                 -(t * torch.log_softmax(z, dim=1)).sum(dim=1).mean()
-                for z, t in zip(torch.split(logits, [L, levels], 1), torch.split(target, [L, levels], 1), strict=True)
+                for z, t in zip(
+                    torch.split(logits, [L, levels], 1), torch.split(target[idx], [L, levels], 1), strict=True
+                )
             )
-            loss = ce + 0.5 * ((value - y) ** 2).mean() / y.var()
+            loss = ce + 0.5 * ((value - y[idx]) ** 2).mean() / y.var()
             opt.zero_grad()
             loss.backward()
             opt.step()
