@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from netsim import config
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols.cadic import Cadic
+from netsim.protocols.cadic import Cadic
+from netsim.scenario import config
 
 SCENARIO = Path(__file__).parents[1] / "scenarios" / "paper-n15.yaml"
 ESTIMATES = ("true", "predicted", "predicted_ack")

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from netsim import config
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
 
 PROTOCOLS = ["sisa", "cadic", "cgc", "greedy", "nnca", "wmmse"]
 SENSING = (Kind.RSSI_SENSE, Kind.CHANNEL_SENSE)

@@ -46,7 +46,7 @@ def fading_floor_s(n: int, L: int = 3, K: int = 3, frames: int = 1000, reps: int
 
 def scenario_batch() -> int:
     """The paper scenario's own batch size (lanes per batch)."""
-    from netsim import config
+    from netsim.scenario import config
 
     return int(config.load_mapping(str(SCENARIO)).get("batch", 256))
 

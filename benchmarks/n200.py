@@ -9,7 +9,7 @@ fresh process:
 - one batch of the scenario's own size (``batch``, 32 lanes: what each worker of a real run holds)
   of ``--batch-frames`` frames: peak RSS and CPU seconds per episode, scaled to 1000 frames.
 
-Beside each peak, netsim/memory.py's estimate for one worker (the figure `netsim validate` and
+Beside each peak, netsim/scenario/memory.py's estimate for one worker (the figure `netsim validate` and
 `netsim run` check against the memory available). The load average is printed before and after:
 on a shared machine CPU times grow with it (wall times more so).
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
-from netsim import config, memory  # noqa: E402
+from netsim.scenario import config, memory  # noqa: E402
 
 SCENARIOS = ("factory-n200", "factory-n200-dense")
 
@@ -49,7 +49,7 @@ print(json.dumps({"code": code, "cpu": cpu, "wall": wall, "peak": peak}))
 def measure(name: str, episodes: int, batch: int, frames: int) -> dict:
     """`netsim run scenarios/NAME.yaml` of ``episodes`` episodes in batches of ``batch`` lanes and
     ``frames`` frames on one worker, in a fresh process: its CPU and wall seconds, peak RSS (bytes)
-    and netsim/memory.py's estimate (bytes) of the same run."""
+    and netsim/scenario/memory.py's estimate (bytes) of the same run."""
     path = ROOT / "scenarios" / f"{name}.yaml"
     argv = ["run", str(path), "--episodes", str(episodes), "--batch", str(batch), "--workers", "1"]
     argv += ["--set", f"frames={frames}", "--quiet", "--no-figures"]
@@ -67,7 +67,7 @@ def line(what: str, m: dict, episodes: int, frames: int) -> str:
     scale = 1000 / frames / episodes  # seconds per 1000-frame episode
     return (
         f"  {what}: {m['cpu'] * scale:6.1f} s CPU ({m['wall'] * scale:6.1f} s wall) per 1000-frame episode; "
-        f"peak RSS {memory.human(m['peak'])}, netsim/memory.py estimate {memory.human(m['estimate'])} "
+        f"peak RSS {memory.human(m['peak'])}, netsim/scenario/memory.py estimate {memory.human(m['estimate'])} "
         f"({m['estimate'] / m['peak'] - 1:+.0%})"
     )
 

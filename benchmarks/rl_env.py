@@ -15,10 +15,10 @@ from __future__ import annotations
 import sys
 import time
 
-from netsim import config
 from netsim.engine.simulation import Simulation
 from netsim.rl import parallel_env, vector_env
 from netsim.rl.policy import PolicyProtocol
+from netsim.scenario import config
 
 
 class _FullPower(PolicyProtocol):
@@ -97,7 +97,7 @@ def engine_agent_steps_per_second(N: int, T: int, reps: int, R: int) -> float:
 
 def world_agent_steps_per_second(N: int, T: int, reps: int, R: int) -> float:
     """Agent-steps per CPU second if a frame cost only the world's computation (R lanes): the ceiling."""
-    from netsim.world.world import World
+    from netsim.physics.world import World
 
     sc = config.build({"frames": T, "episodes": 1, "batch": 1, "deployment": {"n_subnets": N}})
     best = float("inf")

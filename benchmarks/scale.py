@@ -8,7 +8,7 @@ links per receiver, the growth exponent of both fitted between N = 50 and 200 (l
 log t on log N; target <= 1.2) and the ratio of an N = 100 episode to an N = 15 episode (target <=
 (100/15)^1.2 = 9.7). N <= 20 runs the exact interference (``off``, the default); larger N run
 ``radio.interference_floor_db = --floor``. ``--memory`` also measures the peak RSS of one batch of
-``--memory-lanes`` lanes at N = 200 in a subprocess, with netsim/memory.py's estimate beside it.
+``--memory-lanes`` lanes at N = 200 in a subprocess, with netsim/scenario/memory.py's estimate beside it.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from netsim import config, memory  # noqa: E402
 from netsim.engine.simulation import Simulation  # noqa: E402
+from netsim.scenario import config, memory  # noqa: E402
 
 DENSITY_PER_M2 = 15 / 900.0
 
@@ -125,7 +125,7 @@ def main() -> None:
         m = peak_rss(200, args.memory_lanes, 12, floor)
         print(
             f"N = 200, {args.memory_lanes} lanes, all protocols: peak RSS {memory.human(m['peak'])}, "
-            f"netsim/memory.py estimate {memory.human(m['estimate'])} (target < 4 GB)"
+            f"netsim/scenario/memory.py estimate {memory.human(m['estimate'])} (target < 4 GB)"
         )
 
 

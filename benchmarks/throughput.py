@@ -18,8 +18,9 @@ import time
 from end_to_end import fading_floor_s
 from end_to_end import report as end_to_end_report
 
-from netsim import config, runner
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
+from netsim.studies import runner
 
 
 def timed(sc, lanes: int, protocols) -> float:

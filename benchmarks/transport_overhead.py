@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 import time
 
-from netsim import config
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
 
 CASES = {
     "ideal": {},

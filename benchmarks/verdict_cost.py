@@ -1,9 +1,9 @@
 """The verdict study's two costs (docs/VERDICT.md, "Compute budget"), in CPU seconds of this process:
 
 1. ``netsim tune --protocol sisa`` at N = 15 (``scenarios/paper-n15.yaml``): one worker task of the
-   tuner (``netsim.tune.lanes.evaluate_chunk``), B fixed SISA trials over E episodes sharing the
+   tuner (``netsim.studies.tune.lanes.evaluate_chunk``), B fixed SISA trials over E episodes sharing the
    chunk's world: CPU s per trial-episode (the study runs 400 trials x 20 episodes per profile).
-2. ``netsim run`` of the verdict's 9 arms (docs/verdict/plan.yaml, plugin analysis/cadic_variants.py)
+2. ``netsim run`` of the verdict's 9 arms (docs/verdict/plan.yaml, plugin netsim/protocols/variants/cadic_variants.py)
    at N = 15 and 20 on the ideal transport, one batch of R episodes: CPU s per episode (all 9 arms and
    the world) and per arm-episode.
 
@@ -21,9 +21,9 @@ from pathlib import Path
 
 import yaml
 
-from netsim import config, plugins
 from netsim.engine.simulation import Simulation
-from netsim.tune.lanes import evaluate_chunk
+from netsim.scenario import config, plugins
+from netsim.studies.tune.lanes import evaluate_chunk
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ["ideal", "sisa", "sisa_pc", "seq_greedy", "cadic_rt", "cadic_pred_rt", "cadic_ack_rt", "cadic_dchi"]
@@ -64,7 +64,7 @@ def nine_arms(n: int, lanes: int, frames: int) -> float:
 
 def main() -> None:
     E, R, T = (int(a) for a in (sys.argv[1:] + ["10", "16", "1000"][len(sys.argv) - 1 :])[:3])
-    plugins.load([ROOT / "analysis" / "cadic_variants.py"])
+    plugins.load([ROOT / "netsim" / "protocols" / "variants" / "cadic_variants.py"])
     per = sisa_tune(E, T)
     print(f"sisa tune, N = 15, {len(SISA_TRIALS)} trials x {E} episodes of {T} frames: {per:.3f} CPU s/trial-episode")
     for n in (15, 20):

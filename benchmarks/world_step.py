@@ -19,9 +19,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from netsim.rng import lane_streams
-from netsim.world.channel import Channel, ChannelParams, ChannelSetting
-from netsim.world.deployment import MOBILITY, DeploymentParams, drop
+from netsim.core.rng import lane_streams
+from netsim.physics.channel import Channel, ChannelParams, ChannelSetting
+from netsim.physics.deployment import MOBILITY, DeploymentParams, drop
 
 PROFILES = {
     "paper (rrwp, stochastic, correlated, rayleigh_ar1)": (

@@ -11,7 +11,7 @@
 Overrides are dotted scenario keys, as ``--set`` takes them: a plain keyword for a top-level key
 (``episodes=4``, ``protocols=["cadic", "sisa"]``), a mapping unpacked for a nested one
 (``**{"protocol.cadic.k0": 0.4}``); their values are Python values (not YAML text). Bad input raises
-:class:`netsim.errors.UserError` with the one line the command would print.
+:class:`netsim.core.errors.UserError` with the one line the command would print.
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from typing import Any
 
 import pyarrow as pa
 
-from netsim import config, results
-from netsim.errors import UserError
+from netsim.core import results
+from netsim.core.errors import UserError
+from netsim.scenario import config
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"  # the built-in scenarios, by name
 
@@ -44,7 +45,7 @@ def scenario_path(scenario: str | Path) -> Path:
 
 def load_scenario(scenario: str | Path | Mapping | config.Scenario, **overrides: Any) -> config.Scenario:
     """The validated scenario of ``scenario`` (a YAML path, a built-in scenario's name, a mapping or
-    a :class:`~netsim.config.Scenario`) with the dotted-key ``overrides`` applied."""
+    a :class:`~netsim.scenario.config.Scenario`) with the dotted-key ``overrides`` applied."""
     if isinstance(scenario, config.Scenario):
         if not overrides:
             return scenario
@@ -55,12 +56,12 @@ def load_scenario(scenario: str | Path | Mapping | config.Scenario, **overrides:
 
 
 class Run(results.RunDir):
-    """A run directory, read lazily (netsim/results.py for the files): ``path``, ``info`` (run.json),
+    """A run directory, read lazily (netsim/core/results.py for the files): ``path``, ``info`` (run.json),
     ``finished``, ``scenario``, the tables ``plants``, ``costs``, ``usage``, ``trace`` and
     ``plant_trace`` (pyarrow Tables, read once; ``.to_pandas()`` where pandas is installed) and
     :meth:`summary`. A table the run does not have (``trace`` without ``trace=True``) raises UserError.
 
-    ``last``: the :class:`netsim.runner.RunInfo` of the invocation that made it (``netsim.run``
+    ``last``: the :class:`netsim.studies.runner.RunInfo` of the invocation that made it (``netsim.run``
     only): episodes run and resumed, seconds."""
 
     def __init__(self, path: str | Path, *, last: Any = None, _tmp: tempfile.TemporaryDirectory | None = None):
@@ -79,17 +80,17 @@ class Run(results.RunDir):
 
     @property
     def plants(self) -> pa.Table:
-        """One row per (protocol, episode, subnet): :data:`netsim.results.PLANTS_SCHEMA`."""
+        """One row per (protocol, episode, subnet): :data:`netsim.core.results.PLANTS_SCHEMA`."""
         return self._table("plants")
 
     @property
     def costs(self) -> pa.Table:
-        """One row per (protocol, episode, message kind): :data:`netsim.results.COSTS_SCHEMA`."""
+        """One row per (protocol, episode, message kind): :data:`netsim.core.results.COSTS_SCHEMA`."""
         return self._table("costs")
 
     @property
     def usage(self) -> pa.Table:
-        """One row per (protocol, episode, sub-band): :data:`netsim.results.USAGE_SCHEMA`."""
+        """One row per (protocol, episode, sub-band): :data:`netsim.core.results.USAGE_SCHEMA`."""
         return self._table("usage")
 
     @property
@@ -113,8 +114,8 @@ class Run(results.RunDir):
         """The tables ``netsim report`` prints, as data: ``{"control": [row, ...], "overhead":
         [row, ...]}``, one dict per protocol with the columns of ``netsim report --format json``
         (full precision; NaN where a value does not exist). ``pandas.DataFrame(rows)`` takes either."""
-        from analysis.tables import plain_value
-        from netsim import report
+        from netsim.analysis.tables import plain_value
+        from netsim.analysis.verbs import report
 
         if self._summary is None:
             rows = report.report_rows(self.path)
@@ -158,7 +159,9 @@ def run(
     stderr), ``export_gains`` and ``force`` (run even if the memory estimate does not fit) are the
     command's flags. UserError for bad input, a scenario that does not fit in memory, or an ``out``
     holding another run."""
-    from netsim import memory, report, runner
+    from netsim.analysis.verbs import report
+    from netsim.scenario import memory
+    from netsim.studies import runner
 
     sc = load_scenario(scenario, **overrides)
     memory.check(sc, workers=workers, force=force)
@@ -174,7 +177,7 @@ def run(
             tmp.cleanup()
         raise
     if figures:
-        from netsim import plot
+        from netsim.analysis.verbs import plot
 
         plot.after_run(path)  # a failure is a warning line on stderr, never a failed run
     return Run(path, last=last, _tmp=tmp)

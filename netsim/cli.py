@@ -1,6 +1,6 @@
 """The ``netsim`` command: ``main()`` and the flags every verb takes; the verbs are in :mod:`netsim.commands`.
 
-Bad input never ends in a traceback: a :class:`~netsim.errors.UserError` (or an argparse error) is
+Bad input never ends in a traceback: a :class:`~netsim.core.errors.UserError` (or an argparse error) is
 one line on stderr and exit code 2; any other exception is one line naming its type (exit code 1),
 with the traceback only under ``--debug``.
 """
@@ -13,7 +13,7 @@ import shlex
 import sys
 
 from netsim import commands
-from netsim.errors import DiskError, UserError
+from netsim.core.errors import DiskError, UserError
 
 EXIT_USER = 2
 EXIT_INTERNAL = 1
@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
         verb_parser.add_argument(  # `netsim VERB ... --debug` works too
             "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an internal error"
         )
-        verb_parser.add_argument(  # every verb, loaded before a scenario is read (netsim/plugins.py)
+        verb_parser.add_argument(  # every verb, loaded before a scenario is read (netsim/scenario/plugins.py)
             "--plugin",
             action="append",
             metavar="PATH",
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         debug = debug or getattr(args, "debug", False)
-        from netsim import plugins
+        from netsim.scenario import plugins
 
         files = [*(getattr(args, "plugin_top", None) or ()), *(getattr(args, "plugin", None) or ())]
         plugins.load(files)  # the installed entry points, then the --plugin files

@@ -1,4 +1,4 @@
-"""The protocol contract: checks that a :class:`protocols.base.Protocol` class keeps the promises the
+"""The protocol contract: checks that a :class:`netsim.protocols.base.Protocol` class keeps the promises the
 engine, the trace and the studies rely on (after PettingZoo's ``api_test`` and Optuna's sampler tests).
 
 ``check_protocol(cls)`` runs every check on a small scenario (2 lanes, 4 subnetworks, 12 frames; the
@@ -39,11 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from netsim import config, memory
 from netsim.engine.context import APContext, ParentContext, Setting
 from netsim.engine.message import DATA, SENSING, Kind
 from netsim.engine.simulation import NetworkResult, Simulation
-from protocols.base import PROTOCOLS, Protocol, ProtocolParams
+from netsim.protocols.base import PROTOCOLS, Protocol, ProtocolParams
+from netsim.scenario import config, memory
 
 SMALL = {"episodes": 2, "frames": 12, "deployment": {"n_subnets": 4}}
 

@@ -6,12 +6,12 @@ import gc
 
 import pytest
 
-from netsim import plugins
+from netsim.scenario import plugins
 
 
 @pytest.fixture
 def isolated():
-    """:func:`netsim.plugins.restored` around one test: every registry and the loaded plugin files as
+    """:func:`netsim.scenario.plugins.restored` around one test: every registry and the loaded plugin files as
     before, after it."""
     with plugins.restored():
         yield
@@ -19,7 +19,8 @@ def isolated():
 
 @pytest.fixture(scope="module")
 def isolated_module():
-    """:func:`netsim.plugins.restored` around a module's tests (for module-scoped fixtures that load plugins)."""
+    """:func:`netsim.scenario.plugins.restored` around a module's tests (for module-scoped fixtures that load
+    plugins)."""
     with plugins.restored():
         yield
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from analysis import ablation
-from netsim import ablate, config
+from netsim.analysis.verbs import ablate as ablation
 from netsim.cli import main
+from netsim.scenario import config
+from netsim.studies import ablate
 
 A = """\
 name: small-a

@@ -7,11 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config, control, radio, runner
 from netsim.cli import main
 from netsim.engine.message import BITS, SIGNALLING, Kind
 from netsim.engine.simulation import Simulation
-from protocols.cadic import Cadic
+from netsim.physics import control, radio
+from netsim.protocols.cadic import Cadic
+from netsim.scenario import config
+from netsim.studies import runner
 
 
 def _scenario(**over):

@@ -1,4 +1,4 @@
-"""The air transport (netsim/engine/air.py) and the parent cell's links (netsim/world/parent_link.py):
+"""The air transport (netsim/engine/air.py) and the parent cell's links (netsim/physics/parent_link.py):
 path loss against the InF-SL closed forms, the finite-blocklength BLER through the transport, airtime
 equals the resources scheduled, round-robin and capacity waits, retransmissions, queue bounds, bad
 input and determinism (docs/MODEL.md §8, "The air transport")."""
@@ -15,14 +15,14 @@ import pytest
 from pydantic import ValidationError
 from scipy.optimize import brentq
 
-from netsim import radio
-from netsim.errors import UserError
-from netsim.radio import RadioParams
-from netsim.registry import Registry
-from netsim.rng import lane_streams
-from netsim.schema import Section
-from netsim.world.channel import Channel, ChannelParams, ChannelSetting, pathloss_los_db, pathloss_nlos_db
-from netsim.world.deployment import DeploymentParams
+from netsim.core.errors import UserError
+from netsim.core.registry import Registry
+from netsim.core.rng import lane_streams
+from netsim.core.schema import Section
+from netsim.physics import radio
+from netsim.physics.channel import Channel, ChannelParams, ChannelSetting, pathloss_los_db, pathloss_nlos_db
+from netsim.physics.deployment import DeploymentParams
+from netsim.physics.radio import RadioParams
 
 try:  # helper F's transport base (issue #13); a minimal stand-in of its interface until it is merged
     import netsim.engine.transport  # noqa: F401
@@ -46,7 +46,7 @@ except ImportError:  # pragma: no cover - only before the merge
 
 from netsim.engine.air import FREE_US, AirParams, AirTransport, resource_blocks_needed  # noqa: E402
 from netsim.engine.message import Kind, Message  # noqa: E402
-from netsim.world.parent_link import ParentLink  # noqa: E402
+from netsim.physics.parent_link import ParentLink  # noqa: E402
 
 FRAME = 1000
 
@@ -168,8 +168,8 @@ def test_parent_link_fading_and_shadowing():
 
 
 def test_world_builds_the_parent_link_only_with_air():
-    from netsim.config import Scenario
-    from netsim.world.world import World
+    from netsim.physics.world import World
+    from netsim.scenario.config import Scenario
 
     base = Scenario(frames=2, episodes=3, batch=3, deployment={"n_subnets": 4})
     w = World(base, [0, 1, 2])
@@ -196,7 +196,7 @@ def test_world_builds_the_parent_link_only_with_air():
     w_plain.advance()
     np.testing.assert_array_equal(worlds[0].gain_ul, w_plain.gain_ul)
     np.testing.assert_allclose(worlds[0].parent_link.position, [15.0, 15.0])
-    from netsim.world.tiled import TiledWorld
+    from netsim.physics.tiled import TiledWorld
 
     tiled = TiledWorld(worlds[1], 3)
     tiled.advance()
@@ -404,7 +404,7 @@ def test_blocks_of_one_frequency_share_its_gain():
 
 def _merged_scenario(**air):
     """A small scenario on the air transport, or a skip before the signalling section is merged."""
-    from netsim import config
+    from netsim.scenario import config
 
     if "signalling" not in config.Scenario.model_fields:
         pytest.skip("needs the signalling section (issue #13, helper F)")
@@ -522,7 +522,7 @@ def _origin(m, posts):
 
 def test_resource_share_is_airtime_over_the_pool():
     """The share of the parent cell's pool: airtime over resource_blocks x slot_us x frames."""
-    from analysis.signalling import pool_us_per_frame, resource_share
+    from netsim.analysis.signalling import pool_us_per_frame, resource_share
 
     sc = {"signalling": {"air": {"resource_blocks": 10, "slot_us": 50}}}
     assert pool_us_per_frame(sc) == 500.0 and pool_us_per_frame({}) == 96 * 100.0

@@ -1,4 +1,4 @@
-"""Tests for analysis/: statistics, tables and plots on small synthetic result sets."""
+"""Tests for netsim/analysis/: statistics, tables and plots on small synthetic result sets."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from analysis import plots, stats, tables
-from protocols import cadic
+from netsim.analysis import stats, tables
+from netsim.analysis.figures import plots
+from netsim.protocols import cadic
 
 # ---------------------------------------------------------------------------------------------
 # stats: CCDF and percentiles

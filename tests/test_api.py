@@ -14,9 +14,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import netsim
-from netsim import results
 from netsim.cli import main
-from netsim.errors import UserError
+from netsim.core import results
+from netsim.core.errors import UserError
 
 ROOT = Path(__file__).parents[1]
 TINY = {"episodes": 2, "frames": 20, "protocols": ["ideal", "cadic"], "deployment.n_subnets": 3, "trace.lanes": [1]}

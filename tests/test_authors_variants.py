@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from netsim import config, radio
+from netsim.core.rng import lane_streams
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from netsim.rng import lane_streams
-from netsim.world.channel import (
+from netsim.physics import radio
+from netsim.physics.channel import (
     FADING,
     SHADOWING,
     Channel,
@@ -26,7 +26,8 @@ from netsim.world.channel import (
     pathloss_los_db,
     pathloss_nlos_db,
 )
-from netsim.world.deployment import MOBILITY, Deployment, DeploymentParams, drop
+from netsim.physics.deployment import MOBILITY, Deployment, DeploymentParams, drop
+from netsim.scenario import config
 
 STREAMS = ("shadowing", "los", "fading_ul", "fading_dl")
 

@@ -11,13 +11,14 @@ import pyarrow.parquet as pq
 import pytest
 from scipy import stats
 
-from netsim import config, runner
+from netsim.core.errors import UserError
 from netsim.engine.backhaul import Backhaul, BackhaulParams, graph, paths
 from netsim.engine.message import TRANSPORTED, Kind, Message
 from netsim.engine.simulation import Simulation
 from netsim.engine.trace import Trace
 from netsim.engine.transport import LaneUniforms
-from netsim.errors import UserError
+from netsim.scenario import config
+from netsim.studies import runner
 
 SMALL = {"deployment": {"n_subnets": 4}, "frames": 40, "episodes": 3, "batch": 3, "protocols": ["sisa", "cadic"]}
 # the paper's model of the protocols (ideal's default): per-gain reports, a parent that allocates when a

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from netsim.cli import main
-from netsim.config import Scenario
+from netsim.scenario.config import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--episodes", "1", "--batch", "1", "--set", "frames=2"]  # one short episode, for both verbs
@@ -296,7 +296,7 @@ def test_backhaul_edges_name_known_nodes(edges, says, tmp_path, capsys):
 
 def _float_keys() -> list[tuple[str, object]]:
     """(dotted key, default) of every float key of the schema (tuples of floats included)."""
-    from netsim import config
+    from netsim.scenario import config
 
     out = []
     for section, model in config.sections().items():
@@ -314,8 +314,8 @@ MEANT_INF = {"signalling.ref_detection_db"}  # -inf: always heard, inf: never
 def test_no_float_key_takes_nan_or_infinity(special):
     """Every float key (in a tuple: its last entry) refuses NaN and ±inf, as a number or as YAML
     reads an unquoted `nan`, in one line naming the key."""
-    from netsim import config
-    from netsim.errors import UserError
+    from netsim.core.errors import UserError
+    from netsim.scenario import config
 
     assert len(FLOAT_KEYS) > 40  # the survey covers the schema, not a hand-written list
     for key, default in FLOAT_KEYS:
@@ -366,8 +366,8 @@ def test_the_bounds_run_without_a_numeric_warning():
 
     import numpy as np
 
-    from netsim import config
     from netsim.engine.simulation import Simulation
+    from netsim.scenario import config
 
     base = {"episodes": 1, "batch": 1, "frames": 3, "deployment": {"n_subnets": 3}}
     strong = {"radio.p_max_dbm": 60, "radio.noise_psd_dbm_hz": -200, "radio.noise_figure_db": 0, "radio.scs_hz": 1}
@@ -442,7 +442,7 @@ def test_a_small_hall_runs_with_rrwp_and_the_clamp_blocks_only_centre_drift(tmp_
 def test_a_protocol_section_is_checked_against_l_only_when_it_runs(tmp_path, capsys, isolated):
     """With 4 sub-bands CADIC's 2 default thresholds block only a run of CADIC (or of a loaded plugin's
     variant with its own section), not one of FP."""
-    variants = str(ROOT / "analysis" / "cadic_variants.py")
+    variants = str(ROOT / "netsim" / "protocols" / "variants" / "cadic_variants.py")
     p = _written({"name": "l4", "deployment": {"n_subnets": 3}, "frames": 2}, str(tmp_path))
     four = ["--set", "radio.n_subbands=4", "--plugin", variants]
     code, err = _verb(["validate", str(p), *four, "--protocols", "fp"], capsys)

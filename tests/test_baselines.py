@@ -8,14 +8,14 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.cli import main
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols import info
-from protocols.cgc import STRATEGIES, colour_subbands, interference_graph, merge_classes
-from protocols.greedy import Greedy
-from protocols.nnca import nnca_choice
+from netsim.protocols import info
+from netsim.protocols.cgc import STRATEGIES, colour_subbands, interference_graph, merge_classes
+from netsim.protocols.greedy import Greedy
+from netsim.protocols.nnca import nnca_choice
+from netsim.scenario import config
 from test_lossy_protocols import TestTransport, lanes
 
 NEW = ["cgc", "greedy", "nnca", "wmmse"]

@@ -9,18 +9,18 @@ import warnings
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import SENSING, SIGNALLING, Kind
 from netsim.engine.simulation import Simulation
-from protocols import PROTOCOLS
-from protocols.baseline import FixedPower
-from protocols.cadic import (
+from netsim.protocols import PROTOCOLS
+from netsim.protocols.baseline import FixedPower
+from netsim.protocols.cadic import (
     initial_positions,
     n_subbands_policy,
     power_policy,
     rank_positions,
     subband_policy,
 )
+from netsim.scenario import config
 
 P_MAX = 1e-3
 

@@ -1,4 +1,4 @@
-"""analysis/cadic_variants.py: CADIC under other names and sections in one run equals, bit for bit,
+"""netsim/protocols/variants/cadic_variants.py: CADIC under other names and sections in one run equals, bit for bit,
 runs of ``cadic`` with each variant's section, because the variants draw ``cadic``'s streams."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from netsim.cli import main
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "paper-n15.yaml"
-VARIANTS = ROOT / "analysis" / "cadic_variants.py"
+VARIANTS = ROOT / "netsim" / "protocols" / "variants" / "cadic_variants.py"
 TINY = ["--episodes", "4", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
 TINY += ["--no-figures"]
 
@@ -40,11 +40,11 @@ def test_variants_equal_cadic_with_their_section(tmp_path, isolated):
 
 
 def test_estimator_summary_counts_what_the_runs_hold(tmp_path, isolated):
-    """analysis/paper/estimators.py: each cell's failure fraction and its paired difference to SISA
+    """netsim/analysis/paper/estimators.py: each cell's failure fraction and its paired difference to SISA
     are those of the run's plants; the table, its figure and the CCDF are written."""
     import numpy as np
 
-    from analysis.paper import estimators
+    from netsim.analysis.paper import estimators
 
     run = tmp_path / "paper"
     args = ["run", str(SCENARIO), "--plugin", str(VARIANTS), "--protocols", "sisa,cadic,cadic_ack"]

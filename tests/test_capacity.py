@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis import capacity as cap
-from analysis import tables, tails
-from netsim import capacity, config
+from netsim.analysis import tables, tails
+from netsim.analysis.verbs import capacity as cap
 from netsim.cli import main
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.scenario import config
+from netsim.studies import capacity
 
 NAMES = ["a", "b", "c", "r"]
 EPISODES = 40

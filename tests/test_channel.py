@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from netsim.rng import lane_streams
-from netsim.world.channel import (
+from netsim.core.rng import lane_streams
+from netsim.physics.channel import (
     FADING,
     LOS,
     SHADOWING,
@@ -24,7 +24,7 @@ from netsim.world.channel import (
     pathloss_los_db,
     pathloss_nlos_db,
 )
-from netsim.world.deployment import DeploymentParams, drop
+from netsim.physics.deployment import DeploymentParams, drop
 
 STREAMS = ("shadowing", "los", "fading_ul", "fading_dl")
 

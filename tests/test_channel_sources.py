@@ -9,21 +9,22 @@ import numpy as np
 import pytest
 from pydantic import Field
 
-from netsim import config, listing
+from netsim.analysis.verbs import listing
+from netsim.core.errors import UserError
+from netsim.core.schema import Section, field_error
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from netsim.errors import UserError
-from netsim.schema import Section, field_error
-from netsim.world.channel import SOURCES, Channel, ChannelSetting, make_channel
-from netsim.world.sparse import SparseChannel
-from netsim.world.tensor import TensorChannel
+from netsim.physics.channel import SOURCES, Channel, ChannelSetting, make_channel
+from netsim.physics.sparse import SparseChannel
+from netsim.physics.tensor import TensorChannel
+from netsim.scenario import config
 
 SMALL = {"frames": 6, "episodes": 2, "batch": 2, "deployment": {"n_subnets": 4}}
 STREAMS = ("shadowing", "los", "fading_ul", "fading_dl")
 
 
 def _channel(sc):
-    from netsim.rng import lane_streams
+    from netsim.core.rng import lane_streams
 
     rngs = {p: lane_streams(sc.seed, [0, 1], p) for p in STREAMS}
     return make_channel(ChannelSetting(sc.channel, sc.deployment, sc.radio), sc.deployment.n_subnets, rngs, [0, 1])
@@ -112,8 +113,8 @@ FLAT_PLUGIN = '''
 import numpy as np
 from pydantic import Field
 
-from netsim.schema import Section
-from netsim.world.channel import SOURCES
+from netsim.core.schema import Section
+from netsim.physics.channel import SOURCES
 
 
 @SOURCES.register("flat_plugin")
@@ -143,8 +144,8 @@ class FlatPlugin:
 def test_a_source_from_a_plugin_file_runs_in_the_workers(tmp_path, capsys):
     import pyarrow.parquet as pq
 
-    from netsim import plugins
     from netsim.cli import main
+    from netsim.scenario import plugins
 
     plugin = tmp_path / "flat_plugin.py"
     plugin.write_text(FLAT_PLUGIN)

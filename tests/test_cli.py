@@ -10,8 +10,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import runner
 from netsim.cli import main
+from netsim.studies import runner
 
 SMALL = """\
 name: small
@@ -303,7 +303,7 @@ def test_too_big_for_memory_is_refused_by_validate_and_run(tmp_path, capsys):
 
 
 def test_internal_errors_are_one_line_unless_debug(scenario, monkeypatch, capsys):
-    from netsim import config
+    from netsim.scenario import config
 
     def broken(*args, **kw):
         raise ZeroDivisionError("deep\ninside")
@@ -420,7 +420,7 @@ def test_report_json_and_csv_keep_full_precision(traced_run, capsys):
     import io
     import json
 
-    from analysis import tables
+    from netsim.analysis import tables
 
     capsys.readouterr()
     mean = {r["protocol"]: r["mean"] for r in tables.control_table(tables.load_run(traced_run))}

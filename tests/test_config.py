@@ -13,16 +13,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import Field, ValidationError
 
-from netsim import config, control, files
+from netsim.core import files
+from netsim.core.errors import UserError
 from netsim.engine.clock import FRAME_S, FRAME_US
 from netsim.engine.message import Kind
-from netsim.errors import UserError
-from netsim.radio import SUCCESS, RadioParams
-from netsim.world.channel import FADING, LOS, SHADOWING, ChannelSetting
-from netsim.world.deployment import MOBILITY, DeploymentParams
-from protocols import PROTOCOLS, Protocol, ProtocolParams, info, names
-from protocols.cadic import Cadic
-from protocols.seq_greedy import SeqGreedy
+from netsim.physics import control
+from netsim.physics.channel import FADING, LOS, SHADOWING, ChannelSetting
+from netsim.physics.deployment import MOBILITY, DeploymentParams
+from netsim.physics.radio import SUCCESS, RadioParams
+from netsim.protocols import PROTOCOLS, Protocol, ProtocolParams, info, names
+from netsim.protocols.cadic import Cadic
+from netsim.protocols.seq_greedy import SeqGreedy
+from netsim.scenario import config
 
 ROOT = Path(__file__).parents[1]
 
@@ -463,7 +465,8 @@ def test_lane_params_run_as_the_tuners_overwritten_params():
 
 def test_the_analysis_reads_a_new_protocol_from_its_class(toy_protocol):
     """Names, colour, coordination, period and cost of a protocol come from its class alone."""
-    from analysis import plots, protocol_info
+    from netsim.analysis import protocol_info
+    from netsim.analysis.figures import plots
 
     toy_protocol.colour = "tab:olive"
     toy_protocol.paper_cost = staticmethod(lambda n, L: (L, n))

@@ -11,9 +11,9 @@ from pydantic import Field
 
 from netsim.engine.context import APContext
 from netsim.engine.message import BITS, Kind, Message
+from netsim.protocols import PROTOCOLS, names
+from netsim.protocols.base import Protocol, ProtocolParams
 from netsim.testing import CHECKS, check_protocol, contract_scenario
-from protocols import PROTOCOLS, names
-from protocols.base import Protocol, ProtocolParams
 
 BUILT_IN = names()
 

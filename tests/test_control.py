@@ -1,4 +1,4 @@
-"""Closed-form tests of netsim.control (linearisation, LQR, Lyapunov cost, stability, guards)."""
+"""Closed-form tests of netsim.physics.control (linearisation, LQR, Lyapunov cost, stability, guards)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from netsim.control import (
+from netsim.physics.control import (
     ControlParams,
     control_force,
     draw_plants,

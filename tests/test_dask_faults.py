@@ -17,8 +17,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import files, runner
 from netsim.cli import main
+from netsim.core import files
+from netsim.studies import runner
 
 SCENARIO = """\
 name: faults
@@ -171,7 +172,7 @@ def test_a_killed_client_resumes_with_only_the_missing_batches(
 KILL_WHILE_WRITING = """\
 import os, signal, sys
 import pyarrow.parquet as pq
-from netsim import gains_export
+from netsim.physics import gains_export
 from netsim.cli import main
 
 target, nth = sys.argv[1], int(sys.argv[2])  # die at the nth frame of gains, or in the nth costs table

@@ -9,12 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netsim import config, tune
 from netsim.engine.message import BITS, Kind
 from netsim.engine.simulation import Simulation
-from protocols.cadic import power_policy
-from protocols.cadic_dchi import rank_bits
-from protocols.pair_guard import guarded_bands
+from netsim.protocols.cadic import power_policy
+from netsim.protocols.cadic_dchi import rank_bits
+from netsim.protocols.pair_guard import guarded_bands
+from netsim.scenario import config
+from netsim.studies import tune
 
 ROOT = Path(__file__).parents[1]
 N, FRAMES, EPISODES = 5, 60, [0, 1, 2]
@@ -137,7 +138,7 @@ def test_new_arms_tune_per_lane_as_one_network_per_trial(protocol, extra):
 
 def test_the_arms_take_cadics_thresholds_unless_given():
     sc = config.build({"radio": {"n_subbands": 4}, "protocol": {"cadic": {"thresholds": [1, 2, 3]}}})
-    from protocols import PROTOCOLS
+    from netsim.protocols import PROTOCOLS
 
     for name in ("cadic_dchi", "pair_guard"):
         assert PROTOCOLS.get(name)(sc).payload["thresholds"] == (1.0, 2.0, 3.0)

@@ -11,12 +11,13 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from analysis import tables
-from netsim import config, runner
+from netsim.analysis import tables
 from netsim.engine.air import resource_blocks_needed
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols.report_cycle import fill_missing, quantise_db
+from netsim.protocols.report_cycle import fill_missing, quantise_db
+from netsim.scenario import config
+from netsim.studies import runner
 
 ROOT = Path(__file__).parents[1]
 SMALL = {"deployment": {"n_subnets": 4}, "frames": 40, "episodes": 3, "batch": 3, "protocols": ["sisa"]}
@@ -337,7 +338,7 @@ def test_a_reference_signal_below_the_threshold_changes_the_sensed_energy_by_not
     ],
 )
 def test_bad_keys_are_refused_naming_the_field(key, value, text):
-    from netsim.errors import UserError
+    from netsim.core.errors import UserError
 
     with pytest.raises(UserError) as err:
         config.build(config.apply_overrides(SMALL, {key: value}))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim.rng import lane_streams
-from netsim.world.deployment import (
+from netsim.core.rng import lane_streams
+from netsim.physics.deployment import (
     MOBILITY,
     CentreDrift,
     DeploymentParams,

@@ -1,4 +1,4 @@
-"""The deployment map (analysis/deployment_map.py, ``netsim map``): on constructed gains, one node per
+"""The deployment map (netsim/analysis/figures/deployment_map.py, ``netsim map``): on constructed gains, one node per
 subnetwork and exactly the edges the ISR threshold implies (in the graph and drawn); sub-bands by
 colour; a traced episode's world rebuilt from the run's scenario and seed; the animation."""
 
@@ -12,10 +12,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Wedge
 
-from analysis import deployment_map as dm
-from netsim import charts, config
+from netsim.analysis.figures import deployment_map as dm
+from netsim.analysis.verbs import charts
 from netsim.cli import main
-from netsim.world.world import World
+from netsim.physics.world import World
+from netsim.scenario import config
 
 SCENARIO = """name: map
 seed: 5

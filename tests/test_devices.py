@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from netsim import config, radio
 from netsim.cli import main
+from netsim.core.rng import lane_streams
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from netsim.radio import RadioParams
-from netsim.rng import lane_streams
-from netsim.runner import results_to_tables
-from netsim.world.deployment import DeploymentParams, drop
+from netsim.physics import radio
+from netsim.physics.deployment import DeploymentParams, drop
+from netsim.physics.radio import RadioParams
+from netsim.scenario import config
+from netsim.studies.runner import results_to_tables
 
 
 def _drop(M: int, episodes=(0, 1, 2), **kw):
@@ -301,7 +302,7 @@ def test_split_interference_comes_from_the_pair_holding_each_subband(monkeypatch
 
 @pytest.mark.parametrize("scheduling", ["minislot", "subband"])
 def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_slot(scheduling, monkeypatch):
-    from protocols.cadic import Cadic
+    from netsim.protocols.cadic import Cadic
 
     sc = _scenario(
         3,
@@ -363,7 +364,7 @@ def test_tune_refuses_several_devices_in_one_line(tmp_path, capsys):
 
 
 def test_the_rl_env_refuses_several_devices_in_one_line():
-    from netsim.errors import UserError
+    from netsim.core.errors import UserError
     from netsim.rl import parallel_env
 
     sc = config.build(

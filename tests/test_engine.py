@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols import PROTOCOLS
+from netsim.protocols import PROTOCOLS
+from netsim.scenario import config
 
 EPISODES = [0, 1, 2]
 

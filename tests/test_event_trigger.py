@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.cli import main
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols import PROTOCOLS
+from netsim.protocols import PROTOCOLS
+from netsim.scenario import config
 
 MIXED = ["cartpole", "dc_motor", "agv", "quadrotor", "cartpole"]
 
@@ -97,8 +97,8 @@ def test_every_protocol_runs_event_triggered(plants):
 
 
 def test_periodic_holds_nothing_and_the_column_is_written(tmp_path):
-    from netsim import runner
-    from netsim.results import PLANTS_SCHEMA
+    from netsim.core.results import PLANTS_SCHEMA
+    from netsim.studies import runner
 
     assert "held_samples" in PLANTS_SCHEMA.names
     sc = scenario(threshold=2.0, protocols=["ideal"], frames=30)

@@ -1,7 +1,7 @@
 """The failure timing of docs/VERDICT.md: the pre-registered close-pair and cascade rules on constructed
-traces (analysis.failure_timing), the plant trace's new columns (the AP's interference, power and
-position), and the whole path on a tiny run where plants fail: analysis.verdict timing's commands,
-netsim.rerun's exact re-run of those episodes, and timing-table's counts."""
+traces (netsim.analysis.failure_timing), the plant trace's new columns (the AP's interference, power and
+position), and the whole path on a tiny run where plants fail: netsim.analysis.paper.verdict timing's commands,
+netsim.studies.rerun's exact re-run of those episodes, and timing-table's counts."""
 
 from __future__ import annotations
 
@@ -12,11 +12,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from analysis import failure_timing, verdict
-from netsim import rerun
+from netsim.analysis import failure_timing
+from netsim.analysis.paper import verdict
 from netsim.cli import main
-from netsim.control import ControlParams
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.physics.control import ControlParams
+from netsim.studies import rerun
 
 RULES = {"close_pair_m": 2.0, "cascade_frames": 100, "window_frames": 100}
 
@@ -115,7 +116,7 @@ def test_timing_reruns_exactly_the_multi_failure_episodes_and_counts_them(tmp_pa
     assert len(lines) == 2
     for line in lines:
         argv = shlex.split(line)
-        assert argv[:3] == ["python", "-m", "netsim.rerun"]
+        assert argv[:3] == ["python", "-m", "netsim.studies.rerun"]
         assert rerun.main(argv[3:]) == 0
     written = verdict.build_timing(plan, runs, tmp_path / "out")
     assert written == {"timing": len(multi["sisa"]) + len(multi["cadic"]), "timing_counts": 2}

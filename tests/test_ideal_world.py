@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
 
 
 def _scenario(name: str):

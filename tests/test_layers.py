@@ -13,17 +13,17 @@ ROOT = Path(__file__).parents[1]
 # the physics and the foundations everything may use (schema base, registries, errors, files, time,
 # the run directory's contract)
 PHYSICS = (
-    "netsim.world",
-    "netsim.radio",
-    "netsim.control",
-    "netsim.rng",
-    "netsim.registry",
-    "netsim.errors",
-    "netsim.schema",
-    "netsim.files",
-    "netsim.ownership",
-    "netsim.timing",
-    "netsim.results",
+    "netsim.physics",
+    "netsim.physics.radio",
+    "netsim.physics.control",
+    "netsim.core.rng",
+    "netsim.core.registry",
+    "netsim.core.errors",
+    "netsim.core.schema",
+    "netsim.core.files",
+    "netsim.core.ownership",
+    "netsim.core.timing",
+    "netsim.core.results",
 )
 LEVEL = {"physics": 0, "engine": 1, "protocols": 2, "analysis": 3, "orchestration": 4}
 ALLOWED_UP = {("netsim.engine.simulation", "protocols")}  # the protocol registry, by name

@@ -18,7 +18,7 @@ from matplotlib.cbook import STEP_LOOKUP_MAP
 from matplotlib.figure import Figure
 from matplotlib.transforms import Bbox
 
-from analysis import plots
+from netsim.analysis.figures import plots
 
 PROTOCOLS = ("ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m")
 
@@ -139,7 +139,7 @@ def assert_clear(fig: Figure, points: np.ndarray | None = None, boxes: list[Bbox
 def n15_costs(seed: int = 3) -> dict[str, np.ndarray]:
     """Synthetic N = 15 costs of 100 episodes per protocol, shaped as item 2's: Ideal and CADIC tight,
     SISA heavier, Seq Greedy breaking down (names as item 2 labels them)."""
-    from analysis.paper.common import display
+    from netsim.analysis.paper.common import display
 
     rng = np.random.default_rng(seed)
     scale = {"ideal": 0.1, "fp": 1.2, "random": 1.5, "seq_greedy": 3.0, "sisa": 0.8}
@@ -166,7 +166,7 @@ def test_item2_bler_ccdf_legend_is_outside_both_panels(captured, tmp_path: Path)
 
 
 def test_item7_usage_legends_leave_every_bar_free(captured, tmp_path: Path):
-    from analysis.paper.item7_usage import usage_figure
+    from netsim.analysis.paper.item7_usage import usage_figure
 
     rng = np.random.default_rng(5)
     shares = {}
@@ -188,7 +188,7 @@ def test_item7_usage_legends_leave_every_bar_free(captured, tmp_path: Path):
 
 
 def test_item6_formula_lines_are_drawn_above_the_counts_and_the_legend_covers_none(captured, tmp_path: Path):
-    from analysis.paper.item6_execution_cost import execution_cost_figure
+    from netsim.analysis.paper.item6_execution_cost import execution_cost_figure
 
     rows = []
     L = 3
@@ -212,7 +212,7 @@ def test_item6_formula_lines_are_drawn_above_the_counts_and_the_legend_covers_no
 
 @pytest.mark.parametrize("far", [False, True])
 def test_pareto_star_is_hollow_and_the_legend_leaves_the_front_free(captured, tmp_path: Path, far):
-    from netsim.tune.pareto import pareto_mask
+    from netsim.studies.tune.pareto import pareto_mask
 
     rng = np.random.default_rng(6)
     m = rng.uniform(10, 30, 80)
@@ -243,10 +243,10 @@ def test_published_figures_redraw_from_their_committed_tables_with_clear_legends
     import importlib
     import shutil
 
-    from netsim.tune.outputs import redraw_pareto
+    from netsim.studies.tune.outputs import redraw_pareto
 
-    item6 = importlib.import_module("analysis.paper.item6_execution_cost")
-    item7 = importlib.import_module("analysis.paper.item7_usage")
+    item6 = importlib.import_module("netsim.analysis.paper.item6_execution_cost")
+    item7 = importlib.import_module("netsim.analysis.paper.item7_usage")
     for name in ("item6-execution-cost", "item7-usage", "tune/paper-n15"):
         shutil.copytree(PUBLISHED / name, tmp_path / name, ignore=shutil.ignore_patterns("*.png"))
     item6.redraw(tmp_path / "item6-execution-cost")
@@ -262,8 +262,8 @@ def test_published_figures_redraw_from_their_committed_tables_with_clear_legends
 def synthetic_run(label: str, seed: int, episodes: int = 10, n: int = 10, transport: str = "ideal"):
     """A run of the eight protocols made of columns (no simulation): lognormal costs, failures,
     attempts, and a costs table with every counted kind."""
-    from analysis.run_figures import Run
-    from analysis.tables import SENSING_KINDS, SIGNALLING_KINDS
+    from netsim.analysis.figures.run_figures import Run
+    from netsim.analysis.tables import SENSING_KINDS, SIGNALLING_KINDS
 
     rng = np.random.default_rng(seed)
     plants: dict[str, list] = {k: [] for k in ("protocol", "episode", "subnet", "cost", "failed")}
@@ -293,7 +293,7 @@ def synthetic_run(label: str, seed: int, episodes: int = 10, n: int = 10, transp
 
 
 def test_run_cost_ccdf_legend_leaves_the_tail_band_free(captured, tmp_path: Path):
-    from analysis import run_figures
+    from netsim.analysis.figures import run_figures
 
     run_figures.cost_ccdf([synthetic_run("a", 1)], tmp_path / "cost_ccdf.png")
     run_figures.cost_ccdf([synthetic_run("a", 1), synthetic_run("b", 2)], tmp_path / "overlay.png")
@@ -326,7 +326,7 @@ def legend_texts(fig: Figure) -> list[str]:
 @pytest.mark.parametrize("few", [False, True])
 @pytest.mark.parametrize("ideal", [True, False])
 def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_drawn(captured, tmp_path, ideal, few):
-    from analysis import run_figures
+    from netsim.analysis.figures import run_figures
 
     runs = [synthetic_run(label, seed) for seed, label in enumerate(SWEEP_LABELS, 1)]
     for p in ("fp", "random", "seq_greedy", "sisa_pc", "cadic_m") if few else ():  # two panels: a narrow figure
@@ -347,7 +347,7 @@ def test_sweep_overlay_cost_ccdf_legend_is_off_the_title_and_lists_only_what_is_
 @pytest.mark.parametrize("labels", [("a", "b"), SWEEP_LABELS])
 @pytest.mark.parametrize("name", ["failures", "per", "overhead"])
 def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name, labels):
-    from analysis import run_figures
+    from netsim.analysis.figures import run_figures
 
     runs = [synthetic_run(labels[0], 1, transport="backhaul"), synthetic_run(labels[1], 2)]
     getattr(run_figures, name)(runs, tmp_path / f"{name}.png")
@@ -359,10 +359,10 @@ def test_run_bar_figures_legend_covers_no_bar(captured, tmp_path: Path, name, la
 
 def _published_density(profile: str) -> list[dict]:
     """The committed item 4 table (docs/reproduction/item4-density/density.csv) of one profile, as the
-    rows :func:`analysis.plots.plot_percentiles_by_density` reads."""
+    rows :func:`netsim.analysis.figures.plots.plot_percentiles_by_density` reads."""
     import csv
 
-    from analysis.paper.common import display
+    from netsim.analysis.paper.common import display
 
     names = {"Protocol": "protocol", "N": "n_subnets", "99%": "p99", "99% lo": "p99_lo", "99% hi": "p99_hi"}
     names |= {"99.9%": "p99.9", "99.9% lo": "p99.9_lo", "99.9% hi": "p99.9_hi"}
@@ -400,7 +400,7 @@ def _sweep_rows(numeric: bool) -> tuple[list[dict], dict]:
 
 @pytest.mark.parametrize("numeric", [True, False])
 def test_sweep_png_legend_is_off_the_data_and_equal_lines_are_told_apart(captured, tmp_path: Path, numeric):
-    from analysis import sweep
+    from netsim.analysis.verbs import sweep
 
     rows, grid = _sweep_rows(numeric)
     sweep.plot(rows, grid, tmp_path / "sweep.png", title="Sweep of quickstart")

@@ -18,16 +18,16 @@ def _json_rows(what: str, capsys) -> list[dict]:
 
 
 def test_protocols_are_the_registry(capsys):
-    from protocols import PROTOCOLS
+    from netsim.protocols import PROTOCOLS
 
     rows = _json_rows("protocols", capsys)
     assert [r["name"] for r in rows] == PROTOCOLS.names()
 
 
 def test_models_list_every_registry_and_a_late_registration(capsys):
-    from netsim.radio import SUCCESS
-    from netsim.world.channel import FADING, LOS, SHADOWING
-    from netsim.world.deployment import MOBILITY
+    from netsim.physics.channel import FADING, LOS, SHADOWING
+    from netsim.physics.deployment import MOBILITY
+    from netsim.physics.radio import SUCCESS
 
     class Standstill:
         """Nobody moves. A test model."""
@@ -60,7 +60,7 @@ def _leaves(d: dict, prefix: str = "") -> dict:
 
 
 def test_keys_are_every_leaf_of_the_schema_with_its_default(capsys):
-    from netsim.config import Scenario
+    from netsim.scenario.config import Scenario
 
     rows = _json_rows("keys", capsys)
     expected = _leaves(Scenario().model_dump(mode="json"))
@@ -71,7 +71,7 @@ def test_keys_are_every_leaf_of_the_schema_with_its_default(capsys):
 def test_keys_read_units_and_descriptions_from_the_fields():
     from pydantic import BaseModel, Field
 
-    from netsim.listing import key_rows
+    from netsim.analysis.verbs.listing import key_rows
 
     class Inner(BaseModel):
         speed: float = Field(3.0, description="AP speed", json_schema_extra={"unit": "m/s"})
@@ -116,7 +116,7 @@ def test_unknown_list_is_one_line(capsys):
 
 def test_keys_state_their_bounds():
     """The documented bounds of a key (its pydantic constraints) are part of its description."""
-    from netsim.listing import key_rows
+    from netsim.analysis.verbs.listing import key_rows
 
     rows = {r["key"]: r["description"] for r in key_rows()}
     assert rows["radio.p_max_dbm"].endswith("(in [-100, 60])")

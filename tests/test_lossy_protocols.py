@@ -11,12 +11,12 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import TRANSPORTED, Kind, Message
 from netsim.engine.simulation import Simulation
 from netsim.engine.transport import Transport, TransportParams
-from protocols.cadic import Cadic
-from protocols.sisa import sisa
+from netsim.protocols.cadic import Cadic
+from netsim.protocols.sisa import sisa
+from netsim.scenario import config
 
 R, N, L, PERIOD = 3, 5, 3, 10
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import simpy
 
-from netsim import radio
-from netsim.config import SignallingConfig
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.trace import Trace
+from netsim.physics import radio
+from netsim.scenario.config import SignallingConfig
 
 R, N, L, K = 2, 3, 3, 3
 P = radio.RadioParams()

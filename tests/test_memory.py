@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from netsim import config, memory
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.scenario import config, memory
 
 
 def test_estimate_grows_with_lanes_subnets_and_workers():
@@ -34,10 +34,10 @@ def test_check_refuses_unless_forced():
 
 
 def test_each_protocol_declares_what_its_network_adds():
-    """memory_per_element on the class (no table in netsim.memory): the calibrated values, and a
+    """memory_per_element on the class (no table in netsim.scenario.memory): the calibrated values, and a
     plugin's declaration moves the estimate by exactly its bytes per element."""
-    from protocols import PROTOCOLS
-    from protocols.base import Protocol
+    from netsim.protocols import PROTOCOLS
+    from netsim.protocols.base import Protocol
 
     assert {p: memory.per_protocol(p) for p in ("sisa", "sisa_pc", "cgc", "wmmse", "cadic", "fp")} == {
         "sisa": 12.0, "sisa_pc": 12.0, "cgc": 12.0, "wmmse": 36.0, "cadic": 0.5, "fp": 0.5,
@@ -66,9 +66,9 @@ SMALL_BATCH = {"frames": 12, "episodes": 8, "batch": 8, "protocols": ["fp", "sis
 # VmHWM, the peak RSS of this process image: ru_maxrss would survive the exec and report the
 # parent's (pytest's) peak when it is the larger
 PEAK = f"""
-from netsim import config
+from netsim.scenario import config
 from netsim.engine.simulation import Simulation
-import protocols
+from netsim import protocols
 sc = config.build({SMALL_BATCH!r})
 Simulation(sc, list(range(8))).run()
 print([int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM")][0])

@@ -13,13 +13,15 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from netsim import config, runner
+from netsim.scenario import config
+from netsim.studies import runner
 
 PAPER = Path(__file__).parents[1] / "scenarios" / "paper-n15.yaml"
 
 PEAK = """\
 import json, sys
-from netsim import config, runner
+from netsim.scenario import config
+from netsim.studies import runner
 
 episodes, batch, frames, out = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 sc = config.load(sys.argv[5], {"episodes": episodes, "batch": batch, "frames": frames})

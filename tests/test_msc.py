@@ -1,4 +1,4 @@
-"""The message sequence chart (analysis/msc.py, ``netsim trace RUN --chart``): one arrow per message the
+"""The message sequence chart (netsim/analysis/figures/msc.py, ``netsim trace RUN --chart``): one arrow per message the
 trace holds for the chosen frames and subnetworks (counted in the SVG), crosses on the lost ones,
 marks for the sensing operations, and one-line errors for bad choices."""
 
@@ -11,7 +11,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
-from analysis import msc
+from netsim.analysis.figures import msc
 from netsim.cli import main
 
 SCENARIO = """name: msc

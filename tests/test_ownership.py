@@ -16,9 +16,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import files, ownership, runner
 from netsim.cli import main
-from netsim.errors import UserError
+from netsim.core import files, ownership
+from netsim.core.errors import UserError
+from netsim.studies import runner
 
 SMALL = """\
 name: small
@@ -84,7 +85,7 @@ def test_a_held_directory_is_refused_with_its_holder(tmp_path, scenario, capsys)
 HOLD = """\
 import sys, time
 from pathlib import Path
-from netsim import ownership
+from netsim.core import ownership
 lock = ownership.acquire(Path(sys.argv[1]), "sweep")
 print("held", flush=True)
 time.sleep(60)

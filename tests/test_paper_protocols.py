@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The plant library (netsim/control_library.py, issue #26 item 3): python-control's LQR and ZOH step,
+"""The plant library (netsim/physics/control_library.py, issue #26 item 3): python-control's LQR and ZOH step,
 the normalised cost, the Lyapunov closed form of each linear loop under a perfect channel (in the
 simulator), the scenario key ``control.plants`` and every protocol on mixed plants."""
 
@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from netsim import config, control, control_library, listing
+from netsim.analysis.verbs import listing
 from netsim.cli import main
 from netsim.engine.simulation import Simulation
-from protocols import PROTOCOLS
+from netsim.physics import control, control_library
+from netsim.protocols import PROTOCOLS
+from netsim.scenario import config
 
 P = control.ControlParams()
 LIBRARY = control_library.library_names()
@@ -215,7 +217,7 @@ def test_python_control_is_imported_only_for_library_plants():
     code = (
         "import sys, numpy as np\n"
         "from netsim import config\n"
-        "from netsim.world.world import World\n"
+        "from netsim.physics.world import World\n"
         "World(config.build({'deployment': {'n_subnets': 3}}), [0])\n"
         "print('control' in sys.modules)\n"
         "World(config.build({'deployment': {'n_subnets': 3}, 'control': {'plants': ['agv']}}), [0])\n"
@@ -227,8 +229,8 @@ def test_python_control_is_imported_only_for_library_plants():
 
 def test_a_tiled_world_of_mixed_plants_repeats_its_numbers():
     """The tuner's tiled world (B copies of the lanes): each copy of a mixed run gives the run's numbers."""
-    from netsim.world.tiled import TiledWorld
-    from netsim.world.world import World
+    from netsim.physics.tiled import TiledWorld
+    from netsim.physics.world import World
 
     sc = small(MIXED, protocols=["cadic"])
     ref = Simulation(sc, [0, 1]).run()[0]

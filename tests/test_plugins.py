@@ -1,4 +1,4 @@
-"""Protocols from outside the repository (netsim/plugins.py, docs/PROTOCOLS.md): the example of
+"""Protocols from outside the repository (netsim/scenario/plugins.py, docs/PROTOCOLS.md): the example of
 examples/netsim-lbt copied outside the repository and given with ``--plugin`` to every verb, loaded by
 spawned worker processes, installed as a package of its own in a fresh virtual environment and found
 through its entry point; bad plugin files and broken entry points are one line."""
@@ -19,18 +19,18 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import plugins
 from netsim.cli import main
-from netsim.errors import UserError
-from protocols import PROTOCOLS
+from netsim.core.errors import UserError
+from netsim.protocols import PROTOCOLS
+from netsim.scenario import plugins
 
 ROOT = Path(__file__).parents[1]
 EXAMPLE = ROOT / "examples" / "netsim-lbt"
 SCENARIO = ROOT / "scenarios" / "quickstart.yaml"
 TINY = ["--episodes", "4", "--batch", "2", "--set", "frames=30", "--set", "deployment.n_subnets=4", "--quiet"]
 CADIC_VARIANT = '''
-from protocols.cadic import Cadic
-from protocols.base import PROTOCOLS
+from netsim.protocols.cadic import Cadic
+from netsim.protocols.base import PROTOCOLS
 
 
 @PROTOCOLS.register("cadic_x")
@@ -172,8 +172,9 @@ def test_tune_a_plugins_variant_of_cadic_and_say_why_not_another(isolated, lbt_c
 def test_spawned_workers_load_the_plugin_files_they_are_given(isolated, lbt_copy, tmp_path):
     """A spawned process (as a Dask worker) knows only what its task loads: without the plugin files
     the batch fails on the unknown protocol, with them the runner's and the tuner's tasks run."""
-    from netsim import config, runner
-    from netsim.tune.lanes import evaluate_chunk
+    from netsim.scenario import config
+    from netsim.studies import runner
+    from netsim.studies.tune.lanes import evaluate_chunk
 
     variant = tmp_path / "cadic_x.py"
     variant.write_text(CADIC_VARIANT)

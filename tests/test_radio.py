@@ -1,4 +1,4 @@
-"""Closed-form tests of netsim.radio (noise, SINR, finite-blocklength BLER, success draws)."""
+"""Closed-form tests of netsim.physics.radio (noise, SINR, finite-blocklength BLER, success draws)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from netsim import radio
-from netsim.radio import SUCCESS, RadioParams, bler, dbm_to_w, interference_plus_noise, sinr, w_to_dbm
+from netsim.physics import radio
+from netsim.physics.radio import SUCCESS, RadioParams, bler, dbm_to_w, interference_plus_noise, sinr, w_to_dbm
 
 
 # ------------------------------------------------------------------------------------------ params

@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 import simpy
 
-from netsim import config, radio
-from netsim.config import SignallingConfig
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.simulation import Simulation
 from netsim.engine.trace import Trace
+from netsim.physics import radio
+from netsim.scenario import config
+from netsim.scenario.config import SignallingConfig
 
 P = radio.RadioParams()
 NOISE = P.noise_per_block_w

@@ -13,7 +13,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import config, runner, tune
+from netsim.scenario import config
+from netsim.studies import runner, tune
 
 REFERENCE = Path(__file__).parent / "reference"
 CASES = sorted(p.name for p in REFERENCE.iterdir() if (p / "case.yaml").is_file())

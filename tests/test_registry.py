@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 from pydantic import Field
 
-from netsim import config, plugins
-from netsim.errors import UserError
-from netsim.registry import Registry, restored
-from netsim.schema import RegistrySection, Section
+from netsim.core.errors import UserError
+from netsim.core.registry import Registry, restored
+from netsim.core.schema import RegistrySection, Section
+from netsim.scenario import config, plugins
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -25,10 +25,10 @@ ORDERS = """
 import importlib, json, sys
 for name in sys.argv[1:]:
     importlib.import_module(name)
-from netsim import config
+from netsim.scenario import config
 from netsim.engine.transport import TRANSPORTS
-from protocols.base import PROTOCOLS
-from netsim.world.channel import SOURCES
+from netsim.protocols.base import PROTOCOLS
+from netsim.physics.channel import SOURCES
 print(json.dumps([PROTOCOLS.ordered(), TRANSPORTS.ordered(), SOURCES.ordered(), list(config.sections()),
                   list(config.Scenario().protocols)]))
 """
@@ -47,7 +47,10 @@ def test_the_schema_does_not_depend_on_import_order():
     assert plain[1] == ["ideal", "backhaul", "air"] and plain[0][:3] == ["ideal", "fp", "random"]
     assert plain[2] == ["model", "sparse", "tensor"]
     # before: importing the air transport first put it before the backhaul in every order
-    assert _orders("netsim.engine.air", "protocols.pair_guard", "protocols.cadic", "netsim.world.tensor") == plain
+    assert (
+        _orders("netsim.engine.air", "netsim.protocols.pair_guard", "netsim.protocols.cadic", "netsim.physics.tensor")
+        == plain
+    )
 
 
 def test_the_name_is_stated_once():
@@ -85,8 +88,8 @@ def test_builtins_come_first_and_in_their_modules_order():
 
 
 def test_restored_undoes_registrations_and_unregistrations_in_every_registry():
-    from netsim.world.channel import FADING
-    from protocols.base import PROTOCOLS
+    from netsim.physics.channel import FADING
+    from netsim.protocols.base import PROTOCOLS
 
     before = (PROTOCOLS.ordered(), FADING.ordered())
     with restored():

@@ -1,5 +1,5 @@
 """netsim reproduce: ``--quick`` end to end (what CI runs), resuming, the sizes,
-and the helpers of analysis.paper against hand-computed values."""
+and the helpers of netsim.analysis.paper against hand-computed values."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis import paper
-from netsim import reproduce
+from netsim.analysis import paper
 from netsim.cli import main
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.studies import reproduce
 
 ITEM_FILES = {
     "item1-interarrival": ["interarrival.png", "interarrival.csv", "interarrival.md"],
@@ -121,7 +121,7 @@ def test_end_to_end_writes_every_file(quick):
     assert len({r["Protocol"] for r in control if r["Profile"] == "paper"}) == 9
     assert not any(r["Protocol"].startswith("cadic_") and r["Protocol"] != "cadic_m" for r in control)
     # the re-tuned CADIC of item 2 is the paper run's cadic_rt, and the summary holds every cell
-    from analysis.paper import estimators
+    from netsim.analysis.paper import estimators
 
     summary = list(csv.DictReader((out / "estimators" / "summary.csv").open()))
     cells = {(c[0], c[3]) for c in estimators.CELLS} | {(p, q) for p in reproduce.PROFILES for q in ("sisa", "ideal")}
@@ -252,7 +252,7 @@ def test_batches_cover_the_workers():
 
 
 # ---------------------------------------------------------------------------------------------
-# analysis.paper helpers against hand-computed values
+# netsim.analysis.paper helpers against hand-computed values
 # ---------------------------------------------------------------------------------------------
 
 
@@ -513,7 +513,7 @@ def test_lowest_power_closed_form():
 
 
 def test_publish_copies_the_report_not_the_runs(tmp_path):
-    from analysis import publish
+    from netsim.analysis.paper import publish
 
     src, dst = tmp_path / "out", tmp_path / "docs"
     for rel in (

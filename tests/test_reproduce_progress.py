@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from netsim import reproduce
-from netsim.reproduce.steps import STEP_FILE
+from netsim.studies import reproduce
+from netsim.studies.reproduce.steps import STEP_FILE
 
 SCENARIO = Path(__file__).parents[1] / "scenarios" / "quickstart.yaml"
 TINY_RUN = ["--protocols", "ideal,fp", "--set", "deployment.n_subnets=2", "--workers", "1"]

@@ -10,9 +10,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import yaml
 
-from netsim import reproduce
 from netsim.cli import main
-from netsim.reproduce.plan import write_overlay
+from netsim.studies import reproduce
+from netsim.studies.reproduce.plan import write_overlay
 
 ROOT = Path(__file__).parents[1]
 SMALL = ["--episodes", "3", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
@@ -91,10 +91,10 @@ def test_ablation_reuse_of_a_missing_run_is_one_line(tmp_path, capsys):
 
 
 def test_control_rows_are_computed_once_per_input(monkeypatch):
-    """analysis.tables.control_table memoises each protocol's row by its plants' columns and the
+    """netsim.analysis.tables.control_table memoises each protocol's row by its plants' columns and the
     arguments (items 2 and 4 read the same N = 15 runs): a repeat returns the same row without a
     bootstrap, other inputs compute theirs."""
-    from analysis import stats, tables
+    from netsim.analysis import stats, tables
 
     rng = np.random.default_rng(1)
     n = 40 * 5
@@ -121,10 +121,10 @@ def test_control_rows_are_computed_once_per_input(monkeypatch):
 
 
 def test_paired_intervals_are_computed_once_per_input(monkeypatch):
-    """analysis.paper.paired_rows memoises each paired interval by both protocols' cost matrices and
+    """netsim.analysis.paper.paired_rows memoises each paired interval by both protocols' cost matrices and
     the arguments (items 2 and 4 compare the same pairs on the N = 15 runs)."""
-    from analysis import stats
-    from analysis.paper import common
+    from netsim.analysis import stats
+    from netsim.analysis.paper import common
 
     rng = np.random.default_rng(2)
     n = 30 * 4

@@ -1,4 +1,4 @@
-"""The run directory's contract (netsim/results.py): its version, what a finished run is, and that no
+"""The run directory's contract (netsim/core/results.py): its version, what a finished run is, and that no
 other module names a result file by string."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from netsim import results
-from netsim.errors import UserError
+from netsim.core import results
+from netsim.core.errors import UserError
 
 ROOT = Path(__file__).parents[1]
 NAMES = {
@@ -72,7 +72,8 @@ def test_finished_and_versions(tmp_path):
 
 
 def test_runs_record_the_format_version(tmp_path):
-    from netsim import config, runner
+    from netsim.scenario import config
+    from netsim.studies import runner
 
     sc = config.build({"name": "v", "episodes": 1, "frames": 5, "protocols": ["ideal"], "deployment": {"n_subnets": 2}})
     runner.run(sc, tmp_path / "v", workers=1, progress=False)
@@ -94,6 +95,6 @@ def test_only_results_names_the_result_files():
     found = []
     for package in ("netsim", "analysis", "protocols"):
         for path in sorted((ROOT / package).rglob("*.py")):
-            if path != ROOT / "netsim" / "results.py":
+            if path != ROOT / "netsim" / "core" / "results.py":
                 found += _named_files(path)
     assert found == []

@@ -11,10 +11,10 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from netsim import config
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.rl import central_env, parallel_env
 from netsim.rl.flat import flat_size
+from netsim.scenario import config
 
 TINY = {"name": "rl", "episodes": 1, "frames": 100, "batch": 1, "deployment": {"n_subnets": 3}}
 FAILING = {"rl.power_levels_dbm": [-60.0]}  # too weak to get a state through: every plant fails by frame 90

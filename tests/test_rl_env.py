@@ -14,13 +14,13 @@ import pyarrow.parquet as pq
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # the test extra installs pettingzoo
 
-from netsim import config
 from netsim.cli import main
+from netsim.core.errors import UserError
 from netsim.engine.message import Kind
-from netsim.errors import UserError
+from netsim.physics.world import World
+from netsim.protocols import PROTOCOLS
 from netsim.rl import PolicyProtocol, parallel_env
-from netsim.world.world import World
-from protocols import PROTOCOLS
+from netsim.scenario import config
 
 ROOT = Path(__file__).parents[1]
 TINY = {"name": "rl", "episodes": 1, "frames": 12, "batch": 1, "deployment": {"n_subnets": 3}}

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.cli import main
+from netsim.protocols import PROTOCOLS
 from netsim.rl import vector_env
 from netsim.rl.shared import AgentBatch, NumpyPolicy, failed_plants, gae, greedy_targets, one_band, rollout
-from protocols import PROTOCOLS
+from netsim.scenario import config
 
 ROOT = Path(__file__).parents[1]
 TINY = {"name": "rl", "episodes": 2, "frames": 30, "batch": 2, "deployment": {"n_subnets": 3}}

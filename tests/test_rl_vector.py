@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.rl import parallel_env, vector_env
+from netsim.scenario import config
 
 TINY = {"name": "rl", "episodes": 1, "frames": 90, "batch": 1, "deployment": {"n_subnets": 3}}
 L, N, R = 3, 3, 4
@@ -96,7 +96,7 @@ def scripted():
     import importlib.util
     from pathlib import Path
 
-    from protocols import PROTOCOLS
+    from netsim.protocols import PROTOCOLS
 
     path = Path(__file__).parents[1] / "examples/rl/scripted_policy.py"
     spec = importlib.util.spec_from_file_location("scripted_policy", path)

@@ -1,5 +1,5 @@
 """``netsim run`` draws RUN/figures/ (unless --no-figures) and ``netsim plot`` redraws or overlays
-finished runs (analysis/run_figures.py, netsim/plot.py; issue #17 item 1)."""
+finished runs (netsim/analysis/figures/run_figures.py, netsim/analysis/verbs/plot.py; issue #17 item 1)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis import plots, run_figures, stats
+from netsim.analysis import stats
+from netsim.analysis.figures import plots, run_figures
 from netsim.cli import main
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -123,7 +124,7 @@ def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
 
 @pytest.mark.parametrize("p_fail", [0.3, 0.0])
 def test_failure_intervals_are_the_tables_and_drawn_also_when_nothing_failed(runs, tmp_path, monkeypatch, p_fail):
-    from analysis import tables
+    from netsim.analysis import tables
 
     run = run_figures.load(runs[0])
     rng = np.random.default_rng(0)
@@ -167,7 +168,7 @@ def test_overhead_shows_the_transports_columns_only_when_one_ran(runs, tmp_path,
 
 
 def test_figures_that_cannot_be_drawn_after_a_run_are_one_warning(runs, monkeypatch, capsys):
-    from netsim import plot
+    from netsim.analysis.verbs import plot
 
     def broken(directory, label=None):
         raise OSError("disk\nfull")

@@ -1,4 +1,4 @@
-"""netsim.runner and netsim.files as units: batches, committed parts and resume, the identity check,
+"""netsim.studies.runner and netsim.core.files as units: batches, committed parts and resume, the identity check,
 merging the parts, the executor choice, and output directories left behind (or not) on errors.
 The simulation is replaced by a fake batch function (the real one is tested end to end in
 tests/test_cli.py and tests/test_reference.py)."""
@@ -12,8 +12,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import config, files, runner
-from netsim.errors import UserError
+from netsim.core import files
+from netsim.core.errors import UserError
+from netsim.scenario import config
+from netsim.studies import runner
 
 N = 3  # subnetworks
 
@@ -251,7 +253,7 @@ def test_unwritable_out_is_one_line(tmp_path):
         ro.chmod(0o700)
 
 
-# ---- netsim.files ------------------------------------------------------------------------------
+# ---- netsim.core.files ------------------------------------------------------------------------------
 def test_atomic_write_and_atomic_path(tmp_path):
     p = tmp_path / "a.txt"
     assert files.atomic_write(p, "one") == p and p.read_text() == "one"

@@ -1,7 +1,7 @@
 """The scenario schema is the only place a physics default is stated (issue #12, item 1).
 
 Walks every section of the schema (deployment, channel, radio, control and every protocol's section)
-and parses (ast) every module under netsim/ and protocols/: outside the schema classes, no class
+and parses (ast) every module under netsim/ and netsim/protocols/: outside the schema classes, no class
 attribute, function keyword default, keyword argument or assignment may state a literal for a
 schema field name (a keyword argument or an assignment only when the literal equals the schema
 default: ``x = 15`` is a restatement, ``n_subnets=4`` in a helper is not a default).
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pydantic import BaseModel
 
-from netsim import config
+from netsim.scenario import config
 
 ROOT = Path(__file__).resolve().parent.parent
 PHYSICS_SECTIONS = ("deployment", "channel", "radio", "control")

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import SENSING, SIGNALLING, Kind
 from netsim.engine.simulation import Simulation
+from netsim.scenario import config
 
 
 def _scenario(N=6, frames=25, episodes=3, interference="per_subband", **extra):

@@ -1,4 +1,4 @@
-"""analysis.signalling_study: the tables of docs/SIGNALLING.md from a (tiny) air-transport sweep."""
+"""netsim.analysis.paper.signalling_study: the tables of docs/SIGNALLING.md from a (tiny) air-transport sweep."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from analysis import signalling_study
+from netsim.analysis.paper import signalling_study
 from netsim.cli import main
 
 TINY = """\

@@ -7,11 +7,11 @@ import itertools
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
-from protocols.power_control import U_MIN, _fgh, _prep, objective, solve_batched, solve_slsqp, subband_powers
-from protocols.sisa import isr_weights, sisa, total_isr
+from netsim.protocols.power_control import U_MIN, _fgh, _prep, objective, solve_batched, solve_slsqp, subband_powers
+from netsim.protocols.sisa import isr_weights, sisa, total_isr
+from netsim.scenario import config
 
 
 def _gains(rng, R, N, L, spread_db=30.0, selectivity_db=3.0):
@@ -223,8 +223,8 @@ def test_sense_links_db_mean_is_geometric():
 
 def test_pc_noise_is_per_block_noise_times_k():
     """Total powers split over K blocks see K times the per-block noise (-96.4 dBm per block)."""
-    from netsim.radio import RadioParams
-    from protocols.sisa import SisaPC
+    from netsim.physics.radio import RadioParams
+    from netsim.protocols.sisa import SisaPC
 
     sc = config.build({"protocols": ["sisa_pc"], "deployment": {"n_subnets": 8}})
     proto = SisaPC(sc)
@@ -243,8 +243,8 @@ def test_pc_noise_is_per_block_noise_times_k():
 
 def test_pc_noise_unsplit_changes_the_optimised_powers():
     """protocol.sisa.pc_noise: unsplit (the authors' sigma^2 for the total powers) is wired through."""
-    from netsim import config as _config
     from netsim.engine.simulation import Simulation as _Simulation
+    from netsim.scenario import config as _config
 
     def ul_powers(pc_noise):
         sc = _config.build(

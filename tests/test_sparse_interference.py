@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from netsim import config, memory
 from netsim.cli import main
-from netsim.errors import UserError
-from netsim.world.channel import Channel
-from netsim.world.sparse import SparseChannel
-from netsim.world.world import World
+from netsim.core.errors import UserError
+from netsim.physics.channel import Channel
+from netsim.physics.sparse import SparseChannel
+from netsim.physics.world import World
+from netsim.scenario import config, memory
 
 N = 50
 
@@ -180,7 +180,7 @@ def test_margin_is_the_closed_form():
 def test_block_copies_and_row_scatter_give_the_same_gains(monkeypatch):
     """A lane's kept links go into the dense gains by block copies of their runs (few gaps) or by a row
     scatter (many): both give the same arrays."""
-    from netsim.world import sparse
+    from netsim.physics import sparse
 
     sc = factory(floor=0.0, lanes=2)
     out = []

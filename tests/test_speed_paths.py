@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from netsim import radio
 from netsim.engine.medium import per_block_ok
+from netsim.physics import radio
 
 
 def test_per_block_ok_is_success_per_block_of_bler_fast():
@@ -32,7 +32,7 @@ def test_per_block_ok_is_success_per_block_of_bler_fast():
 def test_report_store_at_once_equals_the_sequential_update():
     from types import SimpleNamespace
 
-    from protocols.sisa import ReportStore
+    from netsim.protocols.sisa import ReportStore
 
     rng = np.random.default_rng(5)
     R, N, L = 6, 3, 2
@@ -116,7 +116,7 @@ def test_block_lost_is_the_draw_against_one_minus_bler_bit_for_bit():
 
 
 def test_cadic_power_policy_with_scalar_parameters_is_the_general_formula_bit_for_bit():
-    from protocols.cadic import power_policy
+    from netsim.protocols.cadic import power_policy
 
     def general(chi, p_max_w, k0, k1):  # the formula for any parameters (per-lane arrays, k0 = 0)
         chi = np.where(np.isnan(chi), np.inf, np.asarray(chi, float))

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 from pydantic import BaseModel, Field
 
-from netsim import config, studies
-from netsim.errors import UserError
+from netsim import studies
+from netsim.core.errors import UserError
+from netsim.scenario import config
 from netsim.studies.identity import identity, recorded
 
 

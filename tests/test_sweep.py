@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis import stats, tables, tails
-from analysis import sweep as sweep_tables
-from netsim import runner, sweep
+from netsim.analysis import stats, tables, tails
+from netsim.analysis.verbs import sweep as sweep_tables
 from netsim.cli import main
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.studies import runner, sweep
 
 TINY = """\
 name: tiny

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis import tables, tails
+from netsim.analysis import tables, tails
 
 
 def _clustered(rng, episodes: int, n: int, q: float, extra: float) -> tuple[np.ndarray, np.ndarray]:

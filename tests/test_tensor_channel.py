@@ -1,4 +1,4 @@
-"""Channels from gain tensors (netsim/world/tensor.py, netsim/gains_export.py; docs/MODEL.md §4.6):
+"""Channels from gain tensors (netsim/physics/tensor.py, netsim/physics/gains_export.py; docs/MODEL.md §4.6):
 a run replaying its own exported gains gives exactly its own results; the export is the channel's
 gains in the documented axis order; the ITU snapshot layout maps k -> sub-band, every block, UL by
 reciprocity and DL transposed, each snapshot held for channel.tensor.hold_frames; bad tensors are refused by
@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.cli import main
-from netsim.world import tensor
-from netsim.world.channel import ChannelSetting
-from netsim.world.tensor import TensorChannel
-from netsim.world.world import World
+from netsim.physics import tensor
+from netsim.physics.channel import ChannelSetting
+from netsim.physics.tensor import TensorChannel
+from netsim.physics.world import World
+from netsim.scenario import config
 
 N, L, K, FRAMES = 3, 2, 2, 12
 TINY = f"""\

@@ -1,14 +1,14 @@
-"""netsim.world.tiled.TiledWorld: B copies of a world's lanes give B copies of its numbers."""
+"""netsim.physics.tiled.TiledWorld: B copies of a world's lanes give B copies of its numbers."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from netsim import config
 from netsim.engine.simulation import Simulation
-from netsim.world.tiled import TiledWorld, tile_lanes
-from netsim.world.world import World
+from netsim.physics.tiled import TiledWorld, tile_lanes
+from netsim.physics.world import World
+from netsim.scenario import config
 
 EPISODES = [3, 5]
 PER_FRAME = (

@@ -10,11 +10,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from netsim import config, runner
+from netsim.core.errors import UserError
 from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
 from netsim.engine.transport import TRANSPORTS, Transport, TransportParams
-from netsim.errors import UserError
+from netsim.scenario import config
+from netsim.studies import runner
 
 BASE = {"deployment": {"n_subnets": 3}, "frames": 25, "episodes": 2, "batch": 2}
 
@@ -169,7 +170,7 @@ def test_loss_and_hops_reach_the_trace_and_the_costs(tmp_path):
 
 
 def test_the_overhead_table_shows_deliveries_losses_delay_and_airtime(tmp_path):
-    from analysis import tables
+    from netsim.analysis import tables
 
     sc = config.build({**BASE, "protocols": ["sisa", "fp"], "signalling": {"backhaul": {"latency_us": 300}}})
     runner.run(sc, tmp_path / "run", workers=1, progress=False)

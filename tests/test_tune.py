@@ -11,8 +11,9 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from netsim import config, tune
 from netsim.cli import main
+from netsim.scenario import config
+from netsim.studies import tune
 
 TINY = """\
 name: tiny
@@ -255,7 +256,7 @@ def test_sampled_parameters_respect_the_tree_structured_space():
 
 
 def test_lane_policies_equal_cadic_per_lane():
-    from protocols.cadic import n_subbands_policy, power_policy
+    from netsim.protocols.cadic import n_subbands_policy, power_policy
 
     rng = np.random.default_rng(3)
     R = 64

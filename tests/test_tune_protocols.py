@@ -14,9 +14,10 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from netsim import config, tune
 from netsim.cli import main
-from netsim.tune.space import params_from, per_lane_fields, protocol_space, suggest, trial_values
+from netsim.scenario import config
+from netsim.studies import tune
+from netsim.studies.tune.space import params_from, per_lane_fields, protocol_space, suggest, trial_values
 
 TINY = """\
 name: tiny
@@ -158,7 +159,7 @@ def test_a_protocol_without_a_space_is_refused_in_one_line(scenario, tmp_path, c
 def test_a_study_made_before_a_protocol_was_registered_still_resumes():
     """Another protocol's section cannot move the tuned protocol's objectives: a study whose stored setup
     lacks the sections registered since is the same study; a change in the tuned section is not."""
-    from netsim.tune.storage import relevant_setup, setup_fingerprint
+    from netsim.studies.tune.storage import relevant_setup, setup_fingerprint
 
     new = setup_fingerprint(config.build({}), 20, "cadic", "raw")
     proto = new["scenario"]["protocol"]
@@ -172,7 +173,7 @@ def test_a_study_made_before_a_protocol_was_registered_still_resumes():
 def test_a_study_made_before_a_key_was_added_still_resumes():
     """A scenario key added since a study was made takes its default when the stored setup is read, so
     the study is the same one; a stored value other than the default is another study."""
-    from netsim.tune.storage import relevant_setup, setup_fingerprint
+    from netsim.studies.tune.storage import relevant_setup, setup_fingerprint
 
     new = setup_fingerprint(config.build({}), 20, "sisa", "failed,mean,max")
     control = {k: v for k, v in new["scenario"]["control"].items() if k not in ("trigger", "trigger_threshold")}
@@ -185,7 +186,7 @@ def test_a_study_made_before_a_key_was_added_still_resumes():
 def test_the_setup_fingerprint_is_the_one_stored_studies_hold():
     """Derived from the study roles, the fingerprint equals what studies made before stored (the scenario
     without name, episodes, batch, protocols, trace and the tuned fields), so they resume."""
-    from netsim.tune.storage import setup_fingerprint
+    from netsim.studies.tune.storage import setup_fingerprint
 
     sc = config.build({"name": "x", "episodes": 3, "batch": 2, "protocols": ["sisa"], "trace": {"lanes": [1]}})
     data = sc.model_dump(mode="json")
@@ -204,7 +205,7 @@ def test_the_setup_fingerprint_is_the_one_stored_studies_hold():
 def test_pareto_trials_of_equal_parameters_are_validated_once(scenario, tmp_path, capsys, monkeypatch):
     """A small search space repeats parameters across Pareto trials: each distinct set is re-run once on
     the validation episodes, and every trial of the set gets its numbers."""
-    from netsim.tune import command
+    from netsim.studies.tune import command
 
     ranked = command._ranked_pareto
     monkeypatch.setattr(command, "_ranked_pareto", lambda rows, cols: [r for r in ranked(rows, cols) for _ in (0, 1)])

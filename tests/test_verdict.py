@@ -1,4 +1,4 @@
-"""analysis.verdict: the pre-registered plan's points and commands, and the endpoint's paired
+"""netsim.analysis.paper.verdict: the pre-registered plan's points and commands, and the endpoint's paired
 differences on synthetic plants tables and on two tiny real runs (pairing across run directories)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import shlex
 import numpy as np
 import pytest
 
-from analysis import verdict
+from netsim.analysis.paper import verdict
 from netsim.cli import main
 
 PLAN = verdict.load_plan()
@@ -36,13 +36,16 @@ def test_commands_name_the_point_and_its_overrides(tmp_path):
     assert f"--out {tmp_path / point.id}" in line and "--seed 6200" in line
     assert "signalling.backhaul.latency_us=10000" in line and "deployment.min_ap_distance_m=4.0" in line
     assert f"tuned-{point.profile}.yaml" in line and "--episodes 2000" in line
-    assert "--plugin analysis/cadic_variants.py --plugin analysis/verdict_arms.py" in line
+    assert (
+        "--plugin netsim/protocols/variants/cadic_variants.py --plugin netsim/protocols/variants/verdict_arms.py"
+        in line
+    )
     assert "sisa,sisa_pc_rt," in line  # SISA+PC under its own section, beside SISA
 
 
 def test_the_commands_plugins_register_every_arm(isolated):
-    from netsim import plugins
-    from protocols import PROTOCOLS
+    from netsim.protocols import PROTOCOLS
+    from netsim.scenario import plugins
 
     plugins.load([verdict.ROOT / p for p in verdict.PLUGINS])
     arms = PLAN["arms"]

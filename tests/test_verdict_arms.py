@@ -1,4 +1,5 @@
-"""analysis/verdict_arms.py: SISA+PC under its own section (``sisa_pc_rt``) equals, bit for bit, runs of
+"""netsim/protocols/variants/verdict_arms.py: SISA+PC under its own section (``sisa_pc_rt``) equals, bit for bit, runs
+of
 ``sisa_pc`` with that section as ``protocol.sisa``, beside a SISA with other parameters in the same run;
 ``netsim tune --protocol sisa_pc_rt`` tunes what ``--protocol sisa_pc`` tunes and writes its picks under
 ``protocol.sisa_pc_rt``, and ``netsim run`` with its best.yaml reproduces the validated numbers."""
@@ -17,7 +18,7 @@ from netsim.cli import main
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "paper-n15.yaml"
-ARMS = ROOT / "analysis" / "verdict_arms.py"
+ARMS = ROOT / "netsim" / "protocols" / "variants" / "verdict_arms.py"
 TINY = ["--episodes", "4", "--batch", "2", "--set", "frames=60", "--set", "deployment.n_subnets=5", "--quiet"]
 TINY += ["--no-figures"]
 SECTION = ["period_frames=3", "sweeps=2", "ratio=transmitter"]

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from analysis.tables import format_value
+from netsim.analysis.tables import format_value
+from netsim.analysis.verbs.report import report_rows
 from netsim.cli import main
-from netsim.report import report_rows
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).parent / "artifacts"
@@ -107,7 +107,7 @@ def test_view_bad_input(runs, tmp_path, capsys):
 
 
 def test_the_page_shows_a_bar_over_its_parts_on_a_terminal(runs, tmp_path, capsys, monkeypatch):
-    from netsim import view
+    from netsim.analysis.verbs import view
 
     capsys.readouterr()
     assert main(["view", str(runs / "traced"), "--out", str(tmp_path / "quiet.html")]) == 0

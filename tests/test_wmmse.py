@@ -1,4 +1,4 @@
-"""WMMSE (protocols/wmmse.py, docs/MODEL.md §7.9): the iteration against a reference solver (an
+"""WMMSE (netsim/protocols/wmmse.py, docs/MODEL.md §7.9): the iteration against a reference solver (an
 exhaustive grid polished by scipy's L-BFGS-B) on small instances, its monotone objective,
 closed forms without interference, and batching (a lane's result does not depend on its batch)."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from protocols.wmmse import DIM, sum_rate, wmmse, wmmse_multistart
+from netsim.protocols.wmmse import DIM, sum_rate, wmmse, wmmse_multistart
 
 NOISE = 4e-13  # K sigma^2 of 4 blocks of -124 dBm-ish noise, W
 P_MAX = 1e-3

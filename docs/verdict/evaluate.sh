@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The evaluation of docs/VERDICT.md: every point's `netsim run`, from `python -m analysis.verdict commands`,
+# The evaluation of docs/VERDICT.md: every point's `netsim run`, from `python -m netsim.analysis.paper.verdict commands`,
 # the 9 000-episode headline points first, then the others, each in its own resumable run directory.
 # Re-running skips finished points and resumes an interrupted one (a finished batch is never recomputed).
 # Usage: docs/verdict/evaluate.sh [PROFILE ...]  (default: paper authors). Env: RUNS (runs/verdict/eval),
@@ -18,7 +18,7 @@ for profile in "${PROFILES[@]}"; do  # every arm must have its validated pick (d
     exit 2
   fi
 done
-mapfile -t ALL < <("$PYTHON" -m analysis.verdict commands "$RUNS" --tuned 'docs/verdict/tuned-{profile}.yaml')
+mapfile -t ALL < <("$PYTHON" -m netsim.analysis.paper.verdict commands "$RUNS" --tuned 'docs/verdict/tuned-{profile}.yaml')
 finished() { "$PYTHON" -c "import sys; from netsim import results; sys.exit(not results.is_finished(sys.argv[1]))" "$1"; }
 run_points() {  # $1: "headline" (the 9 000-episode points) or "other"
   for cmd in "${ALL[@]}"; do

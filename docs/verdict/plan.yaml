@@ -1,4 +1,4 @@
-# The pre-registered plan of docs/VERDICT.md in machine-readable form (read by analysis/verdict.py).
+# The pre-registered plan of docs/VERDICT.md in machine-readable form (read by netsim/analysis/paper/verdict.py).
 # Committed with VERDICT.md before any run of the study; a change after the first result is a
 # deviation and is recorded in VERDICT.md's "Deviations" with its date.
 seed: 6200                  # evaluation episodes; never used by a tuning or a validation
@@ -10,7 +10,7 @@ reference: ideal
 arms:
   ideal: {protocol: ideal, tuned: false, deployable: false}
   sisa: {protocol: sisa, tuned: true, deployable: false}
-  sisa_pc: {protocol: sisa_pc_rt, tuned: true, deployable: false}   # its own section (analysis/verdict_arms.py)
+  sisa_pc: {protocol: sisa_pc_rt, tuned: true, deployable: false}   # its own section (netsim/protocols/variants/verdict_arms.py)
   seq_greedy: {protocol: seq_greedy, tuned: true, deployable: false}
   cadic_true: {protocol: cadic_rt, tuned: true, deployable: false, chi: "true"}
   cadic_predicted: {protocol: cadic_pred_rt, tuned: true, deployable: true, chi: predicted}

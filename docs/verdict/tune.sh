@@ -4,7 +4,7 @@
 # failed, mean, max; the Pareto set validated on 200 episodes of seed 6102. Resumable: re-running
 # skips finished studies and resumes an interrupted one. Usage: docs/verdict/tune.sh [ARM ...]
 # (default: the three CADIC arms). sisa_pc is tuned as sisa_pc_rt, SISA+PC under its own section
-# (analysis/verdict_arms.py), so that its picks land in protocol.sisa_pc_rt, not SISA's protocol.sisa.
+# (netsim/protocols/variants/verdict_arms.py), so that its picks land in protocol.sisa_pc_rt, not SISA's protocol.sisa.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NETSIM=${NETSIM:-.venv/bin/netsim}
@@ -17,7 +17,7 @@ declare -A ARM_ARGS=(
   [cadic_predicted]="--protocol cadic --set protocol.cadic.chi=predicted"
   [cadic_predicted_ack]="--protocol cadic --set protocol.cadic.chi=predicted_ack"
   [sisa]="--protocol sisa"
-  [sisa_pc]="--protocol sisa_pc_rt --plugin analysis/verdict_arms.py"
+  [sisa_pc]="--protocol sisa_pc_rt --plugin netsim/protocols/variants/verdict_arms.py"
   [seq_greedy]="--protocol seq_greedy"
   [cadic_dchi]="--protocol cadic_dchi"
   [pair_guard]="--protocol pair_guard"

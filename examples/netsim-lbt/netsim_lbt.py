@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import Field
 
-from protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
+from netsim.protocols.base import PROTOCOLS, Protocol, ProtocolParams, one_hot
 
 if TYPE_CHECKING:
     from netsim.engine.context import APContext, Setting

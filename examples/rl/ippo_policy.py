@@ -17,10 +17,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from netsim.errors import UserError
+from netsim.core.errors import UserError
+from netsim.protocols import PROTOCOLS
 from netsim.rl import FlatPolicyProtocol
 from netsim.rl.shared import NumpyPolicy, one_band
-from protocols import PROTOCOLS
 
 WEIGHTS = Path(__file__).with_name("ippo_weights.npz")
 

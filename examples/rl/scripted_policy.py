@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from netsim.protocols import PROTOCOLS
 from netsim.rl import PolicyProtocol
-from protocols import PROTOCOLS
 
 CHI_STEPS = (1.0, 5.0, 20.0)  # χ̂ above the k-th step: power level k + 1 (capped at the highest level)
 

@@ -9,7 +9,7 @@ A verb module defines
 ``add_arguments(parser)``
     its arguments (the shared ones from :mod:`netsim.commands.common`);
 ``run(args) -> int``
-    the verb itself: its exit code, or a :class:`~netsim.errors.UserError` for bad input.
+    the verb itself: its exit code, or a :class:`~netsim.core.errors.UserError` for bad input.
 
 :mod:`netsim.cli` adds the common flags (``--debug``, ``--plugin``) to every verb. A verb module
 imports only argparse-level code at its top: numpy, pydantic, the simulator, the figures... are

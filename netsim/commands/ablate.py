@@ -1,13 +1,13 @@
-"""``netsim ablate A B``: switch the model components of A to B's one at a time (netsim/ablate.py)."""
+"""``netsim ablate A B``: switch the model components of A to B's one at a time (netsim/studies/ablate.py)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from netsim.ablate import DEFAULT_EPISODES
-from netsim.argtypes import positive_int, protocol_list
 from netsim.commands.common import add_interval_arguments, add_set_arguments, set_overrides
+from netsim.core.argtypes import positive_int, protocol_list
+from netsim.studies.ablate import DEFAULT_EPISODES
 
 HELP = "switch the model components of A to B's one at a time and compare"
 DESCRIPTION = (
@@ -53,7 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import ablate, config
+    from netsim.scenario import config
+    from netsim.studies import ablate
 
     over = set_overrides(args)
     a = config.load(args.scenario_a, over)

@@ -1,14 +1,14 @@
 """``netsim capacity SCENARIO --n LO:HI:STEP --target ...``: the largest N each protocol supports
-(netsim/capacity.py)."""
+(netsim/studies/capacity.py)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import executor, positive_int
 from netsim.commands.common import add_interval_arguments, add_scenario_arguments, overrides
-from netsim.errors import UserError
+from netsim.core.argtypes import executor, positive_int
+from netsim.core.errors import UserError
 
 HELP = "the largest N each protocol supports under targets (grid, then bisection; paired, resumable)"
 DESCRIPTION = (
@@ -47,9 +47,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis import capacity as cap
-    from analysis.tables import render
-    from netsim import capacity, config
+    from netsim.analysis.tables import render
+    from netsim.analysis.verbs import capacity as cap
+    from netsim.scenario import config
+    from netsim.studies import capacity
 
     grid = capacity.parse_range(args.n)
     known = config.registered_protocols()

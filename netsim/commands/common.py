@@ -1,15 +1,15 @@
 """The arguments several verbs share, defined once: the scenario and its overrides, the bootstrap
-intervals. Nothing heavy is imported here (netsim.config is imported when the overrides are read)."""
+intervals. Nothing heavy is imported here (netsim.scenario.config is imported when the overrides are read)."""
 
 from __future__ import annotations
 
 import argparse
 from typing import TYPE_CHECKING
 
-from netsim.argtypes import nonnegative_int, open_unit_interval, positive_int, protocol_list
+from netsim.core.argtypes import nonnegative_int, open_unit_interval, positive_int, protocol_list
 
 if TYPE_CHECKING:
-    from netsim.config import Scenario
+    from netsim.scenario.config import Scenario
 
 # the flags of add_scenario_arguments(run_flags=True) that override the scenario key of their name
 RUN_FLAGS = ("episodes", "seed", "batch")
@@ -63,7 +63,7 @@ def add_interval_arguments(parser: argparse.ArgumentParser) -> None:
 
 def set_overrides(args: argparse.Namespace) -> dict:
     """The dotted scenario keys of ``--set-file`` and ``--set`` (the later wins)."""
-    from netsim import config
+    from netsim.scenario import config
 
     return config.command_line_overrides(args.set, args.set_file)
 
@@ -81,7 +81,7 @@ def overrides(args: argparse.Namespace) -> dict:
 
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The validated scenario of ``args``, refused if its estimated peak memory does not fit."""
-    from netsim import config, memory
+    from netsim.scenario import config, memory
 
     sc = config.load(args.scenario, overrides(args))
     memory.check(sc, workers=getattr(args, "workers", None), force=args.force)

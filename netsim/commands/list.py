@@ -1,4 +1,4 @@
-"""``netsim list protocols|models|kinds|keys``: what a scenario can name (netsim/listing.py)."""
+"""``netsim list protocols|models|kinds|keys``: what a scenario can name (netsim/analysis/verbs/listing.py)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import listing
+    from netsim.analysis.verbs import listing
 
     sys.stdout.write(listing.render(args.what, args.format))
     return 0

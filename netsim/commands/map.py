@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import decibels, nonnegative_int
+from netsim.core.argtypes import decibels, nonnegative_int
 
 HELP = "draw the deployment map and interference graph of a traced episode"
 
@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import charts
+    from netsim.analysis.verbs import charts
 
     d = Path(args.dir)
     print(

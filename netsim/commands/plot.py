@@ -1,11 +1,11 @@
-"""``netsim plot RUN...``: the figures of finished runs, or several overlaid (netsim/plot.py)."""
+"""``netsim plot RUN...``: the figures of finished runs, or several overlaid (netsim/analysis/verbs/plot.py)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-COMPARE_DIR = "figures-compare"  # where several runs are overlaid by default (netsim.plot reads it)
+COMPARE_DIR = "figures-compare"  # where several runs are overlaid by default (netsim.analysis.verbs.plot reads it)
 
 HELP = "draw the figures of finished runs, or overlay several (two scenarios, a sweep's points)"
 DESCRIPTION = (
@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import plot
+    from netsim.analysis.verbs import plot
 
     paths = plot.draw([Path(d) for d in args.runs], Path(args.out) if args.out else None)
     if paths:

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim.report import print_report
+    from netsim.analysis.verbs.report import print_report
 
     print_report(Path(args.dir), args.format, table=args.table)
     return 0

@@ -1,4 +1,4 @@
-"""``netsim reproduce``: every result of the paper's Main Results section (netsim/reproduce/)."""
+"""``netsim reproduce``: every result of the paper's Main Results section (netsim/studies/reproduce/)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from netsim.argtypes import positive_int
-from netsim.reproduce.plan import FULL, QUICK, SIZES, Sizes
+from netsim.core.argtypes import positive_int
+from netsim.studies.reproduce.plan import FULL, QUICK, SIZES, Sizes
 
 HELP = "run and render every result of the paper's Main Results section"
 FORMATTER = argparse.RawDescriptionHelpFormatter
@@ -87,8 +87,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim.reproduce.plan import Reproduction, default_scenarios
-    from netsim.reproduce.report import write_report
+    from netsim.studies.reproduce.plan import Reproduction, default_scenarios
+    from netsim.studies.reproduce.report import write_report
 
     sizes = SIZES[args.sizes or "quick"]
     out = Path(args.out or f"runs/reproduce-{sizes.name}")

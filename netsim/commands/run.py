@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import executor, positive_int
 from netsim.commands.common import add_scenario_arguments, load_scenario
+from netsim.core.argtypes import executor, positive_int
 
 HELP = "run a scenario and print the comparison tables"
 
@@ -29,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import api, files
-    from netsim.report import print_report
+    from netsim import api
+    from netsim.analysis.verbs.report import print_report
+    from netsim.core import files
 
     sc = load_scenario(args)
     out = Path(args.out or f"runs/{sc.name}")
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         made.kept = f"all {sc.episodes} episodes"
     print_report(out, "table")
     if not args.no_figures:
-        from netsim import plot
+        from netsim.analysis.verbs import plot
 
         plot.after_run(out)  # RUN/figures/; a failure is a warning line, never a failed run
     return 0

@@ -1,12 +1,12 @@
-"""``netsim sweep SCENARIO --grid KEY=V1,V2,...``: a grid of overrides into one directory (netsim/sweep.py)."""
+"""``netsim sweep SCENARIO --grid KEY=V1,V2,...``: a grid of overrides into one directory (netsim/studies/sweep.py)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import executor, positive_int
 from netsim.commands.common import add_interval_arguments, add_scenario_arguments, overrides
+from netsim.core.argtypes import executor, positive_int
 
 HELP = "run a grid of overrides into one directory (paired episodes, resumable) and tabulate it"
 DESCRIPTION = (
@@ -35,8 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis import sweep as tables
-    from netsim import config, sweep
+    from netsim.analysis.verbs import sweep as tables
+    from netsim.scenario import config
+    from netsim.studies import sweep
 
     grid = sweep.parse_grid(args.grid or [])
     data = config.load_mapping(args.scenario)

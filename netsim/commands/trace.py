@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from netsim.argtypes import nonnegative_int, positive_int, subnet_list
+from netsim.core.argtypes import nonnegative_int, positive_int, subnet_list
 
 HELP = "show the per-message trace of a run (run it with --trace)"
 
@@ -23,10 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim.report import print_trace
+    from netsim.analysis.verbs.report import print_trace
 
     if args.chart:
-        from netsim import charts
+        from netsim.analysis.verbs import charts
 
         print(charts.write_trace_chart(Path(args.dir), args.chart, args.frames, args.subnet, args.lane, args.protocol))
         return 0

@@ -1,13 +1,13 @@
 """``netsim tune SCENARIO``: tune a protocol's parameters (default CADIC's) with multi-objective TPE
-(the study: netsim/tune/)."""
+(the study: netsim/studies/tune/)."""
 
 from __future__ import annotations
 
 import argparse
 
-from netsim.argtypes import nonnegative_int, positive_int
 from netsim.commands.common import add_scenario_arguments
-from netsim.tune.objectives import OBJECTIVES
+from netsim.core.argtypes import nonnegative_int, positive_int
+from netsim.studies.tune.objectives import OBJECTIVES
 
 HELP = "tune a protocol's parameters (default CADIC's) with multi-objective TPE (Optuna)"
 FORMATTER = argparse.RawDescriptionHelpFormatter
@@ -159,6 +159,6 @@ def objective_list(text: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim.tune.command import cmd_tune
+    from netsim.studies.tune.command import cmd_tune
 
     return cmd_tune(args)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from netsim.argtypes import positive_int
 from netsim.commands.common import add_scenario_arguments, load_scenario
+from netsim.core.argtypes import positive_int
 
 HELP = "check a scenario (and that it fits in memory), print the resolved one"
 

@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from netsim import view
+    from netsim.analysis.verbs import view
 
     print(view.write_page(Path(args.dir), args.out))
     return 0

@@ -9,9 +9,9 @@ frequency block j mod ``frequency_blocks``; the RBs of one frequency block share
 the frame (the coherence time, about 1 / f_D = 10 ms, is far longer than the 800 µs free time).
 A message of D bits needs n = ceil(D / (R_c Pi)) RBs (R_c = ``radio.code_rate``) and carries
 b = D / (R_c n) bits on each; it is received with probability prod over its RBs of
-(1 - eps(SNR, b, Pi)) (the finite-blocklength BLER, ``netsim.radio.bler``), SNR = P_max g / (N0 B NF)
+(1 - eps(SNR, b, Pi)) (the finite-blocklength BLER, ``netsim.physics.radio.bler``), SNR = P_max g / (N0 B NF)
 on the RB's parent-link gain g (``World.parent_gain_ul`` / ``parent_gain_dl``,
-netsim/world/parent_link.py; no interference: its own carrier).
+netsim/physics/parent_link.py; no interference: its own carrier).
 
 Per frame f and lane, the queued messages posted by ``UL_END_US`` of frame f (later ones wait for
 frame f + 1) are scheduled in round-robin order over N + 1 queues (the N APs' UL queues and the
@@ -35,13 +35,13 @@ import math
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from netsim import radio
+from netsim.core.errors import UserError
+from netsim.core.rng import lane_streams
+from netsim.core.schema import field_error
+from netsim.core.timing import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US
 from netsim.engine.message import Message
 from netsim.engine.transport import TRANSPORTS, Transport, TransportParams
-from netsim.errors import UserError
-from netsim.rng import lane_streams
-from netsim.schema import field_error
-from netsim.timing import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US
+from netsim.physics import radio
 
 __all__ = ["FREE_US", "AirParams", "AirTransport", "resource_blocks_needed"]
 

@@ -20,10 +20,10 @@ import networkx as nx
 import numpy as np
 from pydantic import Field, model_validator
 
+from netsim.core.schema import Section, field_error
 from netsim.engine.clock import FRAME_US
 from netsim.engine.message import Message
 from netsim.engine.transport import TRANSPORTS, LaneUniforms, Transport, TransportParams, delivery_frame
-from netsim.schema import Section, field_error
 
 
 class EdgeParams(Section):

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from netsim.timing import DL_END_US, DL_START_US, FRAME_S, FRAME_US, UL_END_US, UL_START_US
+from netsim.core.timing import DL_END_US, DL_START_US, FRAME_S, FRAME_US, UL_END_US, UL_START_US
 
 if TYPE_CHECKING:
     import simpy

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import simpy
 
+from netsim.core.schema import Section
 from netsim.engine.message import BITS, Kind, Message
-from netsim.schema import Section
 
 if TYPE_CHECKING:
     from netsim.engine.network import Network
@@ -87,7 +87,7 @@ class _Base:
 
     def take(self, kind: Kind) -> list[Message]:
         """Remove and return the received messages of one kind, in arrival order. Each holds in the
-        lanes of its ``delivered`` mask (R,) only (``protocols.base.received``)."""
+        lanes of its ``delivered`` mask (R,) only (``netsim.protocols.base.received``)."""
         got = [m for m in self.inbox if m.kind == kind]
         self.inbox = [m for m in self.inbox if m.kind != kind]
         return got

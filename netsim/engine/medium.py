@@ -14,10 +14,10 @@ from typing import cast
 
 import numpy as np
 
-from netsim import radio
+from netsim.core.rng import lane_streams
 from netsim.engine.message import BITS, TRANSPORTED, Kind, Message
 from netsim.engine.transport import Transport, registry
-from netsim.rng import lane_streams
+from netsim.physics import radio
 
 
 def per_block_ok(
@@ -32,8 +32,8 @@ def per_block_ok(
     ipn_used: np.ndarray | None = None,
     u_t: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(R, N) bool: no used block of the packet is lost, by :func:`netsim.radio.success_per_block`'s
-    rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.radio.bler_fast`),
+    """(R, N) bool: no used block of the packet is lost, by :func:`netsim.physics.radio.success_per_block`'s
+    rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.physics.radio.bler_fast`),
     evaluated on the used blocks only with the same float operations (so the same booleans). AND it
     with "a block is used" to get ``success_per_block``.
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from netsim import results
+from netsim.core import results
 
 
 class Kind(str, Enum):
@@ -25,7 +25,7 @@ class Kind(str, Enum):
     ACK = "ACK"  # actuator -> own AP, radio (UL slot, after UL_DATA): the control it holds (intra-subnetwork)
 
 
-# the groups the overhead tables count, as costs.parquet names them (netsim/results.py)
+# the groups the overhead tables count, as costs.parquet names them (netsim/core/results.py)
 SENSING = tuple(Kind(k) for k in results.SENSING_KINDS)
 SIGNALLING = tuple(Kind(k) for k in results.SIGNALLING_KINDS)
 TRANSPORTED = (Kind.CHANNEL_REPORT, Kind.ALLOCATION, Kind.PARAMS, Kind.PARAMS_ACK)  # carried by a signalling transport

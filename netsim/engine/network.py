@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from netsim.core.rng import lane_streams
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
 from netsim.engine.trace import Trace
-from netsim.rng import lane_streams
 
 
 class Network:

@@ -8,9 +8,9 @@ from typing import cast
 
 import numpy as np
 
-from netsim import control, radio
 from netsim.engine.context import APContext, DeviceContext, ParentContext
 from netsim.engine.message import BITS, Kind, Message
+from netsim.physics import control, radio
 
 
 def device_name(node: str, n: int, m: int, M: int) -> str:
@@ -44,7 +44,7 @@ class AccessPoint:
         self.gain = plants.gain[:, d]  # (R, 4)
         self.half_length = plants.half_length[:, d]
         self._coefficients: tuple | None = None  # control.linear_coefficients of half_length
-        self._model = plants.model(d)  # a library plant (netsim/control_library.py), None for a cart-pole
+        self._model = plants.model(d)  # a library plant (netsim/physics/control_library.py), None for a cart-pole
         self._limit = None if self._model is None else self._model.spec.u_limit
         self.q_diag = net.q_diag if plants.q is None else plants.q[:, d]  # (4,) or (R, 4)
         self.r_weight = net.r_weight if plants.r is None else plants.r[:, d]

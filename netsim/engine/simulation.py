@@ -13,7 +13,7 @@ from netsim.engine.clock import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_
 from netsim.engine.context import Setting
 from netsim.engine.network import Network
 from netsim.engine.trace import plant_table
-from netsim.world.world import World
+from netsim.physics.world import World
 
 
 @dataclass
@@ -43,7 +43,7 @@ class Simulation:
     (label, protocol name or instance, scenario) triples, e.g. CADIC with other parameters, sharing
     this world (the variant scenarios may differ from ``scenario`` only in protocol settings).
     ``world``: a ready world for ``episodes`` (default: ``World(scenario, episodes)``), e.g. a
-    :class:`netsim.world.tiled.TiledWorld` that runs B variants of a protocol as B copies of every
+    :class:`netsim.physics.tiled.TiledWorld` that runs B variants of a protocol as B copies of every
     episode's lanes over one world computation; ``episodes`` must then be ``world.episodes``."""
 
     def __init__(
@@ -56,7 +56,7 @@ class Simulation:
         variants: Sequence[tuple] = (),
         world=None,
     ):
-        from protocols import PROTOCOLS
+        from netsim.protocols import PROTOCOLS
 
         self.scenario = scenario
         self.env = simpy.Environment()

@@ -2,7 +2,7 @@
 per-event rows for selected lanes (only when asked).
 
 The counters are filled by the engine from what was actually sent and sensed; protocols never
-report their own costs. The rows' schema is :data:`netsim.results.TRACE_SCHEMA` (docs/MODEL.md §8):
+report their own costs. The rows' schema is :data:`netsim.core.results.TRACE_SCHEMA` (docs/MODEL.md §8):
 ``lane`` is the episode index of the lane, ``event`` one of tx, rx, drop, sense, hop, queue,
 ``reason`` (drop and queue rows) one of loss, sinr, capacity, and ``link`` the transport link
 ("parent-ap3") of hop, queue and drop rows of a transport.
@@ -20,15 +20,15 @@ from typing import Any, cast
 import numpy as np
 import pyarrow as pa
 
+from netsim.core.results import PLANT_TRACE_SCHEMA, TRACE_SCHEMA
 from netsim.engine.clock import FRAME_US
 from netsim.engine.message import Kind, Message
-from netsim.results import PLANT_TRACE_SCHEMA, TRACE_SCHEMA
 
-ROW_SCHEMA = TRACE_SCHEMA  # trace.parquet's columns (netsim/results.py)
+ROW_SCHEMA = TRACE_SCHEMA  # trace.parquet's columns (netsim/core/results.py)
 REASONS = ("loss", "sinr", "capacity")
 
 
-PLANT_SCHEMA = PLANT_TRACE_SCHEMA  # plant_trace.parquet's columns (netsim/results.py)
+PLANT_SCHEMA = PLANT_TRACE_SCHEMA  # plant_trace.parquet's columns (netsim/core/results.py)
 
 
 def plant_table(rows: list[tuple]) -> pa.Table:

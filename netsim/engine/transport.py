@@ -23,11 +23,11 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
+from netsim.core.registry import Registry
+from netsim.core.rng import lane_streams
+from netsim.core.schema import Section
 from netsim.engine.clock import FRAME_US
 from netsim.engine.message import Kind, Message
-from netsim.registry import Registry
-from netsim.rng import lane_streams
-from netsim.schema import Section
 
 # the modules that register the built-in transports (a new transport module is added here)
 TRANSPORTS = Registry(

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.rl.policy import AgentProtocol, FlatPolicyProtocol, PolicyParams, PolicyProtocol
 from netsim.rl.spaces import EnvParams, SpaceParams
 

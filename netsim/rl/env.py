@@ -14,11 +14,12 @@ from typing import Any
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from netsim import api, config
-from netsim.errors import UserError
+from netsim import api
+from netsim.core.errors import UserError
 from netsim.rl import flat
 from netsim.rl.lanes import EnvProtocol, Lanes
 from netsim.rl.spaces import ACTION_KEYS, EnvParams, action_space, check_actions, env_params, observation_space
+from netsim.scenario import config
 
 __all__ = ["EnvProtocol", "NetsimParallelEnv", "load_scenario"]
 
@@ -107,7 +108,7 @@ class NetsimParallelEnv(ParallelEnv):
         return self.lanes.state(self._flat_all[None])[0]
 
     def render(self):
-        """``render_mode="rgb_array"``: the deployment map (``analysis.deployment_map``) of the current
+        """``render_mode="rgb_array"``: the deployment map (``netsim.analysis.figures.deployment_map``) of the current
         frame, APs with their devices, the sub-bands each AP allocated last and the interference graph;
         (H, W, 3) uint8. None (with gymnasium's warning) without a render mode."""
         if self.render_mode is None:
@@ -120,7 +121,7 @@ class NetsimParallelEnv(ParallelEnv):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from analysis.deployment_map import MapFrame, draw_map
+        from netsim.analysis.figures.deployment_map import MapFrame, draw_map
 
         w = self.sim.world
         sub = np.stack([ap.ctx.subbands[0] & ap.ctx.active[0] for ap in self.net.aps])

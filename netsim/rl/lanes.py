@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from netsim import config
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.rl import flat
 from netsim.rl.policy import AgentProtocol
 from netsim.rl.spaces import EnvParams, batched_observation
+from netsim.scenario import config
 
 
 class _Posted:

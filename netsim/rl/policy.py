@@ -16,14 +16,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from netsim.core.schema import field_error
+from netsim.protocols.base import Protocol, ProtocolParams
 from netsim.rl import flat
 from netsim.rl.spaces import EnvParams, SpaceParams, batched_observation, check_actions
-from netsim.schema import field_error
-from protocols.base import Protocol, ProtocolParams
 
 if TYPE_CHECKING:
-    from netsim.config import Scenario
     from netsim.engine.context import APContext, Setting
+    from netsim.scenario.config import Scenario
 
 
 class PolicyParams(SpaceParams, ProtocolParams):

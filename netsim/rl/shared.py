@@ -175,7 +175,7 @@ class NumpyPolicy:
 
 
 def greedy_targets(obs: np.ndarray, L: int, levels: int, switch: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """The greedy protocol's action distribution (``protocols.greedy``, period 1) on flat observations
+    """The greedy protocol's action distribution (``netsim.protocols.greedy``, period 1) on flat observations
     (B, 2L + 3), as the targets of behaviour cloning: the least-interfered sub-band (ties to the lowest
     index) with probability ``switch`` if it is below the current one, else the current sub-band; P_max.
     Without one current sub-band (frame 0's every sub-band), ``1 - switch`` is spread uniformly.

@@ -27,11 +27,11 @@ from typing import TYPE_CHECKING, Any, Literal, Self, get_args
 import numpy as np
 from pydantic import Field, ValidationError, field_validator
 
-from netsim.errors import UserError
-from netsim.schema import Section, first_error
+from netsim.core.errors import UserError
+from netsim.core.schema import Section, first_error
 
 if TYPE_CHECKING:
-    from netsim.config import Scenario
+    from netsim.scenario.config import Scenario
 
 OBS_KEYS = ("interference_dbm", "chi_hat", "ack")
 ACTION_KEYS = ("subbands", "power")
@@ -39,7 +39,7 @@ ACTION_KEYS = ("subbands", "power")
 
 def chi_modes() -> tuple[str, ...]:
     """The estimators of χ̂ the APs know (those of ``protocol.cadic.chi``, stated once there)."""
-    from protocols.cadic import CadicParams
+    from netsim.protocols.cadic import CadicParams
 
     return tuple(get_args(CadicParams.model_fields["chi"].annotation))
 

@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from netsim import config
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.rl import flat
 from netsim.rl.lanes import Lanes
 from netsim.rl.spaces import EnvParams, action_space, check_actions, observation_space
+from netsim.scenario import config
 
 
 class NetsimVectorEnv:

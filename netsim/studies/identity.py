@@ -37,7 +37,7 @@ SETUP = MODEL - {"sample"}
 def _model(model: type[BaseModel] | None) -> type[BaseModel]:
     if model is not None:
         return model
-    from netsim.config import Scenario
+    from netsim.scenario.config import Scenario
 
     return Scenario
 
@@ -87,8 +87,8 @@ def recorded(data: Any, ignore: Collection[str] = RUN) -> Any:
     """An identity recorded by an earlier invocation, read through today's schema: a field added since
     takes its default (as a point's scenario.yaml is read by the runner), so the directories made
     before it still resume. ``data`` unchanged if it is not a valid scenario any more (it then differs)."""
-    from netsim import config
-    from netsim.errors import UserError
+    from netsim.core.errors import UserError
+    from netsim.scenario import config
 
     if not isinstance(data, dict):
         return data

@@ -5,7 +5,7 @@ A :class:`Manifest` is one file of the study's directory (``sweep.yaml``, ``capa
 mapping under ``key``. Any other :class:`Store` works as well (a tuning keeps its plan in its Optuna
 study). :meth:`Manifest.settle` compares the plan recorded there with this invocation's: the same plan
 continues (the points resume), another is refused in one line naming the first key that differs.
-:func:`open_study` is the directory's whole opening: owned by the verb (netsim/ownership.py: locked,
+:func:`open_study` is the directory's whole opening: owned by the verb (netsim/core/ownership.py: locked,
 refused if another verb made it), settled, and removed again if the study stops before a result."""
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any, Protocol
 
 import yaml
 
-from netsim import files
-from netsim.errors import UserError
+from netsim.core import files
+from netsim.core.errors import UserError
 
 # refusal(old plan, first differing key) -> the one line of the UserError
 Refusal = Callable[[dict, str], str]
@@ -130,7 +130,7 @@ def open_study(
     record: Callable[[dict | None], Mapping[str, Any] | None] | None = None,
     exact: bool = False,
 ) -> Iterator[files.OutputDir]:
-    """Own ``out`` for ``verb`` (:func:`netsim.files.output_dir`), settle ``manifest`` against the plan
+    """Own ``out`` for ``verb`` (:func:`netsim.core.files.output_dir`), settle ``manifest`` against the plan
     ``mine`` (:meth:`Manifest.settle`), write it, and run the body. ``record(old record or None)``
     gives what is written (default ``mine``; None: nothing). A refusal removes nothing that existed;
     a study stopped before its first result leaves nothing it made."""

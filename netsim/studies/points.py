@@ -1,4 +1,4 @@
-"""The point runs of a study: ordinary run directories ``OUT/<label>/`` (netsim/results.py), each
+"""The point runs of a study: ordinary run directories ``OUT/<label>/`` (netsim/core/results.py), each
 refused if it holds another run, reused when finished, resumed where its runner stopped."""
 
 from __future__ import annotations
@@ -7,14 +7,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from netsim.errors import UserError
+from netsim.core.errors import UserError
 from netsim.studies.identity import RUN, SETUP, _drop, identity, keys
 
 
 def check_point(out: str | Path, label: str, sc: Any) -> None:
     """One-line UserError if ``OUT/label`` holds a run other than the validated scenario ``sc`` (its
     scenario.yaml has another :func:`~netsim.studies.identity.identity`); nothing if it holds none."""
-    from netsim import config, results  # pyarrow: only when a study runs (netsim --help stays light)
+    from netsim.core import results  # pyarrow: only when a study runs (netsim --help stays light)
+    from netsim.scenario import config
 
     d = Path(out) / label
     if not (d / results.SCENARIO_YAML).exists():
@@ -35,9 +36,10 @@ def run_point(
     progress: bool = True,
 ):
     """Run (or resume) the point ``OUT/label`` of scenario ``sc``: checked (:func:`check_point`), then
-    None if ``reuse`` and it is finished, else the runner's :class:`~netsim.runner.RunInfo` (a finished
+    None if ``reuse`` and it is finished, else the runner's :class:`~netsim.studies.runner.RunInfo` (a finished
     run given to the runner is resumed with nothing left to simulate)."""
-    from netsim import results, runner
+    from netsim.core import results
+    from netsim.studies import runner
 
     check_point(out, label, sc)
     d = Path(out) / label
@@ -50,8 +52,8 @@ def _same_setup(source: dict, sc: Any, protocols: Sequence[str]) -> bool:
     """Whether the run of scenario.yaml ``source`` holds what ``sc`` would run for ``protocols``: the
     same model and seed (:data:`~netsim.studies.identity.SETUP`; of the protocol sections only those
     ``protocols`` read)."""
-    from netsim import files
-    from protocols import PROTOCOLS
+    from netsim.core import files
+    from netsim.protocols import PROTOCOLS
 
     mine = files.load_yaml(sc.to_yaml())  # the form scenario.yaml holds
     theirs = dict(source)
@@ -67,7 +69,7 @@ def holds(source: str | Path, sc: Any, protocols: Sequence[str] | None = None) -
     """Whether the finished run ``source`` holds the rows of ``protocols`` (default all of ``sc``'s) in
     a run of ``sc``: the same model and seed, at least ``sc.episodes`` episodes and those protocols (an
     episode's rows depend only on its index, each protocol's only on the world and its own section)."""
-    from netsim import results
+    from netsim.core import results
 
     src = Path(source)
     protocols = list(sc.protocols if protocols is None else protocols)
@@ -88,7 +90,8 @@ def seed_point(out: str | Path, label: str, sc: Any, *sources: str | Path | tupl
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from netsim import files, results, runner
+    from netsim.core import files, results
+    from netsim.studies import runner
 
     d = Path(out) / label
     if d.exists() and any(d.iterdir()):

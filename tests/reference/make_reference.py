@@ -50,14 +50,16 @@ TUNE_TRIALS = [
 
 
 def run_case(name: str, base: str, overrides: dict, out: Path) -> None:
-    from netsim import config, runner
+    from netsim.scenario import config
+    from netsim.studies import runner
 
     sc = config.load(ROOT / base, {**overrides, "name": name})
     runner.run(sc, out, workers=1, progress=False)
 
 
 def main() -> None:
-    from netsim import config, tune
+    from netsim.scenario import config
+    from netsim.studies import tune
 
     for name, (base, overrides) in CASES.items():
         with tempfile.TemporaryDirectory() as tmp:

@@ -1,5 +1,5 @@
 # CADIC re-tuned on the authors' profile (N = 15) beside the paper's parameters, one run:
-#   netsim run scenarios/authors-n15.yaml --plugin analysis/cadic_variants.py --set-file docs/reproduction/estimators/authors-n15.yaml \
+#   netsim run scenarios/authors-n15.yaml --plugin netsim/protocols/variants/cadic_variants.py --set-file docs/reproduction/estimators/authors-n15.yaml \
 #     --protocols ideal,sisa,cadic,cadic_m,cadic_rt
 # cadic_rt: the pick of the round-1 400 x 20 study on this profile (docs/reproduction/tune/authors-n15/best.yaml).
 protocol.cadic_rt.chi: "true"

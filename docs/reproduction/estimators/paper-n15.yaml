@@ -1,5 +1,5 @@
 # The CADIC variants of REPRODUCTION's estimator columns on the paper-text physics (N = 15), one run:
-#   netsim run scenarios/paper-n15.yaml --plugin analysis/cadic_variants.py --set-file docs/reproduction/estimators/paper-n15.yaml \
+#   netsim run scenarios/paper-n15.yaml --plugin netsim/protocols/variants/cadic_variants.py --set-file docs/reproduction/estimators/paper-n15.yaml \
 #     --protocols ideal,sisa,cadic,cadic_m,cadic_rt,cadic_pred,cadic_pred_rt,cadic_ack,cadic_ack_rt
 # cadic / cadic_m: the scenario's section (the paper's parameters, chi true).
 # *_rt: the pick of the 400 x 20 study with that estimator (docs/reproduction/tune/): chi true and

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from netsim import config
+from netsim.core.errors import UserError
 from netsim.engine.message import SENSING, SIGNALLING, Kind
 from netsim.engine.simulation import Simulation
-from netsim.errors import UserError
+from netsim.protocols import PROTOCOLS
+from netsim.scenario import config
 from netsim.testing import CHECKS, contract_scenario
-from protocols import PROTOCOLS
 
 HERE = str(Path(__file__).parents[1])
 

@@ -1,0 +1,1 @@
+"""Figures: the plot helpers, a run's figures, message sequence charts, deployment maps."""

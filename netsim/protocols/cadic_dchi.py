@@ -1,0 +1,141 @@
+"""CADIC with a device-side χ (registry ``cadic_dchi``; not in the paper; docs/MODEL.md §7.10).
+
+CADIC's policy (``netsim.protocols.cadic``: g_p, g_L̄ and the AP's RSSI ranking), split between the AP and its
+sensor. The sensor measures its own plant, so it knows the plant's cost χ in every frame, also when its
+uplink is lost; the AP knows only what reaches it. Which decision uses which χ:
+
+- **UL** (the sensor, ``device_decide``, at the UL slot's start): power g_p(χ) and sub-band count
+  g_L̄(χ) from the plant's true χ at the frame start (``DeviceContext.own_cost``), taking the first
+  g_L̄(χ) sub-bands of the ranking its AP sent in this frame's GRANT. The sensor puts χ in its packet,
+  quantised to ``chi_bytes`` (2: float16, above 65504 it is +inf, the policy's saturated limit; 4:
+  float32); every UL packet of the network is that much longer (D + chi_bytes bytes), so its BLER pays
+  for the field.
+- **DL** (the AP, after the UL slot): g_p and g_L̄ of the last χ it received in a packet (this frame's
+  where the UL was delivered, else the newest earlier one; +inf before the first: P_max on every
+  sub-band), on the same ranking.
+- **The GRANT's own allocation** (the AP, at the frame start; what the ACK part uses when ACKs are on):
+  the policy of the last χ received before this frame's UL.
+- The ranking is CADIC's (the running mean of the L RSSI values the AP senses after every UL slot).
+  The GRANT carries it, ceil(log2 L!) bits (3 at L = 3), and, in a frame where the AP took new PARAMS,
+  the parameters (BITS[PARAMS] more bits): the sensor runs the parameters its AP holds, and the χ̂ =
+  +inf default (P_max on every sub-band) where its AP holds none. ``protocol.cadic_dchi.chi`` is
+  ``true`` only: no other χ is read.
+
+So where every UL is delivered, the UL is CADIC's with χ true and the DL CADIC's with χ true up to the
+quantisation. Costs: CADIC's L RSSI_SENSE per AP per frame and its PARAMS, the longer UL packet and
+GRANT bits (all counted by the trace); no other message.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, Literal, cast
+
+import numpy as np
+from pydantic import Field
+
+from netsim.engine.message import BITS, Kind
+from netsim.protocols.base import PROTOCOLS
+from netsim.protocols.cadic import n_subbands_policy, power_policy, subband_policy
+from netsim.protocols.cadic_arm import CadicArm, CadicArmParams
+
+if TYPE_CHECKING:
+    from netsim.engine.context import APContext, DeviceContext, Setting
+
+
+class CadicDchiParams(CadicArmParams):
+    """Section ``protocol.cadic_dchi``: CADIC's k0, k1 and thresholds (the paper's defaults), the χ the
+    sensor reads and the size of the χ field in the UL packet (docs/MODEL.md §7.10)."""
+
+    chi: Literal["true"] = Field("true", description="the sensor's χ: its plant's true cost (the only value)")
+    chi_bytes: Literal[2, 4] = Field(
+        2,
+        description="bytes the χ field adds to every UL packet: 2 (float16) or 4 (float32)",
+        json_schema_extra={"unit": "B"},
+    )
+
+
+def rank_bits(L: int) -> int:
+    """Bits of a ranking of L sub-bands in the GRANT: ceil(log2 L!)."""
+    return math.ceil(math.log2(math.factorial(L))) if L > 1 else 0
+
+
+@PROTOCOLS.register("cadic_dchi")
+class CadicDchi(CadicArm):
+    """CADIC whose sensor sets its own UL power and sub-bands from its plant's true χ and sends χ in its
+    packet; the AP's DL uses the last χ received. Per-lane parameters as CADIC's."""
+
+    display_name = "CADIC (device χ)"
+    short_name = "CADIC-D"
+    colour = "darkgreen"
+    section = "cadic_dchi"
+    Params = CadicDchiParams
+
+    device_decides = True
+
+    def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
+        super().__init__(setting, lane_params)
+        cfg = cast(CadicDchiParams, self.params)
+        self.needs_prediction = self.needs_ack = False
+        self.ul_extra_bytes = int(cfg.chi_bytes)
+        self.chi_dtype = np.float16 if cfg.chi_bytes == 2 else np.float32
+        self.rank_bits = rank_bits(self.setting.L)
+
+    # ---- the AP -------------------------------------------------------------------------------
+    def _chi(self, ctx: APContext) -> np.ndarray:
+        """The last χ received in a UL packet (+inf before the first)."""
+        chi = ctx.state.get("chi_rx")
+        return np.full(ctx.R, np.inf) if chi is None else chi
+
+    def _bands(self, ctx: APContext, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
+        ctx.state["pos"] = positions  # the frame's ranking, told to the device and used for the DL
+        return subband_policy(positions, n_bands)
+
+    def decide(self, ctx: APContext) -> None:
+        st = ctx.state
+        before = (st.get("params"), st.get("have"))
+        st["pos"] = None
+        super().decide(ctx)
+        prm, have = st.get("params"), st.get("have")
+        new = prm is not before[0] or have is not before[1]
+        ctx.tell_device((st["pos"], prm, have), self.rank_bits + (BITS[Kind.PARAMS] if new else 0))
+
+    def after_ul(self, ctx: APContext) -> None:
+        super().after_ul(ctx)  # CADIC's L RSSI sensing operations
+        got, chi = ctx.uplink()
+        st = ctx.state
+        if chi is None or not got.any():
+            return
+        old = self._chi(ctx)
+        st["chi_rx"] = np.where(got, np.asarray(chi, float), old)
+        prm = st.get("params")
+        if prm is None or st["pos"] is None:
+            return  # no parameters in any lane: the frame start's P_max on every sub-band stands
+        power, bands = self._policy(st["chi_rx"], prm, st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
+        ctx.allocate(power, bands)  # the DL's
+
+    @staticmethod
+    def _policy(
+        chi: np.ndarray, prm: Mapping[str, Any], pos: np.ndarray, have: np.ndarray | None, p_max_w: float, L: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(power (R,) W, sub-bands (R, L)) of CADIC's policy at χ (R,), the χ̂ = +inf default where
+        ``have`` (R,) is False."""
+        power = power_policy(chi, p_max_w, prm["k0"], prm["k1"])
+        bands = subband_policy(pos, n_subbands_policy(chi, prm["thresholds"]))
+        if have is not None:
+            power = np.where(have, power, p_max_w)
+            bands = bands | ~have[:, None]
+        return power, bands
+
+    # ---- the sensor ---------------------------------------------------------------------------
+    def device_decide(self, dctx: DeviceContext) -> None:
+        chi = dctx.own_cost()
+        with np.errstate(over="ignore"):
+            dctx.put_in_packet(chi.astype(self.chi_dtype))
+        note = dctx.note()
+        pos, prm, have = (None, None, None) if note is None else note
+        if prm is None or pos is None:  # the AP holds no parameters: the χ̂ = +inf allocation
+            dctx.allocate(np.full(dctx.R, dctx.p_max_w), np.ones((dctx.R, dctx.L), bool))
+            return
+        dctx.allocate(*self._policy(chi, prm, pos, have, dctx.p_max_w, dctx.L))
