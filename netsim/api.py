@@ -26,9 +26,9 @@ import pyarrow as pa
 
 from netsim.core import results
 from netsim.core.errors import UserError
-from netsim.scenario import config
+from netsim.scenario import BUILTIN, config
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"  # the built-in scenarios, by name
+SCENARIOS = BUILTIN  # the built-in scenarios, by name (package data)
 
 
 def scenario_path(scenario: str | Path) -> Path:

@@ -447,7 +447,7 @@ def test_full_commands_parse_with_the_paper_sizes(tmp_path, monkeypatch):
     assert len(eight) == 8 and "cadic_m" in eight
     for prof, variants in (("authors", ["cadic_rt"]), ("paper", ["cadic_rt", "cadic_pred", "cadic_pred_rt"])):
         a = runs[f"runs/{prof}-n15"]
-        assert a.plugin == [str(Path(paper.__file__).parents[1] / "cadic_variants.py")]
+        assert a.plugin == [str(Path(paper.__file__).parents[2] / "protocols" / "variants" / "cadic_variants.py")]
         assert a.protocols.split(",")[:8] == eight and a.protocols.split(",")[8:][: len(variants)] == variants
         assert a.set_file == [str(tmp_path / "full" / "runs" / f"{prof}-n15.variants.yaml")]
     assert runs["runs/paper-n15"].protocols.endswith(",cadic_ack,cadic_ack_rt")

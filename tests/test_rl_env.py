@@ -418,7 +418,7 @@ def test_the_example_agents_run(script, capsys, monkeypatch):
 def test_scenario_by_name():
     env = parallel_env("quickstart", **{"deployment.n_subnets": 2, "frames": 3})
     assert env.possible_agents == ["ap0", "ap1"] and env.scenario.name == "quickstart"
-    assert sys.modules["netsim.rl.env"].SCENARIOS == ROOT / "scenarios"
+    assert sys.modules["netsim.rl.env"].SCENARIOS == (ROOT / "scenarios").resolve()
 
 
 def test_a_policy_section_sets_its_levels(tmp_path, capsys):

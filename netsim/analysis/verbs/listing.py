@@ -16,13 +16,13 @@ from netsim.core.registry import Registry
 # modules that register models by importing them; a registry in any other imported module of
 # these packages is found too
 REGISTRY_MODULES = (
-    "protocols",
+    "netsim.protocols",
     "netsim.physics.deployment",
     "netsim.physics.channel",
     "netsim.physics.radio",
     "netsim.physics.control_library",
 )
-PACKAGES = ("netsim", "protocols", "analysis")
+PACKAGES = ("netsim",)
 
 KIND_DESCRIPTIONS = {
     "UL_DATA": "sensor -> own AP, a sensor sample in the UL slot (radio)",

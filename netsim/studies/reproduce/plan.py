@@ -50,9 +50,9 @@ def paper_protocols() -> list[str]:
 
 def variants_file() -> Path:
     """The plugin registering the CADIC variants: the repository's netsim/protocols/variants/cadic_variants.py."""
-    from netsim import analysis
+    import netsim
 
-    return Path(analysis.__file__).resolve().parent / "cadic_variants.py"
+    return Path(netsim.__file__).resolve().parent / "protocols" / "variants" / "cadic_variants.py"
 
 
 def write_overlay(f: Path, scenario: str, sections: dict[str, dict], header: list[str]) -> Path:
@@ -75,9 +75,10 @@ def write_overlay(f: Path, scenario: str, sections: dict[str, dict], header: lis
 
 
 def default_scenarios() -> Path:
-    """The repository's scenarios/ (or ./scenarios outside a checkout)."""
-    here = Path(__file__).resolve().parents[3] / "scenarios"
-    return here if here.is_dir() else Path("scenarios")
+    """The built-in scenarios (package data; the repository's scenarios/ links to them)."""
+    from netsim.scenario import BUILTIN
+
+    return BUILTIN
 
 
 @dataclass(frozen=True)
@@ -399,7 +400,8 @@ class Reproduction(StepRunner):
             return f
         scenario = self.scenario(profile, 15)
         lines = [
-            f"# CADIC variants of runs/{profile}-n15 (netsim/protocols/variants/cadic_variants.py): {Path(scenario).name}'s"
+            f"# CADIC variants of runs/{profile}-n15 (netsim/protocols/variants/cadic_variants.py): "
+            f"{Path(scenario).name}'s"
         ]
         lines.append("# protocol.cadic with each variant's chi and, re-tuned, its tuning's best.yaml")
         sections: dict[str, dict] = {}
