@@ -2,6 +2,7 @@
 # The evaluation of docs/VERDICT.md: every point's `netsim run`, from `python -m netsim.analysis.paper.verdict commands`,
 # the 9 000-episode headline points first, then the others, each in its own resumable run directory.
 # Re-running skips finished points and resumes an interrupted one (a finished batch is never recomputed).
+# Each start or resume of a point appends its time, point and commit to RUNS/commits.tsv.
 # Usage: docs/verdict/evaluate.sh [PROFILE ...]  (default: paper authors). Env: RUNS (runs/verdict/eval),
 # NETSIM (.venv/bin/netsim), PYTHON (.venv/bin/python), WORKERS (2).
 set -euo pipefail
@@ -29,6 +30,7 @@ run_points() {  # $1: "headline" (the 9 000-episode points) or "other"
       out=${cmd##*--out }; out=${out%% *}
       if finished "$out"; then echo "$out: done"; continue; fi
       echo "$(date -u +%FT%TZ) $out: running"
+      printf '%s\t%s\t%s\n' "$(date -u +%FT%TZ)" "$(basename "$out")" "$(git rev-parse HEAD)" >> "$RUNS/commits.tsv"
       # shellcheck disable=SC2086
       "$NETSIM" ${cmd#netsim } --workers "$WORKERS" --quiet --no-figures
     done
