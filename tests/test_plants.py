@@ -216,7 +216,7 @@ def test_bad_plants_are_one_line_and_exit_2(value, needle, tmp_path, capsys):
 def test_python_control_is_imported_only_for_library_plants():
     code = (
         "import sys, numpy as np\n"
-        "from netsim import config\n"
+        "from netsim.scenario import config\n"
         "from netsim.physics.world import World\n"
         "World(config.build({'deployment': {'n_subnets': 3}}), [0])\n"
         "print('control' in sys.modules)\n"

@@ -20,7 +20,7 @@ for profile in "${PROFILES[@]}"; do  # every arm must have its validated pick (d
   fi
 done
 mapfile -t ALL < <("$PYTHON" -m netsim.analysis.paper.verdict commands "$RUNS" --tuned 'docs/verdict/tuned-{profile}.yaml')
-finished() { "$PYTHON" -c "import sys; from netsim import results; sys.exit(not results.is_finished(sys.argv[1]))" "$1"; }
+finished() { "$PYTHON" -c "import sys; from netsim.core import results; sys.exit(not results.is_finished(sys.argv[1]))" "$1"; }
 run_points() {  # $1: "headline" (the 9 000-episode points) or "other"
   for cmd in "${ALL[@]}"; do
     case "$cmd" in *"--episodes 9000 "*) kind=headline ;; *) kind=other ;; esac
