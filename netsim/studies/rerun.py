@@ -13,7 +13,6 @@ the re-run's plant rows differ from the run's. Used by the failure-timing analys
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,7 +20,6 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
-import yaml
 
 from netsim.core import files, results
 from netsim.core.errors import UserError
@@ -45,9 +43,9 @@ def rerun(run: Path, protocols: Sequence[str], episodes: Sequence[int]) -> dict[
     run = Path(run)
     if results.missing(run, [results.RUN_JSON, results.SCENARIO_YAML, results.PLANTS]):
         raise UserError(f"{run}: not a finished run directory (no {results.RUN_JSON} or {results.PLANTS})")
-    info = json.loads((run / results.RUN_JSON).read_text())
+    info = results.read_info(run)
     plugins.load(info.get("plugins", {}).get("files", []))
-    data = yaml.safe_load((run / results.SCENARIO_YAML).read_text())
+    data = results.read_scenario(run)
     missing = sorted(set(protocols) - set(data["protocols"]))
     if missing:
         raise UserError(f"--protocols: {missing[0]} is not among {run}'s protocols ({', '.join(data['protocols'])})")

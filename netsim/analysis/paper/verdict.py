@@ -257,7 +257,7 @@ def build_timing(plan: Mapping, runs: Path, out: Path) -> dict[str, int]:
     rules = plan["failure_timing"]
     episodes_rows, count_rows = [], []
     for pid, plants in finished_points(plan, runs).items():
-        scenario = yaml.safe_load((Path(runs) / pid / results.SCENARIO_YAML).read_text())
+        scenario = results.read_scenario(Path(runs) / pid)
         control = ControlParams(**scenario.get("control", {}))
         for name, arm in plan["arms"].items():
             proto = arm["protocol"]
