@@ -31,6 +31,7 @@ __all__ = [
     "percentile_ci",
     "bootstrap_ci",
     "paired_difference_ci",
+    "paired_ratio_difference_ci",
     "packet_error_rate",
     "as_statistic",
 ]
@@ -352,6 +353,34 @@ def paired_difference_ci(
 
     low, high = _bootstrap_rows(
         [ra, rb], _diff, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method, batch=batch
+    )
+    return estimate, float(low), float(high)
+
+
+def paired_ratio_difference_ci(
+    num_a,
+    den_a,
+    num_b,
+    den_b,
+    confidence: float = 0.95,
+    n_resamples: int = DEFAULT_RESAMPLES,
+    seed=0,
+):
+    """Bootstrap CI of ``sum(num_a) / sum(den_a) - sum(num_b) / sum(den_b)``: ``(estimate, low, high)``.
+
+    All four arrays have shape (E, ...) with row ``e`` of every array from episode ``e``; whole rows are
+    resampled jointly (paired, clustered by episode). For pooled rates such as the packet error rate:
+    failures over attempts of two runs of the same episodes."""
+    mats = [np.asarray(m, dtype=float) for m in (num_a, den_a, num_b, den_b)]
+    if len({m.shape for m in mats}) != 1:
+        raise ValueError(f"paired ratio samples differ in shape: {[m.shape for m in mats]}")
+    estimate = float(mats[0].sum() / mats[1].sum() - mats[2].sum() / mats[3].sum())
+
+    def _diff(na, da, nb, db):
+        return na.sum(-1) / da.sum(-1) - nb.sum(-1) / db.sum(-1)
+
+    low, high = _bootstrap_rows(
+        mats, _diff, confidence=confidence, n_resamples=n_resamples, seed=seed, method="percentile", batch=None
     )
     return estimate, float(low), float(high)
 
