@@ -36,8 +36,8 @@ except ImportError:  # pragma: no cover - only before the merge
         name = ""
         Params = TransportParams
 
-        def __init__(self, net, params, kinds):
-            self.net, self.params, self.kinds = net, params, kinds
+        def __init__(self, host, params, kinds):
+            self.host, self.params, self.kinds = host, params, kinds
 
     stub.TRANSPORTS = Registry("signalling transport")  # type: ignore[attr-defined]
     stub.Transport = Transport  # type: ignore[attr-defined]
@@ -67,12 +67,20 @@ class FakeTrace:
 
 
 def fake_net(R, N, B, gain=1.0, episodes=None, seed=3):
-    """A network stand-in: the world's parent-link gains are ``gain`` (scalar or (R, N, B))."""
+    """A host stand-in (netsim.engine.host.TransportHost: what the air transport uses): the world's
+    parent-link gains are ``gain`` (scalar or (R, N, B))."""
     g = np.broadcast_to(np.asarray(gain, float), (R, N, B)).copy()
-    world = SimpleNamespace(R=R, N=N, episodes=list(range(R)) if episodes is None else episodes)
-    world.parent_gain_ul, world.parent_gain_dl = g, g.copy()
-    sc = SimpleNamespace(seed=seed, deployment=DeploymentParams(), radio=RadioParams())
-    return SimpleNamespace(world=world, scenario=sc, trace=FakeTrace(R))
+    world = SimpleNamespace(parent_gain_ul=g, parent_gain_dl=g.copy())
+    return SimpleNamespace(
+        R=R,
+        N=N,
+        episodes=list(range(R)) if episodes is None else episodes,
+        seed=seed,
+        factory_size_m=DeploymentParams().factory_size_m,
+        radio=RadioParams(),
+        world=world,
+        trace=FakeTrace(R),
+    )
 
 
 class Driver:

@@ -62,19 +62,12 @@ def test_zero_latency_unlimited_lossless_backhaul_equals_ideal(tmp_path, model):
     assert all(c["delivered"][i] == c["count"][i] > 0 and c["delay_us_mean"][i] == 1000 for i in rows)
 
 
-# ---- the fake network a transport sees ------------------------------------------------------
+# ---- the fake host a transport sees (netsim.engine.host.TransportHost: what the backhaul uses) -------
 def fake_net(R: int, N: int, episodes=None, seed: int = 1):
     episodes = list(range(R)) if episodes is None else list(episodes)
     all_lanes = np.ones(R, bool)
     trace = Trace("t", R, N, episodes, (), None, all_lanes)
-    return SimpleNamespace(
-        world=SimpleNamespace(R=R, N=N, episodes=episodes),
-        scenario=SimpleNamespace(seed=seed),
-        label="t",
-        trace=trace,
-        clock=SimpleNamespace(frame=0),
-        all_lanes=all_lanes,
-    )
+    return SimpleNamespace(R=R, N=N, episodes=episodes, seed=seed, label="t", trace=trace, frame=0, all_lanes=all_lanes)
 
 
 def report(net, n: int, now_us: int, bits: int = 32) -> Message:
@@ -87,7 +80,7 @@ def report(net, n: int, now_us: int, bits: int = 32) -> Message:
 def drain(net, tr, frames: range) -> list[tuple[int, Message]]:
     out = []
     for f in frames:
-        net.clock.frame = f
+        net.frame = f
         tr.step(f)
         out += [(f, m) for m in tr.deliver(f)]
     return out
@@ -197,11 +190,11 @@ def test_lanes_out_of_step_get_what_each_lane_alone_gets(monkeypatch, chunk):
             lanes = net.all_lanes if lanes.all() else lanes
             msg = Message(Kind.CHANNEL_REPORT, f"ap{n}", "parent", n, lanes, payload=i, bits=32)
             msg.sent_us = 150 + 1000 * (i // 10)
-            net.clock.frame = i // 10
+            net.frame = i // 10
             tr.post(msg, msg.sent_us)
         got = {}
         for f in range(0, 40):
-            net.clock.frame = f
+            net.frame = f
             for m in tr.deliver(f):
                 for r in np.flatnonzero(m.delivered):
                     got[episodes[r], m.payload] = f

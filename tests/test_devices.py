@@ -441,7 +441,7 @@ def test_the_received_power_of_a_subnetwork_is_the_mean_over_its_minislots(monke
         out = real(med, pairs, packet_bits, keep_ipn)
         if not keep_ipn:  # the DL slot
             return out
-        w = med.net.world
+        w = med.host.world
         p_block = 10 ** (sc.radio.p_max_dbm / 10) / 1000 / (w.L * w.K)  # every sensor sends, on every block
         for n in range(w.N):
             pair0 = w.gain_ul[:, n].sum(axis=3)  # (R, N_tx, L)

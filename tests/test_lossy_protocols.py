@@ -30,8 +30,8 @@ class TestTransport(Transport):
     __test__ = False  # not a test class
     name = "test-rule"
 
-    def __init__(self, net, rule):
-        super().__init__(net, TransportParams(), frozenset(TRANSPORTED))
+    def __init__(self, host, rule):
+        super().__init__(host, TransportParams(), frozenset(TRANSPORTED))
         self.rule = rule
         self.pending: dict[int, list[Message]] = defaultdict(list)
         self.delivered: list[tuple[int, Message]] = []
@@ -40,12 +40,13 @@ class TestTransport(Transport):
     def install(cls, sim, rule) -> TestTransport:
         """Carry every signalling kind of ``sim``'s one network (built, not yet run) by ``rule``."""
         (net,) = sim.networks
-        tr = cls(net, rule)
-        net.medium.transports, net.medium.transport_of = [tr], dict.fromkeys(tr.kinds, tr)
+        tr = cls(net.host, rule)
+        signalling = net.medium.signalling
+        signalling.transports, signalling.transport_of = [tr], dict.fromkeys(tr.kinds, tr)
         return tr
 
     def post(self, msg, now_us):
-        now = self.net.clock.frame
+        now = self.host.frame
         reached = np.zeros_like(msg.lanes, dtype=bool)
         for frame, mask in self.rule(msg, now):
             assert frame > now
@@ -53,7 +54,7 @@ class TestTransport(Transport):
             reached |= copy.delivered
             self.pending[frame].append(copy)
         if (msg.lanes & ~reached).any():
-            self.net.trace.lost(msg, msg.lanes & ~reached, "loss")
+            self.host.trace.lost(msg, msg.lanes & ~reached, "loss")
 
     def deliver(self, frame):
         out = self.pending.pop(frame, [])

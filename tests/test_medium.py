@@ -1,6 +1,6 @@
-"""netsim.engine.medium.Medium on a constructed world of three subnetworks with known gains:
-delivered masks, power split, SINR and interference against the closed form, sensing answers,
-reference signals and backhaul delay."""
+"""netsim.engine.medium.Medium over a fake of its host (netsim.engine.host.MediumHost) with a constructed
+world of three subnetworks with known gains: delivered masks, power split, SINR and interference against
+the closed form, sensing answers, reference signals and backhaul delay."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import simpy
 
+from netsim.engine.host import MediumHost, TransportHost
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.trace import Trace
@@ -34,27 +35,62 @@ def gains() -> np.ndarray:
     return g
 
 
-class FakeNet:
-    """The parts of a Network the medium reads: world sizes and gains, radio parameters, the success
-    model, the protocol's perfect-channel flag, the backhaul delay, a trace, a clock and delivery."""
+class FakeHost:
+    """A fake of the medium's host (netsim.engine.host.MediumHost), its members only: sizes and seed,
+    the radio section and parameters, the signalling section, the protocol's flags, this frame's gains,
+    a trace, the clock, events and delivery."""
 
     def __init__(self, gain, perfect=False, delay=0, success="per_block", trace_lanes=()):
-        self.world = SimpleNamespace(R=R, N=N, L=L, K=K, gain_ul=gain)
+        self.R, self.N, self.L, self.K, self.M = R, N, L, K, 1
+        self.episodes, self.seed, self.label = list(range(R)), 0, "test"
+        self.radio = P.model_copy(update={"success": success})
         self.radio_params = P
-        self.scenario = SimpleNamespace(
-            radio=SimpleNamespace(success=success),
-            protocol=SimpleNamespace(signalling_delay_frames=delay),
-            signalling=SignallingConfig(ideal={"delay_frames": delay}),
-        )
-        self.protocol = SimpleNamespace(perfect_channel=perfect)
+        self.factory_size_m = 30.0
+        self.signalling = SignallingConfig(ideal={"delay_frames": delay})
+        self.perfect_channel, self.needs_ack = perfect, False
+        self.world = SimpleNamespace(gain_ul=gain)
         self.all_lanes = np.ones(R, bool)
-        self.trace = Trace("test", R, N, list(range(R)), trace_lanes, None, self.all_lanes)
+        self.trace = Trace("test", R, N, self.episodes, trace_lanes, None, self.all_lanes)
         self.env = simpy.Environment()
-        self.clock = SimpleNamespace(frame=0)
+        self.frame = 0
         self.inbox: list[Message] = []
+
+    @property
+    def now_us(self) -> int:
+        return int(self.env.now)
+
+    def event(self):
+        return self.env.event()
 
     def deliver(self, msg: Message) -> None:
         self.inbox.append(msg)
+
+    def hand(self, msg: Message) -> None:
+        self.trace.delivered(msg, msg.delivered, self.now_us - msg.sent_us)
+        self.deliver(msg)
+
+
+def members(protocol: type) -> set[str]:
+    """The members a typing.Protocol class declares, its own and its bases'."""
+    out: set[str] = set()
+    for cls in protocol.__mro__:
+        if cls.__module__ == "netsim.engine.host":
+            out |= set(vars(cls).get("__annotations__", {})) | {k for k in vars(cls) if not k.startswith("_")}
+    return out
+
+
+def test_the_host_is_what_the_fake_and_a_network_give():
+    from netsim.engine.simulation import Simulation
+    from netsim.scenario import config
+
+    host = members(MediumHost)
+    assert members(TransportHost) < host
+    assert {"R", "seed", "radio", "trace", "frame", "hand", "world"} <= members(TransportHost)
+    assert not {"scenario", "medium", "clock", "env", "protocol"} & host  # not the Network
+    sc = config.build({"episodes": 1, "frames": 1, "protocols": ["sisa"], "deployment": {"n_subnets": 2}})
+    for obj in (FakeHost(gains()), Simulation(sc, [0]).networks[0].host):
+        missing = {m for m in host if not hasattr(obj, m)}
+        assert not missing, type(obj).__name__
 
 
 # Subnet 0: sub-band 0 in both lanes; subnet 1: sub-band 0 in lane 0, sub-band 1 in lane 1;
@@ -104,7 +140,7 @@ def expected_ipn(g: np.ndarray) -> np.ndarray:
     return out
 
 
-def resolve(net: FakeNet, u_value: float = 0.5):
+def resolve(net: FakeHost, u_value: float = 0.5):
     medium = Medium(net)
     msgs = transmit_all(medium)
     g = net.world.gain_ul
@@ -115,7 +151,7 @@ def resolve(net: FakeNet, u_value: float = 0.5):
 
 def test_interference_plus_noise_is_the_closed_form():
     g = gains()
-    _, _, ipn = resolve(FakeNet(g))
+    _, _, ipn = resolve(FakeHost(g))
     assert ipn.shape == (R, L, K, N)
     np.testing.assert_allclose(ipn, expected_ipn(g), rtol=1e-12)
     # lane 1, AP 0: nobody else on sub-band 0, so exactly the noise
@@ -124,7 +160,7 @@ def test_interference_plus_noise_is_the_closed_form():
 
 def test_delivered_masks_follow_the_sinr():
     g = gains()
-    net = FakeNet(g)
+    net = FakeHost(g)
     _, msgs, _ = resolve(net)
     # subnet 0 in lane 0 shares sub-band 0 with subnet 1, whose link into AP 0 is 10x its own
     # (SINR about -10 dB: eps = 1); everything else is far above the noise (eps = 0)
@@ -136,14 +172,14 @@ def test_delivered_masks_follow_the_sinr():
 
 
 def test_perfect_channel_delivers_every_transmission():
-    _, msgs, _ = resolve(FakeNet(gains(), perfect=True))
+    _, msgs, _ = resolve(FakeHost(gains(), perfect=True))
     for n in range(N):
         np.testing.assert_array_equal(msgs[n].delivered, LANES[n])
 
 
 def test_recorded_sinr_is_the_worst_used_block_closed_form():
     g = gains()
-    _, msgs, ipn = resolve(FakeNet(g, trace_lanes=(0, 1)))
+    _, msgs, ipn = resolve(FakeHost(g, trace_lanes=(0, 1)))
     ipn_ref = expected_ipn(g)
     for n in range(N):
         for r in range(R):
@@ -160,14 +196,14 @@ def test_recorded_sinr_is_the_worst_used_block_closed_form():
 
 def test_success_draw_uses_the_bler():
     # u close to 1: only blocks with eps below 1 - u pass; with u = 1 nothing passes
-    _, msgs, _ = resolve(FakeNet(gains()), u_value=1.0)
+    _, msgs, _ = resolve(FakeHost(gains()), u_value=1.0)
     for n in range(N):
         assert not msgs[n].delivered.any()
 
 
 def test_sensing_answers():
     g = gains()
-    medium, _, ipn = resolve(FakeNet(g))
+    medium, _, ipn = resolve(FakeHost(g))
     medium.ul_ipn_t = ipn
     ref = expected_ipn(g)
     for n in range(N):
@@ -180,7 +216,7 @@ def test_sensing_answers():
 
 def test_reference_power_per_subband_and_wideband():
     g = gains()
-    net = FakeNet(g)
+    net = FakeHost(g)
     medium = Medium(net)
     bands = np.array([[1, 1, 0], [0, 0, 1]], bool)  # subnet 1: two sub-bands in lane 0, one in lane 1
     medium.send_reference(
@@ -203,13 +239,13 @@ def test_reference_power_per_subband_and_wideband():
 
 @pytest.mark.parametrize("delay", [0, 2])
 def test_backhaul_delivers_after_the_delay(delay):
-    net = FakeNet(gains(), delay=delay)
-    medium = net.medium = Medium(net)
+    net = FakeHost(gains(), delay=delay)
+    medium = Medium(net)
     msg = Message(Kind.ALLOCATION, "parent", "ap1", 1, net.all_lanes, payload="x", bits=16)
     medium.post(msg)
     for frame in range(1, delay + 1):
         assert net.inbox == [] or delay == 0
-        net.clock.frame = frame
+        net.frame = frame
         medium.deliver_backhaul(frame)
     assert net.inbox == [msg] and msg.delivered is msg.lanes
     assert net.trace.count[Kind.ALLOCATION].tolist() == [[0, 1, 0], [0, 1, 0]]

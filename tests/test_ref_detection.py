@@ -25,19 +25,25 @@ P_TX = 1e-3
 
 
 # ---- the medium on constructed gains ---------------------------------------------------------------
-class FakeNet:
-    """The parts of a Network the medium's reference-signal methods read."""
+class FakeHost:
+    """A fake of the medium's host (netsim.engine.host.MediumHost), as its reference-signal methods read it."""
 
     def __init__(self, gain):
         R, N, L, K = gain.shape[0], gain.shape[1], gain.shape[3], gain.shape[4]
-        self.world = SimpleNamespace(R=R, N=N, L=L, K=K, gain_ul=gain)
-        self.radio_params = P
-        self.scenario = SimpleNamespace(radio=SimpleNamespace(success="per_block"), signalling=SignallingConfig())
-        self.protocol = SimpleNamespace(perfect_channel=False)
+        self.R, self.N, self.L, self.K, self.M = R, N, L, K, 1
+        self.episodes, self.seed, self.label = list(range(R)), 0, "test"
+        self.radio = self.radio_params = P
+        self.factory_size_m = 30.0
+        self.signalling = SignallingConfig()
+        self.perfect_channel, self.needs_ack = False, False
+        self.world = SimpleNamespace(gain_ul=gain)
         self.all_lanes = np.ones(R, bool)
         self.trace = Trace("test", R, N, list(range(R)), (), None, self.all_lanes)
         self.env = simpy.Environment()
-        self.clock = SimpleNamespace(frame=0)
+        self.frame = 0
+
+    def event(self):
+        return self.env.event()
 
     def deliver(self, msg):
         pass
@@ -54,7 +60,7 @@ def test_constructed_case_one_signal_below_and_one_above():
     A, B = 1e-9, 1e-11  # gains per block into AP 0 from subnetworks 1 and 2
     g = np.full((R, N, N, L, K), 1e-15)
     g[:, 0, 1], g[:, 0, 2] = A, B
-    net = FakeNet(g)
+    net = FakeHost(g)
     medium = Medium(net)
     noise = K * NOISE
     # SINRs by hand: power P_TX split over the K blocks of one sub-band, received sum_k (P/K) g = P g
@@ -91,7 +97,7 @@ def test_threshold_between_the_lanes():
     A, B = 1e-9, 1e-11
     g = np.full((R, N, N, L, K), 1e-15)
     g[:, 0, 1], g[:, 0, 2] = A, B
-    net = FakeNet(g)
+    net = FakeHost(g)
     medium = Medium(net)
     noise = K * NOISE
     s2 = np.array([P_TX * B / noise, P_TX * B / (P_TX * A + noise)])
@@ -110,7 +116,7 @@ def test_threshold_between_the_lanes():
 def test_minus_infinity_is_every_signal_heard_and_no_trace_change():
     R, N, L, K = 2, 3, 3, 2
     g = np.full((R, N, N, L, K), 1e-20)  # far below the noise: heard all the same
-    net = FakeNet(g)
+    net = FakeHost(g)
     medium = Medium(net)
     assert medium.ref_detection_db == float("-inf")  # the default without a signalling section
     medium.send_reference(_ref(1, np.array([[1, 0, 0], [0, 1, 0]], bool), R))

@@ -70,13 +70,13 @@ class Recorder(Transport):
     class Params(TransportParams):
         hold_frames: int = 2
 
-    def __init__(self, net, params, kinds):
-        super().__init__(net, params, kinds)
+    def __init__(self, host, params, kinds):
+        super().__init__(host, params, kinds)
         self.calls: list[tuple[str, int]] = []
         self.held: list[tuple[int, object]] = []
 
     def post(self, msg, now_us):
-        self.held.append((self.net.clock.frame + self.params.hold_frames, msg))
+        self.held.append((self.host.frame + self.params.hold_frames, msg))
 
     def step(self, frame):
         self.calls.append(("step", frame))

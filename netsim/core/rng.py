@@ -27,7 +27,7 @@ PURPOSES = (
     "parent_los",  # the parent cell's links (netsim/physics/parent_link.py)
     "parent_fading_ul",
     "parent_fading_dl",
-    "ack_draws",  # per-block success draws of the actuators' ACKs (netsim/engine/medium.py)
+    "ack_draws",  # per-block success draws of the actuators' ACKs (netsim/engine/acks.py)
 )
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -39,9 +40,12 @@ from netsim.core.errors import UserError
 from netsim.core.rng import lane_streams
 from netsim.core.schema import field_error
 from netsim.core.timing import DL_END_US, DL_START_US, FRAME_US, UL_END_US, UL_START_US
-from netsim.engine.message import Message
+from netsim.engine.message import Kind, Message
 from netsim.engine.transport import TRANSPORTS, Transport, TransportParams
 from netsim.physics import radio
+
+if TYPE_CHECKING:
+    from netsim.engine.host import TransportHost
 
 __all__ = ["FREE_US", "AirParams", "AirTransport", "resource_blocks_needed"]
 
@@ -152,14 +156,13 @@ class AirTransport(Transport):
 
     Params = AirParams
 
-    def __init__(self, net, params: AirParams, kinds):
-        super().__init__(net, params, kinds)
-        sc, w = net.scenario, net.world
-        err = params.position_error(sc.deployment.factory_size_m)
+    def __init__(self, host: TransportHost, params: AirParams, kinds: frozenset[Kind]):
+        super().__init__(host, params, kinds)
+        err = params.position_error(host.factory_size_m)
         if err is not None:
             raise UserError(f"signalling.air.position_m: {err}")
-        rp = sc.radio
-        self.R, self.N = w.R, w.N
+        rp = host.radio
+        self.R, self.N = host.R, host.N
         self.pool = params.resource_blocks
         self.n_freq = params.fading_blocks
         self.slot_us = params.slot_us
@@ -169,7 +172,7 @@ class AirTransport(Transport):
         self.code_rate = rp.code_rate
         noise_dbm = rp.noise_psd_dbm_hz + 10.0 * math.log10(params.block_bandwidth_hz) + rp.noise_figure_db
         self.snr_per_gain = rp.p_max_w / float(radio.dbm_to_w(noise_dbm))  # P_max / (N0 B NF)
-        self.rngs = lane_streams(sc.seed, w.episodes, "transport", "air")
+        self.rngs = lane_streams(host.seed, host.episodes, "transport", "air")
         self.ptr = np.zeros(self.R, np.int64)  # round-robin pointer per lane (a queue index 0..N)
         self._msgs: list[Message] = []
         self._flow = np.zeros(0, np.int64)
@@ -193,7 +196,7 @@ class AirTransport(Transport):
         elig = frame if now_us - frame * FRAME_US <= UL_END_US else frame + 1
         nrb = resource_blocks_needed(msg.bits, self.code_rate, self.channel_uses)
         if nrb > self.pool:  # never fits
-            self.net.trace.lost(msg, np.array(msg.lanes, bool), "capacity")
+            self.host.trace.lost(msg, np.array(msg.lanes, bool), "capacity")
             return
         self._new.append((msg, elig, frame, nrb))
 
@@ -201,7 +204,7 @@ class AirTransport(Transport):
         """Resolve the pool of the frame before (with its gains), then take this frame's gains."""
         if self._gains is not None:
             self._schedule(frame - 1, *self._gains)
-        w = self.net.world
+        w = self.host.world
         ul, dl = w.parent_gain_ul, w.parent_gain_dl
         if ul is None or dl is None:
             raise RuntimeError("air transport: the world has no parent link (signalling.air not in the scenario)")
@@ -288,7 +291,7 @@ class AirTransport(Transport):
         self._absorb()
         if not self._msgs:
             return
-        trace, R = self.net.trace, self.R
+        trace, R = self.host.trace, self.R
         old = (f - self._posted) >= self.max_wait
         for j in np.flatnonzero(old & self._pend.any(axis=0)):
             trace.lost(self._msgs[j], self._pend[:, j].copy(), "capacity")

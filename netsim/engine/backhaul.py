@@ -14,7 +14,7 @@ arrival, but never in the frame it was sent in (zero latency: the next frame, as
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import networkx as nx
 import numpy as np
@@ -22,8 +22,11 @@ from pydantic import Field, model_validator
 
 from netsim.core.schema import Section, field_error
 from netsim.engine.clock import FRAME_US
-from netsim.engine.message import Message
+from netsim.engine.message import Kind, Message
 from netsim.engine.transport import TRANSPORTS, LaneUniforms, Transport, TransportParams, delivery_frame
+
+if TYPE_CHECKING:
+    from netsim.engine.host import TransportHost
 
 
 class EdgeParams(Section):
@@ -206,9 +209,9 @@ class Backhaul(Transport):
 
     Params = BackhaulParams
 
-    def __init__(self, net, params: BackhaulParams, kinds):
-        super().__init__(net, params, kinds)
-        R, N = net.world.R, net.world.N
+    def __init__(self, host: TransportHost, params: BackhaulParams, kinds: frozenset[Kind]):
+        super().__init__(host, params, kinds)
+        R, N = host.R, host.N
         g = graph(params, N)
         self.routes: dict[str, list[list[Link]]] = {"up": [], "down": []}
         links: dict[tuple[str, str], Link] = {}
@@ -229,12 +232,12 @@ class Backhaul(Transport):
                 for r in routes]
             for d, routes in self.routes.items()
         }  # fmt: skip
-        self.draws = LaneUniforms(net.scenario.seed, net.world.episodes, f"{net.label}:{self.name}")
+        self.draws = LaneUniforms(host.seed, host.episodes, f"{host.label}:{self.name}")
         self._due: dict[int, list[Message]] = defaultdict(list)
 
     def post(self, msg: Message, now_us: int) -> None:
         d = "up" if msg.dst == "parent" else "down"
-        trace, sent_frame = self.net.trace, self.net.clock.frame
+        trace, sent_frame = self.host.trace, self.host.frame
         fixed = self.fixed[d][msg.subnet]
         if fixed is not None:
             if trace.recording:
@@ -246,7 +249,7 @@ class Backhaul(Transport):
             self._due[max(sent_frame + 1, -(-(now_us + fixed) // FRAME_US))].append(msg)  # delivery_frame
             return
         # lockstep while the message exists in every lane, no lane lost it and no lane waited longer
-        whole = msg.lanes is self.net.all_lanes or bool(msg.lanes.all())
+        whole = msg.lanes is self.host.all_lanes or bool(msg.lanes.all())
         t: int | np.ndarray = now_us
         alive = msg.lanes
         for lk in self.routes[d][msg.subnet]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from netsim.core.rng import lane_streams
@@ -9,6 +11,54 @@ from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
 from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
 from netsim.engine.trace import Trace
+
+
+class NetworkHost:
+    """The network as its medium and transports see it: :class:`netsim.engine.host.MediumHost` (and so
+    :class:`~netsim.engine.host.TransportHost`), read from the network ``net``."""
+
+    def __init__(self, net: Network):
+        w, sc = net.world, net.scenario
+        self._net = net
+        self.R, self.N, self.L, self.K, self.M = w.R, w.N, w.L, w.K, w.M
+        self.episodes = w.episodes
+        self.seed = sc.seed
+        self.label = net.label
+        self.radio = sc.radio
+        self.radio_params = net.radio_params
+        self.factory_size_m = sc.deployment.factory_size_m
+        self.signalling = sc.signalling
+        self.perfect_channel = bool(net.protocol.perfect_channel)
+        self.needs_ack = bool(getattr(net.protocol, "needs_ack", False))
+        self.all_lanes = net.all_lanes
+        self.trace = net.trace
+
+    @property
+    def world(self):
+        """The shared world (this frame's gains)."""
+        return self._net.world
+
+    @property
+    def frame(self) -> int:
+        return self._net.clock.frame
+
+    @property
+    def now_us(self) -> int:
+        return int(self._net.env.now)
+
+    def event(self):
+        """A new SimPy event of the network's environment."""
+        return self._net.env.event()
+
+    def deliver(self, msg: Message) -> None:
+        """A resolved radio message to its node."""
+        self._net.deliver(msg)
+
+    def hand(self, msg: Message) -> None:
+        """Give a delivered signalling message (``msg.delivered`` (R,) set) to its node now; the
+        trace counts the delivery and its delay (now minus the posting tick)."""
+        self.trace.delivered(msg, cast(np.ndarray, msg.delivered), self.now_us - msg.sent_us)
+        self._net.deliver(msg)
 
 
 class Network:
@@ -60,7 +110,8 @@ class Network:
         self.plant_rows: list[tuple] = []  # per-frame plant state of the traced lanes
         rngs = lane_streams(scenario.seed, world.episodes, "protocol", protocol.stream_name or protocol.name)
         self.protocol_draws = protocol.setup(rngs, R, N, world.L, scenario.frames) or {}
-        self.medium = Medium(self)
+        self.host = NetworkHost(self)
+        self.medium = Medium(self.host)
         self.aps = [AccessPoint(self, n) for n in range(N)]  # each also the controller of its pair 0
         # the controller of every pair, by device d = n M + m (pairs m >= 1 share their AP's context)
         self.pairs = (

@@ -3,12 +3,13 @@ the APs and the parent controller (docs/MODEL.md §8).
 
 A transport is registered by name in :data:`TRANSPORTS` (``@TRANSPORTS.register("name")``, its module
 in the registry's ``builtins``) with a parameter section ``Params`` (a
-:class:`TransportParams`), which becomes the scenario section ``signalling.<name>``. The medium
-hands it every message of its kinds (:meth:`Transport.post`); at every frame start the world
-process calls :meth:`Transport.step` and then :meth:`Transport.deliver`, whose messages the medium
-gives to their nodes. Accounting goes through the network's trace: the medium counts each delivery
-(``trace.delivered``) and its delay; a transport reports its losses (``trace.lost``), airtime
-(``trace.airtime``) and, for the traced lanes, its ``hop`` / ``queue`` rows.
+:class:`TransportParams`), which becomes the scenario section ``signalling.<name>``. It is built on
+its network's :class:`~netsim.engine.host.TransportHost` (what it may use of the network, and
+nothing else). The medium hands it every message of its kinds (:meth:`Transport.post`); at every
+frame start the world process calls :meth:`Transport.step` and then :meth:`Transport.deliver`, whose
+messages the host hands to their nodes (``host.hand``, which counts each delivery and its delay in
+``trace.delivered``). A transport reports its losses (``trace.lost``), airtime (``trace.airtime``)
+and, for the traced lanes, its ``hop`` / ``queue`` rows.
 
 ``ideal`` (this module) is the reliable backhaul of before the transports: a message is delivered
 at the start of frame ``sent_frame + delay_frames`` in every lane where it exists (``delay_frames``
@@ -18,7 +19,7 @@ at the start of frame ``sent_frame + delay_frames`` in every lane where it exist
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -28,6 +29,9 @@ from netsim.core.rng import lane_streams
 from netsim.core.schema import Section
 from netsim.engine.clock import FRAME_US
 from netsim.engine.message import Kind, Message
+
+if TYPE_CHECKING:
+    from netsim.engine.host import TransportHost
 
 # the modules that register the built-in transports (a new transport module is added here)
 TRANSPORTS = Registry(
@@ -47,8 +51,8 @@ class TransportParams(Section):
 class Transport:
     """Carries the signalling messages of some kinds of one network (APs <-> parent controller).
 
-    ``net``: the engine Network (its medium, trace, clock, world, scenario); ``params``: the
-    validated ``signalling.<name>`` section; ``kinds``: the message kinds it carries.
+    ``host``: what it uses of its network (:class:`~netsim.engine.host.TransportHost`); ``params``:
+    the validated ``signalling.<name>`` section; ``kinds``: the message kinds it carries.
     """
 
     name: ClassVar[str] = ""
@@ -57,8 +61,8 @@ class Transport:
     # may then travel as one counted as their number (Medium.can_bundle, Message.copies)
     whole: ClassVar[bool] = False
 
-    def __init__(self, net, params: TransportParams, kinds: frozenset[Kind]):
-        self.net = net
+    def __init__(self, host: TransportHost, params: TransportParams, kinds: frozenset[Kind]):
+        self.host = host
         self.params = params
         self.kinds = kinds
 
@@ -143,17 +147,17 @@ class Ideal(Transport):
             json_schema_extra={"unit": "frames"},
         )
 
-    def __init__(self, net, params, kinds):
-        super().__init__(net, params, kinds)
+    def __init__(self, host: TransportHost, params: Ideal.Params, kinds: frozenset[Kind]):
+        super().__init__(host, params, kinds)
         self.delay = params.delay_frames
         self._due: dict[int, list[Message]] = defaultdict(list)
 
     def post(self, msg: Message, now_us: int) -> None:
         msg.delivered = msg.lanes  # reliable: every lane where it exists
         if self.delay == 0:
-            self.net.medium.hand(msg)
+            self.host.hand(msg)
         else:
-            self._due[self.net.clock.frame + self.delay].append(msg)
+            self._due[self.host.frame + self.delay].append(msg)
 
     def deliver(self, frame: int) -> list[Message]:
         return self._due.pop(frame, [])
