@@ -341,6 +341,31 @@ def test_every_verb_is_one_module_of_the_command_table():
         assert parser.get_default("fn") is module.run and module.HELP
 
 
+def test_a_new_verb_is_one_module_and_no_other_edit(tmp_path):
+    """A module dropped into a copy of netsim/commands is a verb of that copy's `netsim --help`, in its ORDER."""
+    import functools
+    import shutil
+
+    from netsim import commands
+
+    package = Path(commands.__file__).parents[1]
+    shutil.copytree(package, tmp_path / "netsim", ignore=shutil.ignore_patterns("__pycache__"), symlinks=True)
+    (tmp_path / "netsim" / "commands" / "hello.py").write_text(
+        'HELP = "say hello to the new verb"\nORDER = 15\n\n\n'
+        "def add_arguments(parser):\n    parser.add_argument('--name', default='world')\n\n\n"
+        "def run(args):\n    print(f'hello {args.name}')\n    return 0\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    run = functools.partial(subprocess.run, capture_output=True, text=True, env=env, cwd=tmp_path)
+    r = run([sys.executable, "-m", "netsim.cli", "--help"])
+    assert r.returncode == 0, r.stderr
+    verbs = [line.split()[0] for line in r.stdout.splitlines() if line[:4] == "    " and line[4:5] != " "]
+    assert "say hello to the new verb" in r.stdout and verbs[:3] == ["validate", "hello", "run"], r.stdout
+    r = run([sys.executable, "-m", "netsim.cli", "hello", "--name", "you"])
+    assert r.returncode == 0 and r.stdout == "hello you\n", r.stderr
+    assert "hello" not in commands.COMMANDS  # the checkout's table is untouched
+
+
 def test_a_missing_verb_module_is_an_error_not_a_missing_verb():
     code = "import sys; sys.modules['netsim.commands.sweep'] = None; import netsim.cli"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

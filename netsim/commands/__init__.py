@@ -1,6 +1,8 @@
-"""The command table of ``netsim``: one module per verb, registered in :data:`COMMANDS` and nowhere else.
+"""The command table of ``netsim``: one module per verb, ``netsim/commands/VERB.py``, found by a scan of
+this package (:data:`COMMANDS`); a new verb is its module and nothing else.
 
-A verb module defines
+A verb module (any module of this package that defines ``HELP``; ``common`` and ``_private`` ones are
+not verbs) defines
 
 ``HELP``
     its line in ``netsim --help``;
@@ -9,7 +11,9 @@ A verb module defines
 ``add_arguments(parser)``
     its arguments (the shared ones from :mod:`netsim.commands.common`);
 ``run(args) -> int``
-    the verb itself: its exit code, or a :class:`~netsim.core.errors.UserError` for bad input.
+    the verb itself: its exit code, or a :class:`~netsim.core.errors.UserError` for bad input;
+``ORDER`` (optional)
+    its place in ``netsim --help`` (ascending, then by name; default: after the numbered ones).
 
 :mod:`netsim.cli` adds the common flags (``--debug``, ``--plugin``) to every verb. A verb module
 imports only argparse-level code at its top: numpy, pydantic, the simulator, the figures... are
@@ -19,11 +23,10 @@ imported inside ``run``, so that ``netsim --help`` and ``netsim VERB --help`` lo
 from __future__ import annotations
 
 import argparse
-from typing import Protocol
-
-from netsim.commands import ablate, capacity, plot, report, reproduce, run, sweep, trace, tune, validate, view
-from netsim.commands import list as list_
-from netsim.commands import map as map_
+import importlib
+import math
+import pkgutil
+from typing import Protocol, cast
 
 
 class Command(Protocol):
@@ -36,22 +39,21 @@ class Command(Protocol):
     def run(self, args: argparse.Namespace) -> int: ...
 
 
+def discover() -> dict[str, Command]:
+    """verb -> its module, for every module of this package that defines ``HELP``, in the order of
+    ``netsim --help`` (``ORDER``, then the name). A verb module that fails to import is an error."""
+    found = []
+    for info in pkgutil.iter_modules(__path__):
+        if info.ispkg or info.name.startswith("_") or info.name == "common":
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        if hasattr(module, "HELP"):
+            found.append((getattr(module, "ORDER", math.inf), info.name, module))
+    return {verb: cast(Command, module) for _, verb, module in sorted(found, key=lambda f: f[:2])}
+
+
 # verb -> its module, in the order of `netsim --help`
-COMMANDS: dict[str, Command] = {
-    "validate": validate,
-    "run": run,
-    "report": report,
-    "trace": trace,
-    "map": map_,
-    "view": view,
-    "list": list_,
-    "tune": tune,
-    "ablate": ablate,
-    "reproduce": reproduce,
-    "sweep": sweep,
-    "capacity": capacity,
-    "plot": plot,
-}
+COMMANDS: dict[str, Command] = discover()
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> dict[str, argparse.ArgumentParser]:

@@ -10,6 +10,7 @@ from netsim.core.argtypes import positive_int, protocol_list
 from netsim.studies.ablate import DEFAULT_EPISODES
 
 HELP = "switch the model components of A to B's one at a time and compare"
+ORDER = 90  # its place in `netsim --help`
 DESCRIPTION = (
     "Compare two scenarios leaf by leaf, group the differing settings into "
     "model components, and run A with each component switched to B's values "

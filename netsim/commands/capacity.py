@@ -11,6 +11,7 @@ from netsim.core.argtypes import executor, positive_int
 from netsim.core.errors import UserError
 
 HELP = "the largest N each protocol supports under targets (grid, then bisection; paired, resumable)"
+ORDER = 120  # its place in `netsim --help`
 DESCRIPTION = (
     "For each protocol, the largest number of subnetworks N at which the upper end of every "
     "target's interval meets it: run the grid --n LO:HI:STEP with every protocol, then bisect between the "

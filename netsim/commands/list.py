@@ -6,6 +6,7 @@ import argparse
 import sys
 
 HELP = "list the protocols, models, message kinds or scenario keys"
+ORDER = 70  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 from netsim.core.argtypes import decibels, nonnegative_int
 
 HELP = "draw the deployment map and interference graph of a traced episode"
+ORDER = 50  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

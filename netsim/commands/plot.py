@@ -8,6 +8,7 @@ from pathlib import Path
 COMPARE_DIR = "figures-compare"  # where several runs are overlaid by default (netsim.analysis.verbs.plot reads it)
 
 HELP = "draw the figures of finished runs, or overlay several (two scenarios, a sweep's points)"
+ORDER = 130  # its place in `netsim --help`
 DESCRIPTION = (
     "Draw cost_ccdf.png, failures.png, per.png and overhead.png from the files of finished runs. "
     "One RUN: its figures (default --out RUN/figures). A netsim sweep directory: its points overlaid "

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 HELP = "print the control-cost and overhead tables of a finished run"
+ORDER = 30  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -11,6 +11,7 @@ from netsim.core.argtypes import positive_int
 from netsim.studies.reproduce.plan import FULL, QUICK, SIZES, Sizes
 
 HELP = "run and render every result of the paper's Main Results section"
+ORDER = 100  # its place in `netsim --help`
 FORMATTER = argparse.RawDescriptionHelpFormatter
 DESCRIPTION = """\
 Run and render every result of the paper's Main Results section from scratch: the plants' response

@@ -9,6 +9,7 @@ from netsim.commands.common import add_scenario_arguments, load_scenario
 from netsim.core.argtypes import executor, positive_int
 
 HELP = "run a scenario and print the comparison tables"
+ORDER = 20  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

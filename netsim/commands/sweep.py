@@ -9,6 +9,7 @@ from netsim.commands.common import add_interval_arguments, add_scenario_argument
 from netsim.core.argtypes import executor, positive_int
 
 HELP = "run a grid of overrides into one directory (paired episodes, resumable) and tabulate it"
+ORDER = 110  # its place in `netsim --help`
 DESCRIPTION = (
     "Run the scenario at every point of the grid (the Cartesian product of the --grid "
     "keys' values) into OUT/<point>/, each with the scenario's seed (paired episodes); write "

@@ -8,6 +8,7 @@ from pathlib import Path
 from netsim.core.argtypes import nonnegative_int, positive_int, subnet_list
 
 HELP = "show the per-message trace of a run (run it with --trace)"
+ORDER = 40  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

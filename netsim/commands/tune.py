@@ -10,6 +10,7 @@ from netsim.core.argtypes import nonnegative_int, positive_int
 from netsim.studies.tune.objectives import OBJECTIVES
 
 HELP = "tune a protocol's parameters (default CADIC's) with multi-objective TPE (Optuna)"
+ORDER = 80  # its place in `netsim --help`
 FORMATTER = argparse.RawDescriptionHelpFormatter
 DESCRIPTION = """\
 Tune CADIC's k0, k1 and sub-band thresholds z1 < z2 < ... with Optuna's multi-objective TPE

@@ -9,6 +9,7 @@ from netsim.commands.common import add_scenario_arguments, load_scenario
 from netsim.core.argtypes import positive_int
 
 HELP = "check a scenario (and that it fits in memory), print the resolved one"
+ORDER = 10  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

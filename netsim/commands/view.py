@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 HELP = "write RUN/report.html: one self-contained page of a run"
+ORDER = 60  # its place in `netsim --help`
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
