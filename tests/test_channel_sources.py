@@ -1,7 +1,7 @@
 """The channel's sources (``channel.source``, a name in ``SOURCES``; issue #23 item 7): the key picks
-the class, the old key ``radio.interference_floor_db`` still selects the sparse one with the same
-numbers, and a new source (a measured or ray-traced one) is one registered class with its own
-sub-section ``channel.<name>``."""
+the class, the sparse source's settings are its sub-section ``channel.sparse`` and the old key
+``radio.interference_floor_db`` still selects it with the same numbers, and a new source (a measured or
+ray-traced one) is one registered class with its own sub-section ``channel.<name>``."""
 
 from __future__ import annotations
 
@@ -30,6 +30,38 @@ def _channel(sc):
     return make_channel(ChannelSetting(sc.channel, sc.deployment, sc.radio), sc.deployment.n_subnets, rngs, [0, 1])
 
 
+def test_the_sparse_source_reads_its_sub_section_and_the_old_keys(tmp_path, capsys):
+    from netsim.cli import main
+
+    sc = config.build({**SMALL, "channel": {"source": "sparse", "sparse": {"floor_db": -30, "refresh_frames": 4}}})
+    ch = _channel(sc)
+    assert (ch.floor_db, ch.refresh_frames) == (-30.0, 4)
+    assert "interference_floor_db" not in sc.model_dump()["radio"]
+    assert sc.model_dump()["channel"]["sparse"] == {"floor_db": -30.0, "refresh_frames": 4}
+    old = config.build({**SMALL, "radio": {"interference_floor_db": -30, "neighbour_refresh_frames": 4}})
+    assert old == sc
+    assert config.build({**SMALL, "channel": {"source": "sparse"}}).channel.sparse.floor_db == -20.0  # its default
+    assert config.build({**SMALL, "radio": {"interference_floor_db": "off"}}).channel.source == "model"
+    with pytest.raises(UserError, match=r"channel.sparse.floor_db: -30 differs from radio.interference_floor_db -20"):
+        config.build({**SMALL, "channel": {"sparse": {"floor_db": -30}}, "radio": {"interference_floor_db": -20}})
+    # a wrong key or value: one line naming it, from validate exactly as from run
+    for bad, name in [
+        ("channel: {source: sparse, sparse: {floor: -20}}", "channel.sparse.floor"),
+        ("channel: {source: sparse, sparse: {floor_db: 3}}", "channel.sparse.floor_db"),
+        ("channel: {sparse: {refresh_frames: 0}}", "channel.sparse.refresh_frames"),
+        ("radio: {neighbour_refresh_frames: 0}", "channel.sparse.refresh_frames"),
+    ]:
+        p = tmp_path / "s.yaml"
+        p.write_text(f"name: s\nepisodes: 1\nframes: 2\ndeployment: {{n_subnets: 3}}\n{bad}\n")
+        for verb in ("validate", "run"):
+            out = tmp_path / "out"
+            extra = ["--out", str(out)] if verb == "run" else []
+            assert main([verb, str(p), *extra]) == 2, (bad, verb)
+            err = capsys.readouterr().err.strip()
+            assert len(err.splitlines()) == 1 and name in err, (bad, verb, err)
+            assert not out.exists()
+
+
 def test_the_key_picks_the_source_and_the_old_key_still_selects_sparse():
     assert SOURCES.ordered()[:3] == ["model", "sparse", "tensor"]
     assert (SOURCES.get("model"), SOURCES.get("sparse"), SOURCES.get("tensor")) == (
@@ -40,16 +72,16 @@ def test_the_key_picks_the_source_and_the_old_key_still_selects_sparse():
     assert type(_channel(config.build(SMALL))) is Channel
     floor = {**SMALL, "radio": {"interference_floor_db": -20}}
     old = config.build(floor)  # the old way: the floor alone
-    new = config.build({**floor, "channel": {"source": "sparse"}})
-    assert old.channel.source_for(old.radio) == new.channel.source_for(new.radio) == "sparse"
+    new = config.build({**SMALL, "channel": {"source": "sparse", "sparse": {"floor_db": -20}}})
+    assert old.channel.source == new.channel.source == "sparse" and old == new
     a, b = _channel(old), _channel(new)
     assert type(a) is type(b) is SparseChannel
     ap = np.zeros((2, 4, 2)) + np.arange(4)[None, :, None] * 7.0
     for _ in range(3):  # the same gains, frame after frame
         for x, y in zip(a.step(ap, ap + 1.0, ap - 1.0), b.step(ap, ap + 1.0, ap - 1.0)):
             np.testing.assert_array_equal(x, y)
-    with pytest.raises(UserError, match="channel.source: sparse needs radio.interference_floor_db"):
-        config.build({**SMALL, "channel": {"source": "sparse"}})
+    with pytest.raises(UserError, match="radio.interference_floor_db: is off, but channel.source is sparse"):
+        config.build({**SMALL, "channel": {"source": "sparse"}, "radio": {"interference_floor_db": "off"}})
     with pytest.raises(UserError, match=r"channel.source: unknown channel source 'ray' \(known: model, sparse, tensor"):
         config.build({**SMALL, "channel": {"source": "ray"}})
 

@@ -435,7 +435,8 @@ def test_cadic_lane_params_reach_the_aps_through_params():
 
 def test_sections_lists_every_section_with_its_model():
     got = config.sections()
-    assert list(got)[:6] == ["deployment", "channel", "channel.tensor", "radio", "control", "protocol"]
+    want = ["deployment", "channel", "channel.sparse", "channel.tensor", "radio", "control", "protocol"]
+    assert list(got)[:7] == want
     assert got["protocol.cadic"] is info("cadic").Params and got["protocol.sisa"] is info("sisa_pc").Params
     assert got["deployment"] is DeploymentParams and got["trace"] is config.TraceConfig
     f = got["deployment"].model_fields["factory_size_m"]

@@ -1,4 +1,5 @@
-"""Sparse interference (radio.interference_floor_db, docs/MODEL.md §5.7): the SINR error against the exact
+"""Sparse interference (channel.source: sparse, its floor channel.sparse.floor_db or the old key
+radio.interference_floor_db, docs/MODEL.md §5.7): the SINR error against the exact
 computation at N = 50, the refresh margin, determinism per lane, the all-kept case equal to the exact
 path bit for bit, and the refusal of a floor above 0 dB."""
 
@@ -35,7 +36,7 @@ def factory(n: int = N, lanes: int = 2, floor: float | str = -20.0, **radio) -> 
 
 def worlds(sc, frames: int, episodes=(0, 1)):
     """(exact, sparse) worlds of the same episodes advanced ``frames`` frames."""
-    off = sc.model_copy(update={"radio": sc.radio.model_copy(update={"interference_floor_db": "off"})})
+    off = sc.model_copy(update={"channel": sc.channel.model_copy(update={"source": "model"})})
     exact = World(off, episodes)
     sparse = World(sc, episodes)
     for _ in range(frames):
@@ -143,7 +144,7 @@ def test_memory_estimate_of_the_sparse_path():
     """The sparse path's estimate is the exact one's plus the refresh, under 4 GB at N = 200 with 64 lanes
     (measured peak: docs/MODEL.md §5.7), and an N that cannot fit is refused before anything is allocated."""
     sc = factory(n=200, lanes=64)
-    exact = sc.model_copy(update={"radio": sc.radio.model_copy(update={"interference_floor_db": "off"})})
+    exact = sc.model_copy(update={"channel": sc.channel.model_copy(update={"source": "model"})})
     e_sparse, e_exact = memory.estimate(sc, workers=1).bytes, memory.estimate(exact, workers=1).bytes
     assert e_sparse - e_exact == 64 * 200 * 200 * 9 * memory.SPARSE_REFRESH
     assert e_sparse < 4 * 2**30
@@ -157,8 +158,8 @@ def test_a_bare_yaml_off_is_off_not_0_db(tmp_path):
     p = tmp_path / "s.yaml"
     p.write_text("name: s\nepisodes: 1\nframes: 2\ndeployment: {n_subnets: 3}\nradio: {interference_floor_db: off}\n")
     sc = config.load(p)
-    assert sc.radio.interference_floor_db == "off" and not sc.radio.sparse
-    assert config.load(p, {"radio.interference_floor_db": -20}).radio.sparse
+    assert sc.channel.source == "model"
+    assert config.load(p, {"radio.interference_floor_db": -20}).channel.source == "sparse"
 
 
 def test_margin_is_the_closed_form():

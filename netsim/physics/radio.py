@@ -20,7 +20,7 @@ import math
 from typing import Annotated, Literal, overload
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field
 from scipy.special import ndtr
 
 from netsim.core.registry import Registry
@@ -44,14 +44,6 @@ def w_to_dbm(w: np.ndarray | float) -> np.ndarray | float:
     with np.errstate(divide="ignore"):
         out = 10.0 * np.log10(np.asarray(w, dtype=float)) + 30.0
     return float(out) if out.ndim == 0 else out
-
-
-def _number_or_none(v) -> float | None:
-    """``v`` read as a float if it is a string that reads as one (as pydantic would), else None."""
-    try:
-        return float(v) if isinstance(v, str) else None
-    except ValueError:
-        return None
 
 
 class RadioParams(Section):
@@ -109,48 +101,11 @@ class RadioParams(Section):
         description="air time of the ACK, after the UL data in the UL slot (default: one 14-symbol slot at 480 kHz)",
         json_schema_extra={"unit": "s"},
     )
-    interference_floor_db: Literal["off"] | float = Field(
-        "off",
-        description="sparse interference (docs/MODEL.md §5.7): a link whose mean received power at P_max (path loss "
-        "plus shadowing, no fading) lies this far below the noise is left out; off: every link (exact)",
-        json_schema_extra={"unit": "dB"},
-    )
-    neighbour_refresh_frames: int = Field(
-        10,
-        gt=0,
-        description="sparse interference: the kept links are chosen again every this many frames",
-        json_schema_extra={"unit": "frames"},
-    )
     device_scheduling: Literal["minislot", "subband"] = Field(
         "minislot",
         description="with several devices per subnetwork (deployment.devices_per_subnet > 1): the AP gives each "
         "device a mini-slot of the slot in time (minislot) or a share of the granted sub-bands (subband)",
     )
-
-    @field_validator("interference_floor_db", mode="before")
-    @classmethod
-    def _yaml_off(cls, v):
-        """YAML 1.1 reads a bare ``off`` as false: that is ``off``, not 0 dB; a bare ``on`` is refused."""
-        if isinstance(v, bool):
-            if v:
-                raise ValueError("must be off or a number <= 0 (dB relative to the noise), not on")
-            return "off"
-        number = v if isinstance(v, (int, float)) else _number_or_none(v)
-        if number is not None and not math.isfinite(number):
-            raise ValueError(f"must be off or a finite number <= 0 (dB relative to the noise), not {v}")
-        return v
-
-    @field_validator("interference_floor_db")
-    @classmethod
-    def _floor_not_above_noise(cls, v: Literal["off"] | float) -> Literal["off"] | float:
-        if v != "off" and not float(v) <= 0.0:
-            raise ValueError(f"must be off or a number <= 0 (dB relative to the noise), not {v}")
-        return v
-
-    @property
-    def sparse(self) -> bool:
-        """True when interference_floor_db is a number (the sparse interference of docs/MODEL.md §5.7)."""
-        return self.interference_floor_db != "off"
 
     @property
     def ul_bits(self) -> int:

@@ -1,9 +1,10 @@
 """Sparse interference (docs/MODEL.md §5.7): the channel computed on the kept links only.
 
-With ``radio.interference_floor_db`` = F (dB, <= 0) a link is *left out* when its mean received power
+The source ``sparse`` (``channel.source: sparse``; its sub-section ``channel.sparse``, :class:`SparseParams`).
+With ``channel.sparse.floor_db`` = F (dB, <= 0) a link is *left out* when its mean received power
 at P_max (path loss plus shadowing, no fading) lies at least |F| below the noise per block in every LOS
 state it can take before the next refresh: its gain is 0 and no fading is drawn for it. The kept links
-of each lane are chosen again every ``radio.neighbour_refresh_frames`` = T frames, with a safety margin
+of each lane are chosen again every ``channel.sparse.refresh_frames`` = T frames, with a safety margin
 X (dB, per lane and direction) that bounds how much any link's mean loss can fall in T frames at the
 deployment speed, so a link left out at a refresh stays at least |F| below the noise until the next one.
 
@@ -19,11 +20,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from pydantic import Field
 
-from netsim.core.schema import field_error
+from netsim.core.schema import Section
 from netsim.physics.channel import (
     SOURCES,
     Channel,
@@ -86,14 +88,36 @@ def _rows_view(a: np.ndarray) -> np.ndarray:
     return a.reshape(m, -1).view(np.dtype((np.void, a.itemsize * a[0].size))).reshape(m)
 
 
+class SparseParams(Section):
+    """Sub-section ``channel.sparse`` (``channel.source: sparse``; before it, the keys were
+    ``radio.interference_floor_db``, whose number alone selected the source, and
+    ``radio.neighbour_refresh_frames``, still read with the same meaning: netsim/scenario/config.py)."""
+
+    floor_db: float = Field(
+        -20.0,
+        le=0,
+        description="a link whose mean received power at P_max (path loss plus shadowing, no fading) lies this far "
+        "below the noise is left out (docs/MODEL.md §5.7)",
+        json_schema_extra={"unit": "dB"},
+    )
+    refresh_frames: int = Field(
+        10,
+        gt=0,
+        description="the kept links are chosen again every this many frames",
+        json_schema_extra={"unit": "frames"},
+    )
+
+
 @SOURCES.register("sparse")
 class SparseChannel(Channel):
-    """The models (:class:`Channel`) on the links above radio.interference_floor_db only (module
+    """The models (:class:`Channel`) on the links above channel.sparse.floor_db only (module
     docstring). Same interface: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)`` (R, N, N, L, K)
     linear, 0 on left-out links. After a step:
     ``kept_ul``, ``kept_dl`` (R, N, N) bool (the own links are always kept), ``margin_ul_db``,
     ``margin_dl_db`` (R,) the margins X of the last refresh, and the diagnostics of :class:`Channel`
     (``loss_ul_db``, ``d_ul``, ``los_ul``, ... (R, N, N), every link)."""
+
+    Params = SparseParams
 
     def __init__(
         self,
@@ -107,8 +131,9 @@ class SparseChannel(Channel):
         super().__init__(params, n_subnets, rngs, los, shadowing, fading)
         p = self.params
         radio = p.radio
-        self.floor_db = float(radio.interference_floor_db)
-        self.refresh_frames = int(radio.neighbour_refresh_frames)
+        section = cast(SparseParams, p.channel.section("sparse"))
+        self.floor_db = float(section.floor_db)
+        self.refresh_frames = int(section.refresh_frames)
         # left out iff P_max - loss <= noise + floor, i.e. loss >= threshold (dB)
         self.threshold_db = radio.p_max_dbm - radio.noise_per_block_dbm - self.floor_db
         self.frame = 0
@@ -120,13 +145,6 @@ class SparseChannel(Channel):
         gy = np.abs(np.diff(grid, axis=2)).max(axis=(1, 2))
         self.field_gradient = np.hypot(gx, gy) / p.grid_step_m  # (R,) 1/m, sup |grad f| of the bilinear field
         self.field_max = np.abs(shadow.field).max(axis=1)  # (R,) sup |f|
-
-    @classmethod
-    def check_scenario(cls, channel, scenario, where: str) -> None:
-        """The models' checks, and a floor to keep links by (``radio.interference_floor_db``)."""
-        super().check_scenario(channel, scenario, where)
-        if not scenario.radio.sparse:
-            raise field_error(f"{where}.source", "sparse needs radio.interference_floor_db (a number <= 0 dB), not off")
 
     def _make_fading(self, fading_cls, rngs) -> None:
         self._fading_cls = fading_cls

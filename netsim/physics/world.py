@@ -20,7 +20,7 @@ class World:
     """State of R lanes for the current frame.
 
     ap, sensor, actuator: (R, N, 2) m. gain_ul[r, i, j]: sensor j -> AP i, gain_dl[r, i, j]: AP j ->
-    actuator i, both (R, N, N, L, K) linear (0 on the links left out by radio.interference_floor_db,
+    actuator i, both (R, N, N, L, K) linear (0 on the links left out by channel.sparse.floor_db,
     docs/MODEL.md §5.7). noise_u: (R, N, 4) sensor noise of this frame's samples.
     u_ul, u_dl: (R, N, L, K) uniforms for the per-block success draws; u_ul_t, u_dl_t: their (R, L, K, N)
     block-major copies (M = 1; read by every network's medium). plants: PlantSet (types, x0, ...).

@@ -19,7 +19,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator, model_v
 
 from netsim.core.errors import UserError
 from netsim.core.registry import Registry
-from netsim.core.schema import RegistrySection, Section, field_error, first_error
+from netsim.core.schema import RegistrySection, Section, field_error, first_error, section_input
 from netsim.physics.channel import ChannelParams
 from netsim.physics.channel.params import OLD_KEYS as OLD_CHANNEL_KEYS
 from netsim.physics.control import ControlParams
@@ -180,6 +180,65 @@ def _old_delay_key(data: Any) -> Any:
     return {**data, "protocol": proto, "signalling": sig}
 
 
+#: the sparse source's keys of before ``channel.sparse`` (old key in ``radio`` -> key in ``channel.sparse``)
+OLD_SPARSE_KEYS = {"interference_floor_db": "floor_db", "neighbour_refresh_frames": "refresh_frames"}
+
+
+def _old_floor(v: Any) -> float | None:
+    """The old ``radio.interference_floor_db``: None for off (YAML 1.1 reads a bare ``off`` as false), else
+    its number; an error naming it for anything else (a bare ``on``, a number above 0 dB, not finite)."""
+    why = "must be off or a finite number <= 0 (dB relative to the noise)"
+    if v is False or v == "off":
+        return None
+    try:
+        number = float(v) if not isinstance(v, bool) else math.nan
+    except (TypeError, ValueError):
+        number = math.nan
+    if not math.isfinite(number) or number > 0:
+        raise field_error("radio.interference_floor_db", f"{why}, not {v}")
+    return number
+
+
+def _old_sparse_keys(data: Any) -> Any:
+    """The old keys of the sparse source (:data:`OLD_SPARSE_KEYS`, in ``radio``) mean those of
+    ``channel.sparse``; a floor that is a number also selects the source (``model`` becomes ``sparse``).
+    An error names both keys where one is given twice, differently, and the floor where it is off for
+    ``channel.source: sparse``."""
+    if not isinstance(data, dict) or not isinstance(data.get("radio"), dict):
+        return data
+    radio = dict(data["radio"])
+    old = {k: radio.pop(k) for k in OLD_SPARSE_KEYS if k in radio}
+    if not old:
+        return data
+    channel = section_input(data.get("channel"))
+    channel = {} if channel is None else channel
+    if not isinstance(channel, dict):
+        return data  # pydantic reports the wrong type
+    channel = dict(channel)
+    sparse = section_input(channel.get("sparse"))
+    sparse = {} if sparse is None else sparse
+    if not isinstance(sparse, dict):
+        return data  # the sub-section reports the wrong type
+    sparse = dict(sparse)
+    if "interference_floor_db" in old:
+        floor = _old_floor(old.pop("interference_floor_db"))
+        source = channel.get("source", ChannelParams.model_fields["source"].default)
+        if floor is None and source == "sparse":
+            raise field_error("radio.interference_floor_db", "is off, but channel.source is sparse: give one")
+        if floor is not None:
+            old["interference_floor_db"] = floor
+            if source == "model":
+                channel["source"] = "sparse"
+    for key, value in old.items():
+        new = OLD_SPARSE_KEYS[key]
+        if new in sparse and sparse[new] != value:
+            raise field_error(
+                f"channel.sparse.{new}", f"{sparse[new]!r} differs from radio.{key} {value!r} (its old name): give one"
+            )
+        sparse[new] = value
+    return {**data, "radio": radio, "channel": {**channel, "sparse": sparse}}
+
+
 class TraceConfig(Section):
     """Section ``trace``: which lanes and message kinds the message trace records."""
 
@@ -240,7 +299,7 @@ class Scenario(Section):
     @model_validator(mode="before")
     @classmethod
     def _old_keys(cls, data: Any) -> Any:
-        return _old_delay_key(data)
+        return _old_sparse_keys(_old_delay_key(data))
 
     @field_validator("name")
     @classmethod
@@ -301,8 +360,8 @@ class Scenario(Section):
             )
         if radio.device_scheduling == "subband" and M > radio.n_subbands:
             raise field_error(key, f"{M} devices cannot split radio.n_subbands = {radio.n_subbands} sub-bands")
-        if radio.ack or radio.sparse or self.channel.source != "model":
-            what = "radio.ack" if radio.ack else "radio.interference_floor_db" if radio.sparse else "channel.source"
+        if radio.ack or self.channel.source != "model":
+            what = "radio.ack" if radio.ack else "channel.source"
             raise field_error(key, f"{M} devices per subnetwork are not run yet with {what} (only the default)")
         for name in self.protocols:
             most = PROTOCOLS.get(name).max_devices
@@ -371,6 +430,7 @@ def parse_value(text: str) -> Any:
 #: :func:`_old_delay_key`)
 RENAMED = {f"channel.{old}": f"channel.tensor.{new}" for old, new in OLD_CHANNEL_KEYS.items()}
 RENAMED["protocol.signalling_delay_frames"] = "signalling.ideal.delay_frames"
+RENAMED["radio.neighbour_refresh_frames"] = "channel.sparse.refresh_frames"  # (the floor also selects the source)
 
 
 def _pop(data: dict, dotted: str) -> None:

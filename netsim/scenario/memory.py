@@ -22,7 +22,7 @@ overestimates by up to 60 % (a few MB: allocator and SimPy overheads). The autho
 fading needs about 15 % less than estimated. The shadowing terms were measured on a 300 m hall
 with a 0.5 m grid (n = 601) at R = 4 and 32: within 15 %.
 
-The sparse interference (``radio.interference_floor_db``, docs/MODEL.md §5.7) keeps the dense gains
+The sparse interference (``channel.source: sparse``, docs/MODEL.md §5.7) keeps the dense gains
 (R, N, N, L, K) that the medium and the protocols read, and the fading state only of the kept links:
 how many are kept is known only once the shadowing is drawn, so the estimate takes all of them (at the
 paper's density and -20 dB nearly every link is kept up to N = 200) and adds SPARSE_REFRESH per element
@@ -104,7 +104,7 @@ def estimate(sc, workers: int | None = None, lanes: int | None = None, protocols
         lanes,
         sc.protocols if protocols is None else protocols,
         grid_points(sc),
-        sc.radio.sparse,
+        sc.channel.source == "sparse",
         sc.deployment.devices_per_subnet,
     )
     main = INTERPRETER if workers > 1 else 0  # the parent process that commits the batches

@@ -76,8 +76,8 @@ class ChannelParams(RegistrySection):
     source: Annotated[str, SOURCES.known] = Field(
         "model",
         description="where the subnetworks' gains come from (a name in SOURCES): model (the models above), sparse "
-        "(the models on the links above radio.interference_floor_db, which alone selects it too), tensor (a gain "
-        "tensor replayed from channel.tensor.path, docs/MODEL.md §4.6)",
+        "(the models on the links above channel.sparse.floor_db, docs/MODEL.md §5.7), tensor (a gain tensor "
+        "replayed from channel.tensor.path, docs/MODEL.md §4.6)",
     )
 
     @classmethod
@@ -104,15 +104,10 @@ class ChannelParams(RegistrySection):
             tensor[new] = value
         return {**{k: v for k, v in data.items() if k not in OLD_KEYS}, "tensor": tensor}
 
-    def source_for(self, radio: RadioParams) -> str:
-        """The registered source that makes the gains: ``source``, where ``model`` with
-        ``radio.interference_floor_db`` set is ``sparse`` (the old way to select it, still accepted)."""
-        return "sparse" if self.source == "model" and radio.sparse else self.source
-
     def check_scenario(self, scenario, where: str) -> None:
         """Cross-section checks of the source (its class's ``check_scenario``: e.g. a replayed tensor
         against the scenario's N, L, K and frames)."""
-        SOURCES.get(self.source_for(scenario.radio)).check_scenario(self, scenario, where)
+        SOURCES.get(self.source).check_scenario(self, scenario, where)
 
 
 @dataclass(frozen=True)

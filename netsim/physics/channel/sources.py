@@ -28,8 +28,7 @@ def make_channel(
     rngs: Mapping[str, Sequence[np.random.Generator]],
     episodes: Sequence[int],
 ) -> Channel:
-    """The channel of the scenario's source (``channel.source``; ``model`` with
-    ``radio.interference_floor_db`` set is ``sparse``), built for the lanes of ``episodes``. Same
+    """The channel of the scenario's source (``channel.source``), built for the lanes of ``episodes``. Same
     interface for all: ``step(ap, sensor, actuator) -> (gain_ul, gain_dl)``."""
     params = setting(params)
-    return SOURCES.get(params.channel.source_for(params.radio)).build(params, n_subnets, rngs, episodes)
+    return SOURCES.get(params.channel.source).build(params, n_subnets, rngs, episodes)

@@ -1,6 +1,6 @@
 # Factory hall at the paper's density (15 subnetworks per 900 m^2; docs/MODEL.md §2, §5.7):
 # N = 200, side = sqrt(N * 900 / 15) = 109.54 m, waypoints inset by the 2 m subnetwork radius as in paper-n15.
-# Otherwise the paper's physics (paper-n15.yaml), with the sparse interference at -20 dB (radio.interference_floor_db).
+# Otherwise the paper's physics (paper-n15.yaml), with the sparse interference at -20 dB (channel.sparse.floor_db).
 name: factory-n200
 seed: 2024
 episodes: 512
@@ -17,12 +17,12 @@ channel:
   los: stochastic
   shadowing: correlated
   fading: rayleigh_ar1
+  source: sparse
+  sparse: {floor_db: -20, refresh_frames: 10}
 radio:
   success: per_block
   retransmission: false
   dl_interference: delivered_ul
-  interference_floor_db: -20
-  neighbour_refresh_frames: 10
 protocol:
   cadic: {k0: 0.49, k1: 16, thresholds: [100, 186], chi: predicted, min_power_dbm: -25}
   sisa: {period_frames: 10, sweeps: 10, ratio: victim, power_control_frames: period}
