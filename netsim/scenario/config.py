@@ -224,7 +224,10 @@ def _old_sparse_keys(data: Any) -> Any:
         floor = _old_floor(old.pop("interference_floor_db"))
         source = channel.get("source", ChannelParams.model_fields["source"].default)
         if floor is None and source == "sparse":
-            raise field_error("radio.interference_floor_db", "is off, but channel.source is sparse: give one")
+            raise field_error(
+                "radio.interference_floor_db",
+                "is off, but channel.source is sparse: give one (the exact path is model)",
+            )
         if floor is not None:
             old["interference_floor_db"] = floor
             if source == "model":
