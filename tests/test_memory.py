@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from netsim.core.errors import UserError
 from netsim.scenario import config, memory
@@ -63,22 +64,24 @@ def test_available_memory_is_known_here():
 
 
 SMALL_BATCH = {"frames": 12, "episodes": 8, "batch": 8, "protocols": ["fp", "sisa"], "deployment": {"n_subnets": 160}}
-# VmHWM, the peak RSS of this process image: ru_maxrss would survive the exec and report the
-# parent's (pytest's) peak when it is the larger
-PEAK = f"""
-from netsim.scenario import config
-from netsim.engine.simulation import Simulation
-from netsim import protocols
-sc = config.build({SMALL_BATCH!r})
-Simulation(sc, list(range(8))).run()
+# The estimate is of `netsim run`'s peak (its interpreter holds the CLI's imports: pyarrow, the result
+# writers), so the calibration measures `netsim run` itself, on one worker, in a fresh process. VmHWM is
+# the peak RSS of this process image: ru_maxrss would survive the exec and report the parent's (pytest's)
+# peak when it is the larger.
+PEAK = """
+import sys
+from netsim import cli
+code = cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--workers", "1", "--quiet", "--no-figures"])
+assert code == 0, code
 print([int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM")][0])
 """
 
 
-def test_estimate_is_within_a_quarter_of_the_measured_peak():
-    measured = int(
-        subprocess.run([sys.executable, "-c", PEAK], capture_output=True, text=True, check=True).stdout.split()[-1]
-    )
+def test_estimate_is_within_a_quarter_of_the_measured_peak(tmp_path):
+    scenario = tmp_path / "small.yaml"
+    scenario.write_text(yaml.safe_dump(SMALL_BATCH))
+    argv = [sys.executable, "-c", PEAK, str(scenario), str(tmp_path / "run")]
+    measured = int(subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()[-1])
     sc = config.build(SMALL_BATCH)
     estimated = memory.estimate(sc, workers=1).bytes
     assert 0.75 < estimated / measured < 1.25, (estimated, measured)
