@@ -293,16 +293,16 @@ def failures(runs: Sequence[Run], path, n_resamples: int = FAILURE_RESAMPLES) ->
 
 def _fitted_suptitle(fig, text: str, fontsize: float) -> None:
     """``text`` as the figure's title, centred over the room left of the figure legends and wrapped
-    onto more lines when it is wider than that room (the figure is drawn once to measure)."""
+    onto more lines when it is wider than that room (measured with the canvas's renderer, without a draw: the
+    figure legends and the title's width do not move with the constrained layout)."""
     import textwrap
 
-    fig.suptitle(text, fontsize=fontsize)
-    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
     frame = fig.bbox
-    right = min([leg.get_window_extent().x0 for leg in fig.legends] + [frame.x1])
+    right = min([leg.get_window_extent(renderer).x0 for leg in fig.legends] + [frame.x1])
     room = right - frame.x0
     fig.suptitle(text, fontsize=fontsize, x=0.5 * room / frame.width)
-    width = fig._suptitle.get_window_extent().width
+    width = fig._suptitle.get_window_extent(renderer).width
     if width > 0.96 * room:
         wrapped = textwrap.fill(text, max(20, int(len(text) * 0.96 * room / width * 0.95)))
         fig.suptitle(wrapped, fontsize=fontsize, x=0.5 * room / frame.width)
