@@ -60,7 +60,11 @@ def test_rows_pair_common_episodes_in_a_order():
     assert "| sisa | 50 |" in text and "95%" in text
 
 
-def test_missing_run_is_one_line_and_exit_2(tmp_path, capsys):
-    assert contrast.main([str(tmp_path / "nope"), str(tmp_path)]) == 2
+def test_compare_verb_errors_are_one_line_and_exit_2(tmp_path, capsys):
+    from netsim import cli
+
+    assert cli.main(["compare", str(tmp_path / "nope"), str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no such run directory" in err
+    assert cli.main(["compare", str(tmp_path), str(tmp_path), "--confidence", "1.5"]) == 2
+    assert "--confidence" in capsys.readouterr().err

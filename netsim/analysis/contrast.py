@@ -12,13 +12,11 @@ each with its bootstrap interval over whole episodes of both runs together
 (:func:`netsim.analysis.stats.paired_difference_ci`, :func:`netsim.analysis.stats.paired_ratio_difference_ci`).
 The failure fraction comes first: where plants fail, the 99% cost is that of diverged plants.
 
-    python -m netsim.analysis.contrast RUN_A RUN_B [--out contrast.csv] [--confidence 0.95]
+    netsim compare RUN_A RUN_B [--out contrast.csv] [--confidence 0.95]   (netsim/commands/compare.py)
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +27,7 @@ from netsim.analysis import stats, tables
 from netsim.core import files, results
 from netsim.core.errors import UserError
 
-__all__ = ["rows", "markdown", "main"]
+__all__ = ["rows", "markdown", "report"]
 
 _COLUMNS = ("cost", "failed", "ul_failures", "ul_attempts", "dl_failures", "dl_attempts")
 
@@ -101,32 +99,26 @@ def markdown(out: Sequence[Mapping], label_a: str, label_b: str, confidence: flo
     return f"A = {label_a}, B = {label_b}\n\n" + head + "\n".join(lines) + "\n"
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m netsim.analysis.contrast", description=__doc__.split("\n\n")[0])
-    ap.add_argument("run_a", type=Path, help="finished run directory A")
-    ap.add_argument("run_b", type=Path, help="finished run directory B (the same scenario's episodes)")
-    ap.add_argument("--out", type=Path, help="also write the rows as CSV here")
-    ap.add_argument("--confidence", type=float, default=0.95, help="interval level (default 0.95)")
-    ap.add_argument("--resamples", type=int, default=stats.DEFAULT_RESAMPLES, help="bootstrap resamples")
-    args = ap.parse_args(argv)
-    try:
-        if not 0 < args.confidence < 1:
-            raise UserError(f"--confidence: {args.confidence} is not between 0 and 1")
-        plants = []
-        for run in (args.run_a, args.run_b):
-            results.require(run)
-            plants.append(results.RunDir(run).columns("plants"))
-        out = rows(plants[0], plants[1], confidence=args.confidence, n_resamples=args.resamples)
-        if not out:
-            raise UserError(f"{args.run_a} and {args.run_b} share no protocol with two or more common episodes")
-    except UserError as exc:
-        print(f"contrast: {exc}", file=sys.stderr)
-        return 2
-    sys.stdout.write(markdown(out, str(args.run_a), str(args.run_b), args.confidence))
-    if args.out:
-        files.atomic_write(args.out, tables.csv_rows(out, list(out[0])))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def report(
+    run_a: Path,
+    run_b: Path,
+    confidence: float = 0.95,
+    n_resamples: int = stats.DEFAULT_RESAMPLES,
+    out: Path | None = None,
+) -> str:
+    """The Markdown table of run A minus run B (finished run directories); also the rows as CSV at ``out``.
+    Bad input raises a one-line :class:`UserError`."""
+    if not 0 < confidence < 1:
+        raise UserError(f"--confidence: {confidence} is not between 0 and 1")
+    if n_resamples < 1:
+        raise UserError(f"--resamples: {n_resamples} is not a positive number")
+    plants = []
+    for run in (run_a, run_b):
+        results.require(run)
+        plants.append(results.RunDir(run).columns("plants"))
+    table = rows(plants[0], plants[1], confidence=confidence, n_resamples=n_resamples)
+    if not table:
+        raise UserError(f"{run_a} and {run_b} share no protocol with two or more common episodes")
+    if out is not None:
+        files.atomic_write(out, tables.csv_rows(table, list(table[0])))
+    return markdown(table, str(run_a), str(run_b), confidence)
