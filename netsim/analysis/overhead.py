@@ -43,7 +43,9 @@ def overhead_rows(run: dict, scenario: Mapping) -> list[dict]:
     every tenth)."""
     protocols = run["run"].get("protocols")
     n = run["run"]["n_subnets"]
-    L = RadioParams.model_validate(scenario.get("radio") or {}).n_subbands
+    # the one key read of the recorded section, so that a run recorded under an older schema (e.g. the
+    # sparse keys that moved from radio to channel.sparse) is still reported
+    L = int((scenario.get("radio") or {}).get("n_subbands", RadioParams.model_fields["n_subbands"].default))
     periods = {name: protocol_info.period_frames(name, scenario) for name in protocols or []}
     rows = tables.overhead_table(run, period_frames=periods, protocols=protocols, by_kind=True)
     frames = run["run"]["frames"]
