@@ -76,7 +76,7 @@ def quick(request, tmp_path_factory, isolated_module):  # the N = 15 runs load t
     flag = "--quick" if sizes is reproduce.QUICK else f"--sizes={sizes.name}"
     out = tmp_path_factory.mktemp("repro") / "out"
     t0 = time.perf_counter()
-    rc = main(["reproduce", flag, "--out", str(out), "--workers", "2"])
+    rc = main(["reproduce", flag, "--out", str(out), "--workers", "1"])  # the other xdist worker has the other core
     assert rc == 0
     return out, time.perf_counter() - t0, sizes, flag
 
@@ -146,7 +146,7 @@ def test_rerun_resumes_quickly(quick, capsys):
     markers = {p: p.stat().st_mtime_ns for p in out.rglob(reproduce.STEP_FILE)}
     capsys.readouterr()
     t0 = time.perf_counter()
-    assert main(["reproduce", flag, "--out", str(out), "--workers", "2"]) == 0
+    assert main(["reproduce", flag, "--out", str(out), "--workers", "1"]) == 0
     seconds = time.perf_counter() - t0
     text = capsys.readouterr().out
     n_steps = len(reproduce.Reproduction(out, sizes).build_steps())

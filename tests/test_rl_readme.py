@@ -1,7 +1,8 @@
 """The commands of examples/rl/README.md run as written (issue #27 item 9): every line of its ``sh``
 blocks (continuations joined), from the repository's root, ``.venv/bin/`` standing for this Python's
-environment; the one override is ``--out`` into a temporary directory for ``netsim run`` (which
-otherwise writes runs/quickstart/ in the repository)."""
+environment; the overrides are ``--out`` into a temporary directory for ``netsim run`` (which
+otherwise writes runs/quickstart/ in the repository) and ``--no-figures`` (the figures of a run are
+tested by tests/test_run_figures.py; here they would take most of the command's time)."""
 
 from __future__ import annotations
 
@@ -38,7 +39,7 @@ def test_a_readme_command_runs_as_written(index, tmp_path):
     argv = readme_commands()[index]
     tool = Path(sys.executable).with_name(Path(argv[0]).name)  # .venv/bin/python or .venv/bin/netsim
     assert tool.exists(), tool
-    extra = ["--out", str(tmp_path / "run")] if argv[1] == "run" else []
+    extra = ["--out", str(tmp_path / "run"), "--no-figures"] if argv[1] == "run" else []
     proc = subprocess.run([str(tool), *argv[1:], *extra], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
