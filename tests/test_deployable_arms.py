@@ -96,22 +96,33 @@ def test_guard_rule_on_made_up_measurements():
     assert high[0].tolist() == [True, False, False] and high[1].tolist() == [True, False, True]
 
 
-def test_pair_guard_with_an_unreachable_threshold_is_cadic():
-    sc = _scenario(**{"protocol.pair_guard.guard_dbm": 100.0, "protocol.cadic.chi": "predicted"})
+#: M = 1 (the paper), and two pairs per subnetwork in each scheduling mode (docs/MODEL.md §2.1)
+DEVICES = [{}, {"deployment.devices_per_subnet": 2}]
+DEVICES += [{"deployment.devices_per_subnet": 2, "radio.device_scheduling": "subband"}]
+
+
+@pytest.mark.parametrize("devices", DEVICES, ids=["M1", "M2-minislot", "M2-subband"])
+def test_pair_guard_with_an_unreachable_threshold_is_cadic(devices):
+    sc = _scenario(**{"protocol.pair_guard.guard_dbm": 100.0, "protocol.cadic.chi": "predicted", **devices})
     cadic, guard = Simulation(sc, EPISODES, protocols=["cadic", "pair_guard"]).run()
     np.testing.assert_array_equal(cadic.cost, guard.cost)
     for k in Kind:
         np.testing.assert_array_equal(cadic.count[k], guard.count[k])
 
 
-def test_pair_guard_costs_are_cadics_and_the_guard_acts():
-    sc = _scenario(**{"protocol.pair_guard.guard_dbm": -75.0, "protocol.cadic.chi": "predicted"})
+@pytest.mark.parametrize("devices", DEVICES, ids=["M1", "M2-minislot", "M2-subband"])
+def test_pair_guard_costs_are_cadics_and_the_guard_acts(devices):
+    sc = _scenario(**{"protocol.pair_guard.guard_dbm": -75.0, "protocol.cadic.chi": "predicted", **devices})
     cadic, guard = Simulation(sc, EPISODES, protocols=["cadic", "pair_guard"]).run()
-    L = sc.radio.n_subbands
-    assert (guard.count[Kind.RSSI_SENSE] == L * FRAMES).all()
+    L, M = sc.radio.n_subbands, sc.deployment.devices_per_subnet
+
+    def per_ap(k):  # (R, N): the counts are per device d = n M + m, an AP's own on its pair 0
+        return guard.count[k].reshape(len(EPISODES), N, M).sum(axis=2)
+
+    assert (per_ap(Kind.RSSI_SENSE) == L * FRAMES).all()  # L per AP and frame, whatever M
     for k in (Kind.CHANNEL_SENSE, Kind.REF_SIGNAL, Kind.CHANNEL_REPORT, Kind.ALLOCATION):
-        assert (guard.count[k] == 0).all()
-    assert (guard.count[Kind.PARAMS] == 1).all()
+        assert (per_ap(k) == 0).all()
+    assert (per_ap(Kind.PARAMS) == 1).all()
     assert not np.array_equal(cadic.subband_tx, guard.subband_tx)  # the guard moved some APs
 
 

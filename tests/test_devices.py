@@ -342,7 +342,6 @@ def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_sl
     "sets, says",
     [
         (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
-        (["protocols=[pair_guard]"], "protocol 'pair_guard' runs at most 1"),
         (["protocols=[cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
     ],
 )

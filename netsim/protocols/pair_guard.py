@@ -90,6 +90,7 @@ class PairGuard(CadicArm):
     Params = PairGuardParams
 
     lane_param_shapes = {**Cadic.lane_param_shapes, "guard_dbm": ("R",), "leave_probability": ("R",)}
+    max_devices = 64  # CADIC's with several pairs; the guard reads the same L RSSI values (docs/MODEL.md §7.11)
 
     def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
         super().__init__(setting, lane_params)
