@@ -102,3 +102,15 @@ def test_protocols_share_the_world():
     both = {r.protocol: r for r in Simulation(sc, EPISODES).run()}
     only = Simulation(sc, EPISODES, protocols=["random"]).run()[0]
     np.testing.assert_array_equal(both["random"].cost, only.cost)
+
+
+@pytest.mark.parametrize("budget", [1, 3 * 8 * 8 * 5, 1 << 20])
+def test_lane_uniforms_are_the_per_call_draws(budget):
+    from netsim.core.rng import LaneUniforms, lane_streams
+
+    draws = LaneUniforms(lane_streams(7, [0, 5, 9], "block_draws"), (4, 2), budget_bytes=budget)
+    assert draws.ahead == {1: 1, 960: 5, 1 << 20: 16}[budget]
+    ref = lane_streams(7, [0, 5, 9], "block_draws")
+    for _ in range(23):  # across several refills
+        want = np.stack([g.random((4, 2)) for g in ref])
+        np.testing.assert_array_equal(draws.next(), want)

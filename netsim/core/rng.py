@@ -44,3 +44,29 @@ def lane_streams(
 ) -> list[np.random.Generator]:
     """One generator per lane: ``episodes`` is the (R,) list of episode indices of a batch."""
     return [stream(seed, e, purpose, name) for e in episodes]
+
+
+class LaneUniforms:
+    """Per-lane U[0, 1) float64 draws of one ``shape`` per call of :meth:`next`, lane r from
+    ``rngs[r]`` only: (R, *shape), each call's block after the last one's in every stream. Several
+    calls are drawn ahead in one generator call per lane (at most ``budget_bytes`` of them, up to 16):
+    the same numbers in the same order, since a generator's doubles do not depend on how its calls
+    are split. The block returned is a view of the buffer, valid until the buffer is drawn again
+    (``ahead`` calls later)."""
+
+    def __init__(self, rngs: Sequence[np.random.Generator], shape: tuple[int, ...], budget_bytes: int = 4 << 20):
+        self.rngs = list(rngs)
+        per_call = max(1, len(self.rngs) * int(np.prod(shape)) * 8)
+        self.ahead = int(max(1, min(16, budget_bytes // per_call)))
+        self._buf = np.empty((len(self.rngs), self.ahead, *shape))
+        self._i = self.ahead
+
+    def next(self) -> np.ndarray:
+        """The next (R, *shape) block of draws."""
+        if self._i == self.ahead:
+            for r, g in enumerate(self.rngs):
+                g.random(out=self._buf[r])
+            self._i = 0
+        out = self._buf[:, self._i]
+        self._i += 1
+        return out

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from netsim.core.rng import lane_streams
+from netsim.core.rng import LaneUniforms, lane_streams
 from netsim.engine.message import BITS, Kind, Message
 from netsim.engine.resolution import Resolver
 from netsim.engine.slots import queue_into
@@ -27,8 +27,7 @@ class Acks:
         params = host.radio_params
         self.nack = params.ack_nack  # the actuators also answer undecoded DLs
         self.channel_uses = params.ack_channel_uses
-        self._rngs = lane_streams(host.seed, host.episodes, "ack_draws")
-        self._u = np.empty((self.R, self.N, self.L, self.K))
+        self._draws = LaneUniforms(lane_streams(host.seed, host.episodes, "ack_draws"), (self.N, self.L, self.K))
         self._frame = -1
         self._done: list[Message | None] = [None] * self.N
         self._new_slot()
@@ -58,14 +57,13 @@ class Acks:
         if frame == self._frame:
             return self._done
         self._frame = frame
-        for r, g in enumerate(self._rngs):
-            g.random(out=self._u[r])
+        u = self._draws.next()  # (R, N, L, K)
         acks = self.msgs
         if any(m is not None for m in acks):
             w = self.host.world
             gain_t = w.gain_dl_t.swapaxes(3, 4)  # (R, L, K, N_rx = AP, N_tx = actuator), zero diagonal
             self.resolver.resolve(
-                self.power_w, self.subbands, acks, gain_t, w.own_dl_t, self._u, BITS[Kind.ACK], self.channel_uses
+                self.power_w, self.subbands, acks, gain_t, w.own_dl_t, u, BITS[Kind.ACK], self.channel_uses
             )
         self._done = acks
         self._new_slot()

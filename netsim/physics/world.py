@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from netsim.core.rng import lane_streams
+from netsim.core.rng import LaneUniforms, lane_streams
 from netsim.physics import control, radio
 from netsim.physics.channel import ChannelSetting, make_channel
 from netsim.physics.deployment import MOBILITY, drop
@@ -75,11 +75,9 @@ class World:
         ]
         self.control_params = sc.control
         self.plants = control.draw_plants(self.control_params, D, rngs("plant_init"))
-        self._noise_rngs = rngs("sensor_noise")
-        self._block_rngs = rngs("block_draws")
-        self.noise_u = np.empty((self.R, D, 4))
-        self._u = np.empty((self.R, 2, D, self.L, self.K))
-        self.u_ul, self.u_dl = self._u[:, 0], self._u[:, 1]
+        # per-lane draws, several frames ahead per generator call (the same numbers: LaneUniforms)
+        self._noise_draws = LaneUniforms(rngs("sensor_noise"), (D, 4))
+        self._block_draws = LaneUniforms(rngs("block_draws"), (2, D, self.L, self.K))
         self.frame = -1
         self.steps_channel = channel or air_section(sc) is not None  # the parent link reads the channel
         if not self.steps_channel:
@@ -112,11 +110,14 @@ class World:
         if self.M > 1:
             self._advance_pairs(ap)
         self.due = self.plants.due(self.frame)
-        control.draw_sensor_noise(self._noise_rngs, self.D, self.control_params, out=self.noise_u)
+        a = self.control_params.sensor_noise  # U(-a, a) as 2 a u - a (control.draw_sensor_noise)
+        self.noise_u = self._noise_draws.next()
+        self.noise_u *= 2 * a
+        self.noise_u -= a
         if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
             self.noise_u *= self.plants.noise_scale
-        for r, g in enumerate(self._block_rngs):
-            g.random(out=self._u[r])
+        u = self._block_draws.next()
+        self.u_ul, self.u_dl = u[:, 0], u[:, 1]
         if self.M == 1:
             self.u_ul_t = self.u_ul.transpose(0, 2, 3, 1).copy()
             self.u_dl_t = self.u_dl.transpose(0, 2, 3, 1).copy()
