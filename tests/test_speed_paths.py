@@ -71,10 +71,13 @@ def test_interference_at_the_used_blocks_is_the_whole_calls_bit_for_bit():
             assert radio.sequential_sum(p_sub)
             used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
             idx = np.flatnonzero(used_t)
-            whole = radio.interference_plus_noise_fast(gain_t, p_sub, 2.3e-13)
-            got = radio.interference_plus_noise_at(gain_t, p_sub, 2.3e-13, idx)
-            assert got.dtype == whole.dtype and len(idx) > 0
-            np.testing.assert_array_equal(got, whole.ravel()[idx])
+            for g in (gain_t, gain_t.swapaxes(3, 4)):  # the ACKs' layout too: each block's matrix transposed
+                assert radio.block_matrices(g)
+                whole = radio.interference_plus_noise_fast(g, p_sub, 2.3e-13)
+                got = radio.interference_plus_noise_at(g, p_sub, 2.3e-13, idx)
+                assert got.dtype == whole.dtype and len(idx) > 0
+                np.testing.assert_array_equal(got, whole.ravel()[idx])
+            assert not radio.block_matrices(gain_t.transpose(1, 0, 2, 3, 4))
     one, _ = radio.subband_power(np.ones((2, 3)), np.ones((2, 3, 1), bool), 2, np.float32)
     assert not radio.sequential_sum(one)  # L = 1: contiguous powers, einsum's SIMD loop: the whole call
 
@@ -130,3 +133,4 @@ def test_cadic_power_policy_with_scalar_parameters_is_the_general_formula_bit_fo
     for k0, k1 in ((0.49, 16.0), (1e-9, 0.0), (3.0, -5.0), (50.0, 186.0), (0.0, 16.0), (np.inf, 16.0)):
         want, got = general(chi, 1e-3, k0, k1), power_policy(chi, 1e-3, k0, k1)
         np.testing.assert_array_equal(got, want)  # NaN where the formula gives NaN (k0 = inf at chi = k1)
+

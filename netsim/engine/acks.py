@@ -63,7 +63,15 @@ class Acks:
             w = self.host.world
             gain_t = w.gain_dl_t.swapaxes(3, 4)  # (R, L, K, N_rx = AP, N_tx = actuator), zero diagonal
             self.resolver.resolve(
-                self.power_w, self.subbands, acks, gain_t, w.own_dl_t, u, BITS[Kind.ACK], self.channel_uses
+                self.power_w,
+                self.subbands,
+                acks,
+                gain_t,
+                w.own_dl_t,
+                u,
+                BITS[Kind.ACK],
+                self.channel_uses,
+                keep_ipn=False,  # the ACK part's interference is not read: the used blocks' only
             )
         self._done = acks
         self._new_slot()

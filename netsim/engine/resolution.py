@@ -75,7 +75,7 @@ class Resolver:
             and not record
             and not self.perfect
             and self.success is radio.success_per_block
-            and gain_t.flags.c_contiguous
+            and radio.block_matrices(gain_t)
             and radio.sequential_sum(p_sub)
         )
         idx = np.flatnonzero(used_t) if at_used else None

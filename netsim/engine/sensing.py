@@ -21,6 +21,8 @@ class Sensing:
         self.slots = slots
         self.world = world
         self.R, self.N, self.L, self.K, self.M = slots.R, slots.N, slots.L, slots.K, slots.M
+        self._rssi_of: np.ndarray | None = None  # the UL slot's ipn that _rssi_all sums (one sum for all APs)
+        self._rssi_all = np.empty(0)
 
     @property
     def ul_ipn(self) -> np.ndarray:
@@ -33,7 +35,10 @@ class Sensing:
         if self.M > 1 and not self.slots.split:
             slots = cast(list, self.slots.ul_ipn_slots)
             return np.mean([ipn[:, :, :, n].sum(axis=2) for ipn in slots], axis=0)
-        return cast(np.ndarray, self.slots.ul_ipn_t)[:, :, :, n].sum(axis=2)
+        ipn = cast(np.ndarray, self.slots.ul_ipn_t)
+        if ipn is not self._rssi_of:  # every AP's sums of the slot at once (the same sums, in block order)
+            self._rssi_of, self._rssi_all = ipn, ipn.sum(axis=2)  # (R, L, N)
+        return self._rssi_all[:, :, n].copy()
 
     def received_power(self, n: int) -> np.ndarray:
         """(R, N_tx, L) W received at AP n from every UL device in the last resolved slot, summed over

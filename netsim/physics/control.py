@@ -403,11 +403,25 @@ def predict(
     f = np.asarray(force, dtype=float)
     a12, a32, b1, b3 = linear_coefficients(half_length, params) if coefficients is None else coefficients
     tau = params.frame_s
-    out = np.empty(np.broadcast_shapes(x.shape, f.shape + (4,)))
-    out[..., 0] = x[..., 0] + tau * x[..., 1]
-    out[..., 1] = x[..., 1] + tau * (a12 * x[..., 2] + b1 * f)
-    out[..., 2] = x[..., 2] + tau * x[..., 3]
-    out[..., 3] = x[..., 3] + tau * (a32 * x[..., 2] + b3 * f)
+    shape = x.shape if x.shape[:-1] == f.shape else np.broadcast_shapes(x.shape, f.shape + (4,))
+    out = np.empty(shape)
+    x0, x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    o0, o1, o2, o3 = out[..., 0], out[..., 1], out[..., 2], out[..., 3]
+    # the operations of x + tau (A x + B F), in place (a + b = b + a exactly)
+    np.multiply(x1, tau, out=o0)
+    o0 += x0
+    np.multiply(x3, tau, out=o2)
+    o2 += x2
+    bf = b1 * f
+    np.multiply(a12, x2, out=o1)
+    o1 += bf
+    o1 *= tau
+    o1 += x1
+    np.multiply(b3, f, out=bf)
+    np.multiply(a32, x2, out=o3)
+    o3 += bf
+    o3 *= tau
+    o3 += x3
     return out
 
 

@@ -287,14 +287,29 @@ def sequential_sum(p_sub: np.ndarray) -> bool:
     return p_sub.ndim == 3 and p_sub.shape[1] > 1 and p_sub.strides[2] != p_sub.itemsize
 
 
+def block_matrices(gain_t: np.ndarray) -> bool:
+    """True where the (N_rx, N_tx) matrix of every block of ``gain_t`` (R, L, K, N, N) is one contiguous
+    piece of memory, the blocks in C order: C-contiguous gains, or their transpose per block (the ACKs'
+    ``gain_dl_t.swapaxes(3, 4)``), as :func:`interference_plus_noise_at` needs."""
+    R, L, K, N, _ = gain_t.shape
+    item = gain_t.itemsize
+    return gain_t.strides[:3] == (L * K * N * N * item, K * N * N * item, N * N * item) and gain_t.strides[3:] in (
+        (N * item, item),
+        (item, N * item),
+    )
+
+
 def interference_plus_noise_at(gain_t: np.ndarray, p_sub: np.ndarray, noise_w: float, index: np.ndarray) -> np.ndarray:
     """:func:`interference_plus_noise_fast` at the flat block indices ``index`` (into (R, L, K, N)) only,
-    1-D, bit for bit (needs C-contiguous gains and :func:`sequential_sum`): the gains' rows of those
-    blocks and the powers of their (lane, sub-band) go through the same einsum loop (the powers strided,
-    as in the full call). For a slot that needs the used blocks only (a protocol using one sub-band of L
-    needs about 1/L of them)."""
+    1-D, bit for bit (needs :func:`block_matrices` gains and :func:`sequential_sum`): the gains' rows of
+    those blocks and the powers of their (lane, sub-band) go through the same einsum loop (the powers
+    strided, as in the full call). For a slot that needs the used blocks only (a protocol using one
+    sub-band of L needs about 1/L of them)."""
     R, L, K, N = gain_t.shape[:4]
-    rows = np.take(gain_t.reshape(R * L * K * N, N), index, axis=0)  # (U, N_tx): the rows (r, l, k, i)
+    if gain_t.flags.c_contiguous:
+        rows = np.take(gain_t.reshape(R * L * K * N, N), index, axis=0)  # (U, N_tx): the rows (r, l, k, i)
+    else:  # each block's matrix transposed: its rows gathered by (block, row)
+        rows = gain_t.reshape(R * L * K, N, N)[index // N, index % N]
     powers = np.empty((len(index), 2 * N), p_sub.dtype)
     powers[:, ::2] = np.take(np.ascontiguousarray(p_sub).reshape(R * L, N), index // (K * N), axis=0)
     ipn = np.einsum("uj,uj->u", rows, powers[:, ::2], optimize=False)  # strided powers: the sequential loop
