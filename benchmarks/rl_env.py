@@ -2,7 +2,8 @@
 APs, random actions, sampling included) over T frames, best of reps, and its agent-steps per second
 (steps x N); the batched env's agent-steps per second with R = 256 lanes and a vectorised random
 policy (flat spaces, one batch of 50 frames, the automatic reset excluded, best of reps), per wall-clock
-second and per second of the process's CPU time (the target: 10^5 per CPU second); beside it, what
+second and per second of the process's CPU time (the target: 10^5 per CPU second), also with the
+opt-in ``radio.arithmetic: float32`` (docs/MODEL.md §4.5.1); beside it, what
 bounds it: the same random policy run as a protocol under the plain engine (no hand-off) and the
 world alone (positions, channel, fading, draws), each per CPU second of R lanes; and, for
 comparison, the frames per second of one lane of the policy protocol under the plain engine.
@@ -62,12 +63,16 @@ def env_steps_per_second(N: int, T: int, reps: int) -> tuple[float, float]:
     return 1 / best, 1 / best_cpu
 
 
-def vector_agent_steps_per_second(N: int, T: int, reps: int, R: int) -> tuple[float, float]:
+def vector_agent_steps_per_second(
+    N: int, T: int, reps: int, R: int, arithmetic: str = "float64"
+) -> tuple[float, float]:
     """(agent-steps per wall-clock second, per second of this process's CPU time: one core's rate on a
-    shared machine)."""
+    shared machine), with ``radio.arithmetic`` = ``arithmetic``."""
     import numpy as np
 
-    sc = config.build({"frames": T, "episodes": 1, "batch": 1, "deployment": {"n_subnets": N}})
+    sc = config.build(
+        {"frames": T, "episodes": 1, "batch": 1, "deployment": {"n_subnets": N}, "radio": {"arithmetic": arithmetic}}
+    )
     env = vector_env(sc, num_envs=R, **{"rl.spaces": "flat"})
     L, levels = sc.radio.n_subbands, len(env.params.power_levels_dbm)
     rng = np.random.default_rng(0)
@@ -134,6 +139,11 @@ def main() -> None:
         f"batched rl env, N = {N}, R = {R}: {rate:8.0f} agent-steps/s, {cpu:8.0f} per CPU second "
         f"({cpu / (steps_cpu * N):.0f} x the single env's; vectorised random actions, T = {Tb}, best of {reps}; "
         "target 100000 per CPU second)"
+    )
+    _, cpu32 = vector_agent_steps_per_second(N, Tb, reps, R, "float32")
+    print(
+        f"  with radio.arithmetic: float32: {cpu32:8.0f} per CPU second ({cpu32 / cpu:.3f} x the float64 rate, "
+        "measured just after it)"
     )
     engine, world = engine_agent_steps_per_second(N, Tb, reps, R), world_agent_steps_per_second(N, Tb, reps, R)
     print(

@@ -228,6 +228,17 @@ FILES = {
 
 
 @pytest.mark.parametrize("verb", ["validate", "run"])
+@pytest.mark.parametrize("value", ["float16", "float32 --set channel.dtype=float64"])
+def test_a_bad_arithmetic_gives_one_line_naming_the_key(verb, value, scenario, tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = [verb, str(scenario), "--set", f"radio.arithmetic={value}"]
+    argv = " ".join(argv).split() + (["--out", str(out), "--quiet"] if verb == "run" else [])
+    assert _exit_code(argv) == 2
+    assert "radio.arithmetic" in _one_error_line(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("verb", ["validate", "run"])
 @pytest.mark.parametrize("case", sorted(FILES))
 def test_a_bad_file_gives_one_line_naming_it(case, verb, tmp_path, capsys):
     content, needle = FILES[case]

@@ -239,6 +239,8 @@ def test_trace_kinds_against_the_message_kinds():
         ({"episodes": 4, "trace": {"lanes": [0, 4]}}, "trace.lanes"),
         ({"channel": {"clutter_density": 1.0}}, "channel.clutter_density"),
         ({"channel": {"dtype": "float16"}}, "channel.dtype"),
+        ({"radio": {"arithmetic": "float16"}}, "radio.arithmetic"),
+        ({"radio": {"arithmetic": "float32"}, "channel": {"dtype": "float64"}}, "radio.arithmetic"),
         ({"radio": {"code_rate": 1.5}}, "radio.code_rate"),
         ({"control": {"sample_periods_frames": [0, 3]}}, "control.sample_periods_frames"),
         ({"control": {"half_lengths_m": [0.0, 0.1]}}, "control.half_lengths_m"),

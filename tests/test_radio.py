@@ -325,3 +325,58 @@ def test_fast_path_closed_form_two_links():
     eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, 1152.0)
     assert eps[0, 0, 0, 1] == pytest.approx(_bler_reference(float(s[0, 0, 0, 1]), 512 / (0.5 * 2 * 3)), rel=1e-9)
     assert 1e-6 < eps[0, 0, 0, 1] < 1 - 1e-6 and eps[0, 1].max() == 0.0
+
+
+def test_float32_bler_agrees_with_float64_on_known_points():
+    """radio.arithmetic: float32 (docs/MODEL.md §4.5.1): eps within 2e-6 absolute and 1e-4 relative of
+    the float64 value (where eps > 1e-30), SINR 0.001 .. 1000 (-30 .. 30 dB), the UL's and DL's b at
+    L_bar = 1 .. 3, and the ACK's; the edge cases give eps = 1 as in float64."""
+    gamma = np.logspace(-3, 3, 60001)
+    params = RadioParams()
+    for packet_bits, uses in ((512, 1152.0), (256, 1152.0), (16, params.ack_channel_uses)):
+        for lbar in (1, 2, 3):
+            b = np.full(gamma.size, params.bits_per_block(packet_bits, lbar))
+            e64 = bler(gamma, b, uses)
+            e32 = bler(gamma.astype(np.float32), b.astype(np.float32), uses, np.float32)
+            assert e32.dtype == np.float32
+            d = np.abs(e32.astype(float) - e64)
+            assert d.max() <= 2e-6, (packet_bits, lbar, d.max())
+            tail = e64 > 1e-30
+            assert (d[tail] <= 1e-4 * e64[tail]).all(), (packet_bits, lbar)
+            assert (e64 > 0.1).any() and (e64 < 1e-9).any()  # the grid spans the waterfall
+    edge = bler(
+        np.array([0.0, -1.0, np.nan, 5.0], np.float32), np.array([100, 100, 100, np.inf], np.float32), precision=np.float32
+    )
+    np.testing.assert_array_equal(edge, [1.0, 1.0, 1.0, 1.0])
+
+
+def test_float32_block_lost_is_the_draw_against_its_own_bler():
+    """The float32 success decision is ``~(u < 1 - eps)`` of the float32 eps, bit for bit (its tail
+    shortcut at x <= -9 holds in float32 too), and it is the float64 one except where u is within
+    the eps difference of the threshold."""
+    rng = np.random.default_rng(5)
+    g = rng.exponential(30.0, 200000).astype(np.float32)
+    b = np.where(rng.random(g.size) < 0.5, 512 / 1.5, 512 / 4.5).astype(np.float32)
+    u = rng.random(g.size)
+    lost32 = radio.block_lost(g, b, 1152.0, u, np.float32)
+    np.testing.assert_array_equal(lost32, ~(u < 1 - bler(g, b, 1152.0, np.float32)))
+    lost64 = radio.block_lost(g, b, 1152.0, u)
+    assert 0 < lost64.sum() < g.size and (lost32 != lost64).sum() <= 2
+
+
+def test_float32_sinr_of_float32_gains_agrees_with_float64():
+    """The SINR the float32 path decides from (channel.dtype: float32 gains, the interference summed in
+    float32) is within 1e-5 relative of the float64 gains' SINR on the same gains."""
+    rng = np.random.default_rng(6)
+    R, L, K, N = 4, 3, 3, 15
+    gain = rng.exponential(1e-9, (R, N, N, L, K)) * 10 ** rng.uniform(-3, 3, (R, N, N, 1, 1))
+    sub = rng.random((R, N, L)) < 0.5
+    power = rng.uniform(1e-5, 1e-3, (R, N))
+    out = {}
+    for dt in (np.float64, np.float32):
+        g = gain.astype(dt)
+        gain_t, own_t = radio.interference_layout(g), np.diagonal(g, axis1=1, axis2=2).copy()
+        p_sub, _ = radio.subband_power(power, sub, K, dt)
+        out[dt] = radio.sinr_fast(own_t, p_sub, radio.interference_plus_noise_fast(gain_t, p_sub, 2.29e-13))
+    assert out[np.float32].dtype == np.float32
+    np.testing.assert_allclose(out[np.float32], out[np.float64], rtol=1e-5, atol=0)

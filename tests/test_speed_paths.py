@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from netsim.engine.medium import per_block_ok
@@ -134,3 +136,21 @@ def test_cadic_power_policy_with_scalar_parameters_is_the_general_formula_bit_fo
         want, got = general(chi, 1e-3, k0, k1), power_policy(chi, 1e-3, k0, k1)
         np.testing.assert_array_equal(got, want)  # NaN where the formula gives NaN (k0 = inf at chi = k1)
 
+
+def test_float32_arithmetic_runs_the_medium_in_float32_and_decides_as_float64():
+    """radio.arithmetic: float32 reaches every network's resolver (the BLER in float32) and, on a
+    batch of the paper scenario, delivers the same packets as float64 but for a few near the threshold."""
+    from netsim.engine.message import Kind
+    from netsim.engine.simulation import Simulation
+    from netsim.scenario import config
+
+    paper = Path(__file__).resolve().parents[1] / "scenarios" / "paper-n15.yaml"
+    fails = {}
+    for arith in ("float64", "float32"):
+        sc = config.load(paper, overrides={"frames": 40, "radio.arithmetic": arith})
+        sim = Simulation(sc, list(range(8)), protocols=["fp", "cadic"])
+        assert {net.medium.resolver.arithmetic for net in sim.networks} == {np.dtype(arith)}
+        fails[arith] = [int(r.fail[k].sum()) for r in sim.run() for k in (Kind.UL_DATA, Kind.DL_CONTROL)]
+    assert min(fails["float64"]) > 20
+    for a, b in zip(fails["float32"], fails["float64"]):
+        assert abs(a - b) <= 0.01 * b, fails

@@ -21,6 +21,7 @@ def per_block_ok(
     index: np.ndarray | None = None,
     ipn_used: np.ndarray | None = None,
     u_t: np.ndarray | None = None,
+    precision: np.dtype | type = np.float64,
 ) -> np.ndarray:
     """(R, N) bool: no used block of the packet is lost, by :func:`netsim.physics.radio.success_per_block`'s
     rule (a used block is received iff its draw is below 1 - eps, eps of :func:`netsim.physics.radio.bler_fast`),
@@ -31,7 +32,8 @@ def per_block_ok(
     Given by a caller that has them: ``index`` the flat (r, l, k, n) indices of the used blocks
     (``np.flatnonzero(used_t)``), ``ipn_used`` the interference plus noise at them (then ``ipn_t`` may be
     None), ``u_t`` the draws' block-major copy (R, L, K, N) (the world's ``u_ul_t``, shared by every
-    network). Only the used blocks are gathered: no full-size copy.
+    network). Only the used blocks are gathered: no full-size copy. ``precision``: the BLER's arithmetic
+    (``radio.arithmetic``).
     """
     R, L, K, N = used_t.shape
     idx = np.flatnonzero(used_t) if index is None else index  # flat (r, l, k, n) of the used blocks
@@ -43,7 +45,9 @@ def per_block_ok(
     if u_t is None:
         u_t = u.transpose(0, 2, 3, 1)  # block-major (ravel copies it)
     bits_used = np.take(bits.ravel(), rl // L * N + n)
-    lost = idx[radio.block_lost(signal / ipn_used, bits_used, channel_uses, np.take(u_t.ravel(), idx))]  # the few
+    lost = idx[
+        radio.block_lost(signal / ipn_used, bits_used, channel_uses, np.take(u_t.ravel(), idx), precision)
+    ]  # the few
     ok = np.ones((R, N), bool)
     ok[lost // (L * K * N), lost % N] = False
     return ok

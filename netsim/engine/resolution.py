@@ -30,6 +30,7 @@ class Resolver:
         self.trace = host.trace
         self.params = host.radio_params
         self.noise_w = self.params.noise_per_block_w
+        self.arithmetic = np.dtype(self.params.arithmetic)  # the BLER's (radio.arithmetic)
         self.success = radio.SUCCESS.get(host.radio.success)
         self.perfect = host.perfect_channel
 
@@ -82,7 +83,8 @@ class Resolver:
         if idx is not None and idx.size <= _GATHER_SHARE * used_t.size:
             ipn_used = radio.interference_plus_noise_at(gain_t, p_sub, noise_w, idx)
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            ok = per_block_ok(own_t, p_sub, None, used_t, bits, channel_uses, u, idx, ipn_used, u_t) & active
+            ok = per_block_ok(own_t, p_sub, None, used_t, bits, channel_uses, u, idx, ipn_used, u_t, self.arithmetic)
+            ok &= active
             self.settle(msgs, ok, own_t, p_sub, None, used_t)  # not recording: no SINR kept
             return whole if later else None
         ipn = whole()
@@ -90,10 +92,11 @@ class Resolver:
             ok = active
         elif self.success is radio.success_per_block:  # the paper's model, on the used blocks only
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, idx, u_t=u_t) & active  # a block used
+            ok = per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, idx, u_t=u_t, precision=self.arithmetic)
+            ok &= active  # a block used
         else:
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
-            eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
+            eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses, self.arithmetic)
             ok = self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
         self.settle(msgs, ok, own_t, p_sub, ipn, used_t)
         return ipn
@@ -115,8 +118,8 @@ class Resolver:
         if self.perfect:
             return active
         if self.success is radio.success_per_block:
-            return per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u) & active
-        eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses)
+            return per_block_ok(own_t, p_sub, ipn, used_t, bits, channel_uses, u, precision=self.arithmetic) & active
+        eps = radio.bler_fast(own_t, p_sub, ipn, used_t, bits, channel_uses, self.arithmetic)
         return self.success(eps.transpose(0, 3, 1, 2), used_t.transpose(0, 3, 1, 2), u) & active
 
     def settle(self, msgs: list[Message | None], ok: np.ndarray, own_t, p_sub, ipn, used_t) -> None:

@@ -101,6 +101,12 @@ class RadioParams(Section):
         description="air time of the ACK, after the UL data in the UL slot (default: one 14-symbol slot at 480 kHz)",
         json_schema_extra={"unit": "s"},
     )
+    arithmetic: Literal["float64", "float32"] = Field(
+        "float64",
+        description="precision of the medium's BLER (its Q-function argument and the success decision), after an "
+        "interference sum and SINR in the gains' dtype: float64 (every reference number) or float32 (opt-in, "
+        "docs/MODEL.md §4.5.1; needs channel.dtype: float32)",
+    )
     device_scheduling: Literal["minislot", "subband"] = Field(
         "minislot",
         description="with several devices per subnetwork (deployment.devices_per_subnet > 1): the AP gives each "
@@ -332,19 +338,25 @@ def sinr_fast(own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, index: np
 
 
 def bler_fast(
-    own_t: np.ndarray, p_sub: np.ndarray, ipn_t: np.ndarray, used_t: np.ndarray, bits: np.ndarray, channel_uses: float
+    own_t: np.ndarray,
+    p_sub: np.ndarray,
+    ipn_t: np.ndarray,
+    used_t: np.ndarray,
+    bits: np.ndarray,
+    channel_uses: float,
+    precision: np.dtype | type = np.float64,
 ) -> np.ndarray:
     """Block error probabilities of the used blocks, block-major; :func:`bler` of :func:`sinr_fast`.
 
     own_t, ipn_t, used_t (bool) : (R, L, K, N); p_sub : (R, L, N) W; bits : (R, N) coded bits per
-    block (:func:`bits_per_block`). Returns (R, L, K, N) float64 eps, evaluated only where a block
-    is used (most protocols use one sub-band of L) and 0 elsewhere.
+    block (:func:`bits_per_block`). Returns (R, L, K, N) eps in ``precision`` (``radio.arithmetic``),
+    evaluated only where a block is used (most protocols use one sub-band of L) and 0 elsewhere.
     """
     idx = np.flatnonzero(used_t)
     sinr_used = sinr_fast(own_t, p_sub, ipn_t, idx)
     bits_used = np.broadcast_to(bits[:, None, None, :], used_t.shape).ravel()[idx]
-    eps = np.zeros(used_t.shape)
-    eps.ravel()[idx] = bler(sinr_used, bits_used, channel_uses)
+    eps = np.zeros(used_t.shape, precision)
+    eps.ravel()[idx] = bler(sinr_used, bits_used, channel_uses, precision)
     return eps
 
 
@@ -366,11 +378,21 @@ def sinr(gain: np.ndarray, p_block: np.ndarray, noise_w: float | np.ndarray) -> 
 # Finite-blocklength BLER
 # --------------------------------------------------------------------------------------------
 @overload
-def bler(sinr_lin: float, bits_per_block: float, channel_uses: float = ...) -> float: ...
-@overload
-def bler(sinr_lin: np.ndarray, bits_per_block: np.ndarray | float, channel_uses: float = ...) -> np.ndarray: ...
 def bler(
-    sinr_lin: np.ndarray | float, bits_per_block: np.ndarray | float, channel_uses: float = 1152.0
+    sinr_lin: float, bits_per_block: float, channel_uses: float = ..., precision: np.dtype | type = ...
+) -> float: ...
+@overload
+def bler(
+    sinr_lin: np.ndarray,
+    bits_per_block: np.ndarray | float,
+    channel_uses: float = ...,
+    precision: np.dtype | type = ...,
+) -> np.ndarray: ...
+def bler(
+    sinr_lin: np.ndarray | float,
+    bits_per_block: np.ndarray | float,
+    channel_uses: float = 1152.0,
+    precision: np.dtype | type = np.float64,
 ) -> np.ndarray | float:
     """Finite-blocklength block error probability (Paper eq. errormodel; docs/MODEL.md §5.2).
 
@@ -384,17 +406,19 @@ def bler(
         means nothing can be delivered (eps = 1).
     channel_uses : Pi (1152 for the paper's numerology).
 
+    precision : the arithmetic's dtype, float64 (the reference) or float32 (``radio.arithmetic: float32``).
+
     Returns
     -------
-    eps in [0, 1], float64 array with the broadcast shape (a float for scalar inputs).
+    eps in [0, 1], ``precision`` array with the broadcast shape (a float for scalar inputs).
     eps = 1 where gamma <= 0 (or NaN).
     Numerically safe: C via log1p, V via -expm1(-2 log1p(gamma)) / 2 (no overflow at large gamma,
     no cancellation at small gamma), Q(z) = ndtr(-z).
     """
-    g = np.asarray(sinr_lin, dtype=np.float64)
-    b = np.asarray(bits_per_block, dtype=np.float64)
+    g = np.asarray(sinr_lin, dtype=precision)
+    b = np.asarray(bits_per_block, dtype=precision)
     if g.ndim == 0 and b.ndim == 0:  # scalars: in-place numpy ops need arrays
-        return float(bler(g.reshape(1), b.reshape(1), channel_uses)[0])
+        return float(bler(g.reshape(1), b.reshape(1), channel_uses, precision)[0])
     z = _q_argument(g, b, channel_uses)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         return ndtr(z, out=z)  # Q(z) = Phi(-z)
@@ -404,13 +428,20 @@ def bler(
 _SURE_X = -9.0
 
 
-def block_lost(sinr_lin: np.ndarray, bits_per_block: np.ndarray, channel_uses: float, u: np.ndarray) -> np.ndarray:
-    """``~(u < 1 - bler(sinr_lin, bits_per_block, channel_uses))`` (a block's loss by its draw ``u``,
+def block_lost(
+    sinr_lin: np.ndarray,
+    bits_per_block: np.ndarray,
+    channel_uses: float,
+    u: np.ndarray,
+    precision: np.dtype | type = np.float64,
+) -> np.ndarray:
+    """``~(u < 1 - bler(sinr_lin, bits_per_block, channel_uses, precision))`` (a block's loss by its draw ``u``,
     :func:`success_per_block`'s rule), bit for bit, all 1-D of one length, without the normal tail
     where it cannot decide: where the argument of eps = Phi(x) is at most -9, 1 - eps is exactly 1.0
-    and the rule is ``u < 1`` (most used blocks; ``scipy.special.ndtr`` is bler's dearest part)."""
-    x = _q_argument(np.asarray(sinr_lin, dtype=np.float64), np.asarray(bits_per_block, dtype=np.float64), channel_uses)
-    keep = np.ones(x.shape)  # 1 - eps
+    (in float32 too) and the rule is ``u < 1`` (most used blocks; ``scipy.special.ndtr`` is bler's
+    dearest part)."""
+    x = _q_argument(np.asarray(sinr_lin, dtype=precision), np.asarray(bits_per_block, dtype=precision), channel_uses)
+    keep = np.ones(x.shape, x.dtype)  # 1 - eps
     doubt = np.flatnonzero(~(x <= _SURE_X))  # NaN included
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         keep[doubt] = 1.0 - ndtr(x[doubt])
@@ -418,8 +449,8 @@ def block_lost(sinr_lin: np.ndarray, bits_per_block: np.ndarray, channel_uses: f
 
 
 def _q_argument(g: np.ndarray, b: np.ndarray, channel_uses: float) -> np.ndarray:
-    """x of eps = Phi(x) in :func:`bler` (float64 arrays ``g``, ``b``; a new array): -z, +inf where
-    gamma <= 0 or NaN."""
+    """x of eps = Phi(x) in :func:`bler` (arrays ``g``, ``b`` of one float dtype, the arithmetic; a new
+    array of it): -z, +inf where gamma <= 0 or NaN."""
     n = float(channel_uses)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         l1p = np.log1p(np.maximum(g, 0.0))  # ln(1 + gamma)

@@ -331,6 +331,8 @@ class Scenario(Section):
         self.channel.check_scenario(self, "channel")  # a replayed gain tensor against N, L, K and frames
         self.control.check_scenario(self, "control")  # a mapping of plants against N
         self._check_devices()
+        if self.radio.arithmetic == "float32" and self.channel.dtype != "float32":
+            raise field_error("radio.arithmetic", f"float32 needs channel.dtype: float32, not {self.channel.dtype}")
         for name in self.run_sections():
             check = getattr(self.protocol.section(name), "check_scenario", None)
             if check is not None:  # a protocol's cross-section checks (e.g. CADIC's L - 1 thresholds)
