@@ -345,7 +345,9 @@ def test_float32_bler_agrees_with_float64_on_known_points():
             assert (d[tail] <= 1e-4 * e64[tail]).all(), (packet_bits, lbar)
             assert (e64 > 0.1).any() and (e64 < 1e-9).any()  # the grid spans the waterfall
     edge = bler(
-        np.array([0.0, -1.0, np.nan, 5.0], np.float32), np.array([100, 100, 100, np.inf], np.float32), precision=np.float32
+        np.array([0.0, -1.0, np.nan, 5.0], np.float32),
+        np.array([100, 100, 100, np.inf], np.float32),
+        precision=np.float32,
     )
     np.testing.assert_array_equal(edge, [1.0, 1.0, 1.0, 1.0])
 
