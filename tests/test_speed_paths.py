@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from netsim.engine.medium import per_block_ok
@@ -71,10 +73,13 @@ def test_interference_at_the_used_blocks_is_the_whole_calls_bit_for_bit():
             assert radio.sequential_sum(p_sub)
             used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
             idx = np.flatnonzero(used_t)
-            whole = radio.interference_plus_noise_fast(gain_t, p_sub, 2.3e-13)
-            got = radio.interference_plus_noise_at(gain_t, p_sub, 2.3e-13, idx)
-            assert got.dtype == whole.dtype and len(idx) > 0
-            np.testing.assert_array_equal(got, whole.ravel()[idx])
+            for g in (gain_t, gain_t.swapaxes(3, 4)):  # the ACKs' layout too: each block's matrix transposed
+                assert radio.block_matrices(g)
+                whole = radio.interference_plus_noise_fast(g, p_sub, 2.3e-13)
+                got = radio.interference_plus_noise_at(g, p_sub, 2.3e-13, idx)
+                assert got.dtype == whole.dtype and len(idx) > 0
+                np.testing.assert_array_equal(got, whole.ravel()[idx])
+            assert not radio.block_matrices(gain_t.transpose(1, 0, 2, 3, 4))
     one, _ = radio.subband_power(np.ones((2, 3)), np.ones((2, 3, 1), bool), 2, np.float32)
     assert not radio.sequential_sum(one)  # L = 1: contiguous powers, einsum's SIMD loop: the whole call
 
@@ -130,3 +135,22 @@ def test_cadic_power_policy_with_scalar_parameters_is_the_general_formula_bit_fo
     for k0, k1 in ((0.49, 16.0), (1e-9, 0.0), (3.0, -5.0), (50.0, 186.0), (0.0, 16.0), (np.inf, 16.0)):
         want, got = general(chi, 1e-3, k0, k1), power_policy(chi, 1e-3, k0, k1)
         np.testing.assert_array_equal(got, want)  # NaN where the formula gives NaN (k0 = inf at chi = k1)
+
+
+def test_float32_arithmetic_runs_the_medium_in_float32_and_decides_as_float64():
+    """radio.arithmetic: float32 reaches every network's resolver (the BLER in float32) and, on a
+    batch of the paper scenario, delivers the same packets as float64 but for a few near the threshold."""
+    from netsim.engine.message import Kind
+    from netsim.engine.simulation import Simulation
+    from netsim.scenario import config
+
+    paper = Path(__file__).resolve().parents[1] / "scenarios" / "paper-n15.yaml"
+    fails = {}
+    for arith in ("float64", "float32"):
+        sc = config.load(paper, overrides={"frames": 40, "radio.arithmetic": arith})
+        sim = Simulation(sc, list(range(8)), protocols=["fp", "cadic"])
+        assert {net.medium.resolver.arithmetic for net in sim.networks} == {np.dtype(arith)}
+        fails[arith] = [int(r.fail[k].sum()) for r in sim.run() for k in (Kind.UL_DATA, Kind.DL_CONTROL)]
+    assert min(fails["float64"]) > 20
+    for a, b in zip(fails["float32"], fails["float64"]):
+        assert abs(a - b) <= 0.01 * b, fails
