@@ -182,13 +182,13 @@ def test_a_minislot_has_pi_over_m_channel_uses(monkeypatch):
     seen: list[float] = []
     real, real_lost = radio.bler, radio.block_lost
 
-    def spy(sinr, bits, channel_uses=1152.0):
+    def spy(sinr, bits, channel_uses=1152.0, *precision):
         seen.append(float(channel_uses))
-        return real(sinr, bits, channel_uses)
+        return real(sinr, bits, channel_uses, *precision)
 
-    def spy_lost(sinr, bits, channel_uses, u):  # the per-block draws' BLER (netsim.engine.medium.per_block_ok)
+    def spy_lost(sinr, bits, channel_uses, u, *precision):  # the per-block draws (block_success.per_block_ok)
         seen.append(float(channel_uses))
-        return real_lost(sinr, bits, channel_uses, u)
+        return real_lost(sinr, bits, channel_uses, u, *precision)
 
     monkeypatch.setattr(radio, "bler", spy)
     monkeypatch.setattr(radio, "block_lost", spy_lost)
@@ -267,13 +267,13 @@ def test_split_interference_comes_from_the_pair_holding_each_subband(monkeypatch
     seen: list[tuple] = []
     real, real_lost = radio.bler, radio.block_lost
 
-    def spy(sinr, bits, channel_uses=1152.0):
+    def spy(sinr, bits, channel_uses=1152.0, *precision):
         seen.append((float(channel_uses), tuple(sorted(set(np.round(np.atleast_1d(bits), 6))))))
-        return real(sinr, bits, channel_uses)
+        return real(sinr, bits, channel_uses, *precision)
 
-    def spy_lost(sinr, bits, channel_uses, u):  # the per-block draws' BLER (netsim.engine.medium.per_block_ok)
+    def spy_lost(sinr, bits, channel_uses, u, *precision):  # the per-block draws (block_success.per_block_ok)
         seen.append((float(channel_uses), tuple(sorted(set(np.round(np.atleast_1d(bits), 6))))))
-        return real_lost(sinr, bits, channel_uses, u)
+        return real_lost(sinr, bits, channel_uses, u, *precision)
 
     monkeypatch.setattr(radio, "bler", spy)
     monkeypatch.setattr(radio, "block_lost", spy_lost)

@@ -107,6 +107,8 @@ class World:
             self.own_dl_t = np.diagonal(self.gain_dl, axis1=1, axis2=2).copy()
             self.gain_ul_t = radio.interference_layout(self.gain_ul)
             self.gain_dl_t = radio.interference_layout(self.gain_dl)
+        u = self._block_draws.next()  # before the pairs' slot layouts, which hold views of it
+        self.u_ul, self.u_dl = u[:, 0], u[:, 1]
         if self.M > 1:
             self._advance_pairs(ap)
         self.due = self.plants.due(self.frame)
@@ -116,8 +118,6 @@ class World:
         self.noise_u -= a
         if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
             self.noise_u *= self.plants.noise_scale
-        u = self._block_draws.next()
-        self.u_ul, self.u_dl = u[:, 0], u[:, 1]
         if self.M == 1:
             self.u_ul_t = self.u_ul.transpose(0, 2, 3, 1).copy()
             self.u_dl_t = self.u_dl.transpose(0, 2, 3, 1).copy()
