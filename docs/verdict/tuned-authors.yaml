@@ -1,7 +1,10 @@
 # The tuned sections of docs/VERDICT.md's arms, authors profile: each arm's validated pick
 # (docs/verdict/tune/authors-<arm>/best.yaml) under the section the arm runs with
 # (docs/verdict/plan.yaml). Written by docs/verdict/assemble.py.
-# Not tuned yet: sisa, sisa_pc.
+# Not tuned yet: sisa.
+protocol.sisa_pc_rt.period_frames: 1
+protocol.sisa_pc_rt.sweeps: 8
+protocol.sisa_pc_rt.ratio: transmitter
 protocol.seq_greedy.period_frames: 35
 protocol.cadic_rt.chi: 'true'
 protocol.cadic_rt.k0: 0.9148676209422316
