@@ -456,11 +456,17 @@ def draw_sensor_noise(
     ``2 a u - a`` from ``rng.random`` (the same bits as ``rng.uniform(-a, a)``), written into
     ``out`` (R, N, 4) float64 when given (the world's per-frame buffer) and returned.
     """
-    a = params.sensor_noise
     if out is None:
         out = np.empty((len(rngs), int(n_subnets), 4))
     for r, rng in enumerate(rngs):
         rng.random(out=out[r])
-    out *= 2 * a
-    out -= a
-    return out
+    return sensor_noise_from_uniforms(out, params)
+
+
+def sensor_noise_from_uniforms(u: np.ndarray, params: ControlParams = ControlParams()) -> np.ndarray:
+    """U[0, 1) draws ``u`` (any shape) turned in place into U(-sensor_noise, sensor_noise) as ``2 a u - a``
+    (:func:`draw_sensor_noise`'s arithmetic, for draws taken elsewhere); returns ``u``."""
+    a = params.sensor_noise
+    u *= 2 * a
+    u -= a
+    return u

@@ -112,10 +112,7 @@ class World:
         if self.M > 1:
             self._advance_pairs(ap)
         self.due = self.plants.due(self.frame)
-        a = self.control_params.sensor_noise  # U(-a, a) as 2 a u - a (control.draw_sensor_noise)
-        self.noise_u = self._noise_draws.next()
-        self.noise_u *= 2 * a
-        self.noise_u -= a
+        self.noise_u = control.sensor_noise_from_uniforms(self._noise_draws.next(), self.control_params)
         if self.plants.noise_scale is not None:  # library plants: each its own noise (control_library)
             self.noise_u *= self.plants.noise_scale
         if self.M == 1:
