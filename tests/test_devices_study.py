@@ -1,0 +1,110 @@
+"""The DEVICES study's analysis (netsim.analysis.devices, docs/DEVICES.md): its cells are run.sh's, its
+Bonferroni level is the plan's, and its numbers are those of the plants table and the trace."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from netsim.analysis import devices
+from netsim.cli import main
+from netsim.core import results
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run_sh_cells() -> list[tuple[int, str, str]]:
+    text = (ROOT / "docs" / "devices" / "run.sh").read_text()
+    block = re.search(r"CELLS=\((.*?)\n\)", text, re.S)
+    assert block, "docs/devices/run.sh lost its CELLS list"
+    return [(int(m), s, t) for m, s, t in (c.split() for c in shlex.split(block.group(1)))]
+
+
+def test_cells_and_family_are_the_plans():
+    assert [(c.devices, c.scheduling, c.trigger) for c in devices.CELLS] == _run_sh_cells()
+    assert [c.name for c in devices.CELLS][:3] == ["m1-periodic", "m1-event", "m2-minislot-periodic"]
+    assert devices.ADJUSTED == pytest.approx(1 - 0.05 / 30)
+
+
+def _synthetic_cell(directory: Path, frames: int = 10) -> None:
+    """Six episodes of 2 subnets x 2 devices: cadic fails devices (0, 0) and (1, 1) in every episode,
+    sisa none; UL attempts are 7 per plant."""
+    rows: dict[str, list] = {
+        k: [] for k in ("protocol", "episode", "subnet", "device", "failed", "cost", "ul_attempts")
+    }
+    rng = np.random.default_rng(1)
+    for proto in ("sisa", "cadic"):
+        for e in range(6):
+            for s in range(2):
+                for d in range(2):
+                    failed = proto == "cadic" and s == d
+                    rows["protocol"].append(proto)
+                    rows["episode"].append(e)
+                    rows["subnet"].append(s)
+                    rows["device"].append(d)
+                    rows["failed"].append(failed)
+                    rows["cost"].append(1e6 if failed else 5 + rng.random())
+                    rows["ul_attempts"].append(7)
+    directory.mkdir(parents=True)
+    pq.write_table(pa.table(rows), directory / results.PLANTS)
+    (directory / results.RUN_JSON).write_text(json.dumps({"format_version": 1, "frames": frames}))
+    with open(directory / "overhead.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["protocol", "sensing_per_subnet_frame", "signalling_per_subnet_frame"])
+        w.writerow(["sisa", 0, 0.5])
+        w.writerow(["cadic", 3, 0])
+
+
+def test_a_known_difference_is_measured_and_named(tmp_path):
+    cell = devices.Cell(2, "minislot", "periodic")
+    _synthetic_cell(tmp_path / cell.name)
+    arms = {r["arm"]: r for r in devices.arm_rows(cell, tmp_path / cell.name, n_resamples=200)}
+    assert arms["cadic"]["failed"] == 0.5 and arms["sisa"]["failed"] == 0.0
+    assert arms["cadic"]["failing_episodes"] == 6 and not arms["cadic"]["p99_comparable"]
+    assert arms["cadic"]["sensing_per_subnet_s"] == 3000.0 and arms["sisa"]["signalling_per_subnet_s"] == 500.0
+    assert arms["sisa"]["ul_tx_per_device_s"] == pytest.approx(7 / (10 * 1e-3))
+    (row,) = devices.contrast_rows(cell, tmp_path / cell.name, n_resamples=200)
+    assert row["d_failed_pts"] == pytest.approx(50.0)
+    assert row["d_failed_lo"] == pytest.approx(50.0) and row["d_failed_adj_hi"] == pytest.approx(50.0)
+    assert row["verdict"] == "sisa lower" == row["verdict_adjusted"]
+    assert "d_p99" not in row  # cadic fails half its plants: its 99% cost is not compared
+
+
+def test_tables_from_a_tiny_cell_agree_with_its_plants_table(tmp_path, isolated):
+    """One cell run as run.sh runs it (2 episodes of 30 frames, N = 4): the tables' rows per arm and their
+    failed fraction and UL rate recomputed from plants.parquet."""
+    cell = devices.Cell(2, "subband", "event")
+    out = tmp_path / "runs" / cell.name
+    argv = [
+        "run", str(ROOT / "scenarios" / "paper-n15.yaml"),
+        "--plugin", str(ROOT / "netsim/protocols/variants/cadic_variants.py"),
+        "--plugin", str(ROOT / "netsim/protocols/variants/verdict_arms.py"),
+        "--set-file", str(ROOT / "docs/verdict/tuned-paper.yaml"),
+        "--protocols", ",".join(devices.ARMS), "--episodes", "2", "--seed", "7500",
+        "--set", "frames=30", "--set", "deployment.n_subnets=4",
+        "--set", "deployment.devices_per_subnet=2", "--set", "radio.device_scheduling=subband",
+        "--set", "control.trigger=event", "--out", str(out), "--quiet", "--no-figures",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    written = devices.build(tmp_path / "runs", tmp_path / "out", n_resamples=100)
+    assert written["arms"] == 5 and written["contrasts"] == 3 and len(written["missing"]) == 9
+    plants = results.read_columns(out / results.PLANTS)
+    with open(tmp_path / "out" / "arms.csv", newline="") as f:
+        rows = {r["arm"]: r for r in csv.DictReader(f)}
+    assert set(rows) == set(devices.ARMS)
+    for arm, row in rows.items():
+        sel = plants["protocol"] == arm
+        assert int(row["plants"]) == 2 * 4 * 2 == sel.sum()
+        assert float(row["failed"]) == plants["failed"][sel].mean()
+        assert float(row["ul_tx_per_device_s"]) == pytest.approx(plants["ul_attempts"][sel].sum() / (16 * 30 * 1e-3))
+    assert float(rows["ideal"]["sensing_per_subnet_s"]) == 0.0 < float(rows["cadic"]["sensing_per_subnet_s"])
+    assert (tmp_path / "out" / "failed_vs_m.png").stat().st_size > 0
+    assert "| m2-subband-event | cadic |" in (tmp_path / "out" / "tables.md").read_text()
