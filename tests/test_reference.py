@@ -1,6 +1,8 @@
-"""Today's numbers do not move: small runs of both profiles against outputs stored on f3283a8.
+"""Today's numbers do not move: small runs of both profiles against outputs stored on f3283a8, and two
+runs with several devices per subnetwork (M = 2 mini-slots with event-triggered traffic, M = 3
+sub-bands) stored on c9b51c5.
 
-tests/reference/make_reference.py made them before the round-2 refactor. Every integer column and
+tests/reference/make_reference.py made them (says when and on which code). Every integer column and
 `failed` must be identical; costs may differ only by floating-point order (1e-9 relative).
 """
 
@@ -26,6 +28,7 @@ KEYS = {
 
 
 def _sorted(table, keys):
+    keys = [*keys, "device"] if "device" in table.column_names else keys  # several pairs per subnetwork
     return table.sort_by([(k, "ascending") for k in keys]).to_pydict()
 
 
@@ -35,7 +38,7 @@ def _assert_same(ref: dict, got: dict, where: str) -> None:
         if col == "cost":
             np.testing.assert_allclose(got[col], values, rtol=1e-9, atol=0, err_msg=f"{where}.{col}")
         else:
-            assert got[col] == values, f"{where}.{col} differs"
+            np.testing.assert_array_equal(got[col], values, err_msg=f"{where}.{col} differs")  # NaN equals NaN
 
 
 @pytest.mark.parametrize("case", CASES)

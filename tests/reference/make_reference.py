@@ -1,11 +1,14 @@
 """Regenerates the stored reference outputs (run it only on purpose: the test compares against them).
 
-Made on f3283a8, before the round-2 refactor. Each case is a small run of one physics profile; its
-plants.parquet and costs.parquet are stored here and tests/test_reference.py checks that the current
-code gives the same numbers (integers and `failed` identical, costs within 1e-9 relative). One case
-also stores the tuner's lane-engine costs for a fixed set of CADIC trials.
+The first four cases were made on f3283a8, before the round-2 refactor; the two with several devices
+per subnetwork (`devices2-minislot-event`, `devices3-subband`) on c9b51c5, whose M > 1 runs are byte
+for byte those of 51e1b68, the code the DEVICES study runs (docs/DEVICES.md). Each case is a small
+run of one physics profile; its plants.parquet and costs.parquet are stored here and
+tests/test_reference.py checks that the current code gives the same numbers (integers and `failed`
+identical, costs within 1e-9 relative). One case also stores the tuner's lane-engine costs for a fixed
+set of CADIC trials.
 
-    python tests/reference/make_reference.py
+    python tests/reference/make_reference.py [CASE ...]   # every case and the tuner's lanes, or only the named cases
 """
 
 from __future__ import annotations
@@ -41,6 +44,31 @@ CASES = {
             "protocol.signalling_delay_frames": 2,
         },
     ),
+    "devices2-minislot-event": (
+        "scenarios/paper-n15.yaml",
+        {
+            "deployment.n_subnets": 5,
+            "deployment.devices_per_subnet": 2,
+            "radio.device_scheduling": "minislot",
+            "control.trigger": "event",
+            "episodes": 4,
+            "frames": 200,
+            "batch": 2,
+            "protocols": ["ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m", "pair_guard"],
+        },
+    ),
+    "devices3-subband": (
+        "scenarios/authors-n15.yaml",
+        {
+            "deployment.n_subnets": 5,
+            "deployment.devices_per_subnet": 3,
+            "radio.device_scheduling": "subband",
+            "episodes": 3,
+            "frames": 200,
+            "batch": 3,
+            "protocols": ["ideal", "fp", "random", "seq_greedy", "sisa", "sisa_pc", "cadic", "cadic_m", "pair_guard"],
+        },
+    ),
 }
 TUNE_TRIALS = [
     {"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]},
@@ -57,11 +85,13 @@ def run_case(name: str, base: str, overrides: dict, out: Path) -> None:
     runner.run(sc, out, workers=1, progress=False)
 
 
-def main() -> None:
+def main(names: list[str]) -> None:
     from netsim.scenario import config
     from netsim.studies import tune
 
     for name, (base, overrides) in CASES.items():
+        if names and name not in names:
+            continue
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / name
             run_case(name, base, overrides, out)
@@ -70,6 +100,8 @@ def main() -> None:
             for table in ("plants", "costs", "usage"):
                 shutil.copy(out / f"{table}.parquet", dest / f"{table}.parquet")
             (dest / "case.yaml").write_text(config.load(ROOT / base, {**overrides, "name": name}).to_yaml())
+    if names:
+        return
     sc = config.load(ROOT / "scenarios/paper-n15.yaml", {"deployment.n_subnets": 5, "frames": 150})
     _, cost, failed = tune.evaluate_chunk(sc.model_dump(mode="json"), "cadic", [0, 1, 2], TUNE_TRIALS)
     np.savez(HERE / "tune_lanes.npz", cost=cost, failed=failed)
@@ -77,4 +109,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
