@@ -392,6 +392,8 @@ def test_a_nan_sweep_value_is_one_line(tmp_path, capsys):
 
 # every numeric flag of the verbs, with a valid context for the rest of the command line
 NUMERIC_FLAGS = [
+    (["compare", "A", "B"], "--confidence"),
+    (["compare", "A", "B"], "--resamples"),
     (["map", "RUN"], "--threshold-db"),
     (["report", "RUN"], "--confidence"),
     (["report", "RUN"], "--resamples"),

@@ -66,5 +66,8 @@ def test_compare_verb_errors_are_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(["compare", str(tmp_path / "nope"), str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no such run directory" in err
-    assert cli.main(["compare", str(tmp_path), str(tmp_path), "--confidence", "1.5"]) == 2
-    assert "--confidence" in capsys.readouterr().err
+    for flag, value in (("--confidence", "1.5"), ("--resamples", "0")):
+        with pytest.raises(SystemExit) as exc:  # refused by the parser, before any file is read
+            cli.main(["compare", str(tmp_path), str(tmp_path), flag, value])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and err.count("\n") == 1 and flag in err

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from netsim.commands.common import add_interval_arguments
+
 HELP = "run A minus run B per protocol on the same episodes: failed plants, PER and cost, with paired intervals"
 ORDER = 35  # its place in `netsim --help`, after report
 
@@ -14,8 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_a", type=Path, help="finished run directory A")
     parser.add_argument("run_b", type=Path, help="finished run directory B (the same scenario and seed's episodes)")
     parser.add_argument("--out", type=Path, help="also write the rows as CSV here")
-    parser.add_argument("--confidence", type=float, default=0.95, help="interval level (default 0.95)")
-    parser.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    add_interval_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
