@@ -91,6 +91,15 @@ def test_adjusted_interval_is_wider_and_secondary_only_below_one_percent():
     assert r["d_p99_lo"] <= r["d_p99"] <= r["d_p99_hi"]
     win = verdict.winner_row(plan, point, plants, n_resamples=500)
     assert win["fewest_failed"] in ("cadic_true", "sisa")
+    rows = verdict.arm_rows(plan, point, plants, n_resamples=500)
+    table = verdict.headline_markdown(plan, rows, [win]).splitlines()
+    level = 100 * (1 - 0.05 / verdict.headline_family(plan))
+    assert f"{level:.2f} %" in table[0]
+    head = table[: table.index("")]  # the headline family's rows; the fewest-failing arms follow
+    (line,) = [t for t in head if t.startswith(f"| {point.id} | ")]  # only the deployable arm
+    assert f"[{r['d_failed_adj_lo']:+.3f}, {r['d_failed_adj_hi']:+.3f}] | {r['verdict_adjusted']} |" in line
+    assert f"| {100 * np.mean(plants['failed'][plants['protocol'] == 'sisa']):.3f} |" in line
+    assert any(t.startswith(f"| {point.id} | {win['fewest_failed']} |") for t in table)
 
 
 TINY = """\
@@ -124,6 +133,7 @@ def test_contrasts_pair_episodes_across_point_runs(tmp_path):
         )
     written = verdict.build(plan, tmp_path / "runs", tmp_path / "out", n_resamples=200)
     assert written == {"arms": 4, "winners": 2, "contrasts": 2}
+    assert f"| {ideal.id} | cadic |" in (tmp_path / "out" / "headline.md").read_text()
     rows = (tmp_path / "out" / "contrasts.csv").read_text().splitlines()
     head = rows[0].split(",")
     for line in rows[1:]:

@@ -215,8 +215,39 @@ def finished_points(plan: Mapping, runs: Path) -> dict[str, Mapping[str, np.ndar
     return loaded
 
 
+def _pct(v: float) -> str:
+    return f"{100 * v:.3f}"
+
+
+def headline_markdown(plan: Mapping, arms: Sequence[Mapping], winners: Sequence[Mapping]) -> str:
+    """The headline question's table (the headline points x the deployable arms, each against the
+    comparator at the Bonferroni level and at 95%), then every point's fewest-failing arm."""
+    level = 100 * (1.0 - (1.0 - float(plan["confidence"])) / headline_family(plan))
+    comparator = plan["comparator"]
+    failed = {(r["point"], r["arm"]): r for r in arms}
+    out = [
+        f"| point | arm | failed % [95 %] | {comparator} failed % | Δ failed (pts) | 95 % | {level:.2f} % "
+        f"| verdict at {level:.2f} % |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in (r for r in arms if r.get("headline") and "d_failed_adj_lo" in r):
+        base = failed.get((r["point"], comparator))
+        base_cell = _pct(base["failed"]) if base else ""
+        out.append(
+            f"| {r['point']} | {r['arm']} | {_pct(r['failed'])} [{_pct(r['failed_lo'])}, {_pct(r['failed_hi'])}] "
+            f"| {base_cell} | {r['d_failed_pts']:+.3f} | [{r['d_failed_lo']:+.3f}, {r['d_failed_hi']:+.3f}] "
+            f"| [{r['d_failed_adj_lo']:+.3f}, {r['d_failed_adj_hi']:+.3f}] | {r['verdict_adjusted']} |"
+        )
+    out += ["", "| point | fewest failed | failed % | not separated from (95 %) |", "|---|---|---|---|"]
+    for w in winners:
+        if w.get("fewest_failed"):
+            out.append(f"| {w['point']} | {w['fewest_failed']} | {_pct(w['failed'])} | {w['tied_with'] or 'none'} |")
+    return "\n".join(out) + "\n"
+
+
 def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> dict[str, int]:
-    """Write ``arms.csv``, ``winners.csv`` and ``contrasts.csv`` into ``out``; returns row counts."""
+    """Write ``arms.csv``, ``winners.csv`` and ``contrasts.csv`` into ``out``, and ``headline.md`` (the
+    headline question's table); returns the CSVs' row counts."""
     loaded = finished_points(plan, runs)
     by_id = {p.id: p for p in points(plan)}
     arms, winners = [], []
@@ -230,6 +261,7 @@ def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT
         keys = list(dict.fromkeys(k for r in rows for k in r))
         files.atomic_write(out / f"{name}.csv", tables.csv_rows(rows, keys) if rows else "")
         written[name] = len(rows)
+    files.atomic_write(out / "headline.md", headline_markdown(plan, arms, winners))
     return written
 
 
