@@ -1,7 +1,9 @@
 # The tuned sections of docs/VERDICT.md's arms, authors profile: each arm's validated pick
 # (docs/verdict/tune/authors-<arm>/best.yaml) under the section the arm runs with
 # (docs/verdict/plan.yaml). Written by docs/verdict/assemble.py.
-# Not tuned yet: sisa.
+protocol.sisa.period_frames: 3
+protocol.sisa.sweeps: 1
+protocol.sisa.ratio: transmitter
 protocol.sisa_pc_rt.period_frames: 1
 protocol.sisa_pc_rt.sweeps: 8
 protocol.sisa_pc_rt.ratio: transmitter
