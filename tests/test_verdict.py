@@ -134,6 +134,7 @@ def test_contrasts_pair_episodes_across_point_runs(tmp_path):
     written = verdict.build(plan, tmp_path / "runs", tmp_path / "out", n_resamples=200)
     assert written == {"arms": 4, "winners": 2, "contrasts": 2}
     assert f"| {ideal.id} | cadic |" in (tmp_path / "out" / "headline.md").read_text()
+    assert (tmp_path / "out" / "differences.png").read_bytes()[:4] == b"\x89PNG"
     rows = (tmp_path / "out" / "contrasts.csv").read_text().splitlines()
     head = rows[0].split(",")
     for line in rows[1:]:

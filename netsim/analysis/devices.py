@@ -165,22 +165,23 @@ def markdown(arms: Sequence[Mapping], contrasts: Sequence[Mapping]) -> str:
 def figure(arms: Sequence[Mapping], path: Path) -> None:
     """Each arm's failed fraction against M, one panel per traffic, minislot solid and subband dashed
     (descriptive: cells of different M are different worlds, not paired)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from netsim.analysis.figures import plots
 
     triggers = ("periodic", "event")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig, grid = plots.new_figure(1, 2, size=(10, 4), sharey=True)
+    axes = grid[0]
     for ax, trigger in zip(axes, triggers, strict=True):
         for i, arm in enumerate(ARMS):
             for scheduling, style in (("minislot", "-"), ("subband", "--")):
                 pts = sorted(
-                    (r["devices"], r)
-                    for r in arms
-                    if r["arm"] == arm
-                    and r["trigger"] == trigger
-                    and (r["devices"] == 1 or r["scheduling"] == scheduling)
+                    [
+                        (r["devices"], r)
+                        for r in arms
+                        if r["arm"] == arm
+                        and r["trigger"] == trigger
+                        and (r["devices"] == 1 or r["scheduling"] == scheduling)
+                    ],
+                    key=lambda t: t[0],
                 )
                 if not pts:
                     continue
@@ -194,18 +195,22 @@ def figure(arms: Sequence[Mapping], path: Path) -> None:
                 ).T
                 label = f"{arm} ({scheduling})"
                 ax.errorbar(
-                    m + 0.04 * (i - 2), f, yerr=err, fmt=style + "o", color=f"C{i}", ms=4, capsize=2, label=label
+                    m + 0.04 * (i - 2),
+                    f,
+                    yerr=err,
+                    fmt=style + "o",
+                    color=plots.protocol_color(arm, i),
+                    ms=4,
+                    capsize=2,
+                    label=label,
                 )
         ax.set_title(f"{trigger} traffic")
         ax.set_xlabel("devices per subnetwork M")
         ax.set_xticks([1, 2, 3, 4])
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("failed plants (%), 95 % interval")
-    axes[1].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    with files.atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+    plots.figure_legend(fig, where="right")
+    plots.save(fig, path)
 
 
 def build(runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> dict[str, Any]:

@@ -245,9 +245,44 @@ def headline_markdown(plan: Mapping, arms: Sequence[Mapping], winners: Sequence[
     return "\n".join(out) + "\n"
 
 
+def differences_figure(plan: Mapping, arms: Sequence[Mapping], path: Path) -> Path:
+    """A forest plot: per arm (a panel each), every finished point's paired difference in failed plants
+    against the comparator (points), with its 95% interval, and at the headline points of the
+    deployable arms the Bonferroni interval too (wider, lighter)."""
+    from netsim.analysis.figures import plots
+
+    order = [p.id for p in points(plan)]
+    shown = [pid for pid in order if any(r["point"] == pid and "d_failed_pts" in r for r in arms)]
+    names = [n for n in plan["arms"] if any(r["arm"] == n and "d_failed_pts" in r for r in arms)]
+    fig, axes = plots.new_figure(
+        1, max(1, len(names)), size=(2.2 * max(1, len(names)) + 2.5, 0.22 * len(shown) + 1.5), sharey=True
+    )
+    y = {pid: i for i, pid in enumerate(shown)}
+    for ax, name in zip(axes[0], names, strict=False):
+        for r in (r for r in arms if r["arm"] == name and "d_failed_pts" in r):
+            yy = y[r["point"]]
+            if "d_failed_adj_lo" in r:
+                ax.plot([r["d_failed_adj_lo"], r["d_failed_adj_hi"]], [yy, yy], color="C0", alpha=0.35, lw=4)
+            ax.plot([r["d_failed_lo"], r["d_failed_hi"]], [yy, yy], color="k", lw=1.2)
+            ax.plot(r["d_failed_pts"], yy, "o", color="C3" if r["d_failed_hi"] < 0 else "k", ms=3)
+        ax.axvline(0.0, color="0.5", lw=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(f"Δ failed vs {plan['comparator']} (pts)", fontsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0][0].set_yticks(range(len(shown)), shown, fontsize=7)
+    axes[0][0].invert_yaxis()
+    fig.suptitle(
+        "paired difference in failed plants, arm − comparator: 95 % interval (black; red dot: the arm fails fewer), "
+        "Bonferroni interval at the headline points (blue)",
+        fontsize=9,
+    )
+    return plots.save(fig, path)
+
+
 def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> dict[str, int]:
-    """Write ``arms.csv``, ``winners.csv`` and ``contrasts.csv`` into ``out``, and ``headline.md`` (the
-    headline question's table); returns the CSVs' row counts."""
+    """Write ``arms.csv``, ``winners.csv`` and ``contrasts.csv`` into ``out``, ``headline.md`` (the
+    headline question's table) and ``differences.png`` (:func:`differences_figure`); returns the CSVs'
+    row counts."""
     loaded = finished_points(plan, runs)
     by_id = {p.id: p for p in points(plan)}
     arms, winners = [], []
@@ -262,6 +297,8 @@ def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT
         files.atomic_write(out / f"{name}.csv", tables.csv_rows(rows, keys) if rows else "")
         written[name] = len(rows)
     files.atomic_write(out / "headline.md", headline_markdown(plan, arms, winners))
+    if any("d_failed_pts" in r for r in arms):
+        differences_figure(plan, arms, out / "differences.png")
     return written
 
 
