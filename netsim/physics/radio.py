@@ -266,7 +266,7 @@ def interference_layout(gain: np.ndarray) -> np.ndarray:
     layout of :func:`interference_plus_noise_fast`. Built once per frame, reused by every network."""
     out = np.asarray(gain).transpose(0, 3, 4, 1, 2).copy()  # a copy even when already contiguous
     n = out.shape[-1]
-    out[..., np.arange(n), np.arange(n)] = 0.0
+    out.reshape(*out.shape[:-2], n * n)[..., :: n + 1] = 0.0  # the diagonal, as a strided view
     return out
 
 

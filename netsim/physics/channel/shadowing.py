@@ -82,11 +82,12 @@ class _FieldShadowing:
         i0 = np.minimum(q.astype(np.intp), n - 2)
         t = q - i0
         idx = i0[..., 0] * n + i0[..., 1]
-        f = self.field
-        f00 = np.take_along_axis(f, idx, axis=1)
-        f01 = np.take_along_axis(f, idx + 1, axis=1)
-        f10 = np.take_along_axis(f, idx + n, axis=1)
-        f11 = np.take_along_axis(f, idx + n + 1, axis=1)
+        idx += np.arange(0, self.field.size, n * n)[:, None]  # into the flat (R n^2) field: one gather per corner
+        f = self.field.ravel()
+        f00 = np.take(f, idx)
+        f01 = np.take(f, idx + 1)
+        f10 = np.take(f, idx + n)
+        f11 = np.take(f, idx + n + 1)
         tx, ty = t[..., 0], t[..., 1]
         return (1.0 - tx) * ((1.0 - ty) * f00 + ty * f01) + tx * ((1.0 - ty) * f10 + ty * f11)
 
