@@ -9,7 +9,7 @@ import numpy as np
 from netsim.core.rng import lane_streams
 from netsim.engine.medium import Medium
 from netsim.engine.message import Kind, Message
-from netsim.engine.nodes import AccessPoint, Actuators, ParentController, Sensors
+from netsim.engine.nodes import AccessPoint, Actuators, FramePredictions, ParentController, Sensors
 from netsim.engine.trace import Trace
 
 
@@ -119,6 +119,8 @@ class Network:
             if M == 1
             else [self.aps[d // M] if d % M == 0 else AccessPoint(self, d // M, d % M) for d in range(world.D)]
         )
+        # the APs' frame-start predictions, for every AP at once where it applies
+        self.predictions = FramePredictions(self) if self.track_prediction and FramePredictions.applies(self) else None
         self.sensors = Sensors(self)  # all N sensors in one process, as all N actuators
         self.actuators = Actuators(self)
         self.parent = ParentController(self)

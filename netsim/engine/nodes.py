@@ -87,11 +87,16 @@ class AccessPoint:
         known = self.known
         if known.any():
             every = known.all()
-            xp = self._step_model(self.x_pred, self.u_sent)
+            batch = self.net.predictions
+            if batch is not None:  # every AP's steps of this frame at once
+                xp, xa, u = batch.of(self.n)
+            else:
+                xp = self._step_model(self.x_pred, self.u_sent)
             self.x_pred = xp if every else np.where(known[:, None], xp, self.x_pred)
             if self.acks_on:
-                u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
-                xa = self._step_model(self.x_ack, u)
+                if batch is None:
+                    u = np.where(self._dl_sent & self._dl_valid, self._dl_u, self.u_held)
+                    xa = self._step_model(self.x_ack, u)
                 self._x_ack_before = self.x_ack
                 self.x_ack = xa if every else np.where(known[:, None], xa, self.x_ack)
                 self.u_model = u
@@ -253,6 +258,45 @@ class AccessPoint:
             device=self.m,
         )
         self.net.medium.transmit(msg)
+
+
+class FramePredictions:
+    """The frame-start steps of :meth:`AccessPoint._predict` of every AP at once (M = 1, cart-poles only):
+    ``control.predict`` over (R, N, 4), elementwise, so each AP gets the numbers of its own call. Computed
+    at the first ``_predict`` of a frame: an AP's inputs (``x_pred``, ``u_sent``, ``x_ack`` and its ACK
+    state) change only in its UL and DL handling, never while the APs start a frame."""
+
+    def __init__(self, net):
+        self.net, self.frame = net, -1
+        self.half_length = np.stack([ap.half_length for ap in net.aps], axis=1)  # (R, N)
+        self.coefficients = control.linear_coefficients(self.half_length, net.world.control_params)
+
+    @staticmethod
+    def applies(net) -> bool:
+        """True where every controller is an AP's (M = 1) over a cart-pole (``_step_model``'s Euler step)."""
+        return net.M == 1 and all(ap._model is None for ap in net.aps)
+
+    def of(self, n: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """AP n's (x_pred stepped (R, 4); with ACKs x_ack stepped (R, 4) and the force of that step (R,),
+        else None, None) this frame."""
+        net = self.net
+        if self.frame != net.clock.frame:
+            self.frame = net.clock.frame
+            aps, p = net.aps, net.world.control_params
+
+            def stacked(name: str) -> np.ndarray:
+                return np.stack([getattr(ap, name) for ap in aps], axis=1)
+
+            x, u = stacked("x_pred"), stacked("u_sent")
+            self._xp = control.predict(x, u, self.half_length, p, self.coefficients)
+            self._xa = self._u = None
+            if aps[0].acks_on:
+                sent = stacked("_dl_sent") & stacked("_dl_valid")
+                self._u = np.where(sent, stacked("_dl_u"), stacked("u_held"))
+                self._xa = control.predict(stacked("x_ack"), self._u, self.half_length, p, self.coefficients)
+        if self._xa is None or self._u is None:
+            return self._xp[:, n], None, None
+        return self._xp[:, n], self._xa[:, n], self._u[:, n]
 
 
 class Sensors:

@@ -19,6 +19,9 @@ if TYPE_CHECKING:
 # the used blocks' interference alone only where they are at most this share of the slot's blocks (gathering
 # them costs more per block than the whole einsum: a protocol on every sub-band is cheaper in one call)
 _GATHER_SHARE = 0.6
+# ... and this share where each block's gain matrix is transposed (the ACKs' ``gain_dl_t.swapaxes(3, 4)``): its rows
+# are gathered column by column, at about twice the cost, while the whole einsum costs the same
+_GATHER_SHARE_TRANSPOSED = 0.3
 
 
 class Resolver:
@@ -80,7 +83,8 @@ class Resolver:
             and radio.sequential_sum(p_sub)
         )
         idx = np.flatnonzero(used_t) if at_used else None
-        if idx is not None and idx.size <= _GATHER_SHARE * used_t.size:
+        share = _GATHER_SHARE if gain_t.flags.c_contiguous else _GATHER_SHARE_TRANSPOSED
+        if idx is not None and idx.size <= share * used_t.size:
             ipn_used = radio.interference_plus_noise_at(gain_t, p_sub, noise_w, idx)
             bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))  # (R, N), inf where silent
             ok = per_block_ok(own_t, p_sub, None, used_t, bits, channel_uses, u, idx, ipn_used, u_t, self.arithmetic)
