@@ -65,7 +65,7 @@ def _verdict(lo: float, hi: float, arm: str) -> str:
 
 
 def _overhead(directory: Path) -> dict[str, dict[str, str]]:
-    with open(directory / "overhead.csv", newline="") as f:
+    with open(directory / results.csv_file("overhead"), newline="") as f:
         return {row["protocol"]: row for row in csv.DictReader(f)}
 
 
