@@ -66,12 +66,13 @@ def _synthetic_cell(directory: Path, frames: int = 10) -> None:
 def test_a_known_difference_is_measured_and_named(tmp_path):
     cell = devices.Cell(2, "minislot", "periodic")
     _synthetic_cell(tmp_path / cell.name)
-    arms = {r["arm"]: r for r in devices.arm_rows(cell, tmp_path / cell.name, n_resamples=200)}
+    plants = results.read_columns(tmp_path / cell.name / results.PLANTS)
+    arms = {r["arm"]: r for r in devices.arm_rows(cell, tmp_path / cell.name, plants, n_resamples=200)}
     assert arms["cadic"]["failed"] == 0.5 and arms["sisa"]["failed"] == 0.0
     assert arms["cadic"]["failing_episodes"] == 6 and not arms["cadic"]["p99_comparable"]
     assert arms["cadic"]["sensing_per_subnet_s"] == 3000.0 and arms["sisa"]["signalling_per_subnet_s"] == 500.0
     assert arms["sisa"]["ul_tx_per_device_s"] == pytest.approx(7 / (10 * 1e-3))
-    (row,) = devices.contrast_rows(cell, tmp_path / cell.name, n_resamples=200)
+    (row,) = devices.contrast_rows(cell, plants, n_resamples=200)
     assert row["d_failed_pts"] == pytest.approx(50.0)
     assert row["d_failed_lo"] == pytest.approx(50.0) and row["d_failed_adj_hi"] == pytest.approx(50.0)
     assert row["verdict"] == "sisa lower" == row["verdict_adjusted"]

@@ -60,22 +60,20 @@ ADJUSTED = 1.0 - (1.0 - CONFIDENCE) / (len(CELLS) * len(CONTRASTED))
 SECONDARY_MAX_FAILED = 0.01  # the 99% cost is compared only where both arms fail fewer than this
 
 
-def _verdict(lo: float, hi: float, arm: str) -> str:
-    return f"{arm} lower" if hi < 0 else f"{COMPARATOR} lower" if lo > 0 else "not resolved"
-
-
 def _overhead(directory: Path) -> dict[str, dict[str, str]]:
     with open(directory / results.csv_file("overhead"), newline="") as f:
         return {row["protocol"]: row for row in csv.DictReader(f)}
 
 
-def arm_rows(cell: Cell, directory: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> list[dict]:
-    """Per arm of one finished cell: failed plants with interval, cost quantiles, sensing,
-    signalling and UL transmissions; arms missing from the run are left out."""
-    plants = results.read_columns(directory / results.PLANTS)
+def arm_rows(
+    cell: Cell, directory: Path, plants: Mapping[str, np.ndarray], n_resamples: int = stats.DEFAULT_RESAMPLES
+) -> list[dict]:
+    """Per arm of one finished cell (its run ``directory`` and its plants table): failed plants with
+    interval, cost quantiles, sensing, signalling and UL transmissions; arms missing from the run are
+    left out."""
     frames = int(results.read_info(directory)["frames"])
     overhead = _overhead(directory)
-    present = set(np.asarray(plants["protocol"]).astype(str).tolist())
+    present = set(tables.protocols_in(plants))
     rows = []
     for arm in (a for a in ARMS if a in present):
         sel = tables.select(plants, protocol=arm)
@@ -96,10 +94,12 @@ def arm_rows(cell: Cell, directory: Path, n_resamples: int = stats.DEFAULT_RESAM
     return rows
 
 
-def contrast_rows(cell: Cell, directory: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> list[dict]:
-    """The plan's paired contrasts of one finished cell, ``arm - sisa`` on the episodes both hold."""
-    plants = results.read_columns(directory / results.PLANTS)
-    present = set(np.asarray(plants["protocol"]).astype(str).tolist())
+def contrast_rows(
+    cell: Cell, plants: Mapping[str, np.ndarray], n_resamples: int = stats.DEFAULT_RESAMPLES
+) -> list[dict]:
+    """The plan's paired contrasts of one finished cell (its plants table), ``arm - sisa`` on the
+    episodes both hold."""
+    present = set(tables.protocols_in(plants))
     if COMPARATOR not in present:
         return []
     rows = []
@@ -112,7 +112,8 @@ def contrast_rows(cell: Cell, directory: Path, n_resamples: int = stats.DEFAULT_
         row: dict[str, Any] = {"cell": cell.name, "arm": arm, "against": COMPARATOR, "episodes": int(episodes.size)}
         row |= {"d_failed_pts": 100 * d, "d_failed_lo": 100 * lo, "d_failed_hi": 100 * hi}
         row |= {"d_failed_adj_lo": 100 * alo, "d_failed_adj_hi": 100 * ahi}
-        row |= {"verdict": _verdict(lo, hi, arm), "verdict_adjusted": _verdict(alo, ahi, arm)}
+        row["verdict"] = stats.interval_verdict(lo, hi, arm, COMPARATOR)
+        row["verdict_adjusted"] = stats.interval_verdict(alo, ahi, arm, COMPARATOR)
         d, lo, hi = stats.paired_difference_ci(ca, cb, 50.0, confidence=CONFIDENCE, n_resamples=n_resamples)
         row |= {"d_median": d, "d_median_lo": lo, "d_median_hi": hi}
         if fa.mean() < SECONDARY_MAX_FAILED and fb.mean() < SECONDARY_MAX_FAILED:
@@ -217,8 +218,13 @@ def build(runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> 
     """Write ``arms.csv``, ``contrasts.csv``, ``tables.md`` and ``failed_vs_m.png`` into ``out`` from
     the finished cells; returns the row counts and the cells still missing."""
     done, missing = finished_cells(runs)
-    arms = [r for c in done for r in arm_rows(c, Path(runs) / c.name, n_resamples)]
-    contrasts = [r for c in done for r in contrast_rows(c, Path(runs) / c.name, n_resamples)]
+    arms: list[dict] = []
+    contrasts: list[dict] = []
+    for cell in done:
+        directory = Path(runs) / cell.name
+        plants = results.read_columns(directory / results.PLANTS)
+        arms += arm_rows(cell, directory, plants, n_resamples)
+        contrasts += contrast_rows(cell, plants, n_resamples)
     out.mkdir(parents=True, exist_ok=True)
     for name, rows in {"arms": arms, "contrasts": contrasts}.items():
         keys = list(dict.fromkeys(k for r in rows for k in r))

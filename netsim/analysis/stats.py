@@ -32,6 +32,7 @@ __all__ = [
     "bootstrap_ci",
     "paired_difference_ci",
     "paired_ratio_difference_ci",
+    "interval_verdict",
     "packet_error_rate",
     "as_statistic",
 ]
@@ -306,6 +307,12 @@ def bootstrap_ci(
         batch=batch,
     )
     return estimate, float(low), float(high)
+
+
+def interval_verdict(lo: float, hi: float, a: str, b: str) -> str:
+    """The reading of the interval [lo, hi] of a paired difference ``a - b``: ``"a lower"`` when it lies
+    below 0, ``"b lower"`` above 0, else ``"not resolved"`` (never "equal")."""
+    return f"{a} lower" if hi < 0 else f"{b} lower" if lo > 0 else "not resolved"
 
 
 def paired_difference_ci(

@@ -103,10 +103,6 @@ def headline_family(plan: Mapping) -> int:
     return sum(1 for p in points(plan) if p.headline) * deployable
 
 
-def _verdict(lo: float, hi: float, a: str, b: str) -> str:
-    return f"{a} lower" if hi < 0 else f"{b} lower" if lo > 0 else "not resolved"
-
-
 def arm_rows(plan: Mapping, point: Point, plants: Mapping[str, np.ndarray], n_resamples: int) -> list[dict]:
     """Per arm of one point: failure fraction with its interval (netsim.analysis.tails), 99% cost, and the
     paired differences against the comparator (failed plants in points; 99% cost where both fail
@@ -130,11 +126,11 @@ def arm_rows(plan: Mapping, point: Point, plants: Mapping[str, np.ndarray], n_re
             _, (ca, cb) = tables.paired_matrix(plants, [proto, comparator])
             d, lo, hi = stats.paired_difference_ci(fa, fb, np.mean, confidence=confidence, n_resamples=n_resamples)
             row.update(d_failed_pts=100 * d, d_failed_lo=100 * lo, d_failed_hi=100 * hi)
-            row["verdict"] = _verdict(lo, hi, name, plan["comparator"])
+            row["verdict"] = stats.interval_verdict(lo, hi, name, plan["comparator"])
             if point.headline and arm["deployable"]:
                 _, alo, ahi = stats.paired_difference_ci(fa, fb, np.mean, confidence=adjusted, n_resamples=n_resamples)
                 row.update(d_failed_adj_lo=100 * alo, d_failed_adj_hi=100 * ahi)
-                row["verdict_adjusted"] = _verdict(alo, ahi, name, plan["comparator"])
+                row["verdict_adjusted"] = stats.interval_verdict(alo, ahi, name, plan["comparator"])
             bound = float(plan["secondary_max_failed"])
             if np.nanmean(fa) < bound and np.nanmean(fb) < bound:
                 d, lo, hi = stats.paired_difference_ci(ca, cb, 99.0, confidence=confidence, n_resamples=n_resamples)
