@@ -268,3 +268,23 @@ def test_pc_noise_unsplit_changes_the_optimised_powers():
     assert [k[:3] for k in split] == [k[:3] for k in unsplit]  # same transmissions
     assert any(abs(a[3] - b[3]) > 1e-6 for a, b in zip(split, unsplit))
     assert all(p <= 1e-9 for *_, p in unsplit)  # still within (0, P_max]
+
+
+def test_sense_links_db_mean_of_an_exact_zero_gain_is_zero_without_warning():
+    """Episode 1657 of seed 6200 (paper-n15) draws an exactly-zero float32 UL fading block at frame 0
+    (sensor 13 -> AP 10, sub-band 0; docs/MODEL.md §4.5.1): its dB mean is 0 W, with no log-0 warning."""
+    import warnings
+
+    overrides = {"seed": 6200, "frames": 1, "protocols": ["sisa"], "protocol.sisa.ratio": "transmitter"}
+    sc = config.load("scenarios/paper-n15.yaml", overrides)
+    got = {}
+
+    def obs(sim):
+        got["g"] = sim.world.gain_ul[0, 10, 13, 0].copy()
+        got["db"] = sim.networks[0].aps[10].ctx.sense_links(db_mean=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Simulation(sc, [1657], observers=[obs]).run()
+    assert (got["g"] == 0).sum() == 1  # one of the sub-band's 3 blocks
+    assert got["db"][0, 13, 0] == 0.0 and (np.delete(got["db"][0], 13, axis=0) > 0).all()

@@ -60,6 +60,13 @@ class Setting:
         return any(self.transports[k.value] != "ideal" for k in kinds)
 
 
+def _geometric_mean(g: np.ndarray, axis) -> np.ndarray:
+    """exp(mean(log g)) over ``axis``: 0 where a block's gain is exactly 0 (its limit, without the
+    divide-by-zero warning; float32 draws give such a gain at the first frame, docs/MODEL.md §4.5.1)."""
+    with np.errstate(divide="ignore"):
+        return np.exp(np.log(g).mean(axis=axis))
+
+
 class _Base:
     """What every context has: sizes ``R`` lanes, ``N`` subnetworks, ``L`` sub-bands, ``K`` blocks per
     sub-band; ``p_max_w`` (W); ``noise_per_block_w`` (W); ``params`` (the protocol's own resolved
@@ -167,9 +174,9 @@ class APContext(_Base):
         self.net.trace.sensed(Kind.CHANNEL_SENSE, self.n, self.L * M * (self.N - 1))
         if M > 1:
             g = self.net.medium.pair_gains(self.n)  # (R, M, N, L, K)
-            return np.exp(np.log(g).mean(axis=(1, 4))) if db_mean else g.mean(axis=(1, 4))
+            return _geometric_mean(g, (1, 4)) if db_mean else g.mean(axis=(1, 4))
         if db_mean:
-            return np.exp(np.log(self.net.world.gain_ul[:, self.n]).mean(axis=3))
+            return _geometric_mean(self.net.world.gain_ul[:, self.n], 3)
         return self.net.medium.link_gains(self.n)
 
     def sense_received(self) -> np.ndarray:
