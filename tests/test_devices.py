@@ -362,17 +362,6 @@ def test_tune_refuses_several_devices_in_one_line(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_the_rl_env_refuses_several_devices_in_one_line():
-    from netsim.core.errors import UserError
-    from netsim.rl import parallel_env
-
-    sc = config.build(
-        {"episodes": 1, "frames": 4, "protocols": ["fp"], "deployment": {"n_subnets": 3, "devices_per_subnet": 2}}
-    )
-    with pytest.raises(UserError, match="deployment.devices_per_subnet: the RL env runs one device"):
-        parallel_env(sc).reset(seed=1)
-
-
 def test_library_plants_event_traffic_and_retransmission_run_per_device(tmp_path, capsys):
     sc = _scenario(
         2,

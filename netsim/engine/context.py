@@ -25,8 +25,8 @@ if TYPE_CHECKING:
 class Setting:
     """What a protocol knows of its run when it is built: ``params`` its own resolved section (None
     without one), ``N`` subnetworks, ``L`` sub-bands, ``K`` blocks per sub-band, ``frames`` per
-    episode, ``p_max_w`` (W) and ``p_max_dbm`` (dBm), ``noise_per_block_w`` (W, sigma^2 of one block)
-    and ``transports`` (kind value -> the signalling transport that would carry it)."""
+    episode, ``p_max_w`` (W) and ``p_max_dbm`` (dBm), ``noise_per_block_w`` (W, sigma^2 of one block),
+    ``transports`` (kind value -> the signalling transport that would carry it) and ``M`` pairs per subnetwork."""
 
     params: Section | None
     N: int
@@ -37,6 +37,7 @@ class Setting:
     p_max_dbm: float
     noise_per_block_w: float
     transports: Mapping[str, str]
+    M: int = 1  # sensor-actuator pairs per subnetwork (deployment.devices_per_subnet)
 
     @classmethod
     def of(cls, protocol: Any, scenario: Any) -> Setting:
@@ -53,6 +54,7 @@ class Setting:
             p_max_dbm=float(radio.p_max_dbm),
             noise_per_block_w=float(radio.noise_per_block_w),
             transports={k.value: sig.transport_for(k.value) for k in Kind},
+            M=int(scenario.deployment.devices_per_subnet),
         )
 
     def deployed(self, *kinds: Kind) -> bool:

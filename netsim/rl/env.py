@@ -51,6 +51,11 @@ class NetsimParallelEnv(ParallelEnv):
     def __init__(self, scenario: config.Scenario, params: EnvParams, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.RENDER_MODES:
             raise UserError(f"render_mode: {render_mode!r} is not one of {self.RENDER_MODES}")
+        if render_mode is not None and scenario.deployment.devices_per_subnet > 1:
+            raise UserError(
+                f"deployment.devices_per_subnet: {scenario.deployment.devices_per_subnet}: render draws one "
+                "device pair per subnetwork (not yet more)"
+            )
         self.scenario, self.params = scenario, params
         N, L = scenario.deployment.n_subnets, scenario.radio.n_subbands
         levels = len(params.power_levels_dbm)
@@ -61,7 +66,7 @@ class NetsimParallelEnv(ParallelEnv):
         act_space = (lambda: flat.action_space(L, levels)) if self.flat else (lambda: action_space(L, params))
         self._obs_spaces = {a: obs_space() for a in self.possible_agents}
         self._act_spaces = {a: act_space() for a in self.possible_agents}
-        self.state_space = flat.state_space(N, L)
+        self.state_space = flat.state_space(N, L, scenario.deployment.devices_per_subnet)
         self.seed, self.episode = scenario.seed, -1
         self.lanes: Lanes | None = None
         self._flat_all = np.zeros((N, flat.flat_size(L)), np.float32)
@@ -102,7 +107,7 @@ class NetsimParallelEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         """The global state (``state_space``, ``netsim.rl.flat``): every AP's flat observation at the
-        current decision, each plant's true log χ and its failed flag; (N (2L + 3) + 2N,) float32."""
+        current decision, each plant's true log χ and its failed flag; (N (2L + 3) + 2N M,) float32."""
         if self.lanes is None:
             raise RuntimeError("state: call reset() first")
         return self.lanes.state(self._flat_all[None])[0]
@@ -156,11 +161,11 @@ class NetsimParallelEnv(ParallelEnv):
         last = self.lanes.step(chosen)
         obs = self._observations(live)
         rewards = self._rewards(live)
-        failed = self.net.failed[0]
+        failed = self.lanes.failed()[0]  # with M > 1: all the AP's plants
         leave = self.params.death == "leave"
         terminations = {a: leave and bool(failed[int(a[2:])]) for a in live}
         truncations = {a: last for a in live}
-        chi = self.net.true_cost[0]
+        chi = self.lanes.chi()[0]
         infos = {a: {"frame": frame, "chi": float(chi[int(a[2:])]), "failed": bool(failed[int(a[2:])])} for a in live}
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]
         return obs, rewards, terminations, truncations, infos

@@ -13,8 +13,9 @@ Flat observation of AP n, ``Box(0, 1, (2L + 3,), float32)``:
 
 Flat action: ``MultiDiscrete([2] * L + [levels])``: the sub-band bits, then the power level index.
 
-State (``state()``): ``Box(0, 1, (N (2L + 3) + 2N,), float32)``, every AP's flat observation in the
-order of n, then each plant's true log χ (normalised as χ̂) and its failed flag.
+State (``state()``): ``Box(0, 1, (N (2L + 3) + 2D,), float32)``, every AP's flat observation in the
+order of n, then each plant's true log χ (normalised as χ̂) and its failed flag, D = N M plants in the
+order of device d = n M + m (D = N with one pair per subnetwork).
 """
 
 from __future__ import annotations
@@ -77,11 +78,11 @@ def action_space(L: int, levels: int):
     return spaces.MultiDiscrete([2] * L + [levels])
 
 
-def state_space(N: int, L: int):
-    """The gymnasium Box of the global state."""
+def state_space(N: int, L: int, M: int = 1):
+    """The gymnasium Box of the global state (M pairs per subnetwork)."""
     from gymnasium import spaces
 
-    return spaces.Box(0.0, 1.0, (N * flat_size(L) + 2 * N,), np.float32)
+    return spaces.Box(0.0, 1.0, (N * flat_size(L) + 2 * N * M,), np.float32)
 
 
 def action_dict(action: Any, L: int) -> dict[str, np.ndarray]:

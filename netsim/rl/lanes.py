@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from netsim.core.errors import UserError
 from netsim.rl import flat
 from netsim.rl.policy import AgentProtocol
 from netsim.rl.spaces import EnvParams, batched_observation
@@ -106,16 +105,17 @@ def episode_scenario(scenario: config.Scenario, seed: int, episodes: Sequence[in
 
 class Lanes:
     """Episodes ``episodes`` (R of them) of ``netsim run --seed seed`` over ``scenario``, run to frame 1's
-    decision. ``sim``, ``net`` (its one network), ``frame`` (the frame the next step decides)."""
+    decision. ``sim``, ``net`` (its one network), ``frame`` (the frame the next step decides). With M > 1
+    pairs per subnetwork the agents stay the N APs; an AP's reward and ``chi`` add up its M plants', it
+    has failed when all of them have (docs/RL.md)."""
 
     def __init__(self, scenario: config.Scenario, params: EnvParams, seed: int, episodes: Sequence[int]):
         from netsim.engine.simulation import Simulation
 
-        if scenario.deployment.devices_per_subnet > 1:
-            raise UserError("deployment.devices_per_subnet: the RL env runs one device per subnetwork (not yet more)")
         self.scenario, self.params, self.episodes = scenario, params, list(episodes)
         N, rp = scenario.deployment.n_subnets, scenario.radio
         self.R, self.N, self.L, self.T = len(self.episodes), N, rp.n_subbands, scenario.frames
+        self.M = scenario.deployment.devices_per_subnet
         self.noise_subband_dbm = flat.noise_subband_dbm(rp.noise_per_block_w, rp.blocks_per_subband)
         sc = episode_scenario(scenario, seed, self.episodes, params.trace)
         self.bridge = _Bridge(self.R, N, self.L)
@@ -128,7 +128,7 @@ class Lanes:
         self.sim.env.run(until=self.bridge.ready)  # frame 0, then frame 1's decision
         self.frame = 1
         self._cost_seen = np.zeros((self.R, N))
-        self._failed_before = np.zeros((self.R, N), bool)  # frame 0 counts in the first step
+        self._failed_before = np.zeros((self.R, N * self.M), bool)  # per plant; frame 0 counts in the first step
 
     def step(self, actions: Mapping[str, Mapping[str, Any]]) -> bool:
         """Apply ``actions`` (per AP name: ``subbands`` (R, L) bool, ``power`` (R,) level indices; an AP
@@ -173,28 +173,43 @@ class Lanes:
         flat_obs = flat.flat_observation(dict_obs, p.subbands, p.power, self.noise_subband_dbm, self.params)
         return dict_obs, flat_obs
 
+    def per_ap(self, x: np.ndarray) -> np.ndarray:
+        """(R, N M) per plant, device d = n M + m -> (R, N) the sum over each AP's M plants (x itself with M = 1)."""
+        return x if self.M == 1 else x.reshape(self.R, self.N, self.M).sum(axis=2)
+
+    def chi(self) -> np.ndarray:
+        """(R, N) each AP's χ now: the sum of its plants' true χ."""
+        return self.per_ap(self.net.true_cost)
+
+    def failed(self) -> np.ndarray:
+        """(R, N) bool: every plant of the AP has failed (its one plant with M = 1)."""
+        failed = self.net.failed
+        return failed if self.M == 1 else failed.reshape(self.R, self.N, self.M).all(axis=2)
+
     def rewards(self) -> np.ndarray:
-        """(R, N) the rewards of the frame just run (``params.reward``)."""
+        """(R, N) the rewards of the frame just run (``params.reward``), each AP's summed over its M plants."""
         net, p = self.net, self.params
         chi = net.true_cost
         if p.reward == "chi":
-            r = -chi
+            r = -self.per_ap(chi)
         elif p.reward == "log_chi":
-            r = -np.log1p(chi)
+            r = -self.per_ap(np.log1p(chi))
         elif p.reward == "cost_increment":
-            total = net.cost_sum / self.T
+            total = self.per_ap(net.cost_sum / self.T)
             r, self._cost_seen = -(total - self._cost_seen), total.copy()
         else:
             aps = net.aps
             power = np.stack([ap.ctx.power_w * ap.ctx.active for ap in aps], axis=1) / net.p_max_w  # 0: silent
             bands = np.stack([ap.ctx.subbands.sum(axis=1) for ap in aps], axis=1) / self.L
-            now_failed = net.failed & ~self._failed_before
-            r = -(p.mix_chi * chi + p.mix_power * power + p.mix_subbands * bands + p.mix_failure * now_failed)
+            now_failed = self.per_ap(net.failed & ~self._failed_before)  # plants failed in this frame
+            r = -(
+                p.mix_chi * self.per_ap(chi) + p.mix_power * power + p.mix_subbands * bands + p.mix_failure * now_failed
+            )
         self._failed_before = net.failed.copy()
         return r
 
     def state(self, flat_obs: np.ndarray) -> np.ndarray:
-        """(R, N (2L + 3) + 2N) float32: the global state of ``netsim.rl.flat`` from the flat observations."""
+        """(R, N (2L + 3) + 2N M) float32: the global state of ``netsim.rl.flat`` from the flat observations."""
         chi = flat.log_chi(self.net.true_cost, self.params)
         parts = [flat_obs.reshape(self.R, -1), chi, self.net.failed.astype(float)]
         return np.concatenate(parts, axis=1).astype(np.float32)

@@ -197,13 +197,13 @@ def greedy_targets(obs: np.ndarray, L: int, levels: int, switch: float = 0.5) ->
 
 def failed_plants(batch: AgentBatch, act: Callable[[np.ndarray], np.ndarray], seed: int, batches: int) -> np.ndarray:
     """Run ``act`` ((B, D) -> (B, L + 1) flat actions) on ``batches`` successive batches of R episodes
-    of ``seed`` (episodes 0 ... batches R - 1): the failed flags (batches R, N) bool, episode-major."""
+    of ``seed`` (episodes 0 ... batches R - 1): the failed flags (batches R, N M) bool per plant, episode-major."""
     out = []
     obs = batch.reset(seed=seed, episode=0)
     for _ in range(int(batches)):
         while True:
             obs, _, dones, infos = batch.step(act(obs))
             if dones.any():
-                out.append(np.asarray(infos["final_result"].failed, bool).reshape(batch.R, batch.N))
+                out.append(np.asarray(infos["final_result"].failed, bool).reshape(batch.R, -1))
                 break
     return np.concatenate(out)

@@ -29,7 +29,8 @@ class NetsimVectorEnv:
     (the sub-band bits, then the power level). Dict spaces: observations ``{"interference_dbm": (R, N, L),
     "chi_hat": (R, N, 1), "ack": (R, N, 1)}``, actions ``{"subbands": (R, N, L), "power": (R, N)}``.
     ``step`` returns (observations, rewards (R, N), terminations (R, N) all False, truncations (R, N),
-    infos: ``frame``, ``episode`` (R,), ``chi`` (R, N), ``failed`` (R, N) bool)."""
+    infos: ``frame``, ``episode`` (R,), ``chi`` (R, N), ``failed`` (R, N) bool; with M > 1 pairs per
+    subnetwork an AP's ``chi`` is the sum of its plants', ``failed`` that all of them have failed)."""
 
     def __init__(self, scenario: config.Scenario, params: EnvParams, num_envs: int):
         if params.death != "continue":
@@ -47,7 +48,7 @@ class NetsimVectorEnv:
         else:
             self.single_observation_space = observation_space(L, params)
             self.single_action_space = action_space(L, params)
-        self.state_space = flat.state_space(N, L)
+        self.state_space = flat.state_space(N, L, scenario.deployment.devices_per_subnet)
         self.seed, self.start = scenario.seed, -self.num_envs
         self.lanes: Lanes | None = None
 
@@ -99,12 +100,11 @@ class NetsimVectorEnv:
         last = lanes.step(chosen)
         obs = self._observations()
         rewards = lanes.rewards()
-        net = lanes.net
         infos: dict[str, Any] = {
             "frame": frame,
             "episode": self.episodes,
-            "chi": net.true_cost.copy(),
-            "failed": net.failed.copy(),
+            "chi": lanes.chi().copy(),
+            "failed": lanes.failed().copy(),
         }
         terminations = np.zeros((R, N), bool)
         truncations = np.full((R, N), last)
@@ -114,7 +114,7 @@ class NetsimVectorEnv:
         return obs, rewards, terminations, truncations, infos
 
     def state(self) -> np.ndarray:
-        """(R, N (2L + 3) + 2N) float32: each lane's global state (``netsim.rl.flat``)."""
+        """(R, N (2L + 3) + 2N M) float32: each lane's global state (``netsim.rl.flat``)."""
         if self.lanes is None:
             raise RuntimeError("state: call reset() first")
         return self.lanes.state(self._flat)

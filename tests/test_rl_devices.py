@@ -1,0 +1,229 @@
+"""The RL env with M = 2 sensor-actuator pairs per subnetwork (docs/RL.md, docs/MODEL.md §2.1), in both
+``radio.device_scheduling`` modes: the agents stay the APs; an agent's return is the sum of its
+devices' costs in plants.parquet through failures; the env's episode is ``netsim run``'s frame by
+frame; death="leave" ends an agent when all its plants have failed; the batched env's lane r is the
+single env's episode e + r; PettingZoo's tests, the flat spaces, the global state and the central
+view; render refuses M > 1 in one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from netsim.cli import main
+from netsim.core.errors import UserError
+from netsim.engine.context import Setting
+from netsim.engine.message import Kind
+from netsim.protocols import PROTOCOLS
+from netsim.rl import PolicyProtocol, central_env, parallel_env, vector_env
+from netsim.rl.flat import flat_size, log_chi
+from netsim.rl.spaces import SpaceParams
+from netsim.scenario import config
+
+N, M, L = 3, 2, 3
+MODES = ["minislot", "subband"]
+WEAK = {"rl.power_levels_dbm": [-60.0, -10.0]}  # level 0 is too weak to get a state through: plants fail
+
+
+def tiny(mode: str, frames: int = 12, **changes) -> config.Scenario:
+    data = {"name": "rl_m2", "episodes": 1, "frames": frames, "batch": 1, **changes}
+    data["deployment"] = {"n_subnets": N, "devices_per_subnet": M}
+    data["radio"] = {"device_scheduling": mode}
+    return config.build(data)
+
+
+def test_the_agents_protocol_knows_its_pairs_and_sends_no_acks_with_several():
+    from netsim.rl.lanes import EnvProtocol
+
+    assert Setting.of(EnvProtocol, tiny("minislot")).M == M
+    one = config.build({"deployment": {"n_subnets": N}})
+    assert Setting.of(EnvProtocol, one).M == 1 and PolicyProtocol.max_devices >= M
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_pettingzoo_tests_with_two_devices(mode):
+    for spaces in ("dict", "flat"):
+        over = {**WEAK, "rl.spaces": spaces}
+        parallel_api_test(parallel_env(tiny(mode, frames=30), **over), num_cycles=40)
+    parallel_seed_test(lambda: parallel_env(tiny(mode, frames=30), **WEAK), num_cycles=40)
+
+
+@pytest.fixture
+def replay():
+    """A policy protocol that replays recorded actions (``Replay.actions[agent]``: one per frame)."""
+
+    class Replay(PolicyProtocol):
+        name = "replay_rl_m"
+        display_name = short_name = "Replay"
+        space = SpaceParams(power_levels_dbm=WEAK["rl.power_levels_dbm"])  # the env's levels
+        actions: dict = {}
+
+        def __init__(self, scenario, lane_params=None):
+            super().__init__(scenario, lane_params)
+            self.calls: dict[str, int] = {}
+
+        def act(self, obs, agent):
+            i = self.calls[agent] = self.calls.get(agent, -1) + 1
+            a = self.actions[agent][i]
+            return {"subbands": np.asarray(a["subbands"])[None], "power": np.asarray([a["power"]])}
+
+    PROTOCOLS.register("replay_rl_m")(Replay)
+    try:
+        yield Replay
+    finally:
+        PROTOCOLS.unregister("replay_rl_m")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_netsim_runs(mode, replay, tmp_path):
+    """ap0 silent (both its plants fall), the others at random on weak and strong levels: the
+    cost_increment return of every AP is minus the sum of its two devices' costs in plants.parquet
+    of netsim run with the same actions, whose trace and per-frame plant states are the env's."""
+    frames = 100
+    sc = tiny(mode, frames=frames)
+    env = parallel_env(sc, **{**WEAK, "rl.trace": True, "rl.reward": "cost_increment"})
+    obs, _ = env.reset(seed=6)
+    for i, a in enumerate(env.possible_agents):
+        env.action_space(a).seed(300 + i)
+    actions: dict = {a: [] for a in env.possible_agents}
+    ret = dict.fromkeys(env.possible_agents, 0.0)
+    acks = [int(o["ack"][0]) for o in obs.values()]
+    while env.agents:
+        step = {a: env.action_space(a).sample() for a in env.agents}
+        step["ap0"] = {"subbands": np.zeros(L, np.int8), "power": 0}
+        for a, act in step.items():
+            actions[a].append(act)
+        obs, rewards, terms, _, infos = env.step(step)
+        assert not any(terms.values())
+        for a, r in rewards.items():
+            ret[a] += r
+        acks += [int(o["ack"][0]) for o in obs.values()]
+    assert acks == [0] * len(acks) and env.result.count[Kind.ACK].sum() == 0  # no ACKs with M > 1
+    failed = env.net.failed[0].reshape(N, M)
+    assert failed[0].all() and [infos[a]["failed"] for a in env.possible_agents] == failed.all(axis=1).tolist()
+    replay.actions = actions
+    path = tmp_path / "rl.yaml"
+    path.write_text(sc.to_yaml())
+    out = tmp_path / "run"
+    argv = ["run", str(path), "--out", str(out), "--seed", "6", "--protocols", "replay_rl_m,fp", "--trace"]
+    assert main([*argv, "--workers", "1", "--quiet", "--no-figures"]) == 0
+    plants = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "replay_rl_m"]
+    by_device = {(r["subnet"], r["device"]): r for r in plants}
+    assert sorted(by_device) == [(n, m) for n in range(N) for m in range(M)]
+    cost = np.array([[by_device[n, m]["cost"] for m in range(M)] for n in range(N)])
+    np.testing.assert_array_equal(cost.reshape(-1), env.result.cost[0])  # same numbers, not close ones
+    assert [[by_device[n, m]["failed"] for m in range(M)] for n in range(N)] == failed.tolist()
+    np.testing.assert_allclose([ret[a] for a in env.possible_agents], -cost.sum(axis=1), rtol=1e-12)
+    # the same rows tick by tick; the msg_ids of one tick's messages may be numbered in another order
+    # (the APs resume from the agents' actions after their pairs m >= 1's controllers: docs/RL.md)
+    cols = ["tick", "frame", "event", "kind", "src", "dst", "subnet", "subbands", "bits", "power_dbm", "sinr_db", "ok"]
+    order = [(k, "ascending") for k in ("lane", "tick", "kind", "event", "src", "dst")]
+    trace = pq.read_table(out / "trace.parquet")
+    mine = trace.filter(pc.equal(trace["protocol"], "replay_rl_m")).sort_by(order)
+    rows = env.result.rows.sort_by(order)
+    assert mine.num_rows == rows.num_rows > 0 and mine.select(cols).to_pylist() == rows.select(cols).to_pylist()
+    fell = min(r["frame"] for r in env.result.plant_rows.to_pylist() if r["subnet"] == 0 and abs(r["theta"]) > 0.35)
+    assert fell < frames - 20 and pc.max(rows["frame"]).as_py() == frames - 1  # frames ran after the failure
+    states = pq.read_table(out / "plant_trace.parquet")
+    states = states.filter(pc.equal(states["protocol"], "replay_rl_m")).drop_columns(["protocol"])
+    mine_rows = env.result.plant_rows.drop_columns(["protocol"])
+    assert states.num_rows == N * M * frames and states.column_names == mine_rows.column_names
+    for name in states.column_names:
+        np.testing.assert_array_equal(states[name].to_numpy(), mine_rows[name].to_numpy(), err_msg=name)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_leaving_agent_ends_when_all_its_plants_have_failed(mode):
+    """death="leave", every AP silent (no state reaches the controllers): an agent terminates at the
+    frame its last plant fails, and its cost_increment return is its plants' cost up to that frame."""
+    frames = 220  # seed 1: the last plant falls at frame 210 (minislot), 145 (subband)
+    env = parallel_env(
+        tiny(mode, frames=frames), **{**WEAK, "rl.trace": True, "rl.reward": "cost_increment", "rl.death": "leave"}
+    )
+    env.reset(seed=1)
+    ret, ended = np.zeros(N), {}
+    while env.agents:
+        _, rewards, terms, _, infos = env.step({a: {"subbands": np.zeros(L, np.int8), "power": 0} for a in env.agents})
+        for a, r in rewards.items():
+            ret[int(a[2:])] += r
+            if terms[a]:
+                ended[int(a[2:])] = infos[a]["frame"]
+    assert sorted(ended) == list(range(N))
+    states = env.result.plant_rows.to_pylist()
+    first: dict[tuple[int, int], int] = {}  # the failure rule of docs/MODEL.md §6.1 per plant
+    for r in states:
+        if abs(r["theta"]) > np.radians(20) or abs(r["x"]) > 3:
+            first.setdefault((r["subnet"], r["device"]), r["frame"])
+    for n, f in ended.items():
+        assert f == max(first[n, m] for m in range(M))  # the last of its plants
+        upto = sum(r["cost"] for r in states if r["subnet"] == n and r["frame"] <= f) / frames
+        assert ret[n] == pytest.approx(-upto, rel=1e-9)
+    assert any(first[n, 0] != first[n, 1] for n in range(N))  # an agent outlived its first failed plant
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_two_lanes_are_two_single_envs_and_the_state_holds_every_plant(mode):
+    """Flat spaces, cost_increment: lane r of the batched env from episode 1 is the single env's episode
+    1 + r step by step (observations, state, rewards, infos), and its returns are -(cost summed per AP)."""
+    R, frames = 2, 40
+    over = {**WEAK, "rl.spaces": "flat", "rl.reward": "cost_increment"}
+    sc = tiny(mode, frames=frames)
+    vec = vector_env(sc, num_envs=R, **over)
+    obs, _ = vec.reset(seed=3, options={"episode": 1})
+    singles = [parallel_env(sc, **over) for _ in range(R)]
+    s_obs = [env.reset(seed=3, options={"episode": 1 + r})[0] for r, env in enumerate(singles)]
+    assert vec.state_space.shape == singles[0].state_space.shape == (N * flat_size(L) + 2 * N * M,)
+    rng = np.random.default_rng(5)
+    returns = np.zeros((R, N))
+    for _ in range(frames - 1):
+        state = vec.state()
+        for r, env in enumerate(singles):
+            np.testing.assert_array_equal(obs[r], np.stack([s_obs[r][a] for a in env.possible_agents]))
+            np.testing.assert_array_equal(state[r], env.state())
+            assert env.state_space.contains(env.state())
+            tail = state[r, N * flat_size(L) :]
+            np.testing.assert_array_equal(tail[: N * M], log_chi(env.net.true_cost[0], env.params).astype(np.float32))
+            np.testing.assert_array_equal(tail[N * M :], env.net.failed[0])
+        acts = np.concatenate([rng.integers(0, 2, (R, N, L)), (rng.random((R, N, 1)) < 0.3).astype(int)], axis=2)
+        obs, rewards, _, truncs, infos = vec.step(acts)
+        for r, env in enumerate(singles):
+            o, rw, _, _, inf = env.step({a: acts[r, n] for n, a in enumerate(env.possible_agents)})
+            np.testing.assert_array_equal(rewards[r], [rw[a] for a in env.possible_agents])
+            np.testing.assert_array_equal(infos["chi"][r], [inf[a]["chi"] for a in env.possible_agents])
+            np.testing.assert_array_equal(infos["failed"][r], [inf[a]["failed"] for a in env.possible_agents])
+            np.testing.assert_array_equal(infos["chi"][r], env.net.true_cost[0].reshape(N, M).sum(axis=1))
+            s_obs[r] = o
+        returns += rewards
+    assert truncs.all()
+    final = infos["final_result"]
+    for r, env in enumerate(singles):
+        np.testing.assert_array_equal(final.cost[r], env.result.cost[0])
+    np.testing.assert_allclose(returns, -final.cost.reshape(R, N, M).sum(axis=2), rtol=1e-12)
+
+
+def test_the_central_view_with_two_devices():
+    env = central_env(tiny("minislot", frames=30), **WEAK)
+    check_env(env, skip_render_check=True)
+    par = parallel_env(tiny("minislot", frames=30), **{**WEAK, "rl.spaces": "flat"})
+    obs, _ = env.reset(seed=2)
+    p_obs, _ = par.reset(seed=2)
+    rng = np.random.default_rng(4)
+    truncated = False
+    while not truncated:
+        act = np.concatenate([np.append(rng.integers(0, 2, L), rng.integers(0, 2)) for _ in range(N)])
+        obs, reward, _, truncated, info = env.step(act)
+        p_obs, rewards, *_ = par.step({a: act[i * 4 : (i + 1) * 4] for i, a in enumerate(par.possible_agents)})
+        np.testing.assert_array_equal(obs, np.concatenate([p_obs[a] for a in par.possible_agents]))
+        assert reward == pytest.approx(sum(rewards.values()), rel=1e-12)
+        np.testing.assert_array_equal(info["chi"], par.net.true_cost[0].reshape(N, M).sum(axis=1))
+
+
+def test_render_refuses_several_devices_in_one_line():
+    with pytest.raises(UserError, match="deployment.devices_per_subnet: 2: render draws one device pair"):
+        parallel_env(tiny("minislot"), render_mode="rgb_array")
+    with pytest.raises(UserError, match="deployment.devices_per_subnet: 2: render"):
+        central_env(tiny("subband"), render_mode="rgb_array")
