@@ -227,3 +227,31 @@ def test_render_refuses_several_devices_in_one_line():
         parallel_env(tiny("minislot"), render_mode="rgb_array")
     with pytest.raises(UserError, match="deployment.devices_per_subnet: 2: render"):
         central_env(tiny("subband"), render_mode="rgb_array")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_the_rewards_add_up_the_aps_plants(mode):
+    """chi, log_chi and mix against their closed forms summed over each AP's two plants, through failures
+    (mix: the power and sub-band terms once per AP, the failure term once per plant failed at that step)."""
+    envs = {
+        r: parallel_env(tiny(mode, frames=150), **{**WEAK, "rl.reward": r, "rl.mix_failure": 7.0, "rl.mix_power": 2.0})
+        for r in ("chi", "log_chi", "mix")
+    }
+    for env in envs.values():
+        env.reset(seed=1)
+    before = np.zeros(N * M, bool)
+    fell = 0
+    act = {"subbands": np.array([1, 0, 1], np.int8), "power": 0}  # the weak level on 2 of L = 3
+    while envs["chi"].agents:
+        out = {r: env.step(dict.fromkeys(env.agents, act)) for r, env in envs.items()}
+        net = envs["chi"].net
+        chi, failed = net.true_cost[0].reshape(N, M), net.failed[0]
+        new = (failed & ~before).reshape(N, M).sum(axis=1)
+        before, fell = failed.copy(), fell + int(new.sum())
+        for n, a in enumerate(envs["chi"].possible_agents):
+            assert out["chi"][1][a] == -chi[n].sum()
+            assert out["log_chi"][1][a] == pytest.approx(-np.log1p(chi[n]).sum(), rel=1e-12)
+            want = -(chi[n].sum() + 2.0 * 10**-6 + 2 / 3 + 7.0 * new[n])  # -60 dBm of P_max = 0 dBm
+            assert out["mix"][1][a] == pytest.approx(want, rel=1e-12)
+            assert out["chi"][4][a]["chi"] == chi[n].sum()
+    assert fell >= 2
