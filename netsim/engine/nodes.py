@@ -156,8 +156,6 @@ class AccessPoint:
             yield clock.next.frame_start
             if clock.frame > 0 and net.track_prediction:
                 self._predict()
-                for pair in net.pairs[self.d + 1 : self.d + net.M]:  # its pairs m >= 1, before the AP decides
-                    pair._predict()
             ctx.device_note = None
             out = proto.decide(ctx)
             if out is not None:
@@ -177,11 +175,13 @@ class AccessPoint:
             self._send_downlink()
 
     def _run_pair(self):
-        """The frame of pair m >= 1's controller: its UL and its DL (its prediction, the grant and the
+        """The frame of pair m >= 1's controller: its prediction, its UL and its DL (the grant and the
         protocol are the AP's, run by the controller of pair 0 before it)."""
-        clock = self.net.clock
+        net, clock = self.net, self.net.clock
         while True:
             yield clock.next.frame_start
+            if clock.frame > 0 and net.track_prediction:
+                self._predict()
             yield clock.cur.ul_end
             self._on_uplink()
             yield clock.cur.dl_start
