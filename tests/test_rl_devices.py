@@ -21,7 +21,7 @@ from netsim.engine.message import Kind
 from netsim.protocols import PROTOCOLS
 from netsim.rl import PolicyProtocol, central_env, parallel_env, vector_env
 from netsim.rl.flat import flat_size, log_chi
-from netsim.rl.spaces import SpaceParams
+from netsim.rl.spaces import EnvParams, SpaceParams
 from netsim.scenario import config
 
 N, M, L = 3, 2, 3
@@ -255,3 +255,40 @@ def test_the_rewards_add_up_the_aps_plants(mode):
             assert out["mix"][1][a] == pytest.approx(want, rel=1e-12)
             assert out["chi"][4][a]["chi"] == chi[n].sum()
     assert fell >= 2
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_flat_policy_protocol_is_the_flat_env_episode(mode, tmp_path):
+    """A deterministic policy on the flat observation, as a FlatPolicyProtocol under netsim run and on
+    the flat env: the same decisions, so the same plants' costs to the bit."""
+    from netsim.rl import FlatPolicyProtocol
+
+    def policy(obs: np.ndarray) -> np.ndarray:  # (R, 2L + 3) -> (R, L + 1)
+        quiet = (obs[:, :L] < 0.3).astype(int)
+        return np.concatenate([quiet, (obs[:, L : L + 1] > 0.2).astype(int)], axis=1)
+
+    class Flat(FlatPolicyProtocol):
+        name = "flat_rl_m"
+        display_name = short_name = "Flat"
+        space = EnvParams(power_levels_dbm=WEAK["rl.power_levels_dbm"])
+
+        def flat_policy(self, obs, ctx):
+            return policy(obs)
+
+    PROTOCOLS.register("flat_rl_m")(Flat)
+    try:
+        sc = tiny(mode, frames=60)
+        env = parallel_env(sc, **{**WEAK, "rl.spaces": "flat"})
+        obs, _ = env.reset(seed=2)
+        while env.agents:
+            obs, *_ = env.step({a: policy(obs[a][None])[0] for a in env.agents})
+        path = tmp_path / "rl.yaml"
+        path.write_text(sc.to_yaml())
+        out = tmp_path / "run"
+        argv = ["run", str(path), "--out", str(out), "--seed", "2", "--protocols", "flat_rl_m", "--workers", "1"]
+        assert main([*argv, "--quiet", "--no-figures"]) == 0
+    finally:
+        PROTOCOLS.unregister("flat_rl_m")
+    plants = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "flat_rl_m"]
+    np.testing.assert_array_equal([r["cost"] for r in plants], env.result.cost[0])
+    assert len({r["cost"] for r in plants}) == N * M
