@@ -39,9 +39,11 @@ def tiny(mode: str, frames: int = 12, **changes) -> config.Scenario:
 def test_the_agents_protocol_knows_its_pairs_and_sends_no_acks_with_several():
     from netsim.rl.lanes import EnvProtocol
 
-    assert Setting.of(EnvProtocol, tiny("minislot")).M == M
-    one = config.build({"deployment": {"n_subnets": N}})
-    assert Setting.of(EnvProtocol, one).M == 1 and PolicyProtocol.max_devices >= M
+    two, one = tiny("minislot"), config.build({"deployment": {"n_subnets": N}})
+    assert Setting.of(EnvProtocol, two).M == M and Setting.of(EnvProtocol, one).M == 1
+    space = EnvParams().resolved(two, "rl")
+    assert not EnvProtocol(two, space, None).needs_ack and EnvProtocol(one, space, None).needs_ack
+    assert PolicyProtocol.max_devices >= M
 
 
 @pytest.mark.parametrize("mode", MODES)
