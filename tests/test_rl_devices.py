@@ -294,3 +294,22 @@ def test_a_flat_policy_protocol_is_the_flat_env_episode(mode, tmp_path):
     plants = [r for r in pq.read_table(out / "plants.parquet").to_pylist() if r["protocol"] == "flat_rl_m"]
     np.testing.assert_array_equal([r["cost"] for r in plants], env.result.cost[0])
     assert len({r["cost"] for r in plants}) == N * M
+
+
+def test_the_agent_batch_and_its_failed_plants_with_two_devices():
+    """netsim.rl.shared over the flat batched env: N agents per lane, and failed_plants per plant (R, N M)."""
+    from netsim.rl.shared import AgentBatch, failed_plants
+
+    R = 2
+    batch = AgentBatch(vector_env(tiny("subband", frames=100), num_envs=R, **{**WEAK, "rl.spaces": "flat"}))
+    assert batch.num_agents == R * N
+    weak = np.zeros((R * N, L + 1), int)
+    weak[:, :L] = 1
+    failed = failed_plants(batch, lambda obs: weak, seed=1, batches=1)
+    assert failed.shape == (R, N * M) and failed.any() and not failed.all()
+    for r in range(R):  # episode r's plants, d = n M + m, as the single env's
+        env = parallel_env(tiny("subband", frames=100), **{**WEAK, "rl.spaces": "flat"})
+        env.reset(seed=1, options={"episode": r})
+        while env.agents:
+            env.step({a: weak[0] for a in env.agents})
+        np.testing.assert_array_equal(failed[r], env.result.failed[0])
