@@ -1,6 +1,7 @@
 """Today's numbers do not move: small runs of both profiles against outputs stored on f3283a8, and two
 runs with several devices per subnetwork (M = 2 mini-slots with event-triggered traffic, M = 3
-sub-bands) stored on c9b51c5.
+sub-bands) stored on c9b51c5 and made again on 2026-12-21 for the fix of the pairs' predictions
+(tests/reference/make_reference.py).
 
 tests/reference/make_reference.py made them (says when and on which code). Every integer column and
 `failed` must be identical; costs may differ only by floating-point order (1e-9 relative).

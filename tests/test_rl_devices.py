@@ -313,3 +313,31 @@ def test_the_agent_batch_and_its_failed_plants_with_two_devices():
         while env.agents:
             env.step({a: weak[0] for a in env.agents})
         np.testing.assert_array_equal(failed[r], env.result.failed[0])
+
+
+def test_the_ap_decides_on_every_pairs_prediction_of_the_frame(monkeypatch):
+    """With M > 1 the AP predicts its pairs m >= 1 before it decides (as its pair 0), so χ̂ at frame t's
+    decision is the largest of predictions of frame t under netsim run as in the env (the env's APs
+    resume after their pairs' controllers: an order-dependent read would differ between the two)."""
+    from netsim.engine import nodes
+    from netsim.engine.simulation import Simulation
+
+    predicted_in: dict[int, int] = {}
+    seen: list[tuple[int, list[int | None]]] = []
+    step = nodes.AccessPoint._predict
+
+    def predict(self):
+        predicted_in[self.d] = self.net.clock.frame
+        step(self)
+
+    cadic = PROTOCOLS.get("cadic")
+    decide = cadic.decide
+
+    def logged(self, ctx):
+        seen.append((ctx.frame, [predicted_in.get(ctx.n * M + m) for m in range(M)]))
+        return decide(self, ctx)
+
+    monkeypatch.setattr(nodes.AccessPoint, "_predict", predict)
+    monkeypatch.setattr(cadic, "decide", logged)
+    Simulation(tiny("minislot", frames=6, protocols=["cadic"]), [0]).run()
+    assert len(seen) == 6 * N and all(frames == [f] * M for f, frames in seen if f > 0)

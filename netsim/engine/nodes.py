@@ -154,15 +154,13 @@ class AccessPoint:
         clock = net.clock
         while True:
             yield clock.next.frame_start
-            if clock.frame > 0 and net.track_prediction:
-                self._predict()
+            if clock.frame > 0 and net.track_prediction:  # pair 0's and its pairs m >= 1's, before it decides
+                for pair in net.pairs[self.d : self.d + net.M]:
+                    pair._predict()
             ctx.device_note = None
             out = proto.decide(ctx)
             if out is not None:
                 yield from out
-            if clock.frame > 0 and net.track_prediction:  # its pairs m >= 1: after the decision, whenever it ends
-                for pair in net.pairs[self.d + 1 : self.d + net.M]:
-                    pair._predict()
             ack = self.ack
             if net.M > 1:  # the ACK of every pair's last UL, (R, M)
                 ack = np.stack([c.ack for c in net.pairs[self.d : self.d + net.M]], axis=1)
@@ -178,7 +176,7 @@ class AccessPoint:
             self._send_downlink()
 
     def _run_pair(self):
-        """The frame of pair m >= 1's controller: its UL and its DL (its prediction, stepped after the AP's
+        """The frame of pair m >= 1's controller: its UL and its DL (its prediction, stepped before the AP's
         decision, the grant and the protocol are the AP's, run by the controller of pair 0)."""
         clock = self.net.clock
         while True:

@@ -1,8 +1,9 @@
 """Regenerates the stored reference outputs (run it only on purpose: the test compares against them).
 
 The first four cases were made on f3283a8, before the round-2 refactor; the two with several devices
-per subnetwork (`devices2-minislot-event`, `devices3-subband`) on c9b51c5, whose M > 1 runs are byte
-for byte those of 51e1b68, the code the DEVICES study runs (docs/DEVICES.md). Each case is a small
+per subnetwork (`devices2-minislot-event`, `devices3-subband`) on c9b51c5 and made again on
+2026-12-21 when every pair's prediction moved before its AP's decision (docs/MODEL.md §2.1; only
+`pair_guard`'s rows changed, the arm of those cases that reads χ̂; docs/DEVICES.md). Each case is a small
 run of one physics profile; its plants.parquet and costs.parquet are stored here and
 tests/test_reference.py checks that the current code gives the same numbers (integers and `failed`
 identical, costs within 1e-9 relative). One case also stores the tuner's lane-engine costs for a fixed
