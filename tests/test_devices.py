@@ -111,7 +111,10 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
         (["deployment.devices_per_subnet=2", "protocols=[fp, cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
+        (
+            ["deployment.devices_per_subnet=15", "radio.ack=true"],
+            "15 mini-slots are more than the 14 OFDM symbols of the ACK",
+        ),
     ],
 )
 def test_bad_device_counts_are_one_line_and_exit_2(sets, says, tmp_path, capsys):
@@ -341,13 +344,14 @@ def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_sl
 @pytest.mark.parametrize(
     "sets, says",
     [
-        (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
+        (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "of the ACK part (radio.ack_slot_s): chi"),
         (["protocols=[cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
     ],
 )
 def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys):
     p = _write(tmp_path, "")
-    args = [a for s in ["deployment.devices_per_subnet=2", *sets] for a in ("--set", s)]
+    M = 15 if "protocol.cadic.chi=predicted_ack" in sets else 2  # predicted_ack runs up to 14 mini-slots
+    args = [a for s in [f"deployment.devices_per_subnet={M}", *sets] for a in ("--set", s)]
     assert main(["validate", str(p), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err

@@ -83,6 +83,10 @@ class WorldGains(ParentGains, Protocol):
     def pair_ul(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """M > 1: per pair m, (gain_t (R, L, K, N, N), own_t (R, L, K, N), u (R, N, L, K)) of the UL."""
 
+    @property
+    def pair_dl(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """M > 1: per pair m, (gain_t (R, L, K, N_rx = actuator, N_tx = AP), own_t (R, L, K, N), u) of the DL."""
+
 
 class Signalling(Protocol):
     """The scenario's ``signalling`` section as the medium reads it."""

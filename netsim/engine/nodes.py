@@ -13,6 +13,19 @@ from netsim.engine.message import BITS, Kind, Message
 from netsim.physics import control, radio
 
 
+def pair_shares(
+    power_w: np.ndarray, subbands: np.ndarray, active: np.ndarray, M: int, offset: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sub-band split of one AP's grant (power_w (R,) W, subbands (R, L), active (R,)) among its M
+    pairs in the turn ``offset``: per pair (power (R, M) W: P L_m / L of the AP's, sub-bands (R, M, L),
+    granted (R, M): the grant is active and the pair holds a sub-band)."""
+    share = radio.split_subbands(subbands, M, offset)  # (R, M, L), in turns
+    total = np.broadcast_to(np.asarray(subbands, bool).sum(axis=-1), (active.size,))  # (R,)
+    power = np.broadcast_to(np.asarray(power_w, float), total.shape)[:, None] * share.sum(axis=2)
+    power = power / np.maximum(total, 1)[:, None]  # each pair's share of the AP's power: P L_m / L
+    return power, share, active[:, None] & share.any(axis=2)
+
+
 def device_name(node: str, n: int, m: int, M: int) -> str:
     """The name of pair m's ``node`` ("sensor", "act") in subnetwork n: ``sensor3`` with M = 1, else
     ``sensor3.1``."""
@@ -120,8 +133,9 @@ class AccessPoint:
         (the actuator holds what it held before; an ACK lost after a delivered DL is mistaken for this);
         no ACK because the AP's allocation left no resources (zero power or no sub-band) -> no news:
         the DL is taken as delivered (``predicted``'s assumption). With ``radio.ack_nack`` every DL is
-        answered, so no answer is always no news."""
-        msg = self.net.medium.resolve_acks()[self.n]
+        answered, so no answer is always no news. With M > 1 pairs, each pair's controller reads its own
+        actuator's ACK (device d)."""
+        msg = self.net.medium.resolve_acks()[self.d]
         got = np.zeros(self.net.world.R, bool) if msg is None else cast(np.ndarray, msg.delivered)
         nack = self.net.medium.ack_nack
         if nack and msg is not None:  # an answer naming an older control is a NACK
@@ -132,7 +146,9 @@ class AccessPoint:
         if not due.any():
             return
         # no answer: with NACKs the answer was lost; without, the DL too may have been
-        no_news = due & ~got & (self.net.medium.ack_nack | ~self.ctx.active)
+        # the pair's ACK resources of the frame: the AP's grant, or with the sub-band split its share of it
+        active = self.ctx.active if self.net.M == 1 else self.net.actuators.ack_granted[:, self.d]
+        no_news = due & ~got & (self.net.medium.ack_nack | ~active)
         u_old = self.u_held
         u = np.where(no_news & self._dl_valid, self._dl_u, u_old)
         if msg is not None:
@@ -176,12 +192,14 @@ class AccessPoint:
             self._send_downlink()
 
     def _run_pair(self):
-        """The frame of pair m >= 1's controller: its UL and its DL (its prediction, stepped before the AP's
+        """The frame of pair m >= 1's controller: its ACK, its UL and its DL (its prediction, stepped before the AP's
         decision, the grant and the protocol are the AP's, run by the controller of pair 0)."""
         clock = self.net.clock
         while True:
             yield clock.next.frame_start
             yield clock.cur.ul_end
+            if self.acks_on:
+                self._on_ack()
             self._on_uplink()
             yield clock.cur.dl_start
             self._send_downlink()
@@ -365,13 +383,9 @@ class Sensors:
         else:
             self._ack[:, n * M : (n + 1) * M] = ack
             granted = active[:, None]
-            if self.split:
-                share = radio.split_subbands(subbands, M, self.net.clock.frame)  # (R, M, L), in turns
-                total = np.broadcast_to(np.asarray(subbands, bool).sum(axis=-1), (active.size,))  # (R,)
-                power = np.broadcast_to(np.asarray(power_w, float), total.shape)[:, None] * share.sum(axis=2)
-                power = power / np.maximum(total, 1)[:, None]  # each pair's share of the AP's power: P L_m / L
+            if self.split:  # a pair with no sub-band this frame does not send
+                power, share, granted = pair_shares(power_w, subbands, active, M, self.net.clock.frame)
                 self._shares[n] = (power, share)
-                granted = granted & share.any(axis=2)  # a pair with no sub-band this frame does not send
             self._active[:, n * M : (n + 1) * M] = granted
 
     def resources(self, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -466,20 +480,42 @@ class Actuators:
     (zero-order hold). With ACKs on, it acknowledges every delivered DL in the next UL slot with an ACK
     naming the control it holds (``held_seq`` (R, N): the frame of that control's DL, -1 before the
     first), on the frame's resources from the GRANT; with ``radio.ack_nack`` every DL on the air, decoded
-    or not (an undecoded one: a NACK, the older control). As :class:`Sensors`, the N act in the order of n."""
+    or not (an undecoded one: a NACK, the older control). As :class:`Sensors`, the N act in the order of n.
+    With M > 1 pairs, per device d = n M + m ((R, N M) arrays), each on its pair's ACK resources (:meth:`grant`)."""
 
     def __init__(self, net):
         self.net = net
         R, N = net.world.R, net.world.N
-        self.dl_msgs: list[Message | None] = [None] * net.D  # per device (ACKs: M = 1 only)
-        self.held_seq = np.full((R, N), -1, np.int64)
-        self.ack_due = np.zeros((R, N), bool)  # a DL was delivered in the last DL slot
+        self.dl_msgs: list[Message | None] = [None] * net.D  # per device
+        self.held_seq = np.full((R, net.D), -1, np.int64)  # per device d = n M + m
+        self.ack_due = np.zeros((R, net.D), bool)  # a DL was delivered in the last DL slot
         self._grants: list[tuple | None] = [None] * N
+        # M > 1: per device, this frame's ACK resources ((R, D) W, (R, D, L), (R, D) the pair may send)
+        self.split = net.M > 1 and net.medium.split
+        if net.M > 1:
+            self.ack_power = np.zeros((R, net.D))
+            self.ack_subbands = np.zeros((R, net.D, net.world.L), bool)
+            self.ack_granted = np.zeros((R, net.D), bool)
 
     def grant(self, n: int, power_w: np.ndarray, subbands: np.ndarray, active: np.ndarray) -> None:
         """This frame's resources of subnetwork n (heard from the AP's GRANT): power_w (R,) W,
-        subbands (R, L) bool, active (R,) bool."""
+        subbands (R, L) bool, active (R,) bool. M > 1: each pair's ACK resources, the AP's grant (in its
+        mini-slot) or with the sub-band split the pair's share of it in the turn of the last frame, that of
+        the DLs the ACKs answer (so that with a single granted sub-band the pair whose DL went out answers)."""
         self._grants[n] = (power_w, subbands, active)
+        M = self.net.M
+        if M == 1:
+            return
+        devices = slice(n * M, (n + 1) * M)
+        if self.split:
+            power, share, granted = pair_shares(power_w, subbands, active, M, self.net.clock.frame - 1)
+        else:
+            R, L = self.ack_subbands.shape[0], self.ack_subbands.shape[2]
+            power = np.broadcast_to(np.asarray(power_w, float), (R,))[:, None]
+            share, granted = np.broadcast_to(np.asarray(subbands, bool), (R, L))[:, None], active[:, None]
+        self.ack_power[:, devices] = power
+        self.ack_subbands[:, devices] = share
+        self.ack_granted[:, devices] = granted
 
     def _send_acks(self) -> None:
         """The ACK of each actuator's last delivered DL, in the lanes where this frame's allocation
@@ -489,6 +525,9 @@ class Actuators:
         if not due_all.any():
             return
         net = self.net
+        if net.M > 1:
+            self._send_pair_acks(due_all)
+            return
         for n, grant in enumerate(self._grants):
             due = due_all[:, n]
             if grant is None or not due.any():
@@ -499,6 +538,23 @@ class Actuators:
                 continue
             payload = (self.held_seq[:, n].copy(), net.force[:, n].copy())  # the AP maps the number to its force
             msg = Message(Kind.ACK, f"act{n}", f"ap{n}", n, lanes, payload, BITS[Kind.ACK], subbands, power_w)
+            net.medium.transmit(msg)
+
+    def _send_pair_acks(self, due_all: np.ndarray) -> None:
+        """M > 1: :meth:`_send_acks` per device d = n M + m (``due_all`` (R, N M)), each on its pair's
+        ACK resources of the frame (:meth:`grant`)."""
+        net, M = self.net, self.net.M
+        for d in np.flatnonzero(due_all.any(axis=0)).tolist():
+            n, m = divmod(d, M)
+            if self._grants[n] is None:
+                continue
+            lanes = due_all[:, d] & self.ack_granted[:, d]
+            if not lanes.any():
+                continue
+            power_w, subbands = self.ack_power[:, d].copy(), self.ack_subbands[:, d].copy()
+            payload = (self.held_seq[:, d].copy(), net.force[:, d].copy())
+            src = device_name("act", n, m, M)
+            msg = Message(Kind.ACK, src, f"ap{n}", n, lanes, payload, BITS[Kind.ACK], subbands, power_w, device=m)
             net.medium.transmit(msg)
 
     def run(self):

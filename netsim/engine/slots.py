@@ -164,27 +164,9 @@ class Slots:
 
     def resolve_split(self, pairs: list[tuple], packet_bits: int) -> list:
         """M > 1 pairs sharing the slot on disjoint sub-bands (``radio.device_scheduling: subband``):
-        on sub-band l the transmitter of subnetwork j is the pair holding l, so the slot is resolved as
-        that of M = 1 over the gains of those pairs (``pairs`` as :meth:`resolve_minislots`'), each
-        pair's packet over its own sub-bands' blocks (b = D / (R_c L_m K)) at Pi channel uses. Returns
-        the slot's interference plus noise (R, L, K, N) W, once per pair."""
-        R, L, K, N = self.R, self.L, self.K, self.N
-        dtype = pairs[0][0].dtype
-        subs = [sub_nr.transpose(1, 0, 2) for _, sub_nr, _ in self._minislots]  # (R, N, L) each
-        shares = [radio.subband_power(p_nr.T, sub, K, dtype) for (p_nr, _, _), sub in zip(self._minislots, subs)]
-        p_sub = np.sum([ps for ps, _ in shares], axis=0)  # (R, L, N) W: the pairs' sub-bands are disjoint
-        gain_t, own_t = pairs[0][0].copy(), pairs[0][1].copy()
-        for m in range(1, self.M):
-            holds = subs[m].transpose(0, 2, 1)  # (R, L, N): pair m of subnetwork j holds sub-band l
-            np.copyto(gain_t, pairs[m][0], where=holds[:, :, None, None, :])  # by the transmitter j
-            np.copyto(own_t, pairs[m][1], where=holds[:, :, None, :])  # by the receiving AP's own pair
-        ipn = radio.interference_plus_noise_fast(gain_t, p_sub, self.resolver.noise_w)
-        for m, ((_, _, msgs), sub, (_, n_used)) in enumerate(zip(self._minislots, subs, shares)):
-            active = n_used > 0
-            used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
-            bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, self.params))
-            ok = self.resolver.ok(own_t, p_sub, ipn, used_t, bits, self.channel_uses, pairs[m][2], active)
-            self.resolver.settle(msgs, ok, own_t, p_sub, ipn, used_t)
+        :func:`resolve_split` of the running slot at Pi channel uses per block. Returns the slot's
+        interference plus noise (R, L, K, N) W, once per pair."""
+        ipn = resolve_split(self.resolver, self._minislots, pairs, packet_bits, self.channel_uses)
         self._close_pairs_slot()
         return [ipn] * self.M
 
@@ -193,3 +175,32 @@ class Slots:
         if self.M == 1:
             return self.subbands.sum(axis=1)
         return np.sum([sub.sum(axis=0) for _, sub, _ in self._minislots], axis=0)
+
+
+def resolve_split(
+    resolver: Resolver, minislots: list[tuple], pairs: list[tuple], packet_bits: int, channel_uses: float
+) -> np.ndarray:
+    """One slot of M pairs per subnetwork on disjoint sub-bands: on sub-band l the transmitter of
+    subnetwork j is the pair holding l, so the slot is resolved as that of M = 1 over the gains of those
+    pairs, each pair's packet over its own sub-bands' blocks (b = D / (R_c L_m K)); settles every message.
+    ``minislots``: per pair m, (power (N, R) W, sub-bands (N, R, L) bool, its N messages); ``pairs``: per
+    pair m, (gain_t (R, L, K, N_rx, N_tx), own_t (R, L, K, N), u (R, N, L, K)). Returns the interference
+    plus noise (R, L, K, N) W."""
+    R, L, K, N = resolver.R, resolver.L, resolver.K, resolver.N
+    dtype = pairs[0][0].dtype
+    subs = [sub_nr.transpose(1, 0, 2) for _, sub_nr, _ in minislots]  # (R, N, L) each
+    shares = [radio.subband_power(p_nr.T, sub, K, dtype) for (p_nr, _, _), sub in zip(minislots, subs)]
+    p_sub = np.sum([ps for ps, _ in shares], axis=0)  # (R, L, N) W: the pairs' sub-bands are disjoint
+    gain_t, own_t = pairs[0][0].copy(), pairs[0][1].copy()
+    for m in range(1, len(minislots)):
+        holds = subs[m].transpose(0, 2, 1)  # (R, L, N): pair m of subnetwork j holds sub-band l
+        np.copyto(gain_t, pairs[m][0], where=holds[:, :, None, None, :])  # by the transmitter j
+        np.copyto(own_t, pairs[m][1], where=holds[:, :, None, :])  # by the receiving AP's own pair
+    ipn = radio.interference_plus_noise_fast(gain_t, p_sub, resolver.noise_w)
+    for m, ((_, _, msgs), sub, (_, n_used)) in enumerate(zip(minislots, subs, shares)):
+        active = n_used > 0
+        used_t = np.broadcast_to(sub.transpose(0, 2, 1)[:, :, None, :], (R, L, K, N))
+        bits = cast(np.ndarray, radio.bits_per_block(packet_bits, n_used, resolver.params))
+        ok = resolver.ok(own_t, p_sub, ipn, used_t, bits, channel_uses, pairs[m][2], active)
+        resolver.settle(msgs, ok, own_t, p_sub, ipn, used_t)
+    return ipn

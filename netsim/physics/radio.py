@@ -159,6 +159,19 @@ class RadioParams(Section):
         the normal cyclic prefix; 44 for 0.1 ms at 480 kHz), rounded down."""
         return int(math.floor(self.slot_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
 
+    @property
+    def ack_symbols(self) -> int:
+        """OFDM symbols in the ACK part: tau_ack scs 14 / 15, rounded down (14 for 31.25 us at 480 kHz)."""
+        return int(math.floor(self.ack_slot_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
+
+    def ack_minislots_error(self, M: int) -> str | None:
+        """With ACKs and M > 1 mini-slots: why the ACK part cannot be cut into M (one symbol each), or None."""
+        if self.device_scheduling == "minislot" and M > self.ack_symbols:
+            return (
+                f"{M} mini-slots are more than the {self.ack_symbols} OFDM symbols of the ACK part (radio.ack_slot_s)"
+            )
+        return None
+
     def minislot_channel_uses(self, n_minislots: int) -> float:
         """Pi / M: channel uses per block of one of M equal mini-slots of the slot (tau / M each)."""
         return self.channel_uses / n_minislots

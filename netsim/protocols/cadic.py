@@ -99,10 +99,9 @@ class CadicParams(ProtocolParams):
         n_thr, L = len(self.thresholds), scenario.radio.n_subbands
         if n_thr != L - 1:
             raise field_error(f"{where}.thresholds", f"{n_thr} given, n_subbands - 1 = {L - 1} needed")
-        if self.chi == "predicted_ack" and scenario.deployment.devices_per_subnet > 1:
-            raise field_error(
-                f"{where}.chi", "predicted_ack needs ACKs, not run yet with deployment.devices_per_subnet > 1"
-            )
+        M = scenario.deployment.devices_per_subnet
+        if self.chi == "predicted_ack" and M > 1 and (why := scenario.radio.ack_minislots_error(M)) is not None:
+            raise field_error("deployment.devices_per_subnet", f"{why}: chi predicted_ack needs ACKs")
 
     @classmethod
     def search_space(cls, scenario) -> tuple:

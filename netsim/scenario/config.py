@@ -365,9 +365,10 @@ class Scenario(Section):
             )
         if radio.device_scheduling == "subband" and M > radio.n_subbands:
             raise field_error(key, f"{M} devices cannot split radio.n_subbands = {radio.n_subbands} sub-bands")
-        if radio.ack or self.channel.source != "model":
-            what = "radio.ack" if radio.ack else "channel.source"
-            raise field_error(key, f"{M} devices per subnetwork are not run yet with {what} (only the default)")
+        if radio.ack and (why := radio.ack_minislots_error(M)) is not None:
+            raise field_error(key, why)
+        if self.channel.source != "model":
+            raise field_error(key, f"{M} devices per subnetwork are not run yet with channel.source (only the default)")
         for name in self.protocols:
             most = PROTOCOLS.get(name).max_devices
             if M > most:
