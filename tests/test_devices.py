@@ -110,7 +110,6 @@ def _write(tmp_path, text: str):
         (["deployment.devices_per_subnet=45"], "45 mini-slots are more than the 44 OFDM symbols of a slot"),
         (["deployment.devices_per_subnet=3", "radio.slot_s=5e-6"], "3 mini-slots are more than the 2 OFDM"),
         (["deployment.devices_per_subnet=4", "radio.device_scheduling=subband"], "cannot split radio.n_subbands"),
-        (["deployment.devices_per_subnet=2", "protocols=[fp, cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
         (["deployment.devices_per_subnet=2", "protocols=[fp]", "radio.ack=true"], "not run yet with radio.ack"),
     ],
 )
@@ -342,7 +341,6 @@ def test_cadic_decides_from_the_largest_chi_of_its_pairs_and_senses_the_whole_sl
     "sets, says",
     [
         (["protocols=[cadic]", "protocol.cadic.chi=predicted_ack"], "protocol.cadic.chi: predicted_ack needs ACKs"),
-        (["protocols=[cadic_dchi]"], "protocol 'cadic_dchi' runs at most 1"),
     ],
 )
 def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys):

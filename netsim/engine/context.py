@@ -261,17 +261,29 @@ class APContext(_Base):
             return np.zeros(self.R, bool), None
         return np.asarray(msg.delivered, bool), msg.extra
 
+    def uplinks(self) -> tuple[np.ndarray, list[Any]]:
+        """This frame's UL packets of the AP's M devices as it received them: (delivered (R, M) bool, the
+        M ``extra`` its sensors put in them, None where one sent none). Call it in ``after_ul``."""
+        net = self.net
+        msgs = [c.ul_msg for c in net.pairs[self.n * net.M : (self.n + 1) * net.M]]
+        got = [np.zeros(self.R, bool) if m is None else np.asarray(m.delivered, bool) for m in msgs]
+        return np.stack(got, axis=1), [None if m is None else m.extra for m in msgs]
+
 
 class DeviceContext(_Base):
     """What the protocol at sensor n (the device) sees and can do, in every lane at once, when the
-    protocol decides on the device (``Protocol.device_decides``): ``n``, ``name`` ("sensor<n>"),
-    ``state`` (the device's own memory); :meth:`own_cost`, :meth:`note` (what its AP told it in this
-    frame's GRANT), :meth:`allocate` its UL transmission and :meth:`put_in_packet`."""
+    protocol decides on the device (``Protocol.device_decides``): ``n``, its pair ``m`` and device
+    ``d`` = n M + m, ``name`` ("sensor<n>", "sensor<n>.<m>" with M > 1), ``split`` (the pairs split the
+    grant's sub-bands), ``state`` (the device's own memory); :meth:`own_cost`, :meth:`note` (what its AP
+    told it in this frame's GRANT), :meth:`grant`, :meth:`allocate` its UL transmission and
+    :meth:`put_in_packet`. Before the protocol allocates, ``power_w`` (R,) W and ``subbands`` (R, L) are
+    the device's part of the grant (the AP's, or its share with the split)."""
 
-    def __init__(self, net: Network, n: int):
+    def __init__(self, net: Network, n: int, m: int = 0):
         super().__init__(net)
-        self.n = n
-        self.name = f"sensor{n}"
+        self.n, self.m, self.d = n, m, n * net.M + m
+        self.name = f"sensor{n}" if net.M == 1 else f"sensor{n}.{m}"
+        self.split = bool(net.medium.split)
         self.state: dict = {}
         self._note: Any = None
         self.power_w: np.ndarray | None = None
@@ -281,11 +293,15 @@ class DeviceContext(_Base):
     def own_cost(self) -> np.ndarray:
         """(R,) the instantaneous cost χ of this device's plant at the frame start: the device measures
         its plant's state (docs/MODEL.md §7.10), whether or not its UL gets through. No radio cost."""
-        return self.net.true_cost[:, self.n]
+        return self.net.true_cost[:, self.d]
 
     def note(self) -> Any:
         """What the AP put in this frame's GRANT with ``APContext.tell_device`` (None if nothing)."""
         return self._note
+
+    def grant(self) -> tuple[np.ndarray, np.ndarray]:
+        """(power (R,) W, sub-bands (R, L) bool): this frame's GRANT of its AP, the whole subnetwork's."""
+        return self.net.sensors.ap_grant(self.n)
 
     def allocate(self, power_w: np.ndarray, subbands: np.ndarray) -> None:
         """This frame's UL transmission of the device: total power (R,) W and sub-bands (R, L) bool (in

@@ -334,7 +334,7 @@ class Sensors:
             self._sent = np.zeros((R, N, 4))  # the sample of the last UL, and its lanes
             self._in_flight = np.zeros((R, N), bool)
         # a protocol that decides on the device: one DeviceContext per sensor (docs/MODEL.md §7.10)
-        self.devices = [DeviceContext(net, n) for n in range(N)] if net.protocol.device_decides else None
+        self.devices = [DeviceContext(net, d // M, d % M) for d in range(N)] if net.protocol.device_decides else None
 
     def grant(
         self,
@@ -357,8 +357,9 @@ class Sensors:
             msg = Message(Kind.GRANT, f"ap{n}", dst, n, self.net.all_lanes, payload, bits, device=m)
             self.net.trace.sent(msg)
         self._grants[n] = payload
-        if self.devices is not None:
-            self.devices[n]._note = None if note is None else note[0]
+        if self.devices is not None:  # every device of the AP reads the note in its GRANT
+            for dev in self.devices[n * M : (n + 1) * M]:
+                dev._note = None if note is None else note[0]
         if M == 1:
             self._ack[:, n] = ack
             self._active[:, n] = active
@@ -380,6 +381,11 @@ class Sensors:
         if self.split:
             power, share = cast(tuple, self._shares[n])
             return power[:, m], share[:, m]
+        power_w, subbands, _, _ = cast(tuple, self._grants[n])
+        return power_w, subbands
+
+    def ap_grant(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """AP n's grant of this frame: (power (R,) W, sub-bands (R, L) bool), the whole subnetwork's."""
         power_w, subbands, _, _ = cast(tuple, self._grants[n])
         return power_w, subbands
 
@@ -421,7 +427,7 @@ class Sensors:
                 power_w, subbands = self.resources(n, m)
                 extra = None
                 if self.devices is not None:
-                    dev = self.devices[n]
+                    dev = self.devices[d]
                     power_w, subbands, extra = dev.power_w, dev.subbands, dev.extra
                 src = device_name("sensor", n, m, M)
                 msg = Message(Kind.UL_DATA, src, f"ap{n}", n, lanes_n[d], samples[d], bits, subbands, power_w, device=m)
@@ -449,15 +455,15 @@ class Sensors:
         return send
 
     def _device_decisions(self) -> np.ndarray:
-        """Each device's own UL decision of this frame (``Protocol.device_decide``, from the GRANT's
-        power and sub-bands unless it allocates); (R, N) bool: the lanes where it transmits."""
+        """Each device's own UL decision of this frame (``Protocol.device_decide``, from its part of the
+        GRANT, :meth:`resources`, unless it allocates); (R, N M) bool: the lanes where it transmits."""
         proto = self.net.protocol
         can = np.zeros_like(self._active)
-        for n, dev in enumerate(cast(list, self.devices)):
-            power_w, subbands, _, _ = cast(tuple, self._grants[n])
-            dev.power_w, dev.subbands, dev.extra = power_w, subbands, None
+        for d, dev in enumerate(cast(list, self.devices)):
+            dev.power_w, dev.subbands = self.resources(dev.n, dev.m)
+            dev.extra = None
             proto.device_decide(dev)
-            can[:, n] = (np.asarray(dev.power_w) > 0) & np.asarray(dev.subbands).any(axis=1)
+            can[:, d] = (np.asarray(dev.power_w) > 0) & np.asarray(dev.subbands).any(axis=1)
         return can
 
 

@@ -21,6 +21,10 @@ uplink is lost; the AP knows only what reaches it. Which decision uses which χ:
   +inf default (P_max on every sub-band) where its AP holds none. ``protocol.cadic_dchi.chi`` is
   ``true`` only: no other χ is read.
 
+With M > 1 devices per subnetwork (docs/MODEL.md §2.1): each device n.m decides from its own χ (in
+its mini-slot, or within its share of the grant with the sub-band split) and sends it; the AP keeps each
+device's last received χ (R, M) and its part reads the largest.
+
 So where every UL is delivered, the UL is CADIC's with χ true and the DL CADIC's with χ true up to the
 quantisation. Costs: CADIC's L RSSI_SENSE per AP per frame and its PARAMS, the longer UL packet and
 GRANT bits (all counted by the trace); no other message.
@@ -73,6 +77,7 @@ class CadicDchi(CadicArm):
     Params = CadicDchiParams
 
     device_decides = True
+    max_devices = 64  # each device decides from its own χ, the AP from the largest received (docs/MODEL.md §2.1)
 
     def __init__(self, setting: Setting, lane_params: Mapping[str, Any] | None = None):
         super().__init__(setting, lane_params)
@@ -84,9 +89,10 @@ class CadicDchi(CadicArm):
 
     # ---- the AP -------------------------------------------------------------------------------
     def _chi(self, ctx: APContext) -> np.ndarray:
-        """The last χ received in a UL packet (+inf before the first)."""
-        chi = ctx.state.get("chi_rx")
-        return np.full(ctx.R, np.inf) if chi is None else chi
+        """(R,) the last χ received in a UL packet (+inf before the first); with M > 1 devices the largest
+        of theirs (+inf until each one's first)."""
+        chi = ctx.state.get("chi_rx")  # (R, M)
+        return np.full(ctx.R, np.inf) if chi is None else chi.max(axis=1)
 
     def _bands(self, ctx: APContext, positions: np.ndarray, n_bands: np.ndarray) -> np.ndarray:
         ctx.state["pos"] = positions  # the frame's ranking, told to the device and used for the DL
@@ -103,16 +109,18 @@ class CadicDchi(CadicArm):
 
     def after_ul(self, ctx: APContext) -> None:
         super().after_ul(ctx)  # CADIC's L RSSI sensing operations
-        got, chi = ctx.uplink()
+        got, extras = ctx.uplinks()  # (R, M), M packets' χ (None: no packet)
         st = ctx.state
-        if chi is None or not got.any():
+        if not got.any():
             return
-        old = self._chi(ctx)
-        st["chi_rx"] = np.where(got, np.asarray(chi, float), old)
+        inf = np.full(ctx.R, np.inf)
+        chi = np.stack([inf if e is None else np.asarray(e, float) for e in extras], axis=1)
+        old = st.get("chi_rx")
+        st["chi_rx"] = np.where(got, chi, np.full_like(chi, np.inf) if old is None else old)
         prm = st.get("params")
         if prm is None or st["pos"] is None:
             return  # no parameters in any lane: the frame start's P_max on every sub-band stands
-        power, bands = self._policy(st["chi_rx"], prm, st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
+        power, bands = self._policy(self._chi(ctx), prm, st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
         ctx.allocate(power, bands)  # the DL's
 
     @staticmethod
@@ -135,7 +143,24 @@ class CadicDchi(CadicArm):
             dctx.put_in_packet(chi.astype(self.chi_dtype))
         note = dctx.note()
         pos, prm, have = (None, None, None) if note is None else note
+        if dctx.split:
+            self._decide_share(dctx, chi, pos, prm, have)
+            return
         if prm is None or pos is None:  # the AP holds no parameters: the χ̂ = +inf allocation
             dctx.allocate(np.full(dctx.R, dctx.p_max_w), np.ones((dctx.R, dctx.L), bool))
             return
         dctx.allocate(*self._policy(chi, prm, pos, have, dctx.p_max_w, dctx.L))
+
+    def _decide_share(self, dctx: DeviceContext, chi: np.ndarray, pos, prm, have) -> None:
+        """With the sub-band split: of its share of the grant (``dctx.subbands`` (R, L)), the device takes
+        the g_L̄(χ) best ranked, at g_p(χ) times its share of the granted sub-bands (L_m / L, as the split
+        shares the AP's power); its share of the GRANT as it is where its AP holds no parameters."""
+        if prm is None or pos is None:
+            return
+        share = np.asarray(dctx.subbands, bool)
+        power, bands = self._policy(chi, prm, pos, have, dctx.p_max_w, dctx.L)
+        order = np.argsort(np.where(share, pos, dctx.L), axis=1, kind="stable")
+        in_share = np.argsort(order, axis=1, kind="stable")  # (R, L): rank among the share first
+        mine = share & (in_share < bands.sum(axis=1)[:, None])
+        n_grant = np.asarray(dctx.grant()[1], bool).sum(axis=1)
+        dctx.allocate(power * share.sum(axis=1) / np.maximum(n_grant, 1), mine)
