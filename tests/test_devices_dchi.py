@@ -202,3 +202,20 @@ def test_a_protocol_with_fewer_devices_than_m_is_still_refused_in_one_line(tmp_p
     assert main(["validate", str(p)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "deployment.devices_per_subnet" in err[0] and "'cadic_dchi' runs at most 1" in err[0], err
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_same_numbers_however_the_episodes_are_split(scheduling):
+    sc = config.load(
+        ROOT / "scenarios/paper-n15.yaml",
+        {
+            "deployment.n_subnets": N,
+            "deployment.devices_per_subnet": M,
+            "radio.device_scheduling": scheduling,
+            "frames": 20,
+        },
+    )
+    (both,) = Simulation(sc, [0, 1], protocols=["cadic_dchi"]).run()
+    apart = [Simulation(sc, [e], protocols=["cadic_dchi"]).run()[0] for e in (0, 1)]
+    np.testing.assert_array_equal(both.cost, np.concatenate([r.cost for r in apart]))
+    np.testing.assert_array_equal(both.count[Kind.UL_DATA], np.concatenate([r.count[Kind.UL_DATA] for r in apart]))
