@@ -23,6 +23,7 @@ from netsim.rl import PolicyProtocol, central_env, parallel_env, vector_env
 from netsim.rl.flat import flat_size, log_chi
 from netsim.rl.spaces import EnvParams, SpaceParams
 from netsim.scenario import config
+from test_rl_env import replay_protocol
 
 N, M, L = 3, 2, 3
 MODES = ["minislot", "subband"]
@@ -56,28 +57,7 @@ def test_pettingzoo_tests_with_two_devices(mode):
 
 @pytest.fixture
 def replay():
-    """A policy protocol that replays recorded actions (``Replay.actions[agent]``: one per frame)."""
-
-    class Replay(PolicyProtocol):
-        name = "replay_rl_m"
-        display_name = short_name = "Replay"
-        space = SpaceParams(power_levels_dbm=WEAK["rl.power_levels_dbm"])  # the env's levels
-        actions: dict = {}
-
-        def __init__(self, scenario, lane_params=None):
-            super().__init__(scenario, lane_params)
-            self.calls: dict[str, int] = {}
-
-        def act(self, obs, agent):
-            i = self.calls[agent] = self.calls.get(agent, -1) + 1
-            a = self.actions[agent][i]
-            return {"subbands": np.asarray(a["subbands"])[None], "power": np.asarray([a["power"]])}
-
-    PROTOCOLS.register("replay_rl_m")(Replay)
-    try:
-        yield Replay
-    finally:
-        PROTOCOLS.unregister("replay_rl_m")
+    yield from replay_protocol("replay_rl_m", SpaceParams(power_levels_dbm=WEAK["rl.power_levels_dbm"]))
 
 
 @pytest.mark.parametrize("mode", MODES)

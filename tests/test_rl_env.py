@@ -96,12 +96,11 @@ def test_reset_seeds_pick_netsim_episodes():
 
 
 # ---- the same episode as netsim run --------------------------------------------------------------
-@pytest.fixture
-def replay():
-    """A policy protocol that replays recorded actions (``Replay.actions[agent]``: one per frame)."""
+def replay_protocol(name: str, space=None):
+    """Register a policy protocol ``name`` that replays recorded actions (``Replay.actions[agent]``: one
+    per frame), with the env's ``space`` (SpaceParams) if given; yields the class, then unregisters it."""
 
     class Replay(PolicyProtocol):
-        name = "replay_rl"
         display_name = short_name = "Replay"
         actions: dict = {}
 
@@ -114,11 +113,19 @@ def replay():
             a = self.actions[agent][i]
             return {"subbands": np.asarray(a["subbands"])[None], "power": np.asarray([a["power"]])}
 
-    PROTOCOLS.register("replay_rl")(Replay)
+    Replay.name = name
+    if space is not None:
+        Replay.space = space
+    PROTOCOLS.register(name)(Replay)
     try:
         yield Replay
     finally:
-        PROTOCOLS.unregister("replay_rl")
+        PROTOCOLS.unregister(name)
+
+
+@pytest.fixture
+def replay():
+    yield from replay_protocol("replay_rl")
 
 
 def _random_episode(env, seed: int):
