@@ -9,7 +9,7 @@ import numpy as np
 from netsim.core.rng import LaneUniforms, lane_streams
 from netsim.engine.message import BITS, Kind, Message
 from netsim.engine.resolution import Resolver
-from netsim.engine.slots import queue_into, resolve_split
+from netsim.engine.slots import queue_into, resolve_minislots, resolve_split
 
 if TYPE_CHECKING:
     from netsim.engine.host import MediumHost
@@ -104,10 +104,7 @@ class Acks:
             if self.split:
                 resolve_split(self.resolver, self._pairs, pairs, BITS[Kind.ACK], self.channel_uses)
             else:
-                for (power_nr, subbands_nr, msgs), (gain_t, own_t, u_m) in zip(self._pairs, pairs):
-                    power_w, subbands = power_nr.T, subbands_nr.transpose(1, 0, 2)
-                    uses = self.channel_uses / M
-                    self.resolver.resolve(power_w, subbands, msgs, gain_t, own_t, u_m, BITS[Kind.ACK], uses, False)
+                resolve_minislots(self.resolver, self._pairs, pairs, BITS[Kind.ACK], self.channel_uses / M, False)
         done = [self._pairs[d % M][2][d // M] for d in range(self.N * M)]  # device d = n M + m
         self._done = done
         self._new_slot()

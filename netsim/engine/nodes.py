@@ -395,8 +395,7 @@ class Sensors:
         if self.split:
             power, share = cast(tuple, self._shares[n])
             return power[:, m], share[:, m]
-        power_w, subbands, _, _ = cast(tuple, self._grants[n])
-        return power_w, subbands
+        return self.ap_grant(n)
 
     def ap_grant(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """AP n's grant of this frame: (power (R,) W, sub-bands (R, L) bool), the whole subnetwork's."""

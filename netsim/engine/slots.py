@@ -134,13 +134,7 @@ class Slots:
         Pi / M channel uses per block (``RadioParams.minislot_channel_uses``). Returns the M
         interference-plus-noise arrays (R, L, K, N) W (None each where not kept)."""
         uses = self.params.minislot_channel_uses(self.M)
-        out = []
-        for (power_nr, subbands_nr, msgs), (gain_t, own_t, u) in zip(self._minislots, pairs):
-            out.append(
-                self.resolver.resolve(
-                    power_nr.T, subbands_nr.transpose(1, 0, 2), msgs, gain_t, own_t, u, packet_bits, uses, keep_ipn
-                )
-            )
+        out = resolve_minislots(self.resolver, self._minislots, pairs, packet_bits, uses, keep_ipn)
         self._close_pairs_slot()
         return out
 
@@ -175,6 +169,26 @@ class Slots:
         if self.M == 1:
             return self.subbands.sum(axis=1)
         return np.sum([sub.sum(axis=0) for _, sub, _ in self._minislots], axis=0)
+
+
+def resolve_minislots(
+    resolver: Resolver,
+    minislots: list[tuple],
+    pairs: list[tuple],
+    packet_bits: int,
+    channel_uses: float,
+    keep_ipn: bool = True,
+) -> list:
+    """One slot of M pairs per subnetwork as M mini-slots: pair m of every subnetwork resolved on its own
+    at ``channel_uses`` per block (Pi / M); settles every message. ``minislots`` and ``pairs`` as
+    :func:`resolve_split`'s. Returns the M interference-plus-noise arrays (R, L, K, N) W (None each
+    where not kept)."""
+    return [
+        resolver.resolve(
+            power_nr.T, subbands_nr.transpose(1, 0, 2), msgs, gain_t, own_t, u, packet_bits, channel_uses, keep_ipn
+        )
+        for (power_nr, subbands_nr, msgs), (gain_t, own_t, u) in zip(minislots, pairs)
+    ]
 
 
 def resolve_split(

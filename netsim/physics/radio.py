@@ -157,12 +157,16 @@ class RadioParams(Section):
     def symbols_per_slot(self) -> int:
         """OFDM symbols in one UL / DL slot: tau scs 14 / 15 (14 symbols per 15 useful-symbol durations,
         the normal cyclic prefix; 44 for 0.1 ms at 480 kHz), rounded down."""
-        return int(math.floor(self.slot_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
+        return self._symbols(self.slot_s)
 
     @property
     def ack_symbols(self) -> int:
         """OFDM symbols in the ACK part: tau_ack scs 14 / 15, rounded down (14 for 31.25 us at 480 kHz)."""
-        return int(math.floor(self.ack_slot_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
+        return self._symbols(self.ack_slot_s)
+
+    def _symbols(self, duration_s: float) -> int:
+        """OFDM symbols (normal cyclic prefix) in ``duration_s`` s at ``scs_hz``, rounded down."""
+        return int(math.floor(duration_s * self.scs_hz * 14.0 / 15.0 + 1e-9))
 
     def ack_minislots_error(self, M: int) -> str | None:
         """With ACKs and M > 1 mini-slots: why the ACK part cannot be cut into M (one symbol each), or None."""
