@@ -7,6 +7,7 @@ import csv
 import json
 import re
 import shlex
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -109,3 +110,16 @@ def test_tables_from_a_tiny_cell_agree_with_its_plants_table(tmp_path, isolated)
     assert float(rows["ideal"]["sensing_per_subnet_s"]) == 0.0 < float(rows["cadic"]["sensing_per_subnet_s"])
     assert (tmp_path / "out" / "failed_vs_m.png").stat().st_size > 0
     assert "| m2-subband-event | cadic |" in (tmp_path / "out" / "tables.md").read_text()
+    # the re-run's check (`same`): a copy agrees; a changed cadic row is found, the other arms still agree
+    copy = tmp_path / "copy"
+    shutil.copytree(tmp_path / "runs", copy)
+    assert devices.main(["same", str(tmp_path / "runs"), str(copy)]) == 0
+    table = pq.read_table(copy / cell.name / results.PLANTS)
+    cost = table.column("cost").to_numpy().copy()
+    cost[np.flatnonzero(table.column("protocol").to_numpy(zero_copy_only=False) == "cadic")[0]] += 1.0
+    pq.write_table(
+        table.set_column(table.schema.get_field_index("cost"), "cost", pa.array(cost)),
+        copy / cell.name / results.PLANTS,
+    )
+    assert devices.main(["same", str(tmp_path / "runs"), str(copy)]) == 1
+    assert devices.main(["same", str(tmp_path / "runs"), str(copy), "--arms", "ideal,sisa"]) == 0

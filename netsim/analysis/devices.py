@@ -2,6 +2,7 @@
 (one ``netsim run`` per cell, ``RUNS/<cell>/``, written by ``docs/devices/run.sh``).
 
     python -m netsim.analysis.devices tables RUNS --out docs/devices
+    python -m netsim.analysis.devices same RUNS OTHER [--arms ideal,sisa,cadic]
 
 Runs nothing itself; cells whose run has not finished are left out (and named). The plan, fixed
 before the runs (docs/DEVICES.md): per cell, each arm's fraction of failed plants (a plant is one
@@ -235,13 +236,41 @@ def build(runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> 
     return {"arms": len(arms), "contrasts": len(contrasts), "missing": [c.name for c in missing]}
 
 
+def same_rows(a: Path, b: Path, arms: Sequence[str]) -> list[tuple[str, str, bool]]:
+    """(cell, table, equal) for each cell finished under both ``a`` and ``b`` and each of its plants, costs
+    and usage tables: whether the rows of ``arms`` are equal, every column (NaN equals NaN). The check of
+    a re-run that should change other arms only (docs/DEVICES.md, "Deviations")."""
+    out = []
+    for cell in CELLS:
+        if not (results.is_finished(Path(a) / cell.name) and results.is_finished(Path(b) / cell.name)):
+            continue
+        for name in (results.PLANTS, results.COSTS, results.USAGE):
+            ta, tb = (results.read_columns(Path(d) / cell.name / name) for d in (a, b))
+            ka, kb = np.isin(ta["protocol"], list(arms)), np.isin(tb["protocol"], list(arms))
+            equal = ta.keys() == tb.keys() and all(
+                np.array_equal(ta[c][ka], tb[c][kb], equal_nan=ta[c].dtype.kind == "f") for c in ta
+            )
+            out.append((cell.name, name, bool(equal and ka.any())))
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m netsim.analysis.devices", description=__doc__.split("\n\n")[0])
-    ap.add_argument("action", choices=("tables",))
+    ap.add_argument("action", choices=("tables", "same"))
     ap.add_argument("runs", type=Path, help="directory of the study's cell runs (docs/devices/run.sh's RUNS)")
+    ap.add_argument("other", type=Path, nargs="?", help="same: the runs to compare with")
     ap.add_argument("--out", type=Path, default=Path("docs/devices"))
     ap.add_argument("--resamples", type=int, default=stats.DEFAULT_RESAMPLES)
+    ap.add_argument("--arms", default="ideal,sisa,cadic", help="same: the arms whose rows must be equal")
     args = ap.parse_args(argv)
+    if args.action == "same":
+        if args.other is None:
+            ap.error("same: give two run directories")
+        rows = same_rows(args.runs, args.other, args.arms.split(","))
+        for cell, name, equal in rows:
+            print(f"{cell} {name}: {'equal' if equal else 'DIFFERENT'}")
+        print(f"{sum(e for *_, e in rows)} of {len(rows)} tables equal in {len({c for c, *_ in rows})} cells")
+        return 0 if rows and all(e for *_, e in rows) else 1
     written = build(args.runs, args.out, args.resamples)
     print(f"arms.csv: {written['arms']} rows, contrasts.csv: {written['contrasts']} rows")
     if written["missing"]:
