@@ -104,6 +104,30 @@ def test_subbands_by_colour():
     assert len({w.get_facecolor() for w in wedges}) == 3
 
 
+@pytest.mark.parametrize("M", [1, 3])
+def test_every_device_pair_is_drawn_and_joined_to_its_ap(M):
+    offsets = np.arange(1, M + 1, dtype=float)[None, :, None]  # (1, M, 1): pair m at distance m + 1
+    sensors, actuators = AP[:, None] + offsets, AP[:, None] - offsets  # (N, M, 2)
+    ax = axes()
+    dm.draw_map(
+        ax,
+        dm.MapFrame(
+            AP,
+            sensors if M > 1 else sensors[:, 0],
+            actuators if M > 1 else actuators[:, 0],
+            G,
+            np.eye(4, 3, dtype=bool),
+        ),
+    )
+    for marker, devices in (("^", sensors), ("s", actuators)):
+        points = [line for line in ax.lines if line.get_marker() == marker]
+        assert len(points) == len(AP)  # one marker line per AP, holding its M devices
+        for n, line in enumerate(points):
+            np.testing.assert_array_equal(np.column_stack(line.get_data()), devices[n])
+    joins = [line for line in ax.lines if line.get_marker() in ("None", "") and len(line.get_xdata()) == 2]
+    assert len(joins) == 2 * M * len(AP)
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     d = tmp_path_factory.mktemp("map")

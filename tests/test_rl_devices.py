@@ -15,7 +15,6 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from netsim.cli import main
-from netsim.core.errors import UserError
 from netsim.engine.context import Setting
 from netsim.engine.message import Kind
 from netsim.protocols import PROTOCOLS
@@ -204,11 +203,25 @@ def test_the_central_view_with_two_devices():
         np.testing.assert_array_equal(info["chi"], par.net.true_cost[0].reshape(N, M).sum(axis=1))
 
 
-def test_render_refuses_several_devices_in_one_line():
-    with pytest.raises(UserError, match="deployment.devices_per_subnet: 2: render draws one device pair"):
-        parallel_env(tiny("minislot"), render_mode="rgb_array")
-    with pytest.raises(UserError, match="deployment.devices_per_subnet: 2: render"):
-        central_env(tiny("subband"), render_mode="rgb_array")
+@pytest.mark.parametrize("mode", MODES)
+def test_render_draws_every_pair(mode):
+    """The map of an M = 2 env draws each AP's M sensors and actuators at the world's positions."""
+    from netsim.analysis.figures import deployment_map
+
+    env = parallel_env(tiny(mode), render_mode="rgb_array")
+    env.reset(seed=1)
+    drawn = []
+    real = deployment_map.draw_map
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(deployment_map, "draw_map", lambda ax, frame, **kw: drawn.append(frame) or real(ax, frame, **kw))
+        image = env.render()
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.std() > 0
+    sensors, actuators = env.sim.world.devices()
+    assert drawn[0].sensor.shape == (N, M, 2) and drawn[0].actuator.shape == (N, M, 2)
+    np.testing.assert_array_equal(drawn[0].sensor, sensors[0])
+    np.testing.assert_array_equal(drawn[0].actuator, actuators[0])
+    np.testing.assert_array_equal(sensors[0, :, 0], env.sim.world.sensor[0])  # pair 0 is the M = 1 arrays'
+    assert central_env(tiny(mode), render_mode="rgb_array").render is not None
 
 
 @pytest.mark.parametrize("mode", MODES)

@@ -121,6 +121,10 @@ class World:
         if self.parent_link is not None:
             self.parent_gain_ul, self.parent_gain_dl = self.parent_link.step(self.ap)
 
+    def devices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(sensors, actuators), each (R, N, M, 2) m: every pair's positions now (pair 0: ``sensor``, ``actuator``)."""
+        return self._dep.sensors(self.ap), self._dep.actuators(self.ap)
+
     def _advance_pairs(self, ap: np.ndarray) -> None:
         """M > 1: every pair's gains of this frame, one (UL, DL) slot layout per pair index m, ``pair_ul``
         and ``pair_dl``: lists of M (gain_t (R, L, K, N, N), own_t (R, L, K, N), u (R, N, L, K)), pair m of

@@ -51,11 +51,6 @@ class NetsimParallelEnv(ParallelEnv):
     def __init__(self, scenario: config.Scenario, params: EnvParams, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.RENDER_MODES:
             raise UserError(f"render_mode: {render_mode!r} is not one of {self.RENDER_MODES}")
-        if render_mode is not None and scenario.deployment.devices_per_subnet > 1:
-            raise UserError(
-                f"deployment.devices_per_subnet: {scenario.deployment.devices_per_subnet}: render draws one "
-                "device pair per subnetwork (not yet more)"
-            )
         self.scenario, self.params = scenario, params
         N, L = scenario.deployment.n_subnets, scenario.radio.n_subbands
         levels = len(params.power_levels_dbm)
@@ -114,7 +109,7 @@ class NetsimParallelEnv(ParallelEnv):
 
     def render(self):
         """``render_mode="rgb_array"``: the deployment map (``netsim.analysis.figures.deployment_map``) of the current
-        frame, APs with their devices, the sub-bands each AP allocated last and the interference graph;
+        frame, APs with their devices (all M pairs), the sub-bands each AP allocated last and the interference graph;
         (H, W, 3) uint8. None (with gymnasium's warning) without a render mode."""
         if self.render_mode is None:
             import gymnasium
@@ -130,7 +125,8 @@ class NetsimParallelEnv(ParallelEnv):
 
         w = self.sim.world
         sub = np.stack([ap.ctx.subbands[0] & ap.ctx.active[0] for ap in self.net.aps])
-        frame = MapFrame(w.ap[0], w.sensor[0], w.actuator[0], w.gain_ul[0].mean(axis=(2, 3)), sub, self.lanes.frame)
+        sensors, actuators = w.devices()  # (R, N, M, 2): every pair
+        frame = MapFrame(w.ap[0], sensors[0], actuators[0], w.gain_ul[0].mean(axis=(2, 3)), sub, self.lanes.frame)
         fig = Figure(figsize=(6.4, 5.0), dpi=80, layout="constrained")
         canvas = FigureCanvasAgg(fig)
         draw_map(fig.add_subplot(), frame, hall_m=self.scenario.deployment.factory_size_m)

@@ -39,7 +39,8 @@ _SUBBAND_COLOURS = [
 
 @dataclass
 class MapFrame:
-    """One frame of one episode: ``ap``, ``sensor``, ``actuator`` (N, 2) m; ``gain`` (N, N) linear,
+    """One frame of one episode: ``ap`` (N, 2) m, ``sensor``, ``actuator`` (N, 2) m, or (N, M, 2) with M
+    device pairs per subnetwork; ``gain`` (N, N) linear,
     rx-major; ``subbands`` (N, L) bool, the sub-bands each subnetwork used (a row of False: unknown
     or silent); ``frame`` its index."""
 
@@ -78,7 +79,7 @@ def draw_map(
 ) -> nx.Graph:
     """Draw ``frame`` on ``ax``; returns its interference graph. The graph's nodes are drawn at the
     APs (one collection, gid ``map-nodes``), its edges as one collection (gid ``map-edges``); each
-    AP's sub-bands are the coloured sectors around it, its sensor (triangle) and actuator (square)
+    AP's sub-bands are the coloured sectors around it, its sensors (triangles) and actuators (squares)
     joined to it. The title names ``protocol`` (whose sub-bands are drawn) when given."""
     ap = np.asarray(frame.ap, float)
     n = ap.shape[0]
@@ -107,9 +108,10 @@ def draw_map(
             colour = _SUBBAND_COLOURS[l % len(_SUBBAND_COLOURS)]
             ax.add_patch(Wedge(pos[i], r, 90 + k * span, 90 + (k + 1) * span, color=colour, zorder=4))
         for dev, marker in ((frame.sensor, "^"), (frame.actuator, "s")):
-            d = np.asarray(dev, float)[i]
-            ax.plot([ap[i, 0], d[0]], [ap[i, 1], d[1]], color="0.5", linewidth=0.6, zorder=2)
-            ax.plot([d[0]], [d[1]], marker=marker, markersize=4, color="0.25", zorder=2)
+            d = np.asarray(dev, float)[i].reshape(-1, 2)  # (M, 2): the AP's devices
+            for x, y in d:
+                ax.plot([ap[i, 0], x], [ap[i, 1], y], color="0.5", linewidth=0.6, zorder=2)
+            ax.plot(d[:, 0], d[:, 1], marker=marker, linestyle="", markersize=4, color="0.25", zorder=2)
         ax.annotate(str(i), pos[i], xytext=(6, 6), textcoords="offset points", fontsize=7, zorder=5)
     n_sub = sub.shape[1] if sub.ndim == 2 else 0
     for l in range(n_sub):

@@ -215,7 +215,8 @@ def map_frames(
                 if r["frame"] == f and r["kind"] == kind and r["subbands"]:
                     sub[r["subnet"]] = [c == "1" for c in r["subbands"]]
         gain = world.gain_ul[0].mean(axis=(2, 3))
-        out.append(MapFrame(world.ap[0].copy(), world.sensor[0].copy(), world.actuator[0].copy(), gain, sub, f))
+        sensors, actuators = world.devices()  # (1, N, M, 2): every pair
+        out.append(MapFrame(world.ap[0].copy(), sensors[0], actuators[0], gain, sub, f))
     return out
 
 
