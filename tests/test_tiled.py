@@ -80,6 +80,32 @@ def test_simulation_over_a_tiled_world_repeats_each_episode(protocol):
         np.testing.assert_array_equal(got.tx_frames[lanes], ref.tx_frames)
 
 
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_a_world_of_several_pairs_tiles_every_pair(scheduling):
+    """M = 2: the devices' arrays and every pair's slot layouts are tiled; CADIC over the tiled world
+    repeats each episode's per-device costs of the plain run."""
+    sc = small(protocols=["cadic"], deployment={"n_subnets": 4, "devices_per_subnet": 2})
+    sc = config.build({**sc.model_dump(mode="json"), "radio": {"device_scheduling": scheduling}})
+    tiled, ref = TiledWorld(World(sc, EPISODES), 2), World(sc, EPISODES)
+    assert (tiled.M, tiled.D) == (2, 8)
+    for _ in range(2):
+        tiled.advance()
+        ref.advance()
+        for name in ("u_ul", "noise_u", "due"):
+            assert getattr(tiled, name).shape == (4,) + getattr(ref, name).shape[1:] and ref.noise_u.shape[1] == 8
+        for got, want in zip(tiled.pair_ul + tiled.pair_dl, ref.pair_ul + ref.pair_dl, strict=True):
+            for g, w in zip(got, want, strict=True):
+                for b in range(2):
+                    np.testing.assert_array_equal(g[tiled.copy_lanes(b)], w)
+    plain = Simulation(sc, EPISODES).run()[0]
+    world = TiledWorld(World(sc, EPISODES), 2)
+    got = Simulation(sc, world.episodes, world=world).run()[0]
+    assert got.cost.shape == (4, 8)
+    for b in range(2):
+        np.testing.assert_array_equal(got.cost[world.copy_lanes(b)], plain.cost)
+        np.testing.assert_array_equal(got.failed[world.copy_lanes(b)], plain.failed)
+
+
 def test_simulation_rejects_episodes_that_are_not_the_worlds():
     sc = small()
     world = TiledWorld(World(sc, EPISODES), 2)

@@ -376,3 +376,33 @@ def test_bad_tuning_options_are_one_line_and_exit_2(scenario, tmp_path, capsys, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0], err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_a_study_with_several_devices_tunes_on_every_plant_and_matches_netsim_run(tmp_path, capsys, scheduling):
+    """M = 2 pairs per subnetwork: the objectives are over the N M plants, and the chosen trial's are
+    those of netsim run with its parameters; the lane engine equals one network per trial."""
+    p = tmp_path / "m2.yaml"
+    p.write_text(
+        TINY.replace("{n_subnets: 6}", "{n_subnets: 6, devices_per_subnet: 2}")
+        + f"radio: {{device_scheduling: {scheduling}}}\n"
+    )
+    out = tmp_path / "tune"
+    assert _tune(p, out, "--trials", "6", "--workers", "1") == 0
+    rows = _rows(out / "trials.csv")
+    best = yaml.safe_load((out / "best.yaml").read_text())
+    chosen = next(r for r in rows if float(r["k0"]) == best["protocol.cadic.k0"])
+    cost = _run_costs(p, out / "best.yaml", tmp_path / "run-best")
+    assert cost.size == 4 * 6 * 2
+    assert cost.mean() == pytest.approx(float(chosen["objective_mean"]), rel=1e-12)
+    assert cost.max() == pytest.approx(float(chosen["objective_max"]), rel=1e-12)
+    data = config.load(p, {"frames": 40}).model_dump(mode="json")
+    params = [
+        {"k0": 0.49, "k1": 16.0, "thresholds": [100.0, 186.0]},
+        {"k0": 0.0, "k1": 50.0, "thresholds": [60.0, 70.0]},
+    ]
+    _, c_lanes, f_lanes = tune.evaluate_chunk(data, "cadic", [0, 1], params, "lanes")
+    _, c_var, f_var = tune.evaluate_chunk(data, "cadic", [0, 1], params, "variants")
+    assert c_lanes.shape == (2, 2, 12)
+    np.testing.assert_array_equal(c_lanes, c_var)
+    np.testing.assert_array_equal(f_lanes, f_var)

@@ -19,13 +19,15 @@ def tile_lanes(value, copies: int, n_lanes: int):
     """``value`` repeated ``copies`` times along its leading lane axis.
 
     An ndarray whose first axis has length ``n_lanes`` (R) becomes (copies * R, ...); a dataclass
-    whose array fields all have that leading axis (the plants) gets each of them tiled; anything
-    else is returned as is.
+    whose array fields all have that leading axis (the plants) gets each of them tiled; a list or
+    tuple (the M > 1 pairs' slot layouts) gets each of its items tiled; anything else is returned as is.
     """
     if isinstance(value, np.ndarray):
         if value.ndim >= 1 and value.shape[0] == n_lanes:
             return np.tile(value, (copies,) + (1,) * (value.ndim - 1))
         return value
+    if isinstance(value, (list, tuple)):
+        return type(value)(tile_lanes(v, copies, n_lanes) for v in value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         arrays = {
             f.name: getattr(value, f.name)
@@ -63,6 +65,8 @@ class TiledWorld:
     ``ap``, ``sensor``, ``actuator`` (R, N, 2) m; ``gain_ul``, ``gain_dl`` (R, N, N, L, K);
     ``gain_ul_t``, ``gain_dl_t`` (R, L, K, N, N); ``own_ul_t``, ``own_dl_t`` (R, L, K, N);
     ``u_ul``, ``u_dl`` (R, N, L, K), ``u_ul_t``, ``u_dl_t`` (R, L, K, N); ``noise_u`` (R, N, 4); ``due`` (R, N) bool.
+    With M > 1 pairs per subnetwork, as in :class:`netsim.physics.world.World`: axis N of the plants, ``u_ul``,
+    ``u_dl``, ``noise_u`` and ``due`` is the D = N M devices', and ``pair_ul``, ``pair_dl`` are tiled too.
     """
 
     ap = _PerFrame()
@@ -82,6 +86,8 @@ class TiledWorld:
     due = _PerFrame()
     parent_gain_ul = _PerFrame()  # (R, N, B) or None (netsim/physics/parent_link.py)
     parent_gain_dl = _PerFrame()
+    pair_ul = _PerFrame()  # M > 1: M (gain_t, own_t, u) slot layouts per direction
+    pair_dl = _PerFrame()
 
     def __init__(self, inner, copies: int):
         copies = int(copies)
@@ -92,9 +98,7 @@ class TiledWorld:
         self.episodes = list(inner.episodes) * copies
         self.R = inner.R * copies
         self.N, self.L, self.K = inner.N, inner.L, inner.K
-        if inner.M > 1:
-            raise ValueError("TiledWorld: a world of several pairs per subnetwork is not tiled (yet)")
-        self.M, self.D = 1, inner.N
+        self.M, self.D = inner.M, inner.D
         self.control_params = inner.control_params
         self.plants = tile_lanes(inner.plants, copies, inner.R)  # drawn once per episode
         self.frame = inner.frame

@@ -80,11 +80,6 @@ def cmd_tune(args) -> int:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sc = config.load(args.scenario, set_overrides(args))
     check_tunable(args.protocol, sc)
-    if sc.deployment.devices_per_subnet > 1:  # its lanes are a tiled world of one pair per subnetwork
-        raise UserError(
-            f"deployment.devices_per_subnet: {sc.deployment.devices_per_subnet}: netsim tune runs one device per "
-            "subnetwork (not yet more)"
-        )
     config.build({**sc.model_dump(mode="json"), "protocols": [args.protocol]}, str(args.scenario))  # its section
     objectives_of(args)  # refuse a conflict before anything is made
     if args.validate_seed is not None and args.validate_seed == sc.seed:

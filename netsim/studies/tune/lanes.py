@@ -65,15 +65,16 @@ def evaluate_chunk(
     engine: str = "lanes",
     plugin_files: Sequence[str] = (),
 ) -> tuple[list[int], np.ndarray, np.ndarray]:
-    """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, N),
-    failed (B, e, N)). ``plugin_files``: loaded first, with the installed entry points (netsim.scenario.plugins)."""
+    """Run trials ``params`` on ``episodes`` in this process. Returns (episodes, cost (B, e, D),
+    failed (B, e, D)), D = N M plants (device d = n M + m). ``plugin_files``: loaded first, with the
+    installed entry points (netsim.scenario.plugins)."""
     from netsim.engine.simulation import Simulation
     from netsim.protocols import PROTOCOLS
 
     plugins.load(plugin_files)
     sc = config.build(scenario_data)
     section = PROTOCOLS.get(protocol).section
-    B, e, N = len(params), len(episodes), sc.deployment.n_subnets
+    B, e, N = len(params), len(episodes), sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants
     if engine not in ("lanes", "variants"):
         raise ValueError(f"unknown engine {engine!r}")
     lane = per_lane_fields(protocol, protocol_space(protocol, sc)) if engine == "lanes" else ()
@@ -139,7 +140,7 @@ class Evaluator:
         self.data = sc.model_dump(mode="json")
         self.protocol, self.episodes, self.engine = protocol, int(episodes), engine
         self.workers = max(1, min(int(workers), self.episodes))
-        self.N = sc.deployment.n_subnets
+        self.N = sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants per episode
         self.cpu_seconds = 0.0  # summed over the worker tasks
         self.plugin_files = plugins.loaded_files()  # loaded by each worker task before the protocol is looked up
         self._pool = None
@@ -154,7 +155,7 @@ class Evaluator:
         return self._pool
 
     def __call__(self, params: list[dict]) -> tuple[np.ndarray, np.ndarray]:
-        """Costs and failure flags (B, E, N) of the trials ``params``."""
+        """Costs and failure flags (B, E, N M) of the trials ``params``."""
         B, E = len(params), self.episodes
         cost = np.full((B, E, self.N), np.nan)
         failed = np.zeros((B, E, self.N), bool)
