@@ -99,6 +99,19 @@ def test_one_ack_per_delivered_dl_counted_as_intra_subnetwork_radio():
     assert all(s.startswith("act") for s in rows["src"][ack]) and all(d.startswith("ap") for d in rows["dst"][ack])
 
 
+def worst_block_sinr_db(power_dbm, subbands, own_gain, others, noise_w: float) -> float:
+    """Closed form of a received message's SINR (dB): the worst over its blocks of its power per block
+    (split evenly over the blocks of ``subbands`` (L,) bool) times ``own_gain`` (L, K) over noise plus
+    each of ``others`` = [(power_dbm, subbands (L,), gain (L, K) to this receiver)] sending on that sub-band."""
+    K = own_gain.shape[1]
+    worst = np.inf
+    for band in np.flatnonzero(subbands):
+        for k in range(K):
+            ipn = noise_w + sum(radio.dbm_to_w(p) / (sub.sum() * K) * g[band, k] for p, sub, g in others if sub[band])
+            worst = min(worst, radio.dbm_to_w(power_dbm) / (subbands.sum() * K) * own_gain[band, k] / ipn)
+    return float(10 * np.log10(worst))
+
+
 def test_ack_sinr_is_the_reversed_dl_link_against_the_other_acks():
     """Closed form: actuator n -> AP n over gain_dl[n, n] (reciprocity), interference from the other
     actuators' ACKs of the frame on the same blocks over gain_dl[m, n], power split over the blocks."""
@@ -108,30 +121,22 @@ def test_ack_sinr_is_the_reversed_dl_link_against_the_other_acks():
     sim.observers.append(lambda s: gains.append(s.world.gain_dl[0].copy()))
     res = sim.run()[0]
     rows = _cols(res.rows)
-    noise = sc.radio.noise_per_block_w
-    K = sc.radio.blocks_per_subband
     checked = 0
     ack = np.flatnonzero(rows["kind"] == "ACK")
     for i in ack:
         if rows["event"][i] == "tx":
             continue
         frame, n = rows["frame"][i], rows["subnet"][i]
-        others = [j for j in ack if rows["frame"][j] == frame and rows["event"][j] == "tx" and rows["subnet"][j] != n]
         g = gains[frame]  # (N, N, L, K): AP j -> actuator i
-        sub = _bands(rows["subbands"][i])
-        p_blk = radio.dbm_to_w(rows["power_dbm"][i]) / (sub.sum() * K)
-        worst = np.inf
-        for band in np.flatnonzero(sub):
-            for k in range(K):
-                ipn = noise
-                for j in others:
-                    other = _bands(rows["subbands"][j])
-                    if other[band]:
-                        ipn += (
-                            radio.dbm_to_w(rows["power_dbm"][j]) / (other.sum() * K) * g[rows["subnet"][j], n, band, k]
-                        )
-                worst = min(worst, p_blk * g[n, n, band, k] / ipn)
-        assert rows["sinr_db"][i] == pytest.approx(10 * np.log10(worst), abs=1e-4)  # float32 gains
+        others = [
+            (rows["power_dbm"][j], _bands(rows["subbands"][j]), g[rows["subnet"][j], n])
+            for j in ack
+            if rows["frame"][j] == frame and rows["event"][j] == "tx" and rows["subnet"][j] != n
+        ]
+        want = worst_block_sinr_db(
+            rows["power_dbm"][i], _bands(rows["subbands"][i]), g[n, n], others, sc.radio.noise_per_block_w
+        )
+        assert rows["sinr_db"][i] == pytest.approx(want, abs=1e-4)  # float32 gains
         checked += 1
     assert checked > 20
 

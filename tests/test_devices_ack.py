@@ -12,6 +12,7 @@ from netsim.engine.message import Kind
 from netsim.engine.simulation import Simulation
 from netsim.physics import radio
 from netsim.scenario import config
+from test_ack import worst_block_sinr_db
 
 SCHEDULING = ["minislot", "subband"]
 
@@ -32,6 +33,10 @@ def _scenario(scheduling: str, **kw):
 
 def _cols(table) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, dtype=object if isinstance(v[0], str) else None) for k, v in table.to_pydict().items()}
+
+
+def _bands(bitmap: str) -> np.ndarray:
+    return np.array([c == "1" for c in bitmap])
 
 
 def _device(node: str) -> tuple[int, int]:
@@ -95,33 +100,24 @@ def test_an_ack_is_resolved_against_the_right_interferers(scheduling, monkeypatc
     sim.observers.append(lambda s: gains.append([(g[0].copy(), own[0].copy()) for g, own, _ in s.world.pair_dl]))
     res = sim.run()[0]
     rows = _cols(res.rows)
-    noise, K = sc.radio.noise_per_block_w, sc.radio.blocks_per_subband
     ack = np.flatnonzero(rows["kind"] == "ACK")
     checked = 0
     for i in ack:
         if rows["event"][i] == "tx":
             continue
         frame, (n, m) = rows["frame"][i], _device(rows["src"][i])
-        others = [
-            j
-            for j in ack
-            if rows["frame"][j] == frame and rows["event"][j] == "tx" and _device(rows["src"][j])[0] != n
-            and (scheduling == "subband" or _device(rows["src"][j])[1] == m)
-        ]  # fmt: skip
-        sub = np.array([c == "1" for c in rows["subbands"][i]])
-        p_blk = radio.dbm_to_w(rows["power_dbm"][i]) / (sub.sum() * K)
-        worst = np.inf
-        for band in np.flatnonzero(sub):
-            for k in range(K):
-                ipn = noise
-                for j in others:
-                    other = np.array([c == "1" for c in rows["subbands"][j]])
-                    if other[band]:
-                        jn, jm = _device(rows["src"][j])
-                        g = gains[frame][jm][0][band, k, jn, n]  # (L, K, N_rx = actuator, N_tx = AP)
-                        ipn += radio.dbm_to_w(rows["power_dbm"][j]) / (other.sum() * K) * g
-                worst = min(worst, p_blk * gains[frame][m][1][band, k, n] / ipn)
-        assert rows["sinr_db"][i] == pytest.approx(10 * np.log10(worst), abs=1e-4)  # float32 gains
+        sent = [j for j in ack if rows["frame"][j] == frame and rows["event"][j] == "tx"]
+        others = [  # the gain (L, K) from pair jm's actuator of subnetwork jn to AP n
+            (rows["power_dbm"][j], _bands(rows["subbands"][j]), gains[frame][jm][0][:, :, jn, n])
+            for j in sent
+            for jn, jm in [_device(rows["src"][j])]
+            if jn != n and (scheduling == "subband" or jm == m)
+        ]
+        own = gains[frame][m][1][:, :, n]  # (L, K): pair m's own link of subnetwork n
+        want = worst_block_sinr_db(
+            rows["power_dbm"][i], _bands(rows["subbands"][i]), own, others, sc.radio.noise_per_block_w
+        )
+        assert rows["sinr_db"][i] == pytest.approx(want, abs=1e-4)  # float32 gains
         checked += 1
     assert checked > 40
     ack_uses = sc.radio.ack_channel_uses / (2 if scheduling == "minislot" else 1)
