@@ -355,15 +355,6 @@ def test_what_m_devices_do_not_run_yet_is_one_line(sets, says, tmp_path, capsys)
     assert len(err) == 1 and says in err[0], err
 
 
-def test_tune_refuses_several_devices_in_one_line(tmp_path, capsys):
-    p = _write(tmp_path, "protocols: [cadic]\n")
-    out = tmp_path / "tune"
-    assert main(["tune", str(p), "--set", "deployment.devices_per_subnet=2", "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "deployment.devices_per_subnet" in err[0], err
-    assert not out.exists()
-
-
 def test_library_plants_event_traffic_and_retransmission_run_per_device(tmp_path, capsys):
     sc = _scenario(
         2,

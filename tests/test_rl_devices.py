@@ -15,6 +15,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from netsim.cli import main
+from netsim.core.errors import UserError
 from netsim.engine.context import Setting
 from netsim.engine.message import Kind
 from netsim.protocols import PROTOCOLS
@@ -36,13 +37,13 @@ def tiny(mode: str, frames: int = 12, **changes) -> config.Scenario:
     return config.build(data)
 
 
-def test_the_agents_protocol_knows_its_pairs_and_sends_no_acks_with_several():
+def test_the_agents_protocol_knows_its_pairs_and_asks_for_every_pairs_acks():
     from netsim.rl.lanes import EnvProtocol
 
     two, one = tiny("minislot"), config.build({"deployment": {"n_subnets": N}})
     assert Setting.of(EnvProtocol, two).M == M and Setting.of(EnvProtocol, one).M == 1
     space = EnvParams().resolved(two, "rl")
-    assert not EnvProtocol(two, space, None).needs_ack and EnvProtocol(one, space, None).needs_ack
+    assert EnvProtocol(two, space, None).needs_ack and EnvProtocol(one, space, None).needs_ack
     assert PolicyProtocol.max_devices >= M
 
 
@@ -60,10 +61,22 @@ def replay():
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_netsim_runs(mode, replay, tmp_path):
+def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_netsim_runs(
+    mode, replay, tmp_path, monkeypatch
+):
     """ap0 silent (both its plants fall), the others at random on weak and strong levels: the
     cost_increment return of every AP is minus the sum of its two devices' costs in plants.parquet
     of netsim run with the same actions, whose trace and per-frame plant states are the env's."""
+    from netsim.engine.nodes import AccessPoint
+
+    news: dict[tuple[int, int], bool] = {}  # (frame, device) -> the pair's ack_rx after that frame's UL slot
+    on_ack = AccessPoint._on_ack
+
+    def recording(self):
+        on_ack(self)
+        news[self.net.clock.frame, self.d] = bool(self.ack_rx[0])
+
+    monkeypatch.setattr(AccessPoint, "_on_ack", recording)
     frames = 100
     sc = tiny(mode, frames=frames)
     env = parallel_env(sc, **{**WEAK, "rl.trace": True, "rl.reward": "cost_increment"})
@@ -73,6 +86,11 @@ def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_nets
     actions: dict = {a: [] for a in env.possible_agents}
     ret = dict.fromkeys(env.possible_agents, 0.0)
     acks = [int(o["ack"][0]) for o in obs.values()]
+
+    def pairs_acked() -> list[int]:  # each AP: all its pairs' controllers held their last DL's ACK after the slot
+        slot = env.lanes.frame - 1  # the frame whose UL slot the observation's news comes from
+        return [int(all(news[slot, n * M + m] for m in range(M))) for n in range(N)]
+
     while env.agents:
         step = {a: env.action_space(a).sample() for a in env.agents}
         step["ap0"] = {"subbands": np.zeros(L, np.int8), "power": 0}
@@ -82,8 +100,12 @@ def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_nets
         assert not any(terms.values())
         for a, r in rewards.items():
             ret[a] += r
-        acks += [int(o["ack"][0]) for o in obs.values()]
-    assert acks == [0] * len(acks) and env.result.count[Kind.ACK].sum() == 0  # no ACKs with M > 1
+        seen = [int(o["ack"][0]) for o in obs.values()]
+        if env.agents:
+            assert seen == pairs_acked()  # read after every pair's ACK news of the slot
+        acks += seen
+    sent = env.result.count[Kind.ACK].sum()
+    assert 0 < sum(acks) < len(acks) and sent > 0  # the actuators of every pair answer their DLs
     failed = env.net.failed[0].reshape(N, M)
     assert failed[0].all() and [infos[a]["failed"] for a in env.possible_agents] == failed.all(axis=1).tolist()
     replay.actions = actions
@@ -334,3 +356,54 @@ def test_the_ap_decides_on_every_pairs_prediction_of_the_frame(monkeypatch):
     monkeypatch.setattr(cadic, "decide", logged)
     Simulation(tiny("minislot", frames=6, protocols=["cadic"]), [0]).run()
     assert len(seen) == 6 * N and all(frames == [f] * M for f, frames in seen if f > 0)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_under_netsim_run_a_policy_observes_every_pairs_fresh_ack_news(mode, monkeypatch):
+    """With M = 2 a policy protocol's ``ack`` is True where each pair's controller holds its last DL's ACK
+    after this slot: pairs m >= 1's news is read before the AP's protocol, whatever order the processes
+    resume in (their own processes would read it after the AP's under the plain engine)."""
+    from netsim.engine.nodes import AccessPoint
+    from netsim.engine.simulation import Simulation
+
+    news: dict[tuple[int, int], bool] = {}
+    on_ack = AccessPoint._on_ack
+
+    def recording(self):
+        on_ack(self)
+        news[self.net.clock.frame, self.d] = bool(self.ack_rx[0])
+
+    monkeypatch.setattr(AccessPoint, "_on_ack", recording)
+    seen: list[tuple[int, int, bool]] = []  # (frame decided, AP, observed ack)
+
+    class Watch(PolicyProtocol):
+        name = "watch_acks"
+
+        def act(self, obs, agent):
+            seen.append((self.frame, int(agent[2:]), bool(obs["ack"][0])))
+            return {"subbands": np.ones((1, L), np.int8), "power": np.zeros(1, int)}
+
+        def decide(self, ctx):
+            self.frame = ctx.frame
+            return super().decide(ctx)
+
+    sc = tiny(mode, frames=40)
+    Simulation(sc, [0], protocols=[], variants=[("watch_acks", Watch(sc), sc)]).run()
+    decided = [s for s in seen if s[0] > 1]
+    assert len(decided) == N * 38 and 0 < sum(a for *_, a in decided) < len(decided)
+    for frame, n, ack in decided:
+        assert ack == all(news[frame - 1, n * M + m] for m in range(M)), (frame, n)
+
+
+def test_more_pairs_than_the_ack_part_has_symbols_are_refused_in_one_line(replay):
+    """Policies and the env observe every pair's ACK: 15 mini-slots do not fit the ACK part's 14 symbols."""
+    over = {"deployment": {"n_subnets": N, "devices_per_subnet": 15}, "radio": {"device_scheduling": "minislot"}}
+    with pytest.raises(
+        UserError, match=r"^deployment.devices_per_subnet: .*ACK part .*: the env's observation needs ACKs$"
+    ):
+        parallel_env(config.build(over))
+    with pytest.raises(
+        UserError, match=r"deployment.devices_per_subnet: .*ACK part .*: protocol 'replay_rl_m' needs ACKs$"
+    ):
+        config.build({**over, "protocols": ["replay_rl_m"]})
+    assert config.build({**over, "protocols": ["cadic"]}).deployment.devices_per_subnet == 15  # no ACKs: runs

@@ -147,6 +147,13 @@ class APContext(_Base):
         after the UL slot (in ``after_ul``); at the frame start it is the last UL slot's news."""
         return self._ap_acks().ack_rx.copy()
 
+    def last_acks(self) -> np.ndarray:
+        """(R, M) bool: :meth:`last_ack` of each of the AP's M pairs (device d = n M + m), column 0 pair 0's."""
+        net = self.net
+        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M] if net.M > 1 else [self._ap_acks()]
+        self._ap_acks()
+        return np.stack([p.ack_rx for p in pairs], axis=1)
+
     def held_force(self) -> np.ndarray:
         """(R,) N: the force the AP believes its actuator holds, learnt from the ACKs (0 N before the
         first DL; the rules of docs/MODEL.md §8.2 where no ACK came)."""

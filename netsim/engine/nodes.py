@@ -75,6 +75,7 @@ class AccessPoint:
             self.x_ack = np.zeros((R, 4))
             self._x_ack_before = np.zeros((R, 4))  # x_ack before the frame-start step
             self.u_model = np.zeros(R)  # the force of the last step of x_ack
+            self._ack_frame = -1  # the frame whose ACK news _on_ack has read
 
     def estimated_cost(self, mode: str) -> np.ndarray:
         if mode == "true":
@@ -134,7 +135,11 @@ class AccessPoint:
         no ACK because the AP's allocation left no resources (zero power or no sub-band) -> no news:
         the DL is taken as delivered (``predicted``'s assumption). With ``radio.ack_nack`` every DL is
         answered, so no answer is always no news. With M > 1 pairs, each pair's controller reads its own
-        actuator's ACK (device d)."""
+        actuator's ACK (device d); the AP has every pair's read before its protocol's ``after_ul``, so
+        once per frame: whichever of the AP and the pair's controller resumes first after the slot reads it."""
+        if self._ack_frame == self.net.clock.frame:
+            return
+        self._ack_frame = self.net.clock.frame
         msg = self.net.medium.resolve_acks()[self.d]
         got = np.zeros(self.net.world.R, bool) if msg is None else cast(np.ndarray, msg.delivered)
         nack = self.net.medium.ack_nack
@@ -184,8 +189,9 @@ class AccessPoint:
             if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
                 net.actuators.grant(self.n, ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
-            if self.acks_on:
-                self._on_ack()
+            if self.acks_on:  # pair 0's and its pairs m >= 1's ACK news, before the protocol reads them
+                for pair in net.pairs[self.d : self.d + net.M]:
+                    pair._on_ack()
             proto.after_ul(ctx)
             self._on_uplink()
             yield clock.cur.dl_start

@@ -36,6 +36,9 @@ def load_scenario(scenario: Any, overrides: Mapping[str, Any]) -> tuple[config.S
     params.check_levels(sc, "rl")
     if sc.frames < 2:
         raise UserError(f"frames: the env needs at least 2 frames per episode, got {sc.frames}")
+    M = sc.deployment.devices_per_subnet
+    if M > 1 and (why := sc.radio.ack_minislots_error(M)) is not None:  # its observation holds every pair's ACK
+        raise UserError(f"deployment.devices_per_subnet: {why}: the env's observation needs ACKs")
     return sc, params
 
 

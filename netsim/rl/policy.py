@@ -42,8 +42,8 @@ class AgentProtocol(Protocol[Any]):
     ``protocol.<section>`` of the scenario); ``self.params`` holds them resolved (:meth:`resolved_params`)."""
 
     space: ClassVar[SpaceParams] = SpaceParams()
-    needs_ack = True  # the observation holds the last ACK: the actuators send them (one pair per subnetwork)
-    max_devices = 64  # the AP's allocation, its devices follow it; no ACKs with M > 1 (docs/MODEL.md §2.1)
+    needs_ack = True  # the observation holds the last ACKs: the actuators send them (every pair's)
+    max_devices = 64  # the AP's allocation, its devices follow it (docs/MODEL.md §2.1)
 
     @staticmethod
     def paper_cost(n: int, L: int) -> tuple[float, float]:
@@ -68,16 +68,15 @@ class AgentProtocol(Protocol[Any]):
         if space.chi is None:
             raise ValueError(f"{self.name}: its space settings are not resolved (SpaceParams.resolved)")
         self.space_params = space
-        self.needs_ack = self.setting.M == 1  # ACKs are not run with several pairs: obs["ack"] is then 0
         self.chi_mode = space.chi
         self.needs_prediction = self.chi_mode in ("predicted", "predicted_ack")
         self.levels_w = space.levels_w()
 
     def after_ul(self, ctx: APContext) -> None:
-        """The slot's RSSI (L sensing operations) and the ACK news it brought (``last_ack``; False with
-        M > 1 pairs per subnetwork, whose actuators send no ACKs)."""
+        """The slot's RSSI (L sensing operations) and the ACK news it brought: True where the AP holds the
+        ACK of the last DL of each of its M pairs (``last_acks``; with M = 1 ``last_ack``)."""
         ctx.state["rssi_w"] = ctx.sense_rssi()
-        ctx.state["ack"] = ctx.last_ack() if self.needs_ack else np.zeros(ctx.R, bool)
+        ctx.state["ack"] = ctx.last_acks().all(axis=1)
 
     def observe(self, ctx: APContext) -> dict[str, np.ndarray]:
         """The batched observation of AP ctx.n (``netsim.rl.spaces``); call it from frame 1 on."""

@@ -370,11 +370,13 @@ class Scenario(Section):
         if self.channel.source != "model":
             raise field_error(key, f"{M} devices per subnetwork are not run yet with channel.source (only the default)")
         for name in self.protocols:
-            most = PROTOCOLS.get(name).max_devices
-            if M > most:
+            cls = PROTOCOLS.get(name)
+            if M > cls.max_devices:
                 raise field_error(
-                    key, f"{M} devices per subnetwork: protocol {name!r} runs at most {most} (not yet more)"
+                    key, f"{M} devices per subnetwork: protocol {name!r} runs at most {cls.max_devices} (not yet more)"
                 )
+            if cls.needs_ack is True and (why := radio.ack_minislots_error(M)) is not None:  # a class that always asks
+                raise field_error(key, f"{why}: protocol {name!r} needs ACKs")
 
     def run_sections(self) -> list[str]:
         """The sections under ``protocol.`` that the run's protocols read (each once, in the order of
