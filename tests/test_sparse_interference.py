@@ -193,3 +193,24 @@ def test_block_copies_and_row_scatter_give_the_same_gains(monkeypatch):
         out.append((w.gain_ul, w.gain_dl))
     np.testing.assert_array_equal(out[0][0], out[1][0])
     np.testing.assert_array_equal(out[0][1], out[1][1])
+
+
+def test_several_devices_per_subnetwork_keep_each_pairs_links_exactly():
+    """M = 2: each pair's channel is sparse on its own links; all kept, every pair's slot layouts are the
+    exact path's bit for bit; a lane gives the same pairs' gains alone or in a batch, across refreshes."""
+
+    def two(sc: config.Scenario) -> config.Scenario:
+        return config.build(config.apply_overrides(sc.model_dump(mode="json"), {"deployment.devices_per_subnet": 2}))
+
+    exact, sparse = worlds(two(factory(n=15, floor=-1000.0)), 23)
+    for (ge, oe, _), (gs, os_, _) in zip(exact.pair_ul + exact.pair_dl, sparse.pair_ul + sparse.pair_dl, strict=True):
+        np.testing.assert_array_equal(gs, ge)
+        np.testing.assert_array_equal(os_, oe)
+    sc = two(factory(floor=0.0, lanes=3))
+    batch, alone = World(sc, [0, 1, 2]), World(sc, [1])
+    for _ in range(22):
+        batch.advance()
+        alone.advance()
+        assert not batch.device_channels[1].kept_ul.all()  # links left out
+        for (gb, _, _), (ga, _, _) in zip(batch.pair_ul + batch.pair_dl, alone.pair_ul + alone.pair_dl, strict=True):
+            np.testing.assert_array_equal(gb[1], ga[0])

@@ -367,8 +367,10 @@ class Scenario(Section):
             raise field_error(key, f"{M} devices cannot split radio.n_subbands = {radio.n_subbands} sub-bands")
         if radio.ack and (why := radio.ack_minislots_error(M)) is not None:
             raise field_error(key, why)
-        if self.channel.source != "model":
-            raise field_error(key, f"{M} devices per subnetwork are not run yet with channel.source (only the default)")
+        if self.channel.source not in ("model", "sparse"):  # a replayed tensor holds one link per subnetwork pair
+            raise field_error(
+                key, f"{M} devices per subnetwork are not run with channel.source {self.channel.source} (model, sparse)"
+            )
         for name in self.protocols:
             cls = PROTOCOLS.get(name)
             if M > cls.max_devices:
