@@ -219,3 +219,25 @@ def test_same_numbers_however_the_episodes_are_split(scheduling):
     apart = [Simulation(sc, [e], protocols=["cadic_dchi"]).run()[0] for e in (0, 1)]
     np.testing.assert_array_equal(both.cost, np.concatenate([r.cost for r in apart]))
     np.testing.assert_array_equal(both.count[Kind.UL_DATA], np.concatenate([r.count[Kind.UL_DATA] for r in apart]))
+
+
+@pytest.mark.parametrize("scheduling", ["minislot", "subband"])
+def test_the_ap_reads_its_pairs_packets_in_either_order_of_the_processes(scheduling, monkeypatch):
+    """With the AP's decision waiting a moment (a zero timeout), pairs m >= 1's controllers take their
+    UL packets before the AP's ``after_ul``; ``uplinks`` still reads them, so every number is the same."""
+    _, plain, _, plain_calls = _run(scheduling, monkeypatch)
+    monkeypatch.undo()  # the first run's spies, before the second run's
+    decide = CadicDchi.decide
+
+    def waiting(self, ctx):
+        yield ctx.net.env.timeout(0)
+        decide(self, ctx)
+
+    monkeypatch.setattr(CadicDchi, "decide", waiting)
+    _, late, _, late_calls = _run(scheduling, monkeypatch)
+    assert len(late_calls) == len(plain_calls) == FRAMES * N
+    for a, b in zip(plain_calls, late_calls, strict=True):
+        assert a[:2] == b[:2]
+        np.testing.assert_array_equal(a[3], b[3])  # the packets got from each pair
+    assert any(c[3][:, 1:].any() for c in late_calls)  # pairs m >= 1's packets reach the AP
+    np.testing.assert_array_equal(late.cost, plain.cost)

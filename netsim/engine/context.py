@@ -270,9 +270,11 @@ class APContext(_Base):
 
     def uplinks(self) -> tuple[np.ndarray, list[Any]]:
         """This frame's UL packets of the AP's M devices as it received them: (delivered (R, M) bool, the
-        M ``extra`` its sensors put in them, None where one sent none). Call it in ``after_ul``."""
-        net = self.net
-        msgs = [c.ul_msg for c in net.pairs[self.n * net.M : (self.n + 1) * net.M]]
+        M ``extra`` its sensors put in them, None where one sent none). Call it in ``after_ul``. The same
+        whether a pair's controller has taken its packet yet or not (the processes' order at the slot's end)."""
+        net, frame = self.net, self.net.clock.frame
+        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M]
+        msgs = [c.ul_msg if c.ul_read[0] != frame else c.ul_read[1] for c in pairs]
         got = [np.zeros(self.R, bool) if m is None else np.asarray(m.delivered, bool) for m in msgs]
         return np.stack(got, axis=1), [None if m is None else m.extra for m in msgs]
 

@@ -62,6 +62,7 @@ class AccessPoint:
         self.q_diag = net.q_diag if plants.q is None else plants.q[:, d]  # (4,) or (R, 4)
         self.r_weight = net.r_weight if plants.r is None else plants.r[:, d]
         self.ul_msg: Message | None = None
+        self.ul_read: tuple[int, Message | None] = (-1, None)  # (frame, its UL) once _on_uplink has taken it
         self.ack = np.zeros(R, bool)  # the UL of the last frame was delivered (sent back in the GRANT)
         self.acks_on = net.medium.ack
         # event-triggered traffic: a due sample not sent under the grant says the state is near x_recv
@@ -212,6 +213,7 @@ class AccessPoint:
 
     def _on_uplink(self) -> None:
         msg, self.ul_msg = self.ul_msg, None
+        self.ul_read = (self.net.clock.frame, msg)  # what uplinks() reads once this controller has taken it
         if self._silence_informs:
             self._on_silence(msg)
         if msg is None:
