@@ -80,22 +80,27 @@ def test_a_known_difference_is_measured_and_named(tmp_path):
     assert "d_p99" not in row  # cadic fails half its plants: its 99% cost is not compared
 
 
-def test_tables_from_a_tiny_cell_agree_with_its_plants_table(tmp_path, isolated):
-    """One cell run as run.sh runs it (2 episodes of 30 frames, N = 4): the tables' rows per arm and their
-    failed fraction and UL rate recomputed from plants.parquet."""
-    cell = devices.Cell(2, "subband", "event")
-    out = tmp_path / "runs" / cell.name
+def _tiny_cell(cell: devices.Cell, out: Path, protocols) -> None:
+    """One cell run as run.sh runs it, at 2 episodes of 30 frames and N = 4."""
     argv = [
         "run", str(ROOT / "scenarios" / "paper-n15.yaml"),
         "--plugin", str(ROOT / "netsim/protocols/variants/cadic_variants.py"),
         "--plugin", str(ROOT / "netsim/protocols/variants/verdict_arms.py"),
         "--set-file", str(ROOT / "docs/verdict/tuned-paper.yaml"),
-        "--protocols", ",".join(devices.ARMS), "--episodes", "2", "--seed", "7500",
+        "--protocols", ",".join(protocols), "--episodes", "2", "--seed", "7500",
         "--set", "frames=30", "--set", "deployment.n_subnets=4",
-        "--set", "deployment.devices_per_subnet=2", "--set", "radio.device_scheduling=subband",
-        "--set", "control.trigger=event", "--out", str(out), "--quiet", "--no-figures",
+        "--set", f"deployment.devices_per_subnet={cell.devices}", "--set", f"radio.device_scheduling={cell.scheduling}",
+        "--set", f"control.trigger={cell.trigger}", "--out", str(out), "--quiet", "--no-figures",
     ]  # fmt: skip
     assert main(argv) == 0
+
+
+def test_tables_from_a_tiny_cell_agree_with_its_plants_table(tmp_path, isolated):
+    """One cell run as run.sh runs it (2 episodes of 30 frames, N = 4): the tables' rows per arm and their
+    failed fraction and UL rate recomputed from plants.parquet."""
+    cell = devices.Cell(2, "subband", "event")
+    out = tmp_path / "runs" / cell.name
+    _tiny_cell(cell, out, devices.ARMS)
     written = devices.build(tmp_path / "runs", tmp_path / "out", n_resamples=100)
     assert written["arms"] == 5 and written["contrasts"] == 3 and len(written["missing"]) == 9
     plants = results.read_columns(out / results.PLANTS)
@@ -123,3 +128,23 @@ def test_tables_from_a_tiny_cell_agree_with_its_plants_table(tmp_path, isolated)
     )
     assert devices.main(["same", str(tmp_path / "runs"), str(copy)]) == 1
     assert devices.main(["same", str(tmp_path / "runs"), str(copy), "--arms", "ideal,sisa"]) == 0
+
+
+def test_the_addendum_contrasts_its_arms_with_sisa_of_the_other_runs(tmp_path, isolated):
+    """The addendum's arms in their own runs, SISA's rows from the study's runs of the same cell (paired by
+    episode): the contrasts equal those of one run holding all of them, at the addendum's own level."""
+    cell = devices.Cell(2, "minislot", "periodic")
+    addendum = devices.DESIGNS["addendum"]
+    _tiny_cell(cell, tmp_path / "add" / cell.name, addendum.arms)
+    _tiny_cell(cell, tmp_path / "study" / cell.name, ["sisa"])
+    _tiny_cell(cell, tmp_path / "both" / cell.name, [*addendum.arms, "sisa"])
+    assert devices.main(["same", str(tmp_path / "add"), str(tmp_path / "both"), "--arms", "ideal"]) == 0
+    written = devices.build(tmp_path / "add", tmp_path / "out", 100, "addendum", tmp_path / "study")
+    assert written["arms"] == 3 and written["contrasts"] == 2
+    one = devices.build(tmp_path / "both", tmp_path / "one", 100, "addendum")
+    assert one["contrasts"] == 2
+    for name in ("contrasts.csv", "arms.csv"):
+        got = (tmp_path / "out" / name).read_text()
+        assert got == (tmp_path / "one" / name).read_text() and got
+    assert "Bonferroni (99.750 %)" in (tmp_path / "out" / "tables.md").read_text()
+    assert addendum.adjusted == pytest.approx(1 - 0.05 / 20) and devices.ADJUSTED == pytest.approx(1 - 0.05 / 30)

@@ -2,6 +2,7 @@
 (one ``netsim run`` per cell, ``RUNS/<cell>/``, written by ``docs/devices/run.sh``).
 
     python -m netsim.analysis.devices tables RUNS --out docs/devices
+    python -m netsim.analysis.devices tables RUNS --design addendum --with RUNS_WITH_SISA --out DIR
     python -m netsim.analysis.devices same RUNS OTHER [--arms ideal,sisa,cadic]
 
 Runs nothing itself; cells whose run has not finished are left out (and named). The plan, fixed
@@ -56,8 +57,28 @@ ARMS = ("ideal", "sisa", "cadic", "cadic_pred_rt", "pair_guard")
 COMPARATOR = "sisa"
 CONTRASTED = ("cadic", "cadic_pred_rt", "pair_guard")
 CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Design:
+    """The arms a study's tables show and those contrasted with SISA; its Bonferroni family is every
+    cell x every contrasted arm."""
+
+    arms: tuple[str, ...]
+    contrasted: tuple[str, ...]
+
+    @property
+    def adjusted(self) -> float:
+        return 1.0 - (1.0 - CONFIDENCE) / (len(CELLS) * len(self.contrasted))
+
+
+#: the plan's study, and the addendum of the verdict's other two deployable arms (docs/DEVICES.md)
+DESIGNS = {
+    "study": Design(ARMS, CONTRASTED),
+    "addendum": Design(("ideal", "cadic_ack_rt", "cadic_dchi"), ("cadic_ack_rt", "cadic_dchi")),
+}
 #: the Bonferroni level over the plan's family: every cell x every contrasted arm
-ADJUSTED = 1.0 - (1.0 - CONFIDENCE) / (len(CELLS) * len(CONTRASTED))
+ADJUSTED = DESIGNS["study"].adjusted
 SECONDARY_MAX_FAILED = 0.01  # the 99% cost is compared only where both arms fail fewer than this
 
 
@@ -67,7 +88,11 @@ def _overhead(directory: Path) -> dict[str, dict[str, str]]:
 
 
 def arm_rows(
-    cell: Cell, directory: Path, plants: Mapping[str, np.ndarray], n_resamples: int = stats.DEFAULT_RESAMPLES
+    cell: Cell,
+    directory: Path,
+    plants: Mapping[str, np.ndarray],
+    n_resamples: int = stats.DEFAULT_RESAMPLES,
+    design: Design = DESIGNS["study"],
 ) -> list[dict]:
     """Per arm of one finished cell (its run ``directory`` and its plants table): failed plants with
     interval, cost quantiles, sensing, signalling and UL transmissions; arms missing from the run are
@@ -76,7 +101,7 @@ def arm_rows(
     overhead = _overhead(directory)
     present = set(tables.protocols_in(plants))
     rows = []
-    for arm in (a for a in ARMS if a in present):
+    for arm in (a for a in design.arms if a in present):
         sel = tables.select(plants, protocol=arm)
         ff = tails.failure_fraction(sel["failed"], sel["episode"], confidence=CONFIDENCE, n_resamples=n_resamples)
         cost = np.asarray(sel["cost"], dtype=float)
@@ -96,7 +121,10 @@ def arm_rows(
 
 
 def contrast_rows(
-    cell: Cell, plants: Mapping[str, np.ndarray], n_resamples: int = stats.DEFAULT_RESAMPLES
+    cell: Cell,
+    plants: Mapping[str, np.ndarray],
+    n_resamples: int = stats.DEFAULT_RESAMPLES,
+    design: Design = DESIGNS["study"],
 ) -> list[dict]:
     """The plan's paired contrasts of one finished cell (its plants table), ``arm - sisa`` on the
     episodes both hold."""
@@ -104,12 +132,12 @@ def contrast_rows(
     if COMPARATOR not in present:
         return []
     rows = []
-    for arm in (a for a in CONTRASTED if a in present):
+    for arm in (a for a in design.contrasted if a in present):
         pair = [arm, COMPARATOR]
         episodes, (fa, fb) = tables.paired_matrix(plants, pair, column="failed")
         _, (ca, cb) = tables.paired_matrix(plants, pair)
         d, lo, hi = stats.paired_difference_ci(fa, fb, np.mean, confidence=CONFIDENCE, n_resamples=n_resamples)
-        _, alo, ahi = stats.paired_difference_ci(fa, fb, np.mean, confidence=ADJUSTED, n_resamples=n_resamples)
+        _, alo, ahi = stats.paired_difference_ci(fa, fb, np.mean, confidence=design.adjusted, n_resamples=n_resamples)
         row: dict[str, Any] = {"cell": cell.name, "arm": arm, "against": COMPARATOR, "episodes": int(episodes.size)}
         row |= {"d_failed_pts": 100 * d, "d_failed_lo": 100 * lo, "d_failed_hi": 100 * hi}
         row |= {"d_failed_adj_lo": 100 * alo, "d_failed_adj_hi": 100 * ahi}
@@ -134,7 +162,7 @@ def _pct(v: float) -> str:
     return f"{100 * v:.2f}"
 
 
-def markdown(arms: Sequence[Mapping], contrasts: Sequence[Mapping]) -> str:
+def markdown(arms: Sequence[Mapping], contrasts: Sequence[Mapping], adjusted: float = ADJUSTED) -> str:
     """The two tables of docs/DEVICES.md's results: failures first, then the paired contrasts."""
     out = [
         "| cell | arm | failed % [95 %] | failing episodes | median | 99 % | sensing/subnet/s "
@@ -150,7 +178,7 @@ def markdown(arms: Sequence[Mapping], contrasts: Sequence[Mapping]) -> str:
         )
     out += [
         "",
-        f"| cell | arm − {COMPARATOR} | Δ failed (pts) | 95 % | Bonferroni ({100 * ADJUSTED:.3f} %) "
+        f"| cell | arm − {COMPARATOR} | Δ failed (pts) | 95 % | Bonferroni ({100 * adjusted:.3f} %) "
         "| verdict (Bonferroni) | Δ 99 % cost |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -173,7 +201,7 @@ def figure(arms: Sequence[Mapping], path: Path) -> None:
     fig, grid = plots.new_figure(1, 2, size=(10, 4), sharey=True)
     axes = grid[0]
     for ax, trigger in zip(axes, triggers, strict=True):
-        for i, arm in enumerate(ARMS):
+        for i, arm in enumerate(dict.fromkeys(r["arm"] for r in arms)):
             for scheduling, style in (("minislot", "-"), ("subband", "--")):
                 pts = sorted(
                     [
@@ -215,22 +243,41 @@ def figure(arms: Sequence[Mapping], path: Path) -> None:
     plots.save(fig, path)
 
 
-def build(runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> dict[str, Any]:
+def _with_comparator(plants: dict[str, np.ndarray], other: Path) -> dict[str, np.ndarray]:
+    """``plants`` and the comparator's rows of the plants table ``other`` (the same episodes of another
+    run of the cell), for the contrasts; columns that both tables have."""
+    theirs = results.read_columns(other)
+    keep = theirs["protocol"] == COMPARATOR
+    return {c: np.concatenate([plants[c], theirs[c][keep]]) for c in plants if c in theirs}
+
+
+def build(
+    runs: Path,
+    out: Path,
+    n_resamples: int = stats.DEFAULT_RESAMPLES,
+    design: str = "study",
+    comparator_runs: Path | None = None,
+) -> dict[str, Any]:
     """Write ``arms.csv``, ``contrasts.csv``, ``tables.md`` and ``failed_vs_m.png`` into ``out`` from
-    the finished cells; returns the row counts and the cells still missing."""
+    the finished cells of ``design`` (a name in :data:`DESIGNS`); ``comparator_runs``: where SISA's rows
+    come from (the same cells run with it), if not from ``runs``. Returns the row counts and the cells
+    still missing."""
+    plan = DESIGNS[design]
     done, missing = finished_cells(runs)
     arms: list[dict] = []
     contrasts: list[dict] = []
     for cell in done:
         directory = Path(runs) / cell.name
         plants = results.read_columns(directory / results.PLANTS)
-        arms += arm_rows(cell, directory, plants, n_resamples)
-        contrasts += contrast_rows(cell, plants, n_resamples)
+        arms += arm_rows(cell, directory, plants, n_resamples, plan)
+        if comparator_runs is not None:
+            plants = _with_comparator(plants, Path(comparator_runs) / cell.name / results.PLANTS)
+        contrasts += contrast_rows(cell, plants, n_resamples, plan)
     out.mkdir(parents=True, exist_ok=True)
     for name, rows in {"arms": arms, "contrasts": contrasts}.items():
         keys = list(dict.fromkeys(k for r in rows for k in r))
         files.atomic_write(out / f"{name}.csv", tables.csv_rows(rows, keys) if rows else "")
-    files.atomic_write(out / "tables.md", markdown(arms, contrasts))
+    files.atomic_write(out / "tables.md", markdown(arms, contrasts, plan.adjusted))
     if arms:
         figure(arms, out / "failed_vs_m.png")
     return {"arms": len(arms), "contrasts": len(contrasts), "missing": [c.name for c in missing]}
@@ -262,6 +309,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/devices"))
     ap.add_argument("--resamples", type=int, default=stats.DEFAULT_RESAMPLES)
     ap.add_argument("--arms", default="ideal,sisa,cadic", help="same: the arms whose rows must be equal")
+    ap.add_argument("--design", choices=tuple(DESIGNS), default="study", help="tables: the study or its addendum")
+    ap.add_argument("--with", dest="comparator_runs", type=Path, help="tables: the runs SISA's rows come from")
     args = ap.parse_args(argv)
     if args.action == "same":
         if args.other is None:
@@ -271,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{cell} {name}: {'equal' if equal else 'DIFFERENT'}")
         print(f"{sum(e for *_, e in rows)} of {len(rows)} tables equal in {len({c for c, *_ in rows})} cells")
         return 0 if rows and all(e for *_, e in rows) else 1
-    written = build(args.runs, args.out, args.resamples)
+    written = build(args.runs, args.out, args.resamples, args.design, args.comparator_runs)
     print(f"arms.csv: {written['arms']} rows, contrasts.csv: {written['contrasts']} rows")
     if written["missing"]:
         print(f"not finished: {', '.join(written['missing'])}")
