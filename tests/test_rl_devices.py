@@ -60,23 +60,28 @@ def replay():
     yield from replay_protocol("replay_rl_m", SpaceParams(power_levels_dbm=WEAK["rl.power_levels_dbm"]))
 
 
-@pytest.mark.parametrize("mode", MODES)
-def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_netsim_runs(
-    mode, replay, tmp_path, monkeypatch
-):
-    """ap0 silent (both its plants fall), the others at random on weak and strong levels: the
-    cost_increment return of every AP is minus the sum of its two devices' costs in plants.parquet
-    of netsim run with the same actions, whose trace and per-frame plant states are the env's."""
+@pytest.fixture
+def news(monkeypatch) -> dict[tuple[int, int], bool]:
+    """(frame, device) -> the pair's ``ack_rx`` in lane 0 after that frame's UL slot, as each controller's
+    ``_on_ack`` leaves it (recorded for the runs of the test)."""
     from netsim.engine.nodes import AccessPoint
 
-    news: dict[tuple[int, int], bool] = {}  # (frame, device) -> the pair's ack_rx after that frame's UL slot
+    seen: dict[tuple[int, int], bool] = {}
     on_ack = AccessPoint._on_ack
 
     def recording(self):
         on_ack(self)
-        news[self.net.clock.frame, self.d] = bool(self.ack_rx[0])
+        seen[self.net.clock.frame, self.d] = bool(self.ack_rx[0])
 
     monkeypatch.setattr(AccessPoint, "_on_ack", recording)
+    return seen
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_through_failures_the_return_is_the_devices_cost_and_the_episode_is_netsim_runs(mode, replay, tmp_path, news):
+    """ap0 silent (both its plants fall), the others at random on weak and strong levels: the
+    cost_increment return of every AP is minus the sum of its two devices' costs in plants.parquet
+    of netsim run with the same actions, whose trace and per-frame plant states are the env's."""
     frames = 100
     sc = tiny(mode, frames=frames)
     env = parallel_env(sc, **{**WEAK, "rl.trace": True, "rl.reward": "cost_increment"})
@@ -359,21 +364,12 @@ def test_the_ap_decides_on_every_pairs_prediction_of_the_frame(monkeypatch):
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_under_netsim_run_a_policy_observes_every_pairs_fresh_ack_news(mode, monkeypatch):
+def test_under_netsim_run_a_policy_observes_every_pairs_fresh_ack_news(mode, news):
     """With M = 2 a policy protocol's ``ack`` is True where each pair's controller holds its last DL's ACK
     after this slot: pairs m >= 1's news is read before the AP's protocol, whatever order the processes
     resume in (their own processes would read it after the AP's under the plain engine)."""
-    from netsim.engine.nodes import AccessPoint
     from netsim.engine.simulation import Simulation
 
-    news: dict[tuple[int, int], bool] = {}
-    on_ack = AccessPoint._on_ack
-
-    def recording(self):
-        on_ack(self)
-        news[self.net.clock.frame, self.d] = bool(self.ack_rx[0])
-
-    monkeypatch.setattr(AccessPoint, "_on_ack", recording)
     seen: list[tuple[int, int, bool]] = []  # (frame decided, AP, observed ack)
 
     class Watch(PolicyProtocol):

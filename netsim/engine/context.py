@@ -137,8 +137,7 @@ class APContext(_Base):
         net = self.net
         if net.M == 1:
             return net.aps[self.n].estimated_cost(mode)
-        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M]
-        return np.max([c.estimated_cost(mode) for c in pairs], axis=0)
+        return np.max([c.estimated_cost(mode) for c in net.pairs_of(self.n)], axis=0)
 
     # ---- the actuator's ACKs (docs/MODEL.md §8.2; on with radio.ack or a protocol's needs_ack) -----
     def last_ack(self) -> np.ndarray:
@@ -149,10 +148,8 @@ class APContext(_Base):
 
     def last_acks(self) -> np.ndarray:
         """(R, M) bool: :meth:`last_ack` of each of the AP's M pairs (device d = n M + m), column 0 pair 0's."""
-        net = self.net
-        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M] if net.M > 1 else [self._ap_acks()]
-        self._ap_acks()
-        return np.stack([p.ack_rx for p in pairs], axis=1)
+        self._ap_acks()  # refused where the actuators send no ACKs
+        return np.stack([p.ack_rx for p in self.net.pairs_of(self.n)], axis=1)
 
     def held_force(self) -> np.ndarray:
         """(R,) N: the force the AP believes its actuator holds, learnt from the ACKs (0 N before the
@@ -272,9 +269,8 @@ class APContext(_Base):
         """This frame's UL packets of the AP's M devices as it received them: (delivered (R, M) bool, the
         M ``extra`` its sensors put in them, None where one sent none). Call it in ``after_ul``. The same
         whether a pair's controller has taken its packet yet or not (the processes' order at the slot's end)."""
-        net, frame = self.net, self.net.clock.frame
-        pairs = net.pairs[self.n * net.M : (self.n + 1) * net.M]
-        msgs = [c.ul_msg if c.ul_read[0] != frame else c.ul_read[1] for c in pairs]
+        frame = self.net.clock.frame
+        msgs = [c.ul_msg if c.ul_read[0] != frame else c.ul_read[1] for c in self.net.pairs_of(self.n)]
         got = [np.zeros(self.R, bool) if m is None else np.asarray(m.delivered, bool) for m in msgs]
         return np.stack(got, axis=1), [None if m is None else m.extra for m in msgs]
 

@@ -134,6 +134,10 @@ class Network:
         for node in nodes:
             env.process(node.run())
 
+    def pairs_of(self, n: int) -> list[AccessPoint]:
+        """The controllers of subnetwork n's M pairs (pair 0's is its AP), by pair m."""
+        return self.pairs[n * self.M : (n + 1) * self.M]
+
     def deliver(self, msg: Message) -> None:
         """Hand a resolved message to its destination node."""
         kind = msg.kind

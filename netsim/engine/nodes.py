@@ -177,7 +177,7 @@ class AccessPoint:
         while True:
             yield clock.next.frame_start
             if clock.frame > 0 and net.track_prediction:  # pair 0's and its pairs m >= 1's, before it decides
-                for pair in net.pairs[self.d : self.d + net.M]:
+                for pair in net.pairs_of(self.n):
                     pair._predict()
             ctx.device_note = None
             out = proto.decide(ctx)
@@ -185,13 +185,13 @@ class AccessPoint:
                 yield from out
             ack = self.ack
             if net.M > 1:  # the ACK of every pair's last UL, (R, M)
-                ack = np.stack([c.ack for c in net.pairs[self.d : self.d + net.M]], axis=1)
+                ack = np.stack([c.ack for c in net.pairs_of(self.n)], axis=1)
             net.sensors.grant(self.n, ctx.power_w, ctx.subbands, ack, ctx.active, ctx.device_note)
             if self.acks_on:  # the actuator hears the same grant: its ACK uses the frame's resources
                 net.actuators.grant(self.n, ctx.power_w, ctx.subbands, ctx.active)
             yield clock.cur.ul_end
             if self.acks_on:  # pair 0's and its pairs m >= 1's ACK news, before the protocol reads them
-                for pair in net.pairs[self.d : self.d + net.M]:
+                for pair in net.pairs_of(self.n):
                     pair._on_ack()
             proto.after_ul(ctx)
             self._on_uplink()

@@ -74,15 +74,15 @@ def evaluate_chunk(
     plugins.load(plugin_files)
     sc = config.build(scenario_data)
     section = PROTOCOLS.get(protocol).section
-    B, e, N = len(params), len(episodes), sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants
+    B, e, D = len(params), len(episodes), sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants
     if engine not in ("lanes", "variants"):
         raise ValueError(f"unknown engine {engine!r}")
     lane = per_lane_fields(protocol, protocol_space(protocol, sc)) if engine == "lanes" else ()
     fixed = [f for f in params[0] if f not in lane] if params else []
     if engine == "lanes" and not fixed:  # every tuned field per lane: one tiled network (CADIC)
         res = _lanes_simulation(sc, episodes, B, protocol, _stack_lanes(params, lane, e)).run()[0]
-        return episodes, res.cost.reshape(B, e, N), res.failed.reshape(B, e, N)
-    cost, failed = np.empty((B, e, N)), np.zeros((B, e, N), bool)
+        return episodes, res.cost.reshape(B, e, D), res.failed.reshape(B, e, D)
+    cost, failed = np.empty((B, e, D)), np.zeros((B, e, D), bool)
     if not lane:  # nothing per lane: one network per distinct trial, over the chunk's one world
         groups = _groups(params, fixed)
         variants = [(f"trial{g[0]}", protocol, _with_params(scenario_data, params[g[0]], section)) for g in groups]
@@ -93,7 +93,7 @@ def evaluate_chunk(
         gsc = _with_params(scenario_data, {f: params[g[0]][f] for f in fixed}, section)
         sub = [params[i] for i in g]
         res = _lanes_simulation(gsc, episodes, len(g), protocol, _stack_lanes(sub, lane, e)).run()[0]
-        cost[g], failed[g] = res.cost.reshape(len(g), e, N), res.failed.reshape(len(g), e, N)
+        cost[g], failed[g] = res.cost.reshape(len(g), e, D), res.failed.reshape(len(g), e, D)
     return episodes, cost, failed
 
 
@@ -140,7 +140,7 @@ class Evaluator:
         self.data = sc.model_dump(mode="json")
         self.protocol, self.episodes, self.engine = protocol, int(episodes), engine
         self.workers = max(1, min(int(workers), self.episodes))
-        self.N = sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants per episode
+        self.D = sc.deployment.n_subnets * sc.deployment.devices_per_subnet  # plants per episode
         self.cpu_seconds = 0.0  # summed over the worker tasks
         self.plugin_files = plugins.loaded_files()  # loaded by each worker task before the protocol is looked up
         self._pool = None
@@ -157,8 +157,8 @@ class Evaluator:
     def __call__(self, params: list[dict]) -> tuple[np.ndarray, np.ndarray]:
         """Costs and failure flags (B, E, N M) of the trials ``params``."""
         B, E = len(params), self.episodes
-        cost = np.full((B, E, self.N), np.nan)
-        failed = np.zeros((B, E, self.N), bool)
+        cost = np.full((B, E, self.D), np.nan)
+        failed = np.zeros((B, E, self.D), bool)
         chunks = episode_chunks(E, B, self.workers)
         args = [(self.data, self.protocol, chunk, params, self.engine, self.plugin_files) for chunk in chunks]
         pool = self._get_pool()
