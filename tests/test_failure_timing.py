@@ -99,7 +99,7 @@ def test_the_plant_trace_records_the_aps_power_interference_and_position(tmp_pat
     assert {r["interference_w"] for r in pq.read_table(alone / "plant_trace.parquet").to_pylist()} == {0.0}
 
 
-def test_timing_reruns_exactly_the_multi_failure_episodes_and_counts_them(tmp_path, capsys):
+def test_timing_reruns_exactly_the_multi_failure_episodes_and_counts_them(tmp_path, capsys, isolated):
     scenario = tmp_path / "tiny.yaml"
     scenario.write_text(TINY)
     plan = dict(verdict.load_plan(), arms={"sisa": {"protocol": "sisa"}, "cadic": {"protocol": "cadic"}})
@@ -117,6 +117,7 @@ def test_timing_reruns_exactly_the_multi_failure_episodes_and_counts_them(tmp_pa
     for line in lines:
         argv = shlex.split(line)
         assert argv[:3] == ["python", "-m", "netsim.studies.rerun"]
+        assert [argv[i + 1] for i, a in enumerate(argv) if a == "--plugin"] == list(verdict.PLUGINS)
         assert rerun.main(argv[3:]) == 0
     written = verdict.build_timing(plan, runs, tmp_path / "out")
     assert written == {"timing": len(multi["sisa"]) + len(multi["cadic"]), "timing_counts": 2}
@@ -146,6 +147,22 @@ def test_a_rerun_that_differs_from_the_run_is_refused(tmp_path):
         rerun.rerun(run, ["sisa"], [0, 2])
     with pytest.raises(UserError, match="--episodes: episode 9"):
         rerun.rerun(run, ["sisa"], [9])
+
+
+def test_a_rerun_loads_the_given_plugin_files_instead_of_those_of_run_json(tmp_path, isolated):
+    import json
+
+    scenario = tmp_path / "tiny.yaml"
+    scenario.write_text(TINY)
+    run = tmp_path / "run"
+    args = ["run", str(scenario), "--set", "frames=30", "--quiet", "--no-figures", "--workers", "1"]
+    assert main([*args, "--out", str(run)]) == 0
+    info = json.loads((run / "run.json").read_text())
+    info["plugins"] = {"files": [str(tmp_path / "moved" / "arms.py")]}  # the checkout that ran is gone
+    (run / "run.json").write_text(json.dumps(info))
+    with pytest.raises(UserError, match="moved"):
+        rerun.rerun(run, ["sisa"], [0, 2])
+    assert rerun.rerun(run, ["sisa"], [0, 2], plugin_files=[])["plants"].num_rows == 2 * 5
 
 
 def _plan_file(tmp_path, plan):

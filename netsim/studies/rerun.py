@@ -1,13 +1,15 @@
 """Re-run chosen episodes of a finished run with the plant trace on, and check that they are the run's.
 
-    python -m netsim.studies.rerun RUN --protocols P[,Q] --episodes 3,17,204 --out DIR
+    python -m netsim.studies.rerun RUN --protocols P[,Q] --episodes 3,17,204 --out DIR [--plugin FILE ...]
 
 Episodes are reproducible (every stream is keyed by its episode), so episode e of ``RUN`` can be
 simulated alone, from the run's resolved ``scenario.yaml`` and the plugins its ``run.json`` names.
 Writes ``DIR/plants.parquet`` and ``DIR/plant_trace.parquet`` (netsim.core.results: every frame of every
 subnetwork of those episodes; no message rows) and refuses, naming the first differing episode, when
 the re-run's plant rows differ from the run's. Used by the failure-timing analysis of docs/VERDICT.md
-(``python -m netsim.analysis.paper.verdict timing``).
+(``python -m netsim.analysis.paper.verdict timing``). ``--plugin`` loads these plugin files instead of
+those ``run.json`` names (absolute paths of the machine and checkout that made the run, or files that
+have moved since); the check of the re-run's plant rows is what makes that safe.
 """
 
 from __future__ import annotations
@@ -37,14 +39,17 @@ def _ints(text: str) -> list[int]:
     return out
 
 
-def rerun(run: Path, protocols: Sequence[str], episodes: Sequence[int]) -> dict[str, pa.Table]:
+def rerun(
+    run: Path, protocols: Sequence[str], episodes: Sequence[int], plugin_files: Sequence[str] | None = None
+) -> dict[str, pa.Table]:
     """The plants and plant_trace tables of ``protocols`` on ``episodes`` of the finished run ``run``,
-    simulated again with the trace on; UserError if the run lacks them or the re-run differs."""
+    simulated again with the trace on; UserError if the run lacks them or the re-run differs.
+    ``plugin_files``: load these instead of the plugin files ``run.json`` names."""
     run = Path(run)
     if results.missing(run, [results.RUN_JSON, results.SCENARIO_YAML, results.PLANTS]):
         raise UserError(f"{run}: not a finished run directory (no {results.RUN_JSON} or {results.PLANTS})")
     info = results.read_info(run)
-    plugins.load(info.get("plugins", {}).get("files", []))
+    plugins.load(info.get("plugins", {}).get("files", []) if plugin_files is None else plugin_files)
     data = results.read_scenario(run)
     missing = sorted(set(protocols) - set(data["protocols"]))
     if missing:
@@ -86,9 +91,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--protocols", required=True, type=lambda s: [p for p in s.split(",") if p])
     ap.add_argument("--episodes", required=True, type=_ints, help="comma-separated episode indices")
     ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument(
+        "--plugin", action="append", help="a plugin file to load instead of those run.json names (repeatable)"
+    )
     args = ap.parse_args(argv)
     try:
-        tables = rerun(args.run, args.protocols, args.episodes)
+        tables = rerun(args.run, args.protocols, args.episodes, args.plugin)
     except UserError as e:
         print(f"python -m netsim.studies.rerun: {e}", file=sys.stderr)
         return 2

@@ -303,7 +303,8 @@ TIMING_DIR = "timing"  # RUNS/timing/<point id>/<arm>/: the traced re-run of an 
 
 def timing_commands(plan: Mapping, runs: Path) -> list[list[str]]:
     """The ``python -m netsim.studies.rerun`` argv of every finished point and arm with episodes of two or more
-    failed plants: exactly those episodes, traced, into ``RUNS/timing/<point id>/<arm>``."""
+    failed plants: exactly those episodes, traced, into ``RUNS/timing/<point id>/<arm>``, with the arms'
+    plugin files of this checkout (:data:`PLUGINS`; ``run.json`` holds the paths of the checkout that ran)."""
     out = []
     for pid, plants in finished_points(plan, runs).items():
         for name, arm in plan["arms"].items():
@@ -311,6 +312,7 @@ def timing_commands(plan: Mapping, runs: Path) -> list[list[str]]:
             if episodes:
                 argv = ["python", "-m", "netsim.studies.rerun", str(Path(runs) / pid), "--protocols", arm["protocol"]]
                 argv += ["--episodes", ",".join(map(str, episodes)), "--out", str(Path(runs) / TIMING_DIR / pid / name)]
+                argv += [a for p in PLUGINS for a in ("--plugin", p)]  # today's files, not the run's paths
                 out.append(argv)
     return out
 
