@@ -29,11 +29,13 @@ RUN_ARGS = {  # run -> its own arguments
     "tuned": ["--protocols", "sisa,pair_guard"],  # A: pair_guard as tuned, and tuned SISA
     "no-stay": ["--protocols", "pair_guard", "--set", "protocol.pair_guard.leave_probability=1"],  # B
     "no-guard": ["--protocols", "pair_guard", "--set", "protocol.pair_guard.guard_dbm=1000"],  # C
+    "full-power": ["--protocols", "pair_guard", "--set", "protocol.pair_guard.k1=-1000000"],  # D: g_p = P_max
 }
 CONTRASTS = [  # (label, (run, protocol) minus (run, protocol))
     ("A − SISA: the headline contrast on fresh episodes", ("tuned", "pair_guard"), ("tuned", "sisa")),
     ("B − A: what the stay (leave_probability 0.716) does", ("no-stay", "pair_guard"), ("tuned", "pair_guard")),
     ("C − B: what the cap at one sub-band does", ("no-guard", "pair_guard"), ("no-stay", "pair_guard")),
+    ("D − A: what the power policy does", ("full-power", "pair_guard"), ("tuned", "pair_guard")),
 ]
 
 
