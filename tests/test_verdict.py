@@ -135,9 +135,25 @@ def test_contrasts_pair_episodes_across_point_runs(tmp_path):
     assert written == {"arms": 4, "winners": 2, "contrasts": 2}
     assert f"| {ideal.id} | cadic |" in (tmp_path / "out" / "headline.md").read_text()
     assert (tmp_path / "out" / "differences.png").read_bytes()[:4] == b"\x89PNG"
+    arms = {r["arm"]: r for r in _csv_rows(tmp_path / "out" / "arms.csv") if r["point"] == ideal.id}
+    cadic = {k: float(v) for k, v in arms["cadic"].items() if k.startswith("d_failed_")}
+    cell = f"{cadic['d_failed_pts']:+.3f} [{cadic['d_failed_lo']:+.3f}, {cadic['d_failed_hi']:+.3f}]"
+    points_md = (tmp_path / "out" / "points.md").read_text().splitlines()
+    assert points_md[0] == "| point | sisa failed % | cadic − sisa |"
+    assert any(line.startswith(f"| {ideal.id} | ") and cell in line for line in points_md)
+    contrasts_md = (tmp_path / "out" / "contrasts.md").read_text().splitlines()
+    assert contrasts_md[0] == "| point − its ideal point | sisa | cadic |"
+    assert contrasts_md[2:] == [f"| {backhaul.id} | +0.000 [+0.000, +0.000] | +0.000 [+0.000, +0.000] |"]
     rows = (tmp_path / "out" / "contrasts.csv").read_text().splitlines()
     head = rows[0].split(",")
     for line in rows[1:]:
         cells = dict(zip(head, line.split(",")))
         assert cells["episodes"] == "3"
         assert float(cells["d_failed_pts"]) == 0.0 == float(cells["d_failed_lo"]) == float(cells["d_failed_hi"])
+
+
+def _csv_rows(path):
+    import csv
+
+    with open(path) as f:
+        return list(csv.DictReader(f))

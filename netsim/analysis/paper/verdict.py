@@ -241,6 +241,47 @@ def headline_markdown(plan: Mapping, arms: Sequence[Mapping], winners: Sequence[
     return "\n".join(out) + "\n"
 
 
+def _cell(r: Mapping, key: str = "d_failed") -> str:
+    """``+0.146 [+0.106, +0.186]``: a paired difference in points with its 95 % interval."""
+    return f"{r[f'{key}_pts']:+.3f} [{r[f'{key}_lo']:+.3f}, {r[f'{key}_hi']:+.3f}]"
+
+
+def points_markdown(plan: Mapping, arms: Sequence[Mapping]) -> str:
+    """Every finished point in a row: the comparator's failed %, then per arm its paired difference in
+    failed plants against the comparator (points, 95 % interval; ``↓`` the arm fails fewer, ``↑`` more)."""
+    comparator = plan["comparator"]
+    names = [n for n in plan["arms"] if n != comparator and any(r["arm"] == n and "d_failed_pts" in r for r in arms)]
+    by = {(r["point"], r["arm"]): r for r in arms}
+    out = [f"| point | {comparator} failed % | " + " | ".join(f"{n} − {comparator}" for n in names) + " |"]
+    out.append("|---|---|" + "---|" * len(names))
+    for pid in (p.id for p in points(plan)):
+        base = by.get((pid, comparator))
+        if base is None:
+            continue
+        cells = []
+        for n in names:
+            r = by.get((pid, n))
+            if r is None or "d_failed_pts" not in r:
+                cells.append("")
+                continue
+            mark = " ↓" if r["d_failed_hi"] < 0 else " ↑" if r["d_failed_lo"] > 0 else ""
+            cells.append(_cell(r) + mark)
+        out.append(f"| {pid} | {_pct(base['failed'])} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def contrasts_markdown(plan: Mapping, contrasts: Sequence[Mapping]) -> str:
+    """Every non-ideal finished point in a row: per arm, the arm there minus itself with ideal signalling
+    at the same profile, N and separation (failed plants, points, 95 % interval)."""
+    names = [n for n in plan["arms"] if any(r["arm"] == n for r in contrasts)]
+    by = {(r["point"], r["arm"]): r for r in contrasts}
+    out = ["| point − its ideal point | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for pid in (p.id for p in points(plan)):
+        if any(k[0] == pid for k in by):
+            out.append(f"| {pid} | " + " | ".join(_cell(by[(pid, n)]) if (pid, n) in by else "" for n in names) + " |")
+    return "\n".join(out) + "\n"
+
+
 def differences_figure(plan: Mapping, arms: Sequence[Mapping], path: Path) -> Path:
     """A forest plot: per arm (a panel each), every finished point's paired difference in failed plants
     against the comparator (points), with its 95% interval, and at the headline points of the
@@ -277,7 +318,8 @@ def differences_figure(plan: Mapping, arms: Sequence[Mapping], path: Path) -> Pa
 
 def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT_RESAMPLES) -> dict[str, int]:
     """Write ``arms.csv``, ``winners.csv`` and ``contrasts.csv`` into ``out``, ``headline.md`` (the
-    headline question's table) and ``differences.png`` (:func:`differences_figure`); returns the CSVs'
+    headline question's table), ``points.md`` and ``contrasts.md`` (:func:`points_markdown`,
+    :func:`contrasts_markdown`) and ``differences.png`` (:func:`differences_figure`); returns the CSVs'
     row counts."""
     loaded = finished_points(plan, runs)
     by_id = {p.id: p for p in points(plan)}
@@ -293,6 +335,8 @@ def build(plan: Mapping, runs: Path, out: Path, n_resamples: int = stats.DEFAULT
         files.atomic_write(out / f"{name}.csv", tables.csv_rows(rows, keys) if rows else "")
         written[name] = len(rows)
     files.atomic_write(out / "headline.md", headline_markdown(plan, arms, winners))
+    files.atomic_write(out / "points.md", points_markdown(plan, arms))
+    files.atomic_write(out / "contrasts.md", contrasts_markdown(plan, contrasts))
     if any("d_failed_pts" in r for r in arms):
         differences_figure(plan, arms, out / "differences.png")
     return written
