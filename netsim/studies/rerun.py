@@ -45,7 +45,7 @@ def rerun(
     """The plants and plant_trace tables of ``protocols`` on ``episodes`` of the finished run ``run``,
     simulated again with the trace on; UserError if the run lacks them or the re-run differs.
     ``plugin_files``: load these instead of the plugin files ``run.json`` names."""
-    run = Path(run)
+    run, episodes = Path(run), sorted(set(episodes))
     if results.missing(run, [results.RUN_JSON, results.SCENARIO_YAML, results.PLANTS]):
         raise UserError(f"{run}: not a finished run directory (no {results.RUN_JSON} or {results.PLANTS})")
     info = results.read_info(run)
@@ -60,7 +60,8 @@ def rerun(
     data["trace"] = {"lanes": list(episodes), "kinds": []}  # every frame of the plants, no message rows
     got: dict[str, list[pa.Table]] = {"plants": [], "plant_trace": []}
     files_loaded = plugins.loaded_files()
-    for batch in runner.plan_batches(list(episodes), int(data["batch"])):
+    size = int(data["batch"])
+    for batch in (list(episodes[i : i + size]) for i in range(0, len(episodes), size)):  # lanes need not be consecutive
         _, tables = runner.run_batch(data, batch, list(protocols), trace=True, plugin_files=files_loaded)
         for name in got:
             got[name].append(pa.ipc.open_stream(tables[name]).read_all())
