@@ -148,6 +148,32 @@ def test_predicted_ack_decides_on_the_largest_of_its_pairs(scheduling, monkeypat
 
 
 @pytest.mark.parametrize("scheduling", SCHEDULING)
+def test_the_context_gives_every_pairs_ack_and_held_force(scheduling, monkeypatch):
+    from netsim.protocols.cadic import Cadic
+
+    sc = _scenario(scheduling, frames=30, episodes=3)
+    seen, differ = [], []
+    real = Cadic.after_ul
+
+    def spy(self, ctx):
+        real(self, ctx)
+        pairs = ctx.net.pairs_of(ctx.n)
+        acks, held = ctx.last_acks(), ctx.held_forces()
+        assert acks.shape == held.shape == (ctx.R, 2)
+        for m, c in enumerate(pairs):
+            np.testing.assert_array_equal(acks[:, m], c.ack_rx)
+            np.testing.assert_array_equal(held[:, m], c.u_held)
+        np.testing.assert_array_equal(acks[:, 0], ctx.last_ack())
+        np.testing.assert_array_equal(held[:, 0], ctx.held_force())  # the one-pair calls are pair 0's
+        seen.append(acks.any())
+        differ.append(not np.array_equal(held[:, 0], held[:, 1]))
+
+    monkeypatch.setattr(Cadic, "after_ul", spy)
+    Simulation(sc, [0, 1, 2]).run()
+    assert any(seen) and any(differ)  # ACKs arrive, and the two pairs' actuators hold different forces
+
+
+@pytest.mark.parametrize("scheduling", SCHEDULING)
 def test_acks_change_nothing_else_with_several_devices(scheduling):
     """The ACK part is the ACKs' own: with radio.ack on, every cost, UL and DL is as without."""
     kw = {"protocols": ["fp", "random"], "protocol": {}}

@@ -143,7 +143,8 @@ class APContext(_Base):
     def last_ack(self) -> np.ndarray:
         """(R,) bool: the AP has received the ACK of the last DL it sent (False from sending a DL until
         its ACK arrives in the next UL slot, and where the ACK was lost or the DL itself was). Known
-        after the UL slot (in ``after_ul``); at the frame start it is the last UL slot's news."""
+        after the UL slot (in ``after_ul``); at the frame start it is the last UL slot's news. With M > 1
+        pairs: pair 0's (every pair's: :meth:`last_acks`)."""
         return self._ap_acks().ack_rx.copy()
 
     def last_acks(self) -> np.ndarray:
@@ -153,8 +154,14 @@ class APContext(_Base):
 
     def held_force(self) -> np.ndarray:
         """(R,) N: the force the AP believes its actuator holds, learnt from the ACKs (0 N before the
-        first DL; the rules of docs/MODEL.md §8.2 where no ACK came)."""
+        first DL; the rules of docs/MODEL.md §8.2 where no ACK came). With M > 1 pairs: pair 0's
+        (every pair's: :meth:`held_forces`)."""
         return self._ap_acks().u_held.copy()
+
+    def held_forces(self) -> np.ndarray:
+        """(R, M) N: :meth:`held_force` of each of the AP's M pairs (device d = n M + m), column 0 pair 0's."""
+        self._ap_acks()  # refused where the actuators send no ACKs
+        return np.stack([p.u_held for p in self.net.pairs_of(self.n)], axis=1)
 
     def _ap_acks(self):
         ap = self.net.aps[self.n]

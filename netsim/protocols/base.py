@@ -27,7 +27,8 @@ read it only where :func:`received` (its ``delivered`` mask) is set.
 allocation (zero power or no sub-band: no transmission); ``power_w``, ``subbands``, ``active`` the
 current one; ``state`` (dict, the protocol's per-AP memory); ``estimated_cost(mode) -> (R,)`` χ̂
 ("true", "predicted", "predicted_ack", "received"); with ACKs on, ``last_ack() -> (R,) bool`` and
-``held_force() -> (R,) N``; ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
+``held_force() -> (R,) N`` (pair 0's with M > 1 pairs; every pair's: ``last_acks() -> (R, M) bool``,
+``held_forces() -> (R, M) N``); ``sense_rssi() -> (R, L) W`` (L sensing operations, after the UL
 slot); ``sense_links(db_mean=False) -> (R, N, L)`` linear UL gains into this AP (L (N - 1)
 operations); ``sense_received() -> (R, N, L) W`` received from every other UL device in the last UL
 slot (L (N - 1) operations); ``sense_references(wideband=False) -> (R, L) W``; ``send_reference(subbands (R, L),
