@@ -297,3 +297,28 @@ def test_bad_input_is_one_line_naming_the_field(section, field):
         config.build({"deployment": {"n_subnets": 3}, "signalling": section})
     msg = str(err.value)
     assert "\n" not in msg and field in msg, msg
+
+
+def test_every_protocols_lane_is_the_same_alone_and_in_a_batch_on_a_lossy_backhaul():
+    """On a lossy backhaul the signalling reaches some lanes and not others (CADIC's PARAMS among them), so
+    a lane's protocol state must not depend on what the other lanes of its batch received: each episode
+    run alone gives its costs in a batch of four (found: cadic_dchi's DL in a lane without PARAMS was
+    P_max where another lane held them, the paper's parameters where none did)."""
+    from netsim.engine.simulation import Simulation
+    from netsim.protocols import PROTOCOLS
+    from netsim.scenario import config
+
+    names = [n for n in PROTOCOLS.names() if not PROTOCOLS.get(n).__module__.startswith("netsim.rl")]
+    sc = config.build(
+        {
+            "frames": 25,
+            "episodes": 4,
+            "deployment": {"n_subnets": 4},
+            "protocols": names,
+            "signalling": {"transport": "backhaul", "backhaul": {"topology": "star", "loss": 0.4}},
+        }
+    )
+    batch = {r.protocol: r.cost for r in Simulation(sc, [0, 1, 2, 3]).run()}
+    for e in range(4):
+        for r in Simulation(sc, [e]).run():
+            np.testing.assert_array_equal(r.cost[0], batch[r.protocol][e], err_msg=f"{r.protocol}, episode {e}")

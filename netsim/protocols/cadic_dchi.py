@@ -118,8 +118,11 @@ class CadicDchi(CadicArm):
         old = st.get("chi_rx")
         st["chi_rx"] = np.where(got, chi, np.full_like(chi, np.inf) if old is None else old)
         prm = st.get("params")
-        if prm is None or st["pos"] is None:
-            return  # no parameters in any lane: the frame start's P_max on every sub-band stands
+        if st["pos"] is None:
+            return
+        if prm is None:  # no parameters in any lane: the χ̂ = +inf default, as in a lane without them beside others
+            ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
+            return
         power, bands = self._policy(self._chi(ctx), prm, st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
         ctx.allocate(power, bands)  # the DL's
 
