@@ -299,8 +299,17 @@ def test_bad_input_is_one_line_naming_the_field(section, field):
     assert "\n" not in msg and field in msg, msg
 
 
-def test_every_protocols_lane_is_the_same_alone_and_in_a_batch_on_a_lossy_backhaul():
-    """On a lossy backhaul the signalling reaches some lanes and not others (CADIC's PARAMS among them), so
+@pytest.mark.parametrize(
+    "signalling",
+    [
+        {"transport": "backhaul", "backhaul": {"topology": "star", "loss": 0.4}},
+        {"transport": "backhaul", "backhaul": {"topology": "star", "loss": 0.4, "latency_us": 3000}},
+        {"transport": "air"},
+    ],
+    ids=["loss", "loss-and-latency", "air"],
+)
+def test_every_protocols_lane_is_the_same_alone_and_in_a_batch_on_a_lossy_backhaul(signalling):
+    """On a lossy backhaul or the air the signalling reaches some lanes and not others (CADIC's PARAMS among them), so
     a lane's protocol state must not depend on what the other lanes of its batch received: each episode
     run alone gives its costs in a batch of four (found: cadic_dchi's DL in a lane without PARAMS was
     P_max where another lane held them, the paper's parameters where none did)."""
@@ -315,7 +324,7 @@ def test_every_protocols_lane_is_the_same_alone_and_in_a_batch_on_a_lossy_backha
             "episodes": 4,
             "deployment": {"n_subnets": 4},
             "protocols": names,
-            "signalling": {"transport": "backhaul", "backhaul": {"topology": "star", "loss": 0.4}},
+            "signalling": signalling,
         }
     )
     batch = {r.protocol: r.cost for r in Simulation(sc, [0, 1, 2, 3]).run()}
