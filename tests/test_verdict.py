@@ -10,6 +10,7 @@ import pytest
 
 from netsim.analysis.paper import verdict
 from netsim.cli import main
+from test_failure_timing import _csv
 
 PLAN = verdict.load_plan()
 
@@ -135,7 +136,7 @@ def test_contrasts_pair_episodes_across_point_runs(tmp_path):
     assert written == {"arms": 4, "winners": 2, "contrasts": 2}
     assert f"| {ideal.id} | cadic |" in (tmp_path / "out" / "headline.md").read_text()
     assert (tmp_path / "out" / "differences.png").read_bytes()[:4] == b"\x89PNG"
-    arms = {r["arm"]: r for r in _csv_rows(tmp_path / "out" / "arms.csv") if r["point"] == ideal.id}
+    arms = {r["arm"]: r for r in _csv(tmp_path / "out" / "arms.csv") if r["point"] == ideal.id}
     cadic = {k: float(v) for k, v in arms["cadic"].items() if k.startswith("d_failed_")}
     cell = f"{cadic['d_failed_pts']:+.3f} [{cadic['d_failed_lo']:+.3f}, {cadic['d_failed_hi']:+.3f}]"
     points_md = (tmp_path / "out" / "points.md").read_text().splitlines()
@@ -150,10 +151,3 @@ def test_contrasts_pair_episodes_across_point_runs(tmp_path):
         cells = dict(zip(head, line.split(",")))
         assert cells["episodes"] == "3"
         assert float(cells["d_failed_pts"]) == 0.0 == float(cells["d_failed_lo"]) == float(cells["d_failed_hi"])
-
-
-def _csv_rows(path):
-    import csv
-
-    with open(path) as f:
-        return list(csv.DictReader(f))

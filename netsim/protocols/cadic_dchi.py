@@ -117,21 +117,25 @@ class CadicDchi(CadicArm):
         chi = np.stack([inf if e is None else np.asarray(e, float) for e in extras], axis=1)
         old = st.get("chi_rx")
         st["chi_rx"] = np.where(got, chi, np.full_like(chi, np.inf) if old is None else old)
-        prm = st.get("params")
-        if st["pos"] is None:
+        if st["pos"] is None:  # CADIC's frame start found no parameters: its χ̂ = +inf allocation stands
             return
-        if prm is None:  # no parameters in any lane: the χ̂ = +inf default, as in a lane without them beside others
-            ctx.allocate(np.full(ctx.R, ctx.p_max_w), np.ones((ctx.R, ctx.L), bool))
-            return
-        power, bands = self._policy(self._chi(ctx), prm, st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
+        power, bands = self._policy(self._chi(ctx), st.get("params"), st["pos"], st.get("have"), ctx.p_max_w, ctx.L)
         ctx.allocate(power, bands)  # the DL's
 
     @staticmethod
     def _policy(
-        chi: np.ndarray, prm: Mapping[str, Any], pos: np.ndarray, have: np.ndarray | None, p_max_w: float, L: int
+        chi: np.ndarray,
+        prm: Mapping[str, Any] | None,
+        pos: np.ndarray | None,
+        have: np.ndarray | None,
+        p_max_w: float,
+        L: int,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(power (R,) W, sub-bands (R, L)) of CADIC's policy at χ (R,), the χ̂ = +inf default where
-        ``have`` (R,) is False."""
+        """(power (R,) W, sub-bands (R, L)) of CADIC's policy at χ (R,), the χ̂ = +inf default (P_max on
+        every sub-band) where ``have`` (R,) is False and in every lane where ``prm`` or ``pos`` is None (no
+        lane holds parameters), so a lane's allocation does not depend on the others'."""
+        if prm is None or pos is None:
+            return np.full(len(chi), p_max_w), np.ones((len(chi), L), bool)
         power = power_policy(chi, p_max_w, prm["k0"], prm["k1"])
         bands = subband_policy(pos, n_subbands_policy(chi, prm["thresholds"]))
         if have is not None:
@@ -148,9 +152,6 @@ class CadicDchi(CadicArm):
         pos, prm, have = (None, None, None) if note is None else note
         if dctx.split:
             self._decide_share(dctx, chi, pos, prm, have)
-            return
-        if prm is None or pos is None:  # the AP holds no parameters: the χ̂ = +inf allocation
-            dctx.allocate(np.full(dctx.R, dctx.p_max_w), np.ones((dctx.R, dctx.L), bool))
             return
         dctx.allocate(*self._policy(chi, prm, pos, have, dctx.p_max_w, dctx.L))
 

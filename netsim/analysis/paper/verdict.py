@@ -241,9 +241,9 @@ def headline_markdown(plan: Mapping, arms: Sequence[Mapping], winners: Sequence[
     return "\n".join(out) + "\n"
 
 
-def _cell(r: Mapping, key: str = "d_failed") -> str:
-    """``+0.146 [+0.106, +0.186]``: a paired difference in points with its 95 % interval."""
-    return f"{r[f'{key}_pts']:+.3f} [{r[f'{key}_lo']:+.3f}, {r[f'{key}_hi']:+.3f}]"
+def _cell(r: Mapping) -> str:
+    """``+0.146 [+0.106, +0.186]``: a paired difference in failed plants (points) with its 95 % interval."""
+    return f"{r['d_failed_pts']:+.3f} [{r['d_failed_lo']:+.3f}, {r['d_failed_hi']:+.3f}]"
 
 
 def points_markdown(plan: Mapping, arms: Sequence[Mapping]) -> str:
