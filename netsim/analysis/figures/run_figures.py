@@ -374,7 +374,10 @@ def write_figures(runs: Sequence[Run], out, warn: Callable[[str], None], progres
     out.mkdir(parents=True, exist_ok=True)
     written = []
     disable = None if progress is None else not progress  # tqdm: None is "not a terminal"
-    bar = tqdm(FIGURES, desc=f"figures of {len(runs)} run(s)", unit="figure", disable=disable, leave=False)
+    # a handful of figures: redraw at every one (tqdm's default 0.1 s may skip the last before the bar is cleared)
+    bar = tqdm(
+        FIGURES, desc=f"figures of {len(runs)} run(s)", unit="figure", disable=disable, leave=False, mininterval=0
+    )
     for name in bar:
         bar.set_postfix_str(name)
         try:
